@@ -1,0 +1,75 @@
+"""hcmpc: heterogeneously constrained MPC with closed-loop performance certificates.
+
+Implements "Model Predictive Control with Multiple Constraint Horizons"
+(do Nascimento, Wang, Papachristodoulou, Margellos): the HC-MPC problem
+eq:VN_Ntilde, the auxiliary UC-MPC problem eq:VN, and the certificates of
+Sections III-V.
+"""
+
+from hcmpc.closed_loop import ClosedLoopResult, simulate
+from hcmpc.controller import HCMPC
+from hcmpc.exceptions import (
+    BackendUnavailableError,
+    ConfigError,
+    HCMPCError,
+    InfeasibleError,
+    SolverError,
+)
+from hcmpc.models import (
+    ContinuousDynamics,
+    GeneralCost,
+    LinearDynamics,
+    NonlinearDynamics,
+    QuadraticCost,
+)
+from hcmpc.problem import HCMPCProblem, OptimalControlProblem
+from hcmpc.sets import (
+    Box,
+    CBFConstraint,
+    ConstraintSchedule,
+    Intersection,
+    KeepOutBall,
+    NonlinearConstraint,
+    NormBound,
+    Polytope,
+    Segment,
+    hc_schedule,
+    uc_schedule,
+)
+from hcmpc.solution import Solution, Status
+from hcmpc.solvers import backend_names, build_solver
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BackendUnavailableError",
+    "Box",
+    "CBFConstraint",
+    "ClosedLoopResult",
+    "ConfigError",
+    "ConstraintSchedule",
+    "ContinuousDynamics",
+    "GeneralCost",
+    "HCMPC",
+    "HCMPCError",
+    "HCMPCProblem",
+    "InfeasibleError",
+    "Intersection",
+    "KeepOutBall",
+    "LinearDynamics",
+    "NonlinearConstraint",
+    "NonlinearDynamics",
+    "NormBound",
+    "OptimalControlProblem",
+    "Polytope",
+    "QuadraticCost",
+    "Segment",
+    "Solution",
+    "SolverError",
+    "Status",
+    "backend_names",
+    "build_solver",
+    "hc_schedule",
+    "simulate",
+    "uc_schedule",
+]

@@ -1,0 +1,102 @@
+"""The HC-MPC controller and its cached auxiliary solvers.
+
+:class:`HCMPC` builds the solver of eq:VN_Ntilde once and, on demand, the
+solvers of every auxiliary problem the certificates read (``V_M`` of eq:VN
+for any ``M``, ``V_Ntilde^Ntilde``, HC problems at other horizons), each built
+once per horizon and reused.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from hcmpc.problem import HCMPCProblem, OptimalControlProblem
+from hcmpc.solution import Solution
+from hcmpc.solvers.base import BuiltSolver, build_solver, default_backend
+
+
+class HCMPC:
+    """HC-MPC controller ``mu_N^Ntilde(x) = u_h^*(0|x)`` (eq:closed-loop-control).
+
+    Parameters
+    ----------
+    problem : HCMPCProblem
+    backend : str, optional
+        Registered backend name; default ``daqp`` for linear-quadratic
+        problems, ``ipopt`` otherwise.
+    options : dict, optional
+        Backend options, passed to every solver this controller builds.
+    aux_backend : str, optional
+        Backend for the auxiliary problems (default: same as ``backend``).
+
+    Examples
+    --------
+    >>> mpc = HCMPC(problem)                  # doctest: +SKIP
+    >>> sol = mpc.solve([5.0])                # V_N^Ntilde(x0) and its trajectory
+    >>> mpc.uc(2).solve([1.0]).value          # V_2(1.0)
+    """
+
+    def __init__(self, problem: HCMPCProblem, backend: str | None = None,
+                 options: dict[str, Any] | None = None, aux_backend: str | None = None) -> None:
+        self.problem = problem
+        self.options = dict(options or {})
+        hc = problem.hc()
+        self.backend = backend or default_backend(hc)
+        self.aux_backend = aux_backend or self.backend
+        self._cache: dict[tuple, BuiltSolver] = {}
+        self.solver = self._get(("hc", problem.N, problem.Ntilde), hc, self.backend)
+
+    @property
+    def N(self) -> int:
+        return self.problem.N
+
+    @property
+    def Ntilde(self) -> int:
+        return self.problem.Ntilde
+
+    def _get(self, key: tuple, ocp: OptimalControlProblem, backend: str) -> BuiltSolver:
+        full_key = (backend, *key)
+        if full_key not in self._cache:
+            self._cache[full_key] = build_solver(ocp, backend, **self.options)
+        return self._cache[full_key]
+
+    def solve(self, x: np.ndarray, warm_start: Solution | None = None, check: bool = True) -> Solution:
+        """Solve eq:VN_Ntilde at ``x``."""
+        return self.solver.solve(x, warm_start=warm_start, check=check)
+
+    def control(self, x: np.ndarray) -> np.ndarray:
+        """The feedback ``mu(x)`` (first optimal input)."""
+        return self.solve(x).first_input
+
+    def hc(self, N: int, Ntilde: int) -> BuiltSolver:
+        """Cached solver of eq:VN_Ntilde with other horizons (same sets)."""
+        if (N, Ntilde) == (self.N, self.Ntilde):
+            return self.solver
+        return self._get(("hc", N, Ntilde), self.problem.hc(N, Ntilde), self.aux_backend)
+
+    def uc(self, M: int) -> BuiltSolver:
+        """Cached solver of ``V_M`` (eq:VN)."""
+        return self._get(("uc", M), self.problem.uc(M), self.aux_backend)
+
+    def tail(self) -> BuiltSolver:
+        """Cached solver of ``V_Ntilde^Ntilde``."""
+        return self.hc(self.Ntilde, self.Ntilde)
+
+    def value_uc(self, M: int, x: np.ndarray) -> float:
+        """``V_M(x)``; ``V_0 = 0``."""
+        if M == 0:
+            return 0.0
+        return self.uc(M).solve(x).value
+
+    def with_horizons(self, N: int, Ntilde: int) -> "HCMPC":
+        """A controller for other horizons that shares this one's solver cache."""
+        other = HCMPC.__new__(HCMPC)
+        other.problem = self.problem.with_horizons(N, Ntilde)
+        other.options = self.options
+        other.backend = self.backend
+        other.aux_backend = self.aux_backend
+        other._cache = self._cache
+        other.solver = other._get(("hc", N, Ntilde), other.problem.hc(), other.backend)
+        return other

@@ -1,0 +1,193 @@
+"""Frozen, validated problem descriptions.
+
+:class:`OptimalControlProblem` is one finite-horizon problem (dynamics, stage
+cost, input set, constraint schedule). :class:`HCMPCProblem` is the family the
+paper studies: the HC-MPC problem eq:VN_Ntilde for ``(N, Ntilde)`` together
+with every auxiliary problem its certificates read (UC-MPC eq:VN for any
+horizon, and ``V_Ntilde^Ntilde``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hcmpc.exceptions import ConfigError
+from hcmpc.models.costs import QuadraticCost, StageCost
+from hcmpc.models.dynamics import Dynamics, LinearDynamics
+from hcmpc.sets.base import Constraint
+from hcmpc.sets.nonlinear import Intersection
+from hcmpc.sets.polyhedral import Box, Polytope, polytope_contains
+from hcmpc.sets.schedule import ConstraintSchedule, check_hc_horizons, hc_schedule, uc_schedule
+
+
+def _check_input_set(inputs: Box | Polytope, nu: int) -> None:
+    if not isinstance(inputs, (Box, Polytope)):
+        raise ConfigError("inputs", f"expected a Box or Polytope, got {type(inputs).__name__}")
+    if inputs.dim != nu:
+        raise ConfigError("inputs", f"expected bounds for {nu} inputs, got {inputs.dim}")
+    if isinstance(inputs, Box) and not inputs.is_bounded:
+        raise ConfigError("inputs", "U must be compact (Section II): give finite lower and upper bounds")
+    if isinstance(inputs, Polytope) and not inputs.is_bounded():
+        raise ConfigError("inputs", "U must be compact (Section II): the polytope is unbounded")
+    if not inputs.contains(np.zeros(nu)):
+        raise ConfigError("inputs", "0 must lie in U (Section II); the given set excludes u = 0")
+
+
+@dataclass(frozen=True, eq=False)
+class OptimalControlProblem:
+    """One finite-horizon problem ``min sum_{n<N} l(x_n, u_n)`` (no terminal cost).
+
+    Parameters
+    ----------
+    dynamics : Dynamics
+    cost : StageCost
+    inputs : Box or Polytope
+        The input set ``U`` (compact, containing 0).
+    schedule : ConstraintSchedule
+        Which constraint holds on which predicted state.
+    name : str
+        Label used in messages (``"HC(N=5, Ntilde=3)"``).
+    """
+
+    dynamics: Dynamics
+    cost: StageCost
+    inputs: Box | Polytope
+    schedule: ConstraintSchedule
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        nx, nu = self.dynamics.nx, self.dynamics.nu
+        if (self.cost.nx, self.cost.nu) != (nx, nu):
+            raise ConfigError(
+                "cost",
+                f"cost is for (nx, nu) = ({self.cost.nx}, {self.cost.nu}) but the model has "
+                f"({nx}, {nu}); Q must be {nx}x{nx} and R {nu}x{nu}",
+            )
+        _check_input_set(self.inputs, nu)
+        for seg in self.schedule.segments:
+            if seg.constraint is not None and seg.constraint.dim != nx:
+                raise ConfigError(
+                    f"sets.{seg.label or 'segment'}",
+                    f"constrains {seg.constraint.dim} states but the model has {nx}",
+                )
+        if not self.name:
+            object.__setattr__(self, "name", self.schedule.name or f"OCP(N={self.N})")
+
+    @property
+    def N(self) -> int:
+        return self.schedule.horizon
+
+    @property
+    def nx(self) -> int:
+        return self.dynamics.nx
+
+    @property
+    def nu(self) -> int:
+        return self.dynamics.nu
+
+    @property
+    def is_linear_quadratic(self) -> bool:
+        """Linear dynamics, quadratic cost and affine constraints: a QP."""
+        return (
+            isinstance(self.dynamics, LinearDynamics)
+            and isinstance(self.cost, QuadraticCost)
+            and self.schedule.is_affine
+        )
+
+
+def _static_polyhedral_part(constraint: Constraint | None) -> Box | Polytope | None:
+    """The non-linking polyhedral part of a constraint, if it is purely polyhedral."""
+    if isinstance(constraint, (Box, Polytope)):
+        return constraint
+    if isinstance(constraint, Intersection) and all(
+        isinstance(p, (Box, Polytope)) for p in constraint.parts
+    ):
+        rows = constraint.affine_rows()
+        return Polytope(rows.E, rows.e, name="X")
+    return None
+
+
+@dataclass(frozen=True, eq=False)
+class HCMPCProblem:
+    """The HC-MPC family of eq:VN_Ntilde and its auxiliary problems.
+
+    Parameters
+    ----------
+    dynamics : Dynamics
+    cost : StageCost
+    inputs : Box or Polytope
+        Input set ``U``.
+    X1 : Constraint
+        Near-term (control-invariant) set on ``x_1 .. x_{N-Ntilde+1}``.
+    X2 : Constraint or None
+        Tail set on ``x_{N-Ntilde+2} .. x_N``; ``None`` means the tail is only
+        restricted to the domain ``D`` (the a posteriori examples).
+    N, Ntilde : int
+        Horizons with ``N >= 2`` and ``2 <= Ntilde <= N``.
+    check_inclusion : bool
+        Verify ``0 in X1`` and ``X1 ⊆ X2`` (LPs, for polyhedral sets).
+    """
+
+    dynamics: Dynamics
+    cost: StageCost
+    inputs: Box | Polytope
+    X1: Constraint
+    X2: Constraint | None
+    N: int
+    Ntilde: int
+    check_inclusion: bool = True
+    inclusion_checked: bool = field(init=False, default=False)
+
+    def __post_init__(self) -> None:
+        check_hc_horizons(self.N, self.Ntilde)
+        nx = self.dynamics.nx
+        for label, s in (("sets.X1", self.X1), ("sets.X2", self.X2)):
+            if s is not None and s.dim != nx:
+                raise ConfigError(label, f"constrains {s.dim} states but the model has {nx}")
+        if self.X1 is None:
+            raise ConfigError("sets.X1", "HC-MPC needs a near-term set X1")
+        if self.check_inclusion:
+            if not self.X1.contains(np.zeros(nx)):
+                raise ConfigError("sets.X1", "0 must lie in X1 (Section II); the origin violates X1")
+            inner = _static_polyhedral_part(self.X1)
+            outer = _static_polyhedral_part(self.X2)
+            if inner is not None and outer is not None:
+                ok, why = polytope_contains(inner, outer)
+                if not ok:
+                    raise ConfigError("sets.X1", f"X1 must lie inside X2 (Section II): {why}")
+                object.__setattr__(self, "inclusion_checked", True)
+        # validates dynamics/cost/inputs consistency once
+        self.hc()
+
+    def with_horizons(self, N: int, Ntilde: int) -> "HCMPCProblem":
+        """Same family with other horizons (inclusion checks are not repeated)."""
+        return HCMPCProblem(
+            self.dynamics, self.cost, self.inputs, self.X1, self.X2, N, Ntilde, check_inclusion=False
+        )
+
+    def _ocp(self, schedule: ConstraintSchedule) -> OptimalControlProblem:
+        return OptimalControlProblem(self.dynamics, self.cost, self.inputs, schedule)
+
+    def hc(self, N: int | None = None, Ntilde: int | None = None) -> OptimalControlProblem:
+        """HC-MPC problem eq:VN_Ntilde (default: this family's ``(N, Ntilde)``)."""
+        N = self.N if N is None else N
+        Ntilde = self.Ntilde if Ntilde is None else Ntilde
+        return self._ocp(hc_schedule(self.X1, self.X2, N, Ntilde))
+
+    def uc(self, M: int) -> OptimalControlProblem:
+        """UC-MPC problem eq:VN with horizon ``M`` (``V_M``)."""
+        return self._ocp(uc_schedule(self.X2, M))
+
+    def tail(self) -> OptimalControlProblem:
+        """``V_Ntilde^Ntilde``: eq:VN_Ntilde with horizon ``Ntilde`` (only ``x_1`` in X1)."""
+        return self.hc(self.Ntilde, self.Ntilde)
+
+    @property
+    def nx(self) -> int:
+        return self.dynamics.nx
+
+    @property
+    def nu(self) -> int:
+        return self.dynamics.nu

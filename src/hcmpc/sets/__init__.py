@@ -1,0 +1,29 @@
+"""State and input constraint sets and the constraint schedule."""
+
+from hcmpc.sets.base import AffineRows, Constraint
+from hcmpc.sets.nonlinear import (
+    CBFConstraint,
+    Intersection,
+    KeepOutBall,
+    NonlinearConstraint,
+    NormBound,
+)
+from hcmpc.sets.polyhedral import Box, Polytope, polytope_contains
+from hcmpc.sets.schedule import ConstraintSchedule, Segment, hc_schedule, uc_schedule
+
+__all__ = [
+    "AffineRows",
+    "Box",
+    "CBFConstraint",
+    "Constraint",
+    "ConstraintSchedule",
+    "Intersection",
+    "KeepOutBall",
+    "NonlinearConstraint",
+    "NormBound",
+    "Polytope",
+    "Segment",
+    "hc_schedule",
+    "polytope_contains",
+    "uc_schedule",
+]

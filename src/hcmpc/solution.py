@@ -1,0 +1,87 @@
+"""Result of one finite-horizon solve."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class Status(enum.Enum):
+    """Backend-independent solve status; each backend maps its codes here."""
+
+    OPTIMAL = "optimal"
+    INFEASIBLE = "infeasible"
+    MAX_ITERATIONS = "max_iterations"
+    NUMERICAL_ERROR = "numerical_error"
+    SOLVER_ERROR = "solver_error"
+
+    @property
+    def success(self) -> bool:
+        return self is Status.OPTIMAL
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Optimal open-loop solution of one problem at one initial state.
+
+    Attributes
+    ----------
+    status : Status
+    success : bool
+    value : float
+        Optimal value ``V`` (sum of the stage costs); NaN only when
+        ``success`` is False.
+    inputs : ndarray, shape (N, nu)
+        ``u*(0|x) .. u*(N-1|x)``.
+    states : ndarray, shape (N+1, nx)
+        ``x*(0|x) = x .. x*(N|x)``.
+    stage_costs : ndarray, shape (N,)
+        ``l(x*(n|x), u*(n|x))``, ``n = 0 .. N-1``.
+    solve_time : float
+        Wall time of the backend call in seconds.
+    iterations : int
+    raw_status : str
+        The backend's own status code or message.
+    problem : str
+        Which problem was solved.
+    x0 : ndarray
+        The initial state.
+    active_set : ndarray of bool or None
+        Active inequality rows at the solution (QP backends).
+    message : str
+        Human-readable explanation, in particular on failure.
+    """
+
+    status: Status
+    value: float
+    inputs: np.ndarray
+    states: np.ndarray
+    stage_costs: np.ndarray
+    solve_time: float
+    iterations: int
+    raw_status: str
+    problem: str
+    x0: np.ndarray
+    active_set: np.ndarray | None = None
+    message: str = ""
+    success: bool = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "success", self.status.success)
+        if self.success and not np.isfinite(self.value):
+            raise ValueError(f"{self.problem}: an optimal solution must have a finite value")
+
+    @property
+    def first_input(self) -> np.ndarray:
+        """``u*(0|x)``, the MPC feedback ``mu(x)`` of eq:closed-loop-control."""
+        return self.inputs[0]
+
+    @property
+    def horizon(self) -> int:
+        return int(self.inputs.shape[0])
+
+    def state(self, n: int) -> np.ndarray:
+        """Predicted state ``x*(n|x)``."""
+        return self.states[n]

@@ -1,0 +1,139 @@
+"""Multiple-shooting transcription of an :class:`OptimalControlProblem` for CasADi NLP solvers.
+
+Decision vector, stage-interleaved (the layout structure-exploiting solvers
+such as fatrop detect): ``w = [u_0, x_1, u_1, x_2, .., u_{N-1}, x_N]`` with
+the initial state ``x_0`` as a parameter. Constraints per stage, in order:
+the dynamics gap ``f(x_j, u_j) - x_{j+1} = 0``, the input rows of ``U`` (for
+a polytope) and the state constraint of ``x_{j+1}`` as ``g <= 0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from hcmpc.problem import OptimalControlProblem
+from hcmpc.sets.polyhedral import Box
+
+
+@dataclass(frozen=True)
+class Transcription:
+    nlp: dict
+    lbw: np.ndarray
+    ubw: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    equality: np.ndarray  # bool per constraint: dynamics rows
+    stage_of_row: np.ndarray  # predicted-state index per constraint row
+    label_of_row: tuple[str, ...]
+    u_index: np.ndarray  # (N, nu) indices into w
+    x_index: np.ndarray  # (N, nx) indices of x_1..x_N into w
+    objective_scale: float
+
+    def pack(self, states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+        w = np.zeros(self.lbw.size)
+        w[self.u_index] = inputs
+        w[self.x_index] = states[1:]
+        return w
+
+    def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return w[self.x_index], w[self.u_index]
+
+
+def transcribe(problem: OptimalControlProblem, objective_scale: float = 1.0) -> Transcription:
+    """Build the NLP dictionary ``{x, p, f, g}`` and its bounds."""
+    N, nx, nu = problem.N, problem.nx, problem.nu
+    f = problem.dynamics.casadi_function()
+    l = problem.cost.casadi_function()
+    x0 = ca.MX.sym("x0", nx)
+    w_parts, g_parts = [], []
+    lbw, ubw, lbg, ubg, eq, stage_row, label_row = [], [], [], [], [], [], []
+    u_index = np.zeros((N, nu), dtype=int)
+    x_index = np.zeros((N, nx), dtype=int)
+    offset = 0
+    labels = []
+    for seg in problem.schedule.segments:
+        labels += [seg.label or "X"] * seg.length
+    constraints = problem.schedule.constraints()
+    inputs = problem.inputs
+    x_prev = x0
+    J = 0
+    for j in range(N):
+        u = ca.MX.sym(f"u{j}", nu)
+        x_next = ca.MX.sym(f"x{j + 1}", nx)
+        w_parts += [u, x_next]
+        u_index[j] = np.arange(offset, offset + nu)
+        x_index[j] = np.arange(offset + nu, offset + nu + nx)
+        offset += nu + nx
+        if isinstance(inputs, Box):
+            lbw += list(inputs.lower)
+            ubw += list(inputs.upper)
+        else:
+            lbw += [-np.inf] * nu
+            ubw += [np.inf] * nu
+        lbw += [-np.inf] * nx
+        ubw += [np.inf] * nx
+        J = J + l(x_prev, u)
+        g_parts.append(f(x_prev, u) - x_next)
+        lbg += [0.0] * nx
+        ubg += [0.0] * nx
+        eq += [True] * nx
+        stage_row += [j + 1] * nx
+        label_row += ["dynamics"] * nx
+        if not isinstance(inputs, Box):
+            rows = inputs.H.shape[0]
+            g_parts.append(ca.mtimes(ca.DM(inputs.H), u) - ca.DM(inputs.h))
+            lbg += [-np.inf] * rows
+            ubg += [0.0] * rows
+            eq += [False] * rows
+            stage_row += [j] * rows
+            label_row += ["U"] * rows
+        constraint = constraints[j]
+        if constraint is not None:
+            expr = constraint.expressions(x_prev, x_next)
+            rows = expr.shape[0]
+            g_parts.append(expr)
+            lbg += [-np.inf] * rows
+            ubg += [0.0] * rows
+            eq += [False] * rows
+            stage_row += [j + 1] * rows
+            label_row += [labels[j]] * rows
+        x_prev = x_next
+    nlp = {"x": ca.vertcat(*w_parts), "p": x0, "f": J / objective_scale, "g": ca.vertcat(*g_parts)}
+    return Transcription(
+        nlp=nlp,
+        lbw=np.array(lbw),
+        ubw=np.array(ubw),
+        lbg=np.array(lbg),
+        ubg=np.array(ubg),
+        equality=np.array(eq, dtype=bool),
+        stage_of_row=np.array(stage_row, dtype=int),
+        label_of_row=tuple(label_row),
+        u_index=u_index,
+        x_index=x_index,
+        objective_scale=objective_scale,
+    )
+
+
+def initial_guess(problem: OptimalControlProblem, x0: np.ndarray, warm_start) -> tuple[
+    np.ndarray, np.ndarray
+]:
+    """States ``(N+1, nx)`` and inputs ``(N, nu)`` to start from.
+
+    A warm start of the same horizon is used as is (the closed loop shifts it);
+    otherwise the state is held at ``x0`` with zero input.
+    """
+    N = problem.N
+    if warm_start is not None and warm_start.success and warm_start.inputs.shape[0] == N:
+        return warm_start.states, warm_start.inputs
+    return np.tile(x0, (N + 1, 1)), np.zeros((N, problem.nu))
+
+
+def worst_violation(tr: Transcription, g: np.ndarray) -> tuple[int, str, float]:
+    """(stage, label, amount) of the most violated constraint row at ``g``."""
+    viol = np.maximum(g - tr.ubg, tr.lbg - g)
+    viol = np.where(np.isfinite(viol), viol, 0.0)
+    i = int(np.argmax(viol))
+    return int(tr.stage_of_row[i]), tr.label_of_row[i], float(viol[i])
