@@ -1,0 +1,163 @@
+"""Proposition 4 (prop:delta_bd): delta from a holding input, eq:deltaeq.
+
+At a switching state ``x_s`` the bridge applies ``u0`` with
+``z_s = f(x_s, u0) in X1`` and then ``u1`` with ``f(z_s, u1) = x_d^*(2|x_s)``
+(``x_d^*`` the optimiser of ``V_Ntilde(x_s)``); the ratio
+
+.. math:: \\rho(x_s) = \\frac{l(x_s, u_0) + l(z_s, u_1)}{\\min_{v \\in U} l(x_s, v)}
+
+gives the local constant ``c = sup_{0 < ||x_s|| <= eps} rho`` (eq:eps) and
+``delta = max{c - 1, sup_{||x_s|| >= eps} rho - 1}`` (eq:deltaeq).
+For linear dynamics the default bridge is one-step holding, ``z_s = x_s``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from hcmpc.certificates.decomposition import Ratio
+from hcmpc.certificates.extremes import Extreme, exact_ratio_1d, sample_states, _merge
+from hcmpc.controller import HCMPC
+from hcmpc.models.costs import QuadraticCost
+from hcmpc.models.dynamics import LinearDynamics
+from hcmpc.sets.polyhedral import Box
+
+#: (x_s, target) -> (u0, z_s, u1) or None where no bridge exists
+Bridge = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray] | None]
+
+
+def linear_holding_bridge(mpc: HCMPC) -> Bridge:
+    """One-step holding bridge ``z_s = x_s`` for linear dynamics (least squares)."""
+    dyn = mpc.problem.dynamics
+    if not isinstance(dyn, LinearDynamics):
+        raise TypeError("the default holding bridge needs linear dynamics; pass bridge=")
+    A, B = dyn.A, dyn.B
+
+    def bridge(x_s: np.ndarray, target: np.ndarray):
+        u0, *_ = np.linalg.lstsq(B, x_s - A @ x_s, rcond=None)
+        u1, *_ = np.linalg.lstsq(B, target - A @ x_s, rcond=None)
+        if np.linalg.norm(A @ x_s + B @ u0 - x_s) > 1e-9 * (1 + np.linalg.norm(x_s)):
+            return None
+        if np.linalg.norm(A @ x_s + B @ u1 - target) > 1e-9 * (1 + np.linalg.norm(target)):
+            return None
+        return u0, x_s, u1
+
+    return bridge
+
+
+def min_stage_cost(mpc: HCMPC, x: np.ndarray) -> float:
+    """``min_{v in U} l(x, v)``; ``x'Qx`` for a quadratic cost with ``0 in U``."""
+    cost = mpc.problem.cost
+    if isinstance(cost, QuadraticCost):
+        return float(x @ cost.Q @ x)
+    raise TypeError("min_v l(x, v) is implemented for quadratic costs only")
+
+
+def holdability_ratio(mpc: HCMPC, x_s: np.ndarray, bridge: Bridge) -> Ratio | None:
+    """``(l(x_s,u0) + l(z_s,u1), min_v l(x_s,v))``, or None without an admissible bridge."""
+    uc = mpc.uc(mpc.Ntilde).solve(x_s, check=False)
+    if not uc.success:
+        return None
+    found = bridge(x_s, uc.states[2])
+    if found is None:
+        return None
+    u0, z_s, u1 = found
+    U = mpc.problem.inputs
+    if not (U.contains(u0) and U.contains(u1) and mpc.problem.X1.violation(z_s, x_s) <= 1e-9):
+        return None
+    cost = mpc.problem.cost
+    return cost(x_s, u0) + cost(z_s, u1), min_stage_cost(mpc, x_s)
+
+
+@dataclass(frozen=True)
+class HoldabilityResult:
+    c: float  # local constant of eq:eps (>= 1)
+    far_sup: float | None  # sup of the ratio for ||x_s|| >= eps (None: no such x_s)
+    delta: float  # eq:deltaeq
+    c_state: np.ndarray | None
+    method: str
+    n_states: int
+    n_without_bridge: int
+
+
+def holdability_delta(mpc: HCMPC, epsilon: float, c: float | None = None,
+                      bridge: Bridge | None = None, x_s_range: tuple[float, float] | None = None,
+                      n_samples: int = 256) -> HoldabilityResult:
+    """``delta`` of Proposition 4 over ``X1``.
+
+    Parameters
+    ----------
+    epsilon : float
+        Radius splitting the local constant from the far supremum.
+    c : float, optional
+        A known local constant (``--holdability-c``); computed over
+        ``0 < ||x_s|| <= eps`` in ``X1`` when omitted, as the paper does.
+    bridge : callable, optional
+        ``(x_s, x_d^*(2|x_s)) -> (u0, z_s, u1)``; default one-step holding.
+    x_s_range : (float, float), optional
+        In one dimension, the range of switching states reached from ``X1``
+        (the far supremum is taken over it); default all of ``X1``.
+    """
+    bridge = bridge or linear_holding_bridge(mpc)
+    X1 = mpc.problem.X1
+    one_d = isinstance(X1, Box) and X1.dim == 1 and mpc.problem.nx == 1
+    if one_d:
+        lo, hi = float(X1.lower[0]), float(X1.upper[0])
+        reach = x_s_range or (lo, hi)
+        fn = lambda t: holdability_ratio(mpc, np.array([t]), bridge)  # noqa: E731
+        from hcmpc.certificates.mpqp import ExplicitSolver
+
+        breaks = list(ExplicitSolver(mpc.uc(mpc.Ntilde), lo, hi).breakpoints)
+        near_cells = _merge([max(lo, -epsilon), min(hi, epsilon), 0.0] +
+                            [b for b in breaks if abs(b) <= epsilon])
+        near = exact_ratio_1d(fn, near_cells)
+        far = Extreme()
+        for a, b in ((reach[0], min(reach[1], -epsilon)), (max(reach[0], epsilon), reach[1])):
+            if b >= a:
+                part = exact_ratio_1d(fn, _merge([a, b] + [p for p in breaks if a < p < b])) \
+                    if b > a else Extreme()
+                if b == a:
+                    pair = fn(a)
+                    if pair is not None and pair[1] > 0:
+                        part.update(pair[0] / pair[1], np.array([a]))
+                if not part.empty and part.sup > far.sup:
+                    far.sup, far.sup_state = part.sup, part.sup_state
+                far.n_states += part.n_states
+        method, n_states = "exact", near.n_states + far.n_states
+        n_without = near.n_failed + far.n_failed
+    else:
+        near, far = Extreme(), Extreme()
+        states = sample_states(mpc, n_samples)
+        n_without = 0
+        for x in states:
+            pair = holdability_ratio(mpc, x, bridge)
+            if pair is None or pair[1] <= 0:
+                n_without += 1
+                continue
+            (near if np.linalg.norm(x) <= epsilon else far).update(pair[0] / pair[1], x)
+        method, n_states = "sampled", len(states)
+    c_value = max(1.0, near.sup) if c is None else float(c)
+    far_sup = None if far.empty else far.sup
+    delta = max(c_value - 1.0, far_sup - 1.0) if far_sup is not None else c_value - 1.0
+    return HoldabilityResult(c_value, far_sup, delta, near.sup_state, method, n_states, n_without)
+
+
+def quadratic_delta(mpc: HCMPC, c: float, epsilon: float) -> float:
+    """Quadratic specialisation of Proposition 4 (``z_s = x_s``, ``0 in U``)."""
+    from hcmpc.certificates.formulas import holdability_quadratic_delta
+
+    cost = mpc.problem.cost
+    if not isinstance(cost, QuadraticCost):
+        raise TypeError("the quadratic specialisation needs l = x'Qx + u'Ru")
+    U = mpc.problem.inputs
+    if not isinstance(U, Box):
+        raise TypeError("max_u u'Ru is implemented for box input sets")
+    # a convex quadratic attains its maximum over a box at a vertex
+    corners = np.array(np.meshgrid(*[[lo, hi] for lo, hi in zip(U.lower, U.upper)])).reshape(
+        U.dim, -1
+    ).T
+    max_input_cost = max(float(u @ cost.R @ u) for u in corners)
+    return holdability_quadratic_delta(c, cost.Q, max_input_cost, epsilon)
