@@ -11,11 +11,12 @@ Pointwise, at each closed-loop state ``x_j``:
 
 The trajectory values are the worst case over the states. Pointwise
 estimates whose denominator costs are below ``threshold`` are discarded. The
-paper's rule has two readings; hcmpc's default ``discard="state"`` drops the
-whole state when any of its denominators (``lambda_0``, ``lambda_n`` for
-``n <= N-Nt``, ``V_Nt(x_s)``) is small, so that every state that contributes
-contributes all of its constants; ``discard="term"`` drops only the affected
-estimate (see docs/reproduction.md for why the default is the former).
+paper's rule has two readings: ``discard="term"`` (default) drops only the
+small terms of the minimum defining ``sigma1``; ``discard="estimate"`` drops
+a pointwise estimate when any of its denominators is small (for ``sigma1``:
+any ``lambda_n``, ``n < N - Nt``). On the quadrotor the second reading skips
+the states that bound alpha and yields an alpha_theorem1 above the direct RDP
+alpha, so hcmpc defaults to the first (docs/reproduction.md).
 """
 
 from __future__ import annotations
@@ -75,32 +76,36 @@ def sigma2_pointwise(V_Nt: float, V_1_end: float, lam_bridge: float, Nt: int,
 def pointwise_constants(d: PointwiseDecomposition, threshold: float, discard: str) -> tuple[
     PointwiseConstants, bool
 ]:
-    """Constants at one state; the flag says whether the state was (fully) discarded."""
+    """Constants at one state; the flag says whether every estimate there was discarded.
+
+    Denominators: ``lambda_n`` (``n < N-Nt``) for ``sigma1``, ``lambda_0`` for
+    ``C1``, ``lambda_{N-Nt}`` for ``sigma2`` and ``V_Nt(x_s)`` for ``delta``.
+    ``discard="estimate"`` drops an estimate when any of its denominators is
+    below ``threshold``; ``discard="term"`` drops only the small terms of the
+    minimum defining ``sigma1``.
+    """
     N, Nt = d.N, d.Ntilde
     m = N - Nt
     lam = d.lambdas
-    V_Nt = None if d.uc_s is None else d.uc_s.value
-    small = {
-        "lambda0": lam[0] < threshold,
-        "lambda_n": bool(np.any(lam[: m + 1] < threshold)),
-        "V_Nt": V_Nt is None or V_Nt < threshold,
-    }
-    if discard == "state" and any(small.values()):
-        return PointwiseConstants(None, None, None, None), True
     sigma1 = C1 = sigma2 = delta = None
     reason = ""
-    if m >= 1:
-        keep = [n for n in range(m) if lam[n] >= threshold] if discard == "term" else list(range(m))
-        if keep and lam[m] > 0 and lam[0] >= threshold:
+    if m >= 1 and lam[0] >= threshold:
+        small = [n for n in range(m) if lam[n] < threshold]
+        keep = [n for n in range(m) if n not in small]
+        if discard == "estimate" and small:
+            keep = []
+        if keep:
             sigma1 = float(min((lam[m] / lam[n]) ** (1.0 / (m - n)) for n in keep))
             if sigma1 > 0:
                 C1 = c1_pointwise(lam, sigma1, N, Nt)
+            else:
+                sigma1 = None
     if d.c2_values is not None and lam[m] >= threshold and np.all(np.isfinite(d.c2_values)):
         sigma2, reason = sigma2_pointwise(float(d.c2_values[0]), float(d.c2_values[-1]),
                                           float(lam[m]), Nt)
     if d.tail_s is not None and d.uc_s is not None and d.uc_s.value >= threshold:
         delta = (d.tail_s.value - d.uc_s.value) / d.uc_s.value
-    discarded = all(v is None for v in (sigma1, C1, sigma2, delta))
+    discarded = all(v is None for v in (sigma1, C1, sigma2, delta)) and not reason
     return PointwiseConstants(sigma1, C1, sigma2, delta, reason), discarded
 
 
@@ -120,10 +125,10 @@ class TrajectoryConstants:
 
 
 def trajectory_constants(decompositions: list[PointwiseDecomposition], threshold: float = 1e-5,
-                         discard: str = "state") -> TrajectoryConstants:
+                         discard: str = "term") -> TrajectoryConstants:
     """``sigma1, C1, sigma2, delta`` (and ``C2 = 1``) as the worst case over the states."""
-    if discard not in ("state", "term"):
-        raise ValueError(f"discard must be 'state' or 'term', got {discard!r}")
+    if discard not in ("estimate", "term"):
+        raise ValueError(f"discard must be 'estimate' or 'term', got {discard!r}")
     out = TrajectoryConstants()
     for d in decompositions:
         pc, dropped = pointwise_constants(d, threshold, discard)

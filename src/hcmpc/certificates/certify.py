@@ -127,7 +127,7 @@ def certify(
     steps: int = 200,
     method: str = "auto",
     samples: int = 256,
-    discard: str = "state",
+    discard: str = "term",
     bridge=None,
     with_lcss: bool = True,
     simulate_x0: bool = True,
@@ -157,7 +157,7 @@ def certify(
         A priori method; ``auto`` is exact for one-dimensional LQ problems.
     samples : int
         Sobol samples for the sampled method.
-    discard : {"state", "term"}
+    discard : {"estimate", "term"}
         Reading of the denominator rule a posteriori (module
         :mod:`hcmpc.certificates.aposteriori`).
     bridge : callable, optional
@@ -386,6 +386,15 @@ def _lcss(ext: Extremes, N: int, Nt: int, method: str) -> Certificate:
 
 
 def _consistency(certs: dict[str, Certificate], notes: list[str]) -> None:
+    """Flag alpha > 1 - omega for one pair, and horizon-explicit alphas above the direct one."""
+    direct = certs.get("alpha_rdp")
+    for name in ("alpha_implicit", "alpha_theorem1", "alpha_reduced"):
+        c = certs.get(name)
+        if (c and direct and c.admissible and direct.value is not None
+                and c.value > direct.value + 1e-12):
+            notes.append(f"inconsistent: {name} = {c.value:.9g} exceeds the direct RDP ratio "
+                         f"alpha_rdp = {direct.value:.9g}; its constants do not hold at every "
+                         "examined state")
     for a_name, o_name in (("alpha_rdp", "omega_rdp"), ("alpha_implicit", "omega_implicit"),
                            ("alpha_theorem1", "omega_theorem2")):
         a, o = certs.get(a_name), certs.get(o_name)

@@ -20,7 +20,7 @@ from typing import Callable
 import numpy as np
 
 from hcmpc.controller import HCMPC
-from hcmpc.solution import Solution
+from hcmpc.solution import Solution, Status
 
 Ratio = tuple[float, float]
 
@@ -73,8 +73,30 @@ class PointwiseDecomposition:
         return self.hc.value
 
 
-def _solve(solver, x: np.ndarray, label: str, failures: list[str]) -> Solution | None:
-    sol = solver.solve(x, check=False)
+def _guess(states: np.ndarray, inputs: np.ndarray, horizon: int) -> Solution:
+    """An initial guess of ``horizon`` steps from a (possibly shorter) trajectory piece.
+
+    Pieces of the HC optimiser are optimal or nearly so for the auxiliary
+    problems (Lemmas 2 and 6), which keeps NLP backends in the right basin
+    around nonconvex constraints. Missing steps repeat the last input and
+    hold the last state.
+    """
+    inputs = np.asarray(inputs)[:horizon]
+    states = np.asarray(states)[: horizon + 1]
+    if inputs.shape[0] < horizon:
+        pad = horizon - inputs.shape[0]
+        last_u = inputs[-1:] if inputs.shape[0] else np.zeros((1, inputs.shape[1]))
+        inputs = np.vstack([inputs, np.repeat(last_u, pad, axis=0)])
+        states = np.vstack([states, np.repeat(states[-1:], pad, axis=0)])
+    return Solution(Status.OPTIMAL, 0.0, inputs, states, np.zeros(horizon), 0.0, 0, "guess",
+                    "guess", states[0])
+
+
+def _solve(solver, x: np.ndarray, label: str, failures: list[str],
+           guess: Solution | None = None) -> Solution | None:
+    sol = solver.solve(x, warm_start=guess, check=False)
+    if not sol.success and guess is not None:
+        sol = solver.solve(x, check=False)
     if not sol.success:
         failures.append(f"{label}: {sol.problem} {sol.status.value} at {np.round(x, 6).tolist()}")
         return None
@@ -82,15 +104,16 @@ def _solve(solver, x: np.ndarray, label: str, failures: list[str]) -> Solution |
 
 
 def decompose(mpc: HCMPC, x: np.ndarray, hc: Solution | None = None, with_c2: bool = True,
-              with_lcss: bool = False) -> PointwiseDecomposition:
+              with_lcss: bool = False, hc_next: Solution | None = None) -> PointwiseDecomposition:
     """Decompose at ``x`` (solving eq:VN_Ntilde there unless ``hc`` is given).
 
     Parameters
     ----------
     mpc : HCMPC
     x : array_like
-    hc : Solution, optional
-        The HC solution at ``x`` if already known (closed-loop runs keep it).
+    hc, hc_next : Solution, optional
+        The HC solutions at ``x`` and ``x_{k+1}`` if already known (closed-loop
+        runs keep them).
     with_c2 : bool
         Also evaluate ``V_{Ntilde-n}(x_d^*(n|x_s))`` along the optimiser of
         ``V_{Ntilde-1}(x_s)`` (the C2 ratio of Section VI-A).
@@ -102,24 +125,31 @@ def decompose(mpc: HCMPC, x: np.ndarray, hc: Solution | None = None, with_c2: bo
     failures: list[str] = []
     if hc is None:
         hc = mpc.solve(x)
-    hc_next = _solve(mpc.solver, hc.states[1], "HC at x_{k+1}", failures)
-    x_s = hc.states[N - Nt + 1]
+    if hc_next is None:
+        hc_next = _solve(mpc.solver, hc.states[1], "HC at x_{k+1}", failures,
+                         _guess(hc.states[1:], hc.inputs[1:], N))
+    s = N - Nt + 1
+    x_s = hc.states[s]
     tail, short, full = mpc.tail(), mpc.uc(Nt - 1), mpc.uc(Nt)
-    tail_s = _solve(tail, x_s, "V_Ntilde^Ntilde(x_s)", failures)
-    short_s = _solve(short, x_s, "V_{Ntilde-1}(x_s)", failures)
-    uc_s = _solve(full, x_s, "V_Ntilde(x_s)", failures)
+    piece = (hc.states[s:], hc.inputs[s:])
+    tail_s = _solve(tail, x_s, "V_Ntilde^Ntilde(x_s)", failures, _guess(*piece, Nt))
+    short_s = _solve(short, x_s, "V_{Ntilde-1}(x_s)", failures, _guess(*piece, Nt - 1))
+    uc_s = _solve(full, x_s, "V_Ntilde(x_s)", failures, _guess(*piece, Nt))
     tail_p = short_p = uc_p = None
     if hc_next is not None:
-        x_p = hc_next.states[N - Nt]
-        tail_p = _solve(tail, x_p, "V_Ntilde^Ntilde(x_p)", failures)
-        short_p = _solve(short, x_p, "V_{Ntilde-1}(x_p)", failures)
-        uc_p = _solve(full, x_p, "V_Ntilde(x_p)", failures)
+        p = N - Nt
+        x_p = hc_next.states[p]
+        piece = (hc_next.states[p:], hc_next.inputs[p:])
+        tail_p = _solve(tail, x_p, "V_Ntilde^Ntilde(x_p)", failures, _guess(*piece, Nt))
+        short_p = _solve(short, x_p, "V_{Ntilde-1}(x_p)", failures, _guess(*piece, Nt - 1))
+        uc_p = _solve(full, x_p, "V_Ntilde(x_p)", failures, _guess(*piece, Nt))
     c2 = None
     if with_c2 and short_s is not None and uc_s is not None:
         c2 = np.empty(Nt)
         c2[0] = uc_s.value
         for n in range(1, Nt):
-            sol = _solve(mpc.uc(Nt - n), short_s.states[n], f"V_{Nt - n}(x_d^*({n}|x_s))", failures)
+            sol = _solve(mpc.uc(Nt - n), short_s.states[n], f"V_{Nt - n}(x_d^*({n}|x_s))", failures,
+                         _guess(short_s.states[n:], short_s.inputs[n:], Nt - n))
             c2[n] = np.nan if sol is None else sol.value
     lcss = head = None
     if with_lcss:
@@ -142,7 +172,8 @@ def lcss_tail_values(mpc: HCMPC, hc: Solution, failures: list[str]) -> np.ndarra
     N, Nt = mpc.N, mpc.Ntilde
     out = np.full(N - Nt + 1, np.nan)
     for i, n in enumerate(range(Nt, N + 1)):
-        sol = _solve(mpc.hc(n, Nt), hc.states[N - n], f"V_{n}^Ntilde", failures)
+        sol = _solve(mpc.hc(n, Nt), hc.states[N - n], f"V_{n}^Ntilde", failures,
+                     _guess(hc.states[N - n:], hc.inputs[N - n:], n))
         if sol is not None:
             out[i] = sol.value
     return out

@@ -92,8 +92,13 @@ def over_points(mpc: HCMPC, states: Iterable[np.ndarray], ratios: dict[str, Rati
     for i, x in enumerate(states):
         x = np.asarray(x, dtype=float)
         hc = None if hc_solutions is None else hc_solutions[i]
+        hc_next = None
+        if hc_solutions is not None and i + 1 < len(hc_solutions):
+            # the closed loop's solve at x_{k+1} (nominal plant: x_{k+1} = x_h^*(1|x_k))
+            if np.allclose(hc_solutions[i + 1].x0, hc.states[1], rtol=0, atol=1e-12):
+                hc_next = hc_solutions[i + 1]
         try:
-            d = decompose(mpc, x, hc=hc, with_lcss=with_lcss)
+            d = decompose(mpc, x, hc=hc, with_lcss=with_lcss, hc_next=hc_next)
         except HCMPCError as err:
             ext.failures.append(str(err))
             continue
