@@ -26,20 +26,17 @@ DEFAULT_SETTINGS = {
 }
 
 
-def _map_status(val: int) -> Status:
-    import osqp
-
-    consts = osqp.constant if hasattr(osqp, "constant") else None
-
-    def code(name: str, default: int) -> int:
-        return int(consts(name)) if consts is not None else default
-
-    if val in (code("OSQP_SOLVED", 1), code("OSQP_SOLVED_INACCURATE", 2)):
-        return Status.OPTIMAL if val == code("OSQP_SOLVED", 1) else Status.NUMERICAL_ERROR
-    if val in (code("OSQP_PRIMAL_INFEASIBLE", 3), code("OSQP_PRIMAL_INFEASIBLE_INACCURATE", 4)):
+def map_status(text: str) -> Status:
+    """Map OSQP's status text to :class:`Status` (unknown: solver error)."""
+    text = text.lower()
+    if text == "solved":
+        return Status.OPTIMAL
+    if "infeasible" in text and "dual" not in text:
         return Status.INFEASIBLE
-    if val == code("OSQP_MAX_ITER_REACHED", 7):
+    if "maximum iterations" in text or "time limit" in text:
         return Status.MAX_ITERATIONS
+    if "inaccurate" in text or "non convex" in text or "unsolved" in text:
+        return Status.NUMERICAL_ERROR
     return Status.SOLVER_ERROR
 
 
@@ -81,9 +78,12 @@ class OsqpSolver(BuiltSolver):
         if warm_start is not None and warm_start.success:
             self._solver.warm_start(x=warm_start.inputs.reshape(-1))
         start = time.perf_counter()
-        res = self._solver.solve()
+        try:
+            res = self._solver.solve(raise_error=False)
+        except TypeError:  # OSQP < 1.0 has no raise_error
+            res = self._solver.solve()
         elapsed = time.perf_counter() - start
-        status = _map_status(int(res.info.status_val))
+        status = map_status(str(res.info.status))
         iters = int(res.info.iter)
         if status is not Status.OPTIMAL:
             return self.failed(x0, status, str(res.info.status), elapsed, iters, str(res.info.status))
