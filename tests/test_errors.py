@@ -299,11 +299,10 @@ def test_console_script_error_line(tmp_path: Path) -> None:
     command = [str(script)] if script.exists() else [sys.executable, "-m", "hcmpc.cli"]
     proc = subprocess.run(
         [*command, "simulate", str(path)],
-        capture_output=True, text=True, timeout=120,
+        check=False, capture_output=True, text=True, timeout=120,
     )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
-    assert proc.stderr.strip().splitlines() == [
-        "hcmpc: error: cost.Q: must be positive definite (Assumption 1 needs l positive "
-        "definite); smallest eigenvalue is -1"
-    ]
+    expected = ("hcmpc: error: cost.Q: must be positive definite (Assumption 1 needs l positive "
+                "definite); smallest eigenvalue is -1")
+    assert proc.stderr.strip().splitlines() == [expected]

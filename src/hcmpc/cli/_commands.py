@@ -1,0 +1,139 @@
+"""``hcmpc certify``, ``hcmpc reproduce`` and ``hcmpc bench``.
+
+Each imports its implementation lazily, so that the CLI works (and reports
+clearly) in an installation where that part is missing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from hcmpc.cli._output import dumps, finalize, fmt
+from hcmpc.cli._simulate import (
+    certify_kwargs,
+    invariance_of,
+    overrides_from,
+    parse_floats,
+    require_x0,
+)
+from hcmpc.config import load_config
+from hcmpc.exceptions import ConfigError, HCMPCError
+
+
+def lazy(module: str, attr: str, feature: str) -> Callable[..., Any]:
+    """``module.attr``, or an :class:`HCMPCError` saying what is missing."""
+    try:
+        mod = importlib.import_module(module)
+    except ModuleNotFoundError as err:
+        missing = err.name or ""
+        if missing and (module == missing or module.startswith(missing + ".")):
+            raise HCMPCError(f"{feature} is not available in this installation ({module} is missing)") from err
+        raise HCMPCError(
+            f"{feature} needs the package {missing!r}, which is not installed ({err})"
+        ) from err
+    fun = getattr(mod, attr, None)
+    if not callable(fun):
+        raise HCMPCError(f"{feature} is not available in this installation ({module}.{attr} is missing)")
+    return fun
+
+
+def readable(value: Any, indent: int = 0) -> list[str]:
+    """Readable lines of a JSON-ready dict (long arrays are summarised)."""
+    pad = "  " * indent
+    lines: list[str] = []
+    if not isinstance(value, dict):
+        return [pad + fmt(value)]
+    width = max((len(str(k)) for k in value), default=0)
+    for key, item in value.items():
+        if isinstance(item, dict):
+            lines.append(f"{pad}{key}:")
+            lines += readable(item, indent + 1)
+        elif isinstance(item, list) and len(item) > 6:
+            lines.append(f"{pad}{key!s:<{width}}  [{len(item)} values]")
+        elif isinstance(item, list):
+            lines.append(f"{pad}{key!s:<{width}}  [{', '.join(fmt(v, 6) for v in item)}]")
+        else:
+            lines.append(f"{pad}{key!s:<{width}}  {fmt(item, 10)}")
+    return lines
+
+
+def certify_summary(payload: dict[str, Any]) -> str:
+    """Readable certificate report: one line per certificate, then constants and bounds."""
+    report = payload.get("report")
+    if not isinstance(report, dict) or not isinstance(report.get("certificates"), dict):
+        return "\n".join(readable(payload))
+    certs: dict[str, Any] = report["certificates"]
+    head = (f"{payload['problem']}: mode {report.get('mode')}, method {report.get('method')}, "
+            f"{report.get('n_states')} states, backend {payload['backend']}")
+    lines = [f"config  {payload['config']}", head, "certificates:"]
+    width = max((len(k) for k in certs), default=0)
+    for name, cert in certs.items():
+        if not isinstance(cert, dict):
+            lines.append(f"  {name:<{width}}  {fmt(cert)}")
+            continue
+        if cert.get("admissible"):
+            verdict = "admissible"
+        else:
+            verdict = "not admissible" + (f": {cert['reason']}" if cert.get("reason") else "")
+        extra = f"  ({cert['equation']})" if cert.get("equation") else ""
+        lines.append(f"  {name:<{width}}  {fmt(cert.get('value'), 10):<16} {verdict}{extra}")
+    rest = {k: v for k, v in report.items() if k in ("constants", "bounds") and v}
+    lines += readable(rest)
+    for note in report.get("notes") or []:
+        lines.append(f"note: {note}")
+    return "\n".join(lines)
+
+
+def cmd_certify(args: argparse.Namespace) -> int:
+    overrides = overrides_from(args)
+    overrides["certify"] = {
+        "mode": args.mode,
+        "sigma": parse_floats("--sigma", args.sigma) if args.sigma is not None else None, "delta": args.delta,
+        "holdability_c": args.holdability_c, "epsilon": args.epsilon,
+    }
+    cfg = load_config(args.config, overrides)
+    if cfg.problem is None:
+        raise ConfigError(
+            "schedule", "certificates are stated for the two-horizon HC-MPC problem ([horizon] N, "
+            "Ntilde); this config uses a K-segment [[schedule]]",
+        )
+    x0 = cfg.simulation.x0
+    if cfg.certify.mode == "a-posteriori":
+        x0 = require_x0(cfg)
+    if x0 is not None and not cfg.problem.X1.contains(x0):
+        raise ConfigError(
+            "simulation.x0",
+            f"x0 = {x0.tolist()} lies outside X1 (violation {cfg.problem.X1.violation(x0):.3g}); the "
+            "certificates assume x0 in X1 (Assumption 2); choose x0 inside X1",
+        )
+    invariance_of(cfg)
+    certify = lazy("hcmpc.certificates", "certify", "hcmpc certify")
+    mpc = cfg.controller()
+    report = certify(mpc, **certify_kwargs(cfg, x0))
+    data = report.to_dict() if hasattr(report, "to_dict") else report
+    payload = finalize({"command": "certify", "config": cfg.source, "problem": cfg.ocp.name,
+                        "N": cfg.N, "Ntilde": cfg.Ntilde, "backend": mpc.backend, "report": data})
+    print(dumps(payload) if args.json else certify_summary(payload))
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    run = lazy("hcmpc.reproduce", "run", "hcmpc reproduce")
+    out_dir = Path(args.out)
+    result = run(args.name, out_dir, args.fast)
+    if result is not None:
+        shown = finalize({"result": result})["result"]
+        print(dumps(shown) if not isinstance(shown, str) else shown)
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    run = lazy("hcmpc.bench", "run", "hcmpc bench")
+    result = run(args.name, steps=args.steps, repeat=args.repeat)
+    payload = finalize({"command": "bench", "name": args.name, "result": result})
+    print(dumps(payload) if args.json else "\n".join(readable(payload)))
+    return 0

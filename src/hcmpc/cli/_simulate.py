@@ -1,0 +1,314 @@
+"""``hcmpc simulate`` and ``hcmpc sweep``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hcmpc.checks import InvarianceCheck, check_control_invariance
+from hcmpc.cli._output import dumps, finalize, fmt, write_json
+from hcmpc.cli._schedule import ScheduleController
+from hcmpc.closed_loop import ClosedLoopResult, simulate
+from hcmpc.config import Config, load_config
+from hcmpc.controller import HCMPC
+from hcmpc.exceptions import ConfigError, HCMPCError
+
+#: where partial results go when ``--out`` is not given
+DEFAULT_PARTIAL = Path("hcmpc-results") / "simulate-partial.json"
+
+
+def parse_floats(flag: str, text: str) -> list[float]:
+    """``"a,b,c"`` -> floats (the config layer then checks sizes and finiteness)."""
+    values = []
+    for i, part in enumerate(text.split(",")):
+        try:
+            values.append(float(part))
+        except ValueError as err:
+            raise ConfigError(
+                f"{flag}[{i}]", f"expected a comma-separated list of numbers, got {part.strip()!r} "
+                f"in {text!r}",
+            ) from err
+    return values
+
+
+def overrides_from(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
+    """Command-line values that replace the file's."""
+    x0 = getattr(args, "x0", None)
+    return {
+        "horizon": {"N": getattr(args, "N", None), "Ntilde": getattr(args, "Ntilde", None)},
+        "simulation": {"x0": parse_floats("--x0", x0) if x0 is not None else None,
+                       "steps": getattr(args, "steps", None)},
+        "solver": {"backend": getattr(args, "backend", None)},
+    }
+
+
+def warn(message: str) -> None:
+    print(f"hcmpc: warning: {' '.join(message.split())}", file=sys.stderr)
+
+
+def invariance_of(cfg: Config) -> InvarianceCheck:
+    """Assumption 2 check; prints a warning line when X1 is shown not to be invariant."""
+    if cfg.problem is not None:
+        check = check_control_invariance(cfg.problem)
+    else:
+        check = check_control_invariance(cfg.ocp)
+    if check.invariant is False:
+        warn(f"X1 is not control invariant for U (Assumption 2): {check.reason}")
+    return check
+
+
+def build_controller(cfg: Config) -> HCMPC | ScheduleController:
+    if cfg.problem is not None:
+        return cfg.controller()
+    return ScheduleController(cfg.ocp, cfg.solver.backend, cfg.solver.options or None)
+
+
+def require_x0(cfg: Config) -> np.ndarray:
+    if cfg.simulation.x0 is None:
+        raise ConfigError(
+            "simulation.x0", "missing initial state: give [simulation] x0 = [...] or --x0 a,b,..."
+        )
+    return cfg.simulation.x0
+
+
+def result_payload(cfg: Config, res: ClosedLoopResult, backend: str, steps_requested: int,
+                   invariance: InvarianceCheck | None) -> dict[str, Any]:
+    """The JSON object of one closed loop (also the partial data of a failed one)."""
+    reasons: dict[str, str] = {}
+    value_initial: float | None = res.value_initial if res.values.size else None
+    if value_initial is None:
+        reasons["value_initial"] = (
+            f"not computed: the solve at x0 failed ({res.status})"
+        )
+    payload: dict[str, Any] = {
+        "command": "simulate",
+        "config": cfg.source,
+        "problem": cfg.ocp.name,
+        "model_kind": cfg.model_kind,
+        "N": cfg.N,
+        "Ntilde": cfg.Ntilde,
+        "backend": backend,
+        "status": res.status,
+        "success": res.success,
+        "message": res.message,
+        "x0": res.states[0],
+        "steps": res.steps,
+        "steps_requested": steps_requested,
+        "value_initial": value_initial,
+        "closed_loop_cost": res.closed_loop_cost,
+        "converged_step": res.converged_step,
+        "truncated": res.truncated,
+        "residual_norm": res.residual_norm,
+        "tol": res.tol,
+        "solve_time_ms": res.solve_time_stats(),
+        "constraint_violation_max": res.constraint_violation_max,
+        "failed_step": res.failed_step,
+        "failed_state": res.failed_state,
+        "states": res.states,
+        "inputs": res.inputs,
+        "stage_costs": res.stage_costs,
+        "values": res.values,
+        "iterations": res.iterations,
+        "constraint_violation": res.constraint_violation,
+        "invariance": invariance.to_dict() if invariance is not None else None,
+    }
+    if cfg.Ntilde is None:
+        reasons["Ntilde"] = "not defined: the config uses a K-segment [[schedule]]"
+    return finalize(payload, reasons)
+
+
+def summary(payload: dict[str, Any]) -> str:
+    """Readable summary of :func:`result_payload`."""
+    N, Nt = payload["N"], payload["Ntilde"]
+    value_label = f"V_{N}^{Nt}(x0)" if Nt is not None else f"V_{N}(x0)"
+    t = payload["solve_time_ms"]
+    if payload["converged_step"] is not None:
+        conv = f"converged: ||x_k|| <= {payload['tol']:g} from step {payload['converged_step']}"
+    else:
+        conv = f"truncated: ||x_K|| = {fmt(payload['residual_norm'], 4)} > {payload['tol']:g}"
+    status = payload["status"]
+    if payload["success"]:
+        status += f" after {payload['steps']} steps"
+    else:
+        status += f" at step {payload['failed_step']} (after {payload['steps']} steps)"
+    lines = [
+        f"config                  {payload['config']}",
+        f"problem                 {payload['problem']}   backend {payload['backend']}",
+        f"x0                      {payload['x0']}",
+        f"status                  {status}",
+        f"{value_label:<24}{fmt(payload['value_initial'], 13)}",
+        f"closed-loop cost J      {fmt(payload['closed_loop_cost'], 13)}   ({conv})",
+        f"solve time [ms]         mean {t['mean']:.4g}, median {t['median']:.4g}, max {t['max']:.4g}",
+        f"max X1 violation        {fmt(payload['constraint_violation_max'], 4)}",
+    ]
+    if payload["message"]:
+        lines.append(f"message                 {payload['message']}")
+    return "\n".join(lines)
+
+
+def run_closed_loop(cfg: Config, controller: HCMPC | ScheduleController) -> ClosedLoopResult:
+    x0 = require_x0(cfg)
+    sim = cfg.simulation
+    return simulate(controller, x0, sim.steps, tol=sim.tol, warm_start=sim.warm_start)  # type: ignore[arg-type]
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    cfg = load_config(args.config, overrides_from(args))
+    require_x0(cfg)
+    invariance = invariance_of(cfg)
+    controller = build_controller(cfg)
+    res = run_closed_loop(cfg, controller)
+    payload = result_payload(cfg, res, controller.backend, cfg.simulation.steps, invariance)
+    out = Path(args.out) if args.out else None
+    if not res.success and out is None:
+        out = DEFAULT_PARTIAL
+    if out is not None:
+        write_json(out, payload)
+    print(dumps(payload) if args.json else summary(payload))
+    if not res.success:
+        print(
+            f"hcmpc: error: closed loop stopped: {' '.join(res.message.split())}; partial data "
+            f"({res.steps} completed steps) written to {out}",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+# -- sweep --------------------------------------------------------------------
+def _certify_function() -> Any:
+    """``hcmpc.certificates.certify`` if that module is installed, else None.
+
+    Only the module's own absence counts as "not installed"; an import error
+    inside it propagates.
+    """
+    try:
+        module = importlib.import_module("hcmpc.certificates")
+    except ModuleNotFoundError as err:
+        if err.name == "hcmpc.certificates":
+            return None
+        raise
+    fun = getattr(module, "certify", None)
+    return fun if callable(fun) else None
+
+
+def certify_kwargs(cfg: Config, x0: np.ndarray | None) -> dict[str, Any]:
+    c = cfg.certify
+    return {
+        "mode": c.mode,
+        "x0": x0,
+        "sigmas": list(c.sigma) if c.sigma is not None else None,
+        "delta_method": c.delta,
+        "holdability_c": c.holdability_c,
+        "epsilon": c.epsilon,
+        "threshold": c.threshold,
+        "steps": c.steps or cfg.simulation.steps,
+    }
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    overrides = overrides_from(args)
+    overrides["horizon"] = {}
+    cfg = load_config(args.config, overrides)
+    if cfg.problem is None:
+        raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment [[schedule]]")
+    x0 = require_x0(cfg)
+    invariance = invariance_of(cfg)
+    certify = None if args.no_certify else _certify_function()
+    if args.no_certify:
+        certificates = "skipped (--no-certify)"
+    elif certify is None:
+        certificates = "not computed: hcmpc.certificates.certify is not installed"
+    else:
+        certificates = "computed"
+    base = cfg.controller()
+    rows: list[dict[str, Any]] = []
+    for N in args.N:
+        for Nt in args.Ntilde:
+            row: dict[str, Any] = {"N": N, "Ntilde": Nt}
+            if N < 2 or not 2 <= Nt <= N:
+                row.update(status="skipped", message=f"needs N >= 2 and 2 <= Ntilde <= N, got ({N}, {Nt})")
+                rows.append(finalize(row))
+                continue
+            mpc = base.with_horizons(N, Nt)
+            res = simulate(mpc, x0, cfg.simulation.steps, tol=cfg.simulation.tol,
+                           warm_start=cfg.simulation.warm_start)
+            reasons: dict[str, str] = {}
+            value = res.value_initial if res.values.size else None
+            if value is None:
+                reasons["value_initial"] = f"not computed: the solve at x0 failed ({res.status})"
+            row.update(
+                status=res.status,
+                message=res.message,
+                value_initial=value,
+                closed_loop_cost=res.closed_loop_cost,
+                steps=res.steps,
+                converged_step=res.converged_step,
+                truncated=res.truncated,
+                solve_time_ms=res.solve_time_stats(),
+                constraint_violation_max=res.constraint_violation_max,
+            )
+            if certify is not None:
+                try:
+                    report = certify(mpc, **certify_kwargs(cfg, x0))
+                    row["certificate"] = report.to_dict()
+                except HCMPCError as err:
+                    row["certificate"] = None
+                    reasons["certificate"] = f"certification failed: {' '.join(str(err).split())}"
+            rows.append(finalize(row, reasons))
+    failed = [r for r in rows if r["status"] not in ("completed", "skipped")]
+    payload = {"command": "sweep", "config": cfg.source, "backend": base.backend,
+               "x0": x0, "certificates": certificates, "invariance": invariance.to_dict(),
+               "rows": rows}
+    payload = finalize(payload)
+    if args.out:
+        write_json(args.out, payload)
+    if args.json:
+        print(dumps(rows))
+    else:
+        print(sweep_table(rows, certify is not None))
+        print(f"certificates: {certificates}")
+    if failed:
+        print(f"hcmpc: error: {len(failed)} of {len(rows)} closed loops did not complete "
+              f"(first: N = {failed[0]['N']}, Ntilde = {failed[0]['Ntilde']}: "
+              f"{' '.join(str(failed[0]['message']).split())})", file=sys.stderr)
+        return 1
+    return 0
+
+
+#: certificate values shown as sweep table columns when the report has them
+SWEEP_CERTIFICATES = ("alpha_implicit", "omega_implicit", "alpha_theorem1", "omega_theorem2")
+
+
+def _certificate_value(row: dict[str, Any], name: str) -> Any:
+    cert = row.get("certificate")
+    if not isinstance(cert, dict):
+        return None
+    inner = cert.get("certificates", cert)
+    item = inner.get(name) if isinstance(inner, dict) else None
+    return item.get("value") if isinstance(item, dict) else item
+
+
+def sweep_table(rows: list[dict[str, Any]], with_certificates: bool) -> str:
+    head = ["N", "Ntilde", "status", "V(x0)", "J", "steps", "mean ms"]
+    cert_cols: list[str] = []
+    if with_certificates:
+        cert_cols = [c for c in SWEEP_CERTIFICATES
+                     if any(_certificate_value(r, c) is not None for r in rows)]
+        head += cert_cols
+    lines = []
+    for r in rows:
+        cells = [str(r["N"]), str(r["Ntilde"]), r["status"], fmt(r.get("value_initial"), 10),
+                 fmt(r.get("closed_loop_cost"), 10), fmt(r.get("steps")),
+                 fmt((r.get("solve_time_ms") or {}).get("mean"), 4)]
+        cells += [fmt(_certificate_value(r, c), 6) for c in cert_cols]
+        lines.append(cells)
+    widths = [max([len(h), *(len(c[i]) for c in lines)]) for i, h in enumerate(head)]
+    out = ["  ".join(h.rjust(w) for h, w in zip(head, widths))]
+    out += ["  ".join(c.rjust(w) for c, w in zip(cells, widths)) for cells in lines]
+    return "\n".join(out)

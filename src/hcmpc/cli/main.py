@@ -1,0 +1,164 @@
+"""Entry point of the ``hcmpc`` command.
+
+Exit codes: 0 success; 1 a closed loop or solve failed at run time
+(infeasible state, solver failure; partial data is written); 2 invalid
+configuration or usage (one ``hcmpc: error: ...`` line on stderr, the
+traceback only with ``--debug``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+import traceback
+from collections.abc import Sequence
+
+from hcmpc import __version__
+from hcmpc.cli._commands import cmd_bench, cmd_certify, cmd_reproduce
+from hcmpc.cli._simulate import cmd_simulate, cmd_sweep
+from hcmpc.config.settings import CERTIFY_MODES, DELTA_METHODS
+from hcmpc.exceptions import HCMPCError, InfeasibleError, SolverError
+
+EXAMPLE_NAMES = ("scalar", "double-integrator", "quadrotor")
+_LOG_HANDLER: logging.Handler | None = None
+
+
+def _int_list(text: str) -> list[int]:
+    try:
+        values = [int(part) for part in text.split(",")]
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(
+            f"expected a comma-separated list of integers, got {text!r}"
+        ) from err
+    return values
+
+
+def _add_common(p: argparse.ArgumentParser, horizons: bool = True) -> None:
+    p.add_argument("config", help="a TOML file or the name of a built-in config (e.g. 'scalar')")
+    if horizons:
+        p.add_argument("--N", type=int, default=None, help="prediction horizon N (overrides the file)")
+        p.add_argument("--Ntilde", type=int, default=None,
+                       help="Ntilde: X1 holds on x_1..x_{N-Ntilde+1} (overrides the file)")
+    p.add_argument("--x0", default=None, metavar="a,b,...", help="initial state (overrides the file)")
+
+
+def _debug_flag(p: argparse.ArgumentParser, top: bool) -> None:
+    p.add_argument("--debug", action="store_true", default=False if top else argparse.SUPPRESS,
+                   help="show the traceback of errors")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``hcmpc`` with all subcommands."""
+    parser = argparse.ArgumentParser(
+        prog="hcmpc", description="Heterogeneously constrained MPC: simulate, certify, reproduce.",
+    )
+    parser.add_argument("--version", action="version", version=f"hcmpc {__version__}")
+    _debug_flag(parser, top=True)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("simulate", help="run the closed loop of a configuration")
+    _add_common(p)
+    p.add_argument("--steps", type=int, default=None, help="closed-loop steps (overrides the file)")
+    p.add_argument("--backend", default=None, help="solver backend (daqp, osqp, ipopt)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", default=None, metavar="FILE", help="also write the JSON object to FILE")
+    _debug_flag(p, top=False)
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("certify", help="closed-loop performance certificates (Theorems 1 and 2)")
+    _add_common(p)
+    p.add_argument("--mode", choices=CERTIFY_MODES, default=None)
+    p.add_argument("--sigma", default=None, metavar="s1,s2,s3,s4",
+                   help="decay rates, each in (0, 1)")
+    p.add_argument("--delta", choices=DELTA_METHODS, default=None,
+                   help="delta of eq:VtildeVdiff1: direct evaluation or the holdability bound")
+    p.add_argument("--holdability-c", dest="holdability_c", type=float, default=None, metavar="C")
+    p.add_argument("--epsilon", type=float, default=None, metavar="E")
+    p.add_argument("--backend", default=None, help="solver backend (daqp, osqp, ipopt)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    _debug_flag(p, top=False)
+    p.set_defaults(func=cmd_certify)
+
+    p = sub.add_parser("reproduce", help="reproduce the paper's figures and tables")
+    p.add_argument("name", choices=(*EXAMPLE_NAMES, "all"))
+    p.add_argument("--out", default="hcmpc-results", metavar="DIR", help="output directory")
+    p.add_argument("--fast", action="store_true", help="fewer states and steps (for CI)")
+    _debug_flag(p, top=False)
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("bench", help="time the solvers on an example")
+    p.add_argument("name", choices=("quadrotor", "double-integrator", "scalar"))
+    p.add_argument("--steps", type=int, default=None)
+    p.add_argument("--repeat", type=int, default=1)
+    p.add_argument("--json", action="store_true")
+    _debug_flag(p, top=False)
+    p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("sweep", help="simulate (and certify) over a grid of (N, Ntilde)")
+    p.add_argument("config", help="a TOML file or the name of a built-in config")
+    p.add_argument("--N", type=_int_list, required=True, metavar="N1,N2,...")
+    p.add_argument("--Ntilde", type=_int_list, required=True, metavar="NT1,NT2,...")
+    p.add_argument("--x0", default=None, metavar="a,b,...")
+    p.add_argument("--steps", type=int, default=None)
+    p.add_argument("--backend", default=None)
+    p.add_argument("--no-certify", dest="no_certify", action="store_true",
+                   help="skip certificates even when hcmpc.certificates is installed")
+    p.add_argument("--json", action="store_true", help="print a JSON list, one object per pair")
+    p.add_argument("--out", default=None, metavar="FILE", help="also write the JSON to FILE")
+    _debug_flag(p, top=False)
+    p.set_defaults(func=cmd_sweep)
+    return parser
+
+
+def _setup_logging(debug: bool) -> None:
+    """Library warnings are reported by the CLI itself; ``--debug`` shows all logging."""
+    global _LOG_HANDLER
+    logger = logging.getLogger("hcmpc")
+    if debug:
+        if _LOG_HANDLER is None:
+            _LOG_HANDLER = logging.StreamHandler(sys.stderr)
+            _LOG_HANDLER.setFormatter(logging.Formatter("hcmpc: %(levelname)s: %(name)s: %(message)s"))
+            logger.addHandler(_LOG_HANDLER)
+        logger.setLevel(logging.DEBUG)
+    else:
+        logger.setLevel(logging.ERROR)
+
+
+def _one_line(err: BaseException) -> str:
+    return " ".join(str(err).split()) or type(err).__name__
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``hcmpc``; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "func", None) is None:
+        parser.print_help(sys.stderr)
+        return 2
+    debug = bool(getattr(args, "debug", False))
+    _setup_logging(debug)
+    try:
+        return int(args.func(args))
+    except (InfeasibleError, SolverError) as err:
+        if debug:
+            traceback.print_exc()
+        print(f"hcmpc: error: {_one_line(err)}", file=sys.stderr)
+        return 1
+    except HCMPCError as err:
+        if debug:
+            traceback.print_exc()
+        print(f"hcmpc: error: {_one_line(err)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hcmpc: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # output piped into e.g. `head`: stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,331 @@
+"""Top level of the configuration: files, built-in configs, overrides, assembly."""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hcmpc.config._fields import Table, as_string, describe, did_you_mean, join
+from hcmpc.config._models import options_table, parse_cost, parse_inputs, parse_model
+from hcmpc.config._sets import DOMAIN, SetBuilder
+from hcmpc.config.settings import (
+    CERTIFY_MODES,
+    DELTA_METHODS,
+    CertifySettings,
+    SimulationSettings,
+    SolverSettings,
+)
+from hcmpc.controller import HCMPC
+from hcmpc.exceptions import BackendUnavailableError, ConfigError
+from hcmpc.problem import HCMPCProblem, OptimalControlProblem
+from hcmpc.sets import ConstraintSchedule, Segment
+from hcmpc.sets.schedule import check_hc_horizons
+from hcmpc.solvers import backend_names, get_backend
+
+TOP_LEVEL_KEYS = (
+    "description", "model", "cost", "inputs", "sets", "horizon", "schedule", "simulation",
+    "solver", "certify",
+)
+
+
+@dataclass(frozen=True, eq=False)
+class Config:
+    """A validated configuration.
+
+    Attributes
+    ----------
+    problem : HCMPCProblem or None
+        The HC-MPC family (``None`` for a K-segment ``[[schedule]]`` config).
+    ocp : OptimalControlProblem
+        The problem solved at every closed-loop step: ``problem.hc()`` or the
+        ``[[schedule]]`` problem.
+    model_kind : str
+        ``[model] kind``.
+    simulation, solver, certify : settings dataclasses
+    source : str
+        Where the configuration came from (a path or ``"<dict>"``).
+    description : str
+    """
+
+    problem: HCMPCProblem | None
+    ocp: OptimalControlProblem
+    model_kind: str
+    simulation: SimulationSettings
+    solver: SolverSettings
+    certify: CertifySettings
+    source: str = "<dict>"
+    description: str = ""
+
+    @property
+    def is_hc(self) -> bool:
+        """Whether this is the two-horizon HC-MPC problem eq:VN_Ntilde."""
+        return self.problem is not None
+
+    @property
+    def N(self) -> int:
+        return self.ocp.N
+
+    @property
+    def Ntilde(self) -> int | None:
+        return self.problem.Ntilde if self.problem is not None else None
+
+    def controller(self, backend: str | None = None) -> HCMPC:
+        """Build the :class:`~hcmpc.controller.HCMPC` controller (HC configs only)."""
+        if self.problem is None:
+            raise ConfigError(
+                "schedule", "an HCMPC controller needs the two-horizon form ([horizon] N, Ntilde); "
+                "this config uses a K-segment [[schedule]]",
+            )
+        return HCMPC(
+            self.problem,
+            backend=backend or self.solver.backend,
+            options=self.solver.options or None,
+            aux_backend=self.solver.aux_backend,
+        )
+
+
+# -- files --------------------------------------------------------------------
+def builtin_configs() -> dict[str, Path]:
+    """Built-in example configs shipped with the package, by name."""
+    folder = resources.files("hcmpc.examples").joinpath("configs")
+    out: dict[str, Path] = {}
+    if folder.is_dir():
+        for item in folder.iterdir():
+            if item.name.endswith(".toml"):
+                out[item.name[: -len(".toml")]] = Path(str(item))
+    return dict(sorted(out.items()))
+
+
+def resolve_config_path(spec: str | Path) -> Path:
+    """A path to an existing file, or the built-in config called ``spec``.
+
+    ``"double-integrator"`` and ``"double_integrator"`` name the same built-in.
+    """
+    path = Path(spec)
+    if path.exists():
+        return path
+    builtins = builtin_configs()
+    key = str(spec)
+    key = key.removesuffix(".toml")
+    key = key.replace("-", "_")
+    if key in builtins:
+        return builtins[key]
+    shown = [n.replace("_", "-") for n in builtins]
+    raise ConfigError(
+        "config",
+        f"no file {str(spec)!r} and no built-in config of that name"
+        f"{did_you_mean(str(spec).replace('_', '-'), shown)}; built-in configs: {', '.join(shown)}",
+    )
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Parse a TOML file; every failure is a :class:`ConfigError` naming the file."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as err:
+        raise ConfigError("config", f"cannot read {str(path)!r}: {err.strerror or err}") from err
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ConfigError("config", f"{path} is not UTF-8 text ({err.reason} at byte {err.start})") from err
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError("config", f"{path}: malformed TOML: {err}") from err
+
+
+def apply_overrides(data: Mapping[str, Any],
+                    overrides: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    """A copy of the raw configuration with values written into its tables.
+
+    ``overrides`` maps a table name to ``{key: value}``; ``None`` values are
+    skipped. The values are validated like the file's own (the command-line
+    flag ``--N 7`` becomes ``{"horizon": {"N": 7}}`` and is reported as
+    ``horizon.N`` when invalid).
+    """
+    out = copy.deepcopy(dict(data))
+    for section, values in overrides.items():
+        for key, value in values.items():
+            if value is None:
+                continue
+            table = out.setdefault(section, {})
+            if isinstance(table, dict):
+                table[key] = value
+    return out
+
+
+def load_config(spec: str | Path,
+                overrides: Mapping[str, Mapping[str, Any]] | None = None) -> Config:
+    """Read, validate and build a configuration file (or built-in config name).
+
+    Parameters
+    ----------
+    spec : str or Path
+        A TOML file, or the name of a built-in config (``"scalar"``).
+    overrides : mapping, optional
+        Table -> ``{key: value}`` replacing the file's values (see
+        :func:`apply_overrides`), e.g. ``{"horizon": {"N": 7}}``.
+    """
+    path = resolve_config_path(spec)
+    data = read_toml(path)
+    if overrides:
+        data = apply_overrides(data, overrides)
+    return parse_config(data, source=str(path), base_dir=path.resolve().parent)
+
+
+# -- assembly -----------------------------------------------------------------
+def parse_config(data: Mapping[str, Any], *, source: str = "<dict>",
+                 base_dir: Path | None = None) -> Config:
+    """Validate a configuration given as nested dicts (the parsed TOML).
+
+    Raises
+    ------
+    ConfigError
+        For every invalid entry, naming its dotted field.
+    """
+    root = Table(data, "", TOP_LEVEL_KEYS)
+    description = root.string("description", default="")
+    model_t = root.table("model", required=True)
+    assert model_t is not None
+    part = parse_model(model_t, base_dir)
+    nx, nu = part.dynamics.nx, part.dynamics.nu
+    base = part.base
+    cost = parse_cost(root.table("cost"), nx, nu, base.cost if base else None, base_dir)
+    inputs = parse_inputs(root.table("inputs"), nu, base.inputs if base else None)
+    predefined = {"X1": base.X1, "X2": base.X2} if base is not None else {}
+    builder = SetBuilder(root.table("sets"), nx, predefined, base_dir)
+
+    problem: HCMPCProblem | None = None
+    if "schedule" in root:
+        if "horizon" in root:
+            raise ConfigError(
+                "horizon",
+                "a config with [[schedule]] takes its horizon from the segment lengths; remove "
+                "[horizon] (and do not pass --N/--Ntilde)",
+            )
+        schedule = parse_schedule(root.raw("schedule"), builder)
+        ocp = OptimalControlProblem(part.dynamics, cost, inputs, schedule)
+    else:
+        horizon = root.table("horizon", ("N", "Ntilde")) or Table({}, "horizon")
+        N = horizon.integer("N", **({"default": base.N} if base else {}))
+        Ntilde = horizon.integer("Ntilde", **({"default": base.Ntilde} if base else {}))
+        check_hc_horizons(N, Ntilde)
+        if not builder.defines("X1"):
+            raise ConfigError("sets.X1", "missing required set [sets.X1] (the near-term set)")
+        X1 = builder.named("X1", "sets.X1")
+        if X1 is None:
+            raise ConfigError("sets.X1", f"X1 must be a constraint, not {DOMAIN!r}")
+        X2 = builder.named("X2", "sets.X2") if builder.defines("X2") else None
+        problem = HCMPCProblem(part.dynamics, cost, inputs, X1, X2, N, Ntilde)
+        ocp = problem.hc()
+    for name in builder.names():  # report errors in sets nothing refers to, too
+        builder.named(name, join("sets", name))
+
+    return Config(
+        problem=problem,
+        ocp=ocp,
+        model_kind=part.kind,
+        simulation=parse_simulation(root.table("simulation"), nx, part.x0),
+        solver=parse_solver(root.table("solver")),
+        certify=parse_certify(root.table("certify")),
+        source=source,
+        description=description,
+    )
+
+
+def parse_schedule(raw: Any, builder: SetBuilder) -> ConstraintSchedule:
+    """``[[schedule]]``: segments ``set = NAME, length = L`` covering ``x_1 .. x_N`` in order."""
+    if not isinstance(raw, list) or not raw:
+        raise ConfigError(
+            "schedule", "expected a non-empty array of tables ([[schedule]] set = ..., length = ...), "
+            f"got {describe(raw)}",
+        )
+    segments = []
+    for i, item in enumerate(raw):
+        t = Table(item, join("schedule", i), ("set", "length", "label"))
+        length = t.integer("length", minimum=1)
+        set_value = t.raw("set")
+        constraint = builder.build(set_value, t.field("set"))
+        default_label = set_value if isinstance(set_value, str) else f"segment{i}"
+        label = t.string("label", default=default_label)
+        segments.append(Segment(constraint, length, label))
+    name = "MCH(" + ", ".join(f"{s.label}:{s.length}" for s in segments) + ")"
+    return ConstraintSchedule(tuple(segments), name=name)
+
+
+def parse_simulation(t: Table | None, nx: int, default_x0: np.ndarray | None) -> SimulationSettings:
+    if t is None:
+        return SimulationSettings(x0=default_x0)
+    t.check_keys(("x0", "steps", "tol", "warm_start"))
+    x0 = t.vector("x0", default=default_x0, size=nx, what=f" (one per state, nx = {nx})")
+    return SimulationSettings(
+        x0=x0,
+        steps=t.integer("steps", default=200, minimum=1),
+        tol=t.number("tol", default=1e-6, gt=0.0),
+        warm_start=t.boolean("warm_start", default=True),
+    )
+
+
+def _backend_hint(name: str) -> str:
+    """How to install backend ``name`` (and whether it is missing now)."""
+    try:
+        return get_backend(name).install_hint or "installed"
+    except BackendUnavailableError as err:
+        text = str(err)
+        marker = "install it with: "
+        return "not installed: " + (text.split(marker, 1)[1] if marker in text else text)
+
+
+def check_backend(field: str, name: Any) -> str:
+    """A registered backend name; otherwise list the available ones and what they need."""
+    name = as_string(field, name)
+    known = backend_names()
+    if name not in known:
+        hints = ", ".join(f"{b} ({_backend_hint(b)})" for b in known)
+        raise ConfigError(
+            field,
+            f"unknown backend {name!r}{did_you_mean(name, known)}; available backends: {hints}",
+        )
+    return name
+
+
+def parse_solver(t: Table | None) -> SolverSettings:
+    if t is None:
+        return SolverSettings()
+    t.check_keys(("backend", "aux_backend", "options"))
+    backend = check_backend(t.field("backend"), t.raw("backend")) if "backend" in t else None
+    aux = check_backend(t.field("aux_backend"), t.raw("aux_backend")) if "aux_backend" in t else None
+    return SolverSettings(backend, aux, options_table(t.table("options")))
+
+
+def parse_certify(t: Table | None) -> CertifySettings:
+    if t is None:
+        return CertifySettings()
+    t.check_keys(("mode", "sigma", "delta", "holdability_c", "epsilon", "threshold", "steps"))
+    sigma = None
+    if "sigma" in t:
+        raw = t.raw("sigma")
+        values = t.vector("sigma", size=4, what=" (sigma1, sigma2, sigma3, sigma4)")
+        for i, s in enumerate(values):
+            if not 0.0 < s < 1.0:
+                raise ConfigError(
+                    join(t.field("sigma"), i), f"decay rates must lie in (0, 1), got {raw[i]!r}"
+                )
+        sigma = (float(values[0]), float(values[1]), float(values[2]), float(values[3]))
+    return CertifySettings(
+        mode=t.string("mode", default="a-priori", choices=CERTIFY_MODES),
+        sigma=sigma,
+        delta=t.string("delta", default="direct", choices=DELTA_METHODS),
+        holdability_c=t.number("holdability_c", default=None, ge=1.0),
+        epsilon=t.number("epsilon", default=None, gt=0.0),
+        threshold=t.number("threshold", default=1e-5, gt=0.0),
+        steps=t.integer("steps", default=None, minimum=1),
+    )

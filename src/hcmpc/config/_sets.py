@@ -1,0 +1,237 @@
+"""``[sets.NAME]`` tables -> constraint objects of :mod:`hcmpc.sets`.
+
+A set is a table whose ``kind`` is one of :data:`SET_KINDS` (inferred from
+its keys when omitted: ``lower``/``upper`` -> box, ``H``/``h`` -> polytope,
+``parts`` -> intersection), or a string naming another set of ``[sets]``
+(``X2 = "velocity"``) or ``"domain"`` (no constraint). Every set is built once
+per name, so two references give the same object.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hcmpc.config._fields import Table, describe, did_you_mean, join
+from hcmpc.config._imports import import_callable
+from hcmpc.exceptions import ConfigError
+from hcmpc.sets import (
+    Box,
+    CBFConstraint,
+    Constraint,
+    Intersection,
+    KeepOutBall,
+    NonlinearConstraint,
+    NormBound,
+    Polytope,
+)
+
+#: the name that means "no constraint" (the domain D of the a posteriori examples)
+DOMAIN = "domain"
+
+#: kind -> keys allowed next to ``kind``
+SET_KINDS: dict[str, tuple[str, ...]] = {
+    "box": ("lower", "upper"),
+    "polytope": ("H", "h"),
+    "intersection": ("parts",),
+    "cbf": ("gamma", "a", "b", "h"),
+    "keep-out": ("C", "center", "radius", "margin"),
+    "norm-bound": ("C", "radius"),
+    "nonlinear": ("g",),
+    DOMAIN: (),
+}
+
+_ALL_SET_KEYS = sorted({"kind", *(k for keys in SET_KINDS.values() for k in keys)})
+
+
+def _infer_kind(table: Table) -> str:
+    has_box = "lower" in table or "upper" in table
+    has_poly = "H" in table or "h" in table
+    if has_box and has_poly:
+        raise ConfigError(
+            table.path, "give either lower/upper (a box) or H/h (a polytope), not both; to "
+            "intersect them use parts = [...]",
+        )
+    if has_box:
+        return "box"
+    if has_poly:
+        return "polytope"
+    if "parts" in table:
+        return "intersection"
+    table.check_keys(_ALL_SET_KEYS)
+    raise ConfigError(
+        table.path,
+        "cannot tell which set this is: give kind = one of "
+        f"{', '.join(repr(k) for k in SET_KINDS)}, or lower/upper (box), H/h (polytope), "
+        "parts (intersection)",
+    )
+
+
+def polytope_checked(H: np.ndarray, h: np.ndarray, path: str) -> Polytope:
+    """A :class:`Polytope` that is rejected when empty (one LP)."""
+    poly = Polytope(H, h, name=path)
+    if poly.is_empty():
+        raise ConfigError(path, "the polytope {x : H x <= h} is empty; no state satisfies all rows")
+    return poly
+
+
+class SetBuilder:
+    """Builds the sets of one configuration, resolving names and references.
+
+    Parameters
+    ----------
+    sets : Table or None
+        The ``[sets]`` table.
+    nx : int
+        State dimension every set must have.
+    predefined : mapping
+        Sets supplied by a built-in model (``X1``, ``X2``), used when ``[sets]``
+        does not define that name.
+    base_dir : Path, optional
+        Directory searched first for ``"module:function"`` references.
+    """
+
+    def __init__(self, sets: Table | None, nx: int,
+                 predefined: Mapping[str, Constraint | None] | None = None,
+                 base_dir: Path | None = None) -> None:
+        self.sets = sets
+        self.nx = nx
+        self.predefined = dict(predefined or {})
+        self.base_dir = base_dir
+        self._built: dict[str, Constraint | None] = {}
+        self._active: list[str] = []
+        if sets is not None and DOMAIN in sets:
+            raise ConfigError(join(sets.path, DOMAIN), f"{DOMAIN!r} is reserved (it means no constraint)")
+
+    def defines(self, name: str) -> bool:
+        return (self.sets is not None and name in self.sets) or name in self.predefined
+
+    def names(self) -> list[str]:
+        own = list(self.sets.data) if self.sets is not None else []
+        return sorted({*own, *self.predefined})
+
+    def named(self, name: str, field: str) -> Constraint | None:
+        """The set called ``name`` (``"domain"``: ``None``)."""
+        if name == DOMAIN:
+            return None
+        if name in self._built:
+            return self._built[name]
+        if self.sets is not None and name in self.sets:
+            if name in self._active:
+                chain = " -> ".join([*self._active[self._active.index(name):], name])
+                raise ConfigError(field, f"sets refer to each other in a cycle: {chain}")
+            self._active.append(name)
+            try:
+                built = self.build(self.sets.data[name], join("sets", name))
+            finally:
+                self._active.pop()
+        elif name in self.predefined:
+            built = self.predefined[name]
+        else:
+            known = self.names()
+            raise ConfigError(
+                field,
+                f"no set named {name!r}{did_you_mean(name, [*known, DOMAIN])}; defined sets: "
+                f"{', '.join(known) if known else 'none'} (or {DOMAIN!r} for no constraint)",
+            )
+        self._built[name] = built
+        return built
+
+    def build(self, value: Any, path: str) -> Constraint | None:
+        """Build one set description found at ``path``."""
+        if isinstance(value, str):
+            return self.named(value, path)
+        table = Table(value, path)
+        if "kind" in table:
+            kind = table.string("kind", choices=list(SET_KINDS))
+        else:
+            kind = _infer_kind(table)
+        table.check_keys(("kind", *SET_KINDS[kind]))
+        method = getattr(self, "_" + kind.replace("-", "_"))
+        return method(table)
+
+    # -- one builder per kind -------------------------------------------------
+    def _domain(self, table: Table) -> None:
+        return None
+
+    def _box(self, t: Table) -> Box:
+        what = f" (one bound per state, nx = {self.nx}; use inf/-inf for no bound)"
+        lower = t.vector("lower", size=self.nx, allow_inf=True, what=what)
+        upper = t.vector("upper", size=self.nx, allow_inf=True, what=what)
+        return Box(lower, upper, name=t.path)
+
+    def _polytope(self, t: Table) -> Polytope:
+        H = t.matrix("H", cols=self.nx, what=f" (one column per state, nx = {self.nx})")
+        h = t.vector("h", size=H.shape[0], what=" (one per row of H)")
+        return polytope_checked(H, h, t.path)
+
+    def _intersection(self, t: Table) -> Intersection:
+        parts_raw = t.raw("parts")
+        if not isinstance(parts_raw, list) or not parts_raw:
+            raise ConfigError(
+                t.field("parts"),
+                "expected a non-empty array of set names or set tables, got "
+                f"{describe(parts_raw)}",
+            )
+        parts: list[Constraint] = []
+        for i, item in enumerate(parts_raw):
+            part_path = join(t.field("parts"), i)
+            part = self.build(item, part_path)
+            if part is None:
+                raise ConfigError(part_path, f"{DOMAIN!r} cannot be part of an intersection")
+            parts.append(part)
+        return Intersection(tuple(parts), name=t.path)
+
+    def _cbf(self, t: Table) -> CBFConstraint:
+        gamma = t.number("gamma", gt=0.0, le=1.0)
+        if "h" in t:
+            if "a" in t or "b" in t:
+                raise ConfigError(t.path, "give either the affine barrier (a, b) or h, not both")
+            h = import_callable(t.field("h"), t.raw("h"), self.base_dir)
+            cbf = CBFConstraint(gamma=gamma, h=h, dim=self.nx, name=t.path)
+            _check_barrier(cbf, self.nx, t.field("h"))
+            return cbf
+        a = t.matrix("a", cols=self.nx, what=f" (h(x) = a x + b, one column per state, nx = {self.nx})")
+        b = t.vector("b", default=np.zeros(a.shape[0]), size=a.shape[0], what=" (one per row of a)")
+        return CBFConstraint(gamma=gamma, a=a, b=b, name=t.path)
+
+    def _keep_out(self, t: Table) -> KeepOutBall:
+        center = t.vector("center")
+        k = center.size
+        if "C" in t:
+            C = t.matrix("C", rows=k, cols=self.nx, what=" (rows: entries of center, columns: nx)")
+        else:
+            if k > self.nx:
+                raise ConfigError(t.field("center"), f"expected at most nx = {self.nx} entries, got {k}")
+            C = np.eye(k, self.nx)
+        radius = t.number("radius", ge=0.0)
+        margin = t.number("margin", default=0.0, ge=0.0)
+        return KeepOutBall(C, center, radius, margin, name=t.path)
+
+    def _norm_bound(self, t: Table) -> NormBound:
+        C = t.matrix("C", default=np.eye(self.nx), cols=self.nx, what=f" (nx = {self.nx} columns)")
+        radius = t.number("radius", gt=0.0)
+        return NormBound(C, radius, name=t.path)
+
+    def _nonlinear(self, t: Table) -> NonlinearConstraint:
+        g = import_callable(t.field("g"), t.raw("g"), self.base_dir)
+        # NonlinearConstraint uses its name as a CasADi function name, which may not
+        # contain dots or brackets: "sets.X1.parts[0]" -> "sets_X1_parts_0"
+        return NonlinearConstraint(g, self.nx, name=re.sub(r"[^A-Za-z0-9]+", "_", t.path).strip("_"))
+
+
+def _check_barrier(cbf: CBFConstraint, nx: int, field: str) -> None:
+    """Trace a nonlinear barrier once so that a broken ``h`` fails at load time."""
+    import casadi as ca
+
+    x = ca.SX.sym("x", nx)
+    try:
+        out = ca.vertcat(cbf.barrier(x))
+    except Exception as err:  # user code: report whatever it raised
+        raise ConfigError(field, f"could not evaluate h on a symbolic state: {err}") from err
+    if out.shape[1] != 1 or out.shape[0] < 1:
+        raise ConfigError(field, f"h must return a column of barrier values, returned shape {out.shape}")
