@@ -116,6 +116,10 @@ _REGISTRY: dict[str, _Entry] = {
     "daqp": _Entry("hcmpc.solvers.daqp_", "DaqpBackend", "pip install daqp"),
     "osqp": _Entry("hcmpc.solvers.osqp_", "OsqpBackend", 'pip install "hcmpc[osqp]"'),
     "ipopt": _Entry("hcmpc.solvers.ipopt_", "IpoptBackend", "pip install casadi"),
+    "fatrop": _Entry("hcmpc.solvers.fatrop_", "FatropBackend", "pip install casadi"),
+    "ipopt-compiled": _Entry("hcmpc.solvers.fatrop_", "IpoptCompiledBackend", "pip install casadi"),
+    "rti": _Entry("hcmpc.solvers.rti", "RTIBackend", "pip install casadi"),
+    "daqp-fast": _Entry("hcmpc.solvers.daqp_fast", "DaqpFastBackend", "pip install daqp"),
 }
 
 
