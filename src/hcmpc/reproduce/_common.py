@@ -1,0 +1,262 @@
+"""Shared pieces of the reproduction runs: progress, paper comparisons, JSON, Markdown, figures.
+
+Nothing here prints: progress goes to a callback the caller passes (the CLI
+draws the bar), diagnostics go to :mod:`logging`.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import platform
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+log = logging.getLogger("hcmpc.reproduce")
+
+#: ``progress(message, fraction)`` with ``fraction`` in ``[0, 1]``, non-decreasing.
+ProgressCallback = Callable[[str, float], None]
+
+
+class Progress:
+    """Maps a stage's local fraction into the caller's overall ``[start, stop]`` range."""
+
+    def __init__(self, callback: ProgressCallback | None, start: float = 0.0,
+                 stop: float = 1.0, prefix: str = "") -> None:
+        self.callback = callback
+        self.start = start
+        self.stop = stop
+        self.prefix = prefix
+        self._last = start
+
+    def __call__(self, message: str, fraction: float) -> None:
+        fraction = min(1.0, max(0.0, float(fraction)))
+        value = max(self._last, self.start + (self.stop - self.start) * fraction)
+        self._last = value
+        text = f"{self.prefix}{message}"
+        log.info("%s (%.0f%%)", text, 100.0 * value)
+        if self.callback is not None:
+            self.callback(text, value)
+
+    def sub(self, start: float, stop: float, prefix: str = "") -> "Progress":
+        """A child covering ``[start, stop]`` of this stage's local range."""
+        span = self.stop - self.start
+        return Progress(self.callback, self.start + span * start, self.start + span * stop,
+                        self.prefix + prefix)
+
+
+# --- comparisons with the paper --------------------------------------------------------------
+
+
+def printed_decimals(paper: str) -> int:
+    """Decimals the paper prints (``"0.138" -> 3``, ``"33" -> 0``)."""
+    text = paper.strip().lstrip("+-")
+    return len(text.split(".", 1)[1]) if "." in text else 0
+
+
+def matches_printed(ours: float | None, paper: str) -> bool | None:
+    """Whether ``ours`` rounds to the paper's number at the paper's printed precision."""
+    if ours is None or not math.isfinite(float(ours)):
+        return None
+    d = printed_decimals(paper)
+    mine = f"{float(ours):.{d}f}"
+    theirs = f"{float(paper):.{d}f}"
+    # "-0.000" and "0.000" are the same printed number
+    return float(mine) == float(theirs)
+
+
+@dataclass
+class Comparison:
+    """One row of a paper-versus-ours table."""
+
+    key: str
+    quantity: str
+    ours: float | None
+    paper: str | None
+    note: str = ""
+    comparable: bool = True  # False where the paper's parameters differ from ours
+    primary: bool = True  # False for extra rows (alternative readings) shown for context
+
+    @property
+    def difference(self) -> float | None:
+        if self.ours is None or self.paper is None or not math.isfinite(float(self.ours)):
+            return None
+        return float(self.ours) - float(self.paper)
+
+    @property
+    def match(self) -> bool | None:
+        if not self.comparable or self.paper is None:
+            return None
+        return matches_printed(self.ours, self.paper)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "key": self.key,
+            "quantity": self.quantity,
+            "ours": self.ours,
+            "paper": None if self.paper is None else float(self.paper),
+            "paper_printed": self.paper,
+            "difference": self.difference,
+            "match_at_printed_precision": self.match,
+            "comparable": self.comparable,
+            "primary": self.primary,
+            "note": self.note,
+        }
+
+
+@dataclass
+class Check:
+    """A structural statement of the paper checked on our numbers."""
+
+    key: str
+    statement: str
+    holds: bool | None
+    detail: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"key": self.key, "statement": self.statement, "holds": self.holds,
+                "detail": self.detail}
+
+
+def comparison_table(rows: Sequence[Comparison]) -> str:
+    body = []
+    for r in rows:
+        if r.match is None:
+            verdict = "n/a" if not r.comparable else "-"
+        else:
+            verdict = "yes" if r.match else "**no**"
+        label = r.quantity if r.primary else f"{r.quantity} *(extra)*"
+        body.append([label, fmt(r.ours), r.paper if r.paper is not None else "-",
+                     fmt(r.difference, 3), verdict, r.note])
+    return md_table(["quantity", "ours", "paper", "difference", "match at printed precision?",
+                     "note"], body)
+
+
+def check_table(rows: Sequence[Check]) -> str:
+    body = [[c.statement, {True: "yes", False: "**no**", None: "n/a"}[c.holds], c.detail]
+            for c in rows]
+    return md_table(["statement (paper)", "holds in our run?", "what we see"], body)
+
+
+# --- formatting ------------------------------------------------------------------------------
+
+
+def fmt(x: Any, digits: int = 6) -> str:
+    """Readable number: ``digits`` significant digits, ``n/a`` for missing values."""
+    if x is None:
+        return "n/a"
+    if isinstance(x, (bool, np.bool_)):
+        return "yes" if x else "no"
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    if isinstance(x, (float, np.floating)):
+        v = float(x)
+        if not math.isfinite(v):
+            return "n/a"
+        if v == 0.0:
+            return "0"
+        return f"{v:.{digits}g}"
+    return str(x)
+
+
+def md_table(headers: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
+    def cell(v: Any) -> str:
+        text = v if isinstance(v, str) else fmt(v)
+        return text.replace("|", "\\|").replace("\n", " ")
+
+    lines = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+# --- JSON ------------------------------------------------------------------------------------
+
+
+def json_ready(value: Any) -> Any:
+    """Plain JSON types; non-finite floats become ``None``."""
+    if hasattr(value, "to_dict") and callable(value.to_dict):
+        value = value.to_dict()
+    if isinstance(value, dict):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    if isinstance(value, Path):
+        return str(value)
+    if value is None or isinstance(value, str):
+        return value
+    return str(value)
+
+
+def write_json(path: Path, payload: Any) -> Path:
+    path.write_text(json.dumps(json_ready(payload), indent=2, allow_nan=False) + "\n",
+                    encoding="utf-8")
+    return path
+
+
+def environment() -> dict[str, Any]:
+    """Versions and machine, so that timings can be read in context."""
+    import os
+
+    import casadi
+    import matplotlib
+    import scipy
+
+    return {
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "casadi": casadi.__version__,
+        "matplotlib": matplotlib.__version__,
+    }
+
+
+# --- figures ---------------------------------------------------------------------------------
+
+
+def pyplot():
+    """``matplotlib.pyplot`` on the non-interactive Agg backend."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"font.size": 10, "axes.grid": True, "grid.alpha": 0.3,
+                         "legend.fontsize": 9, "figure.dpi": 110})
+    return plt
+
+
+def save(fig: Any, out_dir: Path, name: str, tight: bool = True) -> str:
+    if tight:
+        fig.tight_layout()
+    fig.savefig(out_dir / name, dpi=130)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return name
+
+
+@dataclass
+class Timer:
+    start: float = field(default_factory=time.perf_counter)
+
+    @property
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
