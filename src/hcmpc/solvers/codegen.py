@@ -489,13 +489,15 @@ class StructuredOCP:
                 J_parts.append(self._rows(val["Jc"][k], k * nxu, width))
             mu.append(lg[row : row + r])
             row += r
-        g = ca.vertcat(*g_parts)
+        # vector outputs must be dense: the fatrop interface reads them as dense arrays (a
+        # structurally zero x_N part in grad_f shifts the entries and corrupts the gradient)
+        g = ca.densify(ca.vertcat(*g_parts))
         Jg = ca.vertcat(*J_parts)
-        f = sum(val["l"][k] for k in range(N))
-        grad_f = ca.vertcat(*[val["gl"][k] for k in range(N)], ca.MX(nx, 1))
+        f = ca.densify(sum(val["l"][k] for k in range(N)))
+        grad_f = ca.densify(ca.vertcat(*[val["gl"][k] for k in range(N)], ca.MX(nx, 1)))
         Hfull = ca.diagcat(*self._hessian_blocks(w, sig, lam_dyn, mu))
-        grad_lag = sig * grad_f + ca.mtimes(Jg.T, lg)
-        grad_p = -lg[init_rows[0] : init_rows[1]]
+        grad_lag = ca.densify(sig * grad_f + ca.mtimes(Jg.T, lg))
+        grad_p = ca.densify(-lg[init_rows[0] : init_rows[1]])
         names_xp = ["x", "p"]
         names_l = ["x", "p", "lam_f", "lam_g"]
         return {
@@ -580,7 +582,8 @@ class StructuredOCP:
         A = ca.vertcat(*A_parts)
         uba = ca.vertcat(*b_parts)
         lba = ca.vertcat(*lb_parts)
-        return ca.Function("hc_qpdata", [z, x0], [H, ca.densify(grad), A, lba, uba, lbx, ubx],
+        dense = [ca.densify(v) for v in (grad, lba, uba, lbx, ubx)]
+        return ca.Function("hc_qpdata", [z, x0], [H, dense[0], A, *dense[1:]],
                            ["z", "x0"], ["h", "g", "a", "lba", "uba", "lbx", "ubx"])
 
     def hpipm_structure(self) -> dict:
@@ -602,7 +605,8 @@ class StructuredOCP:
         Xn = acc(x0, U)
         X = ca.horzcat(x0, Xn)
         _, L = step.map(self.N)(X[:, : self.N], U)
-        return ca.Function("hc_rollout", [x0, U], [X, L], ["x0", "U"], ["X", "l"])
+        return ca.Function("hc_rollout", [x0, U], [ca.densify(X), ca.densify(L)], ["x0", "U"],
+                           ["X", "l"])
 
     # --------------------------------------------------------------------- packing
     def pack(self, states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
