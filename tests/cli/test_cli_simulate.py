@@ -202,11 +202,20 @@ def test_certify_missing_module_is_a_clear_error(monkeypatch: pytest.MonkeyPatch
 def test_reproduce_and_bench_are_wired(monkeypatch: pytest.MonkeyPatch,
                                        capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     calls: list = []
-    _fake_module(monkeypatch, "hcmpc.reproduce", run=lambda *a: calls.append(("reproduce", a)))
+    def fake_reproduce(name, out_dir, fast, progress=None):
+        progress("half way", 0.5)
+        progress("done", 1.0)
+        calls.append(("reproduce", (name, out_dir, fast)))
+        return {"name": name, "out_dir": str(out_dir), "runtime_s": 0.1, "checks_hold": True}
+
+    _fake_module(monkeypatch, "hcmpc.reproduce", run=fake_reproduce)
     _fake_module(monkeypatch, "hcmpc.bench",
                  run=lambda name, **kw: calls.append(("bench", name, kw)) or {"mean_ms": 1.5})
     assert main(["reproduce", "scalar", "--out", str(tmp_path), "--fast"]) == 0
     assert calls[0] == ("reproduce", ("scalar", tmp_path, True))
+    captured = capsys.readouterr()
+    assert "hcmpc: reproduce scalar:  50% half way" in captured.err
+    assert "checks_hold  True" in captured.out
     assert main(["bench", "scalar", "--steps", "3", "--repeat", "2", "--json"]) == 0
     assert calls[1] == ("bench", "scalar", {"steps": 3, "repeat": 2})
     out = capsys.readouterr().out
@@ -234,3 +243,14 @@ def test_certify_with_the_real_module(capsys: pytest.CaptureFixture[str]) -> Non
     assert data["command"] == "certify" and (data["N"], data["Ntilde"]) == (5, 3)
     assert isinstance(data["report"], dict)
     no_nan(data)
+
+
+def test_reproduce_failing_checks_exit_1(monkeypatch: pytest.MonkeyPatch,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
+    _fake_module(monkeypatch, "hcmpc.reproduce", run=lambda name, out, fast, progress=None: {
+        "name": "all", "parts": {"scalar": {"name": "scalar", "checks_hold": True},
+                                 "quadrotor": {"name": "quadrotor", "checks_hold": False}}})
+    assert main(["reproduce", "all", "--json"]) == 1
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["result"]["parts"]["quadrotor"]["checks_hold"] is False
+    assert "do not all hold for quadrotor" in captured.err

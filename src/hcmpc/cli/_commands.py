@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from hcmpc.cli._output import dumps, finalize, fmt
+from hcmpc.cli._output import ProgressBar, dumps, finalize, fmt
 from hcmpc.cli._simulate import (
     certify_kwargs,
     invariance_of,
@@ -121,13 +122,48 @@ def cmd_certify(args: argparse.Namespace) -> int:
     return 0
 
 
+#: keys of a reproduce summary shown in the readable output
+_REPRODUCE_KEYS = ("name", "out_dir", "fast", "runtime_s", "matched", "compared", "checks_hold",
+                   "files")
+
+
+def _reproduce_lines(summary: dict[str, Any]) -> list[str]:
+    shown = {k: summary[k] for k in _REPRODUCE_KEYS if k in summary}
+    lines = readable(shown)
+    for part in (summary.get("parts") or {}).values():
+        if isinstance(part, dict):
+            lines.append(f"{part.get('name', '')}:")
+            lines += readable({k: part[k] for k in _REPRODUCE_KEYS if k in part and k != "name"}, 1)
+    return lines
+
+
+def _checks_fail(summary: dict[str, Any]) -> list[str]:
+    parts = summary.get("parts") or {summary.get("name", "result"): summary}
+    return [str(name) for name, part in parts.items()
+            if isinstance(part, dict) and part.get("checks_hold") is False]
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     run = lazy("hcmpc.reproduce", "run", "hcmpc reproduce")
-    out_dir = Path(args.out)
-    result = run(args.name, out_dir, args.fast)
-    if result is not None:
-        shown = finalize({"result": result})["result"]
-        print(dumps(shown) if not isinstance(shown, str) else shown)
+    out_dir = Path(args.out) if args.out is not None else None
+    bar = ProgressBar(f"reproduce {args.name}")
+    try:
+        result = run(args.name, out_dir, args.fast, progress=bar)
+    finally:
+        bar.close()
+    payload = finalize({"command": "reproduce", "result": result})
+    summary = payload["result"]
+    if args.json:
+        print(dumps(payload))
+    elif isinstance(summary, dict):
+        print("\n".join(_reproduce_lines(summary)))
+    elif summary is not None:
+        print(fmt(summary))
+    failing = _checks_fail(summary) if isinstance(summary, dict) else []
+    if failing:
+        print(f"hcmpc: error: structural checks of the paper do not all hold for "
+              f"{', '.join(failing)}; see the report.md files", file=sys.stderr)
+        return 1
     return 0
 
 

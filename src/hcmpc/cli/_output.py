@@ -87,3 +87,39 @@ def fmt(x: Any, digits: int = 10) -> str:
             return "n/a"
         return f"{float(x):.{digits}g}"
     return str(x)
+
+
+class ProgressBar:
+    """``progress(message, fraction)`` callback drawing on stderr (CLI layer only).
+
+    On a terminal the bar is redrawn in place; otherwise one line is written
+    each time another tenth of the work is done.
+    """
+
+    def __init__(self, label: str, width: int = 30) -> None:
+        import sys
+
+        self.label = label
+        self.width = width
+        self.stream = sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._tenth = -1
+        self._drawn = False
+
+    def __call__(self, message: str, fraction: float) -> None:
+        frac = min(max(float(fraction), 0.0), 1.0) if math.isfinite(float(fraction)) else 0.0
+        if self.tty:
+            filled = round(frac * self.width)
+            bar = "#" * filled + "-" * (self.width - filled)
+            text = f"\r{self.label} [{bar}] {100 * frac:5.1f}% {message}"[: 160]
+            self.stream.write(text.ljust(100))
+            self.stream.flush()
+            self._drawn = True
+        elif int(10 * frac) > self._tenth:
+            self._tenth = int(10 * frac)
+            self.stream.write(f"hcmpc: {self.label}: {100 * frac:3.0f}% {message}\n")
+
+    def close(self) -> None:
+        if self.tty and self._drawn:
+            self.stream.write("\n")
+            self.stream.flush()

@@ -83,8 +83,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("reproduce", help="reproduce the paper's figures and tables")
     p.add_argument("name", choices=(*EXAMPLE_NAMES, "all"))
-    p.add_argument("--out", default="hcmpc-results", metavar="DIR", help="output directory")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output directory (default hcmpc-results/NAME, or hcmpc-results for all)")
     p.add_argument("--fast", action="store_true", help="fewer states and steps (for CI)")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_reproduce)
 
