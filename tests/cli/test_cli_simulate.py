@@ -210,16 +210,23 @@ def test_reproduce_and_bench_are_wired(monkeypatch: pytest.MonkeyPatch,
 
     _fake_module(monkeypatch, "hcmpc.reproduce", run=fake_reproduce)
     _fake_module(monkeypatch, "hcmpc.bench",
-                 run=lambda name, **kw: calls.append(("bench", name, kw)) or {"mean_ms": 1.5})
+                 run=lambda name, **kw: calls.append(("bench", name, kw)) or {
+                     "benchmark": name, "results": {"hcmpc-daqp": {"median_ms": 0.01, "mean_ms": 1.5},
+                                                    "do-mpc": {"error": "not installed"}}})
     assert main(["reproduce", "scalar", "--out", str(tmp_path), "--fast"]) == 0
     assert calls[0] == ("reproduce", ("scalar", tmp_path, True))
     captured = capsys.readouterr()
     assert "hcmpc: reproduce scalar:  50% half way" in captured.err
     assert "checks_hold  True" in captured.out
     assert main(["bench", "scalar", "--steps", "3", "--repeat", "2", "--json"]) == 0
-    assert calls[1] == ("bench", "scalar", {"steps": 3, "repeat": 2})
+    assert calls[1] == ("bench", "scalar", {"steps": 3, "repeat": 2, "json_output": True})
     out = capsys.readouterr().out
-    assert json.loads(out)["result"] == {"mean_ms": 1.5}
+    assert json.loads(out)["result"]["results"]["hcmpc-daqp"]["mean_ms"] == 1.5
+    assert main(["bench", "scalar", "--backends", "daqp,do-mpc"]) == 0
+    assert calls[2][2] == {"steps": None, "json_output": True, "backends": ["daqp", "do-mpc"]}
+    table = capsys.readouterr().out.splitlines()
+    assert table[1].split() == ["method", "median_ms", "mean_ms"]
+    assert table[3].endswith("error: not installed")
 
 
 def test_no_subcommand_prints_help(capsys: pytest.CaptureFixture[str]) -> None:

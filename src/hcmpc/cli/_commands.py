@@ -167,9 +167,48 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+#: columns of the readable bench table, when the results have them
+BENCH_COLUMNS = ("median_ms", "mean_ms", "p95_ms", "max_ms", "step0_ms", "closed_loop_cost",
+                 "max_violation", "mean_iterations", "build_s")
+
+
+def bench_table(result: dict[str, Any]) -> str:
+    rows = result.get("results")
+    if not isinstance(rows, dict) or not rows:
+        return "\n".join(readable(result))
+    cols = [c for c in BENCH_COLUMNS if any(isinstance(r, dict) and c in r for r in rows.values())]
+    head = ["method", *cols]
+    body = []
+    for name, r in rows.items():
+        r = r if isinstance(r, dict) else {}
+        cells = [str(name), *(fmt(r.get(c), 5) for c in cols)]
+        if r.get("error"):
+            cells.append(f"error: {' '.join(str(r['error']).split())}")
+        body.append(cells)
+    widths = [max([len(h), *(len(b[i]) for b in body)]) for i, h in enumerate(head)]
+    lines = ["  ".join(h.rjust(w) if i else h.ljust(w) for i, (h, w) in enumerate(zip(head, widths)))]
+    for b in body:
+        cells = [c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(b, widths))]
+        lines.append("  ".join([*cells, *b[len(widths):]]))
+    title = f"benchmark {result.get('benchmark', '')}"
+    if result.get("primary_variant"):
+        title += f" (variant {result['primary_variant']})"
+    return "\n".join([title, *lines])
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     run = lazy("hcmpc.bench", "run", "hcmpc bench")
-    result = run(args.name, steps=args.steps, repeat=args.repeat)
+    kwargs: dict[str, Any] = {"steps": args.steps, "json_output": True}
+    if args.repeat is not None:
+        kwargs["repeat"] = args.repeat
+    if args.backends is not None:
+        kwargs["backends"] = [b.strip() for b in args.backends.split(",") if b.strip()]
+    result = run(args.name, **kwargs)
     payload = finalize({"command": "bench", "name": args.name, "result": result})
-    print(dumps(payload) if args.json else "\n".join(readable(payload)))
+    if args.json:
+        print(dumps(payload))
+    elif isinstance(payload["result"], dict):
+        print(bench_table(payload["result"]))
+    else:
+        print(fmt(payload["result"]))
     return 0

@@ -92,9 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="time the solvers on an example")
     p.add_argument("name", choices=("quadrotor", "double-integrator", "scalar"))
-    p.add_argument("--steps", type=int, default=None)
-    p.add_argument("--repeat", type=int, default=1)
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--steps", type=int, default=None, help="closed-loop steps per run")
+    p.add_argument("--repeat", type=int, default=None, help="closed loops per method")
+    p.add_argument("--backends", default=None, metavar="A,B,...", help="restrict the rows")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_bench)
 
