@@ -121,13 +121,28 @@ class ParametricQP1D:
                 lo = max(lo, bound - scale)
         return Region(lo, hi, U1, U0, tuple(int(k) for k in kept))
 
+    def _region_at(self, theta: float, step: float, limit: float) -> tuple[float, Region]:
+        """The region containing ``theta``, nudging right when the identified active set is stale.
+
+        Just past a boundary a multiplier can still exceed the activity
+        tolerance; the law of that set then does not contain ``theta`` and the
+        point is moved further right (a skipped sliver is caught by the gap check).
+        """
+        base = theta
+        for k in range(8):
+            region = self._interval(self._active_set(theta))
+            if region.lo - 0.1 * step <= theta <= region.hi + 0.1 * step:
+                return theta, region
+            theta = min(base + step * 10.0 ** (k + 1), limit)
+        raise SolverError(f"parametric QP: no consistent critical region near theta = {base}")
+
     def _trace(self) -> list[Region]:
         width = max(self.hi - self.lo, 1e-12)
         step = 1e-9 * width
         regions: list[Region] = []
         theta = self.lo + step if self.hi > self.lo else self.lo
         while True:
-            region = self._interval(self._active_set(theta))
+            theta, region = self._region_at(theta, step, self.hi)
             lo = max(region.lo, self.lo)
             hi = min(region.hi, self.hi)
             if regions:

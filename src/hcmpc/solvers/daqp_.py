@@ -29,7 +29,7 @@ _STATUS = {
     -6: Status.NUMERICAL_ERROR,  # initial working set infeasible
 }
 
-DEFAULT_SETTINGS = {"primal_tol": 1e-10, "dual_tol": 1e-12, "iter_limit": 2000}
+DEFAULT_SETTINGS = {"primal_tol": 1e-12, "dual_tol": 1e-12, "iter_limit": 2000}
 
 
 class DaqpSolver(BuiltSolver):

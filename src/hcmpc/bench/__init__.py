@@ -1,0 +1,399 @@
+"""Closed-loop benchmarks: hcmpc's backends side by side with plain CasADi + IPOPT and do-mpc.
+
+:func:`run` builds every method for a benchmark problem, then runs the
+closed loops **in one process, interleaved**: for each repeat, every method
+runs its closed loop once, in an order rotated from repeat to repeat, so a
+slow phase of the machine hits all methods alike. Each closed loop starts
+from the example's ``x0``, applies the first input to the model for
+``steps`` steps and warm-starts each solve from the previous solution
+shifted by one stage.
+
+Timing is the wall time of one controller step as a user's loop sees it:
+the warm-start shift plus the solve plus building the result, measured with
+``time.perf_counter`` around the call, with the garbage collector paused
+during a closed loop. Step 0 (a cold start; for ``rti`` a converged IPOPT
+solve) is reported separately as ``step0_ms`` and left out of
+``median_ms``/``mean_ms``/``max_ms``, which pool all repeats.
+
+Rows: ``hcmpc-<backend>`` for each hcmpc backend that supports the problem
+(``hcmpc-rti`` is the real-time iteration: one QP per step, not a converged
+optimum), ``casadi-ipopt`` (``casadi.Opti`` + IPOPT defaults) and ``do-mpc``.
+A method that cannot be built or fails in a closed loop keeps its row with
+an ``error`` string; the benchmark continues.
+"""
+
+from __future__ import annotations
+
+import gc
+import logging
+import os
+import platform
+import resource
+import sys
+import time
+from datetime import datetime, timezone
+from typing import Any, Callable
+
+import numpy as np
+
+from hcmpc.bench._cases import BENCHMARKS, PAPER_TABLE1, Case, Variant, make_case
+from hcmpc.bench._controllers import (
+    CasadiIpoptController,
+    ControllerFailure,
+    DoMPCController,
+    HcmpcController,
+)
+from hcmpc.exceptions import ConfigError
+
+__all__ = ["BENCHMARKS", "PAPER_TABLE1", "run", "format_table"]
+
+log = logging.getLogger(__name__)
+
+PEERS = ("casadi-ipopt", "do-mpc")
+#: hcmpc backends tried, in row order (those that do not support a problem are skipped)
+HCMPC_BACKENDS = ("daqp", "daqp-fast", "osqp", "ipopt", "ipopt-compiled", "fatrop", "rti")
+
+
+# ----------------------------------------------------------------------------- machine
+def _rss_mb() -> float:
+    """Current resident set size in MB (Linux ``/proc``; 0 where unavailable)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            pages = int(fh.read().split()[1])
+        return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
+def _peak_rss_mb() -> float:
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 1024 if sys.platform != "darwin" else peak / 2**20
+
+
+def machine_info() -> dict[str, Any]:
+    """CPU, cores, affinity, load and the versions of the packages involved."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    versions: dict[str, str] = {}
+    for mod in ("casadi", "numpy", "scipy", "daqp", "osqp", "do_mpc"):
+        try:
+            with _quiet_warnings():
+                versions[mod] = str(__import__(mod).__version__)
+        except Exception:  # noqa: BLE001 - optional package: record its absence
+            versions[mod] = "not installed"
+    from hcmpc.solvers.codegen import find_compiler
+
+    affinity = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "affinity": affinity,
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "c_compiler": find_compiler(),
+        "versions": versions,
+        "load_average": [round(v, 2) for v in os.getloadavg()] if hasattr(os, "getloadavg")
+        else None,
+    }
+
+
+class _quiet_warnings:
+    def __enter__(self):
+        import warnings
+
+        self._ctx = warnings.catch_warnings()
+        self._ctx.__enter__()
+        warnings.simplefilter("ignore")
+
+    def __exit__(self, *exc):
+        return self._ctx.__exit__(*exc)
+
+
+# ----------------------------------------------------------------------------- methods
+def _methods(case: Case, variant: Variant,
+             selected: list[str] | None) -> list[tuple[str, Callable[[], Any]]]:
+    from hcmpc.solvers.base import _REGISTRY, get_backend
+
+    rows: list[tuple[str, Callable[[], Any]]] = []
+    names = list(HCMPC_BACKENDS) + [b for b in _REGISTRY if b not in HCMPC_BACKENDS]
+    for backend in names:
+        if selected is not None and backend not in selected and f"hcmpc-{backend}" not in selected:
+            continue
+        try:
+            reason = get_backend(backend).supports(variant.ocp)
+        except Exception as err:  # noqa: BLE001 - unavailable backend: keep it as an error row
+            rows.append((f"hcmpc-{backend}", _raiser(f"unavailable: {err}")))
+            continue
+        if reason:
+            continue
+        rows.append((f"hcmpc-{backend}",
+                     lambda backend=backend: HcmpcController(variant.ocp, backend)))
+    if selected is None or "casadi-ipopt" in selected:
+        rows.append(("casadi-ipopt", lambda: CasadiIpoptController(variant.ocp)))
+    if selected is None or "do-mpc" in selected:
+        dt = float(getattr(variant.family.dynamics, "dt", 1.0))
+        rows.append(("do-mpc", lambda: DoMPCController(variant.ocp, dt=dt)))
+    return rows
+
+
+def _raiser(message: str) -> Callable[[], Any]:
+    def build() -> Any:
+        raise RuntimeError(message)
+
+    return build
+
+
+# ----------------------------------------------------------------------------- one closed loop
+def _closed_loop(ctrl: Any, variant: Variant, steps: int) -> dict[str, Any]:
+    ocp = variant.ocp
+    plant = ocp.dynamics.step
+    cost = ocp.cost
+    X1 = variant.family.X1
+    lower = getattr(ocp.inputs, "lower", None)
+    upper = getattr(ocp.inputs, "upper", None)
+    x = np.asarray(variant.x0, dtype=float).copy()
+    times, iters = [], []
+    J, viol = 0.0, 0.0
+    error = None
+    ctrl.reset()
+    gc.collect()
+    gc.disable()
+    try:
+        for k in range(steps):
+            start = time.perf_counter()
+            try:
+                u, it = ctrl.step(x)
+            except ControllerFailure as err:
+                error = f"step {k}: {err}"
+                break
+            times.append(time.perf_counter() - start)
+            iters.append(it)
+            u = np.asarray(u, dtype=float).reshape(-1)
+            J += float(cost(x, u))
+            x_next = np.asarray(plant(x, u), dtype=float).reshape(-1)
+            viol = max(viol, float(X1.violation(x_next, x)))
+            if lower is not None:
+                viol = max(viol, float(np.max(lower - u)), float(np.max(u - upper)))
+            x = x_next
+    finally:
+        gc.enable()
+    return {"times": times, "iterations": iters, "J": J, "violation": viol, "error": error,
+            "final_state_norm": float(np.linalg.norm(x))}
+
+
+def _summary(runs: list[dict[str, Any]], steps: int) -> dict[str, Any]:
+    later = np.array([t for r in runs for t in r["times"][1:]]) * 1e3
+    first = np.array([r["times"][0] for r in runs if r["times"]]) * 1e3
+    last = runs[-1]
+    errors = [r["error"] for r in runs if r["error"]]
+    out: dict[str, Any] = {
+        "median_ms": float(np.median(later)) if later.size else None,
+        "mean_ms": float(np.mean(later)) if later.size else None,
+        "max_ms": float(np.max(later)) if later.size else None,
+        "p95_ms": float(np.percentile(later, 95)) if later.size else None,
+        "step0_ms": float(np.median(first)) if first.size else None,
+        "closed_loop_cost": last["J"] if not last["error"] else None,
+        "max_violation": last["violation"] if not last["error"] else None,
+        "mean_iterations": float(np.mean([i for r in runs for i in r["iterations"][1:]]))
+        if later.size else None,
+        "steps": steps,
+        "repeats": len(runs),
+        "final_state_norm": last["final_state_norm"],
+    }
+    costs = [r["J"] for r in runs if not r["error"]]
+    if len(costs) > 1:
+        out["cost_spread_over_repeats"] = float(max(costs) - min(costs))
+    if errors:
+        out["error"] = errors[0]
+    return out
+
+
+def _ratios(results: dict[str, dict[str, Any]]) -> None:
+    """Add ``speedup_vs_<peer>`` (peer median / row median) and relative costs, in place."""
+    for peer in ("do-mpc", "casadi-ipopt", "hcmpc-ipopt"):
+        ref = results.get(peer, {})
+        ref_med, ref_J = ref.get("median_ms"), ref.get("closed_loop_cost")
+        key = peer.replace("-", "_")
+        for row in results.values():
+            med, J = row.get("median_ms"), row.get("closed_loop_cost")
+            row[f"speedup_vs_{key}"] = ref_med / med if ref_med and med else None
+            row[f"rel_cost_vs_{key}"] = (J - ref_J) / abs(ref_J) if J is not None and ref_J \
+                else None
+
+
+# ----------------------------------------------------------------------------- public entry
+def run(name: str, steps: int | None = 100, repeat: int = 3, json_output: bool = False,
+        backends: list[str] | None = None) -> dict:
+    """Run the benchmark ``name`` and return a JSON-ready dict.
+
+    Parameters
+    ----------
+    name : {"quadrotor", "double-integrator", "scalar"}
+        Quadrotor: N = 17 with N - Ntilde in {3, 7, 11, 15} and the fully
+        constrained MPC (Table 1 of the paper), 100 steps from the paper's
+        ``x0``; double integrator N = 20, Ntilde = 10; scalar N = 5, Ntilde = 3.
+    steps : int
+        Closed-loop steps per run (``None``: 100).
+    repeat : int
+        Closed loops per method (interleaved round-robin, see the module docstring).
+    json_output : bool
+        When False, a table of the results is also printed (to stderr, so that
+        standard output stays machine-readable).
+    backends : list of str, optional
+        Restrict the rows: hcmpc backend names (``"fatrop"`` or
+        ``"hcmpc-fatrop"``) and/or ``"casadi-ipopt"``, ``"do-mpc"``.
+
+    Returns
+    -------
+    dict
+        ``results`` maps each row name to ``{median_ms, mean_ms, max_ms, p95_ms,
+        step0_ms, closed_loop_cost, max_violation, mean_iterations, build_s,
+        speedup_vs_do_mpc, speedup_vs_casadi_ipopt, rel_cost_vs_..., ...}`` for
+        the primary variant (the quadrotor's fully constrained MPC) with every
+        variant under ``variants``; ``machine`` describes the computer;
+        ``peak_rss_mb`` is the process's peak resident memory.
+    """
+    if name not in BENCHMARKS:
+        raise ConfigError("bench.name", f"unknown benchmark {name!r}; choose one of {list(BENCHMARKS)}")
+    steps = 100 if steps is None else steps
+    if not isinstance(steps, int) or isinstance(steps, bool) or steps < 2:
+        raise ConfigError("bench.steps", f"expected an integer >= 2, got {steps!r}")
+    if not isinstance(repeat, int) or isinstance(repeat, bool) or repeat < 1:
+        raise ConfigError("bench.repeat", f"expected an integer >= 1, got {repeat!r}")
+    started = time.perf_counter()
+    case = make_case(name)
+    machine = machine_info()
+    by_variant: dict[str, dict[str, dict[str, Any]]] = {}
+    for variant in case.variants:
+        rows = _methods(case, variant, backends)
+        built: dict[str, Any] = {}
+        meta: dict[str, dict[str, Any]] = {}
+        for row, make in rows:
+            rss0 = _rss_mb()
+            t0 = time.perf_counter()
+            try:
+                with _quiet_warnings():
+                    built[row] = make()
+                meta[row] = {"build_s": time.perf_counter() - t0, **built[row].info()}
+            except Exception as err:  # noqa: BLE001 - a peer that cannot run keeps an error row
+                meta[row] = {"error": f"build failed: {type(err).__name__}: {err}"}
+                log.warning("%s / %s: %s", name, row, meta[row]["error"])
+            meta[row]["build_rss_mb"] = round(_rss_mb() - rss0, 1)
+            log.info("%s %s: built %s in %.1f s", name, variant.label, row,
+                     time.perf_counter() - t0)
+        runs: dict[str, list[dict[str, Any]]] = {row: [] for row in built}
+        order = list(built)
+        for r in range(repeat):
+            shift_by = r % max(len(order), 1)
+            for row in order[shift_by:] + order[:shift_by]:
+                if runs[row] and runs[row][-1]["error"]:
+                    continue
+                try:
+                    with _quiet_warnings():
+                        runs[row].append(_closed_loop(built[row], variant, steps))
+                except Exception as err:  # noqa: BLE001 - keep the row, record why it stopped
+                    runs[row].append({"times": [], "iterations": [], "J": 0.0, "violation": 0.0,
+                                      "error": f"{type(err).__name__}: {err}",
+                                      "final_state_norm": float("nan")})
+            log.info("%s %s: repeat %d/%d done", name, variant.label, r + 1, repeat)
+        results: dict[str, dict[str, Any]] = {}
+        for row, _ in rows:
+            results[row] = dict(_summary(runs[row], steps), **meta[row]) if row in runs \
+                else dict(meta[row])
+        _ratios(results)
+        by_variant[variant.label] = results
+        built.clear()
+        gc.collect()
+    primary = by_variant[case.primary]
+    top: dict[str, dict[str, Any]] = {}
+    for row, metrics in primary.items():
+        top[row] = dict(metrics)
+        if len(case.variants) > 1:
+            top[row]["variants"] = {lbl: res.get(row, {"error": "not run"})
+                                    for lbl, res in by_variant.items()}
+    out: dict[str, Any] = {
+        "benchmark": name,
+        "primary_variant": case.primary,
+        "variants": {v.label: {"description": v.description, "N": v.ocp.N,
+                               "n_constrained": v.n_constrained, "x0": v.x0.tolist()}
+                     for v in case.variants},
+        "settings": {"steps": steps, "repeat": repeat, "backends": backends,
+                     "timing": "wall time of shift + solve per step, step 0 excluded, "
+                               "repeats pooled; gc paused during closed loops"},
+        "results": top,
+        "machine": machine,
+        "peak_rss_mb": round(_peak_rss_mb(), 1),
+        "wall_s": round(time.perf_counter() - started, 1),
+        "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    }
+    out["machine"]["load_average_end"] = [round(v, 2) for v in os.getloadavg()] \
+        if hasattr(os, "getloadavg") else None
+    if name == "quadrotor":
+        out["paper_table1"] = PAPER_TABLE1
+    out = _json_ready(out)
+    if not json_output:
+        print(format_table(out), file=sys.stderr)
+    return out
+
+
+# ----------------------------------------------------------------------------- output
+def _json_ready(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if np.isfinite(v) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+def _fmt(v: Any, spec: str) -> str:
+    if v is None:
+        return "-"
+    try:
+        return format(v, spec)
+    except (TypeError, ValueError):
+        return str(v)
+
+
+def format_table(result: dict) -> str:
+    """Plain-text table(s) of a :func:`run` result, one per variant."""
+    lines = [f"hcmpc bench {result['benchmark']}: {result['settings']['steps']} steps x "
+             f"{result['settings']['repeat']} repeats, {result['machine']['cpu']}"]
+    top = result["results"]
+    labels = list(result["variants"])
+    for label in labels:
+        lines.append("")
+        lines.append(f"[{label}] {result['variants'][label]['description']}")
+        lines.append(f"{'method':<22}{'median ms':>10}{'mean ms':>10}{'max ms':>10}"
+                     f"{'step0 ms':>10}{'J':>16}{'dJ/J ipopt':>12}{'viol':>10}{'iters':>7}"
+                     f"{'x do-mpc':>10}{'build s':>9}")
+        for row, res in top.items():
+            m = res.get("variants", {}).get(label, res) if len(labels) > 1 else res
+            if "error" in m and m.get("median_ms") is None:
+                lines.append(f"{row:<22}  error: {m['error']}")
+                continue
+            lines.append(
+                f"{row:<22}{_fmt(m.get('median_ms'), '10.3f')}{_fmt(m.get('mean_ms'), '10.3f')}"
+                f"{_fmt(m.get('max_ms'), '10.3f')}{_fmt(m.get('step0_ms'), '10.1f')}"
+                f"{_fmt(m.get('closed_loop_cost'), '16.9f')}"
+                f"{_fmt(m.get('rel_cost_vs_hcmpc_ipopt'), '12.1e')}"
+                f"{_fmt(m.get('max_violation'), '10.1e')}{_fmt(m.get('mean_iterations'), '7.1f')}"
+                f"{_fmt(m.get('speedup_vs_do_mpc'), '10.1f')}{_fmt(m.get('build_s'), '9.1f')}"
+                + (f"  ({m['error']})" if m.get("error") else "")
+            )
+    lines.append("")
+    lines.append(f"peak RSS {result['peak_rss_mb']} MB, wall {result['wall_s']} s")
+    return "\n".join(lines)

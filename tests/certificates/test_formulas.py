@@ -1,0 +1,55 @@
+import math
+
+import pytest
+
+from hcmpc.certificates import formulas as F
+from hcmpc.certificates.result import alpha_certificate, omega_certificate
+
+
+def test_theorem1_matches_printed_form():
+    C1, C2, s1, s2, d, N, Nt = 1.2, 3.7, 0.42, 0.99, 0.014, 6, 3
+    printed = 1 - C1 * C2 * s1 ** (N - Nt) * s2 * (d * (1 - s2**Nt) / (1 - s2) + s2 ** (Nt - 1))
+    assert F.theorem1_alpha(C1, C2, s1, s2, d, N, Nt) == pytest.approx(printed, rel=1e-14)
+    assert F.reduced_alpha(C1, C2, s1, s2, N, Nt) == pytest.approx(
+        F.theorem1_alpha(C1, C2, s1, s2, 0.0, N, Nt))
+
+
+def test_theorem2_and_bounds():
+    assert F.theorem2_omega(0.32, 0.92, 0.55, 0.65, 0.99, 6, 3) == pytest.approx(
+        0.32 * 0.92 * 0.55 * 0.65**3 * 0.99**3)
+    s1, s2 = 0.5, 0.8
+    ub = F.upper_bound(1.5, 2.0, s1, s2, 6, 3, 10.0, 0.5)
+    expected = 1.5 * ((1 - s1**4) / (1 - s1) + 2.0 * s1**3 * s2 * (1 - s2**2) / (1 - s2)) * 10.0 / 0.5
+    assert ub == pytest.approx(expected)
+    s3, s4 = 0.6, 0.9
+    lb = F.lower_bound(0.3, 0.9, s3, s4, 0.5, 6, 3, 4.0, 0.1)
+    expected = 0.3 * 0.5 * ((1 - s3**3) / (1 - s3) + 0.9 * s3**3 * s4 * (1 - s4**3) / (1 - s4)) * 4.0 / 0.9
+    assert lb == pytest.approx(expected)
+
+
+def test_stabilizing_horizon_guarantees_nonnegative_alpha():
+    C1, C2, s1, s2, d = 1.2, 3.7, 0.42, 0.7, 0.3
+    h = F.stabilizing_horizon(C1, C2, s1, s2, d)
+    assert h == math.ceil(math.log(C1 * C2 * (d / (1 - s2) + 1)) / math.log(1 / max(s1, s2)))
+    for Nt in range(2, 8):
+        N = h + Nt - 1
+        assert F.theorem1_alpha(C1, C2, s1, s2, d, N, Nt) >= 0
+    assert F.stabilizing_horizon(1.0, 1.0, 0.0, 0.0, 0.0) == 0
+
+
+def test_lcss_alpha():
+    assert F.lcss_alpha(0.5, 10, 3) == pytest.approx(1 - 0.5**8 / 1.5**6)
+
+
+@pytest.mark.parametrize("value, ok", [(0.5, True), (1.0, True), (0.0, False), (-0.2, False),
+                                       (1.3, False)])
+def test_alpha_admissibility_never_clips(value, ok):
+    c = alpha_certificate("alpha", value)
+    assert c.admissible is ok and c.value == value
+    assert bool(c.reason) is (not ok)
+
+
+@pytest.mark.parametrize("value, ok", [(0.0, True), (0.99, True), (1.0, False), (-0.1, False)])
+def test_omega_admissibility(value, ok):
+    c = omega_certificate("omega", value)
+    assert c.admissible is ok and c.value == value
