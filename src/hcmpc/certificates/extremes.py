@@ -206,26 +206,27 @@ class _ExactContext:
         self.cells = _merge(c for c in cells + [0.0] if lo <= c <= hi)
 
 
-def _fit(values: np.ndarray, ts: np.ndarray) -> np.ndarray:
-    return np.polyfit(ts, values, 2)
-
-
 def cell_candidates(pairs: list[Ratio], ts: np.ndarray, a: float, b: float) -> tuple[
     list[float], np.ndarray, np.ndarray
 ]:
     """Candidate extremisers of ``P/Q`` on ``[a, b]`` from three interior samples.
 
-    ``P`` and ``Q`` are quadratics on the cell; the candidates are the ends and
-    the real roots of ``P'Q - PQ'`` (degree <= 2) inside the cell.
+    ``P`` and ``Q`` are quadratics on the cell, fitted in the local coordinate
+    ``s = (t - a) / (b - a)`` so that narrow cells stay well conditioned; the
+    candidates are the ends and the real roots of ``P'Q - PQ'`` (degree <= 2)
+    inside the cell. Returns the candidates in ``t`` and ``P, Q`` in ``s``.
     """
-    P = _fit(np.array([p[0] for p in pairs]), ts)
-    Q = _fit(np.array([p[1] for p in pairs]), ts)
+    width = b - a
+    s = (ts - a) / width
+    P = np.polyfit(s, np.array([p[0] for p in pairs]), 2)
+    Q = np.polyfit(s, np.array([p[1] for p in pairs]), 2)
     W = np.polysub(np.polymul(np.polyder(P), Q), np.polymul(P, np.polyder(Q)))
-    scale = max(1.0, float(np.max(np.abs(W))))
+    scale = max(1e-300, float(np.max(np.abs(W)))) if W.size else 1.0
     W = np.trim_zeros(np.where(np.abs(W) < 1e-12 * scale, 0.0, W), "f")
     candidates = [a, b]
     if W.size > 1:
-        candidates += [float(r.real) for r in np.roots(W) if abs(r.imag) < 1e-10 and a < r.real < b]
+        candidates += [a + width * float(r.real) for r in np.roots(W)
+                       if abs(r.imag) < 1e-10 and 0.0 < r.real < 1.0]
     return candidates, P, Q
 
 

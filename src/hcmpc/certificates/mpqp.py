@@ -196,7 +196,8 @@ class ExplicitSolver(BuiltSolver):
         start = time.perf_counter()
         U = self.pqp.optimizer(theta)
         inputs = U.reshape(-1, self.problem.nu)
-        states, stage = self.rollout(x0, inputs)
+        cost = self.problem.cost
+        states, stage = self.pqp.qp.trajectory(x0, U, cost.Q, cost.R)  # type: ignore[attr-defined]
         return Solution(
             status=Status.OPTIMAL, value=float(np.sum(stage)), inputs=inputs, states=states,
             stage_costs=stage, solve_time=time.perf_counter() - start, iterations=0,

@@ -61,6 +61,16 @@ class CondensedQP:
     def value(self, U: np.ndarray, x0: np.ndarray) -> float:
         return float(0.5 * U @ self.H @ U + x0 @ self.F.T @ U + x0 @ self.Y @ x0)
 
+    def trajectory(self, x0: np.ndarray, U: np.ndarray, Q: np.ndarray, R: np.ndarray) -> tuple[
+        np.ndarray, np.ndarray
+    ]:
+        """States ``(N+1, nx)`` and stage costs ``(N,)`` of ``U`` from ``x0`` (vectorised)."""
+        states = self.Phi @ x0 + self.Gamma @ U
+        inputs = U.reshape(self.Phi.shape[0] - 1, -1)
+        xs = states[:-1]
+        stage = np.einsum("ni,ij,nj->n", xs, Q, xs) + np.einsum("ni,ij,nj->n", inputs, R, inputs)
+        return states, stage
+
     def describe_row(self, i: int) -> str:
         info = self.rows[i]
         if info.label == "U":

@@ -43,6 +43,7 @@ class DaqpSolver(BuiltSolver):
         self._daqp = daqp
         self.problem = problem
         self.qp: CondensedQP = condense(problem)
+        self._Q, self._R = problem.cost.Q, problem.cost.R  # type: ignore[attr-defined]
         unknown = set(settings) - {"primal_tol", "dual_tol", "iter_limit", "zero_tol", "pivot_tol"}
         if unknown:
             from hcmpc.exceptions import ConfigError
@@ -82,7 +83,7 @@ class DaqpSolver(BuiltSolver):
             return self.failed(x0, status, f"exitflag {exitflag}", elapsed, iters, message)
         U = np.asarray(U, dtype=float)
         inputs = U.reshape(qp.n_var // self.problem.nu, self.problem.nu)
-        states, stage = self.rollout(x0, inputs)
+        states, stage = qp.trajectory(x0, U, self._Q, self._R)
         return Solution(
             status=status,
             value=float(np.sum(stage)),
