@@ -216,7 +216,12 @@ def environment() -> dict[str, Any]:
     import matplotlib
     import scipy
 
+    try:
+        load = [round(v, 2) for v in os.getloadavg()]
+    except OSError:  # not available on every platform
+        load = None
     return {
+        "load_average_1_5_15min": load,
         "python": sys.version.split()[0],
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
