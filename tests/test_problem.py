@@ -62,3 +62,13 @@ def test_three_segment_schedule_reduces_to_hc():
     ocp3 = OptimalControlProblem(p.dynamics, p.cost, p.inputs, sched3)
     assert build_solver(ocp3).solve([5.0]).value > value
     assert ocp3.N == 6 and ocp3.is_linear_quadratic
+
+
+def test_schedule_closed_loop_with_generic_controller():
+    from hcmpc import MPC, simulate
+
+    p = scalar.problem(6, 3)
+    mid = Box([-3.0], [3.0], name="X_mid")
+    sched = ConstraintSchedule((Segment(p.X1, 1), Segment(mid, 3), Segment(p.X2, 2)))
+    run = simulate(MPC(OptimalControlProblem(p.dynamics, p.cost, p.inputs, sched)), [5.0], 100)
+    assert run.success and run.constraint_violation_max <= 1e-9 and not run.truncated

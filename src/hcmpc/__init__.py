@@ -7,7 +7,7 @@ Sections III-V.
 """
 
 from hcmpc.closed_loop import ClosedLoopResult, simulate
-from hcmpc.controller import HCMPC
+from hcmpc.controller import HCMPC, MPC
 from hcmpc.exceptions import (
     BackendUnavailableError,
     ConfigError,
@@ -57,6 +57,7 @@ __all__ = [
     "Intersection",
     "KeepOutBall",
     "LinearDynamics",
+    "MPC",
     "NonlinearConstraint",
     "NonlinearDynamics",
     "NormBound",

@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from hcmpc.controller import HCMPC
+from hcmpc.controller import HCMPC, MPC
 from hcmpc.exceptions import ConfigError
 from hcmpc.models.dynamics import Dynamics
 from hcmpc.solution import Solution, Status
@@ -43,8 +43,9 @@ class ClosedLoopResult:
     residual_norm : float
         ``||x_K||`` at the last state.
     constraint_violation : ndarray, shape (K,)
-        Violation of the near-term set ``X1`` by each closed-loop state
-        ``x_1 .. x_K`` (CBF terms read ``x_{k-1}``).
+        Violation of the near-term set (``X1``, or the first segment of a
+        schedule) by each closed-loop state ``x_1 .. x_K`` (CBF terms read
+        ``x_{k-1}``).
     failed_step, failed_state, message
         Where and why the run stopped early (``None`` if it did not).
     solutions : list of Solution
@@ -108,7 +109,7 @@ def shift(solution: Solution, step: Callable[[np.ndarray, np.ndarray], np.ndarra
 
 
 def simulate(
-    controller: HCMPC,
+    controller: HCMPC | MPC,
     x0: np.ndarray,
     steps: int,
     plant: Dynamics | Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
@@ -120,7 +121,7 @@ def simulate(
 
     Parameters
     ----------
-    controller : HCMPC
+    controller : HCMPC or MPC
     x0 : array_like
     steps : int
     plant : Dynamics or callable, optional
@@ -146,7 +147,7 @@ def simulate(
         plant_step = plant.step
     else:
         plant_step = plant
-    X1 = problem.X1
+    first = problem.first_constraint
     states, inputs, stage, values, times, iters, viol, sols = [x], [], [], [], [], [], [], []
     status, failed_step, failed_state, message = "completed", None, None, ""
     guess: Solution | None = None
@@ -170,7 +171,7 @@ def simulate(
         values.append(sol.value)
         times.append(sol.solve_time)
         iters.append(sol.iterations)
-        viol.append(X1.violation(x_next, x))
+        viol.append(0.0 if first is None else first.violation(x_next, x))
         if keep_solutions:
             sols.append(sol)
         states.append(x_next)

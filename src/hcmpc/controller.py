@@ -100,3 +100,29 @@ class HCMPC:
         other._cache = self._cache
         other.solver = other._get(("hc", N, Ntilde), other.problem.hc(), other.backend)
         return other
+
+
+class MPC:
+    """Receding-horizon controller of any :class:`OptimalControlProblem`.
+
+    For K-segment schedules ("multiple constraint horizons") and other
+    problems outside the HC family; the closed loop applies the first
+    optimal input and checks the first segment's constraint.
+    """
+
+    def __init__(self, problem: OptimalControlProblem, backend: str | None = None,
+                 options: dict[str, Any] | None = None) -> None:
+        self.problem = problem
+        self.backend = backend or default_backend(problem)
+        self.solver = build_solver(problem, self.backend, **dict(options or {}))
+
+    @property
+    def N(self) -> int:
+        return self.problem.N
+
+    def solve(self, x: np.ndarray, warm_start: Solution | None = None, check: bool = True) -> Solution:
+        """Solve the problem at ``x``."""
+        return self.solver.solve(x, warm_start=warm_start, check=check)
+
+    def control(self, x: np.ndarray) -> np.ndarray:
+        return self.solve(x).first_input

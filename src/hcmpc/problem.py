@@ -16,7 +16,7 @@ import numpy as np
 from hcmpc.exceptions import ConfigError
 from hcmpc.models.costs import QuadraticCost, StageCost
 from hcmpc.models.dynamics import Dynamics, LinearDynamics
-from hcmpc.sets.base import Constraint
+from hcmpc.sets.base import AffineRows, Constraint
 from hcmpc.sets.nonlinear import Intersection
 from hcmpc.sets.polyhedral import Box, Polytope, polytope_contains
 from hcmpc.sets.schedule import ConstraintSchedule, check_hc_horizons, hc_schedule, uc_schedule
@@ -88,6 +88,16 @@ class OptimalControlProblem:
         return self.dynamics.nu
 
     @property
+    def first_constraint(self) -> Constraint:
+        """``X1``: the set every closed-loop state must satisfy."""
+        return self.X1
+
+    @property
+    def first_constraint(self) -> Constraint | None:
+        """Constraint on the first predicted state (checked on closed-loop states)."""
+        return self.schedule.constraint_at(1)
+
+    @property
     def is_linear_quadratic(self) -> bool:
         """Linear dynamics, quadratic cost and affine constraints: a QP."""
         return (
@@ -97,16 +107,25 @@ class OptimalControlProblem:
         )
 
 
-def _static_polyhedral_part(constraint: Constraint | None) -> Box | Polytope | None:
-    """The non-linking polyhedral part of a constraint, if it is purely polyhedral."""
+def _polyhedral_outer(constraint: Constraint | None) -> tuple[Box | Polytope | None, bool]:
+    """A polyhedron containing the single-state set of ``constraint``, and whether it is exact.
+
+    Linking parts (CBF conditions) do not restrict a single state, so an
+    intersection of polyhedra and CBF conditions is exactly its polyhedral
+    part; other nonlinear parts make the polyhedron only an outer bound.
+    """
     if isinstance(constraint, (Box, Polytope)):
-        return constraint
-    if isinstance(constraint, Intersection) and all(
-        isinstance(p, (Box, Polytope)) for p in constraint.parts
-    ):
-        rows = constraint.affine_rows()
-        return Polytope(rows.E, rows.e, name="X")
-    return None
+        return constraint, True
+    if isinstance(constraint, Intersection):
+        poly = [p for p in constraint.parts if isinstance(p, (Box, Polytope))]
+        exact = all(isinstance(p, (Box, Polytope)) or p.links_previous for p in constraint.parts)
+        if not poly:
+            return None, False
+        if len(poly) == 1:
+            return poly[0], exact
+        rows = AffineRows.stack([p.affine_rows() for p in poly], constraint.dim)
+        return Polytope(rows.E, rows.e, name=constraint.name), exact
+    return None, False
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,13 +170,14 @@ class HCMPCProblem:
         if self.check_inclusion:
             if not self.X1.contains(np.zeros(nx)):
                 raise ConfigError("sets.X1", "0 must lie in X1 (Section II); the origin violates X1")
-            inner = _static_polyhedral_part(self.X1)
-            outer = _static_polyhedral_part(self.X2)
-            if inner is not None and outer is not None:
+            inner, inner_exact = _polyhedral_outer(self.X1)
+            outer, outer_exact = _polyhedral_outer(self.X2)
+            if inner is not None and outer is not None and outer_exact:
                 ok, why = polytope_contains(inner, outer)
-                if not ok:
+                if ok:
+                    object.__setattr__(self, "inclusion_checked", True)
+                elif inner_exact:
                     raise ConfigError("sets.X1", f"X1 must lie inside X2 (Section II): {why}")
-                object.__setattr__(self, "inclusion_checked", True)
         # validates dynamics/cost/inputs consistency once
         self.hc()
 
@@ -191,3 +211,8 @@ class HCMPCProblem:
     @property
     def nu(self) -> int:
         return self.dynamics.nu
+
+    @property
+    def first_constraint(self) -> Constraint:
+        """``X1``: the set every closed-loop state must satisfy."""
+        return self.X1

@@ -8,6 +8,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+class NonFiniteValueError(ValueError):
+    """Raised when a backend builds an 'optimal' solution whose value is NaN or inf.
+
+    :meth:`hcmpc.solvers.base.BuiltSolver.solve` turns it into a
+    :attr:`Status.NUMERICAL_ERROR` solution, so no NaN is returned as a value.
+    """
+
+
 class Status(enum.Enum):
     """Backend-independent solve status; each backend maps its codes here."""
 
@@ -70,8 +78,10 @@ class Solution:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "success", self.status.success)
-        if self.success and not np.isfinite(self.value):
-            raise ValueError(f"{self.problem}: an optimal solution must have a finite value")
+        if self.success and not (np.isfinite(self.value) and np.all(np.isfinite(self.states))):
+            raise NonFiniteValueError(
+                f"{self.problem}: the backend reported success but the value or trajectory is "
+                "not finite")
 
     @property
     def first_input(self) -> np.ndarray:

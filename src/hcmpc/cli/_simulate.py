@@ -12,10 +12,9 @@ import numpy as np
 
 from hcmpc.checks import InvarianceCheck, check_control_invariance
 from hcmpc.cli._output import dumps, finalize, fmt, write_json
-from hcmpc.cli._schedule import ScheduleController
 from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.config import Config, load_config
-from hcmpc.controller import HCMPC
+from hcmpc.controller import HCMPC, MPC
 from hcmpc.exceptions import ConfigError, HCMPCError
 
 #: where partial results go when ``--out`` is not given
@@ -62,10 +61,10 @@ def invariance_of(cfg: Config) -> InvarianceCheck:
     return check
 
 
-def build_controller(cfg: Config) -> HCMPC | ScheduleController:
+def build_controller(cfg: Config) -> HCMPC | MPC:
     if cfg.problem is not None:
         return cfg.controller()
-    return ScheduleController(cfg.ocp, cfg.solver.backend, cfg.solver.options or None)
+    return MPC(cfg.ocp, cfg.solver.backend, cfg.solver.options or None)
 
 
 def require_x0(cfg: Config) -> np.ndarray:
@@ -151,7 +150,7 @@ def summary(payload: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def run_closed_loop(cfg: Config, controller: HCMPC | ScheduleController) -> ClosedLoopResult:
+def run_closed_loop(cfg: Config, controller: HCMPC | MPC) -> ClosedLoopResult:
     x0 = require_x0(cfg)
     sim = cfg.simulation
     return simulate(controller, x0, sim.steps, tol=sim.tol, warm_start=sim.warm_start)  # type: ignore[arg-type]

@@ -39,14 +39,17 @@ def _check_pd(field_name: str, M: np.ndarray) -> np.ndarray:
         raise ConfigError(field_name, f"expected a square matrix, got shape {M.shape}")
     if not np.allclose(M, M.T, rtol=1e-12, atol=1e-12):
         raise ConfigError(field_name, "must be symmetric")
-    eig_min = float(np.min(np.linalg.eigvalsh(M)))
+    sym = 0.5 * M + 0.5 * M.T
+    if not np.all(np.isfinite(sym)):
+        raise ConfigError(field_name, "entries are too large to use (overflow)")
+    eig_min = float(np.min(np.linalg.eigvalsh(sym)))
     if eig_min <= 0.0:
         raise ConfigError(
             field_name,
             f"must be positive definite (Assumption 1 needs l positive definite); smallest "
             f"eigenvalue is {eig_min:.3g}",
         )
-    return 0.5 * (M + M.T)
+    return sym
 
 
 @dataclass(frozen=True, eq=False)

@@ -117,7 +117,7 @@ class NonlinearConstraint(Constraint):
             out = ca.vertcat(out)
         except Exception as err:  # noqa: BLE001 - user code: wrap whatever it raised
             raise ConfigError(self.name, f"could not evaluate g on a symbolic state: {err}") from err
-        object.__setattr__(self, "_fun", ca.Function(self.name, [x], [out]))
+        object.__setattr__(self, "_fun", ca.Function("g", [x], [out]))
 
     @property
     def is_affine(self) -> bool:

@@ -16,7 +16,7 @@ import numpy as np
 
 from hcmpc.exceptions import BackendUnavailableError, ConfigError, InfeasibleError, SolverError
 from hcmpc.problem import OptimalControlProblem
-from hcmpc.solution import Solution, Status
+from hcmpc.solution import NonFiniteValueError, Solution, Status
 
 
 class BuiltSolver(ABC):
@@ -49,7 +49,10 @@ class BuiltSolver(ABC):
             raise ConfigError("x0", f"expected {self.problem.nx} entries, got {x0.size}")
         if not np.all(np.isfinite(x0)):
             raise ConfigError("x0", f"entries must be finite, got {x0.tolist()}")
-        sol = self._solve(x0, warm_start)
+        try:
+            sol = self._solve(x0, warm_start)
+        except NonFiniteValueError as err:
+            sol = self.failed(x0, Status.NUMERICAL_ERROR, "non-finite", 0.0, 0, str(err))
         if check and not sol.success:
             if sol.status is Status.INFEASIBLE:
                 raise InfeasibleError(self.problem.name, x0, sol.message)

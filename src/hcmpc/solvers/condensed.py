@@ -134,6 +134,13 @@ def condense(problem: OptimalControlProblem) -> CondensedQP:
         G, w, S = np.vstack(rows_G), np.concatenate(rows_w), np.vstack(rows_S)
     else:
         G, w, S = np.zeros((0, N * nu)), np.zeros(0), np.zeros((0, nx))
+    for name, arr in (("H", H), ("F", F), ("G", G), ("S", S)):
+        if not np.all(np.isfinite(arr)):
+            from hcmpc.exceptions import ConfigError
+
+            raise ConfigError(
+                "model", f"the condensed QP ({name}) overflows over N = {N} steps; the dynamics "
+                "or weights are too large for this horizon")
     return CondensedQP(H, F, Y, lb, ub, G, w, S, Phi, Gamma, tuple(info))
 
 
