@@ -45,9 +45,13 @@ from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.codegen import DEFAULT_FLAGS, StructuredOCP
 from hcmpc.solvers.fatrop_ import _Buffered, build_library, rollout_buffer
 
-#: HPIPM settings: ``speed_abs`` with ``mu0 = 10`` (0.66 ms per quadrotor QP, 10 iterations)
-DEFAULT_HPIPM = {"mode": "speed_abs", "mu0": 10.0, "iter_max": 50}
-#: the accurate alternative (``hpipm={"mode": "speed", ...}``): about 30 % slower
+#: HPIPM settings: ``speed_abs``, ``mu0 = 10`` and residual tolerances 1e-6. On the quadrotor
+#: (N = 17) this takes 6-7 IPM iterations per QP instead of 9-10 at HPIPM's default
+#: tolerances (0.6 instead of 0.8 ms per step) and changes the closed-loop cost by at most
+#: 3e-5 relative: one RTI step is only a first-order approximation of the optimum anyway.
+DEFAULT_HPIPM = {"mode": "speed_abs", "mu0": 10.0, "iter_max": 50, "res_g_max": 1e-6,
+                 "res_b_max": 1e-6, "res_d_max": 1e-6, "res_m_max": 1e-6}
+#: the accurate alternative (``hpipm=ACCURATE_HPIPM``): about 60 % slower per step
 ACCURATE_HPIPM = {"mode": "speed", "mu0": 100.0, "res_g_max": 1e-6, "res_b_max": 1e-8,
                   "res_d_max": 1e-8, "res_m_max": 1e-8, "iter_max": 50}
 
@@ -149,8 +153,11 @@ class RTISolver(BuiltSolver):
         self._u_lb = ocp.lbw[ocp.u_index]
         self._u_ub = ocp.ubw[ocp.u_index]
         self._init_backend = init_backend
-        self._init_options = dict(init_options or {})
-        self._init_solver: BuiltSolver | None = None
+        # built now, not at the first call, so that no step pays for building it
+        from hcmpc.solvers.base import build_solver
+
+        self._init_solver: BuiltSolver = build_solver(problem, init_backend,
+                                                      **dict(init_options or {}))
         self.build_time = time.perf_counter() - start
 
     def _find_qp_memory(self) -> int:
@@ -178,11 +185,6 @@ class RTISolver(BuiltSolver):
 
     # ------------------------------------------------------------------ converged start
     def _converged(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
-        if self._init_solver is None:
-            from hcmpc.solvers.base import build_solver
-
-            self._init_solver = build_solver(self.problem, self._init_backend,
-                                             **self._init_options)
         sol = self._init_solver.solve(x0, warm_start=warm_start, check=False)
         return Solution(
             status=sol.status, value=sol.value, inputs=sol.inputs, states=sol.states,
