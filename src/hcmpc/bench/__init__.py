@@ -244,8 +244,8 @@ def run(name: str, steps: int | None = 100, repeat: int = 3, json_output: bool =
     repeat : int
         Closed loops per method (interleaved round-robin, see the module docstring).
     json_output : bool
-        When False, a table of the results is also printed (to stderr, so that
-        standard output stays machine-readable).
+        When False, a table of the results is also printed (:func:`format_table`);
+        the CLI passes True and draws its own table.
     backends : list of str, optional
         Restrict the rows: hcmpc backend names (``"fatrop"`` or
         ``"hcmpc-fatrop"``) and/or ``"casadi-ipopt"``, ``"do-mpc"``.
@@ -339,7 +339,7 @@ def run(name: str, steps: int | None = 100, repeat: int = 3, json_output: bool =
         out["paper_table1"] = PAPER_TABLE1
     out = _json_ready(out)
     if not json_output:
-        print(format_table(out), file=sys.stderr)
+        print(format_table(out))
     return out
 
 
