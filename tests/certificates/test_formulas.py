@@ -53,3 +53,29 @@ def test_alpha_admissibility_never_clips(value, ok):
 def test_omega_admissibility(value, ok):
     c = omega_certificate("omega", value)
     assert c.admissible is ok and c.value == value
+
+
+def test_non_invariant_tail_set_makes_theorem1_not_applicable():
+    """V_1 at the end of the V_{Nt-1}(x_s) optimiser is infeasible when X2 is not invariant."""
+    from hcmpc import HCMPC, Box, HCMPCProblem, LinearDynamics, QuadraticCost
+    from hcmpc.certificates import certify
+
+    problem = HCMPCProblem(
+        LinearDynamics([[1.66574198]], [[0.83880414]]), QuadraticCost([[2.85963441]], [[16.2132444]]),
+        Box([-1.5742745534], [1.5742745534]),
+        Box([-1.498218823], [1.498218823]), Box([-4.149066327], [3.007793247]), 5, 4)
+    report = certify(HCMPC(problem), sigmas=(0.5, 0.9, 0.5, 0.9), simulate_x0=False)
+    assert report["alpha_theorem1"].value is None and not report["alpha_theorem1"].admissible
+    assert "could not be evaluated" in report["alpha_theorem1"].reason
+    assert report["alpha_implicit"].admissible  # the value-function certificates still apply
+
+
+def test_a_priori_needs_invariant_X1():
+    from hcmpc import HCMPC, Box, ConfigError, HCMPCProblem, LinearDynamics, QuadraticCost
+    from hcmpc.certificates import certify
+
+    # |u| <= 1 cannot hold x = 5 under x+ = 1.5 x + u: X1 = [-5, 5] is not control invariant
+    problem = HCMPCProblem(LinearDynamics([[1.5]], [[1.0]]), QuadraticCost([[1.0]], [[1.0]]),
+                           Box([-1.0], [1.0]), Box([-5.0], [5.0]), Box([-15.0], [15.0]), 5, 3)
+    with pytest.raises(ConfigError, match="control invariant"):
+        certify(HCMPC(problem))

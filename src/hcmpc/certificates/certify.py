@@ -264,6 +264,7 @@ def _assemble(mpc, ext: Extremes, method, sig, delta_method, holdability_c, epsi
     constants["kappa"] = None if ext["kappa"].empty else ext["kappa"].inf
     # Theorem 1 / Theorem 2 constants
     C: dict[str, float] = {}
+    constants_reason = ""
     if decs is not None:
         traj = trajectory_constants(decs, threshold, discard)
         constants.update(sigma1=traj.sigma1, sigma2=traj.sigma2, C1=traj.C1, C2=traj.C2)
@@ -286,7 +287,15 @@ def _assemble(mpc, ext: Extremes, method, sig, delta_method, holdability_c, epsi
     else:
         if sig is not None:
             constants.update(sigma1=sig[0], sigma2=sig[1], sigma3=sig[2], sigma4=sig[3])
-            if all(not ext[k].empty for k in ext.ratios if k[:2] in ("c1", "c2", "c3", "c4")):
+            families = [k for k in ext.ratios if k[:2] in ("c1", "c2", "c3", "c4")]
+            missing = [k for k in families if ext[k].empty or ext[k].n_failed]
+            if missing:
+                constants_reason = (
+                    f"ratios {', '.join(missing[:4])} could not be evaluated at every state (an "
+                    "auxiliary problem is infeasible there, e.g. X2 not control invariant), so "
+                    "Assumptions 3-4 cannot be verified")
+                notes.append(constants_reason)
+            else:
                 C = formulas.sigma_constants(_extreme_values(ext, N, Nt), N, Nt, sig)
                 constants.update(C)
         sigma12 = None if sig is None else (sig[0], sig[1])
@@ -308,6 +317,8 @@ def _assemble(mpc, ext: Extremes, method, sig, delta_method, holdability_c, epsi
                 notes.append(f"Proposition 4 skipped: {err}")
     # Theorem 1 (eq:thm_alpha), eq:alp_red, Theorem 2 (eq:thm2)
     t1_reason = "" if lemma_ok else lemma_reason
+    if not t1_reason and constants_reason:
+        t1_reason = constants_reason
     if not t1_reason and (sigma12 is None or "C1" not in C):
         t1_reason = ("needs decay rates: pass sigma (s1,s2,s3,s4)" if decs is None else
                      "sigma1/sigma2 could not be estimated along the trajectory")
@@ -343,7 +354,8 @@ def _assemble(mpc, ext: Extremes, method, sig, delta_method, holdability_c, epsi
                 formulas.stabilizing_horizon(C["C1"], C["C2"], s1, s2, delta_used))
     kappa = constants["kappa"]
     if not lemma_ok or sigma34 is None or "C3" not in C or kappa is None:
-        reason = lemma_reason if not lemma_ok else "needs sigma3, sigma4 (pass sigma) and kappa"
+        reason = (lemma_reason if not lemma_ok else constants_reason
+                  or "needs sigma3, sigma4 (pass sigma) and kappa")
         certs["omega_theorem2"] = not_applicable("omega_theorem2", reason, "eq:thm2", method)
     else:
         value = formulas.theorem2_omega(C["C3"], C["C4"], kappa, sigma34[0], sigma34[1], N, Nt)

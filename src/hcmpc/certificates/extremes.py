@@ -20,9 +20,9 @@ from typing import Callable, Iterable
 import numpy as np
 
 from hcmpc.certificates.decomposition import PointwiseDecomposition, Ratio, decompose
-from hcmpc.certificates.mpqp import ExplicitSolver
+from hcmpc.certificates.mpqp import ExplicitSolver, feasible_interval
 from hcmpc.controller import HCMPC
-from hcmpc.exceptions import HCMPCError
+from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.sets.polyhedral import Box
 
 RatioFn = Callable[[PointwiseDecomposition], Ratio | None]
@@ -165,17 +165,36 @@ class _ExactContext:
         explicit._cache = {}
         self.mpc = explicit
 
-        def install(key: tuple, solver, a: float, b: float) -> ExplicitSolver:
+        def install(key: tuple, solver, a: float, b: float) -> ExplicitSolver | None:
+            """Explicit solver on ``[a, b]`` clipped to where the QP is feasible.
+
+            Outside the feasible interval the QP fallback reports infeasibility,
+            and the ratios there count as failed evaluations.
+            """
+            feasible = feasible_interval(solver.qp)
+            if feasible is None or feasible[0] > b or feasible[1] < a:
+                return None
+            a, b = max(a, feasible[0]), min(b, feasible[1])
             sol = ExplicitSolver(solver, a, b)
             explicit._cache[("explicit", *key)] = sol
             return sol
 
+        def breaks(solver: ExplicitSolver | None) -> list[float]:
+            return [] if solver is None else list(solver.breakpoints)
+
+        feasible = feasible_interval(mpc.solver.qp)
+        if feasible is None or feasible[0] > lo + 1e-9 or feasible[1] < hi - 1e-9:
+            raise ConfigError(
+                "sets.X1", f"{mpc.solver.problem.name} is infeasible on part of X1 = [{lo}, {hi}] "
+                f"(feasible for x0 in {feasible}); a priori certificates need X1 control "
+                "invariant (Assumption 2)")
         hc = install(("hc", N, Nt), mpc.solver, lo, hi)
+        assert hc is not None
         explicit.solver = hc
         tail = install(("hc", Nt, Nt), mpc.tail(), lo, hi)
         aux = [tail, install(("uc", Nt - 1), mpc.uc(Nt - 1), lo, hi),
                install(("uc", Nt), mpc.uc(Nt), lo, hi)]
-        aux_breaks = [b for s in aux for b in s.breakpoints]
+        aux_breaks = [b for s in aux for b in breaks(s)]
 
         def traj(solver, n):
             return lambda t: float(solver.solve(np.array([t])).states[n][0])
@@ -196,13 +215,13 @@ class _ExactContext:
                 a, b = _range(y_n, Bs)
                 # the feasible set of V_M is an interval containing X1 and the range of y_n
                 solver = install(("uc", Nt - n), mpc.uc(Nt - n), min(a, lo), max(b, hi))
-                cells += _preimage(y_n, Bs, solver.breakpoints)
+                cells += _preimage(y_n, Bs, breaks(solver))
         if with_lcss:
-            cells += [b for s in aux[:2] for b in s.breakpoints]
+            cells += [b for s in aux[:2] for b in breaks(s)]
             for n in range(Nt + 1, N + 1):
                 solver = install(("hc", n, Nt), mpc.hc(n, Nt), lo, hi)
                 z_n = traj(hc, N - n)
-                cells += _preimage(z_n, B0, solver.breakpoints)
+                cells += _preimage(z_n, B0, breaks(solver))
         self.cells = _merge(c for c in cells + [0.0] if lo <= c <= hi)
 
 

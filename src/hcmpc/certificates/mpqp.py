@@ -47,6 +47,27 @@ def _all_rows(qp: CondensedQP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return A, b, s
 
 
+def feasible_interval(qp: CondensedQP) -> tuple[float, float] | None:
+    """Parameters ``theta`` for which the QP is feasible (an interval), or None if empty.
+
+    Two LPs over ``(U, theta)``: minimise and maximise ``theta`` subject to the
+    QP's constraints.
+    """
+    from scipy.optimize import linprog
+
+    A, b, s = _all_rows(qp)
+    A_ub = np.hstack([A, -s[:, None]])
+    ends = []
+    for sign in (1.0, -1.0):
+        c = np.zeros(qp.n_var + 1)
+        c[-1] = sign
+        res = linprog(c, A_ub=A_ub, b_ub=b, bounds=(None, None), method="highs")
+        if res.status == 2:
+            return None
+        ends.append(sign * res.fun if res.status == 0 else -sign * np.inf)
+    return float(ends[0]), float(ends[1])
+
+
 class ParametricQP1D:
     """Critical regions of a scalar-parameter condensed QP on ``[lo, hi]``."""
 
