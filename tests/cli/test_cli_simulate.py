@@ -186,8 +186,8 @@ def test_certify_calls_the_certificates_api(monkeypatch: pytest.MonkeyPatch,
     assert seen == {"mode": "a-priori", "x0": pytest.approx([5.0]), "sigmas": [0.4, 0.9, 0.6, 0.9],
                     "delta_method": "holdability", "holdability_c": 6.53, "epsilon": 5.0,
                     "threshold": 1e-5, "steps": 200, "N": 5, "Ntilde": 3}
-    assert data["report"]["alpha"] == 0.138
-    assert data["report"]["omega"] is None and "report.omega" in data["null_reasons"]
+    assert data["alpha"] == 0.138
+    assert data["omega"] is None and "omega" in data["null_reasons"]
 
 
 def test_certify_missing_module_is_a_clear_error(monkeypatch: pytest.MonkeyPatch,
@@ -242,13 +242,20 @@ def test_unwritable_out_is_a_clear_error(capsys: pytest.CaptureFixture[str], tmp
 
 
 def test_certify_with_the_real_module(capsys: pytest.CaptureFixture[str]) -> None:
-    certificates = pytest.importorskip("hcmpc.certificates")
-    if not callable(getattr(certificates, "certify", None)):
-        pytest.skip("hcmpc.certificates.certify is not available yet")
     code, data, _ = run_json(capsys, "certify", "scalar", "--json")
     assert code == 0
     assert data["command"] == "certify" and (data["N"], data["Ntilde"]) == (5, 3)
-    assert isinstance(data["report"], dict)
+    assert (data["mode"], data["method"]) == ("a-priori", "exact")
+    certs = data["certificates"]
+    assert round(certs["alpha_implicit"]["value"], 3) == 0.138
+    assert round(certs["omega_implicit"]["value"], 3) == 0.256
+    for name in ("alpha_rdp", "omega_rdp", "alpha_theorem1", "omega_theorem2", "alpha_lcss"):
+        assert set(certs[name]) >= {"value", "admissible", "reason", "worst_state"}
+    assert certs["alpha_theorem1"]["value"] is None and certs["alpha_theorem1"]["reason"]
+    assert set(data["constants"]) >= {"delta", "kappa", "C1", "C2", "C3", "C4", "sigma1", "c"}
+    bounds = data["bounds"]
+    assert bounds["upper"] >= bounds["closed_loop_cost"] >= bounds["lower"] >= bounds["value"]
+    assert bounds["closed_loop_truncated"] is False
     no_nan(data)
 
 

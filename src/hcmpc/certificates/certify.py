@@ -65,7 +65,7 @@ class CertificationReport:
             "n_states": self.n_states,
             "certificates": {k: v.to_dict() for k, v in self.certificates.items()},
             "constants": {k: _json_float(v) for k, v in self.constants.items()},
-            "bounds": {k: (_json_float(v) if isinstance(v, (float, int, type(None))) else v)
+            "bounds": {k: (v if isinstance(v, (bool, dict)) else _json_float(v))
                        for k, v in self.bounds.items()},
             "notes": self.notes,
             "elapsed_s": self.elapsed,
@@ -225,7 +225,9 @@ def _assemble(mpc, ext: Extremes, method, sig, delta_method, holdability_c, epsi
               threshold, discard, bridge, with_lcss):
     N, Nt = mpc.N, mpc.Ntilde
     certs: dict[str, Certificate] = {}
-    constants: dict[str, float | None] = {}
+    # every standard constant is reported, None where it was not computed
+    constants: dict[str, float | None] = dict.fromkeys(
+        ("delta", "kappa", "C1", "C2", "C3", "C4", "sigma1", "sigma2", "sigma3", "sigma4", "c"))
     lemma_ok = N >= 3 and 2 <= Nt <= N - 1
     lemma_reason = (f"needs N >= 3 and 2 <= Ntilde <= N-1 (Lemmas 4 and 7); got (N, Ntilde) = "
                     f"({N}, {Nt}): for Ntilde = N the bound is an equality, use alpha_rdp")

@@ -64,8 +64,8 @@ def readable(value: Any, indent: int = 0) -> list[str]:
 
 def certify_summary(payload: dict[str, Any]) -> str:
     """Readable certificate report: one line per certificate, then constants and bounds."""
-    report = payload.get("report")
-    if not isinstance(report, dict) or not isinstance(report.get("certificates"), dict):
+    report = payload
+    if not isinstance(report.get("certificates"), dict):
         return "\n".join(readable(payload))
     certs: dict[str, Any] = report["certificates"]
     head = (f"{payload['problem']}: mode {report.get('mode')}, method {report.get('method')}, "
@@ -116,8 +116,9 @@ def cmd_certify(args: argparse.Namespace) -> int:
     mpc = cfg.controller()
     report = certify(mpc, **certify_kwargs(cfg, x0))
     data = report.to_dict() if hasattr(report, "to_dict") else report
+    # the report's keys (N, Ntilde, mode, method, certificates, constants, bounds) are top level
     payload = finalize({"command": "certify", "config": cfg.source, "problem": cfg.ocp.name,
-                        "N": cfg.N, "Ntilde": cfg.Ntilde, "backend": mpc.backend, "report": data})
+                        "backend": mpc.backend, **data})
     print(dumps(payload) if args.json else certify_summary(payload))
     return 0
 
