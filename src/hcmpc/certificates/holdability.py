@@ -115,17 +115,21 @@ def holdability_delta(mpc: HCMPC, epsilon: float, c: float | None = None,
                             [b for b in breaks if abs(b) <= epsilon])
         near = exact_ratio_1d(fn, near_cells)
         far = Extreme()
+        # the reachable switching states with ||x_s|| >= eps: up to two intervals of X1
         for a, b in ((reach[0], min(reach[1], -epsilon)), (max(reach[0], epsilon), reach[1])):
-            if b >= a:
-                part = exact_ratio_1d(fn, _merge([a, b] + [p for p in breaks if a < p < b])) \
-                    if b > a else Extreme()
-                if b == a:
-                    pair = fn(a)
-                    if pair is not None and pair[1] > 0:
-                        part.update(pair[0] / pair[1], np.array([a]))
-                if not part.empty and part.sup > far.sup:
-                    far.sup, far.sup_state = part.sup, part.sup_state
-                far.n_states += part.n_states
+            if b < a:
+                continue
+            if b > a:
+                part = exact_ratio_1d(fn, _merge([a, b] + [p for p in breaks if a < p < b]))
+            else:  # a single point (e.g. eps equal to the bound of X1)
+                part = Extreme()
+                pair = fn(a)
+                if pair is not None and pair[1] > 0:
+                    part.update(pair[0] / pair[1], np.array([a]))
+            far.n_states += part.n_states
+            far.n_failed += part.n_failed
+            if not part.empty and part.sup > far.sup:
+                far.sup, far.sup_state = part.sup, part.sup_state
         method, n_states = "exact", near.n_states + far.n_states
         n_without = near.n_failed + far.n_failed
     else:
