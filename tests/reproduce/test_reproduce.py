@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-import hcmpc.reproduce as reproduce
+from hcmpc import reproduce
 from hcmpc.exceptions import ConfigError
 from hcmpc.reproduce._common import Comparison, json_ready, matches_printed, printed_decimals
 
@@ -155,7 +155,7 @@ def test_progress_callback(scalar_run):
 
 
 def test_quadrotor_fast(quadrotor_run):
-    out, summary, res = quadrotor_run
+    out, _summary, res = quadrotor_run
     _figures_exist(out, res)
     for key in ("cert_17_2", "cert_17_2_estimate", "cert_17_14", "table1"):
         assert key in res
@@ -172,7 +172,7 @@ def test_quadrotor_fast(quadrotor_run):
 
 
 def test_double_integrator_fast(di_run):
-    out, summary, res = di_run
+    out, _summary, res = di_run
     _figures_exist(out, res)
     paper = res["variants"]["paper"]["horizons"]
     assert [r["Ntilde"] for r in paper["10"]] == list(range(2, 10))

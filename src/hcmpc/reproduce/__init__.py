@@ -18,8 +18,14 @@ from pathlib import Path
 from typing import Any
 
 from hcmpc.exceptions import ConfigError
-from hcmpc.reproduce._common import Progress, ProgressCallback, Timer, environment, md_table, \
-    write_json
+from hcmpc.reproduce._common import (
+    Progress,
+    ProgressCallback,
+    Timer,
+    environment,
+    md_table,
+    write_json,
+)
 
 NAMES = ("scalar", "double-integrator", "quadrotor")
 
@@ -80,8 +86,9 @@ def run(name: str, out_dir: str | Path | None = None, fast: bool = False,
         parts[sub] = _run_one(sub, out / sub, fast, top.sub(start, stop, f"{sub}: "))
         start = stop
     runtime = timer.elapsed
+    env = environment()
     summary = {"name": "all", "out_dir": str(out), "fast": fast, "runtime_s": runtime,
-               "environment": environment(), "parts": parts}
+               "environment": env, "parts": parts}
     write_json(out / "results.json", summary)
     rows = [[sub, f"[{sub}/report.md]({sub}/report.md)", f"{p['runtime_s']:.1f}",
              f"{p['matched']} / {p['compared']}" if p["compared"] else "n/a (parameters differ)",
@@ -90,16 +97,17 @@ def run(name: str, out_dir: str | Path | None = None, fast: bool = False,
     text = "\n".join([
         "# hcmpc reproduction of Section VI",
         "",
-        f"Total runtime of `hcmpc reproduce all{' --fast' if fast else ''}`: **{runtime:.1f} s** "
-        f"on {summary['environment']['cpu_count']} CPU(s).",
+        (f"Total runtime of `hcmpc reproduce all{' --fast' if fast else ''}`: "
+         f"**{runtime:.1f} s** on {env['cpu_count']} CPU(s); load average (1, 5, 15 min) at "
+         f"the end: {env['load_average_1_5_15min']} (other work on the machine slows the run)."),
         "",
         md_table(["example", "report", "runtime [s]", "printed numbers matched",
                   "structural statements that hold"], rows),
         "",
-        "The quadrotor and double-integrator parameters are not in the paper, so their "
+        ("The quadrotor and double-integrator parameters are not in the paper, so their "
         "numbers are not comparable; their reports check the paper's structural statements "
         "instead; a statement that does not hold is reported as such, with what we see. See "
-        "docs/reproduction.md.",
+        "docs/reproduction.md."),
         "",
     ])
     (out / "report.md").write_text(text, encoding="utf-8")

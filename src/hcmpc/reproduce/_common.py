@@ -12,11 +12,14 @@ import math
 import platform
 import sys
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 import numpy as np
+
+from hcmpc.exceptions import HCMPCError
 
 log = logging.getLogger("hcmpc.reproduce")
 
@@ -44,7 +47,7 @@ class Progress:
         if self.callback is not None:
             self.callback(text, value)
 
-    def sub(self, start: float, stop: float, prefix: str = "") -> "Progress":
+    def sub(self, start: float, stop: float, prefix: str = "") -> Progress:
         """A child covering ``[start, stop]`` of this stage's local range."""
         span = self.stop - self.start
         return Progress(self.callback, self.start + span * start, self.start + span * stop,
@@ -144,6 +147,18 @@ def check_table(rows: Sequence[Check]) -> str:
     return md_table(["statement (paper)", "holds in our run?", "what we see"], body)
 
 
+def need(value: float | None, what: str) -> float:
+    """A number the run cannot go on without; raises :class:`HCMPCError` naming it."""
+    if value is None or not math.isfinite(float(value)):
+        raise HCMPCError(f"reproduce: {what} is unavailable (got {value!r})")
+    return float(value)
+
+
+def numbers(constants: Mapping[str, float | None]) -> dict[str, float]:
+    """The available constants of a certification report, as floats."""
+    return {k: float(v) for k, v in constants.items() if v is not None}
+
+
 # --- formatting ------------------------------------------------------------------------------
 
 
@@ -211,10 +226,13 @@ def write_json(path: Path, payload: Any) -> Path:
 def environment() -> dict[str, Any]:
     """Versions and machine, so that timings can be read in context."""
     import os
+    from importlib.metadata import PackageNotFoundError, version
 
-    import casadi
-    import matplotlib
-    import scipy
+    def ver(name: str) -> str | None:
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return None
 
     try:
         load = [round(v, 2) for v in os.getloadavg()]
@@ -226,10 +244,8 @@ def environment() -> dict[str, Any]:
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
         "cpu_count": os.cpu_count(),
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "casadi": casadi.__version__,
-        "matplotlib": matplotlib.__version__,
+        **{name: ver(name) for name in ("hcmpc", "numpy", "scipy", "casadi", "daqp",
+                                        "matplotlib")},
     }
 
 

@@ -29,8 +29,10 @@ and report Proposition 4 as not applicable where some visited ``x_s`` has no bri
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -49,6 +51,7 @@ from hcmpc.reproduce._common import (
     environment,
     fmt,
     md_table,
+    numbers,
     pyplot,
     save,
     write_json,
@@ -79,7 +82,7 @@ def speed_limit_variant(N: int = 20, Ntilde: int = 10, vx_max: float = VX_LIMIT)
     return HCMPCProblem(
         dynamics=LinearDynamics(A, B),
         cost=QuadraticCost(ex.Q_WEIGHT * np.eye(4), ex.R_WEIGHT * np.eye(2)),
-        inputs=Box([-ex.U_BOUND] * 2, [ex.U_BOUND] * 2, name="inputs"),
+        inputs=Box(np.full(2, -ex.U_BOUND), np.full(2, ex.U_BOUND), name="inputs"),
         X1=Intersection((velocity, cbf, limit), name="sets.X1"),
         X2=velocity,
         N=N,
@@ -94,10 +97,19 @@ VARIANTS: dict[str, tuple[str, Callable[[int, int], HCMPCProblem]]] = {
 }
 
 
-def two_step_bridge(mpc: HCMPC):
-    """Bridge of Proposition 4 through ``z_s = f(x_s, u0)``, solving ``A^2 x_s + AB u0 + B u1 = x_2``."""
+def _linear(mpc: HCMPC) -> tuple[np.ndarray, np.ndarray]:
     dyn = mpc.problem.dynamics
-    A, B = dyn.A, dyn.B
+    if not isinstance(dyn, LinearDynamics):
+        raise TypeError("the double-integrator study needs linear dynamics")
+    return dyn.A, dyn.B
+
+
+def two_step_bridge(mpc: HCMPC):
+    """Bridge of Proposition 4 through ``z_s = f(x_s, u0)``.
+
+    Solves ``A^2 x_s + A B u0 + B u1 = x_2`` (least squares, rejected unless exact).
+    """
+    A, B = _linear(mpc)
     nu = B.shape[1]
     M = np.hstack([A @ B, B])
 
@@ -115,8 +127,11 @@ def two_step_bridge(mpc: HCMPC):
 def prop4_along(mpc: HCMPC, switching: list[np.ndarray]) -> dict[str, Any]:
     """eq:deltaeq over the visited switching states with the two-step bridge."""
     bridge = two_step_bridge(mpc)
-    Q = mpc.problem.cost.Q
-    A, B = mpc.problem.dynamics.A, mpc.problem.dynamics.B
+    cost = mpc.problem.cost
+    if not isinstance(cost, QuadraticCost):
+        raise TypeError("min_v l(x_s, v) = x_s' Q x_s needs a quadratic cost")
+    Q = cost.Q
+    A, B = _linear(mpc)
     sup, n_used, n_small, without, holdable = -np.inf, 0, 0, [], 0
     for x_s in switching:
         if float(x_s @ Q @ x_s) < THRESHOLD:
@@ -171,7 +186,7 @@ def _activity(mpc: HCMPC, sols) -> dict[str, Any]:
                 else:
                     beyond += int(active)
                     min_slack_beyond = min(min_slack_beyond, -worst)
-        out[part.name] = {"active_at_first": first, "active_beyond_first": beyond,
+        out[getattr(part, "name", type(part).__name__)] = {"active_at_first": first, "active_beyond_first": beyond,
                           "min_slack_beyond_first": float(min_slack_beyond)}
     return out
 
@@ -182,7 +197,7 @@ def case(factory, N: int, Nt: int, steps: int) -> dict[str, Any]:
     run = simulate(mpc, ex.X0, steps, keep_solutions=True)
     last = run.converged_step if run.converged_step is not None else run.steps
     sols = run.solutions[: min(last, len(run.solutions))]
-    c, k, b = rep.certificates, rep.constants, rep.bounds
+    c, k, b = rep.certificates, numbers(rep.constants), rep.bounds
     p4 = prop4_along(mpc, [s.states[N - Nt + 1] for s in sols])
     t1 = c["alpha_theorem1"]
     a_p4 = None
@@ -317,7 +332,7 @@ def checks(data: dict[str, Any]) -> list[Check]:
                                  + rows[-1]["prop4"]["reason"]))
             seq = sorted(rows, key=lambda r: -r["constrained_states"])
             J = [r["closed_loop_cost"] for r in seq]
-            ok = all(b >= a - 1e-9 * abs(a) for a, b in zip(J[:-1], J[1:]))
+            ok = all(b >= a - 1e-9 * abs(a) for a, b in itertools.pairwise(J))
             out.append(Check(f"{variant}.{N}.cost", f"{tag}: HC-MPC closed-loop cost "
                              "non-decreasing as fewer states are constrained", ok,
                              f"J from {fmt(J[0], 9)} ({seq[0]['constrained_states']} states) to "
@@ -346,13 +361,15 @@ def _ranges(values: list[int]) -> str:
 
 
 def _alpha_figure(plt, data, variant, out_dir: Path) -> str:
-    fig, axes = plt.subplots(2, 1, figsize=(7.0, 8.0))
+    fig, axes = plt.subplots(2, 1, figsize=(7.0, 8.8))
     low = -1.0
     for ax, N in zip(axes, HORIZONS):
         rows = _rows(data, variant, N)
         x = np.array([r["constrained_states"] for r in rows])
-        series = [("alpha_theorem1", "Theorem 1, $\\delta$ direct (eq:VtildeVdiff1)", "tab:red", "o"),
-                  ("alpha_theorem1_prop4", "Theorem 1, $\\delta$ of Prop. 4 (two-step bridge)",
+        series = [("alpha_theorem1", "Theorem 1, $\\delta$ direct (eq:VtildeVdiff1)", "tab:red",
+                   "o"),
+                  ("alpha_theorem1_prop4",
+                   "Theorem 1, $\\delta$ of Prop. 4 (two-step bridge; gap: not applicable)",
                    "tab:purple", "^"),
                   ("alpha_lcss", "baseline [do2025constraint] (eq:alpha_LCSS)", "tab:blue", "s"),
                   ("alpha_rdp", "direct RDP check (eq:dyn_prog), reference", "tab:gray", ".")]
@@ -376,8 +393,10 @@ def _alpha_figure(plt, data, variant, out_dir: Path) -> str:
                      r"($\blacktriangledown$ at the bottom: value below $-1$, off scale)",
                      fontsize=10)
         ax.set_xticks(x)
-        ax.legend(loc="lower right", bbox_to_anchor=(1.0, 0.07), fontsize=8)
-    return save(fig, out_dir, f"di_alpha_comparison_{variant}.png")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0.0, 0.07, 1.0, 1.0))
+    return save(fig, out_dir, f"di_alpha_comparison_{variant}.png", tight=False)
 
 
 def _bound_figure(plt, data, variant, out_dir: Path) -> str:
@@ -465,19 +484,19 @@ def report(data, chk, figs, runtime, fast) -> str:
         "no numbers for this example (only figures), so this report checks its statements. "
         f"Runtime of this run: **{runtime:.1f} s**" + (" (fast mode)" if fast else "") + ".",
         "",
-        "**What the paper's example does with these parameters.** No CBF constraint is active "
+        ("**What the paper's example does with these parameters.** No CBF constraint is active "
         "beyond the first predicted state at any closed-loop step, for any (N, Ntilde): delta = 0 "
         "and J is the same for every Ntilde, so the heterogeneous part of Theorem 1 is not "
         "exercised. Theorem 1 is admissible for every Ntilde. The baseline is negative for most "
         "Ntilde (the check table gives exactly where it is admissible). The speed-limit variant "
-        "(vx <= 0.3 in X1, hcmpc's own) makes tail constraints bind, so delta > 0.",
+        "(vx <= 0.3 in X1, hcmpc's own) makes tail constraints bind, so delta > 0."),
         "",
-        "**Proposition 4.** One-step holding (z_s = x_s, the library default and the quadratic "
+        ("**Proposition 4.** One-step holding (z_s = x_s, the library default and the quadratic "
         "specialisation) needs zero velocity and is not applicable. With two steps the bridge is "
         "unique (det [AB B] = dt^3) and equals the first two steps of the optimiser of "
         "V_Ntilde(x_s): it exists exactly where x_d^*(1|x_s) stays in X1. We evaluate eq:deltaeq "
         "over the visited switching states; where some x_s has no bridge, Proposition 4 is "
-        "reported as not applicable.",
+        "reported as not applicable."),
         "",
         "## Checks",
         "",
@@ -494,9 +513,9 @@ def report(data, chk, figs, runtime, fast) -> str:
     lines += [
         "## The library's `obstacle_variant` (wall px + py >= -0.15)",
         "",
-        f"max delta over {len(lib['cases'])} (N, Ntilde) = {fmt(lib['max_delta'])}; the "
+        (f"max delta over {len(lib['cases'])} (N, Ntilde) = {fmt(lib['max_delta'])}; the "
         "half-plane binds at x(1|x_0) only, because px + py increases along every predicted "
-        "path from x0. It does not exercise delta > 0 (see docs/reproduction.md).",
+        "path from x0. It does not exercise delta > 0 (see docs/reproduction.md)."),
         "",
         "## Trajectories",
         "",

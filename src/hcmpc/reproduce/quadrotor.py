@@ -11,6 +11,7 @@ constrained (Table 1).
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 from typing import Any
 
@@ -93,7 +94,7 @@ def solve_time_table(fast: bool, progress: Progress) -> dict[str, Any]:
     total = len(backends) * len(configs) * runs
     done = 0
     for backend in backends:
-        rows = []
+        rows: list[dict[str, Any]] = []
         for label, gap in configs:
             try:
                 ctrl = HCMPC(_problem(gap), backend=backend)
@@ -127,7 +128,8 @@ def solve_time_table(fast: bool, progress: Progress) -> dict[str, Any]:
                 "available": True, "runs": runs, "steps": steps,
                 "max_ms": float(np.max(ms)), "mean_ms": float(np.mean(ms)),
                 "median_ms": float(np.median(ms)),
-                "mean_ms_without_first_step": float(np.mean(np.concatenate([t[1:] for t in times]))),
+                "mean_ms_without_first_step": float(np.mean(np.concatenate(
+                    [t[1:] for t in times]))),
                 "mean_iterations": float(np.mean(np.concatenate(iters))),
                 "closed_loop_cost": costs[0], "closed_loop_cost_spread": float(np.ptp(costs)),
                 "all_completed": all(s == "completed" for s in statuses),
@@ -188,7 +190,7 @@ def comparisons(data: dict[str, Any]) -> list[Comparison]:
 
 
 def _monotone(values: list[float], increasing: bool, rtol: float = 1e-7) -> bool:
-    pairs = zip(values[:-1], values[1:])
+    pairs = itertools.pairwise(values)
     if increasing:
         return all(b >= a - rtol * abs(a) for a, b in pairs)
     return all(b <= a + rtol * abs(a) for a, b in pairs)
@@ -316,9 +318,10 @@ def figures(data: dict[str, Any], out_dir: Path) -> dict[str, str]:
                label=r"$\sqrt{r_{obs}^2+\epsilon}=\sqrt{0.35}$ m")
     ax.set_xlabel("time [s]")
     ax.set_ylabel(r"distance to UAV$_2$ $\|d_{1,2}\|_2$ [m]")
-    ax.set_title("Distance to the obstacle along the closed loop")
-    ax.set_xlim(0, min(20.0, ex.SAMPLE_TIME * (len(next(iter(trajs.values()))["states"]) - 1)))
-    ax.legend(loc="upper right")
+    ax.set_title("Distance to the obstacle along the closed loop\n"
+                 "(the curves coincide except N-Ntilde = 3 around t = 3 s)", fontsize=10)
+    ax.set_xlim(0, min(12.0, ex.SAMPLE_TIME * (len(next(iter(trajs.values()))["states"]) - 1)))
+    ax.legend(loc="center right")
     names["distance"] = save(fig, out_dir, "quadrotor_obstacle_distance.png")
     return names
 
@@ -362,7 +365,8 @@ def report(data, rows, chk, figs, runtime, fast) -> str:
     lines = [
         "# Section VI-B: the nonlinear quadrotor example (a posteriori) and Table 1",
         "",
-        f"N = {N}, closed loop of {data['closed_loop_steps']} steps from x_init = [1, 2, -1, 0...]. "
+        f"N = {N}, closed loop of {data['closed_loop_steps']} steps from "
+        "x_init = [1, 2, -1, 0...]. "
         "Mass, inertia, weights and input bounds are not in the paper; hcmpc's values are in "
         "`hcmpc.examples.quadrotor`. The paper's numbers are therefore **not comparable**; the "
         "structural checks below are what this example reproduces. "
@@ -376,11 +380,11 @@ def report(data, rows, chk, figs, runtime, fast) -> str:
         "",
         _cert_table(data),
         "",
-        "The pointwise estimates whose denominators fall below 1e-5 are discarded. Reading "
+        ("The pointwise estimates whose denominators fall below 1e-5 are discarded. Reading "
         "'term' drops only the small terms of the minimum defining sigma1(x_j); reading "
         "'estimate' drops a state's whole sigma1/C1 estimate as soon as any of its lambda_n is "
         "small, which skips the states that bind alpha and yields an alpha_theorem1 above the "
-        "directly verified alpha_rdp - an inconsistent certificate. hcmpc uses 'term'.",
+        "directly verified alpha_rdp - an inconsistent certificate. hcmpc uses 'term'."),
         "",
         "## Table 1: solve times",
         "",

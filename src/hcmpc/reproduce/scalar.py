@@ -20,12 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from hcmpc.certificates import certify, formulas
+from hcmpc.certificates import Certificate, certify, formulas
 from hcmpc.certificates import decomposition as dec
 from hcmpc.certificates.extremes import exact_1d
 from hcmpc.closed_loop import simulate
 from hcmpc.controller import HCMPC
 from hcmpc.examples import scalar as ex
+from hcmpc.exceptions import HCMPCError
 from hcmpc.reproduce._common import (
     Check,
     Comparison,
@@ -36,6 +37,8 @@ from hcmpc.reproduce._common import (
     environment,
     fmt,
     md_table,
+    need,
+    numbers,
     pyplot,
     save,
     write_json,
@@ -55,8 +58,9 @@ def _sigma3(N: int) -> float:
     return 0.64 if N == 11 else 0.60
 
 
-def _value(cert) -> float | None:
-    return None if cert.value is None else float(cert.value)
+def _value(cert: Certificate) -> float:
+    """A certificate value the scalar run needs (every VI-A certificate applies)."""
+    return need(cert.value, f"{cert.name} ({cert.reason or 'no value'})")
 
 
 def flat_thresholds(mpc: HCMPC) -> dict[str, float]:
@@ -95,13 +99,13 @@ def c2_readings(mpc: HCMPC, sigma2: float, n_grid: int) -> dict[str, Any]:
     grid = np.linspace(-ex.X1_BOUND, ex.X1_BOUND, n_grid)
     grid = grid[np.abs(grid) > 1e-9]
     best = {"a": -np.inf, "b": -np.inf}
-    where = {"a": None, "b": None}
+    where: dict[str, tuple[float, int] | None] = {"a": None, "b": None}
     for x in grid:
         d = dec.decompose(mpc, np.array([x]), with_c2=False)
         bridge = float(d.lambdas[N - Nt])
+        if d.short_s is None or d.uc_s is None:
+            raise HCMPCError(f"reproduce: auxiliary solve failed at x = {x}: {d.failures}")
         for reading, traj in (("a", d.short_s), ("b", d.uc_s)):
-            if traj is None:
-                raise RuntimeError(f"auxiliary solve failed at x = {x}: {d.failures}")
             for n in range(Nt):
                 value = d.uc_s.value if n == 0 else mpc.value_uc(Nt - n, traj.states[n])
                 r = value / (bridge * formulas.geometric(sigma2, n + 1, Nt))
@@ -127,7 +131,7 @@ def _closed_loop_checks(mpc: HCMPC, alpha: float | None, omega: float | None,
     return rows
 
 
-def _curves(mpc: HCMPC, x0s: np.ndarray) -> dict[str, list[float]]:
+def _curves(mpc: HCMPC, x0s: np.ndarray) -> dict[str, Any]:
     V, J, trunc = [], [], []
     for x0 in x0s:
         V.append(mpc.solve(np.array([x0])).value)
@@ -174,7 +178,7 @@ def compute(fast: bool, progress: Progress) -> dict[str, Any]:
     progress("horizon-explicit certificates (6,3)", 0.3)
     mpc = HCMPC(ex.problem(6, 3))
     rep = certify(mpc, sigmas=SIGMAS_6_3, x0=ex.X0)
-    k = rep.constants
+    k = numbers(rep.constants)
     alpha, omega = _value(rep["alpha_theorem1"]), _value(rep["omega_theorem2"])
     s1, s2, s3, s4 = SIGMAS_6_3
     curves = _curves(mpc, x0s)
@@ -189,8 +193,9 @@ def compute(fast: bool, progress: Progress) -> dict[str, Any]:
     J = np.array(curves["J"])
     progress("C2 readings at (6,3)", 0.4)
     readings = c2_readings(mpc, s2, 41 if fast else 401)
-    readings["alpha_a"] = formulas.theorem1_alpha(k["C1"], readings["C2_a"], s1, s2, k["delta"], 6, 3)
-    readings["alpha_b"] = formulas.theorem1_alpha(k["C1"], readings["C2_b"], s1, s2, k["delta"], 6, 3)
+    for reading in ("a", "b"):
+        readings[f"alpha_{reading}"] = formulas.theorem1_alpha(
+            k["C1"], readings[f"C2_{reading}"], s1, s2, k["delta"], 6, 3)
     readings["C2_library"] = k["C2"]
     data["explicit_6_3"] = {
         "sigmas": list(SIGMAS_6_3),
@@ -221,7 +226,7 @@ def compute(fast: bool, progress: Progress) -> dict[str, Any]:
         progress(f"holdability scan N = {N}", 0.55 + 0.35 * i / len(SCAN_N))
         sig = (sigma1, SIGMA2, _sigma3(N), SIGMA4)
         rep = certify(mpcs[N], sigmas=sig, x0=ex.X0, delta_method="holdability", epsilon=EPSILON)
-        k = rep.constants
+        k = numbers(rep.constants)
         a_hold = _value(rep["alpha_theorem1"])
         a_quad = formulas.theorem1_alpha(k["C1"], k["C2"], sigma1, SIGMA2, k["delta_quadratic"],
                                          N, SCAN_NTILDE)
@@ -229,7 +234,7 @@ def compute(fast: bool, progress: Progress) -> dict[str, Any]:
                                             SCAN_NTILDE)
         a_direct = formulas.theorem1_alpha(k["C1"], k["C2"], sigma1, SIGMA2, k["delta"], N,
                                            SCAN_NTILDE)
-        row = {"N": N, "Ntilde": SCAN_NTILDE, "sigma1": sigma1, "sigma2": SIGMA2,
+        row: dict[str, Any] = {"N": N, "Ntilde": SCAN_NTILDE, "sigma1": sigma1, "sigma2": SIGMA2,
                "sigma3": _sigma3(N), "sigma4": SIGMA4, **thresholds[N],
                "C1": k["C1"], "C2": k["C2"], "C3": k["C3"], "C4": k["C4"], "kappa": k["kappa"],
                "delta_direct": k["delta"], "delta_holdability": k["delta_holdability"],
@@ -237,7 +242,8 @@ def compute(fast: bool, progress: Progress) -> dict[str, Any]:
                "alpha_delta_holdability": a_hold, "alpha_delta_quadratic": a_quad,
                "alpha_delta_direct": a_direct, "alpha_delta_5_53_printed": a_printed,
                "omega_theorem2": _value(rep["omega_theorem2"]),
-               "alpha_rdp": _value(rep["alpha_rdp"]), "alpha_implicit": _value(rep["alpha_implicit"])}
+               "alpha_rdp": _value(rep["alpha_rdp"]),
+               "alpha_implicit": _value(rep["alpha_implicit"])}
         scan.append(row)
         if N == SCAN_NTILDE + 2:
             hold_info = {"c": k["c"], "delta": k["delta_holdability"],
@@ -283,7 +289,8 @@ def comparisons(data: dict[str, Any]) -> list[Comparison]:
                    "the paper rounds 0.997611 up"),
         Comparison("implicit_11_4.omega", "(11,4) omega, implicit", i114["omega_implicit"], "0.001",
                    "0.000881 printed as 0.001"),
-        Comparison("explicit_6_3.delta", "(6,3) delta (eq:VtildeVdiff1, direct)", e["delta"], "0.014"),
+        Comparison("explicit_6_3.delta", "(6,3) delta (eq:VtildeVdiff1, direct)", e["delta"],
+                   "0.014"),
         Comparison("explicit_6_3.kappa", "(6,3) kappa", e["kappa"], "0.55"),
         Comparison("explicit_6_3.C1", "(6,3) C1 (sigma1 = 0.42)", e["C1"], "1.2"),
         Comparison("explicit_6_3.C2", "(6,3) C2 (sigma2 = 0.99)", e["C2"], "3.7",
@@ -360,12 +367,14 @@ def figures(data: dict[str, Any], out_dir: Path) -> dict[str, str]:
         c = block["curves"]
         x = c["x0"]
         ax.plot(x, c["upper"], "-", color="tab:red", label=r"upper bound $V_N^{\tilde N}/\alpha$")
-        ax.plot(x, c["J"], "o", ms=4, color="k", label=r"closed loop $J_\infty^{N,\tilde N}$ (simulated)")
+        ax.plot(x, c["J"], "o", ms=4, color="k",
+                label=r"closed loop $J_\infty^{N,\tilde N}$ (simulated)")
         ax.plot(x, c["lower"], "-", color="tab:blue",
                 label=r"lower bound $V_N^{\tilde N}/(1-\omega)$")
         ax.plot(x, c["V"], "--", color="tab:gray", label=r"naive lower bound $V_N^{\tilde N}$")
         ax.set_title(f"{'(a)' if key == '(5,3)' else '(b)'} $(N,\\tilde N)={key}$: "
-                     f"$\\alpha={block['alpha_implicit']:.3f}$, $\\omega={block['omega_implicit']:.3f}$"
+                     f"$\\alpha={block['alpha_implicit']:.3f}$, "
+                     f"$\\omega={block['omega_implicit']:.3f}$"
                      " (implicit, uniform on $\\mathcal{X}_1$)")
         ax.set_ylabel("cost (dimensionless)")
         ax.legend(loc="upper center")
@@ -409,7 +418,8 @@ def figures(data: dict[str, Any], out_dir: Path) -> dict[str, str]:
     ax.set_ylim(-2.5, 1.05)
     ax.set_xlabel(r"prediction horizon $N$ ($\tilde N = 4$)")
     ax.set_ylabel(r"$\alpha$ of Theorem 1 (dimensionless)")
-    ax.set_title(fr"Theorem 1 $\alpha$ vs $N$, $\sigma_1={h['sigma1']:.6f}$ (values below -2.5 off scale)")
+    ax.set_title(fr"Theorem 1 $\alpha$ vs $N$, $\sigma_1={h['sigma1']:.6f}$ "
+                 "(values below -2.5 off scale)")
     ax.legend(loc="lower right")
     names["scan"] = save(fig, out_dir, "scalar_holdability_scan.png")
     return names
@@ -429,9 +439,9 @@ def report(data: dict[str, Any], rows: list[Comparison], chk: list[Check],
         f"All certificates exact (mpQP). Runtime of this run: **{runtime:.1f} s**"
         + (" (fast mode)" if fast else "") + ".",
         "",
-        f"**{n_match} of {n_cmp} printed numbers match at the paper's printed precision.** "
+        (f"**{n_match} of {n_cmp} printed numbers match at the paper's printed precision.** "
         "Rows marked *(extra)* are not printed results but alternative readings shown to "
-        "explain a rounding; docs/reproduction.md explains each reading.",
+        "explain a rounding; docs/reproduction.md explains each reading."),
         "",
         "## Paper numbers",
         "",
@@ -452,8 +462,8 @@ def report(data: dict[str, Any], rows: list[Comparison], chk: list[Check],
             ["sigma3* (omega flat for sigma3 above)", e["flat_thresholds"]["sigma3_star"]],
         ]),
         "",
-        "C2 readings (`x_d^*(n|x_s)` in the C2 formula; grid of "
-        f"{r['n_grid']} states incl. the ends of X1):",
+        ("C2 readings (`x_d^*(n|x_s)` in the C2 formula; grid of "
+        f"{r['n_grid']} states incl. the ends of X1):"),
         "",
         md_table(["reading", "C2", "alpha (Theorem 1)"], [
             ["(a) optimiser of V_{Ntilde-1}(x_s), incl. terminal state (library)", r["C2_a"],
@@ -465,10 +475,10 @@ def report(data: dict[str, Any], rows: list[Comparison], chk: list[Check],
         "",
         "## Proposition 4 and the holdability scan (Ntilde = 4)",
         "",
-        f"c = {fmt(h['c'])}, delta = c - 1 = {fmt(h['delta'])}, quadratic specialisation "
+        (f"c = {fmt(h['c'])}, delta = c - 1 = {fmt(h['delta'])}, quadratic specialisation "
         f"delta = {fmt(h['delta_quadratic'])} (eps = {h['epsilon']:g}). "
         f"sigma1 = {fmt(h['sigma1'])} for every N ({h['sigma1_rule']}), sigma2 = sigma4 = 0.99, "
-        "sigma3 = 0.60 (0.64 at N = 11). The direct delta of eq:VtildeVdiff1 is 0 for every N.",
+        "sigma3 = 0.60 (0.64 at N = 11). The direct delta of eq:VtildeVdiff1 is 0 for every N."),
         "",
         md_table(["N", "sigma1*", "C1", "C2", "C3", "C4", "kappa",
                   f"alpha (delta {h['delta']:.6g})", "alpha (delta 5.53 as printed)",
@@ -478,9 +488,9 @@ def report(data: dict[str, Any], rows: list[Comparison], chk: list[Check],
                    x["alpha_delta_quadratic"], x["alpha_delta_direct"], x["omega_theorem2"]]
                   for x in h["scan"]]),
         "",
-        "First N with alpha > 0: "
+        ("First N with alpha > 0: "
         f"{h['first_N_alpha_positive']['alpha_delta_holdability']} (delta 5.53), "
-        f"{h['first_N_alpha_positive']['alpha_delta_quadratic']} (delta 33).",
+        f"{h['first_N_alpha_positive']['alpha_delta_quadratic']} (delta 33)."),
         "",
         md_table(["(9,4) with sigma1 =", "C1", "alpha (delta 5.53)"],
                  [[k, v["C1"], v["alpha_theorem1"]] for k, v in h["sigma1_variants_9_4"].items()]
@@ -510,7 +520,8 @@ def run(out_dir: Path, fast: bool, progress: Progress) -> dict[str, Any]:
                "comparisons": [r.to_dict() for r in rows], "checks": [c.to_dict() for c in chk],
                **data}
     write_json(out_dir / "results.json", results)
-    (out_dir / "report.md").write_text(report(data, rows, chk, figs, runtime, fast), encoding="utf-8")
+    (out_dir / "report.md").write_text(report(data, rows, chk, figs, runtime, fast),
+                                       encoding="utf-8")
     progress("scalar done", 1.0)
     return {"runtime_s": runtime,
             "matched": sum(1 for r in rows if r.match and r.primary),
