@@ -20,8 +20,7 @@ from hcmpc.models import NonlinearDynamics, QuadraticCost
 from hcmpc.problem import HCMPCProblem
 from hcmpc.sets import Box, CBFConstraint, Intersection, NormBound, Polytope
 from hcmpc.solution import Status
-from hcmpc.solvers import backend_names, build_solver
-from hcmpc.solvers import codegen
+from hcmpc.solvers import backend_names, build_solver, codegen
 from hcmpc.solvers.fatrop_ import map_status
 from hcmpc.solvers.rti import map_hpipm_status
 

@@ -31,8 +31,9 @@ import platform
 import resource
 import sys
 import time
-from datetime import datetime, timezone
-from typing import Any, Callable
+from collections.abc import Callable
+from datetime import UTC, datetime
+from typing import Any
 
 import numpy as np
 
@@ -45,7 +46,7 @@ from hcmpc.bench._controllers import (
 )
 from hcmpc.exceptions import ConfigError
 
-__all__ = ["BENCHMARKS", "PAPER_TABLE1", "run", "format_table"]
+__all__ = ["BENCHMARKS", "PAPER_TABLE1", "format_table", "run"]
 
 log = logging.getLogger(__name__)
 
@@ -81,12 +82,14 @@ def machine_info() -> dict[str, Any]:
                     break
     except OSError:
         pass
+    from importlib import metadata
+
     versions: dict[str, str] = {}
-    for mod in ("casadi", "numpy", "scipy", "daqp", "osqp", "do_mpc"):
+    for mod, dist in (("casadi", "casadi"), ("numpy", "numpy"), ("scipy", "scipy"),
+                      ("daqp", "daqp"), ("osqp", "osqp"), ("do_mpc", "do-mpc")):
         try:
-            with _quiet_warnings():
-                versions[mod] = str(__import__(mod).__version__)
-        except Exception:  # noqa: BLE001 - optional package: record its absence
+            versions[mod] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
             versions[mod] = "not installed"
     from hcmpc.solvers.codegen import find_compiler
 
@@ -133,14 +136,17 @@ def _methods(case: Case, variant: Variant,
             continue
         if reason:
             continue
-        rows.append((f"hcmpc-{backend}",
-                     lambda backend=backend: HcmpcController(variant.ocp, backend)))
+        rows.append((f"hcmpc-{backend}", _hcmpc_maker(variant, backend)))
     if selected is None or "casadi-ipopt" in selected:
         rows.append(("casadi-ipopt", lambda: CasadiIpoptController(variant.ocp)))
     if selected is None or "do-mpc" in selected:
         dt = float(getattr(variant.family.dynamics, "dt", 1.0))
         rows.append(("do-mpc", lambda: DoMPCController(variant.ocp, dt=dt)))
     return rows
+
+
+def _hcmpc_maker(variant: Variant, backend: str) -> Callable[[], Any]:
+    return lambda: HcmpcController(variant.ocp, backend)
 
 
 def _raiser(message: str) -> Callable[[], Any]:
@@ -331,7 +337,7 @@ def run(name: str, steps: int | None = 100, repeat: int = 3, json_output: bool =
         "machine": machine,
         "peak_rss_mb": round(_peak_rss_mb(), 1),
         "wall_s": round(time.perf_counter() - started, 1),
-        "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "finished": datetime.now(UTC).isoformat(timespec="seconds"),
     }
     out["machine"]["load_average_end"] = [round(v, 2) for v in os.getloadavg()] \
         if hasattr(os, "getloadavg") else None
@@ -370,8 +376,8 @@ def _fmt(v: Any, spec: str) -> str:
 
 def format_table(result: dict) -> str:
     """Plain-text table(s) of a :func:`run` result, one per variant."""
-    lines = [f"hcmpc bench {result['benchmark']}: {result['settings']['steps']} steps x "
-             f"{result['settings']['repeat']} repeats, {result['machine']['cpu']}"]
+    lines = [(f"hcmpc bench {result['benchmark']}: {result['settings']['steps']} steps x "
+             f"{result['settings']['repeat']} repeats, {result['machine']['cpu']}")]
     top = result["results"]
     labels = list(result["variants"])
     for label in labels:

@@ -86,7 +86,7 @@ class CasadiIpoptController:
         U = opti.variable(nu, N)
         P = opti.parameter(nx)
         opti.subject_to(X[:, 0] == P)
-        J = 0
+        J: Any = 0
         inputs = ocp.inputs
         for k in range(N):
             opti.subject_to(X[:, k + 1] == f(X[:, k], U[:, k]))

@@ -39,9 +39,9 @@ import shutil
 import subprocess
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 import casadi as ca
 import numpy as np
@@ -49,7 +49,7 @@ import numpy as np
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.sets.base import Constraint
 from hcmpc.sets.nonlinear import Intersection
-from hcmpc.sets.polyhedral import Box
+from hcmpc.sets.polyhedral import Box, Polytope
 
 log = logging.getLogger(__name__)
 
@@ -146,7 +146,7 @@ def compile_library(source: str, name: str, flags: Sequence[str] = DEFAULT_FLAGS
                  "functions, which are slower", name)
         return None
     flags = tuple(flags)
-    parts = [source, os.path.basename(compiler), " ".join(flags), ca.__version__]
+    parts = [source, os.path.basename(compiler), " ".join(flags), ca.CasadiMeta.version()]
     if "-march=native" in flags:
         parts.append(_cpu_id())  # native code must not be reused on another CPU
     key = hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
@@ -266,7 +266,7 @@ class StructuredOCP:
         lbw = np.full(self.nw, -np.inf)
         ubw = np.full(self.nw, np.inf)
         self._polytope_inputs = not isinstance(p.inputs, Box)
-        if not self._polytope_inputs:
+        if isinstance(p.inputs, Box):
             for k in range(N):
                 lbw[self.u_index[k]] = p.inputs.lower
                 ubw[self.u_index[k]] = p.inputs.upper
@@ -359,7 +359,7 @@ class StructuredOCP:
         rows: list[ca.SX] = []
         labels: list[tuple[int, str]] = []
         for part in stage.own:
-            expr = ca.SX(part.expressions(x, x))
+            expr = ca.SX(part.expressions(x, x))  # type: ignore[arg-type]
             rows.append(expr)
             labels += [(0, stage.own_label)] * expr.shape[0]
         tag = f"hc_path{stage.k}"
@@ -374,14 +374,14 @@ class StructuredOCP:
             )
         u = ca.SX.sym("u", nu)
         xu = ca.vertcat(x, u)
-        if self._polytope_inputs:
-            inputs = self.problem.inputs
+        inputs = self.problem.inputs
+        if isinstance(inputs, Polytope):
             rows.insert(0, ca.mtimes(ca.DM(inputs.H), u) - ca.DM(inputs.h))
             labels = [(0, "U")] * inputs.H.shape[0] + labels
         if stage.linked:
             F = f(x, u)
             for part in stage.linked:
-                expr = ca.SX(part.expressions(x, F))
+                expr = ca.SX(part.expressions(x, F))  # type: ignore[arg-type]
                 rows.append(expr)
                 labels += [(1, stage.linked_label)] * expr.shape[0]
         c = ca.vertcat(*rows) if rows else ca.SX(0, 1)
@@ -422,9 +422,9 @@ class StructuredOCP:
                 if derivatives:
                     out["Jc"][N] = fun.jac(XN) if r else ca.MX(0, nx)
                 continue
-            if r:
-                C = fun.val.map(n)(Xs[:, k0:k1], Us[:, k0:k1])
-                JC = fun.jac.map(n)(Xs[:, k0:k1], Us[:, k0:k1]) if derivatives else None
+            C = fun.val.map(n)(Xs[:, k0:k1], Us[:, k0:k1]) if r else ca.MX(0, n)
+            JC = fun.jac.map(n)(Xs[:, k0:k1], Us[:, k0:k1]) if r and derivatives \
+                else ca.MX(0, n * nxu)
             for i in range(n):
                 k = k0 + i
                 out["c"][k] = C[:, i] if r else ca.MX(0, 1)
@@ -438,14 +438,13 @@ class StructuredOCP:
         N, nx, nu = self.N, self.nx, self.nu
         nxu = nx + nu
         Xs, Us, XN = self._split(w)
-        if sig is None:
+        if sig is None or lam_dyn is None or mu is None:
             Hd = self.dyn.gn.map(N)(Xs, Us)
-        else:
-            Hd = self.dyn.hess.map(N)(Xs, Us, ca.repmat(sig, 1, N), ca.horzcat(*lam_dyn))
+            blocks = ca.horzsplit(Hd, nxu) if N > 1 else [Hd]
+            return [*blocks, ca.MX(nx, nx)]
+        Hd = self.dyn.hess.map(N)(Xs, Us, ca.repmat(sig, 1, N), ca.horzcat(*lam_dyn))
         blocks = ca.horzsplit(Hd, nxu) if N > 1 else [Hd]
         blocks.append(ca.MX(nx, nx))
-        if sig is None:
-            return blocks
         for k0, k1, fun in self.groups:
             n = k1 - k0
             if not fun.rows:
@@ -486,7 +485,7 @@ class StructuredOCP:
         p = ca.MX.sym("p", nx)
         sig = ca.MX.sym("lam_f")
         lg = ca.MX.sym("lam_g", ng)
-        Xs, Us, XN = self._split(w)
+        Xs, _Us, XN = self._split(w)
         Xall = ca.horzcat(Xs, XN)
         val = self._stage_values(w, derivatives=True)
         g_parts, J_parts = [], []
@@ -578,7 +577,7 @@ class StructuredOCP:
         nxu = nx + nu
         z = ca.MX.sym("z", self.nw)
         x0 = ca.MX.sym("x0", nx)
-        Xs, Us, XN = self._split(z)
+        Xs, _Us, XN = self._split(z)
         Xall = ca.horzcat(Xs, XN)
         val = self._stage_values(z, derivatives=True)
         A_parts, b_parts, lb_parts = [], [], []

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from hcmpc.exceptions import ConfigError
+from hcmpc.models.costs import QuadraticCost
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
@@ -66,6 +67,8 @@ class DaqpFastSolver(BuiltSolver):
         self._Phi = qp.Phi.reshape((N + 1) * nx, nx)
         self._Gamma = qp.Gamma.reshape((N + 1) * nx, n)
         cost = problem.cost
+        if not isinstance(cost, QuadraticCost):  # condense() has checked this already
+            raise ConfigError("cost", "daqp-fast needs a QuadraticCost")
         self._Q, self._R = cost.Q, cost.R
 
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:

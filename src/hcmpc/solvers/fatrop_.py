@@ -102,9 +102,9 @@ class _Buffered:
         self.buffer, self.trigger = fun.buffer()
         self.inputs, self.outputs = inputs, outputs
         for name, arr in inputs.items():
-            self.buffer.set_arg(fun.index_in(name), memoryview(arr))
+            self.buffer.set_arg(fun.index_in(name), memoryview(arr))  # type: ignore[call-arg,arg-type]
         for name, arr in outputs.items():
-            self.buffer.set_res(fun.index_out(name), memoryview(arr))
+            self.buffer.set_res(fun.index_out(name), memoryview(arr))  # type: ignore[call-arg,arg-type]
 
     def __call__(self) -> None:
         self.trigger()
@@ -306,7 +306,7 @@ class FatropBackend(Backend):
 
 
 # ----------------------------------------------------------------------------- ipopt-compiled
-_IPOPT_DEFAULTS = {
+_IPOPT_DEFAULTS: dict[str, Any] = {
     "ipopt.tol": 1e-10,
     "ipopt.constr_viol_tol": 1e-10,
     "ipopt.acceptable_tol": 1e-8,
@@ -315,7 +315,7 @@ _IPOPT_DEFAULTS = {
     "ipopt.sb": "yes",
     "print_time": False,
 }
-_IPOPT_WARM = {
+_IPOPT_WARM: dict[str, Any] = {
     "ipopt.warm_start_init_point": "yes",
     "ipopt.warm_start_bound_push": 1e-9,
     "ipopt.warm_start_mult_bound_push": 1e-9,
@@ -357,7 +357,7 @@ class IpoptCompiledSolver(_StructuredNLPSolver):
                       for key in ("jac_g", "grad_f", "hess_lag")}
         else:
             derivs = {key: funs[f"hc_{key}"] for key in ("jac_g", "grad_f", "hess_lag")}
-        opts = dict(_IPOPT_DEFAULTS)
+        opts: dict[str, Any] = dict(_IPOPT_DEFAULTS)
         for key, val in options.items():
             opts[key if "." in key or key in ("print_time",) else f"ipopt.{key}"] = val
         nlp = self.ocp.nlp_dict()
