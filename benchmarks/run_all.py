@@ -1,0 +1,262 @@
+"""Run every hcmpc benchmark and write docs/benchmarks.md.
+
+    taskset -c 1 .venv/bin/python benchmarks/run_all.py            # all three, 100 steps x 3
+    .venv/bin/python benchmarks/run_all.py --from-json benchmarks/results/latest.json
+
+Runs :func:`hcmpc.bench.run` for the quadrotor, the double integrator and the
+scalar example in this one process, stores the raw results in
+``benchmarks/results/latest.json`` and renders ``docs/benchmarks.md``: the
+machine, the issue's targets, every row with its ratios against do-mpc and
+plain CasADi + IPOPT (medians, same process), and a comparison with Table 1 of
+the paper.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results" / "latest.json"
+DOC = ROOT / "docs" / "benchmarks.md"
+NAMES = ("quadrotor", "double-integrator", "scalar")
+
+
+def _f(v, spec: str = ".3f") -> str:
+    if v is None:
+        return "–"
+    try:
+        return format(v, spec)
+    except (TypeError, ValueError):
+        return str(v)
+
+
+def _variant_rows(res: dict, label: str, multi: bool) -> dict:
+    out = {}
+    for row, m in res["results"].items():
+        out[row] = m.get("variants", {}).get(label, m) if multi else m
+    return out
+
+
+def _ok(flag: bool) -> str:
+    return "met" if flag else "**not met**"
+
+
+def _targets_quadrotor(res: dict) -> list[str]:
+    labels = list(res["variants"])
+    lines = ["| target | " + " | ".join(labels) + " |",
+             "|---|" + "---|" * len(labels)]
+
+    def cells(fn) -> str:
+        vals = []
+        for lbl in labels:
+            rows = _variant_rows(res, lbl, True)
+            try:
+                vals.append(fn(rows))
+            except (KeyError, TypeError):
+                vals.append("–")
+        return " | ".join(vals)
+
+    def fat(rows, key):
+        return rows["hcmpc-fatrop"][key]
+
+    lines.append("| converged (`hcmpc-fatrop`) median ≤ 3 ms | " + cells(
+        lambda r: f"{fat(r, 'median_ms'):.2f} ms {_ok(fat(r, 'median_ms') <= 3)}") + " |")
+    lines.append("| converged max ≤ 10 ms after step 0 | " + cells(
+        lambda r: f"{fat(r, 'max_ms'):.2f} ms {_ok(fat(r, 'max_ms') <= 10)}") + " |")
+    lines.append("| converged J = IPOPT J to 1e-6 (vs `hcmpc-ipopt`, tol 1e-10) | " + cells(
+        lambda r: f"{fat(r, 'rel_cost_vs_hcmpc_ipopt'):+.1e} "
+                  f"{_ok(abs(fat(r, 'rel_cost_vs_hcmpc_ipopt')) <= 1e-6)}") + " |")
+    lines.append("| converged J vs `casadi-ipopt` (defaults, tol 1e-8) | " + cells(
+        lambda r: f"{fat(r, 'rel_cost_vs_casadi_ipopt'):+.1e}") + " |")
+    lines.append("| converged: constraints hold on closed-loop states | " + cells(
+        lambda r: f"viol {fat(r, 'max_violation'):.1e} {_ok(fat(r, 'max_violation') <= 1e-6)}")
+        + " |")
+
+    def rti(rows, key):
+        return rows["hcmpc-rti"][key]
+
+    lines.append("| RTI (`hcmpc-rti`) median ≤ 1 ms | " + cells(
+        lambda r: f"{rti(r, 'median_ms'):.2f} ms {_ok(rti(r, 'median_ms') <= 1)}") + " |")
+    lines.append("| RTI violation ≤ 1e-5 | " + cells(
+        lambda r: f"{rti(r, 'max_violation'):.1e} {_ok(rti(r, 'max_violation') <= 1e-5)}") + " |")
+
+    def rti_gap(rows):
+        J, Jc = rows["hcmpc-rti"]["closed_loop_cost"], rows["hcmpc-fatrop"]["closed_loop_cost"]
+        gap = (J - Jc) / Jc
+        return f"{gap:+.1e} {_ok(abs(gap) <= 1e-3)}"
+
+    lines.append("| RTI J within 0.1 % of converged J | " + cells(rti_gap) + " |")
+    return lines
+
+
+def _rows_table(res: dict, label: str, multi: bool) -> list[str]:
+    rows = _variant_rows(res, label, multi)
+    head = ("| method | median ms | mean ms | max ms | step 0 ms | closed-loop J | "
+            "ΔJ/J vs hcmpc-ipopt | max viol | iters | ÷ do-mpc | ÷ casadi-ipopt | build s |")
+    lines = [head, "|---|" + "---:|" * 11]
+    for row, m in rows.items():
+        if m.get("median_ms") is None:
+            lines.append(f"| `{row}` | error: {m.get('error', 'not run')} |" + " |" * 10)
+            continue
+        lines.append(
+            f"| `{row}` | {_f(m['median_ms'])} | {_f(m['mean_ms'])} | {_f(m['max_ms'])} | "
+            f"{_f(m['step0_ms'], '.1f')} | {_f(m['closed_loop_cost'], '.6f')} | "
+            f"{_f(m.get('rel_cost_vs_hcmpc_ipopt'), '+.1e')} | {_f(m['max_violation'], '.1e')} | "
+            f"{_f(m['mean_iterations'], '.1f')} | {_f(m.get('speedup_vs_do_mpc'), '.1f')}× | "
+            f"{_f(m.get('speedup_vs_casadi_ipopt'), '.1f')}× | {_f(m.get('build_s'), '.1f')} |"
+        )
+    return lines
+
+
+def _table1(res: dict) -> list[str]:
+    paper = res["paper_table1"]
+    lines = [("| N-Ñ | paper avg ms | paper max ms | paper J | `hcmpc-fatrop` avg / max ms | "
+             "`hcmpc-rti` avg / max ms | `casadi-ipopt` avg / max ms | `do-mpc` avg / max ms | "
+             "our J (fatrop) |"),
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for label, p in paper.items():
+        rows = _variant_rows(res, label, True)
+
+        def am(row, rows=rows):
+            m = rows.get(row, {})
+            if m.get("mean_ms") is None:
+                return "–"
+            return f"{m['mean_ms']:.2f} / {m['max_ms']:.2f}"
+
+        name = "MPC (full)" if label == "full" else label.split("=")[1]
+        lines.append(
+            f"| {name} | {p['mean_ms']:.3f} | {p['max_ms']:.3f} | {p['closed_loop_cost']:.3f} | "
+            f"{am('hcmpc-fatrop')} | {am('hcmpc-rti')} | {am('casadi-ipopt')} | {am('do-mpc')} | "
+            f"{_f(rows.get('hcmpc-fatrop', {}).get('closed_loop_cost'), '.3f')} |")
+    return lines
+
+
+def render(all_results: dict) -> str:
+    first = next(iter(all_results.values()))
+    mach = first["machine"]
+    v = mach["versions"]
+    out = [
+        "# Benchmarks",
+        "",
+        ("Generated by `benchmarks/run_all.py` (raw data: `benchmarks/results/latest.json`). "
+        "Reproduce with"),
+        "",
+        "```",
+        "taskset -c 1 .venv/bin/python benchmarks/run_all.py",
+        "```",
+        "",
+        "or one benchmark with `hcmpc bench quadrotor --steps 100 --repeat 3 [--json]`.",
+        "",
+        "## Machine",
+        "",
+        (f"* CPU: {mach['cpu']}, {mach['cores']} cores (affinity {mach['affinity']}), "
+        f"{mach['platform']}"),
+        (f"* Python {mach['python']}, CasADi {v.get('casadi')}, NumPy {v.get('numpy')}, "
+        f"DAQP {v.get('daqp')}, OSQP {v.get('osqp')}, do-mpc {v.get('do_mpc')}, "
+        f"C compiler `{mach['c_compiler']}` (kernels built with `-O2 -march=native`)"),
+        "* Load average when each benchmark started / ended: " + "; ".join(
+            f"{n}: {r['machine'].get('load_average')} / {r['machine'].get('load_average_end')}"
+            for n, r in all_results.items()),
+        "* Peak resident memory of the benchmark process: " + ", ".join(
+            f"{n} {r['peak_rss_mb']} MB" for n, r in all_results.items())
+        + " (``ru_maxrss``, cumulative over the run; CasADi, IPOPT, do-mpc and all compiled "
+          "libraries loaded)",
+        "",
+        ("The machine is a 2-core VM shared with other jobs; the load average above says how "
+        "busy it was. All rows of one benchmark run in the same process, interleaved "
+        "(round-robin over the methods for every repeat, order rotated between repeats), so "
+        "the ratios between rows are more reliable than the absolute times."),
+        "",
+        "## Method",
+        "",
+        f"* {first['settings']['timing']}.",
+        ("* Each closed loop starts at the example's `x0`; the plant is the model; every "
+        "method warm-starts from its previous solution shifted by one stage "
+        "(`hcmpc.closed_loop.shift` for the hcmpc rows; the same shift written by hand for "
+        "`casadi-ipopt` and `do-mpc`)."),
+        ("* `hcmpc-<backend>` rows go through `BuiltSolver.solve` with the warm start. "
+        "`hcmpc-rti` is the real-time iteration: one Gauss-Newton QP (HPIPM) per step after a "
+        "converged IPOPT solve at step 0; its values are those of the RTI iterate, not of a "
+        "converged optimum."),
+        ("* `casadi-ipopt`: `casadi.Opti` multiple shooting, IPOPT with default options "
+        "(only printing off). `do-mpc`: `do_mpc.controller.MPC` with a discrete model and its "
+        "default IPOPT; the constraint set is applied only to x_1 .. x_{N-Ñ+1} by editing its "
+        "NLP between `prepare_nlp()` and `create_nlp()`, and the previous solution is shifted "
+        "before each step."),
+        ("* Closed-loop cost J = Σ_k l(x_k, u_k) over all steps; violation = largest violation "
+        "of the near-term set X1 (and U) by the closed-loop states and inputs."),
+        ("* ÷ do-mpc and ÷ casadi-ipopt are speed-ups: the peer's median step time divided by "
+        "the row's (same process)."),
+        "",
+    ]
+    if "quadrotor" in all_results:
+        res = all_results["quadrotor"]
+        out += ["## Quadrotor (N = 17, 100 steps from the paper's x0)", "",
+                "### Targets of the issue", ""]
+        out += _targets_quadrotor(res)
+        out += ["", "### Comparison with Table 1 of the paper", "",
+                ("The paper does not give its mass, inertia, weights or input bounds; hcmpc's "
+                "choices (see `hcmpc.examples.quadrotor`) give a different closed-loop cost J, "
+                "so compare the times, not J. The paper's times come from its own machine and "
+                "solver set-up."), ""]
+        out += _table1(res)
+        for label, meta in res["variants"].items():
+            out += ["", f"### {label}: {meta['description']}", ""]
+            out += _rows_table(res, label, True)
+    if "double-integrator" in all_results:
+        res = all_results["double-integrator"]
+        label = next(iter(res["variants"]))
+        out += ["", f"## Double integrator ({res['variants'][label]['description']})", ""]
+        rows = res["results"]
+        for row in ("hcmpc-daqp", "hcmpc-daqp-fast"):
+            if rows.get(row, {}).get("median_ms") is not None:
+                med = rows[row]["median_ms"] * 1e3
+                out.append(f"* `{row}`: median {med:.1f} µs per step (target ≤ 100 µs: "
+                           f"{_ok(med <= 100)})")
+        out += [""]
+        out += _rows_table(res, label, False)
+    if "scalar" in all_results:
+        res = all_results["scalar"]
+        label = next(iter(res["variants"]))
+        out += ["", f"## Scalar example ({res['variants'][label]['description']})", ""]
+        out += _rows_table(res, label, False)
+    out += ["", f"_Finished {first.get('finished', '')} (UTC)._", ""]
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=100)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--only", choices=NAMES, action="append", help="run only these")
+    parser.add_argument("--from-json", type=Path, help="render docs from stored results")
+    parser.add_argument("--doc", type=Path, default=DOC)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", stream=sys.stderr)
+    if args.from_json:
+        all_results = json.loads(args.from_json.read_text())
+    else:
+        import hcmpc.bench
+
+        all_results = {}
+        for name in args.only or NAMES:
+            start = time.perf_counter()
+            all_results[name] = hcmpc.bench.run(name, steps=args.steps, repeat=args.repeat,
+                                                json_output=True)
+            logging.getLogger("benchmarks").info("%s done in %.0f s", name,
+                                                 time.perf_counter() - start)
+        RESULTS.parent.mkdir(parents=True, exist_ok=True)
+        RESULTS.write_text(json.dumps(all_results, indent=1, allow_nan=False) + "\n")
+    args.doc.parent.mkdir(parents=True, exist_ok=True)
+    args.doc.write_text(render(all_results))
+    print(f"wrote {args.doc}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
