@@ -140,7 +140,8 @@ def test_scalar_c2_readings(scalar_run):
 
 def test_scalar_bounds_hold(scalar_run):
     checks = scalar_run[2]["checks"]
-    assert checks and all(c["holds"] for c in checks)
+    assert checks and all(c["holds"] and c["required"] for c in checks)
+    assert scalar_run[1]["checks_hold"]
 
 
 def test_progress_callback(scalar_run):
@@ -155,8 +156,11 @@ def test_progress_callback(scalar_run):
 
 
 def test_quadrotor_fast(quadrotor_run):
-    out, _summary, res = quadrotor_run
+    out, summary, res = quadrotor_run
     _figures_exist(out, res)
+    assert summary["checks_hold"], summary["not_holding"]
+    required = {c["key"] for c in res["checks"] if c["required"]}
+    assert {"alpha_close_to_1", "upper_within_0.1pct", "discard_term"} <= required
     for key in ("cert_17_2", "cert_17_2_estimate", "cert_17_14", "table1"):
         assert key in res
     c = res["cert_17_2"]
@@ -172,8 +176,9 @@ def test_quadrotor_fast(quadrotor_run):
 
 
 def test_double_integrator_fast(di_run):
-    out, _summary, res = di_run
+    out, summary, res = di_run
     _figures_exist(out, res)
+    assert summary["checks_hold"], summary["not_holding"]
     paper = res["variants"]["paper"]["horizons"]
     assert [r["Ntilde"] for r in paper["10"]] == list(range(2, 10))
     row = paper["10"][0]

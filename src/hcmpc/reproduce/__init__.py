@@ -88,10 +88,12 @@ def run(name: str, out_dir: str | Path | None = None, fast: bool = False,
     runtime = timer.elapsed
     env = environment()
     summary = {"name": "all", "out_dir": str(out), "fast": fast, "runtime_s": runtime,
+               "checks_hold": all(p["checks_hold"] for p in parts.values()),
                "environment": env, "parts": parts}
     write_json(out / "results.json", summary)
     rows = [[sub, f"[{sub}/report.md]({sub}/report.md)", f"{p['runtime_s']:.1f}",
              f"{p['matched']} / {p['compared']}" if p["compared"] else "n/a (parameters differ)",
+             "yes" if p["checks_hold"] else "**no**",
              f"{p['checks_passed']} / {p['checks_total']}"]
             for sub, p in parts.items()]
     text = "\n".join([
@@ -102,12 +104,13 @@ def run(name: str, out_dir: str | Path | None = None, fast: bool = False,
          f"the end: {env['load_average_1_5_15min']} (other work on the machine slows the run)."),
         "",
         md_table(["example", "report", "runtime [s]", "printed numbers matched",
-                  "structural statements that hold"], rows),
+                  "required checks hold?", "statements that hold (all)"], rows),
         "",
         ("The quadrotor and double-integrator parameters are not in the paper, so their "
-        "numbers are not comparable; their reports check the paper's structural statements "
-        "instead; a statement that does not hold is reported as such, with what we see. See "
-        "docs/reproduction.md."),
+         "numbers are not comparable; their reports check the paper's structural statements "
+         "instead. *Required* checks must hold (a failure is a regression); the paper's other "
+         "statements depend on parameters or a machine the paper does not give and are "
+         "reported as we see them, holding or not. See docs/reproduction.md."),
         "",
     ])
     (out / "report.md").write_text(text, encoding="utf-8")

@@ -115,16 +115,32 @@ class Comparison:
 
 @dataclass
 class Check:
-    """A structural statement of the paper checked on our numbers."""
+    """A statement checked on our numbers.
+
+    ``required`` statements must hold for the reproduction to be correct (a failure
+    is a regression); the others are statements of the paper that depend on
+    parameters or a machine the paper does not give, reported as we see them.
+    """
 
     key: str
     statement: str
     holds: bool | None
     detail: str
+    required: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return {"key": self.key, "statement": self.statement, "holds": self.holds,
-                "detail": self.detail}
+                "detail": self.detail, "required": self.required}
+
+
+def check_summary(checks: Sequence[Check]) -> dict[str, Any]:
+    """``checks_hold``: every required statement holds; counts over all statements."""
+    return {
+        "checks_hold": all(c.holds for c in checks if c.required),
+        "checks_passed": sum(1 for c in checks if c.holds),
+        "checks_total": sum(1 for c in checks if c.holds is not None),
+        "not_holding": [c.key for c in checks if c.holds is False],
+    }
 
 
 def comparison_table(rows: Sequence[Comparison]) -> str:
@@ -142,9 +158,9 @@ def comparison_table(rows: Sequence[Comparison]) -> str:
 
 
 def check_table(rows: Sequence[Check]) -> str:
-    body = [[c.statement, {True: "yes", False: "**no**", None: "n/a"}[c.holds], c.detail]
-            for c in rows]
-    return md_table(["statement (paper)", "holds in our run?", "what we see"], body)
+    body = [[c.statement, "required" if c.required else "paper's statement, as seen",
+             {True: "yes", False: "**no**", None: "n/a"}[c.holds], c.detail] for c in rows]
+    return md_table(["statement", "kind", "holds in our run?", "what we see"], body)
 
 
 def need(value: float | None, what: str) -> float:

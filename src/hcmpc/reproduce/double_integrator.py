@@ -47,6 +47,7 @@ from hcmpc.reproduce._common import (
     Check,
     Progress,
     Timer,
+    check_summary,
     check_table,
     environment,
     fmt,
@@ -339,7 +340,7 @@ def checks(data: dict[str, Any]) -> list[Check]:
                              f"{fmt(J[-1], 9)} ({seq[-1]['constrained_states']} states)"))
     dvar = max(r["delta"] or 0.0 for N in HORIZONS for r in _rows(data, "speed-limit", N))
     out.append(Check("speed-limit.delta", "speed-limit variant: delta > 0 (tail constraints bind)",
-                     dvar > 0, f"max delta = {fmt(dvar)}"))
+                     dvar > 0, f"max delta = {fmt(dvar)}", required=True))
     lib = data["library_obstacle_variant"]
     out.append(Check("library.obstacle_variant", "the library's obstacle_variant(wall=-0.15) "
                      "exercises delta > 0",
@@ -539,7 +540,5 @@ def run(out_dir: Path, fast: bool, progress: Progress) -> dict[str, Any]:
     (out_dir / "report.md").write_text(report(data, chk, figs, runtime, fast), encoding="utf-8")
     progress("double-integrator done", 1.0)
     return {"runtime_s": runtime, "matched": 0, "compared": 0,
-            "checks_hold": all(c.holds for c in chk if c.holds is not None),
-            "checks_passed": sum(1 for c in chk if c.holds),
-            "checks_total": sum(1 for c in chk if c.holds is not None),
+            **check_summary(chk),
             "checks": {c.key: c.holds for c in chk}}

@@ -27,6 +27,7 @@ from hcmpc.reproduce._common import (
     Comparison,
     Progress,
     Timer,
+    check_summary,
     check_table,
     comparison_table,
     environment,
@@ -202,12 +203,13 @@ def checks(data: dict[str, Any]) -> list[Check]:
     a = c2["alpha_theorem1"]
     out.append(Check("alpha_close_to_1", "(17,2): Theorem 1 alpha (delta direct) close to 1",
                      bool(c2["alpha_theorem1_admissible"] and a is not None and a >= 0.999),
-                     f"alpha = {fmt(a)} (paper 0.9997); criterion alpha >= 0.999"))
+                     f"alpha = {fmt(a)} (paper 0.9997); criterion alpha >= 0.999", required=True))
     gap = c2["upper_bound_gap_percent"]
     out.append(Check("upper_within_0.1pct", "(17,2): V/alpha within 0.1 % of J (and above it)",
                      bool(gap is not None and 0.0 <= gap <= 0.1),
                      f"V = {fmt(c2['value'], 10)}, J = {fmt(c2['closed_loop_cost'], 10)}, "
-                     f"V/alpha = {fmt(c2['upper_bound'], 10)}: {fmt(gap, 3)} % above J"))
+                     f"V/alpha = {fmt(c2['upper_bound'], 10)}: {fmt(gap, 3)} % above J",
+                     required=True))
     out.append(Check("omega_zero", "(17,2): implicit omega about 0 (no improvement over V)",
                      bool(c2["omega_implicit"] is not None and abs(c2["omega_implicit"]) < 1e-4),
                      f"omega_implicit = {fmt(c2['omega_implicit'])}"))
@@ -218,7 +220,7 @@ def checks(data: dict[str, Any]) -> list[Check]:
     out.append(Check("discard_term", "discard reading 'term' (default) is consistent: "
                      "alpha_theorem1 <= alpha_rdp",
                      bool(c2["alpha_theorem1"] <= c2["alpha_rdp"] + 1e-12),
-                     f"{fmt(c2['alpha_theorem1'], 8)} <= {fmt(c2['alpha_rdp'], 8)}"))
+                     f"{fmt(c2['alpha_theorem1'], 8)} <= {fmt(c2['alpha_rdp'], 8)}", required=True))
     out.append(Check("discard_estimate", "discard reading 'estimate' is inconsistent: "
                      "alpha_theorem1 > alpha_rdp",
                      bool(est["alpha_theorem1"] > est["alpha_rdp"]),
@@ -247,7 +249,7 @@ def checks(data: dict[str, Any]) -> list[Check]:
                          all(r["safe"] and r["all_completed"] for r in seq),
                          "min obstacle distance " + ", ".join(
                              f"{r['min_obstacle_distance']:.4f}" for r in seq)
-                         + f" m (>= {SAFE_DISTANCE:.4f})"))
+                         + f" m (>= {SAFE_DISTANCE:.4f})", required=True))
     return out
 
 
@@ -427,7 +429,5 @@ def run(out_dir: Path, fast: bool, progress: Progress) -> dict[str, Any]:
                                        encoding="utf-8")
     progress("quadrotor done", 1.0)
     return {"runtime_s": runtime, "matched": 0, "compared": 0,
-            "checks_hold": all(c.holds for c in chk if c.holds is not None),
-            "checks_passed": sum(1 for c in chk if c.holds),
-            "checks_total": sum(1 for c in chk if c.holds is not None),
+            **check_summary(chk),
             "checks": {c.key: c.holds for c in chk}}

@@ -32,6 +32,7 @@ from hcmpc.reproduce._common import (
     Comparison,
     Progress,
     Timer,
+    check_summary,
     check_table,
     comparison_table,
     environment,
@@ -335,24 +336,28 @@ def comparisons(data: dict[str, Any]) -> list[Comparison]:
     return rows
 
 
-def checks(data: dict[str, Any]) -> list[Check]:
-    out = []
+def checks(data: dict[str, Any], rows: list[Comparison]) -> list[Check]:
+    primary = [r for r in rows if r.primary]
+    failed = [r.quantity for r in primary if not r.match]
+    out = [Check("printed_numbers", "every printed number of VI-A matches at the paper's printed "
+                 "precision", not failed, f"{len(primary) - len(failed)} of {len(primary)} match"
+                 + (f"; not: {', '.join(failed)}" if failed else ""), required=True)]
     for key, block in data["implicit"].items():
         cl = block["closed_loop_checks"]
         out.append(Check(f"implicit_{key}", f"{key}: V/(1-omega) <= J <= V/alpha (implicit)",
                          block["bounds_hold_on_grid"] and all(r["holds"] for r in cl),
-                         f"{data['grid_points']} x0 on X1 and x0 in {list(ex.X0_SET)}"))
+                         f"{data['grid_points']} x0 on X1 and x0 in {list(ex.X0_SET)}", required=True))
     e = data["explicit_6_3"]
     out.append(Check("explicit_6_3", "(6,3): Prop. 6 and Theorem 2 below J, Theorem 1 and "
                      "Prop. 3 above J", e["bounds_hold_on_grid"]
                      and all(r["holds"] for r in e["closed_loop_checks"]),
-                     f"{data['grid_points']} x0 on X1 and x0 in {list(ex.X0_SET)}"))
+                     f"{data['grid_points']} x0 on X1 and x0 in {list(ex.X0_SET)}", required=True))
     for r in data["holdability"]["scan"]:
         if "closed_loop_checks" in r:
             out.append(Check(f"scan_{r['N']}_4", f"({r['N']},4): V/(1-omega) <= J <= V/alpha "
                              "(Theorem 1 with delta 5.53, Theorem 2)",
                              all(c["holds"] for c in r["closed_loop_checks"]),
-                             f"x0 in {list(ex.X0_SET)}"))
+                             f"x0 in {list(ex.X0_SET)}", required=True))
     return out
 
 
@@ -513,7 +518,7 @@ def run(out_dir: Path, fast: bool, progress: Progress) -> dict[str, Any]:
     progress("scalar figures", 0.95)
     figs = figures(data, out_dir)
     rows = comparisons(data)
-    chk = checks(data)
+    chk = checks(data, rows)
     runtime = timer.elapsed
     results = {"example": "scalar", "section": "VI-A", "fast": fast, "runtime_s": runtime,
                "environment": environment(), "figures": figs,
@@ -526,6 +531,4 @@ def run(out_dir: Path, fast: bool, progress: Progress) -> dict[str, Any]:
     return {"runtime_s": runtime,
             "matched": sum(1 for r in rows if r.match and r.primary),
             "compared": sum(1 for r in rows if r.match is not None and r.primary),
-            "checks_hold": all(c.holds for c in chk if c.holds is not None),
-            "checks_passed": sum(1 for c in chk if c.holds),
-            "checks_total": sum(1 for c in chk if c.holds is not None)}
+            **check_summary(chk)}
