@@ -164,6 +164,22 @@ def test_rti_is_exact_on_a_linear_quadratic_problem() -> None:
     assert rti.closed_loop_cost == pytest.approx(ref.closed_loop_cost, rel=1e-8)
 
 
+def test_rti_falls_back_to_a_converged_solve_when_the_qp_fails(quad: HCMPCProblem) -> None:
+    ocp = quad.hc()
+    ref = build_solver(ocp, "ipopt").solve(quadrotor.X0)
+    x1 = ocp.dynamics.step(quadrotor.X0, ref.first_input)
+    from hcmpc.closed_loop import shift
+
+    ws = shift(ref, ocp.dynamics.step)
+    strict = build_solver(ocp, "rti", hpipm={"iter_max": 1}, fallback=False)
+    failed = strict.solve(x1, warm_start=ws, check=False)
+    assert failed.status is Status.MAX_ITERATIONS and failed.raw_status.startswith("rti: hpipm")
+    lenient = build_solver(ocp, "rti", hpipm={"iter_max": 1})
+    sol = lenient.solve(x1, warm_start=ws)
+    assert sol.raw_status.startswith("rti-fallback (ipopt)")
+    _agree(sol, build_solver(ocp, "ipopt").solve(x1, warm_start=ws), rel=1e-9, inputs_atol=1e-6)
+
+
 # ----------------------------------------------------------------------------- fallbacks
 def test_missing_compiler_falls_back_to_interpreted(monkeypatch: pytest.MonkeyPatch,
                                                     caplog: pytest.LogCaptureFixture,

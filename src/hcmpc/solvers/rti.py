@@ -27,7 +27,9 @@ compiled evaluation, one HPIPM solve and one compiled rollout.
 
 Without a usable warm start (the first step of a closed loop) the call makes
 a converged solve with the ``ipopt`` backend (or ``fatrop``), whose solution
-then seeds the iteration.
+then seeds the iteration. When HPIPM fails on a QP (a linearisation can be
+infeasible), the same converged solve is made instead (``fallback=True``,
+``raw_status`` ``rti-fallback ...``) or the failure is returned.
 """
 
 from __future__ import annotations
@@ -94,6 +96,11 @@ class RTISolver(BuiltSolver):
         ``"ipopt"`` (default, tolerance 1e-10) or ``"fatrop"``.
     init_options : dict, optional
         Options of that backend.
+    fallback : bool
+        When the QP fails (HPIPM reports an iteration limit, a minimal step or
+        an infeasible linearisation), make a converged solve with the
+        ``init_backend`` from the warm start instead of failing (default True;
+        such a step's ``raw_status`` starts with ``rti-fallback``).
     compile : bool
         Compile the QP-data and rollout functions to C (default).
     flags : tuple of str
@@ -111,7 +118,8 @@ class RTISolver(BuiltSolver):
 
     def __init__(self, problem: OptimalControlProblem, hpipm: dict | None = None,
                  init_backend: str = "ipopt", init_options: dict | None = None,
-                 compile: bool = True, flags: tuple[str, ...] = DEFAULT_FLAGS) -> None:
+                 fallback: bool = True, compile: bool = True,
+                 flags: tuple[str, ...] = DEFAULT_FLAGS) -> None:
         if init_backend not in ("ipopt", "fatrop", "ipopt-compiled"):
             raise ConfigError("solver.init_backend",
                               f"expected 'ipopt', 'ipopt-compiled' or 'fatrop', got {init_backend!r}")
@@ -153,6 +161,7 @@ class RTISolver(BuiltSolver):
         self._u_lb = ocp.lbw[ocp.u_index]
         self._u_ub = ocp.ubw[ocp.u_index]
         self._init_backend = init_backend
+        self.fallback = bool(fallback)
         # built now, not at the first call, so that no step pays for building it
         from hcmpc.solvers.base import build_solver
 
@@ -184,13 +193,16 @@ class RTISolver(BuiltSolver):
                           "(CasADi behaviour changed); please report this with your CasADi version")
 
     # ------------------------------------------------------------------ converged start
-    def _converged(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
+    def _converged(self, x0: np.ndarray, warm_start: Solution | None,
+                   tag: str = "rti-init", extra_time: float = 0.0,
+                   why: str = "") -> Solution:
         sol = self._init_solver.solve(x0, warm_start=warm_start, check=False)
+        message = f"{why}; {sol.message}" if why and sol.message else (why or sol.message)
         return Solution(
             status=sol.status, value=sol.value, inputs=sol.inputs, states=sol.states,
-            stage_costs=sol.stage_costs, solve_time=sol.solve_time, iterations=sol.iterations,
-            raw_status=f"rti-init ({self._init_backend}): {sol.raw_status}",
-            problem=sol.problem, x0=x0, message=sol.message,
+            stage_costs=sol.stage_costs, solve_time=sol.solve_time + extra_time,
+            iterations=sol.iterations, raw_status=f"{tag} ({self._init_backend}): {sol.raw_status}",
+            problem=sol.problem, x0=x0, message=message,
         )
 
     # ------------------------------------------------------------------ one RTI step
@@ -220,6 +232,10 @@ class RTISolver(BuiltSolver):
         if status is Status.OPTIMAL and not np.all(np.isfinite(self._z_next)):
             status = Status.NUMERICAL_ERROR
         if status is not Status.OPTIMAL:
+            if self.fallback:
+                return self._converged(x0, warm_start, "rti-fallback",
+                                       time.perf_counter() - start,
+                                       f"RTI QP (HPIPM) failed ({raw}); converged solve instead")
             return self.failed(x0, status, f"rti: hpipm {raw}", time.perf_counter() - start,
                                iters, f"RTI QP (HPIPM) failed: {raw}")
         roll = self._roll
@@ -254,7 +270,7 @@ class RTIBackend(Backend):
         return ""
 
     def build(self, problem: OptimalControlProblem, **options: Any) -> RTISolver:
-        known = {"hpipm", "init_backend", "init_options", "compile", "flags"}
+        known = {"hpipm", "init_backend", "init_options", "fallback", "compile", "flags"}
         unknown = sorted(set(options) - known)
         if unknown:
             raise ConfigError("solver.options",
