@@ -159,7 +159,8 @@ class _StructuredNLPSolver(BuiltSolver):
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
         ocp = self.ocp
         states, inputs = initial_guess(self.problem, x0, warm_start)
-        warm = states is not None and warm_start is not None and warm_start.success \
+        # the same test as initial_guess: a successful solution of this horizon
+        warm = warm_start is not None and warm_start.success \
             and warm_start.inputs.shape[0] == ocp.N
         self._w0[ocp.x_index] = states
         self._w0[ocp.u_index] = inputs
