@@ -191,7 +191,8 @@ def _closed_loop(ctrl: Any, variant: Variant, steps: int) -> dict[str, Any]:
     finally:
         gc.enable()
     return {"times": times, "iterations": iters, "J": J, "violation": viol, "error": error,
-            "final_state_norm": float(np.linalg.norm(x))}
+            "final_state_norm": float(np.linalg.norm(x)),
+            "fallbacks": getattr(ctrl, "fallbacks", None)}
 
 
 def _summary(runs: list[dict[str, Any]], steps: int) -> dict[str, Any]:
@@ -213,6 +214,9 @@ def _summary(runs: list[dict[str, Any]], steps: int) -> dict[str, Any]:
         "repeats": len(runs),
         "final_state_norm": last["final_state_norm"],
     }
+    fallbacks = [int(r["fallbacks"]) for r in runs if r.get("fallbacks") is not None]
+    if fallbacks:
+        out["converged_fallbacks"] = int(sum(fallbacks))
     costs = [r["J"] for r in runs if not r["error"]]
     if len(costs) > 1:
         out["cost_spread_over_repeats"] = float(max(costs) - min(costs))

@@ -34,6 +34,8 @@ class HcmpcController:
         self.solver = build_solver(ocp, backend, **options)
         self._model_step = ocp.dynamics.step
         self.prev: Solution | None = None
+        #: RTI steps that fell back to a converged solve (since the last reset)
+        self.fallbacks = 0
 
     def info(self) -> dict:
         out: dict[str, Any] = {}
@@ -50,12 +52,15 @@ class HcmpcController:
 
     def reset(self) -> None:
         self.prev = None
+        self.fallbacks = 0
 
     def step(self, x: np.ndarray) -> tuple[np.ndarray, int]:
         ws = shift(self.prev, self._model_step) if self.prev is not None else None
         sol = self.solver.solve(x, warm_start=ws, check=False)
         if not sol.success:
             raise ControllerFailure(f"{sol.status.value}: {sol.raw_status} {sol.message}".strip())
+        if sol.raw_status.startswith("rti-fallback"):
+            self.fallbacks += 1
         self.prev = sol
         return sol.first_input, sol.iterations
 
