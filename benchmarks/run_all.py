@@ -225,7 +225,34 @@ def render(all_results: dict) -> str:
         label = next(iter(res["variants"]))
         out += ["", f"## Scalar example ({res['variants'][label]['description']})", ""]
         out += _rows_table(res, label, False)
-    out += ["", f"_Finished {first.get('finished', '')} (UTC)._", ""]
+    out += [
+        "",
+        "## Notes",
+        "",
+        ("* `hcmpc-fatrop` stops at fatrop's `tol = 1e-6` (tighter tolerances make fatrop stall "
+        "in inertia correction near the optimum of the quadrotor problem), so its closed-loop "
+        "cost sits about 1e-7 above IPOPT's at 1e-10; its inputs are clipped to U and its "
+        "states are the exact rollout of its inputs, as for every backend."),
+        ("* `hcmpc-rti` linearises once per step; with only x_1..x_4 constrained (N-Ñ = 3) the "
+        "obstacle constraint switches on and off along the horizon and one SQP step per sample "
+        "costs a few 1e-4 in closed loop and a violation of about 1e-6 (linearisation error). "
+        "HPIPM solves each QP to residuals of 1e-6. A step whose QP fails falls back to a "
+        "converged IPOPT solve (`converged_fallbacks` in the JSON; 0 unless stated)."),
+        ("* `hcmpc-ipopt` is hcmpc's reference backend (IPOPT at tol 1e-10, expanded SX graph, no "
+        "multiplier warm start), not a tuned configuration; `hcmpc-ipopt-compiled` is the same "
+        "with the compiled stage-wise derivatives and IPOPT's warm-start options."),
+        ("* Step 0 is a cold start for every row (for `hcmpc-rti` a converged IPOPT solve); "
+        "compile times are in `build s` (0 when the kernels came from the on-disk cache, "
+        "`~/.cache/hcmpc` or `$HCMPC_CACHE_DIR`)."),
+        ("* `hcmpc-daqp-fast` is `hcmpc-daqp` with one persistent `daqp.Model` workspace "
+        "(each solve only updates the linear term and the right-hand side) and states from "
+        "the condensed prediction matrices. `hcmpc-daqp` took about 143 µs per double-"
+        "integrator step before its trajectory was vectorised too (then the N model and cost "
+        "calls of `BuiltSolver.rollout` dominated; the DAQP solve itself is about 13 µs)."),
+        "",
+        f"_Finished {first.get('finished', '')} (UTC)._",
+        "",
+    ]
     return "\n".join(out)
 
 
