@@ -179,12 +179,12 @@ def test_builtin_kind_overrides() -> None:
 
 
 def test_builtin_variants() -> None:
-    cfg = parse_config({"model": {"kind": "double-integrator", "variant": "obstacle"}})
+    cfg = parse_config({"model": {"kind": "double-integrator", "variant": "speed-limit"}})
     assert len(cfg.problem.X1.parts) == 3
     cfg = parse_config({"model": {"kind": "quadrotor", "variant": "fully-constrained"}})
     assert cfg.problem.X2 is cfg.problem.X1
     with pytest.raises(ConfigError, match=r"model\.variant: expected one of 'paper'"):
-        parse_config({"model": {"kind": "scalar", "variant": "obstacle"}})
+        parse_config({"model": {"kind": "scalar", "variant": "speed-limit"}})
 
 
 def test_builtin_sets_can_be_referenced() -> None:

@@ -88,11 +88,6 @@ class OptimalControlProblem:
         return self.dynamics.nu
 
     @property
-    def first_constraint(self) -> Constraint:
-        """``X1``: the set every closed-loop state must satisfy."""
-        return self.X1
-
-    @property
     def first_constraint(self) -> Constraint | None:
         """Constraint on the first predicted state (checked on closed-loop states)."""
         return self.schedule.constraint_at(1)
@@ -181,7 +176,7 @@ class HCMPCProblem:
         # validates dynamics/cost/inputs consistency once
         self.hc()
 
-    def with_horizons(self, N: int, Ntilde: int) -> "HCMPCProblem":
+    def with_horizons(self, N: int, Ntilde: int) -> HCMPCProblem:
         """Same family with other horizons (inclusion checks are not repeated)."""
         return HCMPCProblem(
             self.dynamics, self.cost, self.inputs, self.X1, self.X2, N, Ntilde, check_inclusion=False

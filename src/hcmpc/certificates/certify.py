@@ -19,7 +19,11 @@ from hcmpc.certificates import decomposition as dec
 from hcmpc.certificates import formulas
 from hcmpc.certificates.aposteriori import trajectory_constants
 from hcmpc.certificates.extremes import Extremes, exact_1d, over_points, sampled
-from hcmpc.certificates.holdability import holdability_delta, quadratic_delta
+from hcmpc.certificates.holdability import (
+    holdability_delta,
+    holdability_delta_along,
+    quadratic_delta,
+)
 from hcmpc.certificates.result import (
     Certificate,
     _json_float,
@@ -309,14 +313,23 @@ def _assemble(mpc, ext: Extremes, method, sig, delta_method, holdability_c, epsi
             notes.append("Proposition 4 needs epsilon (--epsilon); holdability delta skipped")
         else:
             try:
-                hold = holdability_delta(mpc, epsilon, c=holdability_c, bridge=bridge)
+                if decs is not None:
+                    found = holdability_delta_along(mpc, [d.x_s for d in decs], epsilon,
+                                                    holdability_c, bridge, threshold)
+                    if isinstance(found, str):
+                        notes.append(f"Proposition 4 not applicable: {found}")
+                    else:
+                        hold = found
+                else:
+                    hold = holdability_delta(mpc, epsilon, c=holdability_c, bridge=bridge)
+            except (TypeError, ValueError) as err:
+                notes.append(f"Proposition 4 skipped: {err}")
+            if hold is not None:
                 constants.update(c=hold.c, delta_holdability=hold.delta, epsilon=epsilon)
                 try:
                     constants["delta_quadratic"] = quadratic_delta(mpc, hold.c, epsilon)
                 except TypeError as err:
                     notes.append(f"quadratic specialisation of Proposition 4 skipped: {err}")
-            except TypeError as err:
-                notes.append(f"Proposition 4 skipped: {err}")
     # Theorem 1 (eq:thm_alpha), eq:alp_red, Theorem 2 (eq:thm2)
     t1_reason = "" if lemma_ok else lemma_reason
     if not t1_reason and constants_reason:

@@ -14,8 +14,8 @@ problem failed (the reason is in :attr:`PointwiseDecomposition.failures`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 

@@ -14,8 +14,8 @@ Three methods, all returning :class:`Extremes`:
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Callable, Iterable
 
 import numpy as np
 
@@ -205,13 +205,13 @@ class _ExactContext:
         B1 = _merge(B0 + _preimage(x_next, B0, hc.breakpoints))
         x_s = traj(hc, N - Nt + 1)
         Bs = _merge(B0 + _preimage(x_s, B0, aux_breaks))
-        x_p = lambda t: float(hc.solve(np.array([x_next(t)])).states[N - Nt][0])  # noqa: E731
+        x_p = lambda t: float(hc.solve(np.array([x_next(t)])).states[N - Nt][0])
         Bp = _merge(B1 + _preimage(x_p, B1, aux_breaks))
         cells = Bs + Bp
         if with_c2:
             short = aux[1]
             for n in range(1, Nt):
-                y_n = lambda t, n=n: float(short.solve(np.array([x_s(t)])).states[n][0])  # noqa: E731
+                y_n = lambda t, n=n: float(short.solve(np.array([x_s(t)])).states[n][0])
                 a, b = _range(y_n, Bs)
                 # the feasible set of V_M is an interval containing X1 and the range of y_n
                 solver = install(("uc", Nt - n), mpc.uc(Nt - n), min(a, lo), max(b, hi))
@@ -406,10 +406,13 @@ def sampled(mpc: HCMPC, ratios: dict[str, RatioFn], n_samples: int = 256, thresh
         scored = [(p[0] / p[1], x) for p, x in scored if p is not None and abs(p[1]) >= threshold]
         for sign in (1.0, -1.0):  # +1: inf, -1: sup
             starts = sorted(scored, key=lambda s: sign * s[0])[:refine_starts]
+            def objective(x: np.ndarray, fn: RatioFn = fn, sign: float = sign) -> float:
+                v = value(x, fn)
+                return 1e6 if v is None else sign * v  # infeasible or outside X1: rejected
+
             for _, x_start in starts:
                 res = minimize(
-                    lambda x: (lambda v: 1e6 if v is None else sign * v)(value(x, fn)),
-                    x_start, method="Nelder-Mead",
+                    objective, x_start, method="Nelder-Mead",
                     options={"maxfev": 60 * mpc.problem.nx, "xatol": 1e-6, "fatol": 1e-9},
                 )
                 v = value(res.x, fn)

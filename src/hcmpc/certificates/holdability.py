@@ -13,13 +13,13 @@ For linear dynamics the default bridge is one-step holding, ``z_s = x_s``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
 from hcmpc.certificates.decomposition import Ratio
-from hcmpc.certificates.extremes import Extreme, exact_ratio_1d, sample_states, _merge
+from hcmpc.certificates.extremes import Extreme, _merge, exact_ratio_1d, sample_states
 from hcmpc.controller import HCMPC
 from hcmpc.models.costs import QuadraticCost
 from hcmpc.models.dynamics import LinearDynamics
@@ -46,6 +46,45 @@ def linear_holding_bridge(mpc: HCMPC) -> Bridge:
         return u0, x_s, u1
 
     return bridge
+
+
+def linear_two_step_bridge(mpc: HCMPC) -> Bridge:
+    """Two-step bridge through ``z_s = A x_s + B u0`` for linear dynamics.
+
+    Solves ``A^2 x_s + A B u0 + B u1 = x_d^*(2|x_s)`` (least squares, rejected
+    unless exact). When ``[AB B]`` is square and invertible (the double
+    integrator) the bridge is unique and equals the first two steps of the
+    optimiser of ``V_Ntilde(x_s)``, so it exists exactly where
+    ``x_d^*(1|x_s) in X1``.
+    """
+    dyn = mpc.problem.dynamics
+    if not isinstance(dyn, LinearDynamics):
+        raise TypeError("the two-step bridge needs linear dynamics; pass bridge=")
+    A, B = dyn.A, dyn.B
+    M = np.hstack([A @ B, B])
+    nu = B.shape[1]
+
+    def bridge(x_s: np.ndarray, target: np.ndarray):
+        rhs = target - A @ A @ x_s
+        sol, *_ = np.linalg.lstsq(M, rhs, rcond=None)
+        if np.linalg.norm(M @ sol - rhs) > 1e-9 * (1.0 + np.linalg.norm(target)):
+            return None
+        u0, u1 = sol[:nu], sol[nu:]
+        return u0, A @ x_s + B @ u0, u1
+
+    return bridge
+
+
+def default_bridge(mpc: HCMPC) -> tuple[Bridge, str]:
+    """One-step holding where ``B u = (I - A) x`` is solvable for every ``x``, else two steps."""
+    dyn = mpc.problem.dynamics
+    if not isinstance(dyn, LinearDynamics):
+        raise TypeError("no default bridge for nonlinear dynamics; pass bridge=")
+    A, B = dyn.A, dyn.B
+    I_A = np.eye(dyn.nx) - A
+    if np.linalg.matrix_rank(np.hstack([B, I_A])) == np.linalg.matrix_rank(B):
+        return linear_holding_bridge(mpc), "one-step holding (z_s = x_s)"
+    return linear_two_step_bridge(mpc), "two-step bridge (z_s = A x_s + B u0)"
 
 
 def min_stage_cost(mpc: HCMPC, x: np.ndarray) -> float:
@@ -96,18 +135,18 @@ def holdability_delta(mpc: HCMPC, epsilon: float, c: float | None = None,
         A known local constant (``--holdability-c``); computed over
         ``0 < ||x_s|| <= eps`` in ``X1`` when omitted, as the paper does.
     bridge : callable, optional
-        ``(x_s, x_d^*(2|x_s)) -> (u0, z_s, u1)``; default one-step holding.
+        ``(x_s, x_d^*(2|x_s)) -> (u0, z_s, u1)``; default :func:`default_bridge`.
     x_s_range : (float, float), optional
         In one dimension, the range of switching states reached from ``X1``
         (the far supremum is taken over it); default all of ``X1``.
     """
-    bridge = bridge or linear_holding_bridge(mpc)
+    bridge = bridge or default_bridge(mpc)[0]
     X1 = mpc.problem.X1
     one_d = isinstance(X1, Box) and X1.dim == 1 and mpc.problem.nx == 1
     if one_d:
         lo, hi = float(X1.lower[0]), float(X1.upper[0])
         reach = x_s_range or (lo, hi)
-        fn = lambda t: holdability_ratio(mpc, np.array([t]), bridge)  # noqa: E731
+        fn = lambda t: holdability_ratio(mpc, np.array([t]), bridge)
         from hcmpc.certificates.mpqp import ExplicitSolver
 
         breaks = list(ExplicitSolver(mpc.uc(mpc.Ntilde), lo, hi).breakpoints)
@@ -147,6 +186,41 @@ def holdability_delta(mpc: HCMPC, epsilon: float, c: float | None = None,
     far_sup = None if far.empty else far.sup
     delta = max(c_value - 1.0, far_sup - 1.0) if far_sup is not None else c_value - 1.0
     return HoldabilityResult(c_value, far_sup, delta, near.sup_state, method, n_states, n_without)
+
+
+def holdability_delta_along(mpc: HCMPC, switching_states: list[np.ndarray],
+                            epsilon: float | None = None, c: float | None = None,
+                            bridge: Bridge | None = None,
+                            threshold: float = 1e-5) -> HoldabilityResult | str:
+    """eq:deltaeq over the switching states a closed loop visits (a posteriori).
+
+    Returns the result, or the reason it does not apply (a visited ``x_s``
+    without an admissible bridge). States with ``min_v l(x_s, v)`` below
+    ``threshold`` are skipped. Without ``epsilon`` every state counts towards
+    the far supremum (``delta = max(c, sup rho) - 1``).
+    """
+    bridge = bridge or default_bridge(mpc)[0]
+    near, far = Extreme(), Extreme()
+    without = 0
+    for x_s in switching_states:
+        if min_stage_cost(mpc, x_s) < threshold:
+            continue
+        pair = holdability_ratio(mpc, x_s, bridge)
+        if pair is None:
+            without += 1
+            continue
+        near_state = epsilon is not None and np.linalg.norm(x_s) <= epsilon
+        (near if near_state else far).update(pair[0] / pair[1], x_s)
+    if without:
+        return (f"no admissible bridge at {without} of the visited switching states "
+                "(z_s or u0, u1 would leave X1 or U)")
+    if near.empty and far.empty:
+        return "no switching state above the denominator threshold"
+    c_value = max(1.0, near.sup if not near.empty else 1.0) if c is None else float(c)
+    far_sup = None if far.empty else far.sup
+    delta = max(c_value - 1.0, far_sup - 1.0) if far_sup is not None else c_value - 1.0
+    n = near.n_states + far.n_states
+    return HoldabilityResult(c_value, far_sup, delta, near.sup_state, "trajectory", n, without)
 
 
 def quadratic_delta(mpc: HCMPC, c: float, epsilon: float) -> float:

@@ -42,7 +42,7 @@ Schema (every table rejects unknown keys with a did-you-mean suggestion):
     - ``"scalar"``, ``"double-integrator"``, ``"quadrotor"``: the paper's
       examples (:mod:`hcmpc.examples`), which supply dynamics, cost, inputs,
       ``X1``, ``X2``, horizons and ``x0``; any of those tables in the file
-      overrides the built-in one. ``variant = "obstacle"`` (double integrator)
+      overrides the built-in one. ``variant = "speed-limit"`` (double integrator)
       and ``variant = "fully-constrained"`` (quadrotor) pick the variants;
     - ``"package.module:function"``: a user function called with the keys of
       ``[model.params]`` as keyword arguments, returning an

@@ -29,7 +29,7 @@ BUILTIN_KINDS = ("scalar", "double-integrator", "quadrotor")
 #: ``variant`` values of the built-in kinds
 BUILTIN_VARIANTS = {
     "scalar": ("paper",),
-    "double-integrator": ("paper", "obstacle"),
+    "double-integrator": ("paper", "speed-limit"),
     "quadrotor": ("paper", "fully-constrained"),
 }
 MODEL_KINDS: dict[str, tuple[str, ...]] = {
@@ -101,8 +101,8 @@ def _builtin_model(t: Table, kind: str) -> ModelPart:
 
     variant = t.string("variant", default="paper", choices=BUILTIN_VARIANTS[kind])
     module = EXAMPLES[kind]
-    if variant == "obstacle":
-        base = module.obstacle_variant()
+    if variant == "speed-limit":
+        base = module.speed_limit_variant()
     elif variant == "fully-constrained":
         base = module.fully_constrained()
     else:

@@ -12,8 +12,8 @@ hold on the first ``N - Ntilde + 1`` predicted states (``X1``).
 The paper does not give the sample time or the weights; hcmpc uses
 ``dt = 0.2`` (zero-order-hold double integrator), ``Q = 10 I``, ``R = I``.
 
-:func:`obstacle_variant` is hcmpc's own variant (not in the paper) in which
-the tail constraint binds, so that ``delta > 0`` in Theorem 1.
+:func:`speed_limit_variant` is hcmpc's own variant (not in the paper) in which
+the near-term set binds in the tail, so that ``delta > 0`` in Theorem 1.
 """
 
 from __future__ import annotations
@@ -67,27 +67,30 @@ def problem(N: int = 20, Ntilde: int = 10, dt: float = DT, q: float = Q_WEIGHT,
     )
 
 
-#: obstacle variant: a wall the unconstrained path would cross
-WALL_A = np.array([[1.0, 1.0, 0.0, 0.0]])
+#: speed limit of :func:`speed_limit_variant`
+VX_LIMIT = 0.3
 
 
-def obstacle_variant(N: int = 20, Ntilde: int = 10, wall: float = -0.15) -> HCMPCProblem:
+def speed_limit_variant(N: int = 20, Ntilde: int = 10, vx_max: float = VX_LIMIT) -> HCMPCProblem:
     """Variant (hcmpc's, not the paper's) in which the near-term set binds in the tail.
 
-    ``X1`` adds the half-plane ``px + py >= wall`` to the velocity bound and the
-    CBF constraints; the unconstrained optimal path from :data:`X0` dips below
-    it, so ``V_Ntilde^Ntilde(x_s) > V_Ntilde(x_s)`` at some switching states and
-    ``delta`` in eq:VtildeVdiff1 is positive.
+    ``X1`` adds ``vx <= vx_max`` to the velocity bound and the CBF constraints. The
+    closed loop from :data:`X0` accelerates to ``vx`` of about 0.51, so the
+    unconstrained continuation ``x_d^*(1|x_s)`` leaves ``X1`` at switching states of
+    the accelerating phase: ``V_Ntilde^Ntilde(x_s) > V_Ntilde(x_s)`` there and ``delta``
+    of eq:VtildeVdiff1 is positive for large ``Ntilde``. (A half-plane ``px + py >= w``
+    cannot do this: ``px + py`` increases along every predicted path from ``X0``, so
+    such a wall binds at ``x(1|x_0)`` only.)
     """
     A, B = matrices(DT)
     velocity = velocity_set()
     cbf = CBFConstraint(gamma=GAMMA, a=CBF_A, b=CBF_B, name="sets.cbf")
-    half_plane = Polytope(-WALL_A, np.array([-wall]), name="sets.wall")
+    limit = Polytope(np.array([[0.0, 0.0, 1.0, 0.0]]), np.array([vx_max]), name="sets.speed_limit")
     return HCMPCProblem(
         dynamics=LinearDynamics(A, B),
         cost=QuadraticCost(Q_WEIGHT * np.eye(4), R_WEIGHT * np.eye(2)),
         inputs=Box([-U_BOUND] * 2, [U_BOUND] * 2, name="inputs"),
-        X1=Intersection((velocity, cbf, half_plane), name="sets.X1"),
+        X1=Intersection((velocity, cbf, limit), name="sets.X1"),
         X2=velocity,
         N=N,
         Ntilde=Ntilde,

@@ -12,7 +12,7 @@ The paper gives neither the sample time nor the weights (hcmpc: ``dt = 0.2``,
 predicted state, so delta = 0 and J is the same for every Ntilde; this run verifies
 and states that. To exercise the heterogeneous part of Theorem 1 it adds a variant
 in which tail constraints bind (``speed-limit``: ``vx <= 0.3`` added to X1; see
-:func:`speed_limit_variant` for why the library's ``obstacle_variant`` cannot do it).
+:func:`hcmpc.examples.double_integrator.speed_limit_variant`).
 
 Proposition 4 along the trajectory
 ----------------------------------
@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from hcmpc.certificates import certify, formulas
-from hcmpc.certificates.holdability import holdability_ratio
+from hcmpc.certificates.holdability import holdability_ratio, linear_two_step_bridge
 from hcmpc.closed_loop import simulate
 from hcmpc.controller import HCMPC
 from hcmpc.examples import double_integrator as ex
@@ -57,38 +57,12 @@ from hcmpc.reproduce._common import (
     save,
     write_json,
 )
-from hcmpc.sets import Box, CBFConstraint, Intersection, Polytope
 
 HORIZONS = (10, 20)
 THRESHOLD = 1e-5
 ACTIVE_TOL = 1e-8
-VX_LIMIT = 0.3
-
-
-def speed_limit_variant(N: int = 20, Ntilde: int = 10, vx_max: float = VX_LIMIT) -> HCMPCProblem:
-    """hcmpc.reproduce's variant in which tail constraints bind: ``vx <= vx_max`` in X1.
-
-    The closed loop from :data:`X0` accelerates to ``vx`` of about 0.51, so with the
-    limit the unconstrained continuation ``x_d^*(1|x_s)`` leaves X1 at switching states
-    of the accelerating phase and ``delta > 0`` for large ``Ntilde``. (The library's
-    ``obstacle_variant``, a half-plane ``px + py >= wall``, cannot do this: ``px + py``
-    increases along every predicted path from ``X0``, so the wall binds at ``x(1|x_0)``
-    only; walls ``<= -0.14`` give ``delta = 0`` at every ``(N, Ntilde)`` and walls
-    ``>= -0.135`` make the problem infeasible at ``X0``.)
-    """
-    A, B = ex.matrices(ex.DT)
-    velocity = ex.velocity_set()
-    cbf = CBFConstraint(gamma=ex.GAMMA, a=ex.CBF_A, b=ex.CBF_B, name="sets.cbf")
-    limit = Polytope(np.array([[0.0, 0.0, 1.0, 0.0]]), np.array([vx_max]), name="sets.speed_limit")
-    return HCMPCProblem(
-        dynamics=LinearDynamics(A, B),
-        cost=QuadraticCost(ex.Q_WEIGHT * np.eye(4), ex.R_WEIGHT * np.eye(2)),
-        inputs=Box(np.full(2, -ex.U_BOUND), np.full(2, ex.U_BOUND), name="inputs"),
-        X1=Intersection((velocity, cbf, limit), name="sets.X1"),
-        X2=velocity,
-        N=N,
-        Ntilde=Ntilde,
-    )
+VX_LIMIT = ex.VX_LIMIT
+speed_limit_variant = ex.speed_limit_variant
 
 
 VARIANTS: dict[str, tuple[str, Callable[[int, int], HCMPCProblem]]] = {
@@ -105,29 +79,9 @@ def _linear(mpc: HCMPC) -> tuple[np.ndarray, np.ndarray]:
     return dyn.A, dyn.B
 
 
-def two_step_bridge(mpc: HCMPC):
-    """Bridge of Proposition 4 through ``z_s = f(x_s, u0)``.
-
-    Solves ``A^2 x_s + A B u0 + B u1 = x_2`` (least squares, rejected unless exact).
-    """
-    A, B = _linear(mpc)
-    nu = B.shape[1]
-    M = np.hstack([A @ B, B])
-
-    def bridge(x_s: np.ndarray, target: np.ndarray):
-        rhs = target - A @ A @ x_s
-        sol, *_ = np.linalg.lstsq(M, rhs, rcond=None)
-        if np.linalg.norm(M @ sol - rhs) > 1e-9 * (1.0 + np.linalg.norm(target)):
-            return None
-        u0, u1 = sol[:nu], sol[nu:]
-        return u0, A @ x_s + B @ u0, u1
-
-    return bridge
-
-
 def prop4_along(mpc: HCMPC, switching: list[np.ndarray]) -> dict[str, Any]:
     """eq:deltaeq over the visited switching states with the two-step bridge."""
-    bridge = two_step_bridge(mpc)
+    bridge = linear_two_step_bridge(mpc)
     cost = mpc.problem.cost
     if not isinstance(cost, QuadraticCost):
         raise TypeError("min_v l(x_s, v) = x_s' Q x_s needs a quadratic cost")
@@ -240,29 +194,13 @@ def compute(fast: bool, progress: Progress) -> dict[str, Any]:
             if fast and N == 20:
                 nts = [2, 5, 10, 15, 19]
             plan += [(variant, N, nt) for nt in nts]
-    lib_plan = [(N, nt) for N in ((10,) if fast else HORIZONS) for nt in range(2, N)]
-    total = len(plan) + len(lib_plan)
+    total = len(plan)
     data: dict[str, Any] = {"steps": steps, "x0": ex.X0, "variants": {}}
     for i, (variant, N, nt) in enumerate(plan):
         progress(f"{variant} N={N} Ntilde={nt}", i / total)
         block = data["variants"].setdefault(variant, {"description": VARIANTS[variant][0],
                                                       "horizons": {}})
         block["horizons"].setdefault(str(N), []).append(case(VARIANTS[variant][1], N, nt, steps))
-    # the library's obstacle_variant at its default wall, to record that delta stays 0
-    lib = []
-    for i, (N, nt) in enumerate(lib_plan):
-        progress(f"library obstacle_variant N={N} Ntilde={nt}", (len(plan) + i) / total)
-        rep = certify(HCMPC(ex.obstacle_variant(N, nt)), mode="a-posteriori", x0=ex.X0,
-                      steps=steps, with_lcss=False)
-        lib.append({"N": N, "Ntilde": nt, "delta": rep.constants.get("delta"),
-                    "closed_loop_cost": rep.bounds.get("closed_loop_cost")})
-    data["library_obstacle_variant"] = {
-        "wall": -0.15, "cases": lib,
-        "max_delta": max((r["delta"] or 0.0) for r in lib),
-        "closed_loop_cost_spread": {str(N): float(np.ptp([r["closed_loop_cost"] for r in lib
-                                                          if r["N"] == N]))
-                                    for N in {r["N"] for r in lib}},
-    }
     return data
 
 
@@ -341,13 +279,6 @@ def checks(data: dict[str, Any]) -> list[Check]:
     dvar = max(r["delta"] or 0.0 for N in HORIZONS for r in _rows(data, "speed-limit", N))
     out.append(Check("speed-limit.delta", "speed-limit variant: delta > 0 (tail constraints bind)",
                      dvar > 0, f"max delta = {fmt(dvar)}", required=True))
-    lib = data["library_obstacle_variant"]
-    out.append(Check("library.obstacle_variant", "the library's obstacle_variant(wall=-0.15) "
-                     "exercises delta > 0",
-                     lib["max_delta"] > 0, f"max delta = {fmt(lib['max_delta'])} over "
-                     f"{len(lib['cases'])} (N, Ntilde); J spread "
-                     + ", ".join(f"N={k}: {fmt(v, 3)}" for k, v in
-                                 lib["closed_loop_cost_spread"].items())))
     return out
 
 
@@ -510,14 +441,7 @@ def report(data, chk, figs, runtime, fast) -> str:
                   f"![bound comparison]({figs[f'bound_{variant}']})", ""]
         for N in HORIZONS:
             lines += [f"### N = {N}", "", _table(_rows(data, variant, N)), ""]
-    lib = data["library_obstacle_variant"]
     lines += [
-        "## The library's `obstacle_variant` (wall px + py >= -0.15)",
-        "",
-        (f"max delta over {len(lib['cases'])} (N, Ntilde) = {fmt(lib['max_delta'])}; the "
-        "half-plane binds at x(1|x_0) only, because px + py increases along every predicted "
-        "path from x0. It does not exercise delta > 0 (see docs/reproduction.md)."),
-        "",
         "## Trajectories",
         "",
         f"![trajectories]({figs['trajectories']})",
