@@ -42,6 +42,8 @@ from hcmpc.solvers import backend_names, build_solver
 __version__ = "0.1.0"
 
 __all__ = [
+    "HCMPC",
+    "MPC",
     "BackendUnavailableError",
     "Box",
     "CBFConstraint",
@@ -50,14 +52,12 @@ __all__ = [
     "ConstraintSchedule",
     "ContinuousDynamics",
     "GeneralCost",
-    "HCMPC",
     "HCMPCError",
     "HCMPCProblem",
     "InfeasibleError",
     "Intersection",
     "KeepOutBall",
     "LinearDynamics",
-    "MPC",
     "NonlinearConstraint",
     "NonlinearDynamics",
     "NormBound",

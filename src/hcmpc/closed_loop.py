@@ -9,8 +9,8 @@ far is kept and the result names the failing step and state.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 

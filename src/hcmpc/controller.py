@@ -90,7 +90,7 @@ class HCMPC:
             return 0.0
         return self.uc(M).solve(x).value
 
-    def with_horizons(self, N: int, Ntilde: int) -> "HCMPC":
+    def with_horizons(self, N: int, Ntilde: int) -> HCMPC:
         """A controller for other horizons that shares this one's solver cache."""
         other = HCMPC.__new__(HCMPC)
         other.problem = self.problem.with_horizons(N, Ntilde)

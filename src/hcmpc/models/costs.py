@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import casadi as ca
 import numpy as np
@@ -105,7 +105,7 @@ class GeneralCost(StageCost):
         u = ca.SX.sym("u", self.nu)
         try:
             expr = ca.vertcat(self.l(x, u))
-        except Exception as err:  # noqa: BLE001 - user code
+        except Exception as err:
             raise ConfigError("cost.l", f"could not evaluate on symbolic (x, u): {err}") from err
         if expr.shape != (1, 1):
             raise ConfigError("cost.l", f"must return a scalar, returned shape {expr.shape}")

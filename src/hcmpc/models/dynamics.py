@@ -7,8 +7,8 @@ discretised with RK4 over a sample time.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import casadi as ca
 import numpy as np
@@ -25,7 +25,7 @@ def _trace(field_name: str, fun: Callable | ca.Function, nx: int, nu: int) -> ca
         if isinstance(out, (list, tuple)):
             out = ca.vertcat(*out)
         out = ca.vertcat(out)
-    except Exception as err:  # noqa: BLE001 - user code: report whatever it raised
+    except Exception as err:
         raise ConfigError(field_name, f"could not evaluate on symbolic (x, u): {err}") from err
     if out.shape != (nx, 1):
         raise ConfigError(

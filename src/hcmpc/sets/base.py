@@ -36,7 +36,7 @@ class AffineRows:
         return bool(np.any(self.E_prev != 0.0))
 
     @staticmethod
-    def stack(parts: list["AffineRows"], dim: int) -> "AffineRows":
+    def stack(parts: list[AffineRows], dim: int) -> AffineRows:
         if not parts:
             return AffineRows(np.zeros((0, dim)), np.zeros((0, dim)), np.zeros(0))
         return AffineRows(

@@ -3,8 +3,8 @@ intersections and the discrete-time CBF condition."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import casadi as ca
 import numpy as np
@@ -115,7 +115,7 @@ class NonlinearConstraint(Constraint):
             if isinstance(out, (list, tuple)):
                 out = out[0] if len(out) == 1 else ca.vertcat(*out)
             out = ca.vertcat(out)
-        except Exception as err:  # noqa: BLE001 - user code: wrap whatever it raised
+        except Exception as err:
             raise ConfigError(self.name, f"could not evaluate g on a symbolic state: {err}") from err
         object.__setattr__(self, "_fun", ca.Function("g", [x], [out]))
 

@@ -76,7 +76,7 @@ class Box(Constraint):
     def expressions(self, x_prev, x):
         return affine_expressions(self.affine_rows(), x_prev, x)
 
-    def as_polytope(self) -> "Polytope":
+    def as_polytope(self) -> Polytope:
         rows = self.affine_rows()
         return Polytope(rows.E, rows.e, name=self.name)
 
