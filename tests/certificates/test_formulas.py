@@ -79,3 +79,19 @@ def test_a_priori_needs_invariant_X1():
                            Box([-1.0], [1.0]), Box([-5.0], [5.0]), Box([-15.0], [15.0]), 5, 3)
     with pytest.raises(ConfigError, match="control invariant"):
         certify(HCMPC(problem))
+
+
+def test_a_posteriori_reuse_recomputes_only_the_constants():
+    from hcmpc import HCMPC
+    from hcmpc.certificates import certify
+    from hcmpc.examples import double_integrator as di
+
+    mpc = HCMPC(di.speed_limit_variant(10, 8))
+    first = certify(mpc, mode="a-posteriori", x0=di.X0, steps=60, with_lcss=False)
+    again = certify(mpc, mode="a-posteriori", x0=di.X0, with_lcss=False, reuse=first,
+                    discard="estimate")
+    assert again.closed_loop is first.closed_loop and again.n_states == first.n_states
+    assert again["alpha_rdp"].value == first["alpha_rdp"].value
+    assert first.constants["delta"] > 0  # the variant's tail constraint binds
+    assert first["alpha_theorem1"].admissible
+    assert first["alpha_theorem1"].value <= first["alpha_rdp"].value

@@ -31,7 +31,7 @@ from hcmpc.certificates.result import (
     not_applicable,
     omega_certificate,
 )
-from hcmpc.closed_loop import simulate
+from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError
 from hcmpc.sets.polyhedral import Box
@@ -56,6 +56,11 @@ class CertificationReport:
     n_states: int
     notes: list[str] = field(default_factory=list)
     elapsed: float = 0.0
+    #: the closed loop a posteriori certificates were read from (None a priori)
+    closed_loop: ClosedLoopResult | None = field(default=None, repr=False)
+    #: pointwise decompositions along that closed loop
+    decompositions: list = field(default_factory=list, repr=False)
+    extremes: Extremes | None = field(default=None, repr=False)
 
     def __getitem__(self, name: str) -> Certificate:
         return self.certificates[name]
@@ -135,6 +140,7 @@ def certify(
     bridge=None,
     with_lcss: bool = True,
     simulate_x0: bool = True,
+    reuse: CertificationReport | None = None,
 ) -> CertificationReport:
     """Compute every certificate of the paper for ``mpc``'s ``(N, Ntilde)``.
 
@@ -165,7 +171,12 @@ def certify(
         Reading of the denominator rule a posteriori (module
         :mod:`hcmpc.certificates.aposteriori`).
     bridge : callable, optional
-        Holding bridge for Proposition 4 (default: one-step holding).
+        Holding bridge for Proposition 4 (default:
+        :func:`~hcmpc.certificates.holdability.default_bridge`).
+    reuse : CertificationReport, optional
+        An a posteriori report of the same controller and ``x0``: its closed
+        loop and decompositions are reused, so only the constants are
+        recomputed (e.g. with another ``discard`` reading or ``sigmas``).
     """
     start = time.perf_counter()
     if mode not in ("a-priori", "a-posteriori"):
@@ -186,7 +197,14 @@ def certify(
             raise ConfigError("x0", f"x0 = {x0_arr.tolist()} lies outside X1; the a priori "
                                     "certificates hold for states in X1 only")
     run = None
-    if mode == "a-posteriori":
+    if mode == "a-posteriori" and reuse is not None:
+        if reuse.mode != mode or reuse.extremes is None or (reuse.N, reuse.Ntilde) != (N, Nt):
+            raise ConfigError("certify.reuse", "reuse needs an a posteriori report of the same "
+                                               "(N, Ntilde)")
+        run, ext, decs, used = reuse.closed_loop, reuse.extremes, reuse.decompositions, "trajectory"
+        if x0_arr is None or run is None or not np.allclose(run.states[0], x0_arr):
+            raise ConfigError("certify.reuse", "the reused report starts from another x0")
+    elif mode == "a-posteriori":
         if x0_arr is None:
             raise ConfigError("x0", "a posteriori certification needs x0 (the trajectory start)")
         run = simulate(mpc, x0_arr, steps, keep_solutions=True)
@@ -222,7 +240,7 @@ def certify(
     if ext.failures:
         notes.append(f"{len(ext.failures)} auxiliary solves failed, e.g. {ext.failures[0]}")
     return CertificationReport(N, Nt, mode, used, certs, constants, bounds, ext.n_states, notes,
-                               time.perf_counter() - start)
+                               time.perf_counter() - start, run, decs, ext)
 
 
 def _assemble(mpc, ext: Extremes, method, sig, delta_method, holdability_c, epsilon, notes, decs,
