@@ -7,7 +7,7 @@ and the horizon-explicit-bounds figure. All certificates are exact (mpQP
 critical regions, extrema at region ends and stationary points).
 
 The decay rates follow the independent cross-check's reading
-(``/tmp/xcheck/REPORT.md``, summarised in ``docs/reproduction.md``): for the
+(``tools/crosscheck_scalar.py``, ``docs/crosscheck-scalar.md``): for the
 scan one ``sigma1`` for every ``N``, the smallest flat-region threshold
 ``min_N sigma1*(N)`` (computed here, 0.407448); ``sigma2 = sigma4 = 0.99``;
 ``sigma3 = 0.60`` (0.64 at ``(11, 4)``), as printed in the paper.
