@@ -68,6 +68,8 @@ def _targets_quadrotor(res: dict) -> list[str]:
         lambda r: f"{fat(r, 'median_ms'):.2f} ms {_ok(fat(r, 'median_ms') <= 3)}") + " |")
     lines.append("| converged max ≤ 10 ms after step 0 | " + cells(
         lambda r: f"{fat(r, 'max_ms'):.2f} ms {_ok(fat(r, 'max_ms') <= 10)}") + " |")
+    lines.append("| (converged 95th percentile) | " + cells(
+        lambda r: f"{fat(r, 'p95_ms'):.2f} ms") + " |")
     lines.append("| converged J = IPOPT J to 1e-6 (vs `hcmpc-ipopt`, tol 1e-10) | " + cells(
         lambda r: f"{fat(r, 'rel_cost_vs_hcmpc_ipopt'):+.1e} "
                   f"{_ok(abs(fat(r, 'rel_cost_vs_hcmpc_ipopt')) <= 1e-6)}") + " |")
@@ -82,6 +84,8 @@ def _targets_quadrotor(res: dict) -> list[str]:
 
     lines.append("| RTI (`hcmpc-rti`) median ≤ 1 ms | " + cells(
         lambda r: f"{rti(r, 'median_ms'):.2f} ms {_ok(rti(r, 'median_ms') <= 1)}") + " |")
+    lines.append("| (RTI 95th percentile / max) | " + cells(
+        lambda r: f"{rti(r, 'p95_ms'):.2f} / {rti(r, 'max_ms'):.2f} ms") + " |")
     lines.append("| RTI violation ≤ 1e-5 | " + cells(
         lambda r: f"{rti(r, 'max_violation'):.1e} {_ok(rti(r, 'max_violation') <= 1e-5)}") + " |")
 
@@ -137,7 +141,7 @@ def _table1(res: dict) -> list[str]:
 
 
 def render(all_results: dict) -> str:
-    first = next(iter(all_results.values()))
+    first = all_results.get("quadrotor", next(iter(all_results.values())))
     mach = first["machine"]
     v = mach["versions"]
     out = [
@@ -271,6 +275,8 @@ def main(argv: list[str] | None = None) -> int:
         import hcmpc.bench
 
         all_results = {}
+        if args.only and RESULTS.exists():  # keep the stored results of the others
+            all_results = json.loads(RESULTS.read_text())
         for name in args.only or NAMES:
             start = time.perf_counter()
             all_results[name] = hcmpc.bench.run(name, steps=args.steps, repeat=args.repeat,
