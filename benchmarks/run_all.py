@@ -245,6 +245,9 @@ def render(all_results: dict) -> str:
         ("* `hcmpc-ipopt` is hcmpc's reference backend (IPOPT at tol 1e-10, expanded SX graph, no "
         "multiplier warm start), not a tuned configuration; `hcmpc-ipopt-compiled` is the same "
         "with the compiled stage-wise derivatives and IPOPT's warm-start options."),
+        ("* Maximum step times on this shared VM depend on interference from other "
+         "processes and vary from run to run (a single slow step sets them); the 95th "
+         "percentile is given beside them in the targets table and as `p95_ms` in the JSON."),
         ("* Step 0 is a cold start for every row (for `hcmpc-rti` a converged IPOPT solve); "
         "compile times are in `build s` (0 when the kernels came from the on-disk cache, "
         "`~/.cache/hcmpc` or `$HCMPC_CACHE_DIR`)."),
