@@ -95,3 +95,14 @@ def test_a_posteriori_reuse_recomputes_only_the_constants():
     assert first.constants["delta"] > 0  # the variant's tail constraint binds
     assert first["alpha_theorem1"].admissible
     assert first["alpha_theorem1"].value <= first["alpha_rdp"].value
+
+
+def test_certificates_refuse_approximate_backends():
+    from hcmpc import HCMPC, ConfigError
+    from hcmpc.certificates import certify
+    from hcmpc.examples import scalar
+
+    mpc = HCMPC(scalar.problem(5, 3))
+    mpc.solver.is_approximate = True  # as the rti backend's solvers are
+    with pytest.raises(ConfigError, match="approximate iterates"):
+        certify(mpc)

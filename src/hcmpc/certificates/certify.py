@@ -144,6 +144,12 @@ def certify(
 ) -> CertificationReport:
     """Compute every certificate of the paper for ``mpc``'s ``(N, Ntilde)``.
 
+    The auxiliary problems are solved by ``mpc``'s (auxiliary) backend, built
+    once per horizon. For nonlinear models ``ipopt-compiled`` (IPOPT on
+    compiled, disk-cached derivative kernels, tolerance 1e-10) is about 2.5x
+    faster than ``ipopt`` on the quadrotor; ``fatrop`` converges only to 1e-6,
+    too loosely for value-function differences, and ``rti`` is refused.
+
     Parameters
     ----------
     mpc : HCMPC
@@ -186,6 +192,11 @@ def certify(
     if not (math.isfinite(threshold) and threshold >= 0):
         raise ConfigError("certify.threshold", f"expected a finite value >= 0, got {threshold}")
     sig = _check_sigmas(sigmas)
+    for label, solver in (("solver.backend", mpc.solver), ("solver.aux_backend", mpc.tail())):
+        if getattr(solver, "is_approximate", False):
+            raise ConfigError(label, f"certificates take differences of converged value functions; "
+                              f"backend {solver.backend_name!r} returns approximate iterates. Use a "
+                              "converged backend (daqp for QPs; ipopt or ipopt-compiled for NLPs)")
     N, Nt = mpc.N, mpc.Ntilde
     problem = mpc.problem
     notes: list[str] = []

@@ -24,6 +24,9 @@ class BuiltSolver(ABC):
 
     problem: OptimalControlProblem
     backend_name: str
+    #: True for solvers that return an iterate rather than a converged optimum
+    #: (real-time iteration); certificates refuse them
+    is_approximate: bool = False
 
     @abstractmethod
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
