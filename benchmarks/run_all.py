@@ -282,8 +282,7 @@ def main(argv: list[str] | None = None) -> int:
             all_results = json.loads(RESULTS.read_text())
         for name in args.only or NAMES:
             start = time.perf_counter()
-            all_results[name] = hcmpc.bench.run(name, steps=args.steps, repeat=args.repeat,
-                                                json_output=True)
+            all_results[name] = hcmpc.bench.run(name, steps=args.steps, repeat=args.repeat)
             logging.getLogger("benchmarks").info("%s done in %.0f s", name,
                                                  time.perf_counter() - start)
         RESULTS.parent.mkdir(parents=True, exist_ok=True)

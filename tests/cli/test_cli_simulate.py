@@ -219,11 +219,11 @@ def test_reproduce_and_bench_are_wired(monkeypatch: pytest.MonkeyPatch,
     assert "hcmpc: reproduce scalar:  50% half way" in captured.err
     assert "checks_hold  True" in captured.out
     assert main(["bench", "scalar", "--steps", "3", "--repeat", "2", "--json"]) == 0
-    assert calls[1] == ("bench", "scalar", {"steps": 3, "repeat": 2, "json_output": True})
+    assert calls[1] == ("bench", "scalar", {"steps": 3, "repeat": 2})
     out = capsys.readouterr().out
     assert json.loads(out)["result"]["results"]["hcmpc-daqp"]["mean_ms"] == 1.5
     assert main(["bench", "scalar", "--backends", "daqp,do-mpc"]) == 0
-    assert calls[2][2] == {"steps": None, "json_output": True, "backends": ["daqp", "do-mpc"]}
+    assert calls[2][2] == {"steps": None, "backends": ["daqp", "do-mpc"]}
     table = capsys.readouterr().out.splitlines()
     assert table[1].split() == ["method", "median_ms", "mean_ms"]
     assert table[3].endswith("error: not installed")

@@ -239,7 +239,7 @@ def _ratios(results: dict[str, dict[str, Any]]) -> None:
 
 
 # ----------------------------------------------------------------------------- public entry
-def run(name: str, steps: int | None = 100, repeat: int = 3, json_output: bool = False,
+def run(name: str, steps: int | None = 100, repeat: int = 3,
         backends: list[str] | None = None) -> dict:
     """Run the benchmark ``name`` and return a JSON-ready dict.
 
@@ -253,9 +253,6 @@ def run(name: str, steps: int | None = 100, repeat: int = 3, json_output: bool =
         Closed-loop steps per run (``None``: 100).
     repeat : int
         Closed loops per method (interleaved round-robin, see the module docstring).
-    json_output : bool
-        When False, a table of the results is also printed (:func:`format_table`);
-        the CLI passes True and draws its own table.
     backends : list of str, optional
         Restrict the rows: hcmpc backend names (``"fatrop"`` or
         ``"hcmpc-fatrop"``) and/or ``"casadi-ipopt"``, ``"do-mpc"``.
@@ -347,10 +344,7 @@ def run(name: str, steps: int | None = 100, repeat: int = 3, json_output: bool =
         if hasattr(os, "getloadavg") else None
     if name == "quadrotor":
         out["paper_table1"] = PAPER_TABLE1
-    out = _json_ready(out)
-    if not json_output:
-        print(format_table(out))
-    return out
+    return _json_ready(out)
 
 
 # ----------------------------------------------------------------------------- output

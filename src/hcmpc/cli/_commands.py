@@ -199,7 +199,7 @@ def bench_table(result: dict[str, Any]) -> str:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     run = lazy("hcmpc.bench", "run", "hcmpc bench")
-    kwargs: dict[str, Any] = {"steps": args.steps, "json_output": True}
+    kwargs: dict[str, Any] = {"steps": args.steps}
     if args.repeat is not None:
         kwargs["repeat"] = args.repeat
     if args.backends is not None:
