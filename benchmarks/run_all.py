@@ -24,6 +24,8 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "latest.json"
 DOC = ROOT / "docs" / "benchmarks.md"
 NAMES = ("quadrotor", "double-integrator", "scalar")
+#: certification benchmarks (benchmarks/certify_scalar.py, benchmarks/random_bounds.py)
+EXTRAS = ("certification", "random-bounds")
 
 
 def _f(v, spec: str = ".3f") -> str:
@@ -140,6 +142,31 @@ def _table1(res: dict) -> list[str]:
     return lines
 
 
+def _certification(all_results: dict) -> list[str]:
+    lines: list[str] = []
+    cert = all_results.get("certification")
+    if cert:
+        lines += ["## Exact a priori certification (scalar example)", "",
+                  "`benchmarks/certify_scalar.py`: one (N, Ntilde) pair, every certificate "
+                  "(RDP, implicit, Theorems 1-2, Proposition 4, LCSS baseline), solver "
+                  "construction included; target <= 0.2 s.", "",
+                  "| pair | median s | max s | runs |", "|---|---:|---:|---:|"]
+        for pair, row in cert["results"].items():
+            lines.append(f"| {pair} | {row['median_s']:.3f} | {row['max_s']:.3f} | {row['runs']} |")
+        lines.append("")
+    rb = all_results.get("random-bounds")
+    if rb:
+        lines += ["## Two-sided bound on random certified LQ instances", "",
+                  "`benchmarks/random_bounds.py`: random scalar systems with box sets, exact a "
+                  "priori certificates, closed loops from three states of X1 for every admissible "
+                  "(alpha, omega) pair; a violation is any V/alpha < J or J < V/(1-omega) (relative "
+                  "slack 1e-7) or alpha > 1 - omega.", "",
+                  f"* instances {rb['instances']}, certified pairs {rb['certified_pairs']}, closed "
+                  f"loops {rb['closed_loops']}, **violations {rb['violations']}**, certification "
+                  f"errors {rb['certification_errors']} ({rb['wall_s']} s)", ""]
+    return lines
+
+
 def render(all_results: dict) -> str:
     first = all_results.get("quadrotor", next(iter(all_results.values())))
     mach = first["machine"]
@@ -165,9 +192,9 @@ def render(all_results: dict) -> str:
         f"C compiler `{mach['c_compiler']}` (kernels built with `-O2 -march=native`)"),
         "* Load average when each benchmark started / ended: " + "; ".join(
             f"{n}: {r['machine'].get('load_average')} / {r['machine'].get('load_average_end')}"
-            for n, r in all_results.items()),
+            for n, r in all_results.items() if n in NAMES),
         "* Peak resident memory of the benchmark process: " + ", ".join(
-            f"{n} {r['peak_rss_mb']} MB" for n, r in all_results.items())
+            f"{n} {r['peak_rss_mb']} MB" for n, r in all_results.items() if n in NAMES)
         + " (``ru_maxrss``, cumulative over the run; CasADi, IPOPT, do-mpc and all compiled "
           "libraries loaded)",
         "",
@@ -260,14 +287,16 @@ def render(all_results: dict) -> str:
         f"_Finished {first.get('finished', '')} (UTC)._",
         "",
     ]
-    return "\n".join(out)
+    return "\n".join(out + _certification(all_results))
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--only", choices=NAMES, action="append", help="run only these")
+    parser.add_argument("--only", choices=NAMES + EXTRAS, action="append", help="run only these")
+    parser.add_argument("--instances", type=int, default=1000,
+                        help="random certified instances for random-bounds")
     parser.add_argument("--from-json", type=Path, help="render docs from stored results")
     parser.add_argument("--doc", type=Path, default=DOC)
     args = parser.parse_args(argv)
@@ -280,9 +309,18 @@ def main(argv: list[str] | None = None) -> int:
         all_results = {}
         if args.only and RESULTS.exists():  # keep the stored results of the others
             all_results = json.loads(RESULTS.read_text())
-        for name in args.only or NAMES:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+        import certify_scalar
+        import random_bounds
+
+        for name in args.only or NAMES + EXTRAS:
             start = time.perf_counter()
-            all_results[name] = hcmpc.bench.run(name, steps=args.steps, repeat=args.repeat)
+            if name == "certification":
+                all_results[name] = certify_scalar.run(repeat=5)
+            elif name == "random-bounds":
+                all_results[name] = random_bounds.run(args.instances)
+            else:
+                all_results[name] = hcmpc.bench.run(name, steps=args.steps, repeat=args.repeat)
             logging.getLogger("benchmarks").info("%s done in %.0f s", name,
                                                  time.perf_counter() - start)
         RESULTS.parent.mkdir(parents=True, exist_ok=True)

@@ -14,6 +14,7 @@ Three methods, all returning :class:`Extremes`:
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
@@ -93,10 +94,10 @@ def over_points(mpc: HCMPC, states: Iterable[np.ndarray], ratios: dict[str, Rati
         x = np.asarray(x, dtype=float)
         hc = None if hc_solutions is None else hc_solutions[i]
         hc_next = None
-        if hc_solutions is not None and i + 1 < len(hc_solutions):
-            # the closed loop's solve at x_{k+1} (nominal plant: x_{k+1} = x_h^*(1|x_k))
-            if np.allclose(hc_solutions[i + 1].x0, hc.states[1], rtol=0, atol=1e-12):
-                hc_next = hc_solutions[i + 1]
+        # reuse the closed loop's solve at x_{k+1} when the plant was nominal
+        if (hc is not None and hc_solutions is not None and i + 1 < len(hc_solutions)
+                and np.allclose(hc_solutions[i + 1].x0, hc.states[1], rtol=0, atol=1e-12)):
+            hc_next = hc_solutions[i + 1]
         try:
             d = decompose(mpc, x, hc=hc, with_lcss=with_lcss, hc_next=hc_next)
         except HCMPCError as err:
@@ -120,7 +121,7 @@ def _preimage(f: Callable[[float], float], pieces: list[float], targets: Iterabl
     """Points where the piecewise-affine ``f`` (affine between ``pieces``) hits ``targets``."""
     targets = list(targets)
     out = []
-    for a, b in zip(pieces[:-1], pieces[1:]):
+    for a, b in itertools.pairwise(pieces):
         if b - a < 1e-13:
             continue
         t1, t2 = a + 0.25 * (b - a), a + 0.75 * (b - a)
@@ -249,31 +250,37 @@ def cell_candidates(pairs: list[Ratio], ts: np.ndarray, a: float, b: float) -> t
     return candidates, P, Q
 
 
+def _extremise_cell(entry: Extreme, fn: Callable[[float], Ratio | None], a: float, b: float,
+                    threshold: float) -> None:
+    """Update ``entry`` with the exact extremes of ``fn`` (a ratio of quadratics) on ``[a, b]``."""
+    if b - a < 1e-12:
+        return
+    ts = a + (b - a) * np.array([0.2, 0.5, 0.8])
+    pairs = [fn(float(t)) for t in ts]
+    if any(p is None for p in pairs):
+        entry.n_failed += 1
+        return
+    candidates, P, Q = cell_candidates(pairs, ts, a, b)  # type: ignore[arg-type]
+    for t in candidates:
+        if abs(t) < 1e-12:  # 0/0 at the origin: limit of the homogeneous quadratics
+            if abs(Q[0]) > 1e-14:
+                entry.update(P[0] / Q[0], np.array([t]))
+            continue
+        pair = fn(float(t))
+        if pair is None:
+            entry.n_failed += 1
+        elif abs(pair[1]) < threshold:
+            entry.n_discarded += 1
+        else:
+            entry.update(pair[0] / pair[1], np.array([t]))
+
+
 def exact_ratio_1d(fn: Callable[[float], Ratio | None], cells: list[float],
                    threshold: float = 0.0) -> Extreme:
     """Exact extremes of one piecewise ratio of quadratics (quadratic on each cell)."""
     entry = Extreme()
-    for a, b in zip(cells[:-1], cells[1:]):
-        if b - a < 1e-12:
-            continue
-        ts = a + (b - a) * np.array([0.2, 0.5, 0.8])
-        pairs = [fn(float(t)) for t in ts]
-        if any(p is None for p in pairs):
-            entry.n_failed += 1
-            continue
-        candidates, P, Q = cell_candidates(pairs, ts, a, b)  # type: ignore[arg-type]
-        for t in candidates:
-            if abs(t) < 1e-12:
-                if abs(Q[0]) > 1e-14:
-                    entry.update(P[0] / Q[0], np.array([t]))
-                continue
-            pair = fn(float(t))
-            if pair is None:
-                entry.n_failed += 1
-            elif abs(pair[1]) < threshold:
-                entry.n_discarded += 1
-            else:
-                entry.update(pair[0] / pair[1], np.array([t]))
+    for a, b in itertools.pairwise(cells):
+        _extremise_cell(entry, fn, a, b, threshold)
     return entry
 
 
@@ -300,33 +307,10 @@ def exact_1d(mpc: HCMPC, ratios: dict[str, RatioFn], threshold: float = 0.0,
     ext = Extremes("exact")
     for name in ratios:
         ext.ratios[name] = Extreme()
-    for a, b in zip(ctx.cells[:-1], ctx.cells[1:]):
-        width = b - a
-        if width < 1e-12:
-            continue
-        ts = a + width * np.array([0.2, 0.5, 0.8])
-        fits = [dec(float(t)) for t in ts]
+    for a, b in itertools.pairwise(ctx.cells):
         for name, fn in ratios.items():
-            pairs = [fn(d) for d in fits]
-            entry = ext.ratios[name]
-            if any(p is None for p in pairs):
-                entry.n_failed += 1
-                continue
-            candidates, P, Q = cell_candidates(pairs, ts, a, b)  # type: ignore[arg-type]
-            for t in candidates:
-                if abs(t) < 1e-12:
-                    if abs(Q[0]) > 1e-14:
-                        entry.update(P[0] / Q[0], np.array([t]))
-                    continue
-                pair = fn(dec(float(t)))
-                if pair is None:
-                    entry.n_failed += 1
-                    continue
-                num, den = pair
-                if abs(den) < threshold:
-                    entry.n_discarded += 1
-                    continue
-                entry.update(num / den, np.array([t]))
+            # decompositions are cached by state, so all ratios share each cell's evaluations
+            _extremise_cell(ext.ratios[name], lambda t, fn=fn: fn(dec(t)), a, b, threshold)
     ext.n_states = len(cache)
     return ext
 
