@@ -60,6 +60,14 @@ class DaqpSolver(BuiltSolver):
         self._bupper = np.empty(qp.n_var + self._n_rows)
         self._blower = np.concatenate([self._lb_simple, self._lower_general])
         self._bupper[: qp.n_var] = self._ub_simple
+        self._bupper[qp.n_var :] = qp.w  # overwritten with w + S x0 at every solve
+
+    def _call(self, f: np.ndarray, sense: np.ndarray) -> tuple[np.ndarray, int, dict]:
+        """One DAQP solve with the current right-hand side (a fresh workspace each call)."""
+        U, _, exitflag, info = self._daqp.solve(
+            self.qp.H, f, self._A, self._bupper, self._blower, sense, **self.settings
+        )
+        return U, exitflag, info
 
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
         qp = self.qp
@@ -69,9 +77,7 @@ class DaqpSolver(BuiltSolver):
         if warm_start is not None and warm_start.active_set is not None:
             sense = np.where(warm_start.active_set, 1, 0).astype(np.int32)
         start = time.perf_counter()
-        U, _, exitflag, info = self._daqp.solve(
-            qp.H, f, self._A, self._bupper, self._blower, sense, **self.settings
-        )
+        U, exitflag, info = self._call(f, sense)
         elapsed = time.perf_counter() - start
         status = _STATUS.get(int(exitflag), Status.SOLVER_ERROR)
         iters = int(info.get("iterations", 0))
