@@ -29,6 +29,15 @@ class Status(enum.Enum):
     def success(self) -> bool:
         return self is Status.OPTIMAL
 
+    @classmethod
+    def from_code(cls, table: dict, code: object) -> Status:
+        """Look up a backend's status code; unknown or malformed codes are solver errors."""
+        try:
+            key = code if isinstance(code, str) else int(code)  # type: ignore[call-overload]
+        except (TypeError, ValueError):
+            return cls.SOLVER_ERROR
+        return table.get(key, cls.SOLVER_ERROR)
+
 
 @dataclass(frozen=True)
 class Solution:

@@ -110,7 +110,9 @@ def test_ipopt_status_mapping(raw, status):
 def test_daqp_unknown_exitflag_is_solver_error():
     from hcmpc.solvers.daqp_ import _STATUS
 
-    assert _STATUS.get(-99, Status.SOLVER_ERROR) is Status.SOLVER_ERROR
+    assert Status.from_code(_STATUS, -99) is Status.SOLVER_ERROR
+    assert Status.from_code(_STATUS, "garbage") is Status.SOLVER_ERROR
+    assert Status.from_code(_STATUS, 1) is Status.OPTIMAL
     assert Status.SOLVER_ERROR.success is False
 
 

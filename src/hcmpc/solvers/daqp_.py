@@ -79,7 +79,7 @@ class DaqpSolver(BuiltSolver):
         start = time.perf_counter()
         U, exitflag, info = self._call(f, sense)
         elapsed = time.perf_counter() - start
-        status = _STATUS.get(int(exitflag), Status.SOLVER_ERROR)
+        status = Status.from_code(_STATUS, exitflag)
         iters = int(info.get("iterations", 0))
         lam = np.asarray(info.get("lam", np.zeros(0)))
         if status is not Status.OPTIMAL:

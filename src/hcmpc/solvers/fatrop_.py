@@ -71,10 +71,7 @@ FEASIBILITY_TOL = 1e-6
 
 def map_status(code: Any) -> Status:
     """Map a fatrop return code to :class:`Status` (unknown codes: solver error)."""
-    try:
-        return _STATUS.get(int(code), Status.SOLVER_ERROR)
-    except (TypeError, ValueError):
-        return Status.SOLVER_ERROR
+    return Status.from_code(_STATUS, code)
 
 
 def status_name(code: Any) -> str:

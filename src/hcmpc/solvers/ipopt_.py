@@ -46,7 +46,7 @@ DEFAULT_OPTIONS = {
 
 def map_status(raw: str) -> Status:
     """Map a CasADi/IPOPT return status to :class:`Status` (unknown: solver error)."""
-    return _STATUS.get(raw, Status.SOLVER_ERROR)
+    return Status.from_code(_STATUS, raw)
 
 
 class IpoptSolver(BuiltSolver):

@@ -70,10 +70,7 @@ _HPIPM_NAMES = {0: "SUCCESS", 1: "MAX_ITER", 2: "MIN_STEP", 3: "NAN_SOL", 4: "IN
 
 def map_hpipm_status(code: Any) -> Status:
     """Map an HPIPM return code to :class:`Status` (unknown codes: solver error)."""
-    try:
-        return _HPIPM_STATUS.get(int(code), Status.SOLVER_ERROR)
-    except (TypeError, ValueError):
-        return Status.SOLVER_ERROR
+    return Status.from_code(_HPIPM_STATUS, code)
 
 
 def hpipm_status_name(code: Any) -> str:
