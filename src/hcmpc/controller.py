@@ -8,6 +8,7 @@ once per horizon and reused.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -46,7 +47,7 @@ class HCMPC:
         self.backend = backend or default_backend(hc)
         self.aux_backend = aux_backend or self.backend
         self._cache: dict[tuple, BuiltSolver] = {}
-        self.solver = self._get(("hc", problem.N, problem.Ntilde), hc, self.backend)
+        self.solver = self._get(("hc", problem.N, problem.Ntilde), lambda: hc, self.backend)
 
     @property
     def N(self) -> int:
@@ -56,11 +57,13 @@ class HCMPC:
     def Ntilde(self) -> int:
         return self.problem.Ntilde
 
-    def _get(self, key: tuple, ocp: OptimalControlProblem, backend: str) -> BuiltSolver:
+    def _get(self, key: tuple, make: Callable[[], OptimalControlProblem], backend: str) -> BuiltSolver:
+        """Cached solver for ``key``; the problem is only built (and validated) on a miss."""
         full_key = (backend, *key)
-        if full_key not in self._cache:
-            self._cache[full_key] = build_solver(ocp, backend, **self.options)
-        return self._cache[full_key]
+        solver = self._cache.get(full_key)
+        if solver is None:
+            solver = self._cache[full_key] = build_solver(make(), backend, **self.options)
+        return solver
 
     def solve(self, x: np.ndarray, warm_start: Solution | None = None, check: bool = True) -> Solution:
         """Solve eq:VN_Ntilde at ``x``."""
@@ -74,11 +77,11 @@ class HCMPC:
         """Cached solver of eq:VN_Ntilde with other horizons (same sets)."""
         if (N, Ntilde) == (self.N, self.Ntilde):
             return self.solver
-        return self._get(("hc", N, Ntilde), self.problem.hc(N, Ntilde), self.aux_backend)
+        return self._get(("hc", N, Ntilde), lambda: self.problem.hc(N, Ntilde), self.aux_backend)
 
     def uc(self, M: int) -> BuiltSolver:
         """Cached solver of ``V_M`` (eq:VN)."""
-        return self._get(("uc", M), self.problem.uc(M), self.aux_backend)
+        return self._get(("uc", M), lambda: self.problem.uc(M), self.aux_backend)
 
     def tail(self) -> BuiltSolver:
         """Cached solver of ``V_Ntilde^Ntilde``."""
@@ -98,7 +101,7 @@ class HCMPC:
         other.backend = self.backend
         other.aux_backend = self.aux_backend
         other._cache = self._cache
-        other.solver = other._get(("hc", N, Ntilde), other.problem.hc(), other.backend)
+        other.solver = other._get(("hc", N, Ntilde), other.problem.hc, other.backend)
         return other
 
 

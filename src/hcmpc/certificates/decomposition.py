@@ -93,8 +93,13 @@ def _guess(states: np.ndarray, inputs: np.ndarray, horizon: int) -> Solution:
 
 
 def _solve(solver, x: np.ndarray, label: str, failures: list[str],
-           guess: Solution | None = None) -> Solution | None:
-    sol = solver.solve(x, warm_start=guess, check=False)
+           guess: Callable[[], Solution] | None = None) -> Solution | None:
+    """Solve ``x``; ``guess`` builds an initial guess for solvers that use one."""
+    if guess is not None and getattr(solver, "uses_initial_guess", False):
+        guess_sol: Solution | None = guess()
+    else:
+        guess, guess_sol = None, None
+    sol = solver.solve(x, warm_start=guess_sol, check=False)
     if not sol.success and guess is not None:
         sol = solver.solve(x, check=False)
     if not sol.success:
@@ -127,29 +132,29 @@ def decompose(mpc: HCMPC, x: np.ndarray, hc: Solution | None = None, with_c2: bo
         hc = mpc.solve(x)
     if hc_next is None:
         hc_next = _solve(mpc.solver, hc.states[1], "HC at x_{k+1}", failures,
-                         _guess(hc.states[1:], hc.inputs[1:], N))
+                         lambda: _guess(hc.states[1:], hc.inputs[1:], N))
     s = N - Nt + 1
     x_s = hc.states[s]
     tail, short, full = mpc.tail(), mpc.uc(Nt - 1), mpc.uc(Nt)
     piece = (hc.states[s:], hc.inputs[s:])
-    tail_s = _solve(tail, x_s, "V_Ntilde^Ntilde(x_s)", failures, _guess(*piece, Nt))
-    short_s = _solve(short, x_s, "V_{Ntilde-1}(x_s)", failures, _guess(*piece, Nt - 1))
-    uc_s = _solve(full, x_s, "V_Ntilde(x_s)", failures, _guess(*piece, Nt))
+    tail_s = _solve(tail, x_s, "V_Ntilde^Ntilde(x_s)", failures, lambda: _guess(*piece, Nt))
+    short_s = _solve(short, x_s, "V_{Ntilde-1}(x_s)", failures, lambda: _guess(*piece, Nt - 1))
+    uc_s = _solve(full, x_s, "V_Ntilde(x_s)", failures, lambda: _guess(*piece, Nt))
     tail_p = short_p = uc_p = None
     if hc_next is not None:
         p = N - Nt
         x_p = hc_next.states[p]
         piece = (hc_next.states[p:], hc_next.inputs[p:])
-        tail_p = _solve(tail, x_p, "V_Ntilde^Ntilde(x_p)", failures, _guess(*piece, Nt))
-        short_p = _solve(short, x_p, "V_{Ntilde-1}(x_p)", failures, _guess(*piece, Nt - 1))
-        uc_p = _solve(full, x_p, "V_Ntilde(x_p)", failures, _guess(*piece, Nt))
+        tail_p = _solve(tail, x_p, "V_Ntilde^Ntilde(x_p)", failures, lambda: _guess(*piece, Nt))
+        short_p = _solve(short, x_p, "V_{Ntilde-1}(x_p)", failures, lambda: _guess(*piece, Nt - 1))
+        uc_p = _solve(full, x_p, "V_Ntilde(x_p)", failures, lambda: _guess(*piece, Nt))
     c2 = None
     if with_c2 and short_s is not None and uc_s is not None:
         c2 = np.empty(Nt)
         c2[0] = uc_s.value
         for n in range(1, Nt):
             sol = _solve(mpc.uc(Nt - n), short_s.states[n], f"V_{Nt - n}(x_d^*({n}|x_s))", failures,
-                         _guess(short_s.states[n:], short_s.inputs[n:], Nt - n))
+                         lambda n=n: _guess(short_s.states[n:], short_s.inputs[n:], Nt - n))
             c2[n] = np.nan if sol is None else sol.value
     lcss = head = None
     if with_lcss:
@@ -173,7 +178,7 @@ def lcss_tail_values(mpc: HCMPC, hc: Solution, failures: list[str]) -> np.ndarra
     out = np.full(N - Nt + 1, np.nan)
     for i, n in enumerate(range(Nt, N + 1)):
         sol = _solve(mpc.hc(n, Nt), hc.states[N - n], f"V_{n}^Ntilde", failures,
-                     _guess(hc.states[N - n:], hc.inputs[N - n:], n))
+                     lambda n=n: _guess(hc.states[N - n:], hc.inputs[N - n:], n))
         if sol is not None:
             out[i] = sol.value
     return out

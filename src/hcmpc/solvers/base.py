@@ -27,6 +27,9 @@ class BuiltSolver(ABC):
     #: True for solvers that return an iterate rather than a converged optimum
     #: (real-time iteration); certificates refuse them
     is_approximate: bool = False
+    #: True for solvers that start from a warm start's trajectories (NLP backends);
+    #: QP active-set solvers only read its active set
+    uses_initial_guess: bool = False
 
     @abstractmethod
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:

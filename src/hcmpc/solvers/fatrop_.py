@@ -123,6 +123,8 @@ def rollout_buffer(ocp: StructuredOCP, lib: CompiledLibrary | None) -> tuple[_Bu
 class _StructuredNLPSolver(BuiltSolver):
     """Shared solve logic of the nlpsol-based structured backends."""
 
+    uses_initial_guess = True
+
     problem: OptimalControlProblem
     ocp: StructuredOCP
 

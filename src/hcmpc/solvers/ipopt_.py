@@ -51,6 +51,7 @@ def map_status(raw: str) -> Status:
 
 class IpoptSolver(BuiltSolver):
     backend_name = "ipopt"
+    uses_initial_guess = True
 
     def __init__(self, problem: OptimalControlProblem, objective_scale: float = 1.0,
                  **options) -> None:

@@ -42,6 +42,7 @@ def map_status(text: str) -> Status:
 
 class OsqpSolver(BuiltSolver):
     backend_name = "osqp"
+    uses_initial_guess = True
 
     def __init__(self, problem: OptimalControlProblem, **settings) -> None:
         import osqp

@@ -112,6 +112,7 @@ class RTISolver(BuiltSolver):
 
     backend_name = "rti"
     is_approximate = True
+    uses_initial_guess = True
 
     def __init__(self, problem: OptimalControlProblem, hpipm: dict | None = None,
                  init_backend: str = "ipopt", init_options: dict | None = None,
