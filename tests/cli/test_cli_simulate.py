@@ -268,3 +268,11 @@ def test_reproduce_failing_checks_exit_1(monkeypatch: pytest.MonkeyPatch,
     captured = capsys.readouterr()
     assert json.loads(captured.out)["result"]["parts"]["quadrotor"]["checks_hold"] is False
     assert "do not all hold for quadrotor" in captured.err
+
+
+def test_certify_aux_backend_and_no_baseline(capsys: pytest.CaptureFixture[str]) -> None:
+    code, data, _ = run_json(capsys, "certify", "scalar", "--aux-backend", "osqp", "--no-baseline",
+                             "--json")
+    assert code == 0
+    assert "alpha_lcss" not in data["certificates"]
+    assert data["certificates"]["alpha_implicit"]["value"] == pytest.approx(0.138118, abs=1e-6)

@@ -114,7 +114,10 @@ def cmd_certify(args: argparse.Namespace) -> int:
     invariance_of(cfg)
     certify = lazy("hcmpc.certificates", "certify", "hcmpc certify")
     mpc = cfg.controller()
-    report = certify(mpc, **certify_kwargs(cfg, x0))
+    kwargs = certify_kwargs(cfg, x0)
+    if getattr(args, "no_baseline", False):
+        kwargs["with_lcss"] = False
+    report = certify(mpc, **kwargs)
     data = report.to_dict() if hasattr(report, "to_dict") else report
     # the report's keys (N, Ntilde, mode, method, certificates, constants, bounds) are top level
     payload = finalize({"command": "certify", "config": cfg.source, "problem": cfg.ocp.name,

@@ -42,7 +42,8 @@ def overrides_from(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
         "horizon": {"N": getattr(args, "N", None), "Ntilde": getattr(args, "Ntilde", None)},
         "simulation": {"x0": parse_floats("--x0", x0) if x0 is not None else None,
                        "steps": getattr(args, "steps", None)},
-        "solver": {"backend": getattr(args, "backend", None)},
+        "solver": {"backend": getattr(args, "backend", None),
+                   "aux_backend": getattr(args, "aux_backend", None)},
     }
 
 

@@ -61,7 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="run the closed loop of a configuration")
     _add_common(p)
     p.add_argument("--steps", type=int, default=None, help="closed-loop steps (overrides the file)")
-    p.add_argument("--backend", default=None, help="solver backend (daqp, osqp, ipopt)")
+    p.add_argument("--backend", default=None,
+                   help="solver backend (daqp, daqp-fast, osqp, ipopt, ipopt-compiled, fatrop, rti)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", default=None, metavar="FILE", help="also write the JSON object to FILE")
     _debug_flag(p, top=False)
@@ -77,6 +78,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--holdability-c", dest="holdability_c", type=float, default=None, metavar="C")
     p.add_argument("--epsilon", type=float, default=None, metavar="E")
     p.add_argument("--backend", default=None, help="solver backend (daqp, osqp, ipopt)")
+    p.add_argument("--aux-backend", dest="aux_backend", default=None,
+                   help="backend of the auxiliary problems (e.g. ipopt-compiled for NLPs)")
+    p.add_argument("--no-baseline", dest="no_baseline", action="store_true",
+                   help="skip the baseline alpha (eq:alpha_LCSS; N - Ntilde + 1 extra solves per "
+                        "state)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_certify)
