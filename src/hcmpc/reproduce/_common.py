@@ -297,3 +297,26 @@ class Timer:
     @property
     def elapsed(self) -> float:
         return time.perf_counter() - self.start
+
+
+def finish(example: str, section: str, out_dir: Path, fast: bool, timer: Timer,
+           data: dict[str, Any], figs: dict[str, str], rows: Sequence[Comparison],
+           chk: Sequence[Check], render: Any, progress: Progress) -> dict[str, Any]:
+    """Write ``results.json`` and ``report.md`` of one example and return its summary.
+
+    ``render(runtime)`` returns the report text; the summary counts the primary
+    comparisons matched at the paper's printed precision and the checks.
+    """
+    runtime = timer.elapsed
+    results = {"example": example, "section": section, "fast": fast, "runtime_s": runtime,
+               "environment": environment(), "figures": figs,
+               "comparisons": [r.to_dict() for r in rows], "checks": [c.to_dict() for c in chk],
+               **data}
+    write_json(out_dir / "results.json", results)
+    (out_dir / "report.md").write_text(render(runtime), encoding="utf-8")
+    progress(f"{example} done", 1.0)
+    return {"runtime_s": runtime,
+            "matched": sum(1 for r in rows if r.match and r.primary),
+            "compared": sum(1 for r in rows if r.match is not None and r.primary),
+            **check_summary(chk),
+            "checks": {c.key: c.holds for c in chk}}

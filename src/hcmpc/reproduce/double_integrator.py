@@ -47,15 +47,13 @@ from hcmpc.reproduce._common import (
     Check,
     Progress,
     Timer,
-    check_summary,
     check_table,
-    environment,
+    finish,
     fmt,
     md_table,
     numbers,
     pyplot,
     save,
-    write_json,
 )
 
 HORIZONS = (10, 20)
@@ -456,13 +454,5 @@ def run(out_dir: Path, fast: bool, progress: Progress) -> dict[str, Any]:
     progress("double-integrator figures", 0.97)
     figs = figures(data, out_dir)
     chk = checks(data)
-    runtime = timer.elapsed
-    results = {"example": "double-integrator", "section": "VI-B (linear)", "fast": fast,
-               "runtime_s": runtime, "environment": environment(), "figures": figs,
-               "comparisons": [], "checks": [c.to_dict() for c in chk], **data}
-    write_json(out_dir / "results.json", results)
-    (out_dir / "report.md").write_text(report(data, chk, figs, runtime, fast), encoding="utf-8")
-    progress("double-integrator done", 1.0)
-    return {"runtime_s": runtime, "matched": 0, "compared": 0,
-            **check_summary(chk),
-            "checks": {c.key: c.holds for c in chk}}
+    return finish("double-integrator", "VI-B (linear)", out_dir, fast, timer, data, figs, [],
+                  chk, lambda runtime: report(data, chk, figs, runtime, fast), progress)

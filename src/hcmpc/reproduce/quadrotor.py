@@ -27,15 +27,13 @@ from hcmpc.reproduce._common import (
     Comparison,
     Progress,
     Timer,
-    check_summary,
     check_table,
     comparison_table,
-    environment,
+    finish,
     fmt,
     md_table,
     pyplot,
     save,
-    write_json,
 )
 from hcmpc.solvers import backend_names
 
@@ -419,15 +417,5 @@ def run(out_dir: Path, fast: bool, progress: Progress) -> dict[str, Any]:
     figs = figures(data, out_dir)
     rows = comparisons(data)
     chk = checks(data)
-    runtime = timer.elapsed
-    results = {"example": "quadrotor", "section": "VI-B (nonlinear)", "fast": fast,
-               "runtime_s": runtime, "environment": environment(), "figures": figs,
-               "comparisons": [r.to_dict() for r in rows], "checks": [c.to_dict() for c in chk],
-               **data}
-    write_json(out_dir / "results.json", results)
-    (out_dir / "report.md").write_text(report(data, rows, chk, figs, runtime, fast),
-                                       encoding="utf-8")
-    progress("quadrotor done", 1.0)
-    return {"runtime_s": runtime, "matched": 0, "compared": 0,
-            **check_summary(chk),
-            "checks": {c.key: c.holds for c in chk}}
+    return finish("quadrotor", "VI-B (nonlinear)", out_dir, fast, timer, data, figs, rows, chk,
+                  lambda runtime: report(data, rows, chk, figs, runtime, fast), progress)

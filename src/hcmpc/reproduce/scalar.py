@@ -32,17 +32,15 @@ from hcmpc.reproduce._common import (
     Comparison,
     Progress,
     Timer,
-    check_summary,
     check_table,
     comparison_table,
-    environment,
+    finish,
     fmt,
     md_table,
     need,
     numbers,
     pyplot,
     save,
-    write_json,
 )
 
 SIGMAS_6_3 = (0.42, 0.99, 0.65, 0.99)
@@ -519,16 +517,5 @@ def run(out_dir: Path, fast: bool, progress: Progress) -> dict[str, Any]:
     figs = figures(data, out_dir)
     rows = comparisons(data)
     chk = checks(data, rows)
-    runtime = timer.elapsed
-    results = {"example": "scalar", "section": "VI-A", "fast": fast, "runtime_s": runtime,
-               "environment": environment(), "figures": figs,
-               "comparisons": [r.to_dict() for r in rows], "checks": [c.to_dict() for c in chk],
-               **data}
-    write_json(out_dir / "results.json", results)
-    (out_dir / "report.md").write_text(report(data, rows, chk, figs, runtime, fast),
-                                       encoding="utf-8")
-    progress("scalar done", 1.0)
-    return {"runtime_s": runtime,
-            "matched": sum(1 for r in rows if r.match and r.primary),
-            "compared": sum(1 for r in rows if r.match is not None and r.primary),
-            **check_summary(chk)}
+    return finish("scalar", "VI-A", out_dir, fast, timer, data, figs, rows, chk,
+                  lambda runtime: report(data, rows, chk, figs, runtime, fast), progress)
