@@ -120,7 +120,29 @@ def rollout_buffer(ocp: StructuredOCP, lib: CompiledLibrary | None) -> tuple[_Bu
                      {"X": arrays["X"], "l": arrays["l"]}), arrays
 
 
-class _StructuredNLPSolver(BuiltSolver):
+class CompiledRollout:
+    """Mixin: ``rollout`` through the compiled forward pass bound by :func:`rollout_buffer`.
+
+    The solver sets ``self.ocp``, ``self._rollout`` and ``self._roll``; other
+    horizons fall back to :meth:`BuiltSolver.rollout`.
+    """
+
+    ocp: StructuredOCP
+    _rollout: _Buffered
+    _roll: dict
+
+    def rollout(self, x0: np.ndarray, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Exact forward pass of ``inputs`` from ``x0`` in one compiled call."""
+        if inputs.shape[0] != self.ocp.N:
+            return super().rollout(x0, inputs)
+        roll = self._roll
+        roll["x0"][:] = x0
+        roll["U"][:] = inputs
+        self._rollout()
+        return roll["X"].copy(), roll["l"].copy()
+
+
+class _StructuredNLPSolver(CompiledRollout, BuiltSolver):
     """Shared solve logic of the nlpsol-based structured backends."""
 
     uses_initial_guess = True
@@ -196,16 +218,6 @@ class _StructuredNLPSolver(BuiltSolver):
             stage_costs=stage_costs, solve_time=elapsed, iterations=iters, raw_status=raw,
             problem=self.problem.name, x0=x0,
         )
-
-    def rollout(self, x0: np.ndarray, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Exact forward pass of ``inputs`` from ``x0`` in one compiled call."""
-        if inputs.shape[0] != self.ocp.N:
-            return super().rollout(x0, inputs)
-        roll = self._roll
-        roll["x0"][:] = x0
-        roll["U"][:] = inputs
-        self._rollout()
-        return roll["X"].copy(), roll["l"].copy()
 
 
 #: the oracle functions fatrop's nlpsol loads from a library

@@ -45,7 +45,7 @@ from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.codegen import DEFAULT_FLAGS, StructuredOCP
-from hcmpc.solvers.fatrop_ import _Buffered, build_library, rollout_buffer
+from hcmpc.solvers.fatrop_ import CompiledRollout, _Buffered, build_library, rollout_buffer
 
 #: HPIPM settings: ``speed_abs``, ``mu0 = 10`` and residual tolerances 1e-6. On the quadrotor
 #: (N = 17) this takes 6-7 IPM iterations per QP instead of 9-10 at HPIPM's default
@@ -80,7 +80,7 @@ def hpipm_status_name(code: Any) -> str:
         return str(code)
 
 
-class RTISolver(BuiltSolver):
+class RTISolver(CompiledRollout, BuiltSolver):
     """One Gauss-Newton SQP step per call, warm-started from the given solution.
 
     Parameters
@@ -248,16 +248,6 @@ class RTISolver(BuiltSolver):
             iterations=iters, raw_status=f"rti: hpipm {raw}", problem=self.problem.name, x0=x0,
             message="RTI iterate (one Gauss-Newton SQP step), not a converged optimum",
         )
-
-    def rollout(self, x0: np.ndarray, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Exact forward pass of ``inputs`` from ``x0`` in one compiled call."""
-        if inputs.shape[0] != self.ocp.N:
-            return super().rollout(x0, inputs)
-        roll = self._roll
-        roll["x0"][:] = x0
-        roll["U"][:] = inputs
-        self._rollout()
-        return roll["X"].copy(), roll["l"].copy()
 
 
 class RTIBackend(Backend):
