@@ -141,6 +141,7 @@ def simulate(
     if x.size != problem.nx:
         raise ConfigError("simulation.x0", f"expected {problem.nx} entries, got {x.size}")
     model_step = problem.dynamics.step
+    plant_step: Callable[[np.ndarray, np.ndarray], np.ndarray]
     if plant is None:
         plant_step = model_step
     elif isinstance(plant, Dynamics):

@@ -233,7 +233,7 @@ def _consistency(certs: dict[str, Certificate], notes: list[str]) -> None:
     direct = certs.get("alpha_rdp")
     for name in ("alpha_implicit", "alpha_theorem1", "alpha_reduced"):
         c = certs.get(name)
-        if (c and direct and c.admissible and direct.value is not None
+        if (c and direct and c.admissible and c.value is not None and direct.value is not None
                 and c.value > direct.value + 1e-12):
             notes.append(f"inconsistent: {name} = {c.value:.9g} exceeds the direct RDP ratio "
                          f"alpha_rdp = {direct.value:.9g}; its constants do not hold at every "
@@ -241,7 +241,8 @@ def _consistency(certs: dict[str, Certificate], notes: list[str]) -> None:
     for a_name, o_name in (("alpha_rdp", "omega_rdp"), ("alpha_implicit", "omega_implicit"),
                            ("alpha_theorem1", "omega_theorem2")):
         a, o = certs.get(a_name), certs.get(o_name)
-        if a and o and a.admissible and o.admissible and a.value > 1.0 - o.value + 1e-9:
+        if (a and o and a.admissible and o.admissible and a.value is not None
+                and o.value is not None and a.value > 1.0 - o.value + 1e-9):
             notes.append(f"inconsistent constants: {a_name} = {a.value:.6g} > 1 - {o_name} = "
                          f"{1 - o.value:.6g} (at least one of them is not valid)")
 

@@ -74,7 +74,7 @@ class CertificationReport:
 
 def ratio_set(N: int, Nt: int, with_lcss: bool) -> dict[str, RatioFn]:
     """Every pointwise ratio the certificates of ``(N, Ntilde)`` extremise."""
-    ratios = {
+    ratios: dict[str, RatioFn] = {
         "rdp": dec.rdp,
         "implicit_alpha": dec.implicit_alpha,
         "implicit_omega": dec.implicit_omega,

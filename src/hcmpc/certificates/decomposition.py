@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -154,7 +155,7 @@ def decompose(mpc: HCMPC, x: np.ndarray, hc: Solution | None = None, with_c2: bo
         c2[0] = uc_s.value
         for n in range(1, Nt):
             sol = _solve(mpc.uc(Nt - n), short_s.states[n], f"V_{Nt - n}(x_d^*({n}|x_s))", failures,
-                         lambda n=n: _guess(short_s.states[n:], short_s.inputs[n:], Nt - n))
+                         partial(_guess, short_s.states[n:], short_s.inputs[n:], Nt - n))
             c2[n] = np.nan if sol is None else sol.value
     lcss = head = None
     if with_lcss:
@@ -178,7 +179,7 @@ def lcss_tail_values(mpc: HCMPC, hc: Solution, failures: list[str]) -> np.ndarra
     out = np.full(N - Nt + 1, np.nan)
     for i, n in enumerate(range(Nt, N + 1)):
         sol = _solve(mpc.hc(n, Nt), hc.states[N - n], f"V_{n}^Ntilde", failures,
-                     lambda n=n: _guess(hc.states[N - n:], hc.inputs[N - n:], n))
+                     partial(_guess, hc.states[N - n:], hc.inputs[N - n:], n))
         if sol is not None:
             out[i] = sol.value
     return out

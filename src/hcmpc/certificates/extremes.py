@@ -17,6 +17,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -183,7 +184,7 @@ class _ExactContext:
         def breaks(solver: ExplicitSolver | None) -> list[float]:
             return [] if solver is None else list(solver.breakpoints)
 
-        feasible = feasible_interval(mpc.solver.qp)
+        feasible = feasible_interval(mpc.solver.qp)  # type: ignore[attr-defined]
         if feasible is None or feasible[0] > lo + 1e-9 or feasible[1] < hi - 1e-9:
             raise ConfigError(
                 "sets.X1", f"{mpc.solver.problem.name} is infeasible on part of X1 = [{lo}, {hi}] "
@@ -211,6 +212,7 @@ class _ExactContext:
         cells = Bs + Bp
         if with_c2:
             short = aux[1]
+            assert short is not None  # V_{Nt-1} is feasible on X1 when X1 is invariant
             for n in range(1, Nt):
                 y_n = lambda t, n=n: float(short.solve(np.array([x_s(t)])).states[n][0])
                 a, b = _range(y_n, Bs)
@@ -240,7 +242,7 @@ def cell_candidates(pairs: list[Ratio], ts: np.ndarray, a: float, b: float) -> t
     s = (ts - a) / width
     P = np.polyfit(s, np.array([p[0] for p in pairs]), 2)
     Q = np.polyfit(s, np.array([p[1] for p in pairs]), 2)
-    W = np.polysub(np.polymul(np.polyder(P), Q), np.polymul(P, np.polyder(Q)))
+    W: np.ndarray = np.polysub(np.polymul(np.polyder(P), Q), np.polymul(P, np.polyder(Q)))
     scale = max(1e-300, float(np.max(np.abs(W)))) if W.size else 1.0
     W = np.trim_zeros(np.where(np.abs(W) < 1e-12 * scale, 0.0, W), "f")
     candidates = [a, b]
@@ -284,6 +286,10 @@ def exact_ratio_1d(fn: Callable[[float], Ratio | None], cells: list[float],
     return entry
 
 
+def _at(fn: RatioFn, dec: Callable[[float], PointwiseDecomposition], t: float) -> Ratio | None:
+    return fn(dec(t))
+
+
 def exact_1d(mpc: HCMPC, ratios: dict[str, RatioFn], threshold: float = 0.0,
              with_c2: bool = True, with_lcss: bool = False) -> Extremes:
     """Exact extremes over ``X1`` of a one-dimensional linear-quadratic family.
@@ -310,7 +316,7 @@ def exact_1d(mpc: HCMPC, ratios: dict[str, RatioFn], threshold: float = 0.0,
     for a, b in itertools.pairwise(ctx.cells):
         for name, fn in ratios.items():
             # decompositions are cached by state, so all ratios share each cell's evaluations
-            _extremise_cell(ext.ratios[name], lambda t, fn=fn: fn(dec(t)), a, b, threshold)
+            _extremise_cell(ext.ratios[name], partial(_at, fn, dec), a, b, threshold)
     ext.n_states = len(cache)
     return ext
 
@@ -386,8 +392,8 @@ def sampled(mpc: HCMPC, ratios: dict[str, RatioFn], n_samples: int = 256, thresh
 
     for name in refine:
         fn = ratios[name]
-        scored = [(fn(d), d.x) for d in decs]
-        scored = [(p[0] / p[1], x) for p, x in scored if p is not None and abs(p[1]) >= threshold]
+        pairs = [(fn(d), d.x) for d in decs]
+        scored = [(p[0] / p[1], x) for p, x in pairs if p is not None and abs(p[1]) >= threshold]
         for sign in (1.0, -1.0):  # +1: inf, -1: sup
             starts = sorted(scored, key=lambda s: sign * s[0])[:refine_starts]
             def objective(x: np.ndarray, fn: RatioFn = fn, sign: float = sign) -> float:

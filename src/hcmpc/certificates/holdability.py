@@ -142,8 +142,7 @@ def holdability_delta(mpc: HCMPC, epsilon: float, c: float | None = None,
     """
     bridge = bridge or default_bridge(mpc)[0]
     X1 = mpc.problem.X1
-    one_d = isinstance(X1, Box) and X1.dim == 1 and mpc.problem.nx == 1
-    if one_d:
+    if isinstance(X1, Box) and X1.dim == 1 and mpc.problem.nx == 1:
         lo, hi = float(X1.lower[0]), float(X1.upper[0])
         reach = x_s_range or (lo, hi)
         fn = lambda t: holdability_ratio(mpc, np.array([t]), bridge)

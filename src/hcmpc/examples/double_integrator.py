@@ -59,7 +59,7 @@ def problem(N: int = 20, Ntilde: int = 10, dt: float = DT, q: float = Q_WEIGHT,
     return HCMPCProblem(
         dynamics=LinearDynamics(A, B),
         cost=QuadraticCost(q * np.eye(4), r * np.eye(2)),
-        inputs=Box([-U_BOUND] * 2, [U_BOUND] * 2, name="inputs"),
+        inputs=Box(np.full(2, -U_BOUND), np.full(2, U_BOUND), name="inputs"),
         X1=Intersection((velocity, cbf), name="sets.X1"),
         X2=velocity,
         N=N,
@@ -89,7 +89,7 @@ def speed_limit_variant(N: int = 20, Ntilde: int = 10, vx_max: float = VX_LIMIT)
     return HCMPCProblem(
         dynamics=LinearDynamics(A, B),
         cost=QuadraticCost(Q_WEIGHT * np.eye(4), R_WEIGHT * np.eye(2)),
-        inputs=Box([-U_BOUND] * 2, [U_BOUND] * 2, name="inputs"),
+        inputs=Box(np.full(2, -U_BOUND), np.full(2, U_BOUND), name="inputs"),
         X1=Intersection((velocity, cbf, limit), name="sets.X1"),
         X2=velocity,
         N=N,

@@ -68,7 +68,7 @@ def state_set() -> Intersection:
     return Intersection(
         (
             KeepOutBall(position, OBSTACLE, R_OBS, EPS_OBS, name="sets.X.obstacle"),
-            Box(lower, upper, name="sets.X.bounds"),
+            Box(np.array(lower), np.array(upper), name="sets.X.bounds"),
             NormBound(velocity, 2.0, name="sets.X.speed"),
         ),
         name="sets.X1",
@@ -81,7 +81,7 @@ def problem(N: int = 17, Ntilde: int = 2) -> HCMPCProblem:
     Q = np.diag([10.0, 10.0, 10.0] + [1.0] * 9)
     R = 0.1 * np.eye(NU)
     mg = MASS * GRAVITY
-    inputs = Box([-0.9 * mg, -0.1, -0.1, -0.1], [mg, 0.1, 0.1, 0.1], name="inputs")
+    inputs = Box(np.array([-0.9 * mg, -0.1, -0.1, -0.1]), np.array([mg, 0.1, 0.1, 0.1]), name="inputs")
     return HCMPCProblem(dynamics, QuadraticCost(Q, R), inputs, state_set(), None, N, Ntilde)
 
 

@@ -29,9 +29,9 @@ def problem(N: int = 5, Ntilde: int = 3) -> HCMPCProblem:
     return HCMPCProblem(
         dynamics=LinearDynamics(np.array([[A]]), np.array([[B]])),
         cost=QuadraticCost(np.array([[Q]]), np.array([[R]])),
-        inputs=Box([-U_BOUND], [U_BOUND], name="inputs"),
-        X1=Box([-X1_BOUND], [X1_BOUND], name="sets.X1"),
-        X2=Box([-X2_BOUND], [X2_BOUND], name="sets.X2"),
+        inputs=Box(np.array([-U_BOUND]), np.array([U_BOUND]), name="inputs"),
+        X1=Box(np.array([-X1_BOUND]), np.array([X1_BOUND]), name="sets.X1"),
+        X2=Box(np.array([-X2_BOUND]), np.array([X2_BOUND]), name="sets.X2"),
         N=N,
         Ntilde=Ntilde,
     )

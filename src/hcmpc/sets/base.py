@@ -14,9 +14,13 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
+
+#: a CasADi symbolic column (SX or MX); CasADi's stubs do not mix the two
+Symbolic = Any
 
 
 @dataclass(frozen=True)
@@ -67,7 +71,7 @@ class Constraint(ABC):
         raise TypeError(f"{type(self).__name__} is not affine")
 
     @abstractmethod
-    def expressions(self, x_prev: ca.MX | ca.SX, x: ca.MX | ca.SX) -> ca.MX | ca.SX:
+    def expressions(self, x_prev: Symbolic, x: Symbolic) -> Symbolic:
         """CasADi column ``g(x_prev, x)``; the constraint is ``g <= 0``."""
 
     def residual(self, x: np.ndarray, x_prev: np.ndarray | None = None) -> np.ndarray:
@@ -92,7 +96,7 @@ class Constraint(ABC):
         return self.violation(x) <= tol
 
 
-def affine_expressions(rows: AffineRows, x_prev: ca.MX | ca.SX, x: ca.MX | ca.SX):
+def affine_expressions(rows: AffineRows, x_prev: Symbolic, x: Symbolic) -> Symbolic:
     """CasADi expression of affine rows, shared by the affine constraint classes."""
     expr = ca.mtimes(ca.DM(rows.E), x) - ca.DM(rows.e)
     if rows.links_previous:

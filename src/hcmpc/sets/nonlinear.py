@@ -221,8 +221,9 @@ class CBFConstraint(Constraint):
     def affine_rows(self) -> AffineRows:
         if self.a is None:
             raise TypeError("nonlinear CBF barrier is not affine")
+        b = np.asarray(self.b, dtype=float)  # set with a in __post_init__
         # (1-gamma)(a x_prev + b) - (a x + b) <= 0
-        return AffineRows((1.0 - self.gamma) * self.a, -self.a, self.gamma * self.b)
+        return AffineRows((1.0 - self.gamma) * self.a, -self.a, self.gamma * b)
 
     def barrier(self, x):
         """Value of ``h`` (numeric or symbolic)."""

@@ -154,8 +154,8 @@ def first_infeasible_stage(qp: CondensedQP, x0: np.ndarray) -> tuple[int, list[s
 
     rhs = qp.rhs(x0)
     stages = np.array([r.stage for r in qp.rows], dtype=int)
-    bounds = list(zip(np.where(np.isfinite(qp.lb), qp.lb, None),
-                      np.where(np.isfinite(qp.ub), qp.ub, None)))
+    bounds = [(lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None)
+              for lo, hi in zip(qp.lb, qp.ub)]
 
     def feasible(j: int) -> bool:
         keep = stages <= j

@@ -134,7 +134,7 @@ class CompiledRollout:
     def rollout(self, x0: np.ndarray, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Exact forward pass of ``inputs`` from ``x0`` in one compiled call."""
         if inputs.shape[0] != self.ocp.N:
-            return super().rollout(x0, inputs)
+            return BuiltSolver.rollout(self, x0, inputs)  # type: ignore[arg-type]
         roll = self._roll
         roll["x0"][:] = x0
         roll["U"][:] = inputs

@@ -9,6 +9,7 @@ of value functions.
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -57,7 +58,7 @@ class IpoptSolver(BuiltSolver):
                  **options) -> None:
         self.problem = problem
         self.tr = transcribe(problem, objective_scale=objective_scale)
-        opts = dict(DEFAULT_OPTIONS)
+        opts: dict[str, Any] = dict(DEFAULT_OPTIONS)
         for key, val in options.items():
             opts[key if "." in key or key in ("print_time", "expand", "jit") else f"ipopt.{key}"] = val
         opts.setdefault("expand", True)

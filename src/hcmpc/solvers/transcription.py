@@ -10,6 +10,7 @@ a polytope) and the state constraint of ``x_{j+1}`` as ``g <= 0``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -48,7 +49,8 @@ def transcribe(problem: OptimalControlProblem, objective_scale: float = 1.0) -> 
     f = problem.dynamics.casadi_function()
     l = problem.cost.casadi_function()
     x0 = ca.MX.sym("x0", nx)
-    w_parts, g_parts = [], []
+    w_parts: list[Any] = []
+    g_parts: list[Any] = []
     lbw, ubw, lbg, ubg, eq, stage_row, label_row = [], [], [], [], [], [], []
     u_index = np.zeros((N, nu), dtype=int)
     x_index = np.zeros((N, nx), dtype=int)
@@ -59,7 +61,7 @@ def transcribe(problem: OptimalControlProblem, objective_scale: float = 1.0) -> 
     constraints = problem.schedule.constraints()
     inputs = problem.inputs
     x_prev = x0
-    J = 0
+    J: Any = 0  # becomes an MX expression
     for j in range(N):
         u = ca.MX.sym(f"u{j}", nu)
         x_next = ca.MX.sym(f"x{j + 1}", nx)
