@@ -39,6 +39,8 @@ from hcmpc.solvers.codegen import (
     compile_library,
     generate_source,
 )
+from hcmpc.solvers.ipopt_ import DEFAULT_OPTIONS as IPOPT_DEFAULTS
+from hcmpc.solvers.ipopt_ import map_status as ipopt_status
 from hcmpc.solvers.transcription import initial_guess
 
 log = logging.getLogger(__name__)
@@ -318,15 +320,6 @@ class FatropBackend(Backend):
 
 
 # ----------------------------------------------------------------------------- ipopt-compiled
-_IPOPT_DEFAULTS: dict[str, Any] = {
-    "ipopt.tol": 1e-10,
-    "ipopt.constr_viol_tol": 1e-10,
-    "ipopt.acceptable_tol": 1e-8,
-    "ipopt.max_iter": 1000,
-    "ipopt.print_level": 0,
-    "ipopt.sb": "yes",
-    "print_time": False,
-}
 _IPOPT_WARM: dict[str, Any] = {
     "ipopt.warm_start_init_point": "yes",
     "ipopt.warm_start_bound_push": 1e-9,
@@ -369,7 +362,7 @@ class IpoptCompiledSolver(_StructuredNLPSolver):
                       for key in ("jac_g", "grad_f", "hess_lag")}
         else:
             derivs = {key: funs[f"hc_{key}"] for key in ("jac_g", "grad_f", "hess_lag")}
-        opts: dict[str, Any] = dict(_IPOPT_DEFAULTS)
+        opts: dict[str, Any] = dict(IPOPT_DEFAULTS)  # the same tolerances as ipopt
         for key, val in options.items():
             opts[key if "." in key or key in ("print_time",) else f"ipopt.{key}"] = val
         nlp = self.ocp.nlp_dict()
@@ -388,8 +381,6 @@ class IpoptCompiledSolver(_StructuredNLPSolver):
         return self._warm_call if warm else self._cold_call
 
     def _raw(self, stats: dict) -> tuple[Status, str, int]:
-        from hcmpc.solvers.ipopt_ import map_status as ipopt_status
-
         raw = str(stats.get("return_status", "unknown"))
         return ipopt_status(raw), raw, int(stats.get("iter_count", 0))
 
