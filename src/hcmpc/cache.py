@@ -1,0 +1,136 @@
+"""hcmpc's private on-disk cache (``$HCMPC_CACHE_DIR`` or ``~/.cache/hcmpc``).
+
+The cache is private by construction: its directory is created ``0700`` and
+its files ``0600`` whatever the umask, and a directory that is not owned by
+the current user or is writable by others is refused (:class:`CacheUnavailable`
+with a one-line reason). Entries are written atomically (temporary file and
+rename) and carry a SHA-256 of their content that is verified before use, so
+a truncated, corrupted or planted entry is treated as missing and recomputed.
+
+Callers treat :class:`CacheUnavailable` as "no cache": they compute without
+it (and say so once), they never fail because of it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import stat
+from pathlib import Path
+from typing import Any
+
+from hcmpc._io import atomic_write_text
+from hcmpc.exceptions import HCMPCError
+
+#: permission bits of the cache directory and of its files
+DIR_MODE = 0o700
+FILE_MODE = 0o600
+
+
+class CacheUnavailable(HCMPCError):
+    """The cache directory cannot be used safely (the message says why)."""
+
+
+def cache_root() -> Path:
+    """The configured cache directory (not created, not checked)."""
+    env = os.environ.get("HCMPC_CACHE_DIR")
+    return Path(env).expanduser() if env else Path.home() / ".cache" / "hcmpc"
+
+
+def _check_private(path: Path) -> None:
+    info = path.lstat()
+    if stat.S_ISLNK(info.st_mode):
+        raise CacheUnavailable(f"cache directory {path} is a symbolic link; refusing to use it")
+    if not stat.S_ISDIR(info.st_mode):
+        raise CacheUnavailable(f"cache path {path} exists and is not a directory")
+    if hasattr(os, "getuid") and info.st_uid != os.getuid():
+        raise CacheUnavailable(f"cache directory {path} is owned by another user (uid "
+                               f"{info.st_uid}); set HCMPC_CACHE_DIR to a directory of yours")
+    if info.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        raise CacheUnavailable(f"cache directory {path} is writable by other users (mode "
+                               f"{stat.S_IMODE(info.st_mode):o}); run chmod 700 on it")
+
+
+def cache_dir(*parts: str) -> Path:
+    """A private subdirectory of the cache, created ``0700`` if missing.
+
+    Raises
+    ------
+    CacheUnavailable
+        The directory cannot be created or is not private.
+    """
+    root = cache_root()
+    path = root.joinpath(*parts)
+    try:
+        for folder in [root, *(root.joinpath(*parts[: i + 1]) for i in range(len(parts)))]:
+            if not folder.exists():
+                folder.mkdir(mode=DIR_MODE)
+                os.chmod(folder, DIR_MODE)  # mkdir's mode is filtered by the umask
+            _check_private(folder)
+    except CacheUnavailable:
+        raise
+    except OSError as err:
+        raise CacheUnavailable(f"cache directory {path} cannot be used: "
+                               f"{err.strerror or err}") from err
+    return path
+
+
+def content_key(*parts: Any) -> str:
+    """A stable hex key for JSON-serialisable ``parts`` (SHA-256, 32 hex digits)."""
+    text = json.dumps(parts, sort_keys=True, separators=(",", ":"), default=repr)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:32]
+
+
+def _digest(payload: Any) -> str:
+    text = json.dumps(payload, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def load_json(kind: str, key: str) -> Any | None:
+    """The payload stored under ``(kind, key)``, or None if missing or failing verification.
+
+    Raises
+    ------
+    CacheUnavailable
+        The cache directory is not usable.
+    """
+    path = cache_dir(kind) / f"{key}.json"
+    try:
+        info = path.lstat()
+    except FileNotFoundError:
+        return None
+    except OSError as err:
+        raise CacheUnavailable(f"cache entry {path} cannot be read: {err.strerror or err}") from err
+    if not stat.S_ISREG(info.st_mode) or (hasattr(os, "getuid") and info.st_uid != os.getuid()):
+        return None
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
+    if not isinstance(record, dict) or record.get("key") != key or "payload" not in record:
+        return None
+    try:
+        if record.get("sha256") != _digest(record["payload"]):
+            return None
+    except (TypeError, ValueError):
+        return None
+    return record["payload"]
+
+
+def store_json(kind: str, key: str, payload: Any) -> Path:
+    """Store ``payload`` (JSON-serialisable, finite numbers only) atomically under ``(kind, key)``.
+
+    Raises
+    ------
+    CacheUnavailable
+        The cache directory is not usable or the entry cannot be written.
+    """
+    path = cache_dir(kind) / f"{key}.json"
+    record = {"key": key, "sha256": _digest(payload), "payload": payload}
+    try:
+        atomic_write_text(path, json.dumps(record, allow_nan=False), mode=FILE_MODE)
+    except OSError as err:
+        raise CacheUnavailable(f"cache entry {path} cannot be written: "
+                               f"{err.strerror or err}") from err
+    return path
