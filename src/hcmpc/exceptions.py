@@ -29,7 +29,12 @@ class ConfigError(HCMPCError, ValueError):
 
     def __init__(self, field: str, message: str) -> None:
         self.field = field
+        self.message = message
         super().__init__(f"{field}: {message}")
+
+    def renamed(self, field: str) -> ConfigError:
+        """The same error reported under another field name (a TOML key, a CLI flag)."""
+        return ConfigError(field, self.message)
 
 
 class BackendUnavailableError(HCMPCError, ImportError):
