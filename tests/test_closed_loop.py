@@ -7,7 +7,7 @@ from hcmpc.examples import double_integrator, quadrotor, scalar
 
 def test_scalar_closed_loop_records_everything():
     mpc = HCMPC(scalar.problem(5, 3))
-    run = simulate(mpc, [5.0], 200)
+    run = simulate(mpc, [5.0], 200, stop_at_convergence=False)
     assert run.success and run.steps == 200
     assert run.states.shape == (201, 1) and run.inputs.shape == (200, 1)
     assert run.values[0] == pytest.approx(mpc.solve([5.0]).value)
@@ -16,6 +16,10 @@ def test_scalar_closed_loop_records_everything():
     assert run.constraint_violation_max <= 1e-9
     stats = run.solve_time_stats()
     assert stats["max"] >= stats["median"] > 0
+    short = simulate(mpc, [5.0], 200)  # stops at convergence by default, same J
+    assert short.steps == run.converged_step < 200 and short.converged_step == run.converged_step
+    assert short.closed_loop_cost == pytest.approx(run.closed_loop_cost, rel=1e-12)
+    assert np.allclose(short.states, run.states[: short.steps + 1])
 
 
 def test_infeasible_closed_loop_stops_cleanly():

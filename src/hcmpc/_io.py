@@ -54,10 +54,10 @@ def atomic_path(path: str | Path, mode: int | None = None) -> Iterator[Path]:
 def atomic_write(path: str | Path, write: Callable[[IO[Any]], None], binary: bool = False,
                  mode: int | None = None) -> Path:
     """Write ``path`` atomically by calling ``write(handle)`` on a temporary file."""
-    with atomic_path(path, mode) as tmp:
-        with open(tmp, "wb" if binary else "w", encoding=None if binary else "utf-8") as handle:
-            write(handle)
-            handle.flush()
+    with atomic_path(path, mode) as tmp, \
+            open(tmp, "wb" if binary else "w", encoding=None if binary else "utf-8") as handle:
+        write(handle)
+        handle.flush()
     return Path(path)
 
 

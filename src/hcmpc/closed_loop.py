@@ -2,13 +2,18 @@
 
 The closed-loop cost eq:closed-loop-cost is summed until the state norm falls
 below ``tol``; the result says whether that happened (``truncated``) and the
-residual norm. A failed solve stops the run cleanly: everything computed so
-far is kept and the result names the failing step and state.
+residual norm. The run stops there by default (``stop_at_convergence``). A
+failed solve stops the run cleanly: everything computed so far is kept and
+the result names the failing step and state; an interrupt raises
+:class:`~hcmpc.interrupts.Interrupted` carrying the same partial result. The
+trajectory is kept in preallocated arrays that grow by doubling, and the
+number of steps is checked against :mod:`hcmpc.limits` first.
 """
 
 from __future__ import annotations
 
 import logging
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -16,6 +21,8 @@ import numpy as np
 
 from hcmpc.controller import HCMPC, MPC
 from hcmpc.exceptions import ConfigError
+from hcmpc.interrupts import Interrupted, interrupted
+from hcmpc.limits import check_steps
 from hcmpc.models.dynamics import Dynamics
 from hcmpc.solution import Solution, Status
 
@@ -29,8 +36,9 @@ class ClosedLoopResult:
     Attributes
     ----------
     status : str
-        ``"completed"`` or the :class:`~hcmpc.solution.Status` value of the
-        failed solve (``"infeasible"``, ``"solver_error"``, ...).
+        ``"completed"``, ``"interrupted"`` (a signal stopped the run; the
+        data is what was completed) or the :class:`~hcmpc.solution.Status`
+        value of the failed solve (``"infeasible"``, ``"solver_error"``, ...).
     states : ndarray, shape (K+1, nx)
     inputs, stage_costs, values, solve_times, iterations : ndarrays over the K steps
         ``values[k] = V_N^Ntilde(x_k)``.
@@ -50,6 +58,10 @@ class ClosedLoopResult:
         Where and why the run stopped early (``None`` if it did not).
     solutions : list of Solution
         Open-loop solutions at each step (when ``keep_solutions``).
+    raw_status : str
+        The backend's own status of the last solve (the failing one, if any).
+    raw_status_counts : dict
+        How often each raw status occurred over the run.
     """
 
     status: str
@@ -69,10 +81,17 @@ class ClosedLoopResult:
     failed_state: np.ndarray | None = None
     message: str = ""
     solutions: list[Solution] = field(default_factory=list, repr=False)
+    raw_status: str = ""
+    raw_status_counts: dict[str, int] = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
         return self.status == "completed"
+
+    @property
+    def partial(self) -> bool:
+        """Whether a signal stopped the run before it finished."""
+        return self.status == "interrupted"
 
     @property
     def steps(self) -> int:
@@ -108,6 +127,54 @@ def shift(solution: Solution, step: Callable[[np.ndarray, np.ndarray], np.ndarra
     )
 
 
+class _Trajectory:
+    """Closed-loop data in preallocated arrays that double when full (no per-step objects)."""
+
+    def __init__(self, x0: np.ndarray, nu: int, steps: int) -> None:
+        self.n = 0
+        self.limit = steps
+        self._alloc(min(steps, 1024), x0.size, nu)
+        self.states[0] = x0
+
+    def _alloc(self, cap: int, nx: int, nu: int) -> None:
+        self.cap = cap
+        self.states = np.empty((cap + 1, nx))
+        self.inputs = np.empty((cap, nu))
+        self.stage = np.empty(cap)
+        self.values = np.empty(cap)
+        self.times = np.empty(cap)
+        self.iters = np.empty(cap, dtype=int)
+        self.viol = np.empty(cap)
+
+    def _grow(self) -> None:
+        old = (self.states, self.inputs, self.stage, self.values, self.times, self.iters,
+               self.viol)
+        self._alloc(min(2 * self.cap, self.limit), self.states.shape[1], self.inputs.shape[1])
+        new = (self.states, self.inputs, self.stage, self.values, self.times, self.iters,
+               self.viol)
+        for a, b in zip(old, new):
+            b[: a.shape[0]] = a
+
+    def append(self, x_next: np.ndarray, u: np.ndarray, stage: float, value: float,
+               time: float, iters: int, viol: float) -> None:
+        """Store one step; the count moves last, so an interrupt never leaves half a row."""
+        if self.n == self.cap:
+            self._grow()
+        n = self.n
+        self.states[n + 1] = x_next
+        self.inputs[n] = u
+        self.stage[n], self.values[n], self.times[n] = stage, value, time
+        self.iters[n], self.viol[n] = iters, viol
+        self.n = n + 1
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        n = self.n
+        return {"states": self.states[: n + 1].copy(), "inputs": self.inputs[:n].copy(),
+                "stage_costs": self.stage[:n].copy(), "values": self.values[:n].copy(),
+                "solve_times": self.times[:n].copy(), "iterations": self.iters[:n].copy(),
+                "constraint_violation": self.viol[:n].copy()}
+
+
 def simulate(
     controller: HCMPC | MPC,
     x0: np.ndarray,
@@ -116,14 +183,18 @@ def simulate(
     tol: float = 1e-6,
     keep_solutions: bool = False,
     warm_start: bool = True,
+    *,
+    stop_at_convergence: bool = True,
 ) -> ClosedLoopResult:
-    """Run the HC-MPC closed loop from ``x0`` for ``steps`` steps.
+    """Run the HC-MPC closed loop from ``x0`` for at most ``steps`` steps.
 
     Parameters
     ----------
     controller : HCMPC or MPC
     x0 : array_like
     steps : int
+        The most steps to run (checked against :mod:`hcmpc.limits` before
+        anything is allocated).
     plant : Dynamics or callable, optional
         The simulated system (default: the controller's model).
     tol : float
@@ -133,6 +204,19 @@ def simulate(
         read them).
     warm_start : bool
         Start each solve from the shifted previous solution.
+    stop_at_convergence : bool
+        Stop at the first step whose state satisfies ``||x_{k+1}|| <= tol``
+        (default): ``J`` only sums stage costs before that state, so further
+        steps change nothing but the run time. ``False`` runs all ``steps``.
+
+    Raises
+    ------
+    ConfigError
+        ``steps`` or ``x0`` are invalid, or the run would exceed a limit.
+    Interrupted
+        SIGINT (or SIGTERM under :func:`~hcmpc.interrupts.signals_as_interrupts`)
+        arrived; its ``partial`` attribute is the result so far, with
+        ``status = "interrupted"``.
     """
     if not isinstance(steps, int) or isinstance(steps, bool) or steps < 1:
         raise ConfigError("simulation.steps", f"expected an integer >= 1, got {steps!r}")
@@ -140,6 +224,7 @@ def simulate(
     problem = controller.problem
     if x.size != problem.nx:
         raise ConfigError("simulation.x0", f"expected {problem.nx} entries, got {x.size}")
+    check_steps(steps, problem.nx, problem.nu, solutions_N=problem.N if keep_solutions else 0)
     model_step = problem.dynamics.step
     plant_step: Callable[[np.ndarray, np.ndarray], np.ndarray]
     if plant is None:
@@ -149,57 +234,80 @@ def simulate(
     else:
         plant_step = plant
     first = problem.first_constraint
-    states, inputs, stage, values, times, iters, viol, sols = [x], [], [], [], [], [], [], []
+    traj = _Trajectory(x, problem.nu, steps)
+    sols: list[Solution] = []
+    raw: Counter[str] = Counter()
+    last_raw = ""
     status, failed_step, failed_state, message = "completed", None, None, ""
+    stop: Interrupted | None = None
     guess: Solution | None = None
-    for k in range(steps):
-        sol = controller.solve(x, warm_start=guess, check=False)
-        if not sol.success:
-            status, failed_step, failed_state = sol.status.value, k, x.copy()
-            message = f"step {k}: {sol.problem} {sol.status.value} at x = {x.tolist()}"
-            if sol.message:
-                message += f" ({sol.message})"
-            log.warning(message)
-            break
-        u = sol.first_input
-        x_next = np.asarray(plant_step(x, u), dtype=float).reshape(-1)
-        if not np.all(np.isfinite(x_next)):
-            status, failed_step, failed_state = Status.NUMERICAL_ERROR.value, k, x.copy()
-            message = f"step {k}: the plant returned a non-finite state"
-            break
-        inputs.append(u)
-        stage.append(sol.stage_costs[0])
-        values.append(sol.value)
-        times.append(sol.solve_time)
-        iters.append(sol.iterations)
-        viol.append(0.0 if first is None else first.violation(x_next, x))
-        if keep_solutions:
-            sols.append(sol)
-        states.append(x_next)
-        x = x_next
-        guess = shift(sol, model_step) if warm_start else None
-    states_arr = np.asarray(states)
-    norms = np.linalg.norm(states_arr, axis=1)
+    try:
+        for k in range(steps):
+            sol = controller.solve(x, warm_start=guess, check=False)
+            last_raw = sol.raw_status
+            raw[last_raw] += 1
+            if not sol.success:
+                status, failed_step, failed_state = sol.status.value, k, x.copy()
+                message = f"step {k}: {sol.problem} {sol.status.value} at x = {x.tolist()}"
+                if sol.message:
+                    message += f" ({sol.message})"
+                log.warning(message)
+                break
+            u = sol.first_input
+            x_next = np.asarray(plant_step(x, u), dtype=float).reshape(-1)
+            if not np.all(np.isfinite(x_next)):
+                status, failed_step, failed_state = Status.NUMERICAL_ERROR.value, k, x.copy()
+                message = f"step {k}: the plant returned a non-finite state"
+                break
+            viol = 0.0 if first is None else first.violation(x_next, x)
+            traj.append(x_next, u, sol.stage_costs[0], sol.value, sol.solve_time, sol.iterations,
+                        viol)
+            if keep_solutions:
+                sols.append(sol)
+            x = x_next
+            if stop_at_convergence and float(np.linalg.norm(x)) <= tol:
+                break
+            guess = shift(sol, model_step) if warm_start else None
+    except KeyboardInterrupt as err:
+        stop = interrupted(err)
+        status = "interrupted"
+        message = f"interrupted by {stop.signal_name} after {traj.n} completed steps"
+    result = _result(traj, problem.nu, tol, status, failed_step, failed_state, message, sols,
+                     last_raw, dict(raw))
+    if stop is not None:
+        stop.partial = result
+        raise stop
+    return result
+
+
+def _result(traj: _Trajectory, nu: int, tol: float, status: str, failed_step: int | None,
+            failed_state: np.ndarray | None, message: str, sols: list[Solution],
+            raw_status: str, raw_counts: dict[str, int]) -> ClosedLoopResult:
+    data = traj.arrays()
+    states = data["states"]
+    norms = np.linalg.norm(states, axis=1)
     below = np.nonzero(norms <= tol)[0]
     converged = int(below[0]) if below.size else None
-    stage_arr = np.asarray(stage, dtype=float)
+    stage_arr = data["stage_costs"]
     J = float(np.sum(stage_arr[:converged])) if converged is not None else float(np.sum(stage_arr))
     return ClosedLoopResult(
         status=status,
-        states=states_arr,
-        inputs=np.asarray(inputs, dtype=float).reshape(-1, problem.nu),
+        states=states,
+        inputs=data["inputs"].reshape(-1, nu),
         stage_costs=stage_arr,
-        values=np.asarray(values, dtype=float),
-        solve_times=np.asarray(times, dtype=float),
-        iterations=np.asarray(iters, dtype=int),
+        values=data["values"],
+        solve_times=data["solve_times"],
+        iterations=data["iterations"],
         closed_loop_cost=J,
         converged_step=converged,
         truncated=converged is None,
         residual_norm=float(norms[-1]),
         tol=tol,
-        constraint_violation=np.asarray(viol, dtype=float),
+        constraint_violation=data["constraint_violation"],
         failed_step=failed_step,
         failed_state=failed_state,
         message=message,
         solutions=sols,
+        raw_status=raw_status,
+        raw_status_counts=raw_counts,
     )

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hcmpc.exceptions import ConfigError
+from hcmpc.limits import check_horizon
 from hcmpc.models.costs import QuadraticCost, StageCost
 from hcmpc.models.dynamics import Dynamics, LinearDynamics
 from hcmpc.sets.base import AffineRows, Constraint
@@ -66,6 +67,7 @@ class OptimalControlProblem:
                 f"({nx}, {nu}); Q must be {nx}x{nx} and R {nu}x{nu}",
             )
         _check_input_set(self.inputs, nu)
+        check_horizon(self.N, nx, nu, dense=self.is_linear_quadratic)
         for seg in self.schedule.segments:
             if seg.constraint is not None and seg.constraint.dim != nx:
                 raise ConfigError(

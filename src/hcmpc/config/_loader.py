@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import copy
+import logging
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -13,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from hcmpc.config._fields import Table, as_string, describe, did_you_mean, join
+from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.config._models import options_table, parse_cost, parse_inputs, parse_model
 from hcmpc.config._sets import DOMAIN, SetBuilder
 from hcmpc.config.settings import (
@@ -28,6 +30,8 @@ from hcmpc.problem import HCMPCProblem, OptimalControlProblem
 from hcmpc.sets import ConstraintSchedule, Segment
 from hcmpc.sets.schedule import check_hc_horizons
 from hcmpc.solvers import backend_names, get_backend
+
+log = logging.getLogger(__name__)
 
 TOP_LEVEL_KEYS = (
     "description", "model", "cost", "inputs", "sets", "horizon", "schedule", "simulation",
@@ -103,19 +107,37 @@ def builtin_configs() -> dict[str, Path]:
     return dict(sorted(out.items()))
 
 
+def _looks_like_path(text: str) -> bool:
+    """Whether ``text`` is written as a path (a folder part, ``~`` or a ``.toml`` suffix)."""
+    return "/" in text or "\\" in text or text.startswith("~") or text.endswith(".toml")
+
+
 def resolve_config_path(spec: str | Path) -> Path:
     """A path to an existing file, or the built-in config called ``spec``.
 
-    ``"double-integrator"`` and ``"double_integrator"`` name the same built-in.
+    A bare name (no folder part, no ``.toml`` suffix) that is a built-in
+    config always means the built-in, even when a file of that name exists in
+    the current folder: write ``./scalar`` for such a file. ``Path`` objects
+    and strings written as paths (``examples/scalar.toml``, ``./scalar``,
+    ``scalar.toml``) are files; a ``.toml`` name that is no file falls back to
+    the built-in of that name. ``"double-integrator"`` and
+    ``"double_integrator"`` name the same built-in.
     """
-    path = Path(spec)
+    builtins = builtin_configs()
+    key = str(spec).removesuffix(".toml").replace("-", "_")
+    bare = isinstance(spec, str) and not _looks_like_path(spec)
+    if bare and key in builtins:
+        if Path(spec).exists():
+            log.warning("config %r is the built-in config %s; the file %r in the current folder is "
+                        "not used (write ./%s to use it)", spec, builtins[key], spec, spec)
+        return builtins[key]
+    path = Path(spec).expanduser()
+    if path.is_dir():
+        raise ConfigError("config", f"{str(spec)!r} is a directory; give a TOML file or the name "
+                                    "of a built-in config")
     if path.exists():
         return path
-    builtins = builtin_configs()
-    key = str(spec)
-    key = key.removesuffix(".toml")
-    key = key.replace("-", "_")
-    if key in builtins:
+    if isinstance(spec, str) and "/" not in spec and key in builtins:
         return builtins[key]
     shown = [n.replace("_", "-") for n in builtins]
     raise ConfigError(
@@ -163,34 +185,56 @@ def apply_overrides(data: Mapping[str, Any],
 
 
 def load_config(spec: str | Path,
-                overrides: Mapping[str, Mapping[str, Any]] | None = None) -> Config:
+                overrides: Mapping[str, Mapping[str, Any]] | None = None, *,
+                code_dirs: Sequence[str | Path] = (),
+                allow_modules: Sequence[str] = ()) -> Config:
     """Read, validate and build a configuration file (or built-in config name).
 
     Parameters
     ----------
     spec : str or Path
-        A TOML file, or the name of a built-in config (``"scalar"``).
+        A TOML file, or the name of a built-in config (``"scalar"``; see
+        :func:`resolve_config_path` for which wins when both exist).
     overrides : mapping, optional
         Table -> ``{key: value}`` replacing the file's values (see
         :func:`apply_overrides`), e.g. ``{"horizon": {"N": 7}}``.
+    code_dirs : sequence of str or Path
+        Folders besides the config's own from which ``"module:function"``
+        references may load module files (the CLI's ``--code-dir``).
+    allow_modules : sequence of str
+        Importable modules references may name (the CLI's ``--allow-module``);
+        by default none: a config cannot reach the standard library or an
+        installed package (see :mod:`hcmpc.config._imports`).
     """
     path = resolve_config_path(spec)
     data = read_toml(path)
     if overrides:
         data = apply_overrides(data, overrides)
-    return parse_config(data, source=str(path), base_dir=path.resolve().parent)
+    return parse_config(data, source=str(path), base_dir=path.resolve().parent,
+                        code_dirs=code_dirs, allow_modules=allow_modules)
 
 
 # -- assembly -----------------------------------------------------------------
 def parse_config(data: Mapping[str, Any], *, source: str = "<dict>",
-                 base_dir: Path | None = None) -> Config:
+                 base_dir: Path | None = None, code_dirs: Sequence[str | Path] = (),
+                 allow_modules: Sequence[str] = ()) -> Config:
     """Validate a configuration given as nested dicts (the parsed TOML).
+
+    ``base_dir`` (the config file's folder), ``code_dirs`` and
+    ``allow_modules`` say where ``"module:function"`` references may resolve
+    (:class:`~hcmpc.config._imports.CodePolicy`); with none of them a
+    reference is an error.
 
     Raises
     ------
     ConfigError
         For every invalid entry, naming its dotted field.
     """
+    with code_policy(CodePolicy.make(code_dirs, allow_modules)):
+        return _parse_config(data, source, base_dir)
+
+
+def _parse_config(data: Mapping[str, Any], source: str, base_dir: Path | None) -> Config:
     root = Table(data, "", TOP_LEVEL_KEYS)
     description = root.string("description", default="")
     model_t = root.table("model", required=True)

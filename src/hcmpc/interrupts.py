@@ -1,0 +1,132 @@
+"""SIGINT and SIGTERM as one exception that carries what was computed so far.
+
+Long runs (a closed loop, a sweep, a reproduction, an a posteriori
+certificate) must not lose their work when they are stopped. Inside
+:func:`signals_as_interrupts`, both signals raise :class:`Interrupted`, a
+:class:`KeyboardInterrupt` (so ``except Exception`` in user or library code
+does not swallow it) that records the signal and the exit status a command
+should end with (``128 + signal``: 130 for SIGINT, 143 for SIGTERM).
+
+Code that holds partial results catches it, attaches them and re-raises::
+
+    try:
+        for k in range(steps):
+            ...
+    except KeyboardInterrupt as err:
+        raise interrupted(err, partial=result_so_far) from None
+
+and the command that writes files marks them with :func:`mark_partial`
+before writing (``"partial": true``, ``"interrupted_by": "SIGTERM"``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+from collections.abc import Iterator, Mapping
+from types import FrameType
+from typing import Any
+
+#: the signals turned into :class:`Interrupted`
+SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM)
+
+
+class Interrupted(KeyboardInterrupt):
+    """The run was stopped by a signal.
+
+    Parameters
+    ----------
+    signum : int
+        The signal (``signal.SIGINT`` for a plain Ctrl-C).
+    partial : object, optional
+        What the interrupted code had computed (e.g. a
+        :class:`~hcmpc.closed_loop.ClosedLoopResult` with ``status = "interrupted"``).
+
+    Attributes
+    ----------
+    exit_code : int
+        ``128 + signum`` (130 for SIGINT, 143 for SIGTERM).
+    signal_name : str
+        ``"SIGINT"``, ``"SIGTERM"``.
+    """
+
+    def __init__(self, signum: int = signal.SIGINT, partial: Any = None) -> None:
+        self.signum = int(signum)
+        self.partial = partial
+        super().__init__(f"interrupted by {self.signal_name}")
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+    @property
+    def signal_name(self) -> str:
+        try:
+            return signal.Signals(self.signum).name
+        except ValueError:
+            return f"signal {self.signum}"
+
+
+def interrupted(err: BaseException, partial: Any = None) -> Interrupted:
+    """``err`` as an :class:`Interrupted` (a plain ``KeyboardInterrupt`` is SIGINT).
+
+    ``partial``, when given, replaces what ``err`` carried.
+    """
+    out = err if isinstance(err, Interrupted) else Interrupted(signal.SIGINT)
+    if partial is not None:
+        out.partial = partial
+    return out
+
+
+def _raise(signum: int, frame: FrameType | None) -> None:
+    raise Interrupted(signum)
+
+
+@contextlib.contextmanager
+def signals_as_interrupts(signals: tuple[signal.Signals, ...] = SIGNALS) -> Iterator[None]:
+    """Within the block, the given signals raise :class:`Interrupted` in the main thread.
+
+    Handlers another component installed (anything but the default action
+    or Python's own SIGINT handler) are left alone, and every handler is
+    restored on exit. Outside the main thread this does nothing (Python
+    delivers signals to the main thread only).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous: dict[signal.Signals, Any] = {}
+    for sig in signals:
+        current = signal.getsignal(sig)
+        if current in (signal.SIG_DFL, signal.default_int_handler) or current is None:
+            previous[sig] = current
+            signal.signal(sig, _raise)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+
+
+def mark_partial(payload: Mapping[str, Any], err: Interrupted | None,
+                 done: str = "") -> dict[str, Any]:
+    """A copy of ``payload`` marked as partial: ``partial``, ``interrupted_by``, ``partial_note``.
+
+    Parameters
+    ----------
+    payload : mapping
+        The JSON object a command would have written.
+    err : Interrupted or None
+        The interruption (``None``: the payload is complete, returned unmarked
+        apart from ``"partial": false``).
+    done : str
+        What the partial data covers (``"37 of 200 steps"``).
+    """
+    out = dict(payload)
+    out["partial"] = err is not None
+    if err is not None:
+        out["interrupted_by"] = err.signal_name
+        out["partial_note"] = (f"interrupted by {err.signal_name}"
+                               + (f"; completed: {done}" if done else "")
+                               + "; everything else is missing")
+    return out
