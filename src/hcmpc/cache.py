@@ -9,14 +9,24 @@ a truncated, corrupted or planted entry is treated as missing and recomputed.
 
 Callers treat :class:`CacheUnavailable` as "no cache": they compute without
 it (and say so once), they never fail because of it.
+
+Layout: ``<root>/<kind>/<key>.json`` for JSON entries (:func:`load_json`,
+:func:`store_json`) and ``<root>/kernels/<name>_<key>.so`` with a content
+record ``<name>_<key>.json`` for compiled solver kernels
+(:func:`hcmpc.solvers.codegen.compile_library`). Temporary files and build
+folders start with a dot; those left by a killed process are removed by
+:func:`remove_stale`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
+import shutil
 import stat
+import time
 from pathlib import Path
 from typing import Any
 
@@ -134,3 +144,85 @@ def store_json(kind: str, key: str, payload: Any) -> Path:
         raise CacheUnavailable(f"cache entry {path} cannot be written: "
                                f"{err.strerror or err}") from err
     return path
+
+
+def file_problem(path: Path) -> str | None:
+    """Why the file at ``path`` must not be trusted, or None when it is private and ours.
+
+    Returns ``"missing"`` for a file that does not exist; otherwise a phrase
+    such as ``"is writable by other users (mode 666)"``.
+    """
+    try:
+        info = path.lstat()
+    except FileNotFoundError:
+        return "missing"
+    except OSError as err:
+        return f"cannot be read ({err.strerror or err})"
+    if not stat.S_ISREG(info.st_mode):
+        return "is not a regular file"
+    if hasattr(os, "getuid") and info.st_uid != os.getuid():
+        return f"is owned by another user (uid {info.st_uid})"
+    if info.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return f"is writable by other users (mode {stat.S_IMODE(info.st_mode):o})"
+    return None
+
+
+def file_sha256(path: Path) -> str:
+    """SHA-256 (hex) of a file's content."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True
+    return True
+
+
+def remove_stale(directory: Path, max_age_s: float = 86400.0) -> list[Path]:
+    """Remove temporary files and build folders that a killed process left in ``directory``.
+
+    Entries starting with ``.`` and ending in ``.tmp`` (atomic writes) or
+    named ``.build-<pid>-*`` (compiler runs) are removed when their process
+    is gone or they are older than ``max_age_s``; those of live processes
+    are kept. Returns what was removed; failures are ignored.
+    """
+    removed: list[Path] = []
+    try:
+        entries = list(directory.iterdir())
+    except OSError:
+        return removed
+    now = time.time()
+    for entry in entries:
+        name = entry.name
+        if not name.startswith("."):
+            continue
+        pid: int | None = None
+        if name.startswith(".build-"):
+            with contextlib.suppress(ValueError, IndexError):
+                pid = int(name.split("-")[1])
+        elif not name.endswith(".tmp"):
+            continue
+        try:
+            age = now - entry.lstat().st_mtime
+        except OSError:
+            continue
+        gone = pid is not None and pid != os.getpid() and not _pid_alive(pid)
+        if not gone and age < max_age_s:
+            continue
+        try:
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+            removed.append(entry)
+        except OSError:
+            continue
+    return removed

@@ -27,21 +27,16 @@ identical stages and assembled block-sparse in MX, so the generated C code
 grows linearly with ``N`` instead of inlining every stage's second-order
 derivatives into one expression. The C code is compiled once with the system
 compiler and cached on disk (:func:`compile_library`), keyed by a SHA-256 of
-the source, the compiler flags and the CasADi version.
+the source, the compiler flags and the CasADi version; the cache is private
+and every library is verified against its recorded SHA-256 before it is
+loaded (:mod:`hcmpc.solvers._compile`).
 """
 
 from __future__ import annotations
 
-import hashlib
 import logging
-import os
-import shutil
-import subprocess
-import tempfile
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -50,133 +45,28 @@ from hcmpc.problem import OptimalControlProblem
 from hcmpc.sets.base import Constraint
 from hcmpc.sets.nonlinear import Intersection
 from hcmpc.sets.polyhedral import Box, Polytope
+from hcmpc.solvers._compile import (  # noqa: F401 - the cache API, re-exported here
+    DEFAULT_FLAGS,
+    CompiledLibrary,
+    cache_dir,
+    compile_library,
+    find_compiler,
+)
 
 log = logging.getLogger(__name__)
 
-#: flags passed to the C compiler. ``-march=native`` makes the quadrotor's fatrop step about
-#: 18 % faster (AVX/FMA kernels); ``-O3`` adds nothing over ``-O2`` but compile time. A
-#: library built with ``-march=native`` is keyed by the CPU as well (see :func:`compile_library`).
-DEFAULT_FLAGS: tuple[str, ...] = ("-O2", "-march=native")
 #: stand-in for an infinite bound in QP data (HPIPM's own default)
 QP_INF = 1e8
 
 
 # ----------------------------------------------------------------------------- compile cache
-def cache_dir() -> Path:
-    """Directory of compiled kernels: ``$HCMPC_CACHE_DIR`` or ``~/.cache/hcmpc``."""
-    env = os.environ.get("HCMPC_CACHE_DIR")
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "hcmpc"
-
-
-def find_compiler() -> str | None:
-    """Path of a C compiler (``gcc``, then ``cc``), or ``None`` when there is none."""
-    for name in ("gcc", "cc"):
-        path = shutil.which(name)
-        if path:
-            return path
-    return None
-
-
-def _cpu_id() -> str:
-    """Identity of this CPU for cache keys of natively tuned code."""
-    import platform
-
-    ident = platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith(("model name", "flags", "Features")):
-                    ident += "|" + line.split(":", 1)[1].strip()
-    except OSError:
-        ident += "|" + platform.processor()
-    return ident
-
-
+# the cache itself lives in hcmpc.solvers._compile (private, verified, self-healing)
 def generate_source(functions: Sequence[ca.Function], name: str) -> str:
     """C source of ``functions`` in one translation unit (no header)."""
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
     for fun in functions:
         gen.add(fun)
     return gen.dump()
-
-
-@dataclass(frozen=True)
-class CompiledLibrary:
-    """A compiled shared library of CasADi functions.
-
-    Attributes
-    ----------
-    path : Path
-        The ``.so`` file.
-    compile_time : float
-        Seconds spent in the compiler (0 on a cache hit).
-    cache_hit : bool
-    source_chars : int
-        Size of the generated C code.
-    """
-
-    path: Path
-    compile_time: float
-    cache_hit: bool
-    source_chars: int
-
-    def function(self, name: str) -> ca.Function:
-        """Load the compiled function ``name``."""
-        return ca.external(name, str(self.path))
-
-
-def compile_library(source: str, name: str, flags: Sequence[str] = DEFAULT_FLAGS,
-                    compiler: str | None = None) -> CompiledLibrary | None:
-    """Compile C ``source`` to a shared library, cached on disk.
-
-    The file is ``<cache_dir>/<name>_<key>.so`` with ``key`` the first 16 hex
-    digits of ``sha256(source | compiler | flags | casadi version)``. It is
-    compiled to a temporary file and moved into place atomically, so
-    processes building the same library at once never load a partial file.
-
-    Returns
-    -------
-    CompiledLibrary or None
-        ``None`` when no C compiler is found or compilation fails; the
-        reason is logged and the caller falls back to interpreted functions.
-    """
-    compiler = compiler or find_compiler()
-    if compiler is None:
-        log.info("no C compiler found (gcc/cc not on PATH): %s uses interpreted CasADi "
-                 "functions, which are slower", name)
-        return None
-    flags = tuple(flags)
-    parts = [source, os.path.basename(compiler), " ".join(flags), ca.CasadiMeta.version()]
-    if "-march=native" in flags:
-        parts.append(_cpu_id())  # native code must not be reused on another CPU
-    key = hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
-    directory = cache_dir()
-    target = directory / f"{name}_{key}.so"
-    if target.exists():
-        return CompiledLibrary(target, 0.0, True, len(source))
-    directory.mkdir(parents=True, exist_ok=True)
-    start = time.perf_counter()
-    with tempfile.TemporaryDirectory(dir=directory) as tmp:
-        c_file = Path(tmp) / f"{name}.c"
-        c_file.write_text(source)
-        so_tmp = Path(tmp) / f"{name}.so"
-        cmd = [compiler, "-shared", "-fPIC", *flags, str(c_file), "-o", str(so_tmp), "-lm"]
-        try:
-            subprocess.run(cmd, check=True, capture_output=True, text=True)
-        except (subprocess.CalledProcessError, OSError) as err:
-            if "-march=native" in flags:
-                log.info("compiling %s with -march=native failed; retrying without it", name)
-                return compile_library(source, name,
-                                       tuple(f for f in flags if f != "-march=native"), compiler)
-            detail = getattr(err, "stderr", "") or str(err)
-            log.warning("compiling %s failed (%s); using interpreted CasADi functions: %s",
-                        name, " ".join(cmd[:1] + list(flags)), detail.strip()[-2000:])
-            return None
-        os.replace(so_tmp, target)
-    elapsed = time.perf_counter() - start
-    log.info("compiled %s in %.1f s (%d kB of C) -> %s", name, elapsed, len(source) // 1000,
-             target)
-    return CompiledLibrary(target, elapsed, False, len(source))
 
 
 # ----------------------------------------------------------------------------- stage structure

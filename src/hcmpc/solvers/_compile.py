@@ -1,0 +1,334 @@
+"""Compiled CasADi kernels, cached privately on disk and verified before every load.
+
+A library is ``<cache>/kernels/<name>_<key>.so`` (see :mod:`hcmpc.cache` for
+where ``<cache>`` is and its privacy checks) with ``key`` the first 16 hex
+digits of ``sha256(source | compiler | flags | casadi version [| CPU])``,
+and beside it a content record ``<name>_<key>.json`` holding the library's
+size and SHA-256, written atomically after the library is moved into place.
+Before a library is returned (and before :meth:`CompiledLibrary.function`
+loads it) it must be a regular file owned by the current user, not writable
+by others, and match its record; a missing, truncated, planted or otherwise
+changed library is rebuilt, never loaded (loading a truncated shared object
+kills the process with SIGBUS).
+
+Every cache failure (the cache is a file, not private, read-only, the disk is
+full, the compiler is missing or fails) is logged once as a one-line warning
+and ``compile_library`` returns ``None``: the backend then uses interpreted
+CasADi functions (same solutions, slower).
+
+The compiler runs as a child in its own process group; SIGINT or SIGTERM
+while it runs terminates the whole group and removes the build folder before
+the interrupt propagates. Build folders left by a killed process are removed
+by the next build (:func:`hcmpc.cache.remove_stale`). A cache miss is announced
+with one log record marked ``notice`` ("compiling fatrop solver for N = 1000
+(first use, cached afterwards)..."), which the CLI prints.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import re
+import shutil
+import signal
+import subprocess
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+
+from hcmpc._io import atomic_write_text
+from hcmpc.cache import CacheUnavailable, file_problem, file_sha256, remove_stale
+from hcmpc.cache import cache_dir as _private_dir
+from hcmpc.exceptions import ConfigError
+from hcmpc.interrupts import signals_as_interrupts
+
+log = logging.getLogger("hcmpc.solvers.codegen")
+
+#: flags passed to the C compiler. ``-march=native`` makes the quadrotor's fatrop step about
+#: 18 % faster (AVX/FMA kernels); ``-O3`` adds nothing over ``-O2`` but compile time. A
+#: library built with ``-march=native`` is keyed by the CPU as well (see :func:`compile_library`).
+DEFAULT_FLAGS: tuple[str, ...] = ("-O2", "-march=native")
+#: sub-folder of the cache holding compiled kernels
+KERNELS = "kernels"
+#: version of the content record format
+RECORD_VERSION = 1
+_BUILD_PREFIX = ".build-"
+_NAME = re.compile(r"^hcmpc_(?P<kind>[a-z]+)_N(?P<N>\d+)_")
+_WHAT = {"fatrop": "fatrop solver", "ipopt": "ipopt-compiled solver", "rti": "rti solver"}
+
+
+def cache_dir() -> Path:
+    """The private folder of compiled kernels (``<cache>/kernels``), created ``0700``.
+
+    Raises
+    ------
+    CacheUnavailable
+        The folder cannot be created or is not private (one-line reason).
+    """
+    return _private_dir(KERNELS)
+
+
+def find_compiler() -> str | None:
+    """Path of a C compiler (``gcc``, then ``cc``), or ``None`` when there is none."""
+    for name in ("gcc", "cc"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def _cpu_id() -> str:
+    """Identity of this CPU for cache keys of natively tuned code."""
+    import platform
+
+    ident = platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith(("model name", "flags", "Features")):
+                    ident += "|" + line.split(":", 1)[1].strip()
+    except OSError:
+        ident += "|" + platform.processor()
+    return ident
+
+
+@dataclass(frozen=True)
+class CompiledLibrary:
+    """A compiled shared library of CasADi functions, verified against its record.
+
+    Attributes
+    ----------
+    path : Path
+        The ``.so`` file.
+    compile_time : float
+        Seconds spent in the compiler (0 on a cache hit).
+    cache_hit : bool
+    source_chars : int
+        Size of the generated C code.
+    sha256 : str
+        The library's SHA-256 when it was verified or built.
+    """
+
+    path: Path
+    compile_time: float
+    cache_hit: bool
+    source_chars: int
+    sha256: str = ""
+
+    def verify(self) -> None:
+        """Check that the file is still private and has the recorded content.
+
+        Raises
+        ------
+        CacheUnavailable
+            The library changed since it was verified (one-line reason).
+        """
+        problem = file_problem(self.path)
+        if problem is None and self.sha256 and file_sha256(self.path) != self.sha256:
+            problem = "changed since it was verified"
+        if problem is not None:
+            raise CacheUnavailable(f"compiled library {self.path} {problem}; refusing to load it")
+
+    def function(self, name: str) -> ca.Function:
+        """Load the compiled function ``name`` (after :meth:`verify`)."""
+        self.verify()
+        return ca.external(name, str(self.path))
+
+
+def _record_path(target: Path) -> Path:
+    return target.with_suffix(".json")
+
+
+def _check(target: Path, key: str) -> tuple[str | None, str]:
+    """``(problem, sha256)``: why ``target`` must be rebuilt (None: it is good) and its hash."""
+    problem = file_problem(target)
+    if problem is not None:
+        return problem, ""
+    record_file = _record_path(target)
+    record_problem = file_problem(record_file)
+    if record_problem is not None:
+        return f"has no trustworthy content record ({record_file.name} {record_problem})", ""
+    try:
+        record = json.loads(record_file.read_text(encoding="utf-8"))
+        size, digest = int(record["size"]), str(record["sha256"])
+        if record.get("key") != key or record.get("version") != RECORD_VERSION:
+            raise ValueError("record of another library")
+    except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError):
+        return f"has an unreadable content record ({record_file.name})", ""
+    actual = target.stat().st_size
+    if actual != size:
+        return f"is truncated or changed ({actual} bytes, {size} recorded)", ""
+    actual_hash = file_sha256(target)
+    if actual_hash != digest:
+        return "does not match its recorded SHA-256", ""
+    return None, actual_hash
+
+
+def describe_build(name: str) -> str:
+    """What a library of that name is, for the one-line notice (``fatrop solver for N = 1000``)."""
+    match = _NAME.match(name)
+    if match is None:
+        return name
+    kind = _WHAT.get(match["kind"], f"{match['kind']} kernels")
+    return f"{kind} for N = {int(match['N'])}"
+
+
+def _one_line(text: str) -> str:
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    errors = [line for line in lines if "error" in line.lower()]
+    return (errors or lines or ["no output"])[0][:300]
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    """Terminate the compiler and everything it started (``cc1``, ``as``, ``ld``)."""
+    for sig, wait in ((signal.SIGTERM, 2.0), (signal.SIGKILL, 5.0)):
+        try:
+            os.killpg(proc.pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
+        try:
+            proc.wait(timeout=wait)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+def _run_compiler(cmd: list[str]) -> tuple[int, str]:
+    """Run ``cmd`` in its own process group; an interrupt kills the group and propagates."""
+    with signals_as_interrupts():
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.PIPE, text=True, start_new_session=True)
+        try:
+            _, err = proc.communicate()
+        except BaseException:
+            _kill_group(proc)
+            raise
+    return proc.returncode, err or ""
+
+
+def _check_flags(flags: Sequence[str]) -> tuple[str, ...]:
+    if isinstance(flags, str) or not all(isinstance(f, str) for f in flags):
+        raise ConfigError("solver.options.flags",
+                          f"expected a list of compiler flags such as ['-O2'], got {flags!r}")
+    return tuple(flags)
+
+
+def compile_library(source: str, name: str, flags: Sequence[str] = DEFAULT_FLAGS,
+                    compiler: str | None = None) -> CompiledLibrary | None:
+    """Compile C ``source`` to a shared library, cached on disk and verified.
+
+    Parameters
+    ----------
+    source : str
+        C code (one translation unit).
+    name : str
+        Library name (``hcmpc_fatrop_N17_nx12_nu4``).
+    flags : sequence of str
+        Compiler flags; a library built with ``-march=native`` is keyed by the CPU.
+    compiler : str, optional
+        The compiler (default :func:`find_compiler`).
+
+    Returns
+    -------
+    CompiledLibrary or None
+        A verified library: from the cache when its record matches, else
+        freshly built (compiled to a private build folder, moved into place
+        atomically, then recorded). ``None`` when there is no compiler, the
+        compiler fails or the cache cannot be used; the reason is logged in
+        one line and the caller falls back to interpreted functions.
+
+    Raises
+    ------
+    ConfigError
+        ``flags`` is a string or holds something other than strings.
+    Interrupted
+        SIGINT/SIGTERM during the compile (the compiler is terminated and the
+        build folder removed first).
+    """
+    flags = _check_flags(flags)
+    compiler = compiler or find_compiler()
+    if compiler is None:
+        log.info("no C compiler found (gcc/cc not on PATH): %s uses interpreted CasADi "
+                 "functions, which are slower", name)
+        return None
+    lib = _cached_or_built(source, name, flags, compiler, announce=True)
+    if lib == "retry":  # -march=native unsupported here: build without it
+        log.info("compiling %s with -march=native failed; retrying without it", name)
+        rest = tuple(f for f in flags if f != "-march=native")
+        lib = _cached_or_built(source, name, rest, compiler, announce=False)
+    return lib if isinstance(lib, CompiledLibrary) else None
+
+
+def _cached_or_built(source: str, name: str, flags: tuple[str, ...], compiler: str,
+                     announce: bool) -> CompiledLibrary | str | None:
+    parts = [source, os.path.basename(compiler), " ".join(flags), ca.CasadiMeta.version()]
+    if "-march=native" in flags:
+        parts.append(_cpu_id())  # native code must not be reused on another CPU
+    key = hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
+    try:
+        directory = cache_dir()
+    except CacheUnavailable as err:
+        log.warning("%s; %s uses interpreted CasADi functions (slower)", err, describe_build(name))
+        return None
+    target = directory / f"{name}_{key}.so"
+    try:
+        problem, digest = _check(target, key)
+    except OSError as err:
+        problem, digest = f"cannot be read ({err.strerror or err})", ""
+    if problem is None:
+        return CompiledLibrary(target, 0.0, True, len(source), digest)
+    if problem != "missing":
+        log.warning("cached library %s %s; rebuilding it", target, problem)
+    remove_stale(directory)
+    if announce:
+        log.info("compiling %s (first use, cached afterwards)...", describe_build(name),
+                 extra={"notice": True})
+    try:
+        return _build(source, name, flags, compiler, target, key)
+    except OSError as err:
+        log.warning("cannot write the kernel cache %s (%s); %s uses interpreted CasADi functions "
+                    "(slower)", directory, err.strerror or err, describe_build(name))
+        return None
+
+
+def _build(source: str, name: str, flags: tuple[str, ...], compiler: str, target: Path,
+           key: str) -> CompiledLibrary | str | None:
+    """Compile into a private build folder, move into place, record; ``"retry"``: drop -march."""
+    start = time.perf_counter()
+    prefix = f"{_BUILD_PREFIX}{os.getpid()}-"
+    with tempfile.TemporaryDirectory(prefix=prefix, dir=target.parent) as tmp:
+        c_file = Path(tmp) / f"{name}.c"
+        fd = os.open(c_file, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(source)
+        so_tmp = Path(tmp) / f"{name}.so"
+        cmd = [compiler, "-shared", "-fPIC", *flags, str(c_file), "-o", str(so_tmp), "-lm"]
+        try:
+            code, err = _run_compiler(cmd)
+        except OSError as exc:
+            code, err = -1, str(exc)
+        if code != 0:
+            if "-march=native" in flags:
+                return "retry"
+            log.debug("compiler output for %s:\n%s", name, err[-4000:])
+            log.warning("compiling %s failed (%s: %s); using interpreted CasADi functions "
+                        "(slower)", name, " ".join([os.path.basename(compiler), *flags]),
+                        _one_line(err))
+            return None
+        os.chmod(so_tmp, 0o600)
+        digest = file_sha256(so_tmp)
+        size = so_tmp.stat().st_size
+        os.replace(so_tmp, target)
+    record = {"version": RECORD_VERSION, "key": key, "name": name, "size": size,
+              "sha256": digest, "flags": list(flags), "casadi": ca.CasadiMeta.version()}
+    atomic_write_text(_record_path(target), json.dumps(record, indent=1), mode=0o600)
+    elapsed = time.perf_counter() - start
+    log.info("compiled %s in %.1f s (%d kB of C) -> %s", name, elapsed, len(source) // 1000,
+             target)
+    return CompiledLibrary(target, elapsed, False, len(source), digest)
