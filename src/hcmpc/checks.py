@@ -10,25 +10,26 @@ is convex (a projection of a polyhedron), so ``X1 ⊆ Pre(X1)`` holds exactly
 when every vertex of ``X1`` lies in ``Pre(X1)``: one LP per vertex. In one
 dimension the vertices are the two ends of the interval. Other cases
 (nonlinear dynamics or sets, CBF constraints, unbounded ``X1``) are not
-decided and return ``invariant=None`` with the reason.
+decided and return ``invariant=None`` with the reason; so is data beyond
+the range of double-precision LPs (entries or images above ``1e12``).
+
+Vertices come from :func:`hcmpc.sets._polyhedra.vertices` (Qhull or cddlib),
+and the per-vertex LPs are solved by HiGHS together as one block-diagonal LP.
+:func:`hcmpc.sets.invariant.control_invariant_set` computes a set that passes
+this check.
 """
 
 from __future__ import annotations
 
-import itertools
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import linprog
 
 from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import HCMPCProblem, OptimalControlProblem
-from hcmpc.sets import Box, Constraint, Intersection, Polytope
-
-#: largest number of row combinations tried by the vertex enumeration
-MAX_COMBINATIONS = 20000
+from hcmpc.sets import Constraint
+from hcmpc.sets import _polyhedra as poly
 
 
 @dataclass(frozen=True)
@@ -40,7 +41,7 @@ class InvarianceCheck:
     invariant : bool or None
         True: ``X1`` is control invariant; False: it is not (``witness`` is a
         state of ``X1`` from which no input keeps the next state in ``X1``);
-        None: the check does not apply (``reason`` says why).
+        None: the check does not apply or cannot be decided (``reason`` says why).
     reason : str
     method : str
         ``"interval-endpoints"``, ``"polytope-vertices"`` or ``"not-applicable"``.
@@ -71,55 +72,15 @@ class InvarianceCheck:
         }
 
 
-def _rows(constraint: Constraint) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(H, h)`` of a static polyhedral constraint, else None."""
-    if isinstance(constraint, (Box, Polytope)):
-        rows = constraint.affine_rows()
-        return rows.E, rows.e
-    if isinstance(constraint, Intersection):
-        parts = [_rows(p) for p in constraint.parts]
-        if any(p is None for p in parts):
-            return None
-        return (np.vstack([p[0] for p in parts]),  # type: ignore[index]
-                np.concatenate([p[1] for p in parts]))  # type: ignore[index]
-    return None
-
-
 def _not_applicable(reason: str) -> InvarianceCheck:
     return InvarianceCheck(None, reason, "not-applicable")
 
 
-def _vertices(H: np.ndarray, h: np.ndarray, tol: float) -> np.ndarray | None:
-    """Vertices of the bounded polytope ``H x <= h`` (None if too many rows to enumerate)."""
-    m, n = H.shape
-    if n == 1:
-        up = [h[i] / H[i, 0] for i in range(m) if H[i, 0] > 0]
-        lo = [h[i] / H[i, 0] for i in range(m) if H[i, 0] < 0]
-        return np.array([[max(lo)], [min(up)]])
-    if math.comb(m, n) > MAX_COMBINATIONS:
-        return None
-    found: list[np.ndarray] = []
-    scale = 1.0 + float(np.max(np.abs(h)))
-    for rows in itertools.combinations(range(m), n):
-        sub = H[list(rows)]
-        if abs(np.linalg.det(sub)) < 1e-12:
-            continue
-        v = np.linalg.solve(sub, h[list(rows)])
-        if np.all(H @ v <= h + tol * scale) and not any(np.allclose(v, w, atol=1e-9) for w in found):
-            found.append(v)
-    return np.array(found)
-
-
-def _bounded(H: np.ndarray, h: np.ndarray) -> bool:
-    n = H.shape[1]
-    for i in range(n):
-        for sign in (1.0, -1.0):
-            c = np.zeros(n)
-            c[i] = sign
-            res = linprog(c, A_ub=H, b_ub=h, bounds=(None, None))
-            if res.status == 3:
-                return False
-    return True
+def _construction(constraint: Constraint) -> str:
+    """How ``constraint`` was computed, when it comes from :func:`control_invariant_set`."""
+    result = getattr(constraint, "result", None)
+    summary = getattr(result, "summary", None)
+    return f" (X1 was computed as a control invariant set: {summary()})" if callable(summary) else ""
 
 
 def check_control_invariance(problem: HCMPCProblem | OptimalControlProblem,
@@ -156,52 +117,50 @@ def check_control_invariance(problem: HCMPCProblem | OptimalControlProblem,
             "X1 contains a constraint linking consecutive states (a CBF); the one-step "
             "vertex check applies to state sets only"
         )
-    rows = _rows(constraint)
+    try:
+        return _vertex_check(dyn, problem.inputs, constraint, tol)
+    except poly.NumericalRangeError as err:
+        return _not_applicable(f"not decided: {err}")
+
+
+def _vertex_check(dyn: LinearDynamics, U: Constraint, constraint: Constraint,
+                  tol: float) -> InvarianceCheck:
+    rows = poly.polyhedral_rows(constraint)
     if rows is None:
         return _not_applicable("X1 is not polyhedral (box, polytope or their intersection)")
     H, h = rows
-    if H.shape[0] == 0 or not _bounded(H, h):
+    if H.shape[0] == 0 or not poly.is_bounded(H, h):
         return _not_applicable("X1 is unbounded; the vertex check needs a bounded polytope")
-    U = problem.inputs
-    U_rows = U.affine_rows()
-    Hu, hu = U_rows.E, U_rows.e
+    U_rows = poly.polyhedral_rows(U)
+    if U_rows is None:
+        return _not_applicable("U is not polyhedral (box or polytope)")
     scale = 1.0 + float(np.max(np.abs(h)))
-    verts = _vertices(H, h, tol)
-    if verts is None:
-        return _not_applicable(
-            f"too many facets to enumerate the vertices of X1 ({H.shape[0]} rows in {H.shape[1]} dimensions)"
-        )
+    verts = poly.vertices(H, h)
     if verts.shape[0] == 0:
-        return _not_applicable("X1 has no vertices (empty or degenerate polytope)")
+        return _not_applicable("X1 has no vertices (empty polytope)")
     method = "interval-endpoints" if H.shape[1] == 1 else "polytope-vertices"
-    A, B = dyn.A, dyn.B
-    nu = B.shape[1]
-    for v in verts:
-        # min t  s.t.  H (A v + B u) - h <= t,  Hu u <= hu   (variables u, t)
-        c = np.zeros(nu + 1)
-        c[-1] = 1.0
-        A_ub = np.vstack([
-            np.hstack([H @ B, -np.ones((H.shape[0], 1))]),
-            np.hstack([Hu, np.zeros((Hu.shape[0], 1))]),
-        ])
-        b_ub = np.concatenate([h - H @ A @ v, hu])
-        res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=[(None, None)] * (nu + 1))
-        if res.status != 0:
-            return _not_applicable(f"LP at vertex {v.tolist()} failed: {res.message}")
-        if res.fun > tol * scale:
-            return InvarianceCheck(
-                False,
-                f"from x = {np.round(v, 12).tolist()} in X1 no input in U keeps A x + B u in X1 "
-                f"(the best input misses a row by {res.fun:.6g})",
-                method,
-                witness=v,
-                margin=float(res.fun),
-                vertices=int(verts.shape[0]),
-            )
+    margins, _ = poly.step_margins(dyn.A, dyn.B, verts, (H, h), U_rows)
+    failed = np.nonzero(~np.isfinite(margins))[0]
+    if failed.size:
+        v = verts[failed[0]]
+        return _not_applicable(f"not decided: the LP at vertex {v.tolist()} failed")
+    worst = int(np.argmax(margins))
+    if margins[worst] > tol * scale:
+        v = verts[worst]
+        return InvarianceCheck(
+            False,
+            f"from x = {np.round(v, 12).tolist()} in X1 no input in U keeps A x + B u in X1 "
+            f"(the best input misses a row by {margins[worst]:.6g})",
+            method,
+            witness=v,
+            margin=float(margins[worst]),
+            vertices=int(verts.shape[0]),
+        )
     return InvarianceCheck(
         True,
         f"each of the {verts.shape[0]} vertices of X1 has an input in U that keeps A x + B u in "
-        "X1; X1 is convex and Pre(X1) is convex, so X1 is control invariant",
+        "X1; X1 is convex and Pre(X1) is convex, so X1 is control invariant"
+        + _construction(constraint),
         method,
         vertices=int(verts.shape[0]),
     )

@@ -5,10 +5,18 @@ its keys when omitted: ``lower``/``upper`` -> box, ``H``/``h`` -> polytope,
 ``parts`` -> intersection), or a string naming another set of ``[sets]``
 (``X2 = "velocity"``) or ``"domain"`` (no constraint). Every set is built once
 per name, so two references give the same object.
+
+``kind = "invariant"`` with ``within = "NAME"`` computes the maximal control
+invariant subset of the polyhedral set ``NAME`` for the linear model and the
+inputs of the file (:func:`hcmpc.sets.invariant.control_invariant_set`, cached
+by content hash); the set built is an
+:class:`~hcmpc.sets.invariant.InvariantPolytope` whose ``result`` reports the
+facets, iterations and volume.
 """
 
 from __future__ import annotations
 
+import logging
 import re
 from collections.abc import Mapping
 from pathlib import Path
@@ -18,7 +26,8 @@ import numpy as np
 
 from hcmpc.config._fields import Table, describe, did_you_mean, join
 from hcmpc.config._imports import import_callable
-from hcmpc.exceptions import ConfigError
+from hcmpc.exceptions import ConfigError, HCMPCError
+from hcmpc.models import Dynamics
 from hcmpc.sets import (
     Box,
     CBFConstraint,
@@ -29,6 +38,14 @@ from hcmpc.sets import (
     NormBound,
     Polytope,
 )
+from hcmpc.sets.invariant import (
+    OPTION_RULES,
+    InvariantPolytope,
+    InvariantSetOptions,
+    control_invariant_set,
+)
+
+logger = logging.getLogger(__name__)
 
 #: the name that means "no constraint" (the domain D of the a posteriori examples)
 DOMAIN = "domain"
@@ -42,6 +59,7 @@ SET_KINDS: dict[str, tuple[str, ...]] = {
     "keep-out": ("C", "center", "radius", "margin"),
     "norm-bound": ("C", "radius"),
     "nonlinear": ("g",),
+    "invariant": ("within", *OPTION_RULES),
     DOMAIN: (),
 }
 
@@ -62,12 +80,14 @@ def _infer_kind(table: Table) -> str:
         return "polytope"
     if "parts" in table:
         return "intersection"
+    if "within" in table:
+        return "invariant"
     table.check_keys(_ALL_SET_KEYS)
     raise ConfigError(
         table.path,
         "cannot tell which set this is: give kind = one of "
         f"{', '.join(repr(k) for k in SET_KINDS)}, or lower/upper (box), H/h (polytope), "
-        "parts (intersection)",
+        "parts (intersection), within (invariant)",
     )
 
 
@@ -93,13 +113,21 @@ class SetBuilder:
         does not define that name.
     base_dir : Path, optional
         Directory searched first for ``"module:function"`` references.
+    dynamics, inputs : optional
+        The model and ``U``, needed by ``kind = "invariant"`` sets.
+    cache : bool
+        Whether ``kind = "invariant"`` sets use hcmpc's private cache.
     """
 
     def __init__(self, sets: Table | None, nx: int,
                  predefined: Mapping[str, Constraint | None] | None = None,
-                 base_dir: Path | None = None) -> None:
+                 base_dir: Path | None = None, *, dynamics: Dynamics | None = None,
+                 inputs: Constraint | None = None, cache: bool = True) -> None:
         self.sets = sets
         self.nx = nx
+        self.dynamics = dynamics
+        self.inputs = inputs
+        self.cache = cache
         self.predefined = dict(predefined or {})
         self.base_dir = base_dir
         self._built: dict[str, Constraint | None] = {}
@@ -222,6 +250,32 @@ class SetBuilder:
         # NonlinearConstraint uses its name as a CasADi function name, which may not
         # contain dots or brackets: "sets.X1.parts[0]" -> "sets_X1_parts_0"
         return NonlinearConstraint(g, self.nx, name=re.sub(r"[^A-Za-z0-9]+", "_", t.path).strip("_"))
+
+
+    def _invariant(self, t: Table) -> InvariantPolytope:
+        within_raw = t.raw("within")
+        if not isinstance(within_raw, str):
+            raise ConfigError(t.field("within"), "expected the name of a set of [sets] (the "
+                              f"candidate X), got {describe(within_raw)}")
+        X = self.build(within_raw, t.field("within"))
+        if X is None:
+            raise ConfigError(t.field("within"), f"{DOMAIN!r} is unbounded; name a bounded "
+                              "polyhedral set (a box or polytope) to compute the invariant set in")
+        if self.dynamics is None or self.inputs is None:
+            raise ConfigError(t.path, "kind = 'invariant' needs the model and [inputs] of the file")
+        options = InvariantSetOptions.from_mapping(
+            {k: t.raw(k) for k in OPTION_RULES if k in t}, t.path)
+        try:
+            result = control_invariant_set(self.dynamics, X, self.inputs, options, cache=self.cache)
+        except ConfigError as err:
+            where = {"within": t.field("within"), "inputs": "inputs"}.get(err.field, t.path)
+            message = str(err).removeprefix(f"{err.field}: ")
+            raise ConfigError(where, f"kind = 'invariant': {message}") from err
+        except HCMPCError as err:
+            raise ConfigError(t.path, f"cannot compute the control invariant subset of "
+                              f"{within_raw!r}: {err}") from err
+        logger.info("%s: control invariant subset of %s: %s", t.path, within_raw, result.summary())
+        return result.polytope(name=t.path)
 
 
 def _check_barrier(cbf: CBFConstraint, nx: int, field: str) -> None:

@@ -1,0 +1,445 @@
+"""The maximal control invariant subset of a polytope, for linear dynamics.
+
+Assumption 2 of the paper asks for a near-term set ``X1`` that is control
+invariant under ``U``. For ``x+ = A x + B u`` with polytopic ``X`` and ``U``
+the largest such subset of ``X`` is the limit of the pre-set recursion
+
+.. math::
+
+    \\Omega_0 = X, \\qquad \\Omega_{k+1} = \\Omega_k \\cap \\mathrm{Pre}(\\Omega_k), \\qquad
+    \\mathrm{Pre}(\\Omega) = \\{x : \\exists u \\in U,\\ A x + B u \\in \\Omega\\},
+
+each step the projection onto ``x`` of ``{(x, u) : x in Omega_k, u in U,
+A x + B u in Omega_k}`` (vertices by cddlib, projected, hulled again, redundant
+rows removed by LP). The outer iterates all contain the maximal set; when one
+satisfies ``Omega_k ⊆ Pre(Omega_k)`` it *is* the maximal set. Where the
+recursion only converges in the limit (the scalar ``x+ = a x + u`` with
+``|a| > 1`` and a loose ``X`` is the simplest case), the limit is extrapolated
+from facets that converge geometrically, verified, and proven maximal by a
+contraction test (:mod:`hcmpc.sets._invariant_steps`). When neither finishes
+within the iteration and facet budgets the result is an inner approximation
+that is still control invariant (the sets ``Omega ∩ Pre^i({x_e})`` grown from an
+equilibrium), reported with ``converged=False`` and ``maximal=False``.
+
+Every returned set has passed the vertex check: each vertex ``v`` has an input
+``u in U`` with ``A v + B u`` in the set (one LP per vertex, tolerance
+``tol * (1 + max |h_X|)``); since ``Pre`` of a convex set is convex, this proves
+invariance of the whole polytope. Nonlinear dynamics are out of scope for this
+exact computation.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from hcmpc.exceptions import ConfigError, HCMPCError
+from hcmpc.models.dynamics import Dynamics, LinearDynamics
+from hcmpc.sets import _invariant_steps as steps
+from hcmpc.sets import _polyhedra as poly
+from hcmpc.sets.base import Constraint
+from hcmpc.sets.polyhedral import Polytope
+
+logger = logging.getLogger(__name__)
+
+#: cache folder and payload format of computed sets (bump when results change)
+CACHE_KIND = "invariant-sets"
+CACHE_FORMAT = 1
+
+#: the message for nonlinear models
+NONLINEAR_MESSAGE = (
+    "the exact control invariant set computation needs linear dynamics x+ = A x + B u; "
+    "nonlinear models are out of scope for it: compute an invariant set with another tool "
+    "and give it as kind = \"polytope\" (H, h), then check it with hcmpc certify"
+)
+
+
+class InvariantSetError(HCMPCError):
+    """No control invariant set could be produced (the message says why and what to change)."""
+
+
+#: option -> (type, smallest allowed value, description)
+OPTION_RULES: dict[str, tuple[type, float, str]] = {
+    "max_iterations": (int, 1, "pre-set iterations before giving up on convergence"),
+    "max_facets": (int, 2, "largest number of facets an iterate may have"),
+    "tol": (float, 1e-14, "feasibility tolerance, relative to 1 + max |h| of X"),
+    "inner_iterations": (int, 0, "steps of the inner (fallback) recursion"),
+}
+
+
+def _check_option(name: str, value: Any, field_name: str) -> Any:
+    kind, low, what = OPTION_RULES[name]
+    if kind is int:
+        ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+        expected = "an integer"
+    else:
+        ok = isinstance(value, (int, float, np.number)) and not isinstance(value, bool)
+        expected = "a number"
+    if not ok:
+        raise ConfigError(field_name, f"{what}: expected {expected}, got {value!r}")
+    value = kind(value)
+    if not np.isfinite(value) or value < low or (name == "tol" and value >= 1e-2):
+        bound = "in [1e-14, 1e-2)" if name == "tol" else f">= {low:g}"
+        raise ConfigError(field_name, f"{what}: expected a value {bound}, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True, kw_only=True)
+class InvariantSetOptions:
+    """Budgets and tolerance of :func:`control_invariant_set`.
+
+    The same names are the keys of ``[sets.NAME] kind = "invariant"`` and the
+    ``hcmpc invariant`` flags (``--max-iterations``, ``--max-facets``).
+
+    Attributes
+    ----------
+    max_iterations : int
+        Pre-set iterations before the recursion counts as not converged (default 100).
+    max_facets : int
+        Largest number of facets of an iterate (default 200); beyond it the
+        recursion stops and an inner approximation is returned.
+    tol : float
+        Feasibility tolerance of every check, relative to ``1 + max |h_X|``
+        (default 1e-8).
+    inner_iterations : int
+        Steps of the inner recursion from an equilibrium used when the outer
+        recursion does not finish (default 30; 0 disables it).
+    """
+
+    max_iterations: int = 100
+    max_facets: int = 200
+    tol: float = 1e-8
+    inner_iterations: int = 30
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name, _check_option(f.name, getattr(self, f.name), f.name))
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], path: str = "") -> InvariantSetOptions:
+        """Options from ``{name: value}``; errors name ``path.name``."""
+        checked = {}
+        for name, value in values.items():
+            where = f"{path}.{name}" if path else name
+            if name not in OPTION_RULES:
+                raise ConfigError(where, f"unknown option {name!r}; allowed: {', '.join(OPTION_RULES)}")
+            checked[name] = _check_option(name, value, where)
+        return cls(**checked)
+
+
+@dataclass(frozen=True, eq=False)
+class InvariantSetResult:
+    """A verified control invariant polytope ``{x : H x <= h}`` and how it was found.
+
+    Attributes
+    ----------
+    H, h : ndarray
+        Normalised facets (``||H_i|| = 1``), redundant rows removed.
+    iterations : int
+        Pre-set iterations of the outer recursion that were run.
+    converged : bool
+        The recursion reached its fixed point (``Omega_k ⊆ Pre(Omega_k)``), or
+        its limit was identified and proven.
+    maximal : bool
+        The set is the maximal control invariant subset of ``X`` (up to ``tol``).
+    n_facets, n_vertices : int
+    volume : float or None
+        Length, area or volume for ``nx <= 3``; None in higher dimensions.
+    verified : bool
+        Every vertex has an input in ``U`` keeping ``A x + B u`` in the set
+        (always True: an unverified set is never returned).
+    margin : float
+        Worst vertex margin of that check (``<= tol * (1 + max |h_X|)``).
+    method : str
+        ``"pre-set recursion"``, ``"extrapolated limit"`` or ``"inner recursion"``.
+    reason : str
+        One sentence: why the computation stopped and what the result is.
+    gap : float
+        How far the last outer iterate (which contains the maximal set)
+        crosses a facet of the result: 0 when the result is maximal, otherwise
+        an indication of what the inner approximation may miss.
+    iterates : tuple of Polytope
+        The outer iterates ``Omega_0 = X, Omega_1, ...`` (for plots).
+    seconds : float
+        Computation time (0 for a cache hit is not assumed: it is the stored time).
+    from_cache : bool
+    """
+
+    H: np.ndarray
+    h: np.ndarray
+    iterations: int
+    converged: bool
+    maximal: bool
+    n_facets: int
+    n_vertices: int
+    volume: float | None
+    verified: bool
+    margin: float
+    method: str
+    reason: str
+    gap: float
+    iterates: tuple[Polytope, ...] = field(repr=False)
+    seconds: float = 0.0
+    from_cache: bool = False
+
+    @property
+    def dim(self) -> int:
+        return int(self.H.shape[1])
+
+    def polytope(self, name: str = "X1") -> InvariantPolytope:
+        """The set as a constraint (an :class:`InvariantPolytope` carrying this result)."""
+        return InvariantPolytope(self.H, self.h, name=name, result=self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (without the iterates)."""
+        return {
+            "H": self.H.tolist(), "h": self.h.tolist(), "iterations": self.iterations,
+            "converged": self.converged, "maximal": self.maximal, "n_facets": self.n_facets,
+            "n_vertices": self.n_vertices, "volume": self.volume, "verified": self.verified,
+            "margin": self.margin, "method": self.method, "reason": self.reason, "gap": self.gap,
+            "seconds": self.seconds, "from_cache": self.from_cache,
+        }
+
+    def to_toml(self, name: str = "X1") -> str:
+        """A ``[sets.NAME]`` table with ``kind = "polytope"`` (numbers written exactly)."""
+        rows = ",\n".join("    [" + ", ".join(repr(float(v)) for v in row) + "]" for row in self.H)
+        offsets = ", ".join(repr(float(v)) for v in self.h)
+        return f'[sets.{name}]\nkind = "polytope"\nH = [\n{rows},\n]\nh = [{offsets}]\n'
+
+    def summary(self) -> str:
+        """One line: facets, iterations, volume and status."""
+        size = {1: "length", 2: "area", 3: "volume"}.get(self.dim, "volume")
+        vol = f", {size} {self.volume:.6g}" if self.volume is not None else ""
+        state = "maximal" if self.maximal else "inner approximation (not maximal)"
+        return (f"{state}, {self.n_facets} facets, {self.n_vertices} vertices{vol}, "
+                f"{self.iterations} iterations ({self.method}, {self.seconds:.3g} s)")
+
+
+@dataclass(frozen=True, eq=False)
+class InvariantPolytope(Polytope):
+    """A :class:`Polytope` computed by :func:`control_invariant_set`; ``result`` says how."""
+
+    result: InvariantSetResult | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not isinstance(self.result, InvariantSetResult):
+            raise ConfigError(self.name, "an InvariantPolytope needs the InvariantSetResult it "
+                              "comes from; build it with InvariantSetResult.polytope()")
+
+
+# -- inputs -------------------------------------------------------------------
+def linear_matrices(dynamics: Dynamics) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` of linear dynamics; :class:`ConfigError` (field ``model``) otherwise."""
+    if not isinstance(dynamics, LinearDynamics):
+        raise ConfigError("model", f"{NONLINEAR_MESSAGE} (got {type(dynamics).__name__})")
+    return dynamics.A, dynamics.B
+
+
+def _checked_rows(constraint: Constraint | None, field_name: str, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    rows = poly.polyhedral_rows(constraint)
+    if rows is None:
+        got = "no constraint" if constraint is None else type(constraint).__name__
+        raise ConfigError(field_name, "expected a polyhedral set (a box, a polytope or an "
+                          f"intersection of those), got {got}")
+    H, h = rows
+    if H.shape[1] != dim:
+        raise ConfigError(field_name, f"expected a set in {dim} dimensions, got {H.shape[1]}")
+    out = poly.normalize(H, h)
+    if out is None or poly.chebyshev(*out) is None:
+        raise ConfigError(field_name, "the set is empty")
+    return out
+
+
+# -- entry point --------------------------------------------------------------
+def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
+                          options: InvariantSetOptions | None = None, *,
+                          cache: bool = False) -> InvariantSetResult:
+    """The maximal control invariant subset of ``X`` for ``x+ = A x + B u``, ``u in U``.
+
+    .. math:: C_\\infty = \\{x_0 \\in X : \\exists u_0, u_1, \\ldots \\in U,\\
+              x_{k+1} = A x_k + B u_k \\in X\\ \\forall k\\}
+
+    Parameters
+    ----------
+    dynamics : LinearDynamics
+        Nonlinear dynamics raise :class:`ConfigError` (out of scope).
+    X : Box, Polytope or Intersection of those
+        The bounded candidate set.
+    U : Box or Polytope
+        Input set (may be unbounded).
+    options : InvariantSetOptions, optional
+    cache : bool
+        Look the result up in (and store it to) hcmpc's private cache, keyed
+        by the content of ``A, B, X, U`` and the options. A cached set is
+        verified again before it is returned.
+
+    Returns
+    -------
+    InvariantSetResult
+
+    Raises
+    ------
+    ConfigError
+        Nonlinear dynamics, non-polyhedral, empty or unbounded ``X``, bad options.
+    InvariantSetError
+        ``X`` contains no control invariant set, the data is out of numerical
+        range, or no verified set was found within the budgets.
+    """
+    opts = options if options is not None else InvariantSetOptions()
+    if not isinstance(opts, InvariantSetOptions):
+        raise ConfigError("options", f"expected InvariantSetOptions, got {type(opts).__name__}")
+    A, B = linear_matrices(dynamics)
+    nx, nu = B.shape
+    Hx, hx = _checked_rows(X, "within", nx)
+    Hu, hu = _checked_rows(U, "inputs", nu)
+    try:
+        if not poly.is_bounded(Hx, hx):
+            raise ConfigError("within", "the candidate set X is unbounded; give it finite bounds "
+                              "on every state")
+        problem = steps.Problem(A, B, Hu, hu, tol=opts.tol * (1.0 + float(np.max(np.abs(hx)))))
+        key = None
+        if cache:
+            key = _cache_key(A, B, Hx, hx, Hu, hu, opts)
+            hit = _cache_load(problem, key)
+            if hit is not None:
+                return hit
+        result = _compute(problem, Hx, hx, opts)
+    except poly.NumericalRangeError as err:
+        raise InvariantSetError(f"the data is out of numerical range: {err}") from err
+    if key is not None:
+        _cache_store(key, result)
+    return result
+
+
+def _compute(p: steps.Problem, Hx: np.ndarray, hx: np.ndarray,
+             opts: InvariantSetOptions) -> InvariantSetResult:
+    start = time.perf_counter()
+    omega = poly.remove_redundant(Hx, hx, p.tol * 1e-2)
+    iterates = [omega]
+    inner: list[steps.Candidate] = []
+    stop = f"the iteration budget (max_iterations = {opts.max_iterations}) ran out"
+    for k in range(opts.max_iterations):
+        V = poly.vertices(*omega)
+        nxt = p.step(omega, omega)
+        if nxt is None:
+            raise InvariantSetError(
+                f"Omega_{k + 1} is empty: no state of X can be kept in X by inputs in U for "
+                f"{k + 1} steps, so X contains no control invariant set; enlarge X or U"
+            )
+        if steps.crossing(nxt, V) <= p.tol:  # Omega_k ⊆ Omega_{k+1}: a fixed point
+            ok, margin = p.verify(omega, V)
+            if ok:
+                reason = (f"the pre-set recursion converged: Omega_{k} ⊆ Pre(Omega_{k}) after {k} "
+                          "iterations, so it is the maximal control invariant subset of X")
+                cand = steps.Candidate(omega, V, "pre-set recursion", margin)
+                return _result(p, cand, iterates, k, True, True, reason, 0.0, start)
+        omega = nxt
+        iterates.append(omega)
+        if omega[0].shape[0] > opts.max_facets:
+            stop = (f"Omega_{k + 1} has {omega[0].shape[0]} facets, more than max_facets = "
+                    f"{opts.max_facets}")
+            break
+        limit = p.extrapolate(iterates[-3:])
+        if limit is not None:
+            if limit.proven:
+                reason = (f"the recursion converges geometrically; its limit, extrapolated after "
+                          f"{k + 1} iterations, is control invariant and a contraction test proves "
+                          "it is the maximal control invariant subset of X")
+                return _result(p, limit.candidate, iterates, k + 1, True, True, reason, 0.0, start)
+            inner.append(limit.candidate)
+    iterations = len(iterates) - 1
+    if opts.inner_iterations:
+        grown = p.inner_recursion(iterates[-1], opts.inner_iterations, opts.max_facets)
+        if grown is not None:
+            inner.append(grown)
+    if not inner:
+        raise InvariantSetError(
+            f"the pre-set recursion did not converge ({stop}) and no verified inner approximation "
+            "was found; raise max_iterations / max_facets or inner_iterations"
+        )
+    outer_V = poly.vertices(*iterates[-1])
+    best = min(inner, key=lambda c: steps.crossing(c.rows, outer_V))
+    gap = max(0.0, steps.crossing(best.rows, outer_V))
+    maximal = gap <= p.tol
+    reason = (f"the pre-set recursion did not converge ({stop}); the result is a control invariant "
+              f"inner approximation ({best.method}); the last outer iterate crosses its facets by "
+              f"up to {gap:.3g}")
+    return _result(p, best, iterates, iterations, False, maximal, reason, gap, start)
+
+
+def _result(p: steps.Problem, cand: steps.Candidate, iterates: list[tuple[np.ndarray, np.ndarray]],
+            iterations: int, converged: bool, maximal: bool, reason: str, gap: float,
+            start: float) -> InvariantSetResult:
+    H, h = cand.rows
+    nx = H.shape[1]
+    vol = poly.volume(H, h, cand.vertices) if nx <= 3 else None
+    result = InvariantSetResult(
+        H=H, h=h, iterations=iterations, converged=converged, maximal=maximal,
+        n_facets=int(H.shape[0]), n_vertices=int(cand.vertices.shape[0]), volume=vol,
+        verified=True, margin=float(cand.margin), method=cand.method, reason=reason,
+        gap=float(gap), iterates=tuple(Polytope(Hi, hi, name=f"Omega_{i}")
+                                      for i, (Hi, hi) in enumerate(iterates)),
+        seconds=time.perf_counter() - start,
+    )
+    logger.info("control invariant set: %s", result.summary())
+    return result
+
+
+# -- cache --------------------------------------------------------------------
+def _cache_key(A: np.ndarray, B: np.ndarray, Hx: np.ndarray, hx: np.ndarray, Hu: np.ndarray,
+               hu: np.ndarray, opts: InvariantSetOptions) -> str:
+    from hcmpc.cache import content_key
+
+    data = [a.tolist() for a in (A, B, Hx, hx, Hu, hu)]
+    return content_key("control-invariant-set", CACHE_FORMAT, data,
+                       {f.name: getattr(opts, f.name) for f in fields(opts)})
+
+
+def _cache_load(p: steps.Problem, key: str) -> InvariantSetResult | None:
+    from hcmpc.cache import CacheUnavailable, load_json
+
+    try:
+        payload = load_json(CACHE_KIND, key)
+    except CacheUnavailable as err:
+        logger.warning("computing the invariant set without the cache: %s", err)
+        return None
+    if not isinstance(payload, dict):
+        return None
+    try:
+        H = np.array(payload["H"], dtype=float)
+        h = np.array(payload["h"], dtype=float)
+        iterates = tuple(Polytope(np.array(Hi, float), np.array(hi, float), name=f"Omega_{i}")
+                         for i, (Hi, hi) in enumerate(payload["iterates"]))
+        V = poly.vertices(H, h)
+        ok, margin = p.verify((H, h), V)
+        if not ok:
+            return None
+        fields_ = {k: payload[k] for k in ("iterations", "converged", "maximal", "method",
+                                            "reason", "gap", "seconds")}
+        nx = H.shape[1]
+        return InvariantSetResult(
+            H=H, h=h, n_facets=int(H.shape[0]), n_vertices=int(V.shape[0]),
+            volume=poly.volume(H, h, V) if nx <= 3 else None, verified=True,
+            margin=float(margin), iterates=iterates, from_cache=True, **fields_,
+        )
+    except (KeyError, TypeError, ValueError, ConfigError):
+        return None  # a malformed entry counts as missing
+
+
+def _cache_store(key: str, result: InvariantSetResult) -> None:
+    from hcmpc.cache import CacheUnavailable, store_json
+
+    payload = {k: v for k, v in result.to_dict().items()
+               if k in ("H", "h", "iterations", "converged", "maximal", "method", "reason", "gap",
+                        "seconds")}
+    payload["iterates"] = [[P.H.tolist(), P.h.tolist()] for P in result.iterates]
+    try:
+        store_json(CACHE_KIND, key, payload)
+    except CacheUnavailable as err:
+        logger.warning("the invariant set was not cached: %s", err)
