@@ -245,7 +245,8 @@ def _parse_config(data: Mapping[str, Any], source: str, base_dir: Path | None) -
     cost = parse_cost(root.table("cost"), nx, nu, base.cost if base else None, base_dir)
     inputs = parse_inputs(root.table("inputs"), nu, base.inputs if base else None)
     predefined = {"X1": base.X1, "X2": base.X2} if base is not None else {}
-    builder = SetBuilder(root.table("sets"), nx, predefined, base_dir)
+    builder = SetBuilder(root.table("sets"), nx, predefined, base_dir,
+                         dynamics=part.dynamics, inputs=inputs)
 
     problem: HCMPCProblem | None = None
     if "schedule" in root:
