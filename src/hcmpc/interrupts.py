@@ -42,6 +42,9 @@ class Interrupted(KeyboardInterrupt):
     partial : object, optional
         What the interrupted code had computed (e.g. a
         :class:`~hcmpc.closed_loop.ClosedLoopResult` with ``status = "interrupted"``).
+    note : str
+        Where the partial data went, for the one-line message
+        (``"partial results in hcmpc-results/scalar"``).
 
     Attributes
     ----------
@@ -51,9 +54,10 @@ class Interrupted(KeyboardInterrupt):
         ``"SIGINT"``, ``"SIGTERM"``.
     """
 
-    def __init__(self, signum: int = signal.SIGINT, partial: Any = None) -> None:
+    def __init__(self, signum: int = signal.SIGINT, partial: Any = None, note: str = "") -> None:
         self.signum = int(signum)
         self.partial = partial
+        self.note = note
         super().__init__(f"interrupted by {self.signal_name}")
 
     @property

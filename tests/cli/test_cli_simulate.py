@@ -39,7 +39,7 @@ def no_nan(obj: object) -> None:
 
 
 def test_scalar_json(capsys: pytest.CaptureFixture[str]) -> None:
-    code, data, err = run_json(capsys, "simulate", str(SCALAR), "--json")
+    code, data, err = run_json(capsys, "simulate", str(SCALAR), "--json", "--no-stop-at-convergence")
     assert code == 0, err
     assert REQUIRED_KEYS <= set(data)
     assert data["status"] == "completed" and data["success"] is True
@@ -237,8 +237,14 @@ def test_no_subcommand_prints_help(capsys: pytest.CaptureFixture[str]) -> None:
 def test_unwritable_out_is_a_clear_error(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     blocker = tmp_path / "file"
     blocker.write_text("")
-    assert main(["simulate", "scalar", "--steps", "2", "--out", str(blocker / "res.json")]) == 2
-    assert "hcmpc: error: cannot write" in capsys.readouterr().err
+    # the run's exit code is kept, the result printed and saved elsewhere (issue 10)
+    assert main(["simulate", "scalar", "--steps", "2", "--out", str(blocker / "res.json")]) == 0
+    out, err = capsys.readouterr()
+    assert "V_5^3(x0)" in out
+    assert "hcmpc: warning: cannot write" in err and "was written to" in err
+    saved = Path(err.split("was written to ")[1].split(" instead")[0])
+    assert json.loads(saved.read_text())["steps"] == 2
+    saved.unlink()
 
 
 def test_certify_with_the_real_module(capsys: pytest.CaptureFixture[str]) -> None:

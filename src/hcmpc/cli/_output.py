@@ -2,7 +2,9 @@
 
 snake_case keys, arrays as nested lists, and never NaN or inf: a non-finite
 number becomes ``null`` and its dotted path is listed in ``null_reasons`` with
-why it is missing.
+why it is missing. Files are written atomically (:mod:`hcmpc._io`); a result
+that cannot be written where asked goes elsewhere (:func:`save_json`), never
+nowhere without saying so.
 """
 
 from __future__ import annotations
@@ -11,12 +13,15 @@ import dataclasses
 import enum
 import json
 import math
+import os
+import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from hcmpc.exceptions import HCMPCError
+from hcmpc._io import atomic_write_text
+from hcmpc.exceptions import ConfigError, HCMPCError
 
 
 def json_ready(value: Any, path: str = "", reasons: dict[str, str] | None = None) -> Any:
@@ -68,14 +73,66 @@ def dumps(payload: Any) -> str:
 
 
 def write_json(path: str | Path, payload: Any) -> Path:
-    """Write ``payload`` to ``path`` (folders created); failures name the file."""
+    """Write ``payload`` to ``path`` atomically (folders created); failures name the file."""
     path = Path(path)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(dumps(payload) + "\n", encoding="utf-8")
+        atomic_write_text(path, dumps(payload) + "\n")
     except OSError as err:
         raise HCMPCError(f"cannot write {str(path)!r}: {err.strerror or err}") from err
     return path
+
+
+def save_json(path: str | Path, payload: Any, what: str = "result") -> tuple[Path | None, str]:
+    """Write ``payload`` atomically without ever losing it; for results already computed.
+
+    When ``path`` cannot be written (read-only folder, full disk, a folder in
+    the way) the payload goes to a fresh file in the system's temporary
+    folder instead. Nothing is raised.
+
+    Returns
+    -------
+    (Path or None, str)
+        Where the payload was written (None: nowhere) and a one-line note
+        for stderr (empty when ``path`` itself was written).
+    """
+    path = Path(path)
+    try:
+        return write_json(path, payload), ""
+    except HCMPCError as err:
+        first = str(err)
+    try:
+        fd, name = tempfile.mkstemp(prefix="hcmpc-", suffix=f"-{path.name}")
+        os.close(fd)
+        fallback = write_json(name, payload)
+    except (HCMPCError, OSError) as err:
+        return None, (f"{first}; the {what} could not be saved elsewhere either ({err}); "
+                      "rerun with --json to print it")
+    return fallback, f"{first}; the {what} was written to {fallback} instead"
+
+
+def check_out_path(out: str | Path | None, inputs: dict[str, str | Path],
+                   flag: str = "--out") -> None:
+    """Refuse an output path that is one of the command's inputs (it would be overwritten).
+
+    Raises
+    ------
+    ConfigError
+        ``out`` names the same file as an input.
+    """
+    if out is None:
+        return
+    target = Path(out).expanduser()
+    for label, given in inputs.items():
+        source = Path(given).expanduser()
+        try:
+            same = target.exists() and source.exists() and os.path.samefile(target, source)
+        except OSError:
+            same = False
+        if same or target.resolve() == source.resolve():
+            raise ConfigError(flag, f"{str(out)!r} is the {label} ({source}); writing there would "
+                                    "overwrite it; choose another output file")
+        if target.is_dir():
+            raise ConfigError(flag, f"{str(out)!r} is a directory; give a file name")
 
 
 def fmt(x: Any, digits: int = 10) -> str:

@@ -11,11 +11,12 @@ from typing import Any
 import numpy as np
 
 from hcmpc.checks import InvarianceCheck, check_control_invariance
-from hcmpc.cli._output import dumps, finalize, fmt, write_json
+from hcmpc.cli._output import check_out_path, dumps, finalize, fmt, save_json
 from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.config import Config, load_config
 from hcmpc.controller import HCMPC, MPC
-from hcmpc.exceptions import ConfigError, HCMPCError
+from hcmpc.exceptions import ConfigError
+from hcmpc.interrupts import Interrupted, interrupted, mark_partial
 
 #: where partial results go when ``--out`` is not given
 DEFAULT_PARTIAL = Path("hcmpc-results") / "simulate-partial.json"
@@ -107,6 +108,9 @@ def result_payload(cfg: Config, res: ClosedLoopResult, backend: str, steps_reque
         "tol": res.tol,
         "solve_time_ms": res.solve_time_stats(),
         "constraint_violation_max": res.constraint_violation_max,
+        "raw_status": res.raw_status,
+        "raw_status_counts": [{"raw_status": k, "count": v}
+                              for k, v in res.raw_status_counts.items()],
         "failed_step": res.failed_step,
         "failed_state": res.failed_state,
         "states": res.states,
@@ -151,29 +155,51 @@ def summary(payload: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def run_closed_loop(cfg: Config, controller: HCMPC | MPC) -> ClosedLoopResult:
+def run_closed_loop(cfg: Config, controller: HCMPC | MPC,
+                    stop_at_convergence: bool = True) -> ClosedLoopResult:
     x0 = require_x0(cfg)
     sim = cfg.simulation
-    return simulate(controller, x0, sim.steps, tol=sim.tol, warm_start=sim.warm_start)  # type: ignore[arg-type]
+    return simulate(controller, x0, sim.steps, tol=sim.tol, warm_start=sim.warm_start,  # type: ignore[arg-type]
+                    stop_at_convergence=stop_at_convergence)
+
+
+def config_inputs(cfg: Config) -> dict[str, str | Path]:
+    """The files a command reads (``--out`` must not be one of them)."""
+    return {"config file": cfg.source} if cfg.source != "<dict>" else {}
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     cfg = load_config(args.config, overrides_from(args))
+    check_out_path(args.out, config_inputs(cfg))
     require_x0(cfg)
     invariance = invariance_of(cfg)
     controller = build_controller(cfg)
-    res = run_closed_loop(cfg, controller)
+    stop: Interrupted | None = None
+    try:
+        res = run_closed_loop(cfg, controller, getattr(args, "stop_at_convergence", True))
+    except KeyboardInterrupt as err:
+        stop = interrupted(err)
+        if not isinstance(stop.partial, ClosedLoopResult):
+            raise stop from None
+        res = stop.partial
     payload = result_payload(cfg, res, controller.backend, cfg.simulation.steps, invariance)
+    payload = mark_partial(payload, stop, f"{res.steps} of {cfg.simulation.steps} steps")
     out = Path(args.out) if args.out else None
-    if not res.success and out is None:
+    if (not res.success) and out is None:
         out = DEFAULT_PARTIAL
-    if out is not None:
-        write_json(out, payload)
+    where, note = save_json(out, payload) if out is not None else (None, "")
     print(dumps(payload) if args.json else summary(payload))
+    if note:
+        print(f"hcmpc: {'warning' if res.success else 'error'}: {note}", file=sys.stderr)
+    saved = f"written to {where}" if where is not None else "not saved"
+    if stop is not None:
+        print(f"hcmpc: interrupted by {stop.signal_name}: partial data ({res.steps} completed "
+              f"steps) {saved}", file=sys.stderr)
+        return stop.exit_code
     if not res.success:
         print(
             f"hcmpc: error: closed loop stopped: {' '.join(res.message.split())}; partial data "
-            f"({res.steps} completed steps) written to {out}",
+            f"({res.steps} completed steps) {saved}",
             file=sys.stderr,
         )
         return 1
@@ -226,8 +252,43 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         certificates = "not computed: hcmpc.certificates.certify is not installed"
     else:
         certificates = "computed"
+    check_out_path(args.out, config_inputs(cfg))
     base = cfg.controller()
     rows: list[dict[str, Any]] = []
+    stop: Interrupted | None = None
+    try:
+        _sweep_rows(args, cfg, base, x0, certify, rows)
+    except KeyboardInterrupt as err:
+        stop = interrupted(err)
+    failed = [r for r in rows if r["status"] not in ("completed", "skipped")]
+    payload = {"command": "sweep", "config": cfg.source, "backend": base.backend,
+               "x0": x0, "certificates": certificates, "invariance": invariance.to_dict(),
+               "rows": rows}
+    payload = mark_partial(finalize(payload), stop,
+                           f"{len(rows)} of {len(args.N) * len(args.Ntilde)} pairs")
+    where, note = save_json(args.out, payload, "sweep") if args.out else (None, "")
+    if args.json:
+        print(dumps(rows))
+    else:
+        print(sweep_table(rows, certify is not None))
+        print(f"certificates: {certificates}")
+    if note:
+        print(f"hcmpc: warning: {note}", file=sys.stderr)
+    if stop is not None:
+        print(f"hcmpc: interrupted by {stop.signal_name}: {len(rows)} completed rows"
+              + (f" written to {where}" if where is not None else ""), file=sys.stderr)
+        return stop.exit_code
+    if failed:
+        print(f"hcmpc: error: {len(failed)} of {len(rows)} closed loops did not complete "
+              f"(first: N = {failed[0]['N']}, Ntilde = {failed[0]['Ntilde']}: "
+              f"{' '.join(str(failed[0]['message']).split())})", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _sweep_rows(args: argparse.Namespace, cfg: Config, base: HCMPC, x0: np.ndarray,
+                certify: Any, rows: list[dict[str, Any]]) -> None:
+    """Append one row per (N, Ntilde) to ``rows``; a failing pair is a row with its error."""
     for N in args.N:
         for Nt in args.Ntilde:
             row: dict[str, Any] = {"N": N, "Ntilde": Nt}
@@ -235,9 +296,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 row.update(status="skipped", message=f"needs N >= 2 and 2 <= Ntilde <= N, got ({N}, {Nt})")
                 rows.append(finalize(row))
                 continue
-            mpc = base.with_horizons(N, Nt)
-            res = simulate(mpc, x0, cfg.simulation.steps, tol=cfg.simulation.tol,
-                           warm_start=cfg.simulation.warm_start)
+            try:
+                mpc = base.with_horizons(N, Nt)
+                res = simulate(mpc, x0, cfg.simulation.steps, tol=cfg.simulation.tol,
+                               warm_start=cfg.simulation.warm_start,
+                               stop_at_convergence=getattr(args, "stop_at_convergence", True))
+            except Exception as err:  # noqa: BLE001 - one failing pair must not lose the others
+                row.update(status="error", message=f"{type(err).__name__}: {err}")
+                rows.append(finalize(row))
+                continue
             reasons: dict[str, str] = {}
             value = res.value_initial if res.values.size else None
             if value is None:
@@ -252,33 +319,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 truncated=res.truncated,
                 solve_time_ms=res.solve_time_stats(),
                 constraint_violation_max=res.constraint_violation_max,
+                raw_status=res.raw_status,
             )
             if certify is not None:
                 try:
                     report = certify(mpc, **certify_kwargs(cfg, x0))
                     row["certificate"] = report.to_dict()
-                except HCMPCError as err:
+                except Exception as err:  # noqa: BLE001 - keep the row, record why
                     row["certificate"] = None
-                    reasons["certificate"] = f"certification failed: {' '.join(str(err).split())}"
+                    reasons["certificate"] = (f"certification failed: {type(err).__name__}: "
+                                              f"{' '.join(str(err).split())}")
             rows.append(finalize(row, reasons))
-    failed = [r for r in rows if r["status"] not in ("completed", "skipped")]
-    payload = {"command": "sweep", "config": cfg.source, "backend": base.backend,
-               "x0": x0, "certificates": certificates, "invariance": invariance.to_dict(),
-               "rows": rows}
-    payload = finalize(payload)
-    if args.out:
-        write_json(args.out, payload)
-    if args.json:
-        print(dumps(rows))
-    else:
-        print(sweep_table(rows, certify is not None))
-        print(f"certificates: {certificates}")
-    if failed:
-        print(f"hcmpc: error: {len(failed)} of {len(rows)} closed loops did not complete "
-              f"(first: N = {failed[0]['N']}, Ntilde = {failed[0]['Ntilde']}: "
-              f"{' '.join(str(failed[0]['message']).split())})", file=sys.stderr)
-        return 1
-    return 0
 
 
 #: certificate values shown as sweep table columns when the report has them

@@ -3,7 +3,14 @@
 Exit codes: 0 success; 1 a closed loop or solve failed at run time
 (infeasible state, solver failure; partial data is written); 2 invalid
 configuration or usage (one ``hcmpc: error: ...`` line on stderr, the
-traceback only with ``--debug``).
+traceback only with ``--debug``); 130 / 143 interrupted by SIGINT / SIGTERM
+(the commands that compute results write what they completed, marked
+partial).
+
+Trust: ``--code-dir DIR`` and ``--allow-module NAME`` say which code the
+configs of one command may run (see :mod:`hcmpc.config._imports` and
+docs/trust-and-faults.md); every command runs under
+:func:`~hcmpc.interrupts.signals_as_interrupts`.
 """
 
 from __future__ import annotations
@@ -18,11 +25,16 @@ from collections.abc import Sequence
 from hcmpc import __version__
 from hcmpc.cli._commands import cmd_bench, cmd_certify, cmd_reproduce
 from hcmpc.cli._simulate import cmd_simulate, cmd_sweep
+from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.config.settings import CERTIFY_MODES, DELTA_METHODS
 from hcmpc.exceptions import HCMPCError, InfeasibleError, SolverError
+from hcmpc.interrupts import signals_as_interrupts
 
 EXAMPLE_NAMES = ("scalar", "double-integrator", "quadrotor")
 _LOG_HANDLER: logging.Handler | None = None
+_NOTICE_HANDLER: logging.Handler | None = None
+#: loggers whose warnings (and records marked ``notice``) the CLI prints without --debug
+NOTICE_LOGGERS = ("hcmpc.cache", "hcmpc.solvers.codegen", "hcmpc.config")
 
 
 def _int_list(text: str) -> list[int]:
@@ -42,6 +54,24 @@ def _add_common(p: argparse.ArgumentParser, horizons: bool = True) -> None:
         p.add_argument("--Ntilde", type=int, default=None,
                        help="Ntilde: X1 holds on x_1..x_{N-Ntilde+1} (overrides the file)")
     p.add_argument("--x0", default=None, metavar="a,b,...", help="initial state (overrides the file)")
+    _trust_flags(p, top=False)
+
+
+def _trust_flags(p: argparse.ArgumentParser, top: bool) -> None:
+    """``--code-dir`` / ``--allow-module``: the code a config may run (repeatable)."""
+    default: object = [] if top else argparse.SUPPRESS
+    p.add_argument("--code-dir", dest="code_dir", action="append", default=default,
+                   metavar="DIR", help="a folder whose module files the config's "
+                   "'module:function' references may load (besides the config's own folder)")
+    p.add_argument("--allow-module", dest="allow_module", action="append", default=default,
+                   metavar="NAME", help="an installed module the config's references may import "
+                   "(none by default)")
+
+
+def _stop_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--no-stop-at-convergence", dest="stop_at_convergence", action="store_false",
+                   help="run every step even after ||x|| <= tol (by default the closed loop stops "
+                        "there; J is the same)")
 
 
 def _debug_flag(p: argparse.ArgumentParser, top: bool) -> None:
@@ -56,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"hcmpc {__version__}")
     _debug_flag(parser, top=True)
+    _trust_flags(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     p = sub.add_parser("simulate", help="run the closed loop of a configuration")
@@ -65,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="solver backend (daqp, daqp-fast, osqp, ipopt, ipopt-compiled, fatrop, rti)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", default=None, metavar="FILE", help="also write the JSON object to FILE")
+    _stop_flag(p)
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_simulate)
 
@@ -116,6 +148,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip certificates even when hcmpc.certificates is installed")
     p.add_argument("--json", action="store_true", help="print a JSON list, one object per pair")
     p.add_argument("--out", default=None, metavar="FILE", help="also write the JSON to FILE")
+    _stop_flag(p)
+    _trust_flags(p, top=False)
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_sweep)
     return parser
@@ -133,6 +167,41 @@ def _setup_logging(debug: bool) -> None:
         logger.setLevel(logging.DEBUG)
     else:
         logger.setLevel(logging.ERROR)
+    _setup_notices(not debug)
+
+
+class _NoticeFilter(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return record.levelno >= logging.WARNING or bool(getattr(record, "notice", False))
+
+
+class _NoticeHandler(logging.Handler):
+    """One line per record on the current ``sys.stderr`` (which tests replace)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        text = " ".join(record.getMessage().split())
+        prefix = "hcmpc: warning: " if record.levelno >= logging.WARNING else "hcmpc: "
+        try:
+            print(prefix + text, file=sys.stderr, flush=True)
+        except (OSError, ValueError):
+            pass
+
+
+def _setup_notices(on: bool) -> None:
+    """Without --debug, print cache warnings and compile notices as single lines."""
+    global _NOTICE_HANDLER
+    if _NOTICE_HANDLER is None:
+        _NOTICE_HANDLER = _NoticeHandler()
+        _NOTICE_HANDLER.addFilter(_NoticeFilter())
+    for name in NOTICE_LOGGERS:
+        logger = logging.getLogger(name)
+        if on:
+            if _NOTICE_HANDLER not in logger.handlers:
+                logger.addHandler(_NOTICE_HANDLER)
+            logger.setLevel(logging.INFO)
+        else:
+            logger.removeHandler(_NOTICE_HANDLER)
+            logger.setLevel(logging.NOTSET)
 
 
 def _one_line(err: BaseException) -> str:
@@ -149,7 +218,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     debug = bool(getattr(args, "debug", False))
     _setup_logging(debug)
     try:
-        return int(args.func(args))
+        policy = CodePolicy.make(getattr(args, "code_dir", None) or (),
+                                 getattr(args, "allow_module", None) or ())
+        with signals_as_interrupts(), code_policy(policy):
+            return int(args.func(args))
     except (InfeasibleError, SolverError) as err:
         if debug:
             traceback.print_exc()
@@ -160,13 +232,27 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         print(f"hcmpc: error: {_one_line(err)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("hcmpc: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as err:
+        code = getattr(err, "exit_code", 130)
+        note = getattr(err, "note", "")
+        print(f"hcmpc: {err or 'interrupted'}{f'; {note}' if note else ''}", file=sys.stderr)
+        return int(code)
     except BrokenPipeError:  # output piped into e.g. `head`: stop quietly
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
+    except OSError as err:  # an output that could not be written, outside the handled places
+        if debug:
+            traceback.print_exc()
+        where = f" {err.filename!r}" if getattr(err, "filename", None) else ""
+        print(f"hcmpc: error: cannot access{where}: {err.strerror or err}", file=sys.stderr)
+        return 1
+    except Exception as err:  # noqa: BLE001 - a bug: one line, the traceback with --debug
+        if debug:
+            traceback.print_exc()
+        print(f"hcmpc: error: internal error ({type(err).__name__}: {_one_line(err)}); rerun "
+              "with --debug for the traceback and report it", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -14,10 +14,15 @@ Each example writes into its own folder:
 
 from __future__ import annotations
 
+import os
+import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
-from hcmpc.exceptions import ConfigError
+from hcmpc._io import atomic_write_text
+from hcmpc.exceptions import ConfigError, HCMPCError
+from hcmpc.interrupts import Interrupted, interrupted, mark_partial
 from hcmpc.reproduce._common import (
     Progress,
     ProgressCallback,
@@ -75,16 +80,59 @@ def run(name: str, out_dir: str | Path | None = None, fast: bool = False,
         out = Path("hcmpc-results") if name == "all" else Path("hcmpc-results") / name
     else:
         out = Path(out_dir)
+    for folder in [out] + ([out / sub for sub in NAMES] if name == "all" else []):
+        prepare_out_dir(folder)
     top = Progress(progress)
-    if name != "all":
-        return _run_one(name, out, fast, top)
+    try:
+        if name != "all":
+            return _run_one(name, out, fast, top)
+        return _run_all(out, fast, top)
+    except OSError as err:
+        where = f" {err.filename}" if err.filename else f" in {out}"
+        raise HCMPCError(f"reproduce: cannot write{where}: {err.strerror or err}; the files "
+                         f"already in {out} are complete") from err
+
+
+def prepare_out_dir(out: Path) -> None:
+    """Create ``out`` and check that files can be written there, before any work.
+
+    Raises
+    ------
+    ConfigError
+        ``out`` is a file, cannot be created, or is not writable (one line).
+    """
+    if out.exists() and not out.is_dir():
+        raise ConfigError("reproduce.out_dir", f"{str(out)!r} exists and is not a directory; "
+                                               "give --out a folder (new or existing)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-check-", suffix=".tmp", dir=out)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        raise ConfigError("reproduce.out_dir", f"cannot write into {str(out)!r}: "
+                                               f"{err.strerror or err}; give --out a writable "
+                                               "folder") from err
+
+
+def _run_all(out: Path, fast: bool, top: Progress) -> dict[str, Any]:
     timer = Timer()
     parts: dict[str, Any] = {}
     start = 0.0
-    for sub in NAMES:
-        stop = start + _WEIGHTS[sub]
-        parts[sub] = _run_one(sub, out / sub, fast, top.sub(start, stop, f"{sub}: "))
-        start = stop
+    try:
+        for sub in NAMES:
+            stop = start + _WEIGHTS[sub]
+            parts[sub] = _run_one(sub, out / sub, fast, top.sub(start, stop, f"{sub}: "))
+            start = stop
+    except KeyboardInterrupt as err:
+        stopped = interrupted(err)
+        index = mark_partial({"name": "all", "out_dir": str(out), "fast": fast,
+                              "runtime_s": timer.elapsed, "parts": parts},
+                             stopped, f"{', '.join(parts) or 'no example'}")
+        write_json(out / "results.json", index)
+        stopped.partial = index
+        stopped.note = f"complete examples and partial results in {out}"
+        raise stopped from None
     runtime = timer.elapsed
     env = environment()
     summary = {"name": "all", "out_dir": str(out), "fast": fast, "runtime_s": runtime,
@@ -113,13 +161,39 @@ def run(name: str, out_dir: str | Path | None = None, fast: bool = False,
          "reported as we see them, holding or not. See docs/reproduction.md."),
         "",
     ])
-    (out / "report.md").write_text(text, encoding="utf-8")
+    atomic_write_text(out / "report.md", text)
     top("done", 1.0)
     return {**summary, "files": ["report.md", "results.json"]}
 
 
 def _run_one(name: str, out: Path, fast: bool, progress: Progress) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
-    summary = _runner(name)(out, fast, progress)
-    files = sorted(p.name for p in out.iterdir() if p.is_file())
+    started = time.time()
+    try:
+        summary = _runner(name)(out, fast, progress)
+    except KeyboardInterrupt as err:
+        raise _partial(name, out, fast, started, interrupted(err)) from None
+    files = sorted(p.name for p in out.iterdir() if p.is_file() and not p.name.startswith("."))
     return {"name": name, "out_dir": str(out), "fast": fast, "files": files, **summary}
+
+
+def _partial(name: str, out: Path, fast: bool, started: float, err: Interrupted) -> Interrupted:
+    """Mark ``out`` as an interrupted run: results.json and report.md say what is complete."""
+    written = sorted(p.name for p in out.iterdir()
+                     if p.is_file() and not p.name.startswith(".")
+                     and p.name not in ("results.json", "report.md")
+                     and p.stat().st_mtime >= started - 1.0)
+    data = mark_partial({"example": name, "fast": fast, "runtime_s": time.time() - started,
+                         "figures_written": written}, err,
+                        "the files listed in figures_written" if written else "no file")
+    write_json(out / "results.json", data)
+    lines = [f"# {name}: interrupted", "",
+             (f"This run was interrupted by {err.signal_name} after {data['runtime_s']:.1f} s, "
+             "before its numbers and checks were complete. Only these files were written by "
+             "it (each one is complete):"), ""]
+    lines += [f"- {f}" for f in written] or ["- none"]
+    lines += ["", f"Rerun `hcmpc reproduce {name}` for the full report.", ""]
+    atomic_write_text(out / "report.md", "\n".join(lines))
+    err.partial = data
+    err.note = f"partial results in {out}"
+    return err

@@ -1,7 +1,9 @@
 """Shared pieces of the reproduction runs: progress, paper comparisons, JSON, Markdown, figures.
 
 Nothing here prints: progress goes to a callback the caller passes (the CLI
-draws the bar), diagnostics go to :mod:`logging`.
+draws the bar), diagnostics go to :mod:`logging`. Every file is written
+atomically (:mod:`hcmpc._io`): a figure, ``results.json`` or ``report.md``
+is whole or absent, never truncated.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from hcmpc._io import atomic_path, atomic_write_text
 from hcmpc.exceptions import HCMPCError
 
 log = logging.getLogger("hcmpc.reproduce")
@@ -234,9 +237,9 @@ def json_ready(value: Any) -> Any:
 
 
 def write_json(path: Path, payload: Any) -> Path:
-    path.write_text(json.dumps(json_ready(payload), indent=2, allow_nan=False) + "\n",
-                    encoding="utf-8")
-    return path
+    """Write ``payload`` (JSON-ready, NaN as null) to ``path`` atomically."""
+    return atomic_write_text(path, json.dumps(json_ready(payload), indent=2, allow_nan=False)
+                             + "\n")
 
 
 def environment() -> dict[str, Any]:
@@ -281,12 +284,16 @@ def pyplot():
 
 
 def save(fig: Any, out_dir: Path, name: str, tight: bool = True) -> str:
-    if tight:
-        fig.tight_layout()
-    fig.savefig(out_dir / name, dpi=130)
+    """Write ``fig`` to ``out_dir / name`` atomically (an interrupt leaves no partial image)."""
     import matplotlib.pyplot as plt
 
-    plt.close(fig)
+    try:
+        if tight:
+            fig.tight_layout()
+        with atomic_path(out_dir / name) as tmp:
+            fig.savefig(tmp, dpi=130, format=Path(name).suffix.lstrip(".") or "png")
+    finally:
+        plt.close(fig)
     return name
 
 
@@ -313,7 +320,7 @@ def finish(example: str, section: str, out_dir: Path, fast: bool, timer: Timer,
                "comparisons": [r.to_dict() for r in rows], "checks": [c.to_dict() for c in chk],
                **data}
     write_json(out_dir / "results.json", results)
-    (out_dir / "report.md").write_text(render(runtime), encoding="utf-8")
+    atomic_write_text(out_dir / "report.md", render(runtime))
     progress(f"{example} done", 1.0)
     return {"runtime_s": runtime,
             "matched": sum(1 for r in rows if r.match and r.primary),
