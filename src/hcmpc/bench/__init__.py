@@ -145,6 +145,21 @@ def _methods(case: Case, variant: Variant,
     return rows
 
 
+def _check_rows(selected: list[str] | None) -> None:
+    """Every name in ``--backends`` must name a row (an empty table is no benchmark)."""
+    if selected is None:
+        return
+    from hcmpc.solvers.base import _REGISTRY
+
+    known = [*HCMPC_BACKENDS, *(b for b in _REGISTRY if b not in HCMPC_BACKENDS)]
+    valid = {*known, *(f"hcmpc-{b}" for b in known), *PEERS}
+    unknown = [b for b in selected if b not in valid]
+    if unknown or not selected:
+        what = f"unknown row names {unknown}" if unknown else "no row names given"
+        raise ConfigError("bench.backends", f"{what}; choose from {', '.join([*known, *PEERS])} "
+                                            "(an hcmpc backend may also be written hcmpc-NAME)")
+
+
 def _hcmpc_maker(variant: Variant, backend: str) -> Callable[[], Any]:
     return lambda: HcmpcController(variant.ocp, backend)
 
@@ -274,6 +289,7 @@ def run(name: str, steps: int | None = 100, repeat: int = 3,
         raise ConfigError("bench.steps", f"expected an integer >= 2, got {steps!r}")
     if not isinstance(repeat, int) or isinstance(repeat, bool) or repeat < 1:
         raise ConfigError("bench.repeat", f"expected an integer >= 1, got {repeat!r}")
+    _check_rows(backends)
     started = time.perf_counter()
     case = make_case(name)
     machine = machine_info()
