@@ -80,7 +80,9 @@ def _construction(constraint: Constraint) -> str:
     """How ``constraint`` was computed, when it comes from :func:`control_invariant_set`."""
     result = getattr(constraint, "result", None)
     summary = getattr(result, "summary", None)
-    return f" (X1 was computed as a control invariant set: {summary()})" if callable(summary) else ""
+    if not callable(summary):
+        return ""
+    return f" (X1 was computed as a control invariant set: {summary()})"
 
 
 def check_control_invariance(problem: HCMPCProblem | OptimalControlProblem,

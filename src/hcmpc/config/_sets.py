@@ -274,7 +274,8 @@ class SetBuilder:
         except HCMPCError as err:
             raise ConfigError(t.path, f"cannot compute the control invariant subset of "
                               f"{within_raw!r}: {err}") from err
-        logger.info("%s: control invariant subset of %s: %s", t.path, within_raw, result.summary())
+        logger.info("%s: control invariant subset of %s: %s", t.path, within_raw, result.summary(),
+                    extra={"notice": True})
         return result.polytope(name=t.path)
 
 

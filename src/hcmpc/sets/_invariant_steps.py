@@ -154,7 +154,9 @@ class Problem:
         h_star[moving] -= d2[moving] * q[moving] / (1.0 - q[moving])
         if poly.chebyshev(H, h_star) is None:
             return None
-        cand = self.candidate((H, h_star), "extrapolated limit")
+        # rows of the iterates may become redundant in the limit (a slab that closes)
+        cand = self.candidate(poly.remove_redundant(H, h_star, self.tol * 1e-2),
+                              "extrapolated limit")
         if cand is None:
             return None
         rho = 2.0 / (1.0 + float(np.max(q)))
@@ -177,9 +179,9 @@ class Problem:
                 return False
         return True
 
-    # -- inner recursion ----------------------------------------------------------
+    # -- inner recursion --------------------------------------------------------
     def equilibrium(self, within: Rows) -> np.ndarray | None:
-        """An equilibrium ``x = A x + B u`` with ``x in within``, ``u in U``, deepest inside both."""
+        """An equilibrium ``x = A x + B u``, ``x in within``, ``u in U``, deepest inside both."""
         (Hw, hw), nx, nu = within, self.nx, self.nu
         c = np.zeros(nx + nu + 1)
         c[-1] = 1.0

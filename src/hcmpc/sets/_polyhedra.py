@@ -24,7 +24,8 @@ from hcmpc.sets.base import Constraint
 from hcmpc.sets.nonlinear import Intersection
 from hcmpc.sets.polyhedral import Box, Polytope
 
-#: HiGHS feasibility tolerances (tighter than its 1e-7 default, so that checks at 1e-8 mean something)
+#: HiGHS feasibility tolerances (tighter than its 1e-7 default, so that checks at 1e-8 mean
+#: something)
 LP_OPTIONS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
 
 #: largest magnitude of any number handed to cddlib or HiGHS
@@ -36,7 +37,7 @@ class NumericalRangeError(HCMPCError, ArithmeticError):
 
 
 def check_range(what: str, *arrays: np.ndarray) -> None:
-    """Raise :class:`NumericalRangeError` when an entry is not finite or exceeds :data:`MAX_MAGNITUDE`."""
+    """Raise :class:`NumericalRangeError` for an entry not finite or above :data:`MAX_MAGNITUDE`."""
     for array in arrays:
         values = np.asarray(array, dtype=float)
         if values.size == 0:
@@ -65,7 +66,8 @@ def polyhedral_rows(constraint: Constraint | None) -> tuple[np.ndarray, np.ndarr
     return None
 
 
-def normalize(H: np.ndarray, h: np.ndarray, tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray] | None:
+def normalize(H: np.ndarray, h: np.ndarray,
+              tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray] | None:
     """Rows scaled to unit norm, zero rows dropped; None when a zero row reads ``0 <= h_i < 0``."""
     H = np.asarray(H, dtype=float).reshape(len(h), -1)
     h = np.asarray(h, dtype=float).reshape(-1)
@@ -226,7 +228,8 @@ def dedupe_points(points: np.ndarray, tol: float) -> np.ndarray:
 
 
 def lp_max(c: np.ndarray, A_ub: np.ndarray, b_ub: np.ndarray,
-           A_eq: np.ndarray | None = None, b_eq: np.ndarray | None = None) -> tuple[int, float, np.ndarray | None]:
+           A_eq: np.ndarray | None = None,
+           b_eq: np.ndarray | None = None) -> tuple[int, float, np.ndarray | None]:
     """``max c^T z`` s.t. ``A_ub z <= b_ub`` (``A_eq z = b_eq``): ``(status, value, z)`` by HiGHS.
 
     Status as :func:`scipy.optimize.linprog` (0 optimal, 2 infeasible, 3 unbounded).
@@ -238,7 +241,8 @@ def lp_max(c: np.ndarray, A_ub: np.ndarray, b_ub: np.ndarray,
     return int(res.status), value, (res.x if res.status == 0 else None)
 
 
-def lp_max_blocks(blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> list[tuple[int, float, np.ndarray | None]]:
+def lp_max_blocks(blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+                  ) -> list[tuple[int, float, np.ndarray | None]]:
     """Solve independent LPs ``max c_k^T z_k`` s.t. ``A_k z_k <= b_k`` as one block-diagonal LP.
 
     The blocks share no variable, so an optimum of the sum is an optimum of
@@ -300,7 +304,7 @@ def remove_redundant(H: np.ndarray, h: np.ndarray, tol: float) -> tuple[np.ndarr
 
 
 def chebyshev(H: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, float] | None:
-    """Center and radius of the largest ball in ``{x : H x <= h}`` (radius capped at 1e6); None if empty."""
+    """Center and radius of the largest ball in ``{x : H x <= h}`` (capped at 1e6), or None."""
     n = H.shape[1]
     c = np.zeros(n + 1)
     c[-1] = 1.0

@@ -40,16 +40,13 @@ import numpy as np
 
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.models.dynamics import Dynamics, LinearDynamics
+from hcmpc.sets import _invariant_cache as _cache
 from hcmpc.sets import _invariant_steps as steps
 from hcmpc.sets import _polyhedra as poly
 from hcmpc.sets.base import Constraint
 from hcmpc.sets.polyhedral import Polytope
 
 logger = logging.getLogger(__name__)
-
-#: cache folder and payload format of computed sets (bump when results change)
-CACHE_KIND = "invariant-sets"
-CACHE_FORMAT = 1
 
 #: the message for nonlinear models
 NONLINEAR_MESSAGE = (
@@ -127,7 +124,8 @@ class InvariantSetOptions:
         for name, value in values.items():
             where = f"{path}.{name}" if path else name
             if name not in OPTION_RULES:
-                raise ConfigError(where, f"unknown option {name!r}; allowed: {', '.join(OPTION_RULES)}")
+                raise ConfigError(where, f"unknown option {name!r}; allowed: "
+                                  f"{', '.join(OPTION_RULES)}")
             checked[name] = _check_option(name, value, where)
         return cls(**checked)
 
@@ -207,8 +205,11 @@ class InvariantSetResult:
 
     def to_toml(self, name: str = "X1") -> str:
         """A ``[sets.NAME]`` table with ``kind = "polytope"`` (numbers written exactly)."""
-        rows = ",\n".join("    [" + ", ".join(repr(float(v)) for v in row) + "]" for row in self.H)
-        offsets = ", ".join(repr(float(v)) for v in self.h)
+        def num(v: float) -> str:
+            return repr(float(v) + 0.0)  # + 0.0 turns -0.0 into 0.0
+
+        rows = ",\n".join("    [" + ", ".join(num(v) for v in row) + "]" for row in self.H)
+        offsets = ", ".join(num(v) for v in self.h)
         return f'[sets.{name}]\nkind = "polytope"\nH = [\n{rows},\n]\nh = [{offsets}]\n'
 
     def summary(self) -> str:
@@ -216,8 +217,9 @@ class InvariantSetResult:
         size = {1: "length", 2: "area", 3: "volume"}.get(self.dim, "volume")
         vol = f", {size} {self.volume:.6g}" if self.volume is not None else ""
         state = "maximal" if self.maximal else "inner approximation (not maximal)"
+        when = "from the cache" if self.from_cache else f"{self.seconds:.3g} s"
         return (f"{state}, {self.n_facets} facets, {self.n_vertices} vertices{vol}, "
-                f"{self.iterations} iterations ({self.method}, {self.seconds:.3g} s)")
+                f"{self.iterations} iterations ({self.method}, {when})")
 
 
 @dataclass(frozen=True, eq=False)
@@ -241,7 +243,8 @@ def linear_matrices(dynamics: Dynamics) -> tuple[np.ndarray, np.ndarray]:
     return dynamics.A, dynamics.B
 
 
-def _checked_rows(constraint: Constraint | None, field_name: str, dim: int) -> tuple[np.ndarray, np.ndarray]:
+def _checked_rows(constraint: Constraint | None, field_name: str,
+                  dim: int) -> tuple[np.ndarray, np.ndarray]:
     rows = poly.polyhedral_rows(constraint)
     if rows is None:
         got = "no constraint" if constraint is None else type(constraint).__name__
@@ -305,15 +308,16 @@ def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
         problem = steps.Problem(A, B, Hu, hu, tol=opts.tol * (1.0 + float(np.max(np.abs(hx)))))
         key = None
         if cache:
-            key = _cache_key(A, B, Hx, hx, Hu, hu, opts)
-            hit = _cache_load(problem, key)
+            key = _cache.key(A, B, Hx, hx, Hu, hu, opts)
+            hit, usable = _cache.load(problem, key, (Hx, hx))
             if hit is not None:
                 return hit
+            key = key if usable else None
         result = _compute(problem, Hx, hx, opts)
     except poly.NumericalRangeError as err:
         raise InvariantSetError(f"the data is out of numerical range: {err}") from err
     if key is not None:
-        _cache_store(key, result)
+        _cache.store(key, result)
     return result
 
 
@@ -389,57 +393,3 @@ def _result(p: steps.Problem, cand: steps.Candidate, iterates: list[tuple[np.nda
     )
     logger.info("control invariant set: %s", result.summary())
     return result
-
-
-# -- cache --------------------------------------------------------------------
-def _cache_key(A: np.ndarray, B: np.ndarray, Hx: np.ndarray, hx: np.ndarray, Hu: np.ndarray,
-               hu: np.ndarray, opts: InvariantSetOptions) -> str:
-    from hcmpc.cache import content_key
-
-    data = [a.tolist() for a in (A, B, Hx, hx, Hu, hu)]
-    return content_key("control-invariant-set", CACHE_FORMAT, data,
-                       {f.name: getattr(opts, f.name) for f in fields(opts)})
-
-
-def _cache_load(p: steps.Problem, key: str) -> InvariantSetResult | None:
-    from hcmpc.cache import CacheUnavailable, load_json
-
-    try:
-        payload = load_json(CACHE_KIND, key)
-    except CacheUnavailable as err:
-        logger.warning("computing the invariant set without the cache: %s", err)
-        return None
-    if not isinstance(payload, dict):
-        return None
-    try:
-        H = np.array(payload["H"], dtype=float)
-        h = np.array(payload["h"], dtype=float)
-        iterates = tuple(Polytope(np.array(Hi, float), np.array(hi, float), name=f"Omega_{i}")
-                         for i, (Hi, hi) in enumerate(payload["iterates"]))
-        V = poly.vertices(H, h)
-        ok, margin = p.verify((H, h), V)
-        if not ok:
-            return None
-        fields_ = {k: payload[k] for k in ("iterations", "converged", "maximal", "method",
-                                            "reason", "gap", "seconds")}
-        nx = H.shape[1]
-        return InvariantSetResult(
-            H=H, h=h, n_facets=int(H.shape[0]), n_vertices=int(V.shape[0]),
-            volume=poly.volume(H, h, V) if nx <= 3 else None, verified=True,
-            margin=float(margin), iterates=iterates, from_cache=True, **fields_,
-        )
-    except (KeyError, TypeError, ValueError, ConfigError):
-        return None  # a malformed entry counts as missing
-
-
-def _cache_store(key: str, result: InvariantSetResult) -> None:
-    from hcmpc.cache import CacheUnavailable, store_json
-
-    payload = {k: v for k, v in result.to_dict().items()
-               if k in ("H", "h", "iterations", "converged", "maximal", "method", "reason", "gap",
-                        "seconds")}
-    payload["iterates"] = [[P.H.tolist(), P.h.tolist()] for P in result.iterates]
-    try:
-        store_json(CACHE_KIND, key, payload)
-    except CacheUnavailable as err:
-        logger.warning("the invariant set was not cached: %s", err)

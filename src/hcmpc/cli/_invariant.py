@@ -1,0 +1,172 @@
+"""``hcmpc invariant``: the maximal control invariant subset of a set of a config.
+
+Only ``[model]``, ``[inputs]`` and ``[sets]`` of the file are read, so a
+config without ``X1`` or ``[horizon]`` works too: compute ``X1`` first, then
+paste the printed table (or point ``[sets.X1] kind = "invariant"`` at the set).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hcmpc._io import atomic_path, atomic_write_text
+from hcmpc.cli._output import dumps, finalize
+from hcmpc.config._fields import Table
+from hcmpc.config._loader import read_toml, resolve_config_path
+from hcmpc.config._models import parse_inputs, parse_model
+from hcmpc.config._sets import SetBuilder
+from hcmpc.exceptions import ConfigError, HCMPCError
+from hcmpc.sets.invariant import InvariantSetOptions, InvariantSetResult, control_invariant_set
+
+#: command-line flag -> option of :class:`InvariantSetOptions`
+FLAGS = {"--max-iterations": "max_iterations", "--max-facets": "max_facets", "--tol": "tol",
+         "--inner-iterations": "inner_iterations"}
+
+
+def add_invariant_parser(sub: Any) -> argparse.ArgumentParser:
+    """Register ``hcmpc invariant`` on the subparsers object ``sub``."""
+    p = sub.add_parser(
+        "invariant", help="maximal control invariant subset of a set (linear models)",
+        description="Compute the maximal control invariant subset of the set --within NAME of "
+                    "CONFIG for its linear model and [inputs], and print it as a TOML table "
+                    "(H, h). Nonlinear models are out of scope for this exact computation.",
+    )
+    p.add_argument("config", help="a TOML file or the name of a built-in config")
+    p.add_argument("--within", required=True, metavar="NAME",
+                   help="the candidate set: a set of the file's [sets] (box, polytope, parts)")
+    p.add_argument("--name", default="X1", help="table name of the printed set (default X1)")
+    p.add_argument("--out", default=None, metavar="FILE",
+                   help="also write the result to FILE: JSON when FILE ends in .json, else TOML")
+    p.add_argument("--plot", default=None, metavar="FILE",
+                   help="2-D models: draw X, the iterates and the result (format from the suffix)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--max-iterations", dest="max_iterations", type=int, default=None)
+    p.add_argument("--max-facets", dest="max_facets", type=int, default=None)
+    p.add_argument("--inner-iterations", dest="inner_iterations", type=int, default=None)
+    p.add_argument("--tol", type=float, default=None, help="feasibility tolerance (default 1e-8)")
+    p.add_argument("--no-cache", dest="no_cache", action="store_true",
+                   help="compute without hcmpc's cache")
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                   help="show the traceback of errors")
+    p.set_defaults(func=cmd_invariant)
+    return p
+
+
+def _options(args: argparse.Namespace) -> InvariantSetOptions:
+    values = {}
+    for name in FLAGS.values():
+        value = getattr(args, name, None)
+        if value is not None:
+            values[name] = value
+    try:
+        return InvariantSetOptions.from_mapping(values)
+    except ConfigError as err:
+        flag = next((f for f, n in FLAGS.items() if n == err.field), err.field)
+        raise ConfigError(flag, str(err).removeprefix(f"{err.field}: ")) from err
+
+
+def compute(args: argparse.Namespace) -> tuple[Path, InvariantSetResult]:
+    """Read the config's model, inputs and sets and compute the set (errors name the field)."""
+    path = resolve_config_path(args.config)
+    root = Table(read_toml(path), "")
+    base_dir = path.resolve().parent
+    model_t = root.table("model", required=True)
+    assert model_t is not None  # required=True raises instead
+    part = parse_model(model_t, base_dir)
+    base = part.base
+    inputs = parse_inputs(root.table("inputs"), part.dynamics.nu, base.inputs if base else None)
+    predefined = {"X1": base.X1, "X2": base.X2} if base is not None else {}
+    options = _options(args)
+    builder = SetBuilder(root.table("sets"), part.dynamics.nx, predefined, base_dir,
+                         dynamics=part.dynamics, inputs=inputs, cache=not args.no_cache)
+    X = builder.named(args.within, "--within")
+    if X is None:
+        raise ConfigError("--within", "'domain' is unbounded; name a bounded polyhedral set")
+    try:
+        result = control_invariant_set(part.dynamics, X, inputs, options, cache=not args.no_cache)
+    except ConfigError as err:
+        where = {"within": "--within"}.get(err.field, err.field)
+        raise ConfigError(where, str(err).removeprefix(f"{err.field}: ")) from err
+    return path, result
+
+
+def toml_text(result: InvariantSetResult, name: str, within: str) -> str:
+    """The result as a commented, paste-ready ``[sets.NAME]`` table."""
+    head = [f"# control invariant subset of sets.{within}: {result.summary()}",
+            f"# {result.reason}"]
+    return "\n".join(head) + "\n" + result.to_toml(name)
+
+
+def _polygon(rows: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    from hcmpc.sets._polyhedra import vertices
+
+    V = vertices(*rows)
+    if V.shape[0] == 0:
+        return V
+    center = V.mean(axis=0)
+    order = np.argsort(np.arctan2(V[:, 1] - center[1], V[:, 0] - center[0]))
+    return V[order]
+
+
+def plot(result: InvariantSetResult, path: str | Path, within: str) -> Path:
+    """Draw X, the outer iterates and the result of a 2-D computation into ``path`` (atomically)."""
+    if result.dim != 2:
+        raise ConfigError("--plot", f"the figure is drawn for 2-D states only; this model has "
+                          f"nx = {result.dim}")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon
+
+    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    X = _polygon((result.iterates[0].H, result.iterates[0].h))
+    ax.add_patch(Polygon(X, closed=True, facecolor="0.92", edgecolor="0.3",
+                         label=f"candidate X (sets.{within})"))
+    inner = result.iterates[1:]
+    for i, P in enumerate(inner):
+        pts = _polygon((P.H, P.h))
+        if pts.shape[0] >= 2:
+            shade = plt.cm.viridis(0.15 + 0.7 * i / max(len(inner) - 1, 1))
+            ax.add_patch(Polygon(pts, closed=True, fill=False, edgecolor=shade, linewidth=0.8,
+                                 label="iterates Omega_k" if i == 0 else None))
+    R = _polygon((result.H, result.h))
+    label = "maximal control invariant set" if result.maximal else "control invariant set (inner)"
+    ax.add_patch(Polygon(R, closed=True, facecolor="tab:blue", alpha=0.35, edgecolor="tab:blue",
+                         linewidth=1.5, label=label))
+    ax.autoscale_view()
+    ax.set_xlabel("x[0]")
+    ax.set_ylabel("x[1]")
+    ax.set_title(f"{result.n_facets} facets, {result.iterations} iterations ({result.method})",
+                 fontsize=9)
+    ax.legend(loc="best", fontsize=8)
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format=fmt, dpi=120, bbox_inches="tight")
+    except (OSError, ValueError) as err:
+        raise HCMPCError(f"cannot write the figure {str(path)!r}: {err}") from err
+    finally:
+        plt.close(fig)
+    return Path(path)
+
+
+def cmd_invariant(args: argparse.Namespace) -> int:
+    path, result = compute(args)
+    payload = finalize({"command": "invariant", "config": str(path), "within": args.within,
+                        **result.to_dict()})
+    text = toml_text(result, args.name, args.within)
+    if args.out is not None:
+        body = dumps(payload) + "\n" if str(args.out).endswith(".json") else text
+        try:
+            atomic_write_text(args.out, body)
+        except OSError as err:
+            raise HCMPCError(f"cannot write {str(args.out)!r}: {err.strerror or err}") from err
+    if args.plot is not None:
+        plot(result, args.plot, args.within)
+    print(dumps(payload) if args.json else text, end="\n" if args.json else "")
+    return 0
