@@ -24,6 +24,7 @@ from collections.abc import Sequence
 
 from hcmpc import __version__
 from hcmpc.cli._commands import cmd_bench, cmd_certify, cmd_reproduce
+from hcmpc.cli._invariant import add_invariant_parser
 from hcmpc.cli._simulate import cmd_simulate, cmd_sweep
 from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.config.settings import CERTIFY_MODES, DELTA_METHODS
@@ -152,6 +153,8 @@ def build_parser() -> argparse.ArgumentParser:
     _trust_flags(p, top=False)
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_sweep)
+
+    add_invariant_parser(sub)
     return parser
 
 
