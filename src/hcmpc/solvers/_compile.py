@@ -287,8 +287,8 @@ def _cached_or_built(source: str, name: str, flags: tuple[str, ...], compiler: s
         log.warning("cached library %s %s; rebuilding it", target, problem)
     remove_stale(directory)
     if announce:
-        log.info("compiling %s (first use, cached afterwards)...", describe_build(name),
-                 extra={"notice": True})
+        why = "first use, cached afterwards" if problem == "missing" else "replacing the cached one"
+        log.info("compiling %s (%s)...", describe_build(name), why, extra={"notice": True})
     try:
         return _build(source, name, flags, compiler, target, key)
     except OSError as err:
