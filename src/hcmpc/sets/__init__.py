@@ -8,6 +8,13 @@ from hcmpc.sets.nonlinear import (
     NonlinearConstraint,
     NormBound,
 )
+from hcmpc.sets.invariant import (
+    InvariantPolytope,
+    InvariantSetError,
+    InvariantSetOptions,
+    InvariantSetResult,
+    control_invariant_set,
+)
 from hcmpc.sets.polyhedral import Box, Polytope, polytope_contains
 from hcmpc.sets.schedule import ConstraintSchedule, Segment, hc_schedule, uc_schedule
 
@@ -18,11 +25,16 @@ __all__ = [
     "Constraint",
     "ConstraintSchedule",
     "Intersection",
+    "InvariantPolytope",
+    "InvariantSetError",
+    "InvariantSetOptions",
+    "InvariantSetResult",
     "KeepOutBall",
     "NonlinearConstraint",
     "NormBound",
     "Polytope",
     "Segment",
+    "control_invariant_set",
     "hc_schedule",
     "polytope_contains",
     "uc_schedule",
