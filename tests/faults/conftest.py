@@ -92,9 +92,10 @@ def scalar_config(folder: Path, extra: str = "", name: str = "scalar.toml") -> P
 
 
 #: a child Python that runs ``hcmpc`` and creates MARKER once the controller has solved
-#: AFTER times (so a test can signal it mid-run, not while it is still importing)
+#: AFTER times, then waits there (so a test signals it mid-run, not while it is importing
+#: or after it has finished)
 CHILD = """
-import os, sys
+import os, sys, time
 from hcmpc.controller import HCMPC
 marker, after = sys.argv[1], int(sys.argv[2])
 orig = HCMPC.solve
@@ -103,6 +104,7 @@ def solve(self, *args, **kwargs):
     count[0] += 1
     if count[0] == after:
         open(marker, "w").close()
+        time.sleep(60)
     return orig(self, *args, **kwargs)
 HCMPC.solve = solve
 from hcmpc.cli.main import main
@@ -120,7 +122,7 @@ def child_env(extra: dict[str, str] | None = None) -> dict[str, str]:
 def run_child(args: Sequence[str], cwd: Path, env: dict[str, str] | None = None,
               timeout: float = 120.0) -> Run:
     """``hcmpc ARGS`` as a child process (exit codes and signals as a user sees them)."""
-    proc = subprocess.run([sys.executable, "-m", "hcmpc.cli", *args], cwd=cwd,
+    proc = subprocess.run([sys.executable, "-m", "hcmpc.cli", *args], check=False, cwd=cwd,
                           env=child_env(env), capture_output=True, text=True, timeout=timeout)
     return Run(proc.returncode, proc.stdout, proc.stderr)
 

@@ -227,8 +227,8 @@ wait
 """
 
 
-def test_sigterm_during_a_compile_leaves_no_compiler_and_no_build_folder(tmp_path: Path,
-                                                                        private_cache: Path) -> None:
+def test_sigterm_during_a_compile_leaves_no_compiler_and_no_build_folder(
+        tmp_path: Path, private_cache: Path) -> None:
     fake = tmp_path / "bin"
     fake.mkdir()
     pids = tmp_path / "gcc.pids"

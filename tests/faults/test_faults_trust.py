@@ -143,12 +143,12 @@ def test_user_code_cannot_exit(tmp_path: Path) -> None:
                                          "def f(x, u):\n    raise SystemExit(3)\n")
     (tmp_path / "atimport.py").write_text("raise SystemExit(0)\ndef build():\n    pass\n")
     cases = {
-        "a.toml": ('[model]\nkind = "quitter:build"\n', r"model\.kind: calling quitter:build "
-                                                         r"raised SystemExit\(0\)"),
+        "a.toml": ('[model]\nkind = "quitter:build"\n', (r"model\.kind: calling quitter:build "
+                                                         r"raised SystemExit\(0\)")),
         "b.toml": ('[model]\nkind = "nonlinear"\nf = "quitter:f"\nnx = 1\nnu = 1\n',
                    r"model\.f: .*quitter:f raised SystemExit\(3\)"),
-        "c.toml": ('[model]\nkind = "atimport:build"\n', r"model\.kind: could not import module "
-                                                          r"'atimport'.*SystemExit"),
+        "c.toml": ('[model]\nkind = "atimport:build"\n', (r"model\.kind: could not import module "
+                                                          r"'atimport'.*SystemExit")),
     }
     for name, (text, match) in cases.items():
         (tmp_path / name).write_text(text)

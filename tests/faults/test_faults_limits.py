@@ -1,0 +1,104 @@
+"""Issue 10, item 5 (bounded work) and the CLI side of item 4 (truthful labels)."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hcmpc import HCMPC, limits, simulate
+from hcmpc.closed_loop import _Trajectory
+from hcmpc.examples import scalar
+from hcmpc.exceptions import ConfigError
+
+from .conftest import SCALAR, assert_clean
+
+
+def test_huge_horizon_is_refused_at_once(cli) -> None:
+    start = time.perf_counter()
+    run = cli("simulate", "scalar", "--N", "20000")
+    assert_clean(run, [2])
+    assert time.perf_counter() - start < 10  # was: MemoryError after 27 s
+    assert run.err_lines == [("hcmpc: error: horizon.N: N = 20000 exceeds the limit of 5000 "
+                             "predicted states; raise it with HCMPC_MAX_HORIZON=20000 if this is "
+                             "intended (the problem data grows like N^2 for QPs)")]
+
+
+def test_memory_limit_names_its_variable(cli, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("HCMPC_MAX_MEMORY_MB", "10")
+    run = cli("simulate", "scalar", "--N", "1000")
+    assert_clean(run, [2])
+    (line,) = run.err_lines
+    assert "horizon.N: N = 1000 needs about 61 MB for the condensed QP" in line
+    assert "HCMPC_MAX_MEMORY_MB=10" in line and "raise it with HCMPC_MAX_MEMORY_MB" in line
+
+
+def test_too_many_steps_are_refused(cli, monkeypatch: pytest.MonkeyPatch) -> None:
+    run = cli("simulate", "scalar", "--steps", "100000000")
+    assert_clean(run, [2])
+    assert run.err_lines == [("hcmpc: error: simulation.steps: 100000000 closed-loop steps exceed "
+                             "the limit of 10000000; raise it with HCMPC_MAX_STEPS=100000000 if "
+                             "this is intended (a run stops at convergence by default)")]
+    monkeypatch.setenv("HCMPC_MAX_MEMORY_MB", "1")
+    run = cli("simulate", "scalar", "--steps", "1000000")
+    assert_clean(run, [2])
+    assert "simulation.steps: 1000000 closed-loop steps need up to" in run.err
+
+
+def test_raised_limit_and_convergence_stop(monkeypatch: pytest.MonkeyPatch) -> None:
+    mpc = HCMPC(scalar.problem(5, 3))
+    with pytest.raises(ConfigError, match="HCMPC_MAX_STEPS"):
+        simulate(mpc, [5.0], 10**8)
+    with limits.using(max_steps=10**8, max_memory_mb=10**6):
+        run = simulate(mpc, [5.0], 10**8)  # stops at convergence: bounded work
+    assert run.success and run.steps == run.converged_step < 200
+    monkeypatch.setenv("HCMPC_MAX_STEPS", "many")
+    with pytest.raises(ConfigError, match=r"HCMPC_MAX_STEPS: expected a positive integer, got "
+                                          "'many'"):
+        simulate(mpc, [5.0], 10)
+
+
+def test_schedule_length_is_bounded(tmp_path: Path) -> None:
+    from hcmpc.config import load_config
+
+    text = SCALAR.replace("[horizon]\nN = 5\nNtilde = 3\n",
+                          '[[schedule]]\nset = "X1"\nlength = 1000000000000\n')
+    (tmp_path / "s.toml").write_text(text)
+    start = time.perf_counter()
+    with pytest.raises(ConfigError, match=r"N = 1000000000000 exceeds the limit of 5000"):
+        load_config(tmp_path / "s.toml")
+    assert time.perf_counter() - start < 5
+
+
+def test_trajectory_storage_is_compact() -> None:
+    traj = _Trajectory(np.zeros(2), 1, steps=10_000)
+    assert traj.cap == 1024
+    for k in range(5000):
+        traj.append(np.full(2, k + 1.0), np.array([k]), k, k, 0.0, 1, 0.0)
+    assert traj.cap == 8192 and traj.n == 5000  # grown by doubling, never above 2 n
+    data = traj.arrays()
+    assert data["states"].shape == (5001, 2) and data["states"][-1, 0] == 5000.0
+    assert data["inputs"][:, 0].tolist() == list(range(5000))
+    assert all(a.flags.c_contiguous and a.base is None for a in data.values())
+
+
+def test_bench_rejects_unknown_backends(cli) -> None:
+    run = cli("bench", "scalar", "--backends", "nosuch,daqp")
+    assert_clean(run, [2])
+    assert run.err_lines[0].startswith("hcmpc: error: bench.backends: unknown row names "
+                                       "['nosuch']; choose from daqp,")
+
+
+def test_raw_status_is_in_the_json(cli) -> None:
+    run = cli("simulate", "scalar", "--steps", "3", "--json")
+    assert_clean(run, [0])
+    data = json.loads(run.out)
+    assert data["raw_status"] and data["partial"] is False
+    assert sum(c["count"] for c in data["raw_status_counts"]) == 3
+    run = cli("sweep", "scalar", "--N", "5", "--Ntilde", "3", "--steps", "3", "--no-certify",
+              "--json")
+    assert_clean(run, [0])
+    assert json.loads(run.out)[0]["raw_status"]
