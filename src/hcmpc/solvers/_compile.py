@@ -170,6 +170,14 @@ def _check(target: Path, key: str) -> tuple[str | None, str]:
     return None, actual_hash
 
 
+def _discard(path: Path) -> None:
+    """Remove a file, link or folder at ``path`` (nothing if absent)."""
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    elif path.is_symlink() or path.exists():
+        path.unlink()
+
+
 def describe_build(name: str) -> str:
     """What a library of that name is, for the one-line notice (``fatrop solver for N = 1000``)."""
     match = _NAME.match(name)
@@ -285,6 +293,13 @@ def _cached_or_built(source: str, name: str, flags: tuple[str, ...], compiler: s
         return CompiledLibrary(target, 0.0, True, len(source), digest)
     if problem != "missing":
         log.warning("cached library %s %s; rebuilding it", target, problem)
+    for stale in (target, _record_path(target)):  # whatever sits there now (file, link, folder)
+        try:
+            _discard(stale)
+        except OSError as err:
+            log.warning("cannot remove %s (%s); %s uses interpreted CasADi functions (slower)",
+                        stale, err.strerror or err, describe_build(name))
+            return None
     remove_stale(directory)
     if announce:
         why = "first use, cached afterwards" if problem == "missing" else "replacing the cached one"
