@@ -1,19 +1,19 @@
 """State and input constraint sets and the constraint schedule."""
 
 from hcmpc.sets.base import AffineRows, Constraint
-from hcmpc.sets.nonlinear import (
-    CBFConstraint,
-    Intersection,
-    KeepOutBall,
-    NonlinearConstraint,
-    NormBound,
-)
 from hcmpc.sets.invariant import (
     InvariantPolytope,
     InvariantSetError,
     InvariantSetOptions,
     InvariantSetResult,
     control_invariant_set,
+)
+from hcmpc.sets.nonlinear import (
+    CBFConstraint,
+    Intersection,
+    KeepOutBall,
+    NonlinearConstraint,
+    NormBound,
 )
 from hcmpc.sets.polyhedral import Box, Polytope, polytope_contains
 from hcmpc.sets.schedule import ConstraintSchedule, Segment, hc_schedule, uc_schedule

@@ -76,7 +76,9 @@ def normalize(H: np.ndarray, h: np.ndarray,
     if np.any(h[zero] < -tol):
         return None
     keep = ~zero
-    return H[keep] / norms[keep, None], h[keep] / norms[keep]
+    H = H[keep] / norms[keep, None]
+    H[np.abs(H) < 1e-14] = 0.0  # round-off residue of projections, not data
+    return H, h[keep] / norms[keep]
 
 
 def unique_rows(H: np.ndarray, h: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
@@ -235,8 +237,15 @@ def lp_max(c: np.ndarray, A_ub: np.ndarray, b_ub: np.ndarray,
     Status as :func:`scipy.optimize.linprog` (0 optimal, 2 infeasible, 3 unbounded).
     """
     check_range("LP data", c, A_ub, b_ub, *(a for a in (A_eq, b_eq) if a is not None))
-    res = linprog(-c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=(None, None),
-                  method="highs", options=LP_OPTIONS)
+    # tight tolerances first; HiGHS's defaults and its interior point method when it reports
+    # numerical difficulties (status 4)
+    for method, options in (("highs", LP_OPTIONS), ("highs", {}), ("highs-ipm", {})):
+        res = linprog(-c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=(None, None),
+                      method=method, options=options)
+        if res.status in (0, 2, 3):
+            break
+    else:
+        raise NumericalRangeError(f"an LP could not be solved reliably ({res.message})")
     value = -float(res.fun) if res.status == 0 else float("nan")
     return int(res.status), value, (res.x if res.status == 0 else None)
 

@@ -328,10 +328,21 @@ def _compute(p: steps.Problem, Hx: np.ndarray, hx: np.ndarray,
     iterates = [omega]
     inner: list[steps.Candidate] = []
     stop = f"the iteration budget (max_iterations = {opts.max_iterations}) ran out"
+    within = -1  # the iterate the inner recursion grows in (the last one within the budgets)
     for k in range(opts.max_iterations):
-        V = poly.vertices(*omega)
-        nxt = p.step(omega, omega)
+        try:
+            V = poly.vertices(*omega)
+            nxt = p.step(omega, omega)
+        except poly.NumericalRangeError as err:
+            if k == 0:
+                raise
+            stop = f"iteration {k + 1} broke down numerically: {err}"
+            break
         if nxt is None:
+            if p.equilibrium(omega) is not None:  # {x_e} is invariant: not empty in truth
+                stop = (f"Omega_{k + 1} came out empty although an equilibrium lies in "
+                        f"Omega_{k} (a numerical breakdown)")
+                break
             raise InvariantSetError(
                 f"Omega_{k + 1} is empty: no state of X can be kept in X by inputs in U for "
                 f"{k + 1} steps, so X contains no control invariant set; enlarge X or U"
@@ -348,6 +359,7 @@ def _compute(p: steps.Problem, Hx: np.ndarray, hx: np.ndarray,
         if omega[0].shape[0] > opts.max_facets:
             stop = (f"Omega_{k + 1} has {omega[0].shape[0]} facets, more than max_facets = "
                     f"{opts.max_facets}")
+            within = -2
             break
         limit = p.extrapolate(iterates[-3:])
         if limit is not None:
@@ -359,7 +371,7 @@ def _compute(p: steps.Problem, Hx: np.ndarray, hx: np.ndarray,
             inner.append(limit.candidate)
     iterations = len(iterates) - 1
     if opts.inner_iterations:
-        grown = p.inner_recursion(iterates[-1], opts.inner_iterations, opts.max_facets)
+        grown = p.inner_recursion(iterates[within], opts.inner_iterations, opts.max_facets)
         if grown is not None:
             inner.append(grown)
     if not inner:
