@@ -67,7 +67,9 @@ class OptimalControlProblem:
                 f"({nx}, {nu}); Q must be {nx}x{nx} and R {nu}x{nu}",
             )
         _check_input_set(self.inputs, nu)
-        check_horizon(self.N, nx, nu, dense=self.is_linear_quadratic)
+        built_in = self.schedule.name.startswith(("HC(", "UC("))  # else a [[schedule]]
+        check_horizon(self.N, nx, nu, dense=self.is_linear_quadratic,
+                      field="horizon.N" if built_in else "schedule")
         for seg in self.schedule.segments:
             if seg.constraint is not None and seg.constraint.dim != nx:
                 raise ConfigError(

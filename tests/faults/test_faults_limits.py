@@ -68,7 +68,7 @@ def test_schedule_length_is_bounded(tmp_path: Path) -> None:
                           '[[schedule]]\nset = "X1"\nlength = 1000000000000\n')
     (tmp_path / "s.toml").write_text(text)
     start = time.perf_counter()
-    with pytest.raises(ConfigError, match=r"N = 1000000000000 exceeds the limit of 5000"):
+    with pytest.raises(ConfigError, match=r"^schedule: N = 1000000000000 exceeds the limit of 5000"):
         load_config(tmp_path / "s.toml")
     assert time.perf_counter() - start < 5
 

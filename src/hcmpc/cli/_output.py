@@ -78,7 +78,10 @@ def write_json(path: str | Path, payload: Any) -> Path:
     try:
         atomic_write_text(path, dumps(payload) + "\n")
     except OSError as err:
-        raise HCMPCError(f"cannot write {str(path)!r}: {err.strerror or err}") from err
+        blocker = next((p for p in path.parents if p.exists() and not p.is_dir()), None)
+        why = f"{str(blocker)!r} is a file, not a folder" if blocker is not None \
+            else (err.strerror or str(err))
+        raise HCMPCError(f"cannot write {str(path)!r}: {why}") from err
     return path
 
 

@@ -190,7 +190,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     where, note = save_json(out, payload) if out is not None else (None, "")
     print(dumps(payload) if args.json else summary(payload))
     if note:
-        print(f"hcmpc: {'warning' if res.success else 'error'}: {note}", file=sys.stderr)
+        print(f"hcmpc: warning: {note}", file=sys.stderr)
     saved = f"written to {where}" if where is not None else "not saved"
     if stop is not None:
         print(f"hcmpc: interrupted by {stop.signal_name}: partial data ({res.steps} completed "

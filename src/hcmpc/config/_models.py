@@ -74,7 +74,8 @@ def parse_model(t: Table, base_dir: Path | None) -> ModelPart:
         raise ConfigError(
             t.field("kind"),
             f"unknown model kind {kind!r}{did_you_mean(kind, MODEL_KINDS)}; expected one of "
-            f"{', '.join(repr(k) for k in MODEL_KINDS)} or 'package.module:function'",
+            f"{', '.join(repr(k) for k in MODEL_KINDS)} or 'module:function' (a module file "
+            "beside the config, see docs/trust-and-faults.md)",
         )
     t.check_keys(("kind", *MODEL_KINDS[kind]))
     if kind == "linear":
