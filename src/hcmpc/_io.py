@@ -51,7 +51,7 @@ def atomic_path(path: str | Path, mode: int | None = None) -> Iterator[Path]:
         raise
 
 
-def atomic_write(path: str | Path, write: Callable[[IO[Any]], None], binary: bool = False,
+def atomic_write(path: str | Path, write: Callable[[IO[Any]], object], binary: bool = False,
                  mode: int | None = None) -> Path:
     """Write ``path`` atomically by calling ``write(handle)`` on a temporary file."""
     with atomic_path(path, mode) as tmp, \

@@ -32,6 +32,7 @@ import contextvars
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass, fields, replace
+from typing import Any
 
 from hcmpc.exceptions import ConfigError
 
@@ -87,7 +88,7 @@ def current() -> Limits:
     if override is not None:
         return override
     base = Limits()
-    changes = {}
+    changes: dict[str, Any] = {}
     for f in fields(Limits):
         value = _env_number(ENV[f.name], integer=f.name != "max_memory_mb")
         if value is not None:
