@@ -114,3 +114,14 @@ def test_shipped_workflow_example() -> None:
     assert isinstance(cfg.problem.X1, InvariantPolytope) and cfg.problem.X1.result.maximal
     assert cfg.problem.X1.contains(cfg.simulation.x0)
     assert check_control_invariance(cfg.problem).invariant is True
+
+
+@pytest.mark.parametrize("a", [1e308, 1e200, -1e15])
+def test_invariance_check_of_huge_numbers_is_not_decided(a: float) -> None:
+    """A = [[1e308]] used to end in a linprog ValueError traceback."""
+    data = {"model": {"kind": "linear", "A": [[a]], "B": [[1.0]]},
+            "cost": {"Q": [1.0], "R": [1.0]}, "inputs": {"lower": [-1.0], "upper": [1.0]},
+            "sets": {"X1": {"lower": [-5.0], "upper": [5.0]}}, "horizon": {"N": 3, "Ntilde": 2}}
+    check = check_control_invariance(parse_config(data).problem)
+    assert check.invariant is None and check.reason.startswith("not decided")
+    assert "rescale" in check.reason
