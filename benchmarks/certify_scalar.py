@@ -28,7 +28,7 @@ def run(repeat: int) -> dict:
         for N, Nt in PAIRS:  # interleaved so machine drift spreads over all pairs
             start = time.perf_counter()
             mpc = HCMPC(scalar.problem(N, Nt))
-            certify(mpc, sigmas=SIGMAS, epsilon=5.0, simulate_x0=False)
+            certify(mpc, sigma=SIGMAS, epsilon=5.0, simulate=False)
             results.setdefault(f"({N},{Nt})", []).append(time.perf_counter() - start)
     return {
         "results": {k: {"median_s": statistics.median(v), "max_s": max(v), "runs": len(v)}

@@ -44,7 +44,7 @@ def run(instances: int = 1000, seed: int = 0) -> dict:
         problem = random_problem(rng)
         mpc = HCMPC(problem)
         try:
-            report = certify(mpc, with_lcss=False, simulate_x0=False)
+            report = certify(mpc, baseline=False, simulate=False)
         except HCMPCError:
             errors += 1
             continue

@@ -3,7 +3,7 @@ import math
 import pytest
 
 from hcmpc.certificates import formulas as F
-from hcmpc.certificates.result import alpha_certificate, omega_certificate
+from hcmpc.certificates.report import alpha_certificate, omega_certificate
 
 
 def test_theorem1_matches_printed_form():
@@ -44,14 +44,14 @@ def test_lcss_alpha():
 @pytest.mark.parametrize("value, ok", [(0.5, True), (1.0, True), (0.0, False), (-0.2, False),
                                        (1.3, False)])
 def test_alpha_admissibility_never_clips(value, ok):
-    c = alpha_certificate("alpha", value)
+    c = alpha_certificate("alpha", value, method="exact")
     assert c.admissible is ok and c.value == value
     assert bool(c.reason) is (not ok)
 
 
 @pytest.mark.parametrize("value, ok", [(0.0, True), (0.99, True), (1.0, False), (-0.1, False)])
 def test_omega_admissibility(value, ok):
-    c = omega_certificate("omega", value)
+    c = omega_certificate("omega", value, method="exact")
     assert c.admissible is ok and c.value == value
 
 
@@ -64,21 +64,26 @@ def test_non_invariant_tail_set_makes_theorem1_not_applicable():
         LinearDynamics([[1.66574198]], [[0.83880414]]), QuadraticCost([[2.85963441]], [[16.2132444]]),
         Box([-1.5742745534], [1.5742745534]),
         Box([-1.498218823], [1.498218823]), Box([-4.149066327], [3.007793247]), 5, 4)
-    report = certify(HCMPC(problem), sigmas=(0.5, 0.9, 0.5, 0.9), simulate_x0=False)
+    report = certify(HCMPC(problem), sigma=(0.5, 0.9, 0.5, 0.9), simulate=False)
     assert report["alpha_theorem1"].value is None and not report["alpha_theorem1"].admissible
-    assert "could not be evaluated" in report["alpha_theorem1"].reason
+    assert "auxiliary solves failed" in report["alpha_theorem1"].reason
     assert report["alpha_implicit"].admissible  # the value-function certificates still apply
 
 
 def test_a_priori_needs_invariant_X1():
-    from hcmpc import HCMPC, Box, ConfigError, HCMPCProblem, LinearDynamics, QuadraticCost
+    from hcmpc import HCMPC, Box, HCMPCProblem, LinearDynamics, QuadraticCost
     from hcmpc.certificates import certify
 
     # |u| <= 1 cannot hold x = 5 under x+ = 1.5 x + u: X1 = [-5, 5] is not control invariant
     problem = HCMPCProblem(LinearDynamics([[1.5]], [[1.0]]), QuadraticCost([[1.0]], [[1.0]]),
                            Box([-1.0], [1.0]), Box([-5.0], [5.0]), Box([-15.0], [15.0]), 5, 3)
-    with pytest.raises(ConfigError, match="control invariant"):
-        certify(HCMPC(problem))
+    report = certify(HCMPC(problem), simulate=False)
+    assert report.assumptions["invariance"]["invariant"] is False
+    assert report.assumptions["invariance"]["witness"] in ([5.0], [-5.0])
+    for cert in report.certificates.values():
+        assert not cert.admissible
+        assert "not control invariant" in cert.reason or cert.status == "not applicable"
+    assert "not control invariant" in report["alpha_implicit"].reason
 
 
 def test_a_posteriori_reuse_recomputes_only_the_constants():
@@ -87,8 +92,8 @@ def test_a_posteriori_reuse_recomputes_only_the_constants():
     from hcmpc.examples import double_integrator as di
 
     mpc = HCMPC(di.speed_limit_variant(10, 8))
-    first = certify(mpc, mode="a-posteriori", x0=di.X0, steps=60, with_lcss=False)
-    again = certify(mpc, mode="a-posteriori", x0=di.X0, with_lcss=False, reuse=first,
+    first = certify(mpc, mode="a-posteriori", x0=di.X0, steps=60, baseline=False)
+    again = certify(mpc, mode="a-posteriori", x0=di.X0, baseline=False, reuse=first,
                     discard="estimate")
     assert again.closed_loop is first.closed_loop and again.n_states == first.n_states
     assert again["alpha_rdp"].value == first["alpha_rdp"].value

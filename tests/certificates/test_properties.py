@@ -40,12 +40,12 @@ def test_random_scalar(a, b, q, r, x1, ratio, N, data):
                            Box([-u_max], [u_max]), Box([-x1], [x1]),
                            Box([-ratio * x1], [ratio * x1]), N, Nt)
     mpc = HCMPC(problem)
-    report = certify(mpc, with_lcss=False, simulate_x0=False)
+    report = certify(mpc, baseline=False, simulate=False)
     assert report.method == "exact"
     check_closed_loops(mpc, report, [np.array([x1]), np.array([-0.7 * x1]), np.array([0.3 * x1])])
 
 
-@settings(max_examples=8)  # each example certifies by sampling with local refinement
+@settings(max_examples=8)  # each example partitions X1 (global method)
 @given(
     entries=st.lists(st.floats(-0.3, 0.3), min_size=4, max_size=4), q=st.floats(0.5, 5.0),
     r=st.floats(0.1, 5.0), N=st.integers(3, 6), data=st.data(),
@@ -60,7 +60,7 @@ def test_random_two_state(entries, q, r, N, data):
                            Box([-u_max] * 2, [u_max] * 2), Box([-x1] * 2, [x1] * 2),
                            Box([-3 * x1] * 2, [3 * x1] * 2), N, Nt)
     mpc = HCMPC(problem)
-    report = certify(mpc, with_lcss=False, simulate_x0=False, samples=64)
-    assert report.method == "sampled" and report.n_states >= 64
+    report = certify(mpc, baseline=False, simulate=False)
+    assert report.method == "global" and report.n_states >= 1
     starts = [np.array([x1, -x1]), np.array([0.5, 1.5]), np.array([-x1, -0.3])]
     check_closed_loops(mpc, report, starts)

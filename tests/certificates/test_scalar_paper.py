@@ -14,8 +14,8 @@ from hcmpc.certificates.holdability import holdability_delta, quadratic_delta
 from hcmpc.examples import scalar
 
 
-def report(N, Nt, sigmas=None, **kw):
-    return certify(HCMPC(scalar.problem(N, Nt)), sigmas=sigmas, **kw)
+def report(N, Nt, sigma=None, **kw):
+    return certify(HCMPC(scalar.problem(N, Nt)), sigma=sigma, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -25,12 +25,12 @@ def r53():
 
 @pytest.fixture(scope="module")
 def r114():
-    return report(11, 4, sigmas=(0.407448, 0.99, 0.64, 0.99), epsilon=5.0, delta_method="holdability")
+    return report(11, 4, sigma=(0.407448, 0.99, 0.64, 0.99), epsilon=5.0, delta="holdability")
 
 
 @pytest.fixture(scope="module")
 def r63():
-    return report(6, 3, sigmas=(0.42, 0.99, 0.65, 0.99))
+    return report(6, 3, sigma=(0.42, 0.99, 0.65, 0.99))
 
 
 def test_53_implicit(r53):
@@ -72,15 +72,15 @@ def test_holdability_constants():
 def test_holdability_scan_first_positive_N_is_9(sigma1):
     alphas = {}
     for N in range(6, 12):
-        r = report(N, 4, sigmas=(sigma1, 0.99, 0.60, 0.99), delta_method="holdability",
-                   epsilon=5.0, with_lcss=False)
+        r = report(N, 4, sigma=(sigma1, 0.99, 0.60, 0.99), delta="holdability",
+                   epsilon=5.0, baseline=False)
         alphas[N] = r["alpha_theorem1"].value
     first = min(N for N, a in alphas.items() if a > 0)
     assert first == 9, alphas
 
 
 def test_94_with_holdability_delta():
-    r = report(9, 4, sigmas=(0.4078, 0.99, 0.60, 0.99), delta_method="holdability", epsilon=5.0)
+    r = report(9, 4, sigma=(0.4078, 0.99, 0.60, 0.99), delta="holdability", epsilon=5.0)
     c = r.constants
     assert (round(c["C1"], 2), round(c["C2"], 2), round(c["C3"], 2), round(c["C4"], 2)) == (
         1.01, 1.91, 0.15, 0.47)
@@ -88,8 +88,8 @@ def test_94_with_holdability_delta():
     assert round(r["alpha_theorem1"].value, 2) == 0.51
     assert round(r["omega_theorem2"].value, 6) == 0.002148
     # the printed sigma1 = 0.41 is rounded: used exactly it gives 0.502
-    exact = report(9, 4, sigmas=(0.41, 0.99, 0.60, 0.99), delta_method="holdability",
-                   epsilon=5.0, with_lcss=False)
+    exact = report(9, 4, sigma=(0.41, 0.99, 0.60, 0.99), delta="holdability",
+                   epsilon=5.0, baseline=False)
     assert round(exact["alpha_theorem1"].value, 3) == 0.502
 
 
@@ -120,7 +120,7 @@ CERTIFIED = [
 @pytest.mark.parametrize("x0", scalar.X0_SET)
 def test_closed_loop_inside_two_sided_bound(N, Nt, sigmas, x0):
     mpc = HCMPC(scalar.problem(N, Nt))
-    r = certify(mpc, sigmas=sigmas, with_lcss=False, simulate_x0=False)
+    r = certify(mpc, sigma=sigma, baseline=False, simulate=False)
     J = simulate(mpc, [x0], 300).closed_loop_cost
     V = mpc.solve([x0]).value
     pairs = [("alpha_rdp", "omega_rdp"), ("alpha_implicit", "omega_implicit"),
@@ -137,11 +137,11 @@ def test_closed_loop_inside_two_sided_bound(N, Nt, sigmas, x0):
 
 
 def test_non_admissible_alpha_is_reported_not_clipped():
-    r = report(5, 3, with_lcss=True)
+    r = report(5, 3, baseline=True)
     lcss = r["alpha_lcss"]
     assert lcss.value is not None and lcss.value < 0 and not lcss.admissible
     assert "no closed-loop bound" in lcss.reason
-    r6 = report(6, 3, sigmas=(0.42, 0.99, 0.65, 0.99), delta_method="holdability", epsilon=5.0)
+    r6 = report(6, 3, sigma=(0.42, 0.99, 0.65, 0.99), delta="holdability", epsilon=5.0)
     assert r6["alpha_theorem1"].value < 0 and not r6["alpha_theorem1"].admissible
 
 

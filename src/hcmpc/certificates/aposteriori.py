@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hcmpc.certificates.decomposition import PointwiseDecomposition
+from hcmpc.certificates.decomposition import Decomposition
 from hcmpc.certificates.formulas import geometric
 
 
@@ -73,7 +73,7 @@ def sigma2_pointwise(V_Nt: float, V_1_end: float, lam_bridge: float, Nt: int,
     return max(hi, explicit), ""
 
 
-def pointwise_constants(d: PointwiseDecomposition, threshold: float, discard: str) -> tuple[
+def pointwise_constants(d: Decomposition, threshold: float, discard: str) -> tuple[
     PointwiseConstants, bool
 ]:
     """Constants at one state; the flag says whether every estimate there was discarded.
@@ -100,9 +100,9 @@ def pointwise_constants(d: PointwiseDecomposition, threshold: float, discard: st
                 C1 = c1_pointwise(lam, sigma1, N, Nt)
             else:
                 sigma1 = None
-    if d.c2_values is not None and lam[m] >= threshold and np.all(np.isfinite(d.c2_values)):
-        sigma2, reason = sigma2_pointwise(float(d.c2_values[0]), float(d.c2_values[-1]),
-                                          float(lam[m]), Nt)
+    tails = d.tail_values()
+    if tails is not None and lam[m] >= threshold and np.all(np.isfinite(tails)):
+        sigma2, reason = sigma2_pointwise(float(tails[0]), float(tails[-1]), float(lam[m]), Nt)
     if d.tail_s is not None and d.uc_s is not None and d.uc_s.value >= threshold:
         delta = (d.tail_s.value - d.uc_s.value) / d.uc_s.value
     discarded = all(v is None for v in (sigma1, C1, sigma2, delta)) and not reason
@@ -124,7 +124,7 @@ class TrajectoryConstants:
     reasons: list[str] = field(default_factory=list)
 
 
-def trajectory_constants(decompositions: list[PointwiseDecomposition], threshold: float = 1e-5,
+def trajectory_constants(decompositions: list[Decomposition], threshold: float = 1e-5,
                          discard: str = "term") -> TrajectoryConstants:
     """``sigma1, C1, sigma2, delta`` (and ``C2 = 1``) as the worst case over the states."""
     if discard not in ("estimate", "term"):

@@ -1,270 +1,216 @@
-"""Assemble certificates, constants and bounds from the ratio extremes.
+"""Certificates, constants and bounds of one ``(N, Ntilde)`` from its evidence.
 
-:func:`assemble` turns the extremes of the pointwise ratios (and, a
-posteriori, the trajectory's decompositions) into every certificate of the
-paper; :func:`bounds_at` evaluates the resulting bounds at one state.
+:func:`assemble` calls one function of :mod:`~hcmpc.certificates.theorems` per
+paper result; :func:`bounds_at` evaluates the certified (and the estimated)
+bounds at ``x0``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
-from hcmpc.certificates import formulas
+import numpy as np
+
+from hcmpc.certificates import formulas, theorems
 from hcmpc.certificates.aposteriori import trajectory_constants
-from hcmpc.certificates.extremes import Extremes
+from hcmpc.certificates.evidence import Evidence
 from hcmpc.certificates.holdability import (
+    HoldabilityResult,
     holdability_delta,
     holdability_delta_along,
     quadratic_delta,
 )
-from hcmpc.certificates.result import (
-    Certificate,
-    alpha_certificate,
-    not_applicable,
-    omega_certificate,
-)
-from hcmpc.closed_loop import simulate
+from hcmpc.certificates.options import CertifyOptions
+from hcmpc.certificates.report import Certificate, NotApplicable, not_applicable
+from hcmpc.certificates.theorems import Constant
+from hcmpc.closed_loop import ClosedLoopResult, simulate
+from hcmpc.controller import HCMPC
+
+CONSTANT_NAMES = ("delta", "kappa", "C1", "C2", "C3", "C4", "sigma1", "sigma2", "sigma3",
+                  "sigma4", "c")
 
 
-def _kw(ext_entry, method: str, eq: str, state_attr: str = "sup_state") -> dict[str, Any]:
-    return {
-        "worst_state": getattr(ext_entry, state_attr),
-        "method": method,
-        "n_states": ext_entry.n_states,
-        "n_discarded": ext_entry.n_discarded,
-        "equation": eq,
-    }
+def _try(fn: Callable[[], Any]) -> tuple[Any, str]:
+    try:
+        return fn(), ""
+    except NotApplicable as why:
+        return None, str(why)
 
 
-def assemble(mpc, ext: Extremes, method, sig, delta_method, holdability_c, epsilon, notes, decs,
-              threshold, discard, bridge, with_lcss):
-    """Certificates and constants of one ``(N, Ntilde)`` from the ratio extremes ``ext``.
+def _holdability(mpc: HCMPC, opts: CertifyOptions, decs: list | None,
+                 bridge: Callable | None) -> tuple[HoldabilityResult | None, str]:
+    """Proposition 4's delta (eq:deltaeq), or the reason it is not computed."""
+    if opts.epsilon is None:
+        if opts.delta == "holdability" or opts.holdability_c is not None:
+            return None, "Proposition 4 needs epsilon (the radius of eq:eps)"
+        return None, ""
+    try:
+        if decs is not None:
+            return holdability_delta_along(mpc, [d.x_s for d in decs], opts.epsilon,
+                                           opts.holdability_c, bridge, opts.threshold), ""
+        return holdability_delta(mpc, opts.epsilon, c=opts.holdability_c, bridge=bridge,
+                                 n_samples=opts.samples, seed=opts.seed), ""
+    except (NotApplicable, TypeError) as why:
+        return None, f"Proposition 4 not applicable: {why}"
+
+
+def assemble(mpc: HCMPC, ev: Evidence, opts: CertifyOptions, decs: list | None,
+             bridge: Callable | None = None) -> tuple[dict[str, Certificate],
+                                                      dict[str, float | None], list[str]]:
+    """Every certificate and constant of ``(N, Ntilde)`` from the evidence.
 
     ``decs`` (a posteriori only) are the trajectory's decompositions, from
     which the Section VI-B estimators read ``sigma1, C1, sigma2, delta``.
     """
-    N, Nt = mpc.N, mpc.Ntilde
+    N, Nt, method = mpc.N, mpc.Ntilde, ev.method
     certs: dict[str, Certificate] = {}
-    # every standard constant is reported, None where it was not computed
-    constants: dict[str, float | None] = dict.fromkeys(
-        ("delta", "kappa", "C1", "C2", "C3", "C4", "sigma1", "sigma2", "sigma3", "sigma4", "c"))
-    lemma_ok = N >= 3 and 2 <= Nt <= N - 1
-    lemma_reason = (f"needs N >= 3 and 2 <= Ntilde <= N-1 (Lemmas 4 and 7); got (N, Ntilde) = "
-                    f"({N}, {Nt}): for Ntilde = N the bound is an equality, use alpha_rdp")
-
-    def ratio_or_reason(name: str) -> str:
-        e = ext[name]
-        if e.empty:
-            return f"no usable state ({e.n_failed} failed solves, {e.n_discarded} discarded)"
-        return ""
-
-    # relaxed dynamic programming, checked directly (eq:dyn_prog, eq:dyn_prog_2)
-    why = ratio_or_reason("rdp")
-    if why:
-        certs["alpha_rdp"] = not_applicable("alpha_rdp", why, "eq:dyn_prog", method)
-        certs["omega_rdp"] = not_applicable("omega_rdp", why, "eq:dyn_prog_2", method)
-    else:
-        e = ext["rdp"]
-        certs["alpha_rdp"] = alpha_certificate("alpha_rdp", e.inf, **_kw(e, method, "eq:dyn_prog", "inf_state"))
-        certs["omega_rdp"] = omega_certificate("omega_rdp", 1.0 - e.sup, **_kw(e, method, "eq:dyn_prog_2"))
-    # implicit (Lemma 3 opt_alpha, Lemma 5 opt_omega)
-    for name, key, eq, fn in (("alpha_implicit", "implicit_alpha", "opt_alpha", None),
-                              ("omega_implicit", "implicit_omega", "opt_omega", None)):
-        why = "" if lemma_ok else lemma_reason
-        why = why or ratio_or_reason(key)
-        if why:
-            certs[name] = not_applicable(name, why, eq, method)
-            continue
-        e = ext[key]
-        if name == "alpha_implicit":
-            certs[name] = alpha_certificate(name, 1.0 - e.sup, **_kw(e, method, eq))
-        else:
-            certs[name] = omega_certificate(name, e.inf, **_kw(e, method, eq, "inf_state"))
-    # constants
-    delta_direct = None if ext["delta"].empty else max(0.0, ext["delta"].sup)
-    constants["delta"] = delta_direct
-    constants["kappa"] = None if ext["kappa"].empty else ext["kappa"].inf
-    # Theorem 1 / Theorem 2 constants
-    C: dict[str, float] = {}
-    constants_reason = ""
+    notes: list[str] = []
+    constants: dict[str, float | None] = dict.fromkeys(CONSTANT_NAMES)
+    certs.update(theorems.rdp(ev))
+    certs.update(theorems.implicit(ev, N, Nt))
+    delta_direct, delta_why = _try(lambda: theorems.delta(ev))
+    kappa, kappa_why = _try(lambda: theorems.kappa(ev))
+    sigma = opts.sigma
+    C: dict[str, Constant] = {}
+    sigma12 = sigma34 = None
+    c_why = ""
     if decs is not None:
-        traj = trajectory_constants(decs, threshold, discard)
-        constants.update(sigma1=traj.sigma1, sigma2=traj.sigma2, C1=traj.C1, C2=traj.C2)
-        if traj.delta is not None:
-            constants["delta"] = delta_direct = traj.delta
+        traj = trajectory_constants(decs, opts.threshold, opts.discard)
         constants["n_discarded_states"] = float(traj.n_discarded)
+        if traj.delta is not None:
+            delta_direct = Constant(traj.delta, traj.delta, True)
         if traj.reasons:
             notes.append(f"sigma2 not found at {len(traj.reasons)} states: {traj.reasons[0]}")
-        if traj.C1 is not None and traj.sigma1 is not None and traj.sigma2 is not None and not traj.reasons:
-            C = {"C1": traj.C1, "C2": 1.0}
-            sigma12 = (traj.sigma1, traj.sigma2)
+        if None not in (traj.C1, traj.sigma1, traj.sigma2) and not traj.reasons:
+            C = {"C1": Constant(traj.C1, traj.C1, True), "C2": Constant(1.0, 1.0, True)}  # type: ignore[arg-type]
+            sigma12 = (float(traj.sigma1), float(traj.sigma2))  # type: ignore[arg-type]
+            if sigma is not None and (sigma[0], sigma[1]) != sigma12:
+                notes.append(f"a posteriori, sigma1 and sigma2 are estimated along the trajectory "
+                             f"({sigma12[0]:.6g}, {sigma12[1]:.6g}); the given values "
+                             f"({sigma[0]:g}, {sigma[1]:g}) are used only where no estimate "
+                             "exists (sigma3, sigma4 are used as given)")
         else:
-            sigma12 = None
-        if sig is not None:
-            constants.update(sigma3=sig[2], sigma4=sig[3])
-            C3C4 = formulas.sigma_constants(_extreme_values(ext, N, Nt), N, Nt, (0.5, 0.5, sig[2], sig[3]))
-            C.update(C3=C3C4["C3"], C4=C3C4["C4"])
-            constants.update(C3=C["C3"], C4=C["C4"])
-        sigma34 = None if sig is None else (sig[2], sig[3])
-    else:
-        if sig is not None:
-            constants.update(sigma1=sig[0], sigma2=sig[1], sigma3=sig[2], sigma4=sig[3])
-            families = [k for k in ext.ratios if k[:2] in ("c1", "c2", "c3", "c4")]
-            missing = [k for k in families if ext[k].empty or ext[k].n_failed]
-            if missing:
-                constants_reason = (
-                    f"ratios {', '.join(missing[:4])} could not be evaluated at every state (an "
-                    "auxiliary problem is infeasible there, e.g. X2 not control invariant), so "
-                    "Assumptions 3-4 cannot be verified")
-                notes.append(constants_reason)
+            c_why = "sigma1/sigma2 could not be estimated along the trajectory"
+        if sigma is not None:
+            lower, why = _try(lambda: theorems.decay_constants(ev, N, Nt, (0.5, 0.5, *sigma[2:])))
+            if lower is not None:
+                C.update(C3=lower["C3"], C4=lower["C4"])
+                sigma34 = (sigma[2], sigma[3])
             else:
-                C = formulas.sigma_constants(_extreme_values(ext, N, Nt), N, Nt, sig)
-                constants.update(C)
-        sigma12 = None if sig is None else (sig[0], sig[1])
-        sigma34 = None if sig is None else (sig[2], sig[3])
-    # delta by Proposition 4
-    hold = None
-    if delta_method == "holdability" or holdability_c is not None or epsilon is not None:
-        if epsilon is None:
-            notes.append("Proposition 4 needs epsilon (--epsilon); holdability delta skipped")
-        else:
-            try:
-                if decs is not None:
-                    found = holdability_delta_along(mpc, [d.x_s for d in decs], epsilon,
-                                                    holdability_c, bridge, threshold)
-                    if isinstance(found, str):
-                        notes.append(f"Proposition 4 not applicable: {found}")
-                    else:
-                        hold = found
-                else:
-                    hold = holdability_delta(mpc, epsilon, c=holdability_c, bridge=bridge)
-            except (TypeError, ValueError) as err:
-                notes.append(f"Proposition 4 skipped: {err}")
-            if hold is not None:
-                constants.update(c=hold.c, delta_holdability=hold.delta, epsilon=epsilon)
-                try:
-                    constants["delta_quadratic"] = quadratic_delta(mpc, hold.c, epsilon)
-                except TypeError as err:
-                    notes.append(f"quadratic specialisation of Proposition 4 skipped: {err}")
-    # Theorem 1 (eq:thm_alpha), eq:alp_red, Theorem 2 (eq:thm2)
-    t1_reason = "" if lemma_ok else lemma_reason
-    if not t1_reason and constants_reason:
-        t1_reason = constants_reason
-    if not t1_reason and (sigma12 is None or "C1" not in C):
-        t1_reason = ("needs decay rates: pass sigma (s1,s2,s3,s4)" if decs is None else
-                     "sigma1/sigma2 could not be estimated along the trajectory")
-    delta_used = delta_direct if delta_method == "direct" else (None if hold is None else hold.delta)
-    if t1_reason or delta_used is None:
-        reason = t1_reason or "delta unavailable"
-        certs["alpha_theorem1"] = not_applicable("alpha_theorem1", reason, "eq:thm_alpha", method)
-        certs["alpha_reduced"] = not_applicable("alpha_reduced", reason, "eq:alp_red", method)
+                c_why = c_why or why
+    elif sigma is not None:
+        found, c_why = _try(lambda: theorems.decay_constants(ev, N, Nt, sigma))
+        if found is not None:
+            C, sigma12, sigma34 = found, (sigma[0], sigma[1]), (sigma[2], sigma[3])
     else:
-        s1, s2 = sigma12  # type: ignore[misc]
-        used = {"C1": C["C1"], "C2": C["C2"], "sigma1": s1, "sigma2": s2, "delta": delta_used}
-        value = formulas.theorem1_alpha(C["C1"], C["C2"], s1, s2, delta_used, N, Nt)
-        certs["alpha_theorem1"] = alpha_certificate(
-            "alpha_theorem1", value, constants=used, method=method, n_states=ext.n_states,
-            equation="eq:thm_alpha", worst_state=None)
-        if delta_direct is not None and delta_direct <= 1e-12:
-            red = formulas.reduced_alpha(C["C1"], C["C2"], s1, s2, N, Nt)
-            certs["alpha_reduced"] = alpha_certificate(
-                "alpha_reduced", red, constants={k: v for k, v in used.items() if k != "delta"},
-                method=method, n_states=ext.n_states, equation="eq:alp_red")
-        else:
-            certs["alpha_reduced"] = not_applicable(
-                "alpha_reduced", f"V_Ntilde^Ntilde(x_s) > V_Ntilde(x_s) at some state (delta = "
-                f"{delta_direct}); eq:alp_red needs x_d^*(1|x_s) in X1", "eq:alp_red", method)
-        if hold is not None and delta_method == "direct":
-            hv = formulas.theorem1_alpha(C["C1"], C["C2"], s1, s2, hold.delta, N, Nt)
-            certs["alpha_theorem1_holdability"] = alpha_certificate(
-                "alpha_theorem1_holdability", hv, constants={**used, "delta": hold.delta},
-                method=method, n_states=ext.n_states, equation="eq:thm_alpha+eq:deltaeq")
-        s_max = max(s1, s2)
-        if 0 < s_max < 1 and C["C1"] * C["C2"] > 0:
-            constants["stabilizing_horizon"] = float(
-                formulas.stabilizing_horizon(C["C1"], C["C2"], s1, s2, delta_used))
-    kappa = constants["kappa"]
-    if not lemma_ok or sigma34 is None or "C3" not in C or kappa is None:
-        reason = (lemma_reason if not lemma_ok else constants_reason
-                  or "needs sigma3, sigma4 (pass sigma) and kappa")
-        certs["omega_theorem2"] = not_applicable("omega_theorem2", reason, "eq:thm2", method)
+        c_why = "needs decay rates sigma = (s1, s2, s3, s4), each in (0, 1)"
+    if sigma12 is not None:
+        constants.update(sigma1=sigma12[0], sigma2=sigma12[1])
+    if sigma34 is not None:
+        constants.update(sigma3=sigma34[0], sigma4=sigma34[1])
+    constants.update({k: v.value for k, v in C.items()})
+    constants["delta"] = None if delta_direct is None else delta_direct.value
+    constants["kappa"] = None if kappa is None else kappa.value
+
+    hold, hold_why = _holdability(mpc, opts, decs, bridge)
+    if hold_why:
+        notes.append(hold_why)
+    if hold is not None:
+        constants.update(c=hold.c, delta_holdability=hold.delta, epsilon=opts.epsilon)
+        try:
+            constants["delta_quadratic"] = quadratic_delta(mpc, hold.c, opts.epsilon)  # type: ignore[arg-type]
+        except TypeError as err:
+            notes.append(f"quadratic specialisation of Proposition 4 skipped: {err}")
+
+    def t1(delta_c: Constant | None, delta_reason: str, name: str, equation: str,
+           how: str) -> Certificate:
+        if "C1" not in C or sigma12 is None:
+            return not_applicable(name, c_why, equation, method)
+        if delta_c is None:
+            return not_applicable(name, delta_reason or "delta unavailable", equation, method)
+        try:
+            return theorems.theorem1(N, Nt, C, sigma12, delta_c, how, name, equation,
+                                     ev.statement if how == "estimate" else "")
+        except NotApplicable as why:
+            return not_applicable(name, str(why), equation, method)
+
+    hold_c = None if hold is None else Constant(hold.delta, hold.delta, hold.method != "estimate")
+    hold_method = method if hold is None or hold.method != "estimate" else "estimate"
+    if opts.delta == "direct":
+        certs["alpha_theorem1"] = t1(delta_direct, delta_why, "alpha_theorem1", "eq:thm_alpha",
+                                     method)
+        if hold is not None:
+            certs["alpha_theorem1_holdability"] = t1(hold_c, hold_why,
+                                                     "alpha_theorem1_holdability",
+                                                     "eq:thm_alpha+eq:deltaeq", hold_method)
     else:
-        value = formulas.theorem2_omega(C["C3"], C["C4"], kappa, sigma34[0], sigma34[1], N, Nt)
-        certs["omega_theorem2"] = omega_certificate(
-            "omega_theorem2", value, equation="eq:thm2", method=method, n_states=ext.n_states,
-            constants={"C3": C["C3"], "C4": C["C4"], "kappa": kappa, "sigma3": sigma34[0],
-                       "sigma4": sigma34[1]})
-    # baseline of the earlier constraint-horizon paper (eq:alpha_LCSS)
-    if with_lcss:
-        certs["alpha_lcss"] = _lcss(ext, N, Nt, method)
-        constants["beta_lcss"] = certs["alpha_lcss"].constants.get("beta")
-    # consistency: alpha <= 1 - omega for the same pair
-    _consistency(certs, notes)
-    return certs, constants
+        certs["alpha_theorem1"] = t1(hold_c, hold_why or "Proposition 4 not computed",
+                                     "alpha_theorem1", "eq:thm_alpha", hold_method)
+    if "C1" in C and sigma12 is not None and delta_direct is not None:
+        certs["alpha_reduced"] = theorems._guard(
+            "alpha_reduced", "eq:alp_red", method,
+            lambda: theorems.reduced(N, Nt, C, sigma12, delta_direct, method, ev.statement))
+    else:
+        certs["alpha_reduced"] = not_applicable("alpha_reduced", c_why or delta_why, "eq:alp_red",
+                                                method)
+    used_delta = delta_direct if opts.delta == "direct" else hold_c
+    if "C1" in C and sigma12 is not None and used_delta is not None:
+        s_max = max(sigma12)
+        if 0 < s_max < 1 and C["C1"].value * C["C2"].value > 0:
+            constants["stabilizing_horizon"] = float(formulas.stabilizing_horizon(
+                C["C1"].value, C["C2"].value, sigma12[0], sigma12[1], used_delta.value))
+    if "C3" in C and sigma34 is not None and kappa is not None:
+        certs["omega_theorem2"] = theorems._guard(
+            "omega_theorem2", "eq:thm2", method,
+            lambda: theorems.theorem2(N, Nt, C, sigma34, kappa, method, ev.statement))
+    else:
+        certs["omega_theorem2"] = not_applicable(
+            "omega_theorem2", c_why or kappa_why or "needs sigma3, sigma4 and kappa", "eq:thm2",
+            method)
+    if opts.baseline:
+        certs["alpha_lcss"] = theorems._guard("alpha_lcss", "eq:alpha_LCSS", method,
+                                              lambda: theorems.lcss(ev, N, Nt))
+        beta = certs["alpha_lcss"].constants.get("beta")
+        constants["beta_lcss"] = beta
+    notes += theorems.consistency(certs)
+    return certs, constants, notes
 
 
-def _extreme_values(ext: Extremes, N: int, Nt: int) -> dict[str, float]:
-    out = {}
-    for name, e in ext.ratios.items():
-        if name.startswith(("c1[", "c2[")):
-            out[name] = e.sup
-        elif name.startswith(("c3[", "c4[")):
-            out[name] = e.inf
-    return out
+def bounds_at(mpc: HCMPC, certs: dict[str, Certificate], x0: np.ndarray | None,
+              run: ClosedLoopResult | None, opts: CertifyOptions) -> dict[str, Any]:
+    """``V(x0)``, the bounds of eq:clbd at ``x0`` and the simulated cost ``J``.
 
-
-def _lcss(ext: Extremes, N: int, Nt: int, method: str) -> Certificate:
-    keys = ["lcss_eq1"] + [f"lcss_eq2[{i}]" for i in range(N - Nt + 1)]
-    if any(ext[k].empty for k in keys):
-        return not_applicable("alpha_lcss", "baseline ratios unavailable", "eq:alpha_LCSS", method)
-    beta = max(ext[k].sup for k in keys) - 1.0
-    nt_lcss = Nt - 1
-    if beta <= 0:
-        return not_applicable("alpha_lcss", f"beta = {beta:.6g} <= 0 (eq:ass1eq1LCSS)",
-                              "eq:alpha_LCSS", method)
-    value = formulas.lcss_alpha(beta, N, nt_lcss)
-    return alpha_certificate("alpha_lcss", value, constants={"beta": beta, "Ntilde_lcss": nt_lcss},
-                             method=method, n_states=ext["lcss_eq1"].n_states,
-                             equation="eq:alpha_LCSS")
-
-
-def _consistency(certs: dict[str, Certificate], notes: list[str]) -> None:
-    """Flag alpha > 1 - omega for one pair, and horizon-explicit alphas above the direct one."""
-    direct = certs.get("alpha_rdp")
-    for name in ("alpha_implicit", "alpha_theorem1", "alpha_reduced"):
-        c = certs.get(name)
-        if (c and direct and c.admissible and c.value is not None and direct.value is not None
-                and c.value > direct.value + 1e-12):
-            notes.append(f"inconsistent: {name} = {c.value:.9g} exceeds the direct RDP ratio "
-                         f"alpha_rdp = {direct.value:.9g}; its constants do not hold at every "
-                         "examined state")
-    for a_name, o_name in (("alpha_rdp", "omega_rdp"), ("alpha_implicit", "omega_implicit"),
-                           ("alpha_theorem1", "omega_theorem2")):
-        a, o = certs.get(a_name), certs.get(o_name)
-        if (a and o and a.admissible and o.admissible and a.value is not None
-                and o.value is not None and a.value > 1.0 - o.value + 1e-9):
-            notes.append(f"inconsistent constants: {a_name} = {a.value:.6g} > 1 - {o_name} = "
-                         f"{1 - o.value:.6g} (at least one of them is not valid)")
-
-
-def bounds_at(mpc, certs, x0, run, steps) -> dict[str, Any]:
-    """``V(x0)`` and the upper/lower bounds every admissible certificate gives there."""
+    ``upper``/``lower`` come from certified certificates only; the lower bound
+    ``V/(1-omega)`` needs a certified ``alpha > 0`` for the same pair (Lemma 2).
+    ``upper_estimate``/``lower_estimate`` are the same bounds from estimates.
+    """
     if x0 is None:
         return {}
     V = mpc.solve(x0).value
     bounds: dict[str, Any] = {"value": V}
-    uppers = {n: V / c.value for n in ("alpha_rdp", "alpha_implicit", "alpha_theorem1",
-                                       "alpha_theorem1_holdability", "alpha_lcss")
-              if (c := certs.get(n)) is not None and c.admissible}
-    lowers = {n: V / (1.0 - c.value) for n in ("omega_rdp", "omega_implicit", "omega_theorem2")
-              if (c := certs.get(n)) is not None and c.admissible}
-    bounds["upper_by"] = uppers
-    bounds["lower_by"] = lowers
-    bounds["upper"] = min(uppers.values()) if uppers else None
-    bounds["lower"] = max([V, *lowers.values()])
-    if run is None and steps:
-        run = simulate(mpc, x0, steps)
+    alphas = ("alpha_rdp", "alpha_implicit", "alpha_theorem1", "alpha_theorem1_holdability",
+              "alpha_lcss")
+    omegas = ("omega_rdp", "omega_implicit", "omega_theorem2")
+
+    def by(names: tuple[str, ...], fn: Callable[[float], float], status: str) -> dict[str, float]:
+        return {n: fn(c.value) for n in names
+                if (c := certs.get(n)) is not None and c.status == status and c.value is not None}
+
+    uppers = by(alphas, lambda a: V / a, "certified")
+    lowers = by(omegas, lambda w: V / (1.0 - w), "certified") if uppers else {}
+    bounds.update(upper_by=uppers, lower_by=lowers,
+                  upper=min(uppers.values()) if uppers else None,
+                  lower=max([V, *lowers.values()]))
+    est_up = by(alphas, lambda a: V / a, "estimate")
+    est_low = by(omegas, lambda w: V / (1.0 - w), "estimate") if (est_up or uppers) else {}
+    if est_up or est_low:
+        bounds.update(upper_estimate=min(est_up.values()) if est_up else None,
+                      lower_estimate=max([V, *est_low.values()]))
+    if run is None and opts.simulate:
+        run = simulate(mpc, x0, opts.n_steps)
     if run is not None:
-        bounds["closed_loop_cost"] = run.closed_loop_cost
+        bounds["closed_loop_cost"] = run.closed_loop_cost if run.success else None
         bounds["closed_loop_truncated"] = run.truncated
+        bounds["closed_loop_status"] = run.status
     return bounds

@@ -1,77 +1,35 @@
-"""Pointwise decomposition: everything the bounds read at one state ``x_k``.
+"""Pointwise decomposition: the nodes of :mod:`hcmpc.certificates.ratios` solved at one state.
 
-For ``x_k`` the HC optimiser gives the stage costs ``lambda_n``
-(eq:brkdwn), the successor ``x_{k+1} = x_h^*(1|x_k)``, the switching state
+For ``x_k`` the HC optimiser gives the stage costs ``lambda_n`` (eq:brkdwn),
+the successor ``x_{k+1} = x_h^*(1|x_k)``, the switching state
 ``x_s = x_h^*(N-Ntilde+1|x_k)`` and, from the HC optimiser at ``x_{k+1}``,
-``x_p = x_h^*(N-Ntilde|x_{k+1})`` and ``lambda_n^+``. At ``x_s`` and ``x_p``
-the auxiliary values ``V_Ntilde^Ntilde``, ``V_{Ntilde-1}`` and ``V_Ntilde``
-are solved with their optimal trajectories.
-
-Each ratio a certificate extremises is a named function of a decomposition
-returning ``(numerator, denominator)``, or ``None`` where a needed auxiliary
-problem failed (the reason is in :attr:`PointwiseDecomposition.failures`).
+``x_p = x_h^*(N-Ntilde|x_{k+1})``. The auxiliary problems at these states are
+solved lazily, only when a ratio reads them, by the controller's cached
+auxiliary solvers. A failed solve makes every ratio that needs it unavailable
+(:class:`NodeFailed`); the reason is kept in :attr:`Decomposition.failures`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import partial
 
 import numpy as np
 
+from hcmpc.certificates.ratios import NodeSpec, Ratio, nodes
 from hcmpc.controller import HCMPC
 from hcmpc.solution import Solution, Status
+from hcmpc.solvers.base import BuiltSolver
 
-Ratio = tuple[float, float]
+
+class NodeFailed(LookupError):
+    """An auxiliary problem a ratio needs could not be solved at this state."""
 
 
-@dataclass(frozen=True)
-class PointwiseDecomposition:
-    """Open-loop quantities at one state; see the module docstring."""
-
-    N: int
-    Ntilde: int
-    x: np.ndarray
-    hc: Solution
-    hc_next: Solution | None = None
-    tail_s: Solution | None = None
-    short_s: Solution | None = None
-    uc_s: Solution | None = None
-    tail_p: Solution | None = None
-    short_p: Solution | None = None
-    uc_p: Solution | None = None
-    c2_values: np.ndarray | None = None
-    lcss_values: np.ndarray | None = None
-    lcss_head: tuple[float, float] | None = None
-    failures: tuple[str, ...] = field(default_factory=tuple)
-
-    @property
-    def lambdas(self) -> np.ndarray:
-        """``lambda_n = l(x_h^*(n|x_k), u_h^*(n|x_k))``, ``n = 0..N-1``."""
-        return self.hc.stage_costs
-
-    @property
-    def lambda0(self) -> float:
-        return float(self.hc.stage_costs[0])
-
-    @property
-    def x_next(self) -> np.ndarray:
-        return self.hc.states[1]
-
-    @property
-    def x_s(self) -> np.ndarray:
-        """Switching state ``x_h^*(N-Ntilde+1|x_k)``."""
-        return self.hc.states[self.N - self.Ntilde + 1]
-
-    @property
-    def x_p(self) -> np.ndarray | None:
-        """``x_h^*(N-Ntilde|x_{k+1})``."""
-        return None if self.hc_next is None else self.hc_next.states[self.N - self.Ntilde]
-
-    @property
-    def value(self) -> float:
-        return self.hc.value
+def solver_for(mpc: HCMPC, key: tuple) -> BuiltSolver:
+    """The controller's cached solver of problem ``key`` (``("hc", N, Nt)`` or ``("uc", M)``)."""
+    if key[0] == "hc":
+        return mpc.hc(key[1], key[2])
+    return mpc.uc(key[1])
 
 
 def _guess(states: np.ndarray, inputs: np.ndarray, horizon: int) -> Solution:
@@ -93,192 +51,163 @@ def _guess(states: np.ndarray, inputs: np.ndarray, horizon: int) -> Solution:
                     "guess", states[0])
 
 
-def _solve(solver, x: np.ndarray, label: str, failures: list[str],
-           guess: Callable[[], Solution] | None = None) -> Solution | None:
-    """Solve ``x``; ``guess`` builds an initial guess for solvers that use one."""
-    if guess is not None and getattr(solver, "uses_initial_guess", False):
-        guess_sol: Solution | None = guess()
-    else:
-        guess, guess_sol = None, None
-    sol = solver.solve(x, warm_start=guess_sol, check=False)
-    if not sol.success and guess is not None:
-        sol = solver.solve(x, check=False)
-    if not sol.success:
-        failures.append(f"{label}: {sol.problem} {sol.status.value} at {np.round(x, 6).tolist()}")
-        return None
-    return sol
-
-
-def decompose(mpc: HCMPC, x: np.ndarray, hc: Solution | None = None, with_c2: bool = True,
-              with_lcss: bool = False, hc_next: Solution | None = None) -> PointwiseDecomposition:
-    """Decompose at ``x`` (solving eq:VN_Ntilde there unless ``hc`` is given).
+@dataclass
+class Decomposition:
+    """Lazily solved nodes at one state ``x``; implements the ratios' evaluation protocol.
 
     Parameters
     ----------
     mpc : HCMPC
-    x : array_like
-    hc, hc_next : Solution, optional
-        The HC solutions at ``x`` and ``x_{k+1}`` if already known (closed-loop
-        runs keep them).
-    with_c2 : bool
-        Also evaluate ``V_{Ntilde-n}(x_d^*(n|x_s))`` along the optimiser of
-        ``V_{Ntilde-1}(x_s)`` (the C2 ratio of Section VI-A).
-    with_lcss : bool
-        Also evaluate the tail values of the baseline's eq:ass1eq2LCSS.
+        Supplies the (cached) solvers of every auxiliary problem.
+    x : ndarray
+        The state ``x_k``.
+    known : dict, optional
+        Solutions already available (``{"hc": ..., "hc_next": ...}`` from a closed loop).
+    """
+
+    mpc: HCMPC
+    x: np.ndarray
+    known: dict[str, Solution] = field(default_factory=dict)
+    failures: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.x = np.asarray(self.x, dtype=float).reshape(-1)
+        self.N, self.Ntilde = self.mpc.N, self.mpc.Ntilde
+        self._spec: dict[str, NodeSpec] = nodes(self.N, self.Ntilde)
+        self._solved: dict[str, Solution | None] = dict(self.known)
+
+    # -- nodes ------------------------------------------------------------------------------
+    def solution(self, node: str) -> Solution | None:
+        """The node's optimal solution, or None if it (or a node it is solved at) failed."""
+        if node in self._solved:
+            return self._solved[node]
+        key, parent, index = self._spec[node]
+        if parent is None:
+            at, piece = self.x, None
+        else:
+            parent_sol = self.solution(parent)
+            if parent_sol is None:
+                self._solved[node] = None
+                return None
+            at = parent_sol.states[index]
+            piece = (parent_sol.states[index:], parent_sol.inputs[index:])
+        solver = solver_for(self.mpc, key)
+        guess = None
+        if piece is not None and getattr(solver, "uses_initial_guess", False):
+            guess = _guess(piece[0], piece[1], solver.problem.N)
+        sol = solver.solve(at, warm_start=guess, check=False)
+        if not sol.success and guess is not None:
+            sol = solver.solve(at, check=False)
+        if not sol.success:
+            self.failures.append(f"{node}: {sol.problem} {sol.status.value} at "
+                                 f"{np.round(at, 6).tolist()}" + (f" ({sol.message})"
+                                                                   if sol.message else ""))
+            self._solved[node] = None
+            return None
+        self._solved[node] = sol
+        return sol
+
+    def _need(self, node: str) -> Solution:
+        sol = self.solution(node)
+        if sol is None:
+            raise NodeFailed(node)
+        return sol
+
+    # -- evaluation protocol ----------------------------------------------------------------
+    def value(self, node: str) -> float:
+        return float(self._need(node).value)
+
+    def stage_cost(self, node: str, n: int) -> float:
+        return float(self._need(node).stage_costs[n])
+
+    def ratio(self, ratio: Ratio) -> tuple[float, float] | None:
+        """``(numerator, denominator)`` of ``ratio`` here, or None where a needed node failed."""
+        try:
+            num, den = ratio(self)
+        except NodeFailed:
+            return None
+        return float(num), float(den)
+
+    # -- named quantities (a posteriori estimators and studies read them) --------------------
+    @property
+    def hc(self) -> Solution:
+        return self._need("hc")
+
+    @property
+    def hc_next(self) -> Solution | None:
+        return self.solution("hc_next")
+
+    @property
+    def tail_s(self) -> Solution | None:
+        return self.solution("tail_s")
+
+    @property
+    def short_s(self) -> Solution | None:
+        return self.solution("short_s")
+
+    @property
+    def uc_s(self) -> Solution | None:
+        return self.solution("uc_s")
+
+    @property
+    def tail_p(self) -> Solution | None:
+        return self.solution("tail_p")
+
+    @property
+    def short_p(self) -> Solution | None:
+        return self.solution("short_p")
+
+    @property
+    def uc_p(self) -> Solution | None:
+        return self.solution("uc_p")
+
+    @property
+    def lambdas(self) -> np.ndarray:
+        """``lambda_n = l(x_h^*(n|x_k), u_h^*(n|x_k))``, ``n = 0..N-1``."""
+        return self.hc.stage_costs
+
+    @property
+    def lambda0(self) -> float:
+        return float(self.hc.stage_costs[0])
+
+    @property
+    def value_hc(self) -> float:
+        """``V_N^Ntilde(x_k)``."""
+        return float(self.hc.value)
+
+    @property
+    def x_next(self) -> np.ndarray:
+        return self.hc.states[1]
+
+    @property
+    def x_s(self) -> np.ndarray:
+        """Switching state ``x_h^*(N-Ntilde+1|x_k)``."""
+        return self.hc.states[self.N - self.Ntilde + 1]
+
+    @property
+    def x_p(self) -> np.ndarray | None:
+        """``x_h^*(N-Ntilde|x_{k+1})``."""
+        nxt = self.hc_next
+        return None if nxt is None else nxt.states[self.N - self.Ntilde]
+
+    def tail_values(self) -> np.ndarray | None:
+        """``V_{Nt-n}(x_d^*(n|x_s))`` for ``n = 0..Nt-1`` (``n = 0``: ``V_Nt(x_s)``), or None."""
+        names = ["uc_s"] + [f"c2[{n}]" for n in range(1, self.Ntilde)]
+        sols = [self.solution(name) for name in names]
+        if any(s is None for s in sols):
+            return None
+        return np.array([s.value for s in sols if s is not None])
+
+
+def decompose(mpc: HCMPC, x: np.ndarray, hc: Solution | None = None,
+              hc_next: Solution | None = None) -> Decomposition:
+    """A :class:`Decomposition` at ``x`` (the HC problem is solved there unless ``hc`` is given).
+
+    Raises the controller's :class:`~hcmpc.exceptions.InfeasibleError` or
+    :class:`~hcmpc.exceptions.SolverError` when eq:VN_Ntilde itself fails at ``x``.
     """
     x = np.asarray(x, dtype=float).reshape(-1)
-    N, Nt = mpc.N, mpc.Ntilde
-    failures: list[str] = []
-    if hc is None:
-        hc = mpc.solve(x)
-    if hc_next is None:
-        hc_next = _solve(mpc.solver, hc.states[1], "HC at x_{k+1}", failures,
-                         lambda: _guess(hc.states[1:], hc.inputs[1:], N))
-    s = N - Nt + 1
-    x_s = hc.states[s]
-    tail, short, full = mpc.tail(), mpc.uc(Nt - 1), mpc.uc(Nt)
-    piece = (hc.states[s:], hc.inputs[s:])
-    tail_s = _solve(tail, x_s, "V_Ntilde^Ntilde(x_s)", failures, lambda: _guess(*piece, Nt))
-    short_s = _solve(short, x_s, "V_{Ntilde-1}(x_s)", failures, lambda: _guess(*piece, Nt - 1))
-    uc_s = _solve(full, x_s, "V_Ntilde(x_s)", failures, lambda: _guess(*piece, Nt))
-    tail_p = short_p = uc_p = None
+    known = {"hc": hc if hc is not None else mpc.solve(x)}
     if hc_next is not None:
-        p = N - Nt
-        x_p = hc_next.states[p]
-        piece = (hc_next.states[p:], hc_next.inputs[p:])
-        tail_p = _solve(tail, x_p, "V_Ntilde^Ntilde(x_p)", failures, lambda: _guess(*piece, Nt))
-        short_p = _solve(short, x_p, "V_{Ntilde-1}(x_p)", failures, lambda: _guess(*piece, Nt - 1))
-        uc_p = _solve(full, x_p, "V_Ntilde(x_p)", failures, lambda: _guess(*piece, Nt))
-    c2 = None
-    if with_c2 and short_s is not None and uc_s is not None:
-        c2 = np.empty(Nt)
-        c2[0] = uc_s.value
-        for n in range(1, Nt):
-            sol = _solve(mpc.uc(Nt - n), short_s.states[n], f"V_{Nt - n}(x_d^*({n}|x_s))", failures,
-                         partial(_guess, short_s.states[n:], short_s.inputs[n:], Nt - n))
-            c2[n] = np.nan if sol is None else sol.value
-    lcss = head = None
-    if with_lcss:
-        lcss = lcss_tail_values(mpc, hc, failures)
-        tail_x = _solve(tail, x, "V_Ntilde^Ntilde(x_k)", failures)
-        short_x = _solve(short, x, "V_{Ntilde-1}(x_k)", failures)
-        if tail_x is not None and short_x is not None:
-            head = (tail_x.value, short_x.value)
-    return PointwiseDecomposition(N, Nt, x, hc, hc_next, tail_s, short_s, uc_s, tail_p, short_p,
-                                  uc_p, c2, lcss, head, tuple(failures))
-
-
-def lcss_tail_values(mpc: HCMPC, hc: Solution, failures: list[str]) -> np.ndarray:
-    """``V_n^Ntilde(x_h^*(N-n|x_k))`` for ``n = Ntilde..N`` (reading of eq:ass1eq2LCSS).
-
-    hcmpc's reading (see docs/reproduction.md): the tail of the HC optimiser
-    from position ``N - n`` has ``n`` steps left with the same ``Ntilde - 1``
-    states in the tail set, so it is compared with its own first stage cost.
-    """
-    N, Nt = mpc.N, mpc.Ntilde
-    out = np.full(N - Nt + 1, np.nan)
-    for i, n in enumerate(range(Nt, N + 1)):
-        sol = _solve(mpc.hc(n, Nt), hc.states[N - n], f"V_{n}^Ntilde", failures,
-                     partial(_guess, hc.states[N - n:], hc.inputs[N - n:], n))
-        if sol is not None:
-            out[i] = sol.value
-    return out
-
-
-# --- ratios ---------------------------------------------------------------------------------
-
-
-def rdp(d: PointwiseDecomposition) -> Ratio | None:
-    """``[V(x_k) - V(x_{k+1})] / lambda_0`` (eq:dyn_prog, eq:dyn_prog_2)."""
-    if d.hc_next is None:
-        return None
-    return d.hc.value - d.hc_next.value, d.lambda0
-
-
-def implicit_alpha(d: PointwiseDecomposition) -> Ratio | None:
-    """``[V_Nt^Nt(x_s) - V_{Nt-1}(x_s)] / lambda_0`` (opt_alpha)."""
-    if d.tail_s is None or d.short_s is None:
-        return None
-    return d.tail_s.value - d.short_s.value, d.lambda0
-
-
-def implicit_omega(d: PointwiseDecomposition) -> Ratio | None:
-    """``[V_Nt^Nt(x_p) - V_{Nt-1}(x_p)] / lambda_0`` (opt_omega)."""
-    if d.tail_p is None or d.short_p is None:
-        return None
-    return d.tail_p.value - d.short_p.value, d.lambda0
-
-
-def delta(d: PointwiseDecomposition) -> Ratio | None:
-    """``[V_Nt^Nt(x_s) - V_Nt(x_s)] / V_Nt(x_s)`` (eq:VtildeVdiff1)."""
-    if d.tail_s is None or d.uc_s is None:
-        return None
-    return d.tail_s.value - d.uc_s.value, d.uc_s.value
-
-
-def kappa(d: PointwiseDecomposition) -> Ratio | None:
-    """``lambda_0^+ / lambda_0`` (eq:kappa)."""
-    if d.hc_next is None:
-        return None
-    return float(d.hc_next.stage_costs[0]), d.lambda0
-
-
-def c1(n: int) -> Callable[[PointwiseDecomposition], Ratio | None]:
-    """``lambda_n / lambda_0`` (eq:bctr; divided by ``sigma1^n`` later)."""
-
-    def ratio(d: PointwiseDecomposition) -> Ratio | None:
-        return float(d.lambdas[n]), d.lambda0
-
-    return ratio
-
-
-def c2(n: int) -> Callable[[PointwiseDecomposition], Ratio | None]:
-    """``V_{Nt-n}(x_d^*(n|x_s)) / lambda_{N-Nt}`` with ``x_d^*`` the optimiser of ``V_{Nt-1}(x_s)``
-    including its terminal state (eq:bunctr; divided by ``sum_{j=n}^{Nt-1} sigma2^{j+1}`` later)."""
-
-    def ratio(d: PointwiseDecomposition) -> Ratio | None:
-        if d.c2_values is None or not np.isfinite(d.c2_values[n]):
-            return None
-        return float(d.c2_values[n]), float(d.lambdas[d.N - d.Ntilde])
-
-    return ratio
-
-
-def c3(n: int) -> Callable[[PointwiseDecomposition], Ratio | None]:
-    """``lambda_n^+ / lambda_0^+`` (eq:lctr; divided by ``sigma3^n`` later)."""
-
-    def ratio(d: PointwiseDecomposition) -> Ratio | None:
-        if d.hc_next is None:
-            return None
-        return float(d.hc_next.stage_costs[n]), float(d.hc_next.stage_costs[0])
-
-    return ratio
-
-
-def c4(n: int) -> Callable[[PointwiseDecomposition], Ratio | None]:
-    """``l(x_d^*(n|x_p), u_d^*(n|x_p)) / lambda^+_{N-Nt}`` with ``x_d^*`` the optimiser of
-    ``V_Nt(x_p)`` (eq:blctr; divided by ``sigma4^{n+1}`` later)."""
-
-    def ratio(d: PointwiseDecomposition) -> Ratio | None:
-        if d.uc_p is None or d.hc_next is None:
-            return None
-        return float(d.uc_p.stage_costs[n]), float(d.hc_next.stage_costs[d.N - d.Ntilde])
-
-    return ratio
-
-
-def lcss_eq1(d: PointwiseDecomposition) -> Ratio | None:
-    """``V_Nt^Nt(x_k) / V_{Nt-1}(x_k)``: eq:ass1eq1LCSS in hcmpc's index mapping."""
-    return d.lcss_head
-
-
-def lcss_eq2(i: int) -> Callable[[PointwiseDecomposition], Ratio | None]:
-    """``V_n^Nt(x_h^*(N-n|x_k)) / lambda_{N-n}`` for ``n = Nt + i`` (eq:ass1eq2LCSS)."""
-
-    def ratio(d: PointwiseDecomposition) -> Ratio | None:
-        if d.lcss_values is None or not np.isfinite(d.lcss_values[i]):
-            return None
-        n = d.Ntilde + i
-        return float(d.lcss_values[i]), float(d.lambdas[d.N - n])
-
-    return ratio
+        known["hc_next"] = hc_next
+    return Decomposition(mpc, x, known)

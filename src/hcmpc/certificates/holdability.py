@@ -18,12 +18,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hcmpc.certificates.decomposition import Ratio
-from hcmpc.certificates.extremes import Extreme, _merge, exact_ratio_1d, sample_states
+from hcmpc.certificates.estimate import sample_states
+from hcmpc.certificates.evidence import Extreme
+from hcmpc.certificates.exact1d import ExplicitSolvers, exact_ratio_1d, merge
+from hcmpc.certificates.report import NotApplicable
 from hcmpc.controller import HCMPC
 from hcmpc.models.costs import QuadraticCost
 from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.sets.polyhedral import Box
+from hcmpc.solvers.base import BuiltSolver
 
 #: (x_s, target) -> (u0, z_s, u1) or None where no bridge exists
 Bridge = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray] | None]
@@ -95,9 +98,13 @@ def min_stage_cost(mpc: HCMPC, x: np.ndarray) -> float:
     raise TypeError("min_v l(x, v) is implemented for quadratic costs only")
 
 
-def holdability_ratio(mpc: HCMPC, x_s: np.ndarray, bridge: Bridge) -> Ratio | None:
-    """``(l(x_s,u0) + l(z_s,u1), min_v l(x_s,v))``, or None without an admissible bridge."""
-    uc = mpc.uc(mpc.Ntilde).solve(x_s, check=False)
+def holdability_ratio(mpc: HCMPC, x_s: np.ndarray, bridge: Bridge,
+                      uc_solver: BuiltSolver | None = None) -> tuple[float, float] | None:
+    """``(l(x_s,u0) + l(z_s,u1), min_v l(x_s,v))``, or None without an admissible bridge.
+
+    ``uc_solver`` solves ``V_Ntilde`` (default: the controller's auxiliary solver).
+    """
+    uc = (uc_solver or mpc.uc(mpc.Ntilde)).solve(x_s, check=False)
     if not uc.success:
         return None
     found = bridge(x_s, uc.states[2])
@@ -113,6 +120,13 @@ def holdability_ratio(mpc: HCMPC, x_s: np.ndarray, bridge: Bridge) -> Ratio | No
 
 @dataclass(frozen=True)
 class HoldabilityResult:
+    """``delta`` of eq:deltaeq and what it was computed from.
+
+    ``method`` is ``exact`` (one-dimensional LQ problems: exhaustive over the
+    partition), ``trajectory`` (the switching states a closed loop visits) or
+    ``estimate`` (sampled; not a guarantee).
+    """
+
     c: float  # local constant of eq:eps (>= 1)
     far_sup: float | None  # sup of the ratio for ||x_s|| >= eps (None: no such x_s)
     delta: float  # eq:deltaeq
@@ -122,9 +136,18 @@ class HoldabilityResult:
     n_without_bridge: int
 
 
+def _combine(near: Extreme, far: Extreme, c: float | None) -> tuple[float, float | None, float]:
+    """``(c, far sup, delta)`` of eq:deltaeq from the near and far extremes."""
+    near_sup = near.sup.value if near.sup.available else 1.0
+    c_value = max(1.0, near_sup) if c is None else float(c)
+    far_sup = far.sup.value if far.sup.available else None
+    delta = max(c_value - 1.0, far_sup - 1.0) if far_sup is not None else c_value - 1.0
+    return c_value, far_sup, delta
+
+
 def holdability_delta(mpc: HCMPC, epsilon: float, c: float | None = None,
                       bridge: Bridge | None = None, x_s_range: tuple[float, float] | None = None,
-                      n_samples: int = 256) -> HoldabilityResult:
+                      n_samples: int = 256, seed: int = 0) -> HoldabilityResult:
     """``delta`` of Proposition 4 over ``X1``.
 
     Parameters
@@ -139,18 +162,23 @@ def holdability_delta(mpc: HCMPC, epsilon: float, c: float | None = None,
     x_s_range : (float, float), optional
         In one dimension, the range of switching states reached from ``X1``
         (the far supremum is taken over it); default all of ``X1``.
+    n_samples, seed : int
+        Samples of ``X1`` in more than one dimension (the result is then an estimate).
     """
     bridge = bridge or default_bridge(mpc)[0]
     X1 = mpc.problem.X1
-    if isinstance(X1, Box) and X1.dim == 1 and mpc.problem.nx == 1:
+    if isinstance(X1, Box) and X1.dim == 1 and mpc.problem.nx == 1 and \
+            mpc.problem.hc().is_linear_quadratic:
         lo, hi = float(X1.lower[0]), float(X1.upper[0])
         reach = x_s_range or (lo, hi)
-        fn = lambda t: holdability_ratio(mpc, np.array([t]), bridge)
-        from hcmpc.certificates.mpqp import ExplicitSolver
-
-        breaks = list(ExplicitSolver(mpc.uc(mpc.Ntilde), lo, hi).breakpoints)
-        near_cells = _merge([max(lo, -epsilon), min(hi, epsilon), 0.0] +
-                            [b for b in breaks if abs(b) <= epsilon])
+        explicit = ExplicitSolvers(mpc)
+        uc = explicit.install(("uc", mpc.Ntilde))
+        if uc is None:
+            raise NotApplicable(f"V_{mpc.Ntilde} is infeasible on X1")
+        fn = lambda t: holdability_ratio(mpc, np.array([t]), bridge, uc)  # noqa: E731
+        breaks = list(uc.breakpoints)
+        near_cells = merge([max(lo, -epsilon), min(hi, epsilon), 0.0] +
+                           [b for b in breaks if abs(b) <= epsilon])
         near = exact_ratio_1d(fn, near_cells)
         far = Extreme()
         # the reachable switching states with ||x_s|| >= eps: up to two intervals of X1
@@ -158,7 +186,7 @@ def holdability_delta(mpc: HCMPC, epsilon: float, c: float | None = None,
             if b < a:
                 continue
             if b > a:
-                part = exact_ratio_1d(fn, _merge([a, b] + [p for p in breaks if a < p < b]))
+                part = exact_ratio_1d(fn, merge([a, b] + [p for p in breaks if a < p < b]))
             else:  # a single point (e.g. eps equal to the bound of X1)
                 part = Extreme()
                 pair = fn(a)
@@ -166,13 +194,13 @@ def holdability_delta(mpc: HCMPC, epsilon: float, c: float | None = None,
                     part.update(pair[0] / pair[1], np.array([a]))
             far.n_states += part.n_states
             far.n_failed += part.n_failed
-            if not part.empty and part.sup > far.sup:
-                far.sup, far.sup_state = part.sup, part.sup_state
+            if part.sup.available:
+                far.sup.update(part.sup.value, part.sup.witness_state)  # type: ignore[arg-type]
         method, n_states = "exact", near.n_states + far.n_states
         n_without = near.n_failed + far.n_failed
     else:
         near, far = Extreme(), Extreme()
-        states = sample_states(mpc, n_samples)
+        states = sample_states(X1, n_samples, seed)
         n_without = 0
         for x in states:
             pair = holdability_ratio(mpc, x, bridge)
@@ -180,23 +208,26 @@ def holdability_delta(mpc: HCMPC, epsilon: float, c: float | None = None,
                 n_without += 1
                 continue
             (near if np.linalg.norm(x) <= epsilon else far).update(pair[0] / pair[1], x)
-        method, n_states = "sampled", len(states)
-    c_value = max(1.0, near.sup) if c is None else float(c)
-    far_sup = None if far.empty else far.sup
-    delta = max(c_value - 1.0, far_sup - 1.0) if far_sup is not None else c_value - 1.0
-    return HoldabilityResult(c_value, far_sup, delta, near.sup_state, method, n_states, n_without)
+        method, n_states = "estimate", len(states)
+    c_value, far_sup, delta = _combine(near, far, c)
+    return HoldabilityResult(c_value, far_sup, delta, near.sup.witness_state, method, n_states,
+                             n_without)
 
 
 def holdability_delta_along(mpc: HCMPC, switching_states: list[np.ndarray],
                             epsilon: float | None = None, c: float | None = None,
                             bridge: Bridge | None = None,
-                            threshold: float = 1e-5) -> HoldabilityResult | str:
+                            threshold: float = 1e-5) -> HoldabilityResult:
     """eq:deltaeq over the switching states a closed loop visits (a posteriori).
 
-    Returns the result, or the reason it does not apply (a visited ``x_s``
-    without an admissible bridge). States with ``min_v l(x_s, v)`` below
-    ``threshold`` are skipped. Without ``epsilon`` every state counts towards
-    the far supremum (``delta = max(c, sup rho) - 1``).
+    States with ``min_v l(x_s, v)`` below ``threshold`` are skipped. Without
+    ``epsilon`` every state counts towards the far supremum
+    (``delta = max(c, sup rho) - 1``).
+
+    Raises
+    ------
+    NotApplicable
+        A visited ``x_s`` has no admissible bridge, or no state is above the threshold.
     """
     bridge = bridge or default_bridge(mpc)[0]
     near, far = Extreme(), Extreme()
@@ -211,15 +242,14 @@ def holdability_delta_along(mpc: HCMPC, switching_states: list[np.ndarray],
         near_state = epsilon is not None and np.linalg.norm(x_s) <= epsilon
         (near if near_state else far).update(pair[0] / pair[1], x_s)
     if without:
-        return (f"no admissible bridge at {without} of the visited switching states "
-                "(z_s or u0, u1 would leave X1 or U)")
+        raise NotApplicable(f"no admissible bridge at {without} of the visited switching states "
+                            "(z_s or u0, u1 would leave X1 or U)")
     if near.empty and far.empty:
-        return "no switching state above the denominator threshold"
-    c_value = max(1.0, near.sup if not near.empty else 1.0) if c is None else float(c)
-    far_sup = None if far.empty else far.sup
-    delta = max(c_value - 1.0, far_sup - 1.0) if far_sup is not None else c_value - 1.0
+        raise NotApplicable("no switching state above the denominator threshold")
+    c_value, far_sup, delta = _combine(near, far, c)
     n = near.n_states + far.n_states
-    return HoldabilityResult(c_value, far_sup, delta, near.sup_state, "trajectory", n, without)
+    return HoldabilityResult(c_value, far_sup, delta, near.sup.witness_state, "trajectory", n,
+                             without)
 
 
 def quadratic_delta(mpc: HCMPC, c: float, epsilon: float) -> float:

@@ -13,14 +13,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from hcmpc.cli._output import ProgressBar, dumps, finalize, fmt
-from hcmpc.cli._simulate import (
-    certify_kwargs,
-    invariance_of,
-    overrides_from,
-    parse_floats,
-    require_x0,
-)
+from hcmpc.cli._output import ProgressBar, dumps, finalize, fmt, write_json
+from hcmpc.cli._simulate import certify_options, overrides_from, parse_floats, require_x0
 from hcmpc.config import load_config
 from hcmpc.exceptions import ConfigError, HCMPCError
 
@@ -62,28 +56,46 @@ def readable(value: Any, indent: int = 0) -> list[str]:
     return lines
 
 
+def _verdict(cert: dict[str, Any]) -> str:
+    status = cert.get("status") or ("certified" if cert.get("admissible") else "not certified")
+    if status == "estimate":
+        return "ESTIMATE (not a guarantee)"
+    if status == "certified":
+        gap = cert.get("gap")
+        return "certified" + (f" (attained {fmt(cert.get('witness_value'), 10)}, gap {gap:.2g})"
+                              if cert.get("method") == "global" and gap else "")
+    return status + (f": {cert['reason']}" if cert.get("reason") else "")
+
+
 def certify_summary(payload: dict[str, Any]) -> str:
-    """Readable certificate report: one line per certificate, then constants and bounds."""
+    """Readable certificate report: one line per certificate, then constants, bounds, findings."""
     report = payload
     if not isinstance(report.get("certificates"), dict):
         return "\n".join(readable(payload))
     certs: dict[str, Any] = report["certificates"]
     head = (f"{payload['problem']}: mode {report.get('mode')}, method {report.get('method')}, "
-            f"{report.get('n_states')} states, backend {payload['backend']}")
-    lines = [f"config  {payload['config']}", head, "certificates:"]
+            f"{report.get('n_states')} {'cells' if report.get('method') == 'global' else 'states'}"
+            f", backend {payload['backend']}")
+    lines = [f"config  {payload['config']}", head]
+    evidence = report.get("evidence") or {}
+    if evidence.get("statement"):
+        lines.append(f"evidence: {evidence['statement']}")
+    invariance = (report.get("assumptions") or {}).get("invariance")
+    if invariance:
+        verdict = {True: "holds", False: "FAILS", None: "not decided"}[invariance.get("invariant")]
+        lines.append(f"Assumption 2 (X1 control invariant): {verdict}: {invariance.get('reason')}")
+    lines.append("certificates:")
     width = max((len(k) for k in certs), default=0)
     for name, cert in certs.items():
-        if not isinstance(cert, dict):
-            lines.append(f"  {name:<{width}}  {fmt(cert)}")
-            continue
-        if cert.get("admissible"):
-            verdict = "admissible"
-        else:
-            verdict = "not admissible" + (f": {cert['reason']}" if cert.get("reason") else "")
         extra = f"  ({cert['equation']})" if cert.get("equation") else ""
-        lines.append(f"  {name:<{width}}  {fmt(cert.get('value'), 10):<16} {verdict}{extra}")
+        lines.append(f"  {name:<{width}}  {fmt(cert.get('value'), 10):<16} {_verdict(cert)}"
+                     f"{extra}")
     rest = {k: v for k, v in report.items() if k in ("constants", "bounds") and v}
+    if report.get("x0") is not None:
+        lines.append(f"bounds at x0 = {report['x0']}:")
     lines += readable(rest)
+    for finding in report.get("findings") or []:
+        lines.append(f"{finding['level']}: {finding['message']}")
     for note in report.get("notes") or []:
         lines.append(f"note: {note}")
     return "\n".join(lines)
@@ -92,9 +104,12 @@ def certify_summary(payload: dict[str, Any]) -> str:
 def cmd_certify(args: argparse.Namespace) -> int:
     overrides = overrides_from(args)
     overrides["certify"] = {
-        "mode": args.mode,
-        "sigma": parse_floats("--sigma", args.sigma) if args.sigma is not None else None, "delta": args.delta,
-        "holdability_c": args.holdability_c, "epsilon": args.epsilon,
+        "mode": args.mode, "method": args.method,
+        "sigma": parse_floats("--sigma", args.sigma) if args.sigma is not None else None,
+        "delta": args.delta, "holdability_c": args.holdability_c, "epsilon": args.epsilon,
+        "tolerance": args.tolerance, "time_limit": args.time_limit, "samples": args.samples,
+        "confidence": args.confidence, "threshold": args.threshold, "discard": args.discard,
+        "baseline": False if args.no_baseline else None,
     }
     cfg = load_config(args.config, overrides)
     if cfg.problem is None:
@@ -111,19 +126,23 @@ def cmd_certify(args: argparse.Namespace) -> int:
             f"x0 = {x0.tolist()} lies outside X1 (violation {cfg.problem.X1.violation(x0):.3g}); the "
             "certificates assume x0 in X1 (Assumption 2); choose x0 inside X1",
         )
-    invariance_of(cfg)
     certify = lazy("hcmpc.certificates", "certify", "hcmpc certify")
     mpc = cfg.controller()
-    kwargs = certify_kwargs(cfg, x0)
-    if getattr(args, "no_baseline", False):
-        kwargs["with_lcss"] = False
-    report = certify(mpc, **kwargs)
-    data = report.to_dict() if hasattr(report, "to_dict") else report
-    # the report's keys (N, Ntilde, mode, method, certificates, constants, bounds) are top level
+    report = certify(mpc, certify_options(cfg), x0=x0)
     payload = finalize({"command": "certify", "config": cfg.source, "problem": cfg.ocp.name,
-                        "backend": mpc.backend, **data})
+                        "backend": mpc.backend, **report.to_dict()})
     print(dumps(payload) if args.json else certify_summary(payload))
-    return 0
+    code = 0 if report.ok else 1
+    if args.out:
+        try:
+            write_json(args.out, payload)
+        except HCMPCError as err:
+            print(f"hcmpc: error: {' '.join(str(err).split())}; the report was printed above",
+                  file=sys.stderr)
+            code = code or 1
+    if not report.ok:
+        print("hcmpc: error: the report has error-level findings (see above)", file=sys.stderr)
+    return code
 
 
 #: keys of a reproduce summary shown in the readable output

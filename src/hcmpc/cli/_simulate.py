@@ -223,18 +223,10 @@ def _certify_function() -> Any:
     return fun if callable(fun) else None
 
 
-def certify_kwargs(cfg: Config, x0: np.ndarray | None) -> dict[str, Any]:
-    c = cfg.certify
-    return {
-        "mode": c.mode,
-        "x0": x0,
-        "sigmas": list(c.sigma) if c.sigma is not None else None,
-        "delta_method": c.delta,
-        "holdability_c": c.holdability_c,
-        "epsilon": c.epsilon,
-        "threshold": c.threshold,
-        "steps": c.steps or cfg.simulation.steps,
-    }
+def certify_options(cfg: Config) -> Any:
+    """The config's ``[certify]`` options, with the closed-loop steps of ``[simulation]``."""
+    opts = cfg.certify
+    return opts if opts.steps is not None else opts.replace(steps=cfg.simulation.steps)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -323,7 +315,7 @@ def _sweep_rows(args: argparse.Namespace, cfg: Config, base: HCMPC, x0: np.ndarr
             )
             if certify is not None:
                 try:
-                    report = certify(mpc, **certify_kwargs(cfg, x0))
+                    report = certify(mpc, certify_options(cfg), x0=x0)
                     row["certificate"] = report.to_dict()
                 except Exception as err:  # noqa: BLE001 - keep the row, record why
                     row["certificate"] = None

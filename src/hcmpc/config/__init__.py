@@ -78,9 +78,14 @@ Schema (every table rejects unknown keys with a did-you-mean suggestion):
     ``backend`` (``daqp``, ``osqp``, ``ipopt``), ``aux_backend``,
     ``[solver.options]`` passed to the backend.
 ``[certify]``
-    ``mode`` (``"a-priori"``/``"a-posteriori"``), ``sigma = [s1, s2, s3, s4]``
+    The fields of :class:`~hcmpc.certificates.options.CertifyOptions`, with
+    the same names as the Python keywords and the ``hcmpc certify`` flags:
+    ``mode`` (``"a-priori"``/``"a-posteriori"``), ``method`` (``"auto"``,
+    ``"exact"``, ``"global"``, ``"estimate"``), ``sigma = [s1, s2, s3, s4]``
     each in (0, 1), ``delta`` (``"direct"``/``"holdability"``),
-    ``holdability_c`` (>= 1), ``epsilon`` (> 0), ``threshold`` (> 0), ``steps``.
+    ``holdability_c`` (>= 1), ``epsilon`` (> 0), ``threshold`` (>= 0),
+    ``steps``, ``samples``, ``confidence``, ``seed``, ``tolerance``,
+    ``time_limit``, ``discard``, ``baseline``, ``simulate``.
 """
 
 from hcmpc.config._loader import (
@@ -94,11 +99,10 @@ from hcmpc.config._loader import (
     read_toml,
     resolve_config_path,
 )
-from hcmpc.config.settings import CertifySettings, SimulationSettings, SolverSettings
+from hcmpc.config.settings import SimulationSettings, SolverSettings
 
 __all__ = [
     "TOP_LEVEL_KEYS",
-    "CertifySettings",
     "Config",
     "SimulationSettings",
     "SolverSettings",

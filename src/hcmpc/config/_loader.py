@@ -17,13 +17,9 @@ from hcmpc.config._fields import Table, as_string, describe, did_you_mean, join
 from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.config._models import options_table, parse_cost, parse_inputs, parse_model
 from hcmpc.config._sets import DOMAIN, SetBuilder
-from hcmpc.config.settings import (
-    CERTIFY_MODES,
-    DELTA_METHODS,
-    CertifySettings,
-    SimulationSettings,
-    SolverSettings,
-)
+from hcmpc.certificates.options import CertifyOptions
+from hcmpc.certificates.options import field_names as certify_field_names
+from hcmpc.config.settings import SimulationSettings, SolverSettings
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import BackendUnavailableError, ConfigError
 from hcmpc.problem import HCMPCProblem, OptimalControlProblem
@@ -63,7 +59,7 @@ class Config:
     model_kind: str
     simulation: SimulationSettings
     solver: SolverSettings
-    certify: CertifySettings
+    certify: CertifyOptions
     source: str = "<dict>"
     description: str = ""
 
@@ -351,26 +347,16 @@ def parse_solver(t: Table | None) -> SolverSettings:
     return SolverSettings(backend, aux, options_table(t.table("options")))
 
 
-def parse_certify(t: Table | None) -> CertifySettings:
+def parse_certify(t: Table | None) -> CertifyOptions:
+    """``[certify]``: the fields of :class:`~hcmpc.certificates.options.CertifyOptions`."""
     if t is None:
-        return CertifySettings()
-    t.check_keys(("mode", "sigma", "delta", "holdability_c", "epsilon", "threshold", "steps"))
-    sigma = None
-    if "sigma" in t:
-        raw = t.raw("sigma")
-        values = t.vector("sigma", size=4, what=" (sigma1, sigma2, sigma3, sigma4)")
-        for i, s in enumerate(values):
-            if not 0.0 < s < 1.0:
-                raise ConfigError(
-                    join(t.field("sigma"), i), f"decay rates must lie in (0, 1), got {raw[i]!r}"
-                )
-        sigma = (float(values[0]), float(values[1]), float(values[2]), float(values[3]))
-    return CertifySettings(
-        mode=t.string("mode", default="a-priori", choices=CERTIFY_MODES),
-        sigma=sigma,
-        delta=t.string("delta", default="direct", choices=DELTA_METHODS),
-        holdability_c=t.number("holdability_c", default=None, ge=1.0),
-        epsilon=t.number("epsilon", default=None, gt=0.0),
-        threshold=t.number("threshold", default=1e-5, gt=0.0),
-        steps=t.integer("steps", default=None, minimum=1),
-    )
+        return CertifyOptions()
+    names = certify_field_names()
+    t.check_keys(names)
+    values = {name: t.raw(name) for name in names if name in t}
+    if "sigma" in values and isinstance(values["sigma"], list):
+        values["sigma"] = tuple(values["sigma"])
+    try:
+        return CertifyOptions(**values)
+    except ConfigError as err:
+        raise err.renamed(join("certify", err.field)) from None

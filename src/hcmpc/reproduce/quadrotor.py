@@ -146,16 +146,16 @@ def compute(fast: bool, progress: Progress) -> dict[str, Any]:
                             "safe_distance": SAFE_DISTANCE, "backends": backend_names()}
     progress("certificates (17,2)", 0.0)
     q2 = HCMPC(ex.problem(N, 2))
-    first = certify(q2, mode="a-posteriori", x0=ex.X0, steps=steps, with_lcss=False)
+    first = certify(q2, mode="a-posteriori", x0=ex.X0, steps=steps, baseline=False)
     data["cert_17_2"] = _summary(first)
     progress("certificates (17,2), discard reading 'estimate'", 0.05)
     data["cert_17_2_estimate"] = _summary(certify(q2, mode="a-posteriori", x0=ex.X0,
-                                                  steps=steps, with_lcss=False,
+                                                  steps=steps, baseline=False,
                                                   discard="estimate", reuse=first))
     progress("certificates (17,14)", 0.1)
     q14 = HCMPC(ex.problem(N, 14))
     data["cert_17_14"] = _summary(certify(q14, mode="a-posteriori", x0=ex.X0, steps=steps,
-                                          with_lcss=False))
+                                          baseline=False))
     data["table1"] = solve_time_table(fast, progress.sub(0.3, 0.97))
     return data
 

@@ -22,7 +22,8 @@ import numpy as np
 
 from hcmpc.certificates import Certificate, certify, formulas
 from hcmpc.certificates import decomposition as dec
-from hcmpc.certificates.extremes import exact_1d
+from hcmpc.certificates.exact1d import exact_1d
+from hcmpc.certificates.ratios import ratio_set
 from hcmpc.closed_loop import simulate
 from hcmpc.controller import HCMPC
 from hcmpc.examples import scalar as ex
@@ -73,13 +74,11 @@ def flat_thresholds(mpc: HCMPC) -> dict[str, float]:
     """
     N, Nt = mpc.N, mpc.Ntilde
     m = N - Nt
-    ratios = {}
-    for n in range(m + 1):
-        ratios[f"c1[{n}]"] = dec.c1(n)
-        ratios[f"c3[{n}]"] = dec.c3(n)
-    ext = exact_1d(mpc, ratios, threshold=0.0, with_c2=False)
-    M = [ext[f"c1[{n}]"].sup for n in range(m + 1)]
-    R = [ext[f"c3[{n}]"].inf for n in range(m + 1)]
+    ratios = {name: r for name, r in ratio_set(N, Nt, baseline=False).items()
+              if name.startswith(("c1[", "c3["))}
+    ext = exact_1d(mpc, ratios)
+    M = [ext[f"c1[{n}]"].sup.value for n in range(m + 1)]
+    R = [ext[f"c3[{n}]"].inf.value for n in range(m + 1)]
     s1 = min((M[m] / M[n]) ** (1.0 / (m - n)) for n in range(m))
     s3 = max((R[m] / R[n]) ** (1.0 / (m - n)) for n in range(m))
     return {"sigma1_star": float(s1), "sigma3_star": float(s3)}
@@ -100,7 +99,7 @@ def c2_readings(mpc: HCMPC, sigma2: float, n_grid: int) -> dict[str, Any]:
     best = {"a": -np.inf, "b": -np.inf}
     where: dict[str, tuple[float, int] | None] = {"a": None, "b": None}
     for x in grid:
-        d = dec.decompose(mpc, np.array([x]), with_c2=False)
+        d = dec.decompose(mpc, np.array([x]))
         bridge = float(d.lambdas[N - Nt])
         if d.short_s is None or d.uc_s is None:
             raise HCMPCError(f"reproduce: auxiliary solve failed at x = {x}: {d.failures}")
@@ -176,7 +175,7 @@ def compute(fast: bool, progress: Progress) -> dict[str, Any]:
     # --- horizon-explicit certificates for (6,3), delta direct ---------------------------------
     progress("horizon-explicit certificates (6,3)", 0.3)
     mpc = HCMPC(ex.problem(6, 3))
-    rep = certify(mpc, sigmas=SIGMAS_6_3, x0=ex.X0)
+    rep = certify(mpc, sigma=SIGMAS_6_3, x0=ex.X0)
     k = numbers(rep.constants)
     alpha, omega = _value(rep["alpha_theorem1"]), _value(rep["omega_theorem2"])
     s1, s2, s3, s4 = SIGMAS_6_3
@@ -224,7 +223,7 @@ def compute(fast: bool, progress: Progress) -> dict[str, Any]:
     for i, N in enumerate(SCAN_N):
         progress(f"holdability scan N = {N}", 0.55 + 0.35 * i / len(SCAN_N))
         sig = (sigma1, SIGMA2, _sigma3(N), SIGMA4)
-        rep = certify(mpcs[N], sigmas=sig, x0=ex.X0, delta_method="holdability", epsilon=EPSILON)
+        rep = certify(mpcs[N], sigma=sig, x0=ex.X0, delta="holdability", epsilon=EPSILON)
         k = numbers(rep.constants)
         a_hold = _value(rep["alpha_theorem1"])
         a_quad = formulas.theorem1_alpha(k["C1"], k["C2"], sigma1, SIGMA2, k["delta_quadratic"],
@@ -255,8 +254,8 @@ def compute(fast: bool, progress: Progress) -> dict[str, Any]:
     # (9,4) with the paper's printed sigma1 = 0.41 and with 0.4078
     variants = {}
     for label, s in (("0.41", 0.41), ("0.4078", 0.4078)):
-        rep = certify(mpcs[9], sigmas=(s, SIGMA2, 0.60, SIGMA4), x0=ex.X0,
-                      delta_method="holdability", epsilon=EPSILON)
+        rep = certify(mpcs[9], sigma=(s, SIGMA2, 0.60, SIGMA4), x0=ex.X0,
+                      delta="holdability", epsilon=EPSILON)
         variants[label] = {"sigma1": s, "C1": rep.constants["C1"],
                            "alpha_theorem1": _value(rep["alpha_theorem1"])}
     data["holdability"] = {**hold_info, "sigma1_rule": "min over N = 6..11 of sigma1*(N)",

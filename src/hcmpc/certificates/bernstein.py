@@ -1,0 +1,171 @@
+"""Proven bounds of a ratio of quadratics over simplices (branch and bound with Bernstein bounds).
+
+On a simplex with vertices ``v_0 .. v_d`` a point is ``x = sum_i b_i v_i`` with
+barycentric ``b`` on the unit simplex, so a quadratic form ``q(x) = z'Pz``,
+``z = (x, 1)``, is the homogeneous quadratic ``sum_ij b_i b_j z_i'P z_j``. Its
+Bernstein coefficients ``B_ij = z_i' P z_j`` bound it:
+``min B <= q <= max B`` on the simplex, with an overestimate that shrinks
+quadratically with the simplex's diameter.
+
+For ``sup q1/q2`` with ``q2 >= 0`` (a denominator cost), ``sup <= t`` holds on a
+simplex as soon as every Bernstein coefficient of ``q1 - t q2`` is ``<= 0``.
+:func:`bound_sup` keeps the best attained ratio ``W`` (a *witness*: vertices
+and bisection midpoints are evaluated), sets ``t = W + tol`` and bisects the
+simplices (longest edge) until every one of them is proven, so the returned
+``value = t`` is a proven upper bound within ``tol`` of an attained value.
+Raising ``t`` keeps earlier proofs valid because ``q2 >= 0``. The Bernstein
+coefficients are computed in floating point; a margin of ``1e-12`` of their
+magnitude is required, so the bound is proven up to that round-off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SideBound:
+    """A proven (or best available) bound of one side of a ratio over a set.
+
+    Attributes
+    ----------
+    value : float
+        The safe side: an upper bound of the sup (``inf``: ``+inf`` when none).
+    witness_value : float
+        The largest ratio attained at an evaluated point.
+    witness_state : ndarray or None
+        Where it is attained.
+    proven : bool
+        ``value - witness_value <= tol``: the bound was closed within the tolerance.
+    simplices : int
+        Simplices examined.
+    """
+
+    value: float
+    witness_value: float
+    witness_state: np.ndarray | None
+    proven: bool
+    simplices: int
+
+
+def _ratios(Zv: np.ndarray, P1: np.ndarray, P2: np.ndarray) -> np.ndarray:
+    """Ratios at points ``Zv`` (M, d) with forms (M, d, d); NaN where the denominator is not > 0."""
+    num = np.einsum("md,mde,me->m", Zv, P1, Zv)
+    den = np.einsum("md,mde,me->m", Zv, P2, Zv)
+    scale = np.einsum("md,mde,me->m", np.abs(Zv), np.abs(P2), np.abs(Zv))
+    ok = den > 1e-12 * np.maximum(scale, 1e-300)
+    out = np.full(num.shape, np.nan)
+    out[ok] = num[ok] / den[ok]
+    return out
+
+
+def _open(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, S1: np.ndarray, S2: np.ndarray,
+          t: float) -> np.ndarray:
+    """Simplices on which ``q1 - t q2 <= 0`` is not proven by the Bernstein coefficients.
+
+    A margin of ``1e-12`` of the magnitudes (``S1``, ``S2``: elementwise bounds of
+    the terms the forms were computed from) absorbs round-off.
+    """
+    B = np.einsum("sid,sde,sje->sij", Z, P1 - t * P2, Z)
+    A = np.abs(Z)
+    mag = np.einsum("sid,sde,sje->sij", A, S1 + abs(t) * S2, A)
+    return np.max(B - 1e-12 * mag, axis=(1, 2)) > 0.0
+
+
+def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float = 1e-6,
+              max_simplices: int = 200_000, S1: np.ndarray | None = None,
+              S2: np.ndarray | None = None) -> SideBound:
+    """Proven upper bound of ``sup z'P1z / z'P2z`` over the union of simplices.
+
+    Parameters
+    ----------
+    Z : ndarray, shape (S, k+1, d)
+        Homogeneous vertices ``(x, 1)`` of ``S`` simplices of dimension ``k``.
+    P1, P2 : ndarray, shape (S, d, d)
+        Numerator and denominator forms on each simplex (``z'P2z >= 0`` there).
+    tol : float
+        Absolute gap between the proven bound and an attained value.
+    max_simplices : int
+        Budget; when exceeded the bound of the simplices still open is used,
+        ``proven`` is False and ``value`` may be ``inf``.
+    S1, S2 : ndarray, optional
+        Elementwise magnitudes of the terms ``P1``, ``P2`` were computed from
+        (default ``|P1|``, ``|P2|``); a difference of two equal values then
+        counts as zero within round-off.
+
+    Notes
+    -----
+    Simplices proven at ``t = W`` (the attained maximum itself, e.g. where the
+    ratio is identically ``W``) need no tolerance; if all are, the bound is ``W``
+    exactly (up to round-off).
+    """
+    S, k1, d = Z.shape
+    if S == 0:
+        return SideBound(-np.inf, -np.inf, None, True, 0)
+    S1 = np.abs(P1) if S1 is None else S1
+    S2 = np.abs(P2) if S2 is None else S2
+    flat = Z.reshape(-1, d)
+    r = _ratios(flat, np.repeat(P1, k1, axis=0), np.repeat(P2, k1, axis=0))
+    witness, where = -np.inf, None
+    if np.any(np.isfinite(r)):
+        i = int(np.nanargmax(r))
+        witness, where = float(r[i]), flat[i, :-1].copy()
+    examined = S
+    if np.isfinite(witness):
+        open_ = _open(Z, P1, P2, S1, S2, witness)
+        if not np.any(open_):
+            return SideBound(witness, witness, where, True, examined)
+        Z, P1, P2, S1, S2 = Z[open_], P1[open_], P2[open_], S1[open_], S2[open_]
+    while True:
+        t = witness + tol if np.isfinite(witness) else 0.0
+        open_ = _open(Z, P1, P2, S1, S2, t)
+        if not np.any(open_):
+            return SideBound(float(t), witness, where, np.isfinite(witness), examined)
+        Z, P1, P2, S1, S2 = Z[open_], P1[open_], P2[open_], S1[open_], S2[open_]
+        examined += int(Z.shape[0])
+        if examined > max_simplices:
+            return SideBound(max(t, _fallback(Z, P1, P2)), witness, where, False, examined)
+        # bisect every open simplex along its longest edge
+        X = Z[:, :, :-1]
+        diff = X[:, :, None, :] - X[:, None, :, :]
+        lengths = np.einsum("sijk,sijk->sij", diff, diff)
+        flat_idx = np.argmax(lengths.reshape(Z.shape[0], -1), axis=1)
+        a, b = np.divmod(flat_idx, k1)
+        rows = np.arange(Z.shape[0])
+        mid = 0.5 * (Z[rows, a] + Z[rows, b])
+        rm = _ratios(mid, P1, P2)
+        if np.any(np.isfinite(rm)):
+            i = int(np.nanargmax(rm))
+            if rm[i] > witness:
+                witness, where = float(rm[i]), mid[i, :-1].copy()
+        left, right = Z.copy(), Z.copy()
+        left[rows, a] = mid
+        right[rows, b] = mid
+        Z = np.concatenate([left, right])
+        P1, P2 = np.concatenate([P1, P1]), np.concatenate([P2, P2])
+        S1, S2 = np.concatenate([S1, S1]), np.concatenate([S2, S2])
+
+
+def _fallback(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray) -> float:
+    """The largest Bernstein bound of the ratio over the simplices still open (may be inf)."""
+    B1 = np.einsum("sid,sde,sje->sij", Z, P1, Z).reshape(Z.shape[0], -1)
+    B2 = np.einsum("sid,sde,sje->sij", Z, P2, Z).reshape(Z.shape[0], -1)
+    if np.any((B2 <= 0) & (B1 > 0)):
+        return float(np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(B2 > 0, B1 / B2, -np.inf)
+    return float(np.max(ratio))
+
+
+def bound_inf(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float = 1e-6,
+              max_simplices: int = 200_000, S1: np.ndarray | None = None,
+              S2: np.ndarray | None = None) -> SideBound:
+    """Proven lower bound of ``inf z'P1z / z'P2z`` (as :func:`bound_sup` of the negated ratio).
+
+    The returned ``value`` is the lower bound and ``witness_value`` the smallest
+    attained ratio.
+    """
+    up = bound_sup(Z, -P1, P2, tol, max_simplices, S1, S2)
+    return SideBound(-up.value, -up.witness_value, up.witness_state, up.proven, up.simplices)

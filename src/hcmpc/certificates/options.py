@@ -1,0 +1,181 @@
+"""Every setting of :func:`~hcmpc.certificates.certify`, declared once.
+
+:class:`CertifyOptions` is frozen, keyword-only and validated at construction.
+The same names are used everywhere: the ``[certify]`` table of a TOML
+configuration, the ``hcmpc certify`` flags (``--holdability-c`` for
+``holdability_c``) and the Python keywords. A validation error names the
+Python field; the TOML loader and the CLI report it under their own names.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from hcmpc.exceptions import ConfigError
+
+#: certificate modes
+MODES = ("a-priori", "a-posteriori")
+#: a priori evidence methods ("auto": exact in 1-D LQ, global for LQ, estimate otherwise)
+METHODS = ("auto", "exact", "global", "estimate")
+#: ways to obtain delta of eq:VtildeVdiff1
+DELTA_METHODS = ("direct", "holdability")
+#: readings of the a posteriori denominator rule (docs/reproduction.md)
+DISCARD_RULES = ("term", "estimate")
+
+
+def _number(name: str, value: Any, *, gt: float | None = None, ge: float | None = None,
+            lt: float | None = None, allow_none: bool = False) -> float | None:
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(name, f"expected a number, got {value!r}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ConfigError(name, f"expected a finite number, got {value!r}")
+    if gt is not None and not x > gt:
+        raise ConfigError(name, f"must be > {gt:g}, got {value!r}")
+    if ge is not None and not x >= ge:
+        raise ConfigError(name, f"must be >= {ge:g}, got {value!r}")
+    if lt is not None and not x < lt:
+        raise ConfigError(name, f"must be < {lt:g}, got {value!r}")
+    return x
+
+
+def _integer(name: str, value: Any, minimum: int, allow_none: bool = False) -> int | None:
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(name, f"expected an integer, got {value!r}")
+    if value < minimum:
+        raise ConfigError(name, f"must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise ConfigError(name, f"expected one of {', '.join(choices)}; got {value!r}")
+    return str(value)
+
+
+@dataclass(frozen=True, kw_only=True)
+class CertifyOptions:
+    """Settings of one certification.
+
+    Attributes
+    ----------
+    mode : {"a-priori", "a-posteriori"}
+        Uniform over ``X1`` (Section VI-A) or along the closed loop from ``x0``
+        (Section VI-B).
+    method : {"auto", "exact", "global", "estimate"}
+        A priori evidence. ``exact``: one-dimensional LQ problems (critical-region
+        partition, exact extremes). ``global``: LQ problems with polyhedral
+        sets in any dimension (explicit partition, proven bounds within
+        ``tolerance``). ``estimate``: sampling, for everything else; never
+        certified. ``auto`` picks the strongest that applies.
+    sigma : (s1, s2, s3, s4) or None
+        Decay rates in (0, 1) for ``C1..C4`` (Assumptions 3-4). A posteriori,
+        ``s1, s2`` are estimated along the trajectory and ``s3, s4`` are used
+        for Theorem 2.
+    delta : {"direct", "holdability"}
+        ``delta`` of Theorem 1: eq:VtildeVdiff1 or Proposition 4 (eq:deltaeq).
+    holdability_c : float >= 1, optional
+        A known local constant ``c`` of eq:eps (computed when omitted).
+    epsilon : float > 0, optional
+        The radius of eq:eps (Proposition 4).
+    threshold : float >= 0
+        Pointwise (trajectory, estimate) ratios whose denominator is below it
+        are discarded and counted.
+    steps : int >= 1, optional
+        Closed-loop steps (a posteriori, and for ``J`` at ``x0``); default 200.
+    samples : int >= 1
+        i.i.d. uniform samples of ``X1`` for the estimate method.
+    confidence : float in (0, 1)
+        Confidence of the estimate's probabilistic statement.
+    seed : int
+        Seed of the sampler.
+    tolerance : float > 0
+        Global method: largest gap between a proven bound and an attained value.
+    time_limit : float > 0
+        Global method: seconds for the whole computation; ratios not proven in
+        time report the safe side reached so far (or none).
+    discard : {"term", "estimate"}
+        Reading of the a posteriori denominator rule.
+    baseline : bool
+        Also compute the baseline ``alpha`` of the earlier constraint-horizon
+        paper (eq:alpha_LCSS).
+    simulate : bool
+        Simulate the closed loop from ``x0`` and check ``lower <= J <= upper``.
+    """
+
+    mode: str = "a-priori"
+    method: str = "auto"
+    sigma: tuple[float, float, float, float] | None = None
+    delta: str = "direct"
+    holdability_c: float | None = None
+    epsilon: float | None = None
+    threshold: float = 1e-5
+    steps: int | None = None
+    samples: int = 256
+    confidence: float = 0.99
+    seed: int = 0
+    tolerance: float = 1e-6
+    time_limit: float = 600.0
+    discard: str = "term"
+    baseline: bool = True
+    simulate: bool = True
+
+    def __post_init__(self) -> None:
+        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
+        _choice("mode", self.mode, MODES)
+        _choice("method", self.method, METHODS)
+        _choice("delta", self.delta, DELTA_METHODS)
+        _choice("discard", self.discard, DISCARD_RULES)
+        if self.sigma is not None:
+            if isinstance(self.sigma, (str, bytes)) or not hasattr(self.sigma, "__len__"):
+                raise ConfigError("sigma", f"expected four decay rates (s1, s2, s3, s4), got "
+                                           f"{self.sigma!r}")
+            values = tuple(self.sigma)
+            if len(values) != 4:
+                raise ConfigError("sigma", f"expected four decay rates s1, s2, s3, s4, got "
+                                           f"{len(values)}")
+            set_("sigma", tuple(float(_number(f"sigma[{i}]", s, gt=0.0, lt=1.0))  # type: ignore[arg-type]
+                                for i, s in enumerate(values)))
+        set_("holdability_c", _number("holdability_c", self.holdability_c, ge=1.0,
+                                      allow_none=True))
+        set_("epsilon", _number("epsilon", self.epsilon, gt=0.0, allow_none=True))
+        set_("threshold", _number("threshold", self.threshold, ge=0.0))
+        set_("steps", _integer("steps", self.steps, 1, allow_none=True))
+        set_("samples", _integer("samples", self.samples, 1))
+        set_("confidence", _number("confidence", self.confidence, gt=0.0, lt=1.0))
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise ConfigError("seed", f"expected an integer, got {self.seed!r}")
+        set_("tolerance", _number("tolerance", self.tolerance, gt=0.0))
+        set_("time_limit", _number("time_limit", self.time_limit, gt=0.0))
+        for name in ("baseline", "simulate"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(name, f"expected true or false, got {getattr(self, name)!r}")
+
+    def replace(self, **changes: Any) -> CertifyOptions:
+        """A validated copy with ``changes``; unknown names are a :class:`ConfigError`."""
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            known = ", ".join(f.name for f in dataclasses.fields(self))
+            raise ConfigError(sorted(unknown)[0], f"unknown certify option; known: {known}")
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def n_steps(self) -> int:
+        """Closed-loop steps (``steps`` or the default 200)."""
+        return 200 if self.steps is None else self.steps
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
+                for f in dataclasses.fields(self)}
+
+
+def field_names() -> tuple[str, ...]:
+    """Names of every :class:`CertifyOptions` field (the ``[certify]`` keys)."""
+    return tuple(f.name for f in dataclasses.fields(CertifyOptions))

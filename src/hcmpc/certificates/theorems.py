@@ -1,0 +1,241 @@
+"""Each paper result as a small function of already computed extremes and constants.
+
+The functions read :class:`~hcmpc.certificates.evidence.Evidence` (the
+extremes of the pointwise ratios) and return
+:class:`~hcmpc.certificates.report.Certificate` objects; a result that does
+not apply raises :class:`~hcmpc.certificates.report.NotApplicable`. Safe sides
+are combined into ``value`` (for global evidence a proven bound), the
+attained sides into ``witness_value``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hcmpc.certificates import formulas
+from hcmpc.certificates.evidence import Evidence, Side
+from hcmpc.certificates.report import (
+    Certificate,
+    NotApplicable,
+    alpha_certificate,
+    not_applicable,
+    omega_certificate,
+)
+
+
+def lemma_horizons(N: int, Nt: int) -> None:
+    """Lemmas 4 and 7 (and everything built on them) need ``N >= 3``, ``2 <= Ntilde <= N-1``."""
+    if not (N >= 3 and 2 <= Nt <= N - 1):
+        raise NotApplicable(f"needs N >= 3 and 2 <= Ntilde <= N-1 (Lemmas 4 and 7); got (N, "
+                            f"Ntilde) = ({N}, {Nt}): for Ntilde = N the bound is an equality, use "
+                            "alpha_rdp")
+
+
+def side(ev: Evidence, ratio: str, direction: str) -> Side:
+    """The evidence's side of ``ratio``; NotApplicable (with why) when it is unavailable."""
+    entry = ev[ratio]
+    s = entry.side(direction)
+    if entry.n_failed:
+        raise NotApplicable(f"auxiliary solves failed at {entry.n_failed} of the examined states "
+                            f"for {ratio} (an assumption is broken there, e.g. X1 not control "
+                            f"invariant){': ' + ev.failures[0] if ev.failures else ''}")
+    if not s.available:
+        where = ("" if s.witness_state is None or "x = " in s.reason else
+                 f" (at x = {np.round(s.witness_state, 9).tolist()})")
+        raise NotApplicable((s.reason + where) if s.reason else
+                            f"no usable state for {ratio} ({entry.n_discarded} discarded)")
+    return s
+
+
+def _proven(ev: Evidence, *sides_: Side) -> bool:
+    if ev.method in ("exact", "global"):
+        return all(s.proven for s in sides_)
+    return ev.method == "trajectory"
+
+
+def _common(ev: Evidence, s: Side, ratio: str, equation: str) -> dict[str, Any]:
+    entry = ev[ratio]
+    return {"witness_state": s.witness_state, "n_states": entry.n_states,
+            "n_discarded": entry.n_discarded, "equation": equation, "statement": ev.statement,
+            "gap": s.gap if ev.method == "global" else 0.0}
+
+
+def _guard(name: str, equation: str, method: str, make) -> Certificate:
+    try:
+        return make()
+    except NotApplicable as why:
+        return not_applicable(name, str(why), equation, method)
+
+
+def rdp(ev: Evidence) -> dict[str, Certificate]:
+    """Relaxed dynamic programming checked directly: eq:dyn_prog (alpha) and eq:dyn_prog_2 (omega)."""
+    def alpha() -> Certificate:
+        s = side(ev, "rdp", "inf")
+        return alpha_certificate("alpha_rdp", s.value, method=ev.method, proven=_proven(ev, s),
+                                 witness_value=s.witness_value, **_common(ev, s, "rdp", "eq:dyn_prog"))
+
+    def omega() -> Certificate:
+        s = side(ev, "rdp", "sup")
+        return omega_certificate("omega_rdp", 1.0 - s.value, method=ev.method,
+                                 proven=_proven(ev, s), witness_value=1.0 - s.witness_value,
+                                 **_common(ev, s, "rdp", "eq:dyn_prog_2"))
+
+    return {"alpha_rdp": _guard("alpha_rdp", "eq:dyn_prog", ev.method, alpha),
+            "omega_rdp": _guard("omega_rdp", "eq:dyn_prog_2", ev.method, omega)}
+
+
+def implicit(ev: Evidence, N: int, Nt: int) -> dict[str, Certificate]:
+    """Lemma 3 (opt_alpha) and Lemma 5 (opt_omega)."""
+    def alpha() -> Certificate:
+        lemma_horizons(N, Nt)
+        s = side(ev, "implicit_alpha", "sup")
+        return alpha_certificate("alpha_implicit", 1.0 - s.value, method=ev.method,
+                                 proven=_proven(ev, s), witness_value=1.0 - s.witness_value,
+                                 **_common(ev, s, "implicit_alpha", "opt_alpha"))
+
+    def omega() -> Certificate:
+        lemma_horizons(N, Nt)
+        s = side(ev, "implicit_omega", "inf")
+        return omega_certificate("omega_implicit", s.value, method=ev.method,
+                                 proven=_proven(ev, s), witness_value=s.witness_value,
+                                 **_common(ev, s, "implicit_omega", "opt_omega"))
+
+    return {"alpha_implicit": _guard("alpha_implicit", "opt_alpha", ev.method, alpha),
+            "omega_implicit": _guard("omega_implicit", "opt_omega", ev.method, omega)}
+
+
+@dataclass(frozen=True)
+class Constant:
+    """A constant's safe value and the value attained at a witness state."""
+
+    value: float
+    witness: float
+    proven: bool
+
+
+def delta(ev: Evidence) -> Constant:
+    """``delta`` of eq:VtildeVdiff1: the smallest ``delta >= 0`` (a sup over ``X1``)."""
+    s = side(ev, "delta", "sup")
+    return Constant(max(0.0, s.value), max(0.0, s.witness_value), _proven(ev, s))
+
+
+def kappa(ev: Evidence) -> Constant:
+    """``kappa`` of eq:kappa: ``inf lambda_0^+ / lambda_0``."""
+    s = side(ev, "kappa", "inf")
+    return Constant(s.value, s.witness_value, _proven(ev, s))
+
+
+def decay_constants(ev: Evidence, N: int, Nt: int,
+                    sigma: tuple[float, float, float, float]) -> dict[str, Constant]:
+    """``C1..C4`` of Section VI-A for given decay rates (bctr, bunctr, lctr, blctr).
+
+    The smallest ``C1, C2`` and the largest ``C3, C4`` satisfying the bounds over ``X1``
+    (:func:`~hcmpc.certificates.formulas.sigma_constants`), from the safe and the
+    attained sides of the sigma-free ratios.
+    """
+    want = ([(f"c1[{n}]", "sup") for n in range(N - Nt + 1)]
+            + [(f"c2[{n}]", "sup") for n in range(Nt)]
+            + [(f"c3[{n}]", "inf") for n in range(N - Nt + 1)]
+            + [(f"c4[{n}]", "inf") for n in range(Nt)])
+    sides_ = {name: side(ev, name, direction) for name, direction in want}
+    safe = formulas.sigma_constants({k: s.value for k, s in sides_.items()}, N, Nt, sigma)
+    seen = formulas.sigma_constants({k: s.witness_value for k, s in sides_.items()}, N, Nt, sigma)
+    proven = _proven(ev, *sides_.values())
+    return {k: Constant(safe[k], seen[k], proven) for k in safe}
+
+
+def theorem1(N: int, Nt: int, C: dict[str, Constant], sigma12: tuple[float, float],
+             delta_: Constant, method: str, name: str = "alpha_theorem1",
+             equation: str = "eq:thm_alpha", statement: str = "") -> Certificate:
+    """Theorem 1, eq:thm_alpha (decreasing in ``C1, C2, delta``, so safe constants give a safe alpha)."""
+    lemma_horizons(N, Nt)
+    s1, s2 = sigma12
+    value = formulas.theorem1_alpha(C["C1"].value, C["C2"].value, s1, s2, delta_.value, N, Nt)
+    seen = formulas.theorem1_alpha(C["C1"].witness, C["C2"].witness, s1, s2, delta_.witness, N, Nt)
+    used = {"C1": C["C1"].value, "C2": C["C2"].value, "sigma1": s1, "sigma2": s2,
+            "delta": delta_.value}
+    return alpha_certificate(name, value, method=method,
+                             proven=C["C1"].proven and C["C2"].proven and delta_.proven,
+                             witness_value=seen, gap=abs(value - seen), constants=used,
+                             equation=equation, statement=statement)
+
+
+def reduced(N: int, Nt: int, C: dict[str, Constant], sigma12: tuple[float, float],
+            delta_: Constant, method: str, statement: str = "") -> Certificate:
+    """eq:alp_red, valid when ``V_Ntilde(x_s)`` keeps ``x_d^*(1|x_s)`` in X1 (``delta = 0``)."""
+    lemma_horizons(N, Nt)
+    if delta_.value > 1e-12:
+        raise NotApplicable(f"V_Ntilde^Ntilde(x_s) > V_Ntilde(x_s) at some state (delta = "
+                            f"{delta_.value:.6g}); eq:alp_red needs x_d^*(1|x_s) in X1")
+    s1, s2 = sigma12
+    value = formulas.reduced_alpha(C["C1"].value, C["C2"].value, s1, s2, N, Nt)
+    seen = formulas.reduced_alpha(C["C1"].witness, C["C2"].witness, s1, s2, N, Nt)
+    return alpha_certificate("alpha_reduced", value, method=method,
+                             proven=C["C1"].proven and C["C2"].proven and delta_.proven,
+                             witness_value=seen, gap=abs(value - seen),
+                             constants={"C1": C["C1"].value, "C2": C["C2"].value,
+                                        "sigma1": s1, "sigma2": s2},
+                             equation="eq:alp_red", statement=statement)
+
+
+def theorem2(N: int, Nt: int, C: dict[str, Constant], sigma34: tuple[float, float],
+             kappa_: Constant, method: str, statement: str = "") -> Certificate:
+    """Theorem 2, eq:thm2 (increasing in ``C3, C4, kappa``, so safe constants give a safe omega)."""
+    lemma_horizons(N, Nt)
+    s3, s4 = sigma34
+    value = formulas.theorem2_omega(C["C3"].value, C["C4"].value, kappa_.value, s3, s4, N, Nt)
+    seen = formulas.theorem2_omega(C["C3"].witness, C["C4"].witness, kappa_.witness, s3, s4, N, Nt)
+    return omega_certificate("omega_theorem2", value, method=method,
+                             proven=C["C3"].proven and C["C4"].proven and kappa_.proven,
+                             witness_value=seen, gap=abs(value - seen),
+                             constants={"C3": C["C3"].value, "C4": C["C4"].value,
+                                        "kappa": kappa_.value, "sigma3": s3, "sigma4": s4},
+                             equation="eq:thm2", statement=statement)
+
+
+def lcss(ev: Evidence, N: int, Nt: int) -> Certificate:
+    """Baseline alpha of the earlier constraint-horizon paper, eq:alpha_LCSS.
+
+    ``beta + 1`` is the largest ratio of eq:ass1eq1LCSS and eq:ass1eq2LCSS (our
+    ``(N, Ntilde)`` is its ``(N, Ntilde - 1)``); alpha decreases in ``beta``.
+    """
+    keys = ["lcss_eq1"] + [f"lcss_eq2[{i}]" for i in range(N - Nt + 1)]
+    sides_ = [side(ev, k, "sup") for k in keys]
+    beta = max(s.value for s in sides_) - 1.0
+    beta_seen = max(s.witness_value for s in sides_) - 1.0
+    if beta <= 0:
+        raise NotApplicable(f"beta = {beta:.6g} <= 0 (eq:ass1eq1LCSS)")
+    nt_lcss = Nt - 1
+    value = formulas.lcss_alpha(beta, N, nt_lcss)
+    seen = formulas.lcss_alpha(beta_seen, N, nt_lcss) if beta_seen > 0 else value
+    worst = max(sides_, key=lambda s: s.value)
+    return alpha_certificate("alpha_lcss", value, method=ev.method, proven=_proven(ev, *sides_),
+                             witness_value=seen, witness_state=worst.witness_state,
+                             gap=abs(value - seen),
+                             constants={"beta": beta, "Ntilde_lcss": nt_lcss},
+                             n_states=ev["lcss_eq1"].n_states, equation="eq:alpha_LCSS",
+                             statement=ev.statement)
+
+
+def consistency(certs: dict[str, Certificate]) -> list[str]:
+    """Notes on ``alpha > 1 - omega`` for one pair and horizon-explicit alphas above the direct one."""
+    notes = []
+    direct = certs.get("alpha_rdp")
+    for name in ("alpha_implicit", "alpha_theorem1", "alpha_reduced"):
+        c = certs.get(name)
+        if (c and direct and c.admissible and c.value is not None and direct.value is not None
+                and c.value > direct.value + 1e-9):
+            notes.append(f"inconsistent: {name} = {c.value:.9g} exceeds the direct RDP ratio "
+                         f"alpha_rdp = {direct.value:.9g}; its constants do not hold at every "
+                         "examined state")
+    for a_name, o_name in (("alpha_rdp", "omega_rdp"), ("alpha_implicit", "omega_implicit"),
+                           ("alpha_theorem1", "omega_theorem2")):
+        a, o = certs.get(a_name), certs.get(o_name)
+        if (a and o and a.admissible and o.admissible and a.value is not None
+                and o.value is not None and a.value > 1.0 - o.value + 1e-9):
+            notes.append(f"inconsistent constants: {a_name} = {a.value:.6g} > 1 - {o_name} = "
+                         f"{1 - o.value:.6g} (at least one of them is not valid)")
+    return notes
