@@ -158,7 +158,7 @@ CASES = [
                  '[sets.X2]\nkind = "norm-bound"\nradius = 15.0'),
          r"solver\.backend: backend 'daqp' cannot solve"),
     Case("backend-option-unknown", add('[solver]\nbackend = "daqp"\n[solver.options]\nprimal_toll = 1e-9'),
-         r"solver\.options: unknown DAQP settings \['primal_toll'\]"),
+         r"solver\.options: unknown daqp backend options \['primal_toll'\]"),
     Case("sigma-outside", add("[certify]\nsigma = [0.5, 1.2, 0.5, 0.5]"),
          r"certify\.sigma\[1\]: decay rates must lie in \(0, 1\), got 1\.2"),
     Case("sigma-zero", add("[certify]\nsigma = [0.0, 0.5, 0.5, 0.5]"),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,9 +18,21 @@ class NonFiniteValueError(ValueError):
 
 
 class Status(enum.Enum):
-    """Backend-independent solve status; each backend maps its codes here."""
+    """Backend-independent solve status; each backend maps its codes here.
+
+    Only :attr:`OPTIMAL` is a success. :attr:`ACCEPTABLE` is a backend's own
+    "converged to a looser tolerance" (IPOPT's ``Solved_To_Acceptable_Level``,
+    fatrop's ``StopAtAcceptablePoint``, OSQP's ``solved inaccurate``);
+    :attr:`INACCURATE` is a solution the backend called optimal but whose
+    trajectory fails the check of :meth:`hcmpc.solvers.base.BuiltSolver.solve`
+    (dynamics residual, constraint violation or value). :attr:`INFEASIBLE` is
+    reported only when infeasibility is established (for affine constraints,
+    confirmed by an LP); a backend's unconfirmed claim is a :attr:`NUMERICAL_ERROR`.
+    """
 
     OPTIMAL = "optimal"
+    ACCEPTABLE = "acceptable"
+    INACCURATE = "inaccurate"
     INFEASIBLE = "infeasible"
     MAX_ITERATIONS = "max_iterations"
     NUMERICAL_ERROR = "numerical_error"
@@ -48,25 +61,30 @@ class Solution:
     status : Status
     success : bool
     value : float
-        Optimal value ``V`` (sum of the stage costs); NaN only when
-        ``success`` is False.
+        Optimal value ``V``: the sum of the stage costs of the returned
+        trajectory (eq:VN_Ntilde), checked against the backend's own objective;
+        NaN only when ``success`` is False.
     inputs : ndarray, shape (N, nu)
         ``u*(0|x) .. u*(N-1|x)``.
     states : ndarray, shape (N+1, nx)
-        ``x*(0|x) = x .. x*(N|x)``.
+        ``x*(0|x) = x .. x*(N|x)``: the solver's own predicted states
+        (multiple-shooting variables, or the QP's well-conditioned prediction
+        maps), never an open-loop re-simulation of the inputs (except for the
+        approximate ``rti`` backend, which says so).
     stage_costs : ndarray, shape (N,)
         ``l(x*(n|x), u*(n|x))``, ``n = 0 .. N-1``.
     solve_time : float
         Wall time of the backend call in seconds.
     iterations : int
     raw_status : str
-        The backend's own status code or message.
+        The backend's own status code or message (always set).
     problem : str
         Which problem was solved.
     x0 : ndarray
         The initial state.
     active_set : ndarray of bool or None
-        Active inequality rows at the solution (QP backends).
+        Active inequality rows at the solution (QP backends; the row order is
+        the backend's, see :mod:`hcmpc.solvers.recall`).
     message : str
         Human-readable explanation, in particular on failure.
     """
@@ -86,8 +104,8 @@ class Solution:
     success: bool = field(init=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "success", self.status.success)
-        if self.success and not (np.isfinite(self.value) and np.all(np.isfinite(self.states))):
+        object.__setattr__(self, "success", self.status is Status.OPTIMAL)
+        if self.success and not (math.isfinite(self.value) and np.isfinite(self.states).all()):
             raise NonFiniteValueError(
                 f"{self.problem}: the backend reported success but the value or trajectory is "
                 "not finite")

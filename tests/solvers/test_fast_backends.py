@@ -72,8 +72,9 @@ def _agree(a, b, rel: float = 1e-6, inputs_atol: float = 1e-3) -> None:
     assert a.success and b.success, (a.raw_status, b.raw_status)
     assert a.value == pytest.approx(b.value, rel=rel)
     np.testing.assert_allclose(a.inputs, b.inputs, atol=inputs_atol)
-    # states are the exact rollout of the inputs, as for every backend
-    np.testing.assert_allclose(a.states[0], b.states[0])
+    # states are each solver's own prediction, starting at the given state
+    np.testing.assert_array_equal(a.states[0], b.states[0])
+    np.testing.assert_allclose(a.states, b.states, atol=10 * inputs_atol)
 
 
 def test_registered() -> None:
@@ -247,7 +248,7 @@ def test_unknown_options_are_rejected() -> None:
         build_solver(ocp, "fatrop", tolerance=1e-6)
     with pytest.raises(ConfigError, match="unknown rti backend options"):
         build_solver(ocp, "rti", qp="osqp")
-    with pytest.raises(ConfigError, match="unknown DAQP settings"):
+    with pytest.raises(ConfigError, match="unknown daqp-fast backend options"):
         build_solver(double_integrator.problem(5, 3).hc(), "daqp-fast", eps=1.0)
 
 

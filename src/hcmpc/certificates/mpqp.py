@@ -50,9 +50,13 @@ def _all_rows(qp: CondensedQP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def feasible_interval(qp: CondensedQP) -> tuple[float, float] | None:
     """Parameters ``theta`` for which the QP is feasible (an interval), or None if empty.
 
-    Two LPs over ``(U, theta)``: minimise and maximise ``theta`` subject to the
-    QP's constraints.
+    Two LPs: minimise and maximise ``theta`` subject to the QP's constraints,
+    in the sparse stage-wise form of the condensed problem when the QP knows it
+    (:class:`~hcmpc.solvers.stage_lp.StageLP`, linear in ``N``), else over
+    ``(v, theta)`` with the dense condensed rows.
     """
+    if qp.stage_lp is not None:
+        return qp.stage_lp.interval()
     from scipy.optimize import linprog
 
     A, b, s = _all_rows(qp)
@@ -215,12 +219,11 @@ class ExplicitSolver(BuiltSolver):
         if not self.pqp.lo <= theta <= self.pqp.hi:
             return self.fallback._solve(x0, warm_start)
         start = time.perf_counter()
-        U = self.pqp.optimizer(theta)
-        inputs = U.reshape(-1, self.problem.nu)
-        cost = self.problem.cost
-        states, stage = self.pqp.qp.trajectory(x0, U, cost.Q, cost.R)  # type: ignore[attr-defined]
+        v = self.pqp.optimizer(theta)
+        qp = self.pqp.qp
         return Solution(
-            status=Status.OPTIMAL, value=float(np.sum(stage)), inputs=inputs, states=states,
-            stage_costs=stage, solve_time=time.perf_counter() - start, iterations=0,
-            raw_status="region law", problem=self.problem.name, x0=x0,
+            status=Status.OPTIMAL, value=qp.value(v, x0), inputs=qp.inputs(x0, v),
+            states=qp.states(x0, v), stage_costs=np.zeros(0),
+            solve_time=time.perf_counter() - start, iterations=0, raw_status="region law",
+            problem=self.problem.name, x0=x0,
         )

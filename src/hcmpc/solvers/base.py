@@ -10,17 +10,29 @@ from __future__ import annotations
 
 import importlib
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
 from hcmpc.exceptions import BackendUnavailableError, ConfigError, InfeasibleError, SolverError
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import NonFiniteValueError, Solution, Status
+from hcmpc.solvers.condensed import CondensedQP, condense, first_infeasible_stage
+from hcmpc.solvers.options import Option, check_options
+from hcmpc.solvers.verify import CheckTolerances, findings, trajectory_check
 
 
 class BuiltSolver(ABC):
-    """A solver for one problem, built once and solved many times."""
+    """A solver for one problem, built once and solved many times.
+
+    :meth:`solve` is the one entry point: it calls the backend's
+    :meth:`_solve`, checks every solution the backend calls optimal
+    (:mod:`hcmpc.solvers.verify`: dynamics residual, constraint violation and
+    value of the returned trajectory, within :attr:`tolerances`) and confirms
+    reported infeasibility of affine problems with an LP.
+    """
 
     problem: OptimalControlProblem
     backend_name: str
@@ -30,10 +42,17 @@ class BuiltSolver(ABC):
     #: True for solvers that start from a warm start's trajectories (NLP backends);
     #: QP active-set solvers only read its active set
     uses_initial_guess: bool = False
+    #: relative tolerances of the solution check
+    tolerances: CheckTolerances = CheckTolerances()
 
     @abstractmethod
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
-        """Backend-specific solve; must map every outcome to a :class:`Status`."""
+        """Backend-specific solve; must map every outcome to a :class:`Status`.
+
+        A successful solution carries the solver's own predicted states and
+        inputs and, as ``value``, the solver's own objective; :meth:`solve`
+        recomputes the stage costs from the trajectory and compares.
+        """
 
     def solve(
         self, x0: np.ndarray, warm_start: Solution | None = None, check: bool = True
@@ -49,6 +68,12 @@ class BuiltSolver(ABC):
             Raise :class:`~hcmpc.exceptions.InfeasibleError` or
             :class:`~hcmpc.exceptions.SolverError` on failure (default);
             with ``check=False`` the failed :class:`Solution` is returned.
+
+        Returns
+        -------
+        Solution
+            ``OPTIMAL`` only when the returned trajectory passed the check;
+            ``INACCURATE`` (with the numbers in ``message``) when it did not.
         """
         x0 = np.asarray(x0, dtype=float).reshape(-1)
         if x0.size != self.problem.nx:
@@ -59,6 +84,10 @@ class BuiltSolver(ABC):
             sol = self._solve(x0, warm_start)
         except NonFiniteValueError as err:
             sol = self.failed(x0, Status.NUMERICAL_ERROR, "non-finite", 0.0, 0, str(err))
+        if sol.success:
+            sol = self._checked(x0, sol)
+        elif sol.status in _UNCONFIRMED:
+            sol = self._confirmed(x0, sol)
         if check and not sol.success:
             if sol.status is Status.INFEASIBLE:
                 raise InfeasibleError(self.problem.name, x0, sol.message)
@@ -67,6 +96,73 @@ class BuiltSolver(ABC):
                 f"{sol.status.value} ({sol.raw_status}) {sol.message}".rstrip()
             )
         return sol
+
+    def _checked(self, x0: np.ndarray, sol: Solution) -> Solution:
+        """``sol`` with the stage costs of its trajectory, or ``INACCURATE`` with the numbers."""
+        tol = self.tolerances
+        try:
+            report = trajectory_check(self.problem)(
+                x0, sol.states, sol.inputs, min(tol.dynamics, tol.constraints))
+        except ValueError as err:
+            return self.failed(x0, Status.SOLVER_ERROR, sol.raw_status, sol.solve_time,
+                               sol.iterations, f"{self.backend_name} returned {err}")
+        problems = findings(report, sol.value, tol)
+        if problems:
+            return Solution(
+                status=Status.INACCURATE, value=sol.value, inputs=sol.inputs, states=sol.states,
+                stage_costs=report.stage_costs, solve_time=sol.solve_time,
+                iterations=sol.iterations, raw_status=sol.raw_status, problem=sol.problem,
+                x0=x0, active_set=sol.active_set,
+                message=f"{self.backend_name} reported {sol.raw_status!r} but "
+                        + "; ".join(problems),
+            )
+        return Solution(
+            status=sol.status, value=report.total, inputs=sol.inputs,
+            states=sol.states, stage_costs=report.stage_costs, solve_time=sol.solve_time,
+            iterations=sol.iterations, raw_status=sol.raw_status, problem=sol.problem, x0=x0,
+            active_set=sol.active_set, message=sol.message,
+        )
+
+    def condensed(self) -> CondensedQP | None:
+        """The well-conditioned condensed QP of an affine problem (``None`` otherwise).
+
+        QP backends return the QP they solve (``self.qp``); others build one on
+        first use, to confirm or refute a reported infeasibility.
+        """
+        qp = getattr(self, "qp", None)
+        if isinstance(qp, CondensedQP):
+            return qp
+        if not self.problem.is_linear_quadratic:
+            return None
+        if "_diagnosis_qp" not in self.__dict__:
+            self.__dict__["_diagnosis_qp"] = condense(self.problem)
+        return self.__dict__["_diagnosis_qp"]
+
+    def _confirmed(self, x0: np.ndarray, sol: Solution) -> Solution:
+        """Infeasibility confirmed (or refuted) by an LP for affine problems.
+
+        A reported infeasibility the LP refutes becomes ``NUMERICAL_ERROR``; an
+        iteration limit or numerical failure on a problem the LP finds
+        infeasible becomes ``INFEASIBLE``, with the first infeasible stage.
+        Nonlinear problems keep the backend's status (its message says that a
+        local infeasibility is not a proof).
+        """
+        qp = self.condensed()
+        if qp is None:
+            return sol
+        found = first_infeasible_stage(qp, x0)
+        if found is None:
+            if sol.status is not Status.INFEASIBLE:
+                return sol
+            return replace(sol, status=Status.NUMERICAL_ERROR, message=(
+                f"{self.backend_name} reports infeasibility ({sol.raw_status}) but an LP finds "
+                "the constraints feasible: a numerical failure"))
+        stage, labels = found
+        detail = (f"no input sequence in U keeps x_1..x_{stage} feasible; first infeasible "
+                  f"predicted state x_{stage} (constraint {', '.join(labels)})")
+        if sol.status is not Status.INFEASIBLE:
+            detail += f"; {self.backend_name} stopped with {sol.status.value} ({sol.raw_status})"
+        return replace(sol, status=Status.INFEASIBLE, message=detail)
 
     def failed(self, x0: np.ndarray, status: Status, raw: str, time: float, iters: int,
                message: str = "") -> Solution:
@@ -86,7 +182,12 @@ class BuiltSolver(ABC):
         )
 
     def rollout(self, x0: np.ndarray, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """States and stage costs of ``inputs`` applied from ``x0`` (exact forward pass)."""
+        """States and stage costs of ``inputs`` applied from ``x0`` (open-loop forward pass).
+
+        A utility only: reported trajectories are the solver's own (an open-loop
+        re-simulation amplifies round-off like ``rho(A)^N``); only the
+        approximate ``rti`` backend reports a rollout, and says so.
+        """
         dyn = self.problem.dynamics
         cost = self.problem.cost
         states = np.empty((inputs.shape[0] + 1, self.problem.nx))
@@ -98,12 +199,30 @@ class BuiltSolver(ABC):
         return states, stage
 
 
+#: failures whose infeasibility :meth:`BuiltSolver._confirmed` checks
+_UNCONFIRMED = (Status.INFEASIBLE, Status.MAX_ITERATIONS, Status.NUMERICAL_ERROR)
+
+
 class Backend(ABC):
-    """Factory of :class:`BuiltSolver` objects for one solver package."""
+    """Factory of :class:`BuiltSolver` objects for one solver package.
+
+    Attributes
+    ----------
+    name : str
+    install_hint : str
+        ``pip install`` hint when the package is missing.
+    options : mapping of str to Option
+        The options :meth:`build` accepts, with their kinds (checked by
+        :meth:`checked_options`).
+    passthrough : str or None
+        Prefix of options passed to the solver package (``"ipopt"``).
+    """
 
     name: str
-    #: ``pip install`` hint when the package is missing
     install_hint: str = ""
+    options: Mapping[str, Option] = {}
+    passthrough: str | None = None
+    passthrough_options: Mapping[str, Option] = {}
 
     @abstractmethod
     def supports(self, problem: OptimalControlProblem) -> str:
@@ -112,6 +231,11 @@ class Backend(ABC):
     @abstractmethod
     def build(self, problem: OptimalControlProblem, **options) -> BuiltSolver:
         """Build a solver for ``problem``."""
+
+    def checked_options(self, options: Mapping[str, Any]) -> dict[str, Any]:
+        """``options`` checked against :attr:`options` (unknown names, wrong types)."""
+        return check_options(self.name, options, self.options, self.passthrough,
+                             self.passthrough_options)
 
 
 @dataclass(frozen=True)

@@ -1,27 +1,44 @@
-"""DAQP backend: dual active-set solver on the condensed QP.
+"""DAQP backend: dual active-set solver on the well-conditioned condensed QP.
 
-The default for linear-quadratic problems. An active-set method ends on the
-exact KKT point of its final working set, so value functions are exact up to
+The default for linear-quadratic problems. The QP is condensed by
+:func:`~hcmpc.solvers.condensed.condense`, pre-stabilised by the LQR gain when
+the plain Hessian would be ill-conditioned (unstable dynamics over long
+horizons), and the predicted states and inputs come from its prediction maps,
+never from an open-loop rollout. An active-set method ends on the exact KKT
+point of its final working set, so value functions are exact up to
 linear-algebra round-off, which certificates (differences and ratios of value
-functions) need. On infeasibility a bisection of LPs over the stages names the
-first predicted state that cannot be made feasible.
+functions) need.
+
+With a warm start that carries an active set (the closed loop's previous
+solution), that set is tried first by :class:`~hcmpc.solvers.recall.ActiveSetRecall`
+(``raw_status`` ``"recall"``): its KKT point is verified primal and dual
+feasible in ``O(N)`` work, so the common closed-loop step does not pay DAQP's
+``O(N^2)`` iteration on the dense QP. Otherwise DAQP starts from that set.
+
+A DAQP infeasibility verdict is confirmed by LPs over the stages (which also
+name the first infeasible predicted state); a refuted one is reported as a
+numerical error (:meth:`~hcmpc.solvers.base.BuiltSolver.solve`).
 """
 
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
-from hcmpc.solvers.condensed import CondensedQP, condense, first_infeasible_stage
+from hcmpc.solvers.condensed import CondensedQP, condense
+from hcmpc.solvers.options import Option
+from hcmpc.solvers.recall import ActiveSetRecall
+from hcmpc.solvers.verify import CheckTolerances
 
 _STATUS = {
     1: Status.OPTIMAL,
     2: Status.OPTIMAL,  # soft-optimal: only with soft constraints, which we do not use
-    -1: Status.INFEASIBLE,
+    -1: Status.INFEASIBLE,  # confirmed by an LP in BuiltSolver.solve
     -2: Status.NUMERICAL_ERROR,  # cycling
     -3: Status.NUMERICAL_ERROR,  # unbounded (cannot happen with H > 0)
     -4: Status.MAX_ITERATIONS,
@@ -31,99 +48,153 @@ _STATUS = {
 
 DEFAULT_SETTINGS = {"primal_tol": 1e-12, "dual_tol": 1e-12, "iter_limit": 2000}
 
+#: the daqp and daqp-fast backends' options
+OPTIONS = {
+    "primal_tol": Option("float", "DAQP primal feasibility tolerance (default 1e-12)",
+                         positive=True),
+    "dual_tol": Option("float", "DAQP dual feasibility tolerance (default 1e-12)", positive=True),
+    "iter_limit": Option("int", "DAQP iteration limit (default 2000)", positive=True),
+    "zero_tol": Option("float", "DAQP zero tolerance", positive=True),
+    "pivot_tol": Option("float", "DAQP pivot tolerance", positive=True),
+    "prestabilise": Option("bool", "condense with u = K x + v (default: by conditioning)"),
+    "recall": Option("bool", "try the warm start's active set first (default true)"),
+}
+_INF = 1e30  # DAQP's infinity
+
 
 class DaqpSolver(BuiltSolver):
-    """Condensed QP solved by DAQP, warm-started from the previous working set."""
+    """Condensed QP solved by DAQP, warm-started from the previous working set.
+
+    Parameters
+    ----------
+    problem : OptimalControlProblem
+    prestabilise : bool, optional
+        Force (``True``) or forbid (``False``) pre-stabilised condensing; by
+        default :func:`~hcmpc.solvers.condensed.condense` decides.
+    recall : bool
+        Try a warm start's active set with :class:`ActiveSetRecall` first (default).
+    **settings
+        DAQP settings (``primal_tol``, ``dual_tol``, ``iter_limit``, ...).
+    """
 
     backend_name = "daqp"
+    tolerances = CheckTolerances(dynamics=1e-9, constraints=1e-8, value=1e-8)
 
-    def __init__(self, problem: OptimalControlProblem, **settings) -> None:
+    def __init__(self, problem: OptimalControlProblem, prestabilise: bool | None = None,
+                 recall: bool = True, **settings: Any) -> None:
         import daqp
 
         self._daqp = daqp
         self.problem = problem
-        self.qp: CondensedQP = condense(problem)
-        self._Q, self._R = problem.cost.Q, problem.cost.R  # type: ignore[attr-defined]
-        unknown = set(settings) - {"primal_tol", "dual_tol", "iter_limit", "zero_tol", "pivot_tol"}
-        if unknown:
-            from hcmpc.exceptions import ConfigError
-
-            raise ConfigError("solver.options", f"unknown DAQP settings {sorted(unknown)}")
+        self.qp: CondensedQP = condense(problem, prestabilise)
         self.settings = {**DEFAULT_SETTINGS, **settings}
+        self.use_recall = bool(recall) and ActiveSetRecall.affordable(self.qp)
+        self._recall: ActiveSetRecall | None = None
         qp = self.qp
-        self._A = np.ascontiguousarray(qp.G) if qp.G.shape[0] else np.zeros((0, qp.n_var))
+        n = qp.n_var
+        self._A = np.ascontiguousarray(qp.G) if qp.G.shape[0] else np.zeros((0, n))
         self._n_rows = qp.G.shape[0]
-        self._lower_general = np.full(self._n_rows, -1e30)
-        self._sense = np.zeros(qp.n_var + self._n_rows, dtype=np.int32)
-        self._ub_simple = np.where(np.isfinite(qp.ub), qp.ub, 1e30)
-        self._lb_simple = np.where(np.isfinite(qp.lb), qp.lb, -1e30)
-        self._bupper = np.empty(qp.n_var + self._n_rows)
-        self._blower = np.concatenate([self._lb_simple, self._lower_general])
-        self._bupper[: qp.n_var] = self._ub_simple
-        self._bupper[qp.n_var :] = qp.w  # overwritten with w + S x0 at every solve
+        has_bounds = bool(np.any(np.isfinite(qp.lb)) or np.any(np.isfinite(qp.ub)))
+        self._n_simple = n if has_bounds else 0
+        ns = self._n_simple
+        self._sense = np.zeros(ns + self._n_rows, dtype=np.int32)
+        self._bupper = np.empty(ns + self._n_rows)
+        self._blower = np.full(ns + self._n_rows, -_INF)
+        if ns:
+            self._bupper[:ns] = np.where(np.isfinite(qp.ub), qp.ub, _INF)
+            self._blower[:ns] = np.where(np.isfinite(qp.lb), qp.lb, -_INF)
+        self._bupper[ns:] = qp.w  # overwritten with w + S x0 at every solve
+        self._ub_idx = np.flatnonzero(np.isfinite(qp.ub))
+        self._lb_idx = np.flatnonzero(np.isfinite(qp.lb))
+        self.n_rows_all = self._ub_idx.size + self._lb_idx.size + self._n_rows
 
-    def _call(self, f: np.ndarray, sense: np.ndarray) -> tuple[np.ndarray, int, dict]:
+    @property
+    def recall(self) -> ActiveSetRecall:
+        """The recall data (built on first use)."""
+        if self._recall is None:
+            self._recall = ActiveSetRecall(self.qp)
+        return self._recall
+
+    def _call(self, f: np.ndarray, sense: np.ndarray) -> tuple[np.ndarray, float, int, dict]:
         """One DAQP solve with the current right-hand side (a fresh workspace each call)."""
-        U, _, exitflag, info = self._daqp.solve(
+        v, fval, exitflag, info = self._daqp.solve(
             self.qp.H, f, self._A, self._bupper, self._blower, sense, **self.settings
         )
-        return U, exitflag, info
+        return v, fval, exitflag, info
+
+    def _guess(self, warm_start: Solution | None) -> np.ndarray | None:
+        if warm_start is None or warm_start.active_set is None:
+            return None
+        active = warm_start.active_set
+        if active.dtype != bool or active.shape != (self.n_rows_all,):
+            return None
+        return active
 
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
         qp = self.qp
-        f = qp.F @ x0
-        self._bupper[qp.n_var :] = qp.w + qp.S @ x0
-        sense = self._sense
-        if warm_start is not None and warm_start.active_set is not None:
-            sense = np.where(warm_start.active_set, 1, 0).astype(np.int32)
+        guess = self._guess(warm_start)
         start = time.perf_counter()
-        U, exitflag, info = self._call(f, sense)
+        if guess is not None and self.use_recall:
+            hit = self.recall.solve(x0, guess)
+            if hit is not None:
+                return Solution(
+                    status=Status.OPTIMAL, value=hit.value, inputs=hit.inputs, states=hit.states,
+                    stage_costs=np.zeros(0), solve_time=time.perf_counter() - start,
+                    iterations=0, raw_status="recall", problem=self.problem.name, x0=x0,
+                    active_set=hit.active,
+                    message="KKT point of the warm start's active set (verified optimal)")
+        f = qp.F @ x0
+        self._bupper[self._n_simple :] = qp.w + qp.S @ x0
+        sense = self._sense
+        if guess is not None:
+            sense = self._sense_of(guess)
+        v, fval, exitflag, info = self._call(f, sense)
         elapsed = time.perf_counter() - start
         status = Status.from_code(_STATUS, exitflag)
         iters = int(info.get("iterations", 0))
-        lam = np.asarray(info.get("lam", np.zeros(0)))
+        raw = f"exitflag {exitflag}"
         if status is not Status.OPTIMAL:
-            message = f"DAQP exitflag {exitflag}"
-            if status is Status.INFEASIBLE:
-                message = self._diagnose(x0)
-            return self.failed(x0, status, f"exitflag {exitflag}", elapsed, iters, message)
-        U = np.asarray(U, dtype=float)
-        inputs = U.reshape(qp.n_var // self.problem.nu, self.problem.nu)
-        states, stage = qp.trajectory(x0, U, self._Q, self._R)
+            return self.failed(x0, status, raw, elapsed, iters, f"DAQP exitflag {exitflag}")
+        v = np.asarray(v, dtype=float)
+        lam = np.asarray(info.get("lam", np.zeros(0)), dtype=float)
         return Solution(
-            status=status,
-            value=float(np.sum(stage)),
-            inputs=inputs,
-            states=states,
-            stage_costs=stage,
-            solve_time=elapsed,
-            iterations=iters,
-            raw_status=f"exitflag {exitflag}",
-            problem=self.problem.name,
-            x0=x0,
-            active_set=lam != 0.0,
+            status=status, value=float(fval) + float(x0 @ qp.Y @ x0), inputs=qp.inputs(x0, v),
+            states=qp.states(x0, v), stage_costs=np.zeros(0), solve_time=elapsed,
+            iterations=iters, raw_status=raw, problem=self.problem.name, x0=x0,
+            active_set=self._active_rows(lam),
         )
 
-    def _diagnose(self, x0: np.ndarray) -> str:
-        """Locate the first predicted state that no admissible input can make feasible."""
-        found = first_infeasible_stage(self.qp, x0)
-        if found is None:
-            return "DAQP reports infeasibility but an LP finds the constraints feasible (numerical)"
-        stage, labels = found
-        return (
-            f"no input sequence in U keeps x_1..x_{stage} feasible; first infeasible "
-            f"predicted state x_{stage} (constraint {', '.join(labels)})"
-        )
+    def _active_rows(self, lam: np.ndarray) -> np.ndarray:
+        """DAQP's multipliers as active rows (``Solution.active_set``: ub, lb, then ``G``)."""
+        ub, lb, ns = self._ub_idx, self._lb_idx, self._n_simple
+        out = np.zeros(self.n_rows_all, dtype=bool)
+        if ns:
+            out[: ub.size] = lam[ub] > 0.0
+            out[ub.size : ub.size + lb.size] = lam[lb] < 0.0
+        out[ub.size + lb.size :] = lam[ns:] > 0.0
+        return out
+
+    def _sense_of(self, active: np.ndarray) -> np.ndarray:
+        """DAQP's ``sense`` flags (1: active, 2: at the lower bound) of active rows."""
+        ub, lb, ns = self._ub_idx, self._lb_idx, self._n_simple
+        sense = np.zeros(ns + self._n_rows, dtype=np.int32)
+        if ns:
+            sense[ub[active[: ub.size]]] = 1
+            sense[lb[active[ub.size : ub.size + lb.size]]] = 3
+        sense[ns:] = active[ub.size + lb.size :]
+        return sense
 
 
 class DaqpBackend(Backend):
     name = "daqp"
     install_hint = "pip install daqp"
+    options = OPTIONS
 
     def supports(self, problem: OptimalControlProblem) -> str:
         if problem.is_linear_quadratic:
             return ""
-        return "DAQP solves linear-quadratic problems only (linear dynamics, quadratic cost, affine sets); use 'ipopt'"
+        return ("DAQP solves linear-quadratic problems only (linear dynamics, quadratic cost, "
+                "affine sets); use 'ipopt'")
 
-    def build(self, problem: OptimalControlProblem, **options) -> DaqpSolver:
-        return DaqpSolver(problem, **options)
+    def build(self, problem: OptimalControlProblem, **options: Any) -> DaqpSolver:
+        return DaqpSolver(problem, **self.checked_options(options))

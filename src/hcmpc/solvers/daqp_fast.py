@@ -1,10 +1,11 @@
 """``daqp-fast``: the DAQP backend with one persistent workspace.
 
-Same condensed QP, diagnosis and solutions as ``daqp`` (:mod:`hcmpc.solvers.daqp_`),
-built for repeated closed-loop solves: one ``daqp.Model`` workspace is set up
-once and each solve only updates the linear term ``F x0`` and the right-hand
-side ``w + S x0``. The warm start's active set (if any) is the initial working
-set, otherwise the solve starts cold, so a result never depends on call history.
+Same condensed QP, active-set recall, diagnosis and solutions as ``daqp``
+(:mod:`hcmpc.solvers.daqp_`), built for repeated closed-loop solves: one
+``daqp.Model`` workspace is set up once and each DAQP solve only updates the
+linear term ``F x0`` and the right-hand side ``w + S x0``. The warm start's
+active set (if any) is recalled first and is DAQP's initial working set,
+otherwise the solve starts cold, so a result never depends on call history.
 """
 
 from __future__ import annotations
@@ -33,14 +34,14 @@ class DaqpFastSolver(DaqpSolver):
                               f"(exitflag {flag}); the Hessian must be positive definite")
         self._model.settings = dict(self.settings)
 
-    def _call(self, f: np.ndarray, sense: np.ndarray) -> tuple[np.ndarray, int, dict]:
+    def _call(self, f: np.ndarray, sense: np.ndarray) -> tuple[np.ndarray, float, int, dict]:
         self._model.update(f=f, bupper=self._bupper, sense=sense)
-        U, _, exitflag, info = self._model.solve()
-        return np.array(U, dtype=float), exitflag, info
+        v, fval, exitflag, info = self._model.solve()
+        return np.array(v, dtype=float), fval, exitflag, info
 
 
 class DaqpFastBackend(DaqpBackend):
     name = "daqp-fast"
 
     def build(self, problem: OptimalControlProblem, **options: Any) -> DaqpFastSolver:
-        return DaqpFastSolver(problem, **options)
+        return DaqpFastSolver(problem, **self.checked_options(options))

@@ -17,6 +17,13 @@ values then still agree with IPOPT at 1e-10 to about 1e-7 relative).
 
 This module also provides ``ipopt-compiled``: IPOPT fed with the same compiled
 stage-wise Jacobian, gradient and Hessian.
+
+Both report the solver's own predicted states (the multiple-shooting
+variables ``x_0 .. x_N`` of the stage-wise NLP) and its own objective, which
+:meth:`~hcmpc.solvers.base.BuiltSolver.solve` checks against the trajectory:
+never an open-loop re-simulation of the inputs, which amplifies round-off like
+``rho(A)^N`` for unstable dynamics. fatrop's ``StopAtAcceptablePoint`` is
+:attr:`~hcmpc.solution.Status.ACCEPTABLE`, never optimal.
 """
 
 from __future__ import annotations
@@ -40,8 +47,12 @@ from hcmpc.solvers.codegen import (
     generate_source,
 )
 from hcmpc.solvers.ipopt_ import DEFAULT_OPTIONS as IPOPT_DEFAULTS
+from hcmpc.solvers.ipopt_ import check_tolerances as ipopt_tolerances
+from hcmpc.solvers.ipopt_ import ipopt_options
 from hcmpc.solvers.ipopt_ import map_status as ipopt_status
+from hcmpc.solvers.options import FATROP_OPTIONS, IPOPT_OPTIONS, Option
 from hcmpc.solvers.transcription import initial_guess
+from hcmpc.solvers.verify import CheckTolerances
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +61,7 @@ _STATUS = {
     0: Status.OPTIMAL,  # Success
     1: Status.MAX_ITERATIONS,  # MaxIterExceeded
     2: Status.NUMERICAL_ERROR,  # StopAtTinyStep
-    3: Status.OPTIMAL,  # StopAtAcceptablePoint (as IPOPT's Solved_To_Acceptable_Level)
+    3: Status.ACCEPTABLE,  # StopAtAcceptablePoint (as IPOPT's Solved_To_Acceptable_Level)
     4: Status.INFEASIBLE,  # LocalInfeasibility
     5: Status.NUMERICAL_ERROR,  # FeasiblePointFound (restoration ended without optimality)
     6: Status.NUMERICAL_ERROR,  # DivergingIterates
@@ -67,7 +78,7 @@ _NAMES = {
     -1: "Exception",
 }
 
-#: largest constraint violation accepted in an "optimal" solution
+#: floor of the solution check's dynamics and constraint tolerances (fatrop's tol is 1e-6)
 FEASIBILITY_TOL = 1e-6
 
 
@@ -144,7 +155,7 @@ class CompiledRollout:
         return roll["X"].copy(), roll["l"].copy()
 
 
-class _StructuredNLPSolver(CompiledRollout, BuiltSolver):
+class _StructuredNLPSolver(BuiltSolver):
     """Shared solve logic of the nlpsol-based structured backends."""
 
     uses_initial_guess = True
@@ -152,7 +163,7 @@ class _StructuredNLPSolver(CompiledRollout, BuiltSolver):
     problem: OptimalControlProblem
     ocp: StructuredOCP
 
-    def _setup_buffers(self, lib: CompiledLibrary | None) -> None:
+    def _setup_buffers(self) -> None:
         ocp = self.ocp
         self._w0 = np.zeros(ocp.nw)
         self._p = np.zeros(ocp.nx)
@@ -161,7 +172,6 @@ class _StructuredNLPSolver(CompiledRollout, BuiltSolver):
         self._w = np.zeros(ocp.nw)
         self._f = np.zeros(1)
         self._g = np.zeros(ocp.lbg.size)
-        self._rollout, self._roll = rollout_buffer(ocp, lib)
 
     def _bind(self, solver: ca.Function) -> _Buffered:
         return _Buffered(
@@ -200,31 +210,43 @@ class _StructuredNLPSolver(CompiledRollout, BuiltSolver):
         status, raw, iters = self._raw(call.stats())
         w, g = self._w, self._g
         finite = bool(np.all(np.isfinite(w)) and np.all(np.isfinite(g)))
-        if status is Status.OPTIMAL and finite:
-            stage, label, amount = ocp.worst_violation(g, w)
-            if amount > FEASIBILITY_TOL:
-                status = Status.NUMERICAL_ERROR
-                raw += f" (constraint {label} at x_{stage} violated by {amount:.2e})"
         if status is not Status.OPTIMAL or not finite:
             detail = f"{self.backend_name}: {raw}"
             if finite and g.size:
                 stage, label, amount = ocp.worst_violation(g, w)
                 detail += f"; largest violation {amount:.3g} of {label} at x_{stage}"
+                if status is Status.MAX_ITERATIONS and amount > FEASIBILITY_TOL:
+                    detail += " (the last iterate is infeasible: the problem may be infeasible)"
             if status is Status.OPTIMAL:
                 status = Status.NUMERICAL_ERROR
             return self.failed(x0, status, raw, elapsed, iters, detail)
         u_opt = np.clip(w[ocp.u_index], ocp.lbw[ocp.u_index], ocp.ubw[ocp.u_index])
-        states, stage_costs = self.rollout(x0, u_opt)
+        states = w[ocp.x_index]  # a copy (fancy indexing)
+        states[0] = x0  # x_0 - x0 = 0 holds to the solver's tolerance; x0 is the definition
         return Solution(
-            status=status, value=float(np.sum(stage_costs)), inputs=u_opt, states=states,
-            stage_costs=stage_costs, solve_time=elapsed, iterations=iters, raw_status=raw,
+            status=status, value=float(self._f[0]), inputs=u_opt, states=states,
+            stage_costs=np.zeros(0), solve_time=elapsed, iterations=iters, raw_status=raw,
             problem=self.problem.name, x0=x0,
         )
 
 
 #: the oracle functions fatrop's nlpsol loads from a library
 _FATROP_ORACLE = ("nlp", "nlp_f", "nlp_grad", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
-_FATROP_KEYS = {"tol", "mu_init", "mu_init_warm", "max_iter", "compile", "flags"}
+#: the fatrop backend's own options ("fatrop.<name>" options pass through to fatrop)
+FATROP_BACKEND_OPTIONS = {
+    "tol": Option("float", "fatrop's convergence tolerance (default 1e-6)", positive=True),
+    "mu_init": Option("float", "initial barrier parameter of a cold solve", positive=True),
+    "mu_init_warm": Option("float", "initial barrier parameter of a warm-started solve "
+                           "(default 1e-4)", positive=True),
+    "max_iter": Option("int", "iteration limit (default 500)", positive=True),
+    "compile": Option("bool", "compile the NLP oracle to C (default true)"),
+    "flags": Option("flags", "C compiler flags (default ['-O2', '-march=native'])"),
+}
+#: the ipopt-compiled backend's own options (IPOPT options as in the ipopt backend)
+IPOPT_COMPILED_OPTIONS = {
+    "compile": Option("bool", "compile the derivatives to C (default true)"),
+    "flags": Option("flags", "C compiler flags (default ['-O2', '-march=native'])"),
+}
 
 
 class FatropSolver(_StructuredNLPSolver):
@@ -245,7 +267,8 @@ class FatropSolver(_StructuredNLPSolver):
     flags : tuple of str
         Compiler flags (default ``("-O2",)``).
     **options
-        Further ``"fatrop.<name>"`` options, passed through.
+        Further ``"fatrop.<name>"`` options, passed through (types checked by
+        :class:`FatropBackend`).
     """
 
     backend_name = "fatrop"
@@ -258,14 +281,15 @@ class FatropSolver(_StructuredNLPSolver):
         if unknown:
             raise ConfigError(
                 "solver.options",
-                f"unknown fatrop backend options {unknown}; known: {sorted(_FATROP_KEYS)} and "
-                "'fatrop.<option>' pass-through",
+                f"unknown fatrop backend options {unknown}; known: "
+                f"{sorted(FATROP_BACKEND_OPTIONS)} and 'fatrop.<option>' pass-through",
             )
         self.problem = problem
         start = time.perf_counter()
         self.ocp = StructuredOCP(problem)
+        viol = max(FEASIBILITY_TOL, float(tol))
+        self.tolerances = CheckTolerances(dynamics=viol, constraints=viol, value=1e-8)
         funs = {k: v for k, v in self.ocp.nlp_functions().items() if k in _FATROP_ORACLE}
-        funs["hc_rollout"] = self.ocp.rollout_function()
         self.library = build_library(self.ocp, "fatrop", funs, compile, tuple(flags))
         self.compiled = self.library is not None
         fatrop_opts: dict[str, Any] = {"print_level": 0, "tol": float(tol),
@@ -285,7 +309,7 @@ class FatropSolver(_StructuredNLPSolver):
         except RuntimeError as err:
             raise ConfigError("solver.options", f"fatrop rejected the problem or options: {err}") \
                 from err
-        self._setup_buffers(self.library)
+        self._setup_buffers()
         self._cold_call = self._bind(self._cold)
         self._warm_call = self._bind(self._warm)
         self.build_time = time.perf_counter() - start
@@ -311,12 +335,15 @@ class FatropSolver(_StructuredNLPSolver):
 class FatropBackend(Backend):
     name = "fatrop"
     install_hint = "pip install casadi (a build with the fatrop plugin, >= 3.6.4)"
+    options = FATROP_BACKEND_OPTIONS
+    passthrough = "fatrop"
+    passthrough_options = FATROP_OPTIONS
 
     def supports(self, problem: OptimalControlProblem) -> str:
         return ""
 
     def build(self, problem: OptimalControlProblem, **options: Any) -> FatropSolver:
-        return FatropSolver(problem, **options)
+        return FatropSolver(problem, **self.checked_options(options))
 
 
 # ----------------------------------------------------------------------------- ipopt-compiled
@@ -354,7 +381,6 @@ class IpoptCompiledSolver(_StructuredNLPSolver):
         start = time.perf_counter()
         self.ocp = StructuredOCP(problem)
         funs = self.ocp.nlp_functions()
-        funs["hc_rollout"] = self.ocp.rollout_function()
         self.library = build_library(self.ocp, "ipopt", funs, compile, tuple(flags))
         self.compiled = self.library is not None
         if self.library is not None:
@@ -363,8 +389,8 @@ class IpoptCompiledSolver(_StructuredNLPSolver):
         else:
             derivs = {key: funs[f"hc_{key}"] for key in ("jac_g", "grad_f", "hess_lag")}
         opts: dict[str, Any] = dict(IPOPT_DEFAULTS)  # the same tolerances as ipopt
-        for key, val in options.items():
-            opts[key if "." in key or key in ("print_time",) else f"ipopt.{key}"] = val
+        opts.update(options)
+        self.tolerances = ipopt_tolerances(opts)
         nlp = self.ocp.nlp_dict()
         try:
             self._cold = ca.nlpsol("hc_ipopt_c", "ipopt", nlp, dict(opts, expand=True, **derivs))
@@ -372,7 +398,7 @@ class IpoptCompiledSolver(_StructuredNLPSolver):
                                    dict(opts, expand=True, **derivs, **_IPOPT_WARM))
         except RuntimeError as err:
             raise ConfigError("solver.options", f"IPOPT rejected the options: {err}") from err
-        self._setup_buffers(self.library)
+        self._setup_buffers()
         self._cold_call = self._bind(self._cold)
         self._warm_call = self._bind(self._warm)
         self.build_time = time.perf_counter() - start
@@ -388,9 +414,13 @@ class IpoptCompiledSolver(_StructuredNLPSolver):
 class IpoptCompiledBackend(Backend):
     name = "ipopt-compiled"
     install_hint = "pip install casadi"
+    options = IPOPT_COMPILED_OPTIONS
+    passthrough = "ipopt"
+    passthrough_options = IPOPT_OPTIONS
 
     def supports(self, problem: OptimalControlProblem) -> str:
         return ""
 
     def build(self, problem: OptimalControlProblem, **options: Any) -> IpoptCompiledSolver:
-        return IpoptCompiledSolver(problem, **options)
+        return IpoptCompiledSolver(problem, **ipopt_options(self.name, options,
+                                                            dict(self.options)))

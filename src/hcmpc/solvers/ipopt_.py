@@ -4,6 +4,12 @@ Solves every problem class (nonlinear dynamics, nonconvex sets, CBF
 constraints); on linear-quadratic problems it cross-checks the QP backends.
 Tolerances default to 1e-10 because certificates take differences and ratios
 of value functions.
+
+The returned predicted states are IPOPT's own multiple-shooting variables
+(``x_1 .. x_N`` are decision variables tied by the dynamics constraints), not
+a re-simulation of the inputs, which would amplify round-off by
+``rho(A)^N`` for unstable dynamics. ``Solved_To_Acceptable_Level`` is
+:attr:`~hcmpc.solution.Status.ACCEPTABLE`, never optimal.
 """
 
 from __future__ import annotations
@@ -18,11 +24,14 @@ from hcmpc.exceptions import ConfigError
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
+from hcmpc.solvers.options import CASADI_NLP_OPTIONS, IPOPT_OPTIONS, Option, check_options
 from hcmpc.solvers.transcription import initial_guess, transcribe, worst_violation
+from hcmpc.solvers.verify import CheckTolerances
 
 _STATUS = {
     "Solve_Succeeded": Status.OPTIMAL,
-    "Solved_To_Acceptable_Level": Status.OPTIMAL,
+    "Solved_To_Acceptable_Level": Status.ACCEPTABLE,
+    "Feasible_Point_Found": Status.NUMERICAL_ERROR,
     "Infeasible_Problem_Detected": Status.INFEASIBLE,
     "Maximum_Iterations_Exceeded": Status.MAX_ITERATIONS,
     "Maximum_CpuTime_Exceeded": Status.MAX_ITERATIONS,
@@ -32,6 +41,11 @@ _STATUS = {
     "Search_Direction_Becomes_Too_Small": Status.NUMERICAL_ERROR,
     "Diverging_Iterates": Status.NUMERICAL_ERROR,
     "Invalid_Number_Detected": Status.NUMERICAL_ERROR,
+    "Not_Enough_Degrees_Of_Freedom": Status.SOLVER_ERROR,
+    "Invalid_Problem_Definition": Status.SOLVER_ERROR,
+    "Invalid_Option": Status.SOLVER_ERROR,
+    "Insufficient_Memory": Status.SOLVER_ERROR,
+    "Internal_Error": Status.SOLVER_ERROR,
 }
 
 DEFAULT_OPTIONS = {
@@ -50,23 +64,58 @@ def map_status(raw: str) -> Status:
     return Status.from_code(_STATUS, raw)
 
 
+def ipopt_options(backend: str, options: dict[str, Any],
+                  own: dict[str, Option] | None = None) -> dict[str, Any]:
+    """IPOPT options checked and prefixed: ``"tol"`` and ``"ipopt.tol"`` mean the same option.
+
+    CasADi's own ``print_time``, ``expand`` and ``jit`` stay unprefixed; other
+    names without a dot get ``ipopt.``. Types are checked with
+    :data:`~hcmpc.solvers.options.IPOPT_OPTIONS`.
+    """
+    own = dict(own or {})
+    named = {}
+    for key, val in options.items():
+        if not isinstance(key, str) or "." in key or key in CASADI_NLP_OPTIONS or key in own:
+            named[key] = val
+        else:
+            named[f"ipopt.{key}"] = val
+    return check_options(backend, named, {**CASADI_NLP_OPTIONS, **own}, "ipopt", IPOPT_OPTIONS)
+
+
+def check_tolerances(opts: dict[str, Any]) -> CheckTolerances:
+    """Solution-check tolerances of an IPOPT solve: 10x its constraint tolerance, at least 1e-8."""
+    viol = max(1e-8, 10.0 * float(opts.get("ipopt.constr_viol_tol", 1e-10)))
+    return CheckTolerances(dynamics=viol, constraints=viol, value=1e-8)
+
+
 class IpoptSolver(BuiltSolver):
+    """IPOPT on the multiple-shooting NLP of :func:`~hcmpc.solvers.transcription.transcribe`.
+
+    Parameters
+    ----------
+    problem : OptimalControlProblem
+    objective_scale : float
+        The NLP minimises ``sum l / objective_scale`` (default 1).
+    **options
+        IPOPT options (``"tol"`` or ``"ipopt.tol"``) and CasADi's
+        ``print_time``/``expand``/``jit``.
+    """
+
     backend_name = "ipopt"
     uses_initial_guess = True
 
     def __init__(self, problem: OptimalControlProblem, objective_scale: float = 1.0,
-                 **options) -> None:
+                 **options: Any) -> None:
         self.problem = problem
         self.tr = transcribe(problem, objective_scale=objective_scale)
         opts: dict[str, Any] = dict(DEFAULT_OPTIONS)
-        for key, val in options.items():
-            opts[key if "." in key or key in ("print_time", "expand", "jit") else f"ipopt.{key}"] = val
+        opts.update(options)
         opts.setdefault("expand", True)
+        self.tolerances = check_tolerances(opts)
         try:
             self._solver = ca.nlpsol(f"hc_{problem.N}", "ipopt", self.tr.nlp, opts)
         except RuntimeError as err:
             raise ConfigError("solver.options", f"IPOPT rejected the options: {err}") from err
-        self._last_lam: np.ndarray | None = None
 
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
         tr = self.tr
@@ -85,35 +134,43 @@ class IpoptSolver(BuiltSolver):
         iters = int(stats.get("iter_count", 0))
         w = np.asarray(res["x"], dtype=float).reshape(-1)
         g = np.asarray(res["g"], dtype=float).reshape(-1)
-        if status is Status.OPTIMAL and np.all(np.isfinite(w)):
-            stage, label, amount = worst_violation(tr, g)
-            if amount > 1e-6:
-                status = Status.NUMERICAL_ERROR
-                raw += f" (constraint {label} at x_{stage} violated by {amount:.2e})"
-        if status is not Status.OPTIMAL or not np.all(np.isfinite(w)):
-            detail = raw
-            if np.all(np.isfinite(g)) and g.size:
+        finite = bool(np.all(np.isfinite(w)) and np.all(np.isfinite(g)))
+        if status is not Status.OPTIMAL or not finite:
+            detail = f"IPOPT: {raw}"
+            if finite and g.size:
                 stage, label, amount = worst_violation(tr, g)
-                detail = f"IPOPT: {raw}; largest violation {amount:.3g} of {label} at x_{stage}"
+                detail += f"; largest violation {amount:.3g} of {label} at x_{stage}"
+            if status is Status.INFEASIBLE:
+                detail += " (IPOPT converged to a point of local infeasibility)"
             if status is Status.OPTIMAL:
                 status = Status.NUMERICAL_ERROR
             return self.failed(x0, status, raw, elapsed, iters, detail)
-        _, u_opt = tr.unpack(w)
+        x_opt, u_opt = tr.unpack(w)
         u_opt = np.clip(u_opt, tr.lbw[tr.u_index], tr.ubw[tr.u_index])  # remove 1e-10 bound slack
-        states, stage_costs = self.rollout(x0, u_opt)
         return Solution(
-            status=status, value=float(np.sum(stage_costs)), inputs=u_opt, states=states,
-            stage_costs=stage_costs, solve_time=elapsed, iterations=iters, raw_status=raw,
-            problem=self.problem.name, x0=x0,
+            status=status, value=float(res["f"]) * tr.objective_scale, inputs=u_opt,
+            states=np.vstack([x0[None, :], x_opt]), stage_costs=np.zeros(0),
+            solve_time=elapsed, iterations=iters, raw_status=raw, problem=self.problem.name,
+            x0=x0,
         )
+
+
+#: the ipopt backend's own options (IPOPT's pass through as ``"tol"`` or ``"ipopt.tol"``)
+IPOPT_BACKEND_OPTIONS = {
+    "objective_scale": Option("float", "the NLP minimises sum l / objective_scale",
+                              positive=True),
+}
 
 
 class IpoptBackend(Backend):
     name = "ipopt"
     install_hint = "pip install casadi"
+    options = IPOPT_BACKEND_OPTIONS
+    passthrough = "ipopt"
+    passthrough_options = IPOPT_OPTIONS
 
     def supports(self, problem: OptimalControlProblem) -> str:
         return ""
 
-    def build(self, problem: OptimalControlProblem, **options) -> IpoptSolver:
-        return IpoptSolver(problem, **options)
+    def build(self, problem: OptimalControlProblem, **options: Any) -> IpoptSolver:
+        return IpoptSolver(problem, **ipopt_options(self.name, options, dict(self.options)))

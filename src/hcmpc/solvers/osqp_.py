@@ -1,12 +1,15 @@
 """OSQP backend on the condensed QP, for cross-checking the DAQP path.
 
 OSQP is a first-order method; with 1e-10 tolerances its optimal values agree
-with DAQP to about 1e-8 relative.
+with DAQP to about 1e-8 relative. It solves the same well-conditioned
+(pre-stabilised where needed) condensed QP as ``daqp``, and its predicted
+states and inputs come from the QP's prediction maps.
 """
 
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -16,8 +19,10 @@ from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.condensed import condense
+from hcmpc.solvers.options import Option
+from hcmpc.solvers.verify import CheckTolerances
 
-DEFAULT_SETTINGS = {
+DEFAULT_SETTINGS: dict[str, Any] = {
     "eps_abs": 1e-10,
     "eps_rel": 1e-10,
     "max_iter": 200000,
@@ -25,50 +30,72 @@ DEFAULT_SETTINGS = {
     "verbose": False,
 }
 
+_F, _I, _B = "float", "int", "bool"
+#: OSQP's settings (OSQP >= 1.0 names) and the ``prestabilise`` choice of the condensing
+OPTIONS = {
+    **{name: Option(_F, f"OSQP setting {name}", positive=True) for name in (
+        "rho", "sigma", "delta", "eps_abs", "eps_rel", "eps_prim_inf", "eps_dual_inf",
+        "adaptive_rho_tolerance", "adaptive_rho_fraction", "time_limit")},
+    "alpha": Option(_F, "OSQP relaxation parameter in (0, 2)", positive=True),
+    **{name: Option(_I, f"OSQP setting {name}") for name in (
+        "max_iter", "scaling", "adaptive_rho_interval", "polish_refine_iter",
+        "check_termination")},
+    **{name: Option(_B, f"OSQP setting {name}") for name in (
+        "adaptive_rho", "polishing", "verbose", "warm_starting", "scaled_termination")},
+    "prestabilise": Option(_B, "condense with u = K x + v (default: by conditioning)"),
+}
+
 
 def map_status(text: str) -> Status:
-    """Map OSQP's status text to :class:`Status` (unknown: solver error)."""
+    """Map OSQP's status text to :class:`Status` (unknown: solver error).
+
+    ``solved inaccurate`` is :attr:`Status.ACCEPTABLE`; a primal-infeasibility
+    verdict (accurate or not) is :attr:`Status.INFEASIBLE`, which
+    :meth:`~hcmpc.solvers.base.BuiltSolver.solve` confirms or refutes by LP.
+    """
     text = text.lower()
     if text == "solved":
         return Status.OPTIMAL
+    if text == "solved inaccurate":
+        return Status.ACCEPTABLE
     if "infeasible" in text and "dual" not in text:
         return Status.INFEASIBLE
     if "maximum iterations" in text or "time limit" in text:
         return Status.MAX_ITERATIONS
-    if "inaccurate" in text or "non convex" in text or "unsolved" in text:
-        return Status.NUMERICAL_ERROR
-    return Status.SOLVER_ERROR
+    if "dual infeasible" in text or "non convex" in text:
+        return Status.NUMERICAL_ERROR  # H is positive definite: numerical trouble
+    return Status.SOLVER_ERROR  # unsolved, interrupted, unknown
 
 
 class OsqpSolver(BuiltSolver):
+    """OSQP on the condensed QP (see the module docstring)."""
+
     backend_name = "osqp"
     uses_initial_guess = True
+    tolerances = CheckTolerances(dynamics=1e-9, constraints=1e-7, value=1e-8)
 
-    def __init__(self, problem: OptimalControlProblem, **settings) -> None:
+    def __init__(self, problem: OptimalControlProblem, prestabilise: bool | None = None,
+                 **settings: Any) -> None:
         import osqp
 
         self.problem = problem
-        self.qp = qp = condense(problem)
+        self.qp = qp = condense(problem, prestabilise)
         opts = {**DEFAULT_SETTINGS, **settings}
-        if "polish" in opts:  # older OSQP name
-            opts["polishing"] = opts.pop("polish")
         self._A = sp.csc_matrix(np.vstack([np.eye(qp.n_var), qp.G]))
         self._l = np.concatenate([qp.lb, np.full(qp.G.shape[0], -np.inf)])
         self._u = np.concatenate([qp.ub, np.zeros(qp.G.shape[0])])
+        data = {"P": sp.csc_matrix(np.triu(qp.H)), "q": np.zeros(qp.n_var), "A": self._A,
+                "l": self._l, "u": self._u}
         self._solver = osqp.OSQP()
         try:
-            self._solver.setup(
-                P=sp.csc_matrix(np.triu(qp.H)), q=np.zeros(qp.n_var), A=self._A, l=self._l,
-                u=self._u, **opts,
-            )
+            self._solver.setup(**data, **opts)
         except (TypeError, ValueError) as err:
-            opts["polish"] = opts.pop("polishing")
+            if "polishing" not in opts:
+                raise ConfigError("solver.options", f"OSQP rejected the settings: {err}") from err
+            opts["polish"] = opts.pop("polishing")  # OSQP < 1.0 calls it polish
             try:
                 self._solver = osqp.OSQP()
-                self._solver.setup(
-                    P=sp.csc_matrix(np.triu(qp.H)), q=np.zeros(qp.n_var), A=self._A, l=self._l,
-                    u=self._u, **opts,
-                )
+                self._solver.setup(**data, **opts)
             except (TypeError, ValueError) as err2:
                 raise ConfigError("solver.options", f"OSQP rejected the settings: {err2}") from err
 
@@ -76,34 +103,41 @@ class OsqpSolver(BuiltSolver):
         qp = self.qp
         self._u[qp.n_var :] = qp.w + qp.S @ x0
         self._solver.update(q=qp.F @ x0, u=self._u)
-        if warm_start is not None and warm_start.success:
-            self._solver.warm_start(x=warm_start.inputs.reshape(-1))
+        if warm_start is not None and warm_start.success \
+                and warm_start.inputs.shape == (qp.N, self.problem.nu):
+            v0 = warm_start.inputs
+            if qp.gain is not None:  # v_j = u_j - K x_j
+                v0 = v0 - warm_start.states[:-1] @ qp.gain.T
+            self._solver.warm_start(x=v0.reshape(-1))
         start = time.perf_counter()
         try:
             res = self._solver.solve(raise_error=False)
         except TypeError:  # OSQP < 1.0 has no raise_error
             res = self._solver.solve()
         elapsed = time.perf_counter() - start
-        status = map_status(str(res.info.status))
+        raw = str(res.info.status)
+        status = map_status(raw)
         iters = int(res.info.iter)
-        if status is not Status.OPTIMAL:
-            return self.failed(x0, status, str(res.info.status), elapsed, iters, str(res.info.status))
-        U = np.asarray(res.x, dtype=float)
-        inputs = U.reshape(-1, self.problem.nu)
-        states, stage = self.rollout(x0, inputs)
+        v = np.asarray(res.x, dtype=float) if res.x is not None else np.zeros(0)
+        if status is not Status.OPTIMAL or v.shape != (qp.n_var,) or not np.all(np.isfinite(v)):
+            if status is Status.OPTIMAL:
+                status = Status.NUMERICAL_ERROR
+            return self.failed(x0, status, raw, elapsed, iters, f"OSQP: {raw}")
         return Solution(
-            status=status, value=float(np.sum(stage)), inputs=inputs, states=states,
-            stage_costs=stage, solve_time=elapsed, iterations=iters,
-            raw_status=str(res.info.status), problem=self.problem.name, x0=x0,
+            status=status, value=float(res.info.obj_val) + float(x0 @ qp.Y @ x0),
+            inputs=qp.inputs(x0, v), states=qp.states(x0, v), stage_costs=np.zeros(0),
+            solve_time=elapsed, iterations=iters, raw_status=raw, problem=self.problem.name,
+            x0=x0,
         )
 
 
 class OsqpBackend(Backend):
     name = "osqp"
     install_hint = 'pip install "hcmpc[osqp]"'
+    options = OPTIONS
 
     def supports(self, problem: OptimalControlProblem) -> str:
         return "" if problem.is_linear_quadratic else "OSQP solves linear-quadratic problems only"
 
-    def build(self, problem: OptimalControlProblem, **options) -> OsqpSolver:
-        return OsqpSolver(problem, **options)
+    def build(self, problem: OptimalControlProblem, **options: Any) -> OsqpSolver:
+        return OsqpSolver(problem, **self.checked_options(options))

@@ -46,6 +46,8 @@ from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.codegen import DEFAULT_FLAGS, StructuredOCP
 from hcmpc.solvers.fatrop_ import CompiledRollout, _Buffered, build_library, rollout_buffer
+from hcmpc.solvers.options import Option
+from hcmpc.solvers.verify import CheckTolerances
 
 #: HPIPM settings: ``speed_abs``, ``mu0 = 10`` and residual tolerances 1e-6. On the quadrotor
 #: (N = 17) this takes 6-7 IPM iterations per QP instead of 9-10 at HPIPM's default
@@ -113,6 +115,10 @@ class RTISolver(CompiledRollout, BuiltSolver):
     backend_name = "rti"
     is_approximate = True
     uses_initial_guess = True
+    #: the rollout satisfies the dynamics exactly; the predicted states of one SQP step violate
+    #: the constraints by the linearisation error (2e-4 relative on the quadrotor at N = 6, far
+    #: out on the horizon); more than 1 % means the iterate is unusable
+    tolerances = CheckTolerances(dynamics=1e-8, constraints=1e-2, value=1e-8)
 
     def __init__(self, problem: OptimalControlProblem, hpipm: dict | None = None,
                  init_backend: str = "ipopt", init_options: dict | None = None,
@@ -250,17 +256,25 @@ class RTISolver(CompiledRollout, BuiltSolver):
         )
 
 
+#: the rti backend's options
+RTI_OPTIONS = {
+    "hpipm": Option("dict", "HPIPM options (default DEFAULT_HPIPM)"),
+    "init_backend": Option("str", "backend of the converged solves",
+                           choices=("ipopt", "ipopt-compiled", "fatrop")),
+    "init_options": Option("dict", "options of that backend"),
+    "fallback": Option("bool", "converged solve when the QP fails (default true)"),
+    "compile": Option("bool", "compile the QP-data and rollout functions (default true)"),
+    "flags": Option("flags", "C compiler flags"),
+}
+
+
 class RTIBackend(Backend):
     name = "rti"
     install_hint = "pip install casadi (a build with the hpipm plugin)"
+    options = RTI_OPTIONS
 
     def supports(self, problem: OptimalControlProblem) -> str:
         return ""
 
     def build(self, problem: OptimalControlProblem, **options: Any) -> RTISolver:
-        known = {"hpipm", "init_backend", "init_options", "fallback", "compile", "flags"}
-        unknown = sorted(set(options) - known)
-        if unknown:
-            raise ConfigError("solver.options",
-                              f"unknown rti backend options {unknown}; known: {sorted(known)}")
-        return RTISolver(problem, **options)
+        return RTISolver(problem, **self.checked_options(options))

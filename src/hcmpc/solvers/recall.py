@@ -1,0 +1,116 @@
+"""Active-set recall: the exact KKT point of a guessed active set, verified, in O(N) per call.
+
+In a closed loop the active set of the previous solution is usually the
+active set of the next one. For a :class:`~hcmpc.solvers.condensed.CondensedQP`
+with all inequalities written as ``A v <= b + S_b x0`` (upper bounds, lower
+bounds, then the rows of ``G``), the KKT point of an active set ``W`` is
+
+.. math::
+
+    D_{WW} \\lambda_W = -s_W(x_0), \\qquad s(x_0) = b + S_b x_0 - A v_f(x_0),
+    \\qquad v = v_f(x_0) - H^{-1} A_W^\\top \\lambda_W,
+
+with the unconstrained minimiser ``v_f = -H^{-1} F x0`` and the dual Hessian
+``D = A H^{-1} A^T``. It is the QP's optimum exactly when ``lambda_W >= 0``
+and the slacks ``s + D_{:W} lambda_W >= 0`` (convexity). With ``D``, the
+slack map and the prediction maps of ``x_j`` and ``u_j`` precomputed, one
+call costs ``O(m (nx + |W|))`` for ``m`` rows, i.e. linear in ``N`` rather
+than the ``O(m n)`` of an active-set iteration on the dense QP. The value is
+``x0' P0 x0 + lambda_W' D_WW lambda_W / 2`` (dual side, ``P0 = Y - F'H^{-1}F/2``),
+which the solution check compares with the cost of the returned trajectory.
+When the guess is not optimal the caller solves the QP (DAQP).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from hcmpc.solvers.condensed import CondensedQP
+
+#: recall data is built only up to this many inequality rows (``D`` is ``m x m``)
+MAX_ROWS = 2500
+#: relative tolerances of the primal (slack) and dual (multiplier sign) tests
+PRIMAL_TOL = 1e-10
+DUAL_TOL = 1e-10
+
+
+@dataclass(frozen=True)
+class Recalled:
+    """The verified KKT point of a recalled active set."""
+
+    states: np.ndarray
+    inputs: np.ndarray
+    value: float
+    active: np.ndarray  # bool over all rows (see ActiveSetRecall.rows)
+
+
+class ActiveSetRecall:
+    """Precomputed maps of one condensed QP (see the module docstring).
+
+    Parameters
+    ----------
+    qp : CondensedQP
+    """
+
+    def __init__(self, qp: CondensedQP) -> None:
+        n, nx = qp.n_var, qp.F.shape[1]
+        self.ub_idx = np.flatnonzero(np.isfinite(qp.ub))
+        self.lb_idx = np.flatnonzero(np.isfinite(qp.lb))
+        eye = np.eye(n)
+        A = np.vstack([eye[self.ub_idx], -eye[self.lb_idx], qp.G])
+        self.m = int(A.shape[0])
+        self.b0 = np.concatenate([qp.ub[self.ub_idx], -qp.lb[self.lb_idx], qp.w])
+        Sb = np.vstack([np.zeros((self.ub_idx.size + self.lb_idx.size, nx)), qp.S])
+        L = sla.cholesky(qp.H, lower=True)
+        M = sla.solve_triangular(L, A.T, lower=True)  # L^{-1} A^T
+        D = M.T @ M
+        W = sla.solve_triangular(L, M, lower=True, trans="T")  # H^{-1} A^T
+        Kf = -sla.cho_solve((L, True), qp.F)  # v_f = Kf x0
+        C = Sb - A @ Kf  # free slacks s_f = b0 + C x0
+        self.P0 = qp.Y + 0.5 * (qp.F.T @ Kf)
+        N1, N = qp.Phi.shape[0], qp.Psi.shape[0]
+        self.N, self.nx, self.nu = N, nx, qp.Psi.shape[1]
+        Gam = qp.Gamma.reshape(N1 * nx, n)
+        The = qp.Theta.reshape(N * self.nu, n)
+        # one stacked map y = offset + Z0 x0 - lam' ZWt[W]: slacks, states, inputs
+        self.Z0 = np.vstack([C, qp.Phi.reshape(N1 * nx, nx) + Gam @ Kf,
+                             qp.Psi.reshape(N * self.nu, nx) + The @ Kf])
+        # stored transposed, so the rows of an active set are one contiguous gather;
+        # its first m columns are -D (symmetric)
+        self.ZWt = np.ascontiguousarray(np.hstack([-D, W.T @ Gam.T, W.T @ The.T]))
+        self.offset = np.concatenate([self.b0, np.zeros(N1 * nx + N * self.nu)])
+        self._b_scale = float(np.abs(self.b0).max(initial=0.0))
+        self._S_scale = float(np.abs(Sb).max(initial=0.0))
+        self._x_end = self.m + N1 * nx
+
+    @staticmethod
+    def affordable(qp: CondensedQP) -> bool:
+        """Whether the recall data of ``qp`` stays within :data:`MAX_ROWS` rows."""
+        rows = int(np.isfinite(qp.ub).sum() + np.isfinite(qp.lb).sum()) + qp.G.shape[0]
+        return rows <= MAX_ROWS
+
+    def solve(self, x0: np.ndarray, active: np.ndarray) -> Recalled | None:
+        """The KKT point of ``active`` at ``x0`` if it is optimal, else ``None``."""
+        idx = np.flatnonzero(active)
+        y = self.offset + self.Z0 @ x0
+        value = float(x0 @ (self.P0 @ x0))
+        if idx.size:
+            s_A = y[idx]  # free slacks of the active rows
+            try:
+                rows = self.ZWt[idx]
+                lam = np.linalg.solve(rows[:, idx], s_A)  # D_AA lam = -s_A
+            except np.linalg.LinAlgError:
+                return None
+            if not lam.min() >= -DUAL_TOL * (1.0 + np.abs(lam).max()):
+                return None  # a negative (or NaN) multiplier: not optimal
+            y -= lam @ rows
+            value -= 0.5 * float(lam @ s_A)  # lam' D_AA lam / 2 = -lam' s_A / 2
+        scale = 1.0 + self._b_scale + self._S_scale * float(np.abs(x0).max())
+        if not y[: self.m].min(initial=0.0) >= -PRIMAL_TOL * scale:
+            return None
+        return Recalled(y[self.m : self._x_end].reshape(self.N + 1, self.nx),
+                        y[self._x_end :].reshape(self.N, self.nu), value,
+                        np.array(active, dtype=bool))
