@@ -18,6 +18,28 @@ from hcmpc.solution import Solution
 from hcmpc.solvers.base import BuiltSolver, build_solver, default_backend
 
 
+class SolverCache:
+    """Built solvers of one problem family, keyed by ``(backend, kind, horizons...)``.
+
+    Controllers of the same family at other horizons
+    (:meth:`HCMPC.with_horizons`) share one cache, so each auxiliary problem is
+    built once across a sweep of ``(N, Ntilde)``.
+    """
+
+    def __init__(self) -> None:
+        self._solvers: dict[tuple, BuiltSolver] = {}
+
+    def get(self, key: tuple, make: Callable[[], BuiltSolver]) -> BuiltSolver:
+        """The solver cached under ``key``, built by ``make()`` on a miss."""
+        solver = self._solvers.get(key)
+        if solver is None:
+            solver = self._solvers[key] = make()
+        return solver
+
+    def __len__(self) -> int:
+        return len(self._solvers)
+
+
 class HCMPC:
     """HC-MPC controller ``mu_N^Ntilde(x) = u_h^*(0|x)`` (eq:closed-loop-control).
 
@@ -31,6 +53,9 @@ class HCMPC:
         Backend options, passed to every solver this controller builds.
     aux_backend : str, optional
         Backend for the auxiliary problems (default: same as ``backend``).
+    cache : SolverCache, optional
+        Built solvers shared with other controllers of the same family (see
+        :meth:`with_horizons`); a new cache by default.
 
     Examples
     --------
@@ -40,13 +65,14 @@ class HCMPC:
     """
 
     def __init__(self, problem: HCMPCProblem, backend: str | None = None,
-                 options: dict[str, Any] | None = None, aux_backend: str | None = None) -> None:
+                 options: dict[str, Any] | None = None, aux_backend: str | None = None, *,
+                 cache: SolverCache | None = None) -> None:
         self.problem = problem
         self.options = dict(options or {})
         hc = problem.hc()
         self.backend = backend or default_backend(hc)
         self.aux_backend = aux_backend or self.backend
-        self._cache: dict[tuple, BuiltSolver] = {}
+        self.cache = SolverCache() if cache is None else cache
         self.solver = self._get(("hc", problem.N, problem.Ntilde), lambda: hc, self.backend)
 
     @property
@@ -59,11 +85,8 @@ class HCMPC:
 
     def _get(self, key: tuple, make: Callable[[], OptimalControlProblem], backend: str) -> BuiltSolver:
         """Cached solver for ``key``; the problem is only built (and validated) on a miss."""
-        full_key = (backend, *key)
-        solver = self._cache.get(full_key)
-        if solver is None:
-            solver = self._cache[full_key] = build_solver(make(), backend, **self.options)
-        return solver
+        return self.cache.get((backend, *key),
+                              lambda: build_solver(make(), backend, **self.options))
 
     def solve(self, x: np.ndarray, warm_start: Solution | None = None, check: bool = True) -> Solution:
         """Solve eq:VN_Ntilde at ``x``."""
@@ -95,14 +118,8 @@ class HCMPC:
 
     def with_horizons(self, N: int, Ntilde: int) -> HCMPC:
         """A controller for other horizons that shares this one's solver cache."""
-        other = HCMPC.__new__(HCMPC)
-        other.problem = self.problem.with_horizons(N, Ntilde)
-        other.options = self.options
-        other.backend = self.backend
-        other.aux_backend = self.aux_backend
-        other._cache = self._cache
-        other.solver = other._get(("hc", N, Ntilde), other.problem.hc, other.backend)
-        return other
+        return HCMPC(self.problem.with_horizons(N, Ntilde), self.backend, self.options,
+                     self.aux_backend, cache=self.cache)
 
 
 class MPC:

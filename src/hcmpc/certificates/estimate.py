@@ -8,7 +8,8 @@ non-polyhedral sets), the extremes over ``X1`` are estimated from
   (where the extremes of these problems tend to sit: the optimisers ride the
   constraints there);
 * a local refinement of the worst points that stays inside the sets
-  (SLSQP with ``X1``'s rows as constraints, not a penalty).
+  (COBYLA with ``X1``'s polyhedral rows as constraints, not a penalty; points
+  outside the rest of ``X1`` are rejected), at most ``samples`` evaluations in all.
 
 Meaning: the reported value is at least as extreme as the worst of the ``M``
 i.i.d. samples, so with confidence ``1 - (1 - eps)^M`` the states of ``X1``
@@ -20,7 +21,6 @@ on it are labelled ``estimate``.
 from __future__ import annotations
 
 import itertools
-import math
 
 import numpy as np
 from scipy.optimize import linprog, minimize
@@ -116,8 +116,7 @@ def boundary_points(X1: Constraint, limit: int = 512) -> np.ndarray:
 
 
 def estimate_extremes(mpc: HCMPC, ratios: dict[str, Ratio], *, samples: int, confidence: float,
-                      threshold: float, seed: int = 0, refine_starts: int = 2,
-                      refine_iters: int = 20) -> Evidence:
+                      threshold: float, seed: int = 0, refine_starts: int = 1) -> Evidence:
     """Sampled extremes over ``X1`` (see the module docstring for their meaning)."""
     X1 = mpc.problem.X1
     iid = sample_states(X1, samples, seed)
@@ -126,8 +125,9 @@ def estimate_extremes(mpc: HCMPC, ratios: dict[str, Ratio], *, samples: int, con
     states = np.array([x for x in states if np.linalg.norm(x) > 1e-12])
     ev, decs = over_points(mpc, states, ratios, threshold, method="estimate")
     H, h = polyhedral_part(X1)
-    constraints = [{"type": "ineq", "fun": lambda x: h - H @ x, "jac": lambda x: -H}] if H.size else []
+    constraints = [{"type": "ineq", "fun": lambda x: h - H @ x}] if H.size else []
     refined = 0
+    per_search = 5 * (X1.dim + 1)
     for name in (n for n in REFINED if n in ratios):
         ratio = ratios[name]
         for direction in sides(name):
@@ -138,8 +138,10 @@ def estimate_extremes(mpc: HCMPC, ratios: dict[str, Ratio], *, samples: int, con
                 if pair is not None and abs(pair[1]) > threshold and pair[1] != 0.0:
                     scored.append((sign * pair[0] / pair[1], d.x))
             for _, start in sorted(scored, key=lambda s: s[0])[:refine_starts]:
+                if refined + per_search > samples:
+                    break
                 refined += _refine(mpc, ev, ratios, name, sign, start, constraints, threshold,
-                                   refine_iters)
+                                   per_search)
     ev.statement = statement(samples, confidence, int(extra.shape[0]))
     ev.details = {"samples": samples, "confidence": confidence,
                   "epsilon_measure": measure_epsilon(samples, confidence),
@@ -156,22 +158,22 @@ def _refine(mpc: HCMPC, ev: Evidence, ratios: dict[str, Ratio], name: str, sign:
     def objective(x: np.ndarray) -> float:
         nonlocal count
         if not X1.contains(x, tol=1e-9):
-            return math.inf
+            return 1e30  # outside X1: rejected (COBYLA needs finite values)
         try:
             d = decompose(mpc, x)
         except HCMPCError:
-            return math.inf
+            return 1e30
         count += 1
         record(ev, ratios, d, threshold)
         ev.failures.extend(d.failures)
         pair = d.ratio(ratios[name])
         if pair is None or abs(pair[1]) <= threshold or pair[1] == 0.0:
-            return math.inf
+            return 1e30
         return sign * pair[0] / pair[1]
 
     try:
-        minimize(objective, start, method="SLSQP", constraints=constraints,
-                 options={"maxiter": iters, "ftol": 1e-10})
+        minimize(objective, start, method="COBYLA", constraints=constraints,
+                 options={"maxiter": iters, "rhobeg": 0.05 * (1.0 + float(np.max(np.abs(start))))})
     except (ValueError, ArithmeticError):
         pass  # a non-finite objective ends the local search; the points seen are kept
     return count
