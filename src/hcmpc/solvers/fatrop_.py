@@ -48,8 +48,9 @@ from hcmpc.solvers.codegen import (
 )
 from hcmpc.solvers.ipopt_ import DEFAULT_OPTIONS as IPOPT_DEFAULTS
 from hcmpc.solvers.ipopt_ import check_tolerances as ipopt_tolerances
-from hcmpc.solvers.ipopt_ import ipopt_options
+from hcmpc.solvers.ipopt_ import ipopt_options, probe_options
 from hcmpc.solvers.ipopt_ import map_status as ipopt_status
+from hcmpc.solvers.ipopt_ import rejected as ipopt_rejected
 from hcmpc.solvers.options import FATROP_OPTIONS, IPOPT_OPTIONS, Option
 from hcmpc.solvers.transcription import initial_guess
 from hcmpc.solvers.verify import CheckTolerances
@@ -312,6 +313,12 @@ class FatropSolver(_StructuredNLPSolver):
         self._setup_buffers()
         self._cold_call = self._bind(self._cold)
         self._warm_call = self._bind(self._warm)
+        if options:  # fatrop reads pass-through options at its first solve: probe at x = 0
+            try:
+                self._cold_call()
+            except RuntimeError as err:
+                raise ConfigError("solver.options", "fatrop rejected the options: "
+                                  + str(err).strip().splitlines()[-1]) from err
         self.build_time = time.perf_counter() - start
 
     def _nlpsol(self, structure: dict, fatrop_opts: dict) -> ca.Function:
@@ -379,6 +386,10 @@ class IpoptCompiledSolver(_StructuredNLPSolver):
                  flags: tuple[str, ...] = DEFAULT_FLAGS, **options: Any) -> None:
         self.problem = problem
         start = time.perf_counter()
+        opts: dict[str, Any] = dict(IPOPT_DEFAULTS)  # the same tolerances as ipopt
+        opts.update(options)
+        probe_options(self.backend_name, opts)  # an unknown IPOPT option fails before compiling
+        self.tolerances = ipopt_tolerances(opts)
         self.ocp = StructuredOCP(problem)
         funs = self.ocp.nlp_functions()
         self.library = build_library(self.ocp, "ipopt", funs, compile, tuple(flags))
@@ -388,16 +399,13 @@ class IpoptCompiledSolver(_StructuredNLPSolver):
                       for key in ("jac_g", "grad_f", "hess_lag")}
         else:
             derivs = {key: funs[f"hc_{key}"] for key in ("jac_g", "grad_f", "hess_lag")}
-        opts: dict[str, Any] = dict(IPOPT_DEFAULTS)  # the same tolerances as ipopt
-        opts.update(options)
-        self.tolerances = ipopt_tolerances(opts)
         nlp = self.ocp.nlp_dict()
         try:
             self._cold = ca.nlpsol("hc_ipopt_c", "ipopt", nlp, dict(opts, expand=True, **derivs))
             self._warm = ca.nlpsol("hc_ipopt_w", "ipopt", nlp,
                                    dict(opts, expand=True, **derivs, **_IPOPT_WARM))
         except RuntimeError as err:
-            raise ConfigError("solver.options", f"IPOPT rejected the options: {err}") from err
+            raise ipopt_rejected(self.backend_name, err) from err
         self._setup_buffers()
         self._cold_call = self._bind(self._cold)
         self._warm_call = self._bind(self._warm)

@@ -14,6 +14,7 @@ a re-simulation of the inputs, which would amplify round-off by
 
 from __future__ import annotations
 
+import re
 import time
 from typing import Any
 
@@ -82,6 +83,26 @@ def ipopt_options(backend: str, options: dict[str, Any],
     return check_options(backend, named, {**CASADI_NLP_OPTIONS, **own}, "ipopt", IPOPT_OPTIONS)
 
 
+def rejected(backend: str, err: RuntimeError) -> ConfigError:
+    """IPOPT's refusal of an option as one line naming the option."""
+    found = re.search(r"No such IPOPT option: (\S+)", str(err))
+    if found:
+        return ConfigError("solver.options", f"unknown {backend} backend options "
+                           f"[{found.group(1)!r}]: IPOPT has no such option")
+    last = str(err).strip().splitlines()[-1] if str(err).strip() else str(err)
+    return ConfigError("solver.options", f"IPOPT rejected the options: {last}")
+
+
+def probe_options(backend: str, opts: dict[str, Any]) -> None:
+    """Let IPOPT check ``opts`` on a one-variable NLP (before any expensive build)."""
+    x = ca.SX.sym("x")
+    plain = {k: v for k, v in opts.items() if k not in ("jac_g", "grad_f", "hess_lag")}
+    try:
+        ca.nlpsol("hc_probe", "ipopt", {"x": x, "f": x * x}, plain)
+    except RuntimeError as err:
+        raise rejected(backend, err) from err
+
+
 def check_tolerances(opts: dict[str, Any]) -> CheckTolerances:
     """Solution-check tolerances of an IPOPT solve: 10x its constraint tolerance, at least 1e-8."""
     viol = max(1e-8, 10.0 * float(opts.get("ipopt.constr_viol_tol", 1e-10)))
@@ -115,7 +136,7 @@ class IpoptSolver(BuiltSolver):
         try:
             self._solver = ca.nlpsol(f"hc_{problem.N}", "ipopt", self.tr.nlp, opts)
         except RuntimeError as err:
-            raise ConfigError("solver.options", f"IPOPT rejected the options: {err}") from err
+            raise rejected(self.backend_name, err) from err
 
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
         tr = self.tr

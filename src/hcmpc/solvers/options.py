@@ -161,7 +161,6 @@ CASADI_NLP_OPTIONS = {
 #: fatrop options whose type hcmpc checks (others: number or string)
 FATROP_OPTIONS = {
     "tol": Option("float", "convergence tolerance", positive=True),
-    "acceptable_tol": Option("float", "acceptable-level tolerance", positive=True),
     "max_iter": Option("int", "iteration limit"),
     "mu_init": Option("float", "initial barrier parameter", positive=True),
     "print_level": Option("int", "verbosity"),
