@@ -120,7 +120,7 @@ CERTIFIED = [
 @pytest.mark.parametrize("x0", scalar.X0_SET)
 def test_closed_loop_inside_two_sided_bound(N, Nt, sigmas, x0):
     mpc = HCMPC(scalar.problem(N, Nt))
-    r = certify(mpc, sigma=sigma, baseline=False, simulate=False)
+    r = certify(mpc, sigma=sigmas, baseline=False, simulate=False)
     J = simulate(mpc, [x0], 300).closed_loop_cost
     V = mpc.solve([x0]).value
     pairs = [("alpha_rdp", "omega_rdp"), ("alpha_implicit", "omega_implicit"),

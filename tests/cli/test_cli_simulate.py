@@ -169,13 +169,15 @@ def _fake_module(monkeypatch: pytest.MonkeyPatch, name: str, **attrs: object) ->
 def test_certify_calls_the_certificates_api(monkeypatch: pytest.MonkeyPatch,
                                             capsys: pytest.CaptureFixture[str]) -> None:
     class Report:
+        ok = True  # no error-level finding
+
         def to_dict(self) -> dict:
             return {"alpha": 0.138, "omega": float("nan"), "admissible": True}
 
     seen: dict = {}
 
-    def certify(mpc, **kwargs):
-        seen.update(kwargs, N=mpc.N, Ntilde=mpc.Ntilde)
+    def certify(mpc, options, x0=None):
+        seen.update(options.to_dict(), x0=x0, N=mpc.N, Ntilde=mpc.Ntilde)
         return Report()
 
     _fake_module(monkeypatch, "hcmpc.certificates", certify=certify)
@@ -183,9 +185,10 @@ def test_certify_calls_the_certificates_api(monkeypatch: pytest.MonkeyPatch,
                              "--delta", "holdability", "--holdability-c", "6.53", "--epsilon", "5",
                              "--json")
     assert code == 0
-    assert seen == {"mode": "a-priori", "x0": pytest.approx([5.0]), "sigmas": [0.4, 0.9, 0.6, 0.9],
-                    "delta_method": "holdability", "holdability_c": 6.53, "epsilon": 5.0,
-                    "threshold": 1e-5, "steps": 200, "N": 5, "Ntilde": 3}
+    expected = {"mode": "a-priori", "x0": pytest.approx([5.0]), "sigma": [0.4, 0.9, 0.6, 0.9],
+                "delta": "holdability", "holdability_c": 6.53, "epsilon": 5.0,
+                "threshold": 1e-5, "steps": 200, "N": 5, "Ntilde": 3}
+    assert {k: seen[k] for k in expected} == expected
     assert data["alpha"] == 0.138
     assert data["omega"] is None and "omega" in data["null_reasons"]
 

@@ -10,10 +10,10 @@ Python field; the TOML loader and the CLI report it under their own names.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from typing import Any
 
+from hcmpc._validate import as_float, as_int, as_string, describe
 from hcmpc.exceptions import ConfigError
 
 #: certificate modes
@@ -26,38 +26,16 @@ DELTA_METHODS = ("direct", "holdability")
 DISCARD_RULES = ("term", "estimate")
 
 
-def _number(name: str, value: Any, *, gt: float | None = None, ge: float | None = None,
-            lt: float | None = None, allow_none: bool = False) -> float | None:
+def _number(name: str, value: Any, *, allow_none: bool = False, **bounds: float) -> float | None:
     if value is None and allow_none:
         return None
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(name, f"expected a number, got {value!r}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise ConfigError(name, f"expected a finite number, got {value!r}")
-    if gt is not None and not x > gt:
-        raise ConfigError(name, f"must be > {gt:g}, got {value!r}")
-    if ge is not None and not x >= ge:
-        raise ConfigError(name, f"must be >= {ge:g}, got {value!r}")
-    if lt is not None and not x < lt:
-        raise ConfigError(name, f"must be < {lt:g}, got {value!r}")
-    return x
+    return as_float(name, value, **bounds)
 
 
 def _integer(name: str, value: Any, minimum: int, allow_none: bool = False) -> int | None:
     if value is None and allow_none:
         return None
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(name, f"expected an integer, got {value!r}")
-    if value < minimum:
-        raise ConfigError(name, f"must be >= {minimum}, got {value}")
-    return int(value)
-
-
-def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
-    if value not in choices:
-        raise ConfigError(name, f"expected one of {', '.join(choices)}; got {value!r}")
-    return str(value)
+    return as_int(name, value, minimum)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -129,20 +107,25 @@ class CertifyOptions:
 
     def __post_init__(self) -> None:
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
-        _choice("mode", self.mode, MODES)
-        _choice("method", self.method, METHODS)
-        _choice("delta", self.delta, DELTA_METHODS)
-        _choice("discard", self.discard, DISCARD_RULES)
+        as_string("mode", self.mode, MODES)
+        as_string("method", self.method, METHODS)
+        as_string("delta", self.delta, DELTA_METHODS)
+        as_string("discard", self.discard, DISCARD_RULES)
         if self.sigma is not None:
             if isinstance(self.sigma, (str, bytes)) or not hasattr(self.sigma, "__len__"):
-                raise ConfigError("sigma", f"expected four decay rates (s1, s2, s3, s4), got "
-                                           f"{self.sigma!r}")
+                raise ConfigError("sigma", "expected 4 entries (sigma1, sigma2, sigma3, sigma4), "
+                                           f"got {describe(self.sigma)}")
             values = tuple(self.sigma)
             if len(values) != 4:
-                raise ConfigError("sigma", f"expected four decay rates s1, s2, s3, s4, got "
-                                           f"{len(values)}")
-            set_("sigma", tuple(float(_number(f"sigma[{i}]", s, gt=0.0, lt=1.0))  # type: ignore[arg-type]
-                                for i, s in enumerate(values)))
+                raise ConfigError("sigma", "expected 4 entries (sigma1, sigma2, sigma3, sigma4), "
+                                           f"got {len(values)}")
+            rates = []
+            for i, value in enumerate(values):
+                rate = as_float(f"sigma[{i}]", value)
+                if not 0.0 < rate < 1.0:
+                    raise ConfigError(f"sigma[{i}]", f"decay rates must lie in (0, 1), got {rate}")
+                rates.append(rate)
+            set_("sigma", tuple(rates))
         set_("holdability_c", _number("holdability_c", self.holdability_c, ge=1.0,
                                       allow_none=True))
         set_("epsilon", _number("epsilon", self.epsilon, gt=0.0, allow_none=True))
@@ -150,13 +133,13 @@ class CertifyOptions:
         set_("steps", _integer("steps", self.steps, 1, allow_none=True))
         set_("samples", _integer("samples", self.samples, 1))
         set_("confidence", _number("confidence", self.confidence, gt=0.0, lt=1.0))
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise ConfigError("seed", f"expected an integer, got {self.seed!r}")
+        as_int("seed", self.seed)
         set_("tolerance", _number("tolerance", self.tolerance, gt=0.0))
         set_("time_limit", _number("time_limit", self.time_limit, gt=0.0))
         for name in ("baseline", "simulate"):
             if not isinstance(getattr(self, name), bool):
-                raise ConfigError(name, f"expected true or false, got {getattr(self, name)!r}")
+                raise ConfigError(name, f"expected true or false, got "
+                                        f"{describe(getattr(self, name))}")
 
     def replace(self, **changes: Any) -> CertifyOptions:
         """A validated copy with ``changes``; unknown names are a :class:`ConfigError`."""
