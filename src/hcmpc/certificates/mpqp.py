@@ -209,21 +209,41 @@ class ExplicitSolver(BuiltSolver):
         self.problem = qp_solver.problem
         self.fallback = qp_solver
         self.pqp = ParametricQP1D(qp_solver.qp, lo, hi)  # type: ignore[attr-defined]
+        self._maps: dict[int, tuple[np.ndarray, ...]] = {}
 
     @property
     def breakpoints(self) -> np.ndarray:
         return self.pqp.breakpoints
+
+    def _region_maps(self, idx: int) -> tuple[np.ndarray, ...]:
+        """States, inputs and value of region ``idx`` as functions of ``theta``.
+
+        With ``v = s theta + o`` the prediction maps give ``x_j`` and ``u_j``
+        affine in ``theta`` and the value ``c2 theta^2 + c1 theta + c0``.
+        """
+        if idx not in self._maps:
+            qp = self.pqp.qp
+            region = self.pqp.regions[idx]
+            s, o = region.slope, region.offset
+            e = np.ones(1)
+            Hs, Ho = qp.H @ s, qp.H @ o
+            F = qp.F[:, 0]
+            coef = np.array([0.5 * s @ Hs + F @ s + qp.Y[0, 0], s @ Ho + F @ o, 0.5 * o @ Ho])
+            # x_j = (Phi_j + Gamma_j s) theta + Gamma_j o, u_j = (Psi_j + Theta_j s) theta + Theta_j o
+            self._maps[idx] = (qp.states(e, s), qp.states(0 * e, o), qp.inputs(e, s),
+                               qp.inputs(0 * e, o), coef)
+        return self._maps[idx]
 
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
         theta = float(x0[0])
         if not self.pqp.lo <= theta <= self.pqp.hi:
             return self.fallback._solve(x0, warm_start)
         start = time.perf_counter()
-        v = self.pqp.optimizer(theta)
-        qp = self.pqp.qp
+        idx = int(np.searchsorted(self.pqp.breakpoints, theta, side="right"))
+        xs, x0s, us, u0s, coef = self._region_maps(idx)
         return Solution(
-            status=Status.OPTIMAL, value=qp.value(v, x0), inputs=qp.inputs(x0, v),
-            states=qp.states(x0, v), stage_costs=np.zeros(0),
+            status=Status.OPTIMAL, value=float((coef[0] * theta + coef[1]) * theta + coef[2]),
+            inputs=us * theta + u0s, states=xs * theta + x0s, stage_costs=np.zeros(0),
             solve_time=time.perf_counter() - start, iterations=0, raw_status="region law",
             problem=self.problem.name, x0=x0,
         )

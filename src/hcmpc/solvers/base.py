@@ -9,6 +9,7 @@ missing optional package only matters when that backend is asked for.
 from __future__ import annotations
 
 import importlib
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
@@ -78,7 +79,7 @@ class BuiltSolver(ABC):
         x0 = np.asarray(x0, dtype=float).reshape(-1)
         if x0.size != self.problem.nx:
             raise ConfigError("x0", f"expected {self.problem.nx} entries, got {x0.size}")
-        if not np.all(np.isfinite(x0)):
+        if not all(map(math.isfinite, x0.tolist())):
             raise ConfigError("x0", f"entries must be finite, got {x0.tolist()}")
         try:
             sol = self._solve(x0, warm_start)

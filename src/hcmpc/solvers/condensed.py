@@ -164,6 +164,17 @@ class CondensedQP:
         return f"constraint {info.label} row {info.row} on predicted state x_{info.stage}"
 
 
+def _key(*arrays: np.ndarray) -> tuple:
+    return tuple((a.shape, a.tobytes()) for a in arrays)
+
+
+#: LQR gains and ``||A^i B||_F^2`` sequences by model: the auxiliary problems of one family
+#: (every horizon of a certificate) share them
+_GAINS: dict[tuple, np.ndarray | None] = {}
+_POWERS: dict[tuple, tuple[list[float], np.ndarray]] = {}
+_CACHE_SIZE = 64
+
+
 def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray | None:
     """Unconstrained infinite-horizon LQR gain ``K`` (``u = K x``), or ``None``.
 
@@ -172,7 +183,20 @@ def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.n
     the largest uncontrollable eigenvalue modulus is solved instead, which
     places every controllable mode of ``A + B K`` inside the disc of radius
     ``r`` (the uncontrollable ones cannot move). ``None`` if that fails too.
+    The result is cached by ``(A, B, Q, R)`` (read-only array).
     """
+    key = _key(A, B, Q, R)
+    if key not in _GAINS:
+        if len(_GAINS) >= _CACHE_SIZE:
+            _GAINS.clear()
+        K = _lqr_gain(A, B, Q, R)
+        if K is not None:
+            K.setflags(write=False)
+        _GAINS[key] = K
+    return _GAINS[key]
+
+
+def _lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray | None:
     import scipy.linalg as sla
 
     def attempt(r: float) -> np.ndarray | None:
@@ -205,16 +229,22 @@ def plain_condition_bound(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.nda
     ``H = 2 (sum_j Gamma_j' Q Gamma_j + I (x) R)`` gives
     ``cond(H) <= (lmax(R) + lmax(Q) sum_{i<N} (N-1-i) ||A^i B||_F^2) / lmin(R)``.
     """
+    key = _key(A, B)
+    if key not in _POWERS:
+        if len(_POWERS) >= _CACHE_SIZE:
+            _POWERS.clear()
+        _POWERS[key] = ([], B.copy())  # the norms so far and the next power A^i B
+    norms, M = _POWERS[key]
+    with np.errstate(over="ignore", invalid="ignore"):
+        while len(norms) < N - 1:
+            norms.append(float(np.sum(M * M)))
+            M = A @ M
+    _POWERS[key] = (norms, M)
+    total = sum((N - 1 - i) * norms[i] for i in range(N - 1))
+    if not np.isfinite(total):
+        return float("inf")
     q = float(np.max(np.linalg.eigvalsh(Q)))
     r_eig = np.linalg.eigvalsh(R)
-    total = 0.0
-    M = B.copy()
-    with np.errstate(over="ignore", invalid="ignore"):
-        for i in range(N - 1):
-            total += (N - 1 - i) * float(np.sum(M * M))
-            if not np.isfinite(total):
-                return float("inf")
-            M = A @ M
     return float((r_eig[-1] + q * total) / r_eig[0])
 
 

@@ -47,6 +47,10 @@ _STATUS = {
 }
 
 DEFAULT_SETTINGS = {"primal_tol": 1e-12, "dual_tol": 1e-12, "iter_limit": 2000}
+#: exit flags after which one retry with a relaxed primal tolerance is made
+_RETRY = (-1, -2, -6)  # infeasible, cycling, infeasible initial working set
+#: DAQP's primal feasibility tolerances of those retries (the solution check still applies)
+RELAXED_TOLS = (1e-8, 1e-6)
 
 #: the daqp and daqp-fast backends' options
 OPTIONS = {
@@ -115,11 +119,12 @@ class DaqpSolver(BuiltSolver):
             self._recall = ActiveSetRecall(self.qp)
         return self._recall
 
-    def _call(self, f: np.ndarray, sense: np.ndarray) -> tuple[np.ndarray, float, int, dict]:
+    def _call(self, f: np.ndarray, sense: np.ndarray,
+              settings: dict | None = None) -> tuple[np.ndarray, float, int, dict]:
         """One DAQP solve with the current right-hand side (a fresh workspace each call)."""
         v, fval, exitflag, info = self._daqp.solve(
-            self.qp.H, f, self._A, self._bupper, self._blower, sense, **self.settings
-        )
+            self.qp.H, f, self._A, self._bupper, self._blower, sense,
+            **(settings or self.settings))
         return v, fval, exitflag, info
 
     def _guess(self, warm_start: Solution | None) -> np.ndarray | None:
@@ -149,10 +154,20 @@ class DaqpSolver(BuiltSolver):
         if guess is not None:
             sense = self._sense_of(guess)
         v, fval, exitflag, info = self._call(f, sense)
+        raw = f"exitflag {exitflag}"
+        for tol in RELAXED_TOLS if exitflag in _RETRY else ():
+            # degenerate feasibility (e.g. a state on the boundary of a maximal control
+            # invariant X1 leaves a feasible set that is one point up to round-off): retry with
+            # DAQP's feasibility tolerance relaxed; BuiltSolver.solve checks the result at 1e-8
+            relaxed = dict(self.settings, primal_tol=max(self.settings["primal_tol"], tol))
+            v, fval, exitflag, info = self._call(f, self._sense, relaxed)
+            raw = f"exitflag {exitflag} (retried from a cold start with primal_tol " \
+                  f"{relaxed['primal_tol']:g} after exitflag {raw.split()[1]})"
+            if exitflag not in _RETRY:
+                break
         elapsed = time.perf_counter() - start
         status = Status.from_code(_STATUS, exitflag)
         iters = int(info.get("iterations", 0))
-        raw = f"exitflag {exitflag}"
         if status is not Status.OPTIMAL:
             return self.failed(x0, status, raw, elapsed, iters, f"DAQP exitflag {exitflag}")
         v = np.asarray(v, dtype=float)

@@ -34,9 +34,16 @@ class DaqpFastSolver(DaqpSolver):
                               f"(exitflag {flag}); the Hessian must be positive definite")
         self._model.settings = dict(self.settings)
 
-    def _call(self, f: np.ndarray, sense: np.ndarray) -> tuple[np.ndarray, float, int, dict]:
-        self._model.update(f=f, bupper=self._bupper, sense=sense)
-        v, fval, exitflag, info = self._model.solve()
+    def _call(self, f: np.ndarray, sense: np.ndarray,
+              settings: dict | None = None) -> tuple[np.ndarray, float, int, dict]:
+        if settings is not None:
+            self._model.settings = dict(settings)
+        try:
+            self._model.update(f=f, bupper=self._bupper, sense=sense)
+            v, fval, exitflag, info = self._model.solve()
+        finally:
+            if settings is not None:
+                self._model.settings = dict(self.settings)
         return np.array(v, dtype=float), fval, exitflag, info
 
 

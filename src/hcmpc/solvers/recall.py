@@ -95,21 +95,23 @@ class ActiveSetRecall:
     def solve(self, x0: np.ndarray, active: np.ndarray) -> Recalled | None:
         """The KKT point of ``active`` at ``x0`` if it is optimal, else ``None``."""
         idx = np.flatnonzero(active)
-        y = self.offset + self.Z0 @ x0
+        y = self.Z0 @ x0
+        y += self.offset
         value = float(x0 @ (self.P0 @ x0))
         if idx.size:
             s_A = y[idx]  # free slacks of the active rows
+            rows = self.ZWt[idx]
             try:
-                rows = self.ZWt[idx]
-                lam = np.linalg.solve(rows[:, idx], s_A)  # D_AA lam = -s_A
+                lam = np.linalg.solve(rows[:, idx], s_A)  # D_AA lam = -s_A (rows hold -D)
             except np.linalg.LinAlgError:
                 return None
-            if not lam.min() >= -DUAL_TOL * (1.0 + np.abs(lam).max()):
+            values = lam.tolist()
+            if not min(values) >= -DUAL_TOL * (1.0 + max(map(abs, values))):
                 return None  # a negative (or NaN) multiplier: not optimal
             y -= lam @ rows
             value -= 0.5 * float(lam @ s_A)  # lam' D_AA lam / 2 = -lam' s_A / 2
-        scale = 1.0 + self._b_scale + self._S_scale * float(np.abs(x0).max())
-        if not y[: self.m].min(initial=0.0) >= -PRIMAL_TOL * scale:
+        scale = 1.0 + self._b_scale + self._S_scale * max(map(abs, x0.tolist()))
+        if not float(y[: self.m].min(initial=0.0)) >= -PRIMAL_TOL * scale:
             return None
         return Recalled(y[self.m : self._x_end].reshape(self.N + 1, self.nx),
                         y[self._x_end :].reshape(self.N, self.nu), value,
