@@ -41,6 +41,8 @@ from hcmpc.solvers.condensed import condense
 ACTIVE_TOL = 1e-9
 #: primal/dual feasibility tolerance of the laws at a leaf's vertices, relative
 VERTEX_TOL = 1e-7
+#: constraint slack allowed to the problems (the tolerance X1's invariance is checked with)
+FEASIBILITY_TOL = 1e-8
 
 
 class PartitionError(Exception):
@@ -97,8 +99,15 @@ class QPData:
         import daqp
 
         rhs = self.b + self.s @ theta
-        _, _, flag, info = daqp.solve(self.H, self.F @ theta, self.A, rhs,
-                                      np.full(rhs.size, -1e30), primal_tol=1e-12, dual_tol=1e-12)
+        lower = np.full(rhs.size, -1e30)
+        _, _, flag, info = daqp.solve(self.H, self.F @ theta, self.A, rhs, lower,
+                                      primal_tol=1e-12, dual_tol=1e-12)
+        if flag == -1:
+            # X1 is control invariant only up to its check's tolerance: a state on its boundary
+            # may need that slack (the laws are then checked with the same tolerance)
+            relaxed = rhs + FEASIBILITY_TOL * (1.0 + np.abs(rhs))
+            _, _, flag, info = daqp.solve(self.H, self.F @ theta, self.A, relaxed, lower,
+                                          primal_tol=1e-12, dual_tol=1e-12)
         if flag != 1:
             raise PartitionError(f"{self.name} has no optimum at {np.round(theta, 9).tolist()} "
                                  f"(DAQP exitflag {flag})", theta)
@@ -182,15 +191,26 @@ def node_law(qp: QPData, law: Law, theta: np.ndarray) -> NodeLaw:
     return NodeLaw(theta, V, states, inputs, qp, law)
 
 
-def validity_rows(nl: NodeLaw) -> np.ndarray:
-    """Rows ``c`` with ``c . z <= 0`` on the region where the node's law is its optimiser."""
+def validity_rows(nl: NodeLaw, magnitudes: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+    """Rows ``c`` with ``c . z <= 0`` on the region where the node's law is its optimiser.
+
+    With ``magnitudes`` also the size of the terms each row was computed from,
+    so that a row equal to zero up to round-off can be recognised as such (a
+    weakly active constraint whose slack vanishes on the whole region).
+    """
     qp, law = nl.qp, nl.law
     I = law.inactive
     e = np.zeros(nl.theta.shape[1])
     e[-1] = 1.0
     primal = qp.A[I] @ nl.v - qp.s[I] @ nl.theta - np.outer(qp.b[I], e)
     dual = -(law.Lm @ nl.theta + np.outer(law.lm, e))
-    return np.vstack([primal, dual])
+    rows = np.vstack([primal, dual])
+    if not magnitudes:
+        return rows
+    T, V = np.abs(nl.theta), np.abs(nl.v)
+    size_p = np.abs(qp.A[I]) @ V + np.abs(qp.s[I]) @ T + np.outer(np.abs(qp.b[I]), e)
+    size_d = np.abs(law.Lm) @ T + np.outer(np.abs(law.lm), e)
+    return rows, np.max(np.vstack([size_p, size_d]), axis=1)
 
 
 class Form:
@@ -252,8 +272,12 @@ def chebyshev(H: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, float]:
     mat.obj_type = cdd.LPObjType.MAX
     mat.obj_func = [0.0] * (nx + 1) + [1.0]
     lp = cdd.linprog_from_matrix(mat)
-    cdd.linprog_solve(lp)
-    if lp.status == cdd.LPStatusType.OPTIMAL:
+    try:
+        cdd.linprog_solve(lp)
+        solved = lp.status == cdd.LPStatusType.OPTIMAL
+    except RuntimeError:  # cddlib's simplex cycling: HiGHS below
+        solved = False
+    if solved:
         sol = np.asarray(lp.primal_solution, dtype=float)
         return sol[:nx], float(sol[nx])
     c = np.zeros(nx + 1)
@@ -306,6 +330,7 @@ class Leaf:
     vertices: np.ndarray
     laws: dict[str, NodeLaw]
     contains_origin: bool
+    scale: float = 1.0
 
     def simplices(self) -> list[np.ndarray]:
         """Simplices (vertex arrays) covering the leaf, or its facets away from 0.
@@ -318,7 +343,7 @@ class Leaf:
         if not self.contains_origin:
             return [V[idx] for idx in pulling_simplices(V)]
         out = []
-        scale = 1.0 + float(np.max(np.abs(self.h)))
+        scale = self.scale
         for row, rhs in zip(self.H, self.h):
             if rhs <= 1e-9 * scale:
                 continue  # the facet passes through the origin
@@ -357,15 +382,30 @@ def _identify(chain: list[tuple[str, QPData, str | None, int]], x: np.ndarray,
     return laws
 
 
-def _cell_rows(chain, laws: dict[str, NodeLaw], nx: int) -> tuple[np.ndarray, np.ndarray]:
-    rows = np.vstack([validity_rows(laws[name]) for name, *_ in chain])
+def _cell_rows(chain, laws: dict[str, NodeLaw], nx: int,
+               radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The cell where every node keeps its law, as normalised rows ``H x <= h``.
+
+    Rows whose hyperplane lies farther than ``2 radius + 1`` from the origin
+    cannot cut the domain (inside the ball of that radius) and are dropped, so
+    that every tolerance can be relative to the domain's size.
+    """
+    parts = [validity_rows(laws[name], magnitudes=True) for name, *_ in chain]
+    rows = np.vstack([p[0] for p in parts])
+    size = np.concatenate([p[1] for p in parts])
     H, h = rows[:, :nx], -rows[:, nx]
     norms = np.linalg.norm(H, axis=1)
-    scale = 1.0 + np.abs(h)
-    keep = norms > 1e-12 * scale
-    if np.any(h[~keep] < -1e-9 * scale[~keep]):
+    # rows that vanish up to round-off of their terms hold identically (weakly active rows)
+    noise = 1e-10 * np.maximum(size, 1e-300)
+    flat = norms <= noise
+    if np.any(h[flat] < -noise[flat] * (1.0 + radius)):
         raise PartitionError("an identified active set is not optimal anywhere (degenerate)")
-    return H[keep] / norms[keep, None], h[keep] / norms[keep]
+    H, h = H[~flat] / norms[~flat, None], h[~flat] / norms[~flat]
+    if np.any(h < -(radius + 1.0)):
+        raise PartitionError("an identified active set is not optimal on the domain (degenerate)")
+    near = h <= 2.0 * radius + 1.0
+    # laws hold within the feasibility tolerance: neighbouring cells may overlap by it
+    return H[near], h[near] + FEASIBILITY_TOL * (1.0 + radius)
 
 
 def explore(H0: np.ndarray, h0: np.ndarray, chain: list[tuple[str, QPData, str | None, int]],
@@ -398,9 +438,14 @@ def explore(H0: np.ndarray, h0: np.ndarray, chain: list[tuple[str, QPData, str |
     _, radius0 = chebyshev(*stack[0])
     if radius0 <= 0:
         raise PartitionError("the domain X1 has an empty interior")
+    from hcmpc.sets._polyhedra import vertices as cdd_vertices
+
+    extent = float(np.max(np.linalg.norm(cdd_vertices(*stack[0]), axis=1)))  # X1 in this ball
+    scale = 1.0 + extent
     # pieces and cells thinner than this are covered by continuity: each of their points is
-    # within 1e-8 r(X1) of a neighbouring leaf (nearly coincident region boundaries)
-    thin = 1e-8 * radius0
+    # within it of a neighbouring leaf (nearly coincident region boundaries, or a lower-
+    # dimensional cell widened by the feasibility tolerance)
+    thin = max(1e-8 * radius0, 4.0 * FEASIBILITY_TOL * scale)
     while stack:
         if pieces >= max_pieces or time.perf_counter() - start > time_limit:
             raise PartitionError(f"partition budget exhausted after {pieces} pieces "
@@ -411,21 +456,24 @@ def explore(H0: np.ndarray, h0: np.ndarray, chain: list[tuple[str, QPData, str |
         if radius <= thin:
             slivers += radius > 1e-12 * radius0
             continue  # empty, lower-dimensional or a sliver between nearly equal boundaries
-        leaf = None
+        leaf, why = None, ""
         for attempt in range(8):
             # a random point of the inscribed ball when the centre lies in a sliver cell
             x = centre if attempt == 0 else centre + radius * 0.5 * rng.uniform(-1, 1, nx) / np.sqrt(nx)
             laws = _identify(chain, x, nx)
-            HC, hC = _cell_rows(chain, laws, nx)
-            H, h = np.vstack([HP, HC]), np.concatenate([hP, hC])
-            inner, r_leaf = chebyshev(H, h)
-            if r_leaf > thin:
-                leaf = _make_leaf(H, h, inner, laws, HP.shape[0])
-                break
+            try:
+                HC, hC = _cell_rows(chain, laws, nx, extent)
+                H, h = np.vstack([HP, HC]), np.concatenate([hP, hC])
+                inner, r_leaf = chebyshev(H, h)
+                if r_leaf > thin:
+                    leaf = _make_leaf(H, h, inner, laws, HP.shape[0], scale)
+                    break
+            except PartitionError as err:  # a degenerate identification: try another point
+                why = f": {err}"
             slivers += 1
         if leaf is None:
             raise PartitionError(f"could not resolve the active sets near x = "
-                                 f"{np.round(centre, 9).tolist()} (degenerate problem)", centre)
+                                 f"{np.round(centre, 9).tolist()} (degenerate problem{why})", centre)
         cell, facets = leaf
         leaves.append(cell)
         # P minus the leaf = union over i of {x in P: row_i x >= rhs_i, row_j x <= rhs_j, j < i}
@@ -438,8 +486,12 @@ def explore(H0: np.ndarray, h0: np.ndarray, chain: list[tuple[str, QPData, str |
 
 
 def _make_leaf(H: np.ndarray, h: np.ndarray, inner: np.ndarray, laws: dict[str, NodeLaw],
-               n_piece_rows: int) -> tuple[Leaf, tuple[np.ndarray, np.ndarray]]:
-    """The leaf ``H x <= h`` (vertices, irredundant rows) and its cell facets to split along."""
+               n_piece_rows: int, scale: float) -> tuple[Leaf, tuple[np.ndarray, np.ndarray]]:
+    """The leaf ``H x <= h`` (vertices, irredundant rows) and its cell facets to split along.
+
+    ``scale`` (``1 +`` the radius of a ball around 0 containing the domain) makes
+    the vertex tolerances relative.
+    """
     if H.shape[1] == 1:
         a = H[:, 0]
         bounds = h / np.where(a == 0.0, np.inf, a)
@@ -449,46 +501,46 @@ def _make_leaf(H: np.ndarray, h: np.ndarray, inner: np.ndarray, laws: dict[str, 
         vertices = np.array([[float(np.max(lower))], [float(np.min(upper))]])
     else:
         try:
-            hs = HalfspaceIntersection(np.column_stack([H, -h]), inner)
-            vertices = hs.intersections
-            irredundant = sorted(set(int(i) for i in np.asarray(hs.dual_vertices).reshape(-1)))
+            vertices = HalfspaceIntersection(np.column_stack([H, -h]), inner).intersections
         except QhullError:  # a thin leaf: cddlib's double description instead
-            vertices, irredundant = _thin_leaf(H, h)
+            from hcmpc.sets._polyhedra import vertices as cdd_vertices
+
+            vertices = cdd_vertices(H, h)
+        irredundant = _facet_rows(H, h, vertices, scale)
     Hk, hk = H[irredundant], h[irredundant]
     _check_vertices(laws, vertices)
-    scale = 1.0 + float(np.max(np.abs(hk)))
     contains_origin = bool(np.all(hk >= -1e-12 * scale))
     cell_rows = [i for i in irredundant if i >= n_piece_rows]
-    return Leaf(Hk, hk, vertices, laws, contains_origin), (H[cell_rows], h[cell_rows])
+    return Leaf(Hk, hk, vertices, laws, contains_origin, scale), (H[cell_rows], h[cell_rows])
 
 
-def _thin_leaf(H: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, list[int]]:
-    """Vertices (cddlib) and facet rows of a leaf Qhull's halfspace intersection rejects."""
-    from hcmpc.sets._polyhedra import vertices as cdd_vertices
-
-    V = cdd_vertices(H, h)
+def _facet_rows(H: np.ndarray, h: np.ndarray, V: np.ndarray, scale: float) -> list[int]:
+    """Rows of ``H x <= h`` that are facets of the polytope with vertices ``V`` (one per facet)."""
     nx = H.shape[1]
-    scale = 1.0 + float(np.max(np.abs(h)))
     if V.shape[0] <= nx or np.linalg.matrix_rank(V - V[0], tol=1e-12 * scale) < nx:
         raise PartitionError("a leaf has no interior (degenerate partition)")
+    tight = np.abs(V @ H.T - h) <= 1e-9 * scale  # (vertices, rows)
     facets: list[int] = []
-    for i in range(H.shape[0]):
-        on = V[np.abs(V @ H[i] - h[i]) <= 1e-9 * scale]
-        if on.shape[0] >= nx and np.linalg.matrix_rank(on - on[0], tol=1e-12 * scale) >= nx - 1:
-            if not any(np.allclose(H[i], H[j], atol=1e-12) and abs(h[i] - h[j]) <= 1e-12 * scale
-                       for j in facets):
-                facets.append(i)
-    return V, facets
+    for i in np.nonzero(tight.sum(axis=0) >= nx)[0]:
+        on = V[tight[:, i]]
+        if np.linalg.matrix_rank(on - on[0], tol=1e-12 * scale) < nx - 1:
+            continue
+        if not any(np.allclose(H[i], H[j], atol=1e-12) and abs(h[i] - h[j]) <= 1e-12 * scale
+                   for j in facets):
+            facets.append(int(i))
+    return facets
 
 
 def _check_vertices(laws: dict[str, NodeLaw], vertices: np.ndarray) -> None:
     """KKT feasibility of every node's law at every vertex (so on the whole convex leaf)."""
     Z = np.column_stack([vertices, np.ones(vertices.shape[0])])
     for name, nl in laws.items():
-        rows = validity_rows(nl)
+        rows, size = validity_rows(nl, magnitudes=True)  # type: ignore[misc]
         values = rows @ Z.T
-        scale = 1.0 + np.abs(rows[:, -1:])
-        worst = float(np.max(values / scale)) if values.size else 0.0
-        if worst > VERTEX_TOL:
-            raise PartitionError(f"node {name}: the KKT law is violated by {worst:.3g} at a "
-                                 "vertex of its cell (numerical)")
+        allowed = (VERTEX_TOL * (1.0 + size))[:, None]
+        worst = float(np.max(values - allowed)) if values.size else 0.0
+        if worst > 0.0:
+            i = int(np.argmax(np.max(values - allowed, axis=1)))
+            raise PartitionError(f"node {name}: the KKT law is violated by {values[i].max():.3g} "
+                                 f"(terms of size {size[i]:.3g}) at a vertex of its cell "
+                                 "(numerical)")
