@@ -119,7 +119,8 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float = 1e-6,
             return SideBound(witness, witness, where, True, examined)
         Z, P1, P2, S1, S2 = Z[open_], P1[open_], P2[open_], S1[open_], S2[open_]
     while True:
-        t = witness + tol if np.isfinite(witness) else 0.0
+        # a hair below W + tol, so that the reported gap t - W is <= tol in floating point
+        t = witness + tol * (1.0 - 1e-6) if np.isfinite(witness) else 0.0
         open_ = _open(Z, P1, P2, S1, S2, t)
         if not np.any(open_):
             return SideBound(float(t), witness, where, np.isfinite(witness), examined)
