@@ -104,8 +104,11 @@ class Solution:
     success: bool = field(init=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "success", self.status is Status.OPTIMAL)
-        if self.success and not (math.isfinite(self.value) and np.isfinite(self.states).all()):
+        success = self.status is Status.OPTIMAL
+        object.__setattr__(self, "success", success)
+        # a sum is NaN or inf when an entry is (or, beyond 1e300, when entries are huge)
+        if success and not (math.isfinite(self.value) and math.isfinite(self.states.sum())
+                            and math.isfinite(self.inputs.sum())):
             raise NonFiniteValueError(
                 f"{self.problem}: the backend reported success but the value or trajectory is "
                 "not finite")

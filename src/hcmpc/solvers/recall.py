@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+from scipy.linalg.lapack import dgesv as _lapack_gesv
 
 from hcmpc.solvers.condensed import CondensedQP
 
@@ -35,6 +36,12 @@ MAX_ROWS = 2500
 #: relative tolerances of the primal (slack) and dual (multiplier sign) tests
 PRIMAL_TOL = 1e-10
 DUAL_TOL = 1e-10
+
+
+def _gesv(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """LAPACK ``dgesv`` (no input checks: ``numpy.linalg.solve`` costs more than the solve)."""
+    _, piv, x, info = _lapack_gesv(a, b)
+    return x, piv, int(info)
 
 
 @dataclass(frozen=True)
@@ -101,10 +108,13 @@ class ActiveSetRecall:
         if idx.size:
             s_A = y[idx]  # free slacks of the active rows
             rows = self.ZWt[idx]
-            try:
-                lam = np.linalg.solve(rows[:, idx], s_A)  # D_AA lam = -s_A (rows hold -D)
-            except np.linalg.LinAlgError:
-                return None
+            D_AA = rows[:, idx]  # holds -D_AA: D_AA lam = -s_A
+            if idx.size == 1:
+                lam = s_A / D_AA[0]
+            else:
+                lam, _, info = _gesv(D_AA, s_A)
+                if info != 0:
+                    return None  # singular: linearly dependent active rows
             values = lam.tolist()
             if not min(values) >= -DUAL_TOL * (1.0 + max(map(abs, values))):
                 return None  # a negative (or NaN) multiplier: not optimal

@@ -44,8 +44,8 @@ from hcmpc.exceptions import ConfigError, SolverError
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
-from hcmpc.solvers.codegen import DEFAULT_FLAGS, StructuredOCP
-from hcmpc.solvers.fatrop_ import CompiledRollout, _Buffered, build_library, rollout_buffer
+from hcmpc.solvers.codegen import DEFAULT_FLAGS, CompiledLibrary, StructuredOCP
+from hcmpc.solvers.fatrop_ import _Buffered, build_library
 from hcmpc.solvers.options import Option
 from hcmpc.solvers.verify import CheckTolerances
 
@@ -80,6 +80,38 @@ def hpipm_status_name(code: Any) -> str:
         return f"{_HPIPM_NAMES.get(int(code), 'UNKNOWN')} ({int(code)})"
     except (TypeError, ValueError):
         return str(code)
+
+
+def rollout_buffer(ocp: StructuredOCP, lib: CompiledLibrary | None) -> tuple[_Buffered, dict]:
+    """Compiled (or interpreted) ``rollout(x0, U)`` bound to arrays ``x0``, ``U``, ``X``, ``l``."""
+    fun = lib.function("hc_rollout") if lib is not None else ocp.rollout_function()
+    arrays = {"x0": np.zeros(ocp.nx), "U": np.zeros((ocp.N, ocp.nu)),
+              "X": np.zeros((ocp.N + 1, ocp.nx)), "l": np.zeros(ocp.N)}
+    # column-major (nu, N) / (nx, N+1) CasADi matrices are C-order (N, nu) / (N+1, nx) arrays
+    return _Buffered(fun, {"x0": arrays["x0"], "U": arrays["U"]},
+                     {"X": arrays["X"], "l": arrays["l"]}), arrays
+
+
+class CompiledRollout:
+    """Mixin: ``rollout`` through the compiled forward pass bound by :func:`rollout_buffer`.
+
+    The solver sets ``self.ocp``, ``self._rollout`` and ``self._roll``; other
+    horizons fall back to :meth:`BuiltSolver.rollout`.
+    """
+
+    ocp: StructuredOCP
+    _rollout: _Buffered
+    _roll: dict
+
+    def rollout(self, x0: np.ndarray, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Exact forward pass of ``inputs`` from ``x0`` in one compiled call."""
+        if inputs.shape[0] != self.ocp.N:
+            return BuiltSolver.rollout(self, x0, inputs)  # type: ignore[arg-type]
+        roll = self._roll
+        roll["x0"][:] = x0
+        roll["U"][:] = inputs
+        self._rollout()
+        return roll["X"].copy(), roll["l"].copy()
 
 
 class RTISolver(CompiledRollout, BuiltSolver):

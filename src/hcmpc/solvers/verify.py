@@ -288,8 +288,9 @@ class TrajectoryCheck:
         X = np.ascontiguousarray(states, dtype=float)
         U = np.ascontiguousarray(inputs, dtype=float)
         x0 = np.ascontiguousarray(x0, dtype=float)
-        with np.errstate(invalid="ignore", over="ignore"):
-            cost, total, dyn_max, ineq_max, size, finite = self._eval(x0, X, U)
+        # a successful Solution has finite states and inputs (Solution.__post_init__), so the
+        # fast path needs no floating-point error state
+        cost, total, dyn_max, ineq_max, size, finite = self._eval(x0, X, U)
         if finite and math.isfinite(total):
             dyn = dyn_max / (1.0 + size)
             viol = max(ineq_max, 0.0) / (1.0 + size)
