@@ -18,10 +18,12 @@ from typing import Any
 import numpy as np
 
 from hcmpc.exceptions import BackendUnavailableError, ConfigError, InfeasibleError, SolverError
+from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import NonFiniteValueError, Solution, Status
-from hcmpc.solvers.condensed import CondensedQP, condense, first_infeasible_stage
+from hcmpc.solvers.condensed import CondensedQP, condense
 from hcmpc.solvers.options import Option, check_options
+from hcmpc.solvers.stage_lp import StageLP
 from hcmpc.solvers.verify import CheckTolerances, findings, trajectory_check
 
 
@@ -128,7 +130,7 @@ class BuiltSolver(ABC):
         """The well-conditioned condensed QP of an affine problem (``None`` otherwise).
 
         QP backends return the QP they solve (``self.qp``); others build one on
-        first use, to confirm or refute a reported infeasibility.
+        first use (for example for the explicit solvers of exact certificates).
         """
         qp = getattr(self, "qp", None)
         if isinstance(qp, CondensedQP):
@@ -148,10 +150,18 @@ class BuiltSolver(ABC):
         Nonlinear problems keep the backend's status (its message says that a
         local infeasibility is not a proof).
         """
-        qp = self.condensed()
-        if qp is None:
-            return sol
-        found = first_infeasible_stage(qp, x0)
+        lp = self.__dict__.get("_stage_lp")
+        if lp is None:
+            qp = getattr(self, "qp", None)
+            if isinstance(qp, CondensedQP) and qp.stage_lp is not None:
+                lp = qp.stage_lp
+            elif isinstance(self.problem.dynamics, LinearDynamics) \
+                    and self.problem.schedule.is_affine:
+                lp = StageLP(self.problem)  # sparse: no condensing needed
+            else:
+                return sol
+            self.__dict__["_stage_lp"] = lp
+        found = lp.first_infeasible_stage(x0)
         if found is None:
             if sol.status is not Status.INFEASIBLE:
                 return sol
