@@ -197,6 +197,25 @@ def plot(data: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def markdown(data: dict) -> str:
+    """The results as the table of ``docs/benchmarks.md`` (median wall / CPU µs per step)."""
+    runs = data["runs"]
+    labels = [lb for lb in ("after", "before") if lb in runs]
+    cols = [(lb, b) for lb in labels for b in runs[lb]["rows"]]
+    head = "| N | " + " | ".join(f"{b} ({lb})" for lb, b in cols) + " | recall hits |"
+    lines = [head, "|---:|" + "---:|" * len(cols) + "---:|"]
+    Ns = sorted({int(n) for lb, b in cols for n in runs[lb]["rows"][b]})
+    for N in Ns:
+        cells = []
+        for lb, b in cols:
+            row = runs[lb]["rows"][b].get(str(N), {})
+            cells.append(f"{row['median_us']:.0f} / {row['cpu_median_us']:.0f}"
+                         if "median_us" in row else "–")
+        hits = runs["after"]["rows"][cols[0][1]].get(str(N), {}).get("recall_hits", "–")
+        lines.append(f"| {N} | " + " | ".join(cells) + f" | {hits} of 99 |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--N", type=int, nargs="+", default=list(DEFAULT_N))
@@ -207,6 +226,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--results", type=Path, default=RESULTS)
     parser.add_argument("--figure", type=Path, default=FIGURE)
     parser.add_argument("--plot-only", action="store_true")
+    parser.add_argument("--markdown", action="store_true", help="print the docs table")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
@@ -226,6 +246,8 @@ def main(argv: list[str] | None = None) -> int:
                              "backends": args.backends, "before": args.before}}
         _write_atomic(args.results, lambda tmp: Path(tmp).write_text(json.dumps(data, indent=1)))
     plot(data, args.figure)
+    if args.markdown:
+        print(markdown(data))
     return 0
 
 
