@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from hcmpc.certificates import formulas, theorems
+from hcmpc.certificates import decay, formulas, theorems
 from hcmpc.certificates.aposteriori import trajectory_constants
 from hcmpc.certificates.evidence import Evidence
 from hcmpc.certificates.holdability import (
@@ -36,6 +36,22 @@ def _try(fn: Callable[[], Any]) -> tuple[Any, str]:
         return fn(), ""
     except NotApplicable as why:
         return None, str(why)
+
+
+def _auto_sigma(ev: Evidence, N: int, Nt: int,
+                delta_c: Constant | None) -> tuple[tuple[float, float, float, float] | None, str]:
+    """``sigma = "auto"``: rates from the sigma-free extremes (:func:`decay.choose`)."""
+    want = ([(f"c1[{n}]", "sup") for n in range(N - Nt + 1)]
+            + [(f"c2[{n}]", "sup") for n in range(Nt)]
+            + [(f"c3[{n}]", "inf") for n in range(N - Nt + 1)]
+            + [(f"c4[{n}]", "inf") for n in range(Nt)])
+    try:
+        extremes = {name: theorems.side(ev, name, d).value for name, d in want}
+    except NotApplicable as why:
+        return None, f"sigma = auto: the decay rates could not be chosen ({why})"
+    choice = decay.choose(extremes, N, Nt, 0.0 if delta_c is None else delta_c.value)
+    chosen = tuple(round(s, 6) for s in choice.sigma)
+    return choice.sigma, f"sigma = auto chose {chosen}: {choice.reason}"
 
 
 def _holdability(mpc: HCMPC, opts: CertifyOptions, decs: list | None,
@@ -71,7 +87,12 @@ def assemble(mpc: HCMPC, ev: Evidence, opts: CertifyOptions, decs: list | None,
     certs.update(theorems.implicit(ev, N, Nt))
     delta_direct, delta_why = _try(lambda: theorems.delta(ev))
     kappa, kappa_why = _try(lambda: theorems.kappa(ev))
-    sigma = opts.sigma
+    sigma: tuple[float, float, float, float] | None
+    if opts.sigma == "auto":
+        sigma, why = _auto_sigma(ev, N, Nt, delta_direct)
+        notes.append(why)
+    else:
+        sigma = opts.sigma  # type: ignore[assignment]  # a tuple or None once validated
     C: dict[str, Constant] = {}
     sigma12 = sigma34 = None
     c_why = ""

@@ -25,8 +25,8 @@ import itertools
 import numpy as np
 from scipy.optimize import linprog, minimize
 
-from hcmpc.certificates.evidence import Evidence, over_points, record
 from hcmpc.certificates.decomposition import decompose
+from hcmpc.certificates.evidence import Evidence, over_points, record
 from hcmpc.certificates.ratios import Ratio, sides
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError, HCMPCError

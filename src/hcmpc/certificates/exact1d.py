@@ -169,12 +169,12 @@ def cells(ex: ExplicitSolvers, ratios: dict[str, Ratio]) -> list[float]:
     B1 = merge(B0 + _preimage(x_next, B0, hc.breakpoints))
     x_s = traj(hc, N - Nt + 1)
     Bs = merge(B0 + _preimage(x_s, B0, aux_breaks))
-    x_p = lambda t: float(hc.solve(np.array([x_next(t)])).states[N - Nt][0])  # noqa: E731
+    x_p = lambda t: float(hc.solve(np.array([x_next(t)])).states[N - Nt][0])
     Bp = merge(B1 + _preimage(x_p, B1, aux_breaks))
     out = Bs + Bp
     if any(n.startswith("c2[") for n in needs) and short is not None:
         for n in range(1, Nt):
-            y_n = lambda t, n=n: float(short.solve(np.array([x_s(t)])).states[n][0])  # noqa: E731
+            y_n = lambda t, n=n: float(short.solve(np.array([x_s(t)])).states[n][0])
             a, b = _range(y_n, Bs)
             # the feasible set of V_M is an interval containing X1 and the range of y_n
             solver = ex.install(("uc", Nt - n), min(a, lo), max(b, hi))
@@ -267,7 +267,7 @@ def exact_1d(mpc: HCMPC, ratios: dict[str, Ratio]) -> Evidence:
     ev = Evidence("exact", details={"cells": len(points) - 1})
     for name, ratio in ratios.items():
         entry = ev[name]
-        fn = lambda t, ratio=ratio: dec(t).ratio(ratio)  # noqa: E731
+        fn = lambda t, ratio=ratio: dec(t).ratio(ratio)
         for a, b in itertools.pairwise(points):
             extremise_cell(entry, fn, a, b)
         for side in (entry.inf, entry.sup):

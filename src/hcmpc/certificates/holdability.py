@@ -175,7 +175,7 @@ def holdability_delta(mpc: HCMPC, epsilon: float, c: float | None = None,
         uc = explicit.install(("uc", mpc.Ntilde))
         if uc is None:
             raise NotApplicable(f"V_{mpc.Ntilde} is infeasible on X1")
-        fn = lambda t: holdability_ratio(mpc, np.array([t]), bridge, uc)  # noqa: E731
+        fn = lambda t: holdability_ratio(mpc, np.array([t]), bridge, uc)
         breaks = list(uc.breakpoints)
         near_cells = merge([max(lo, -epsilon), min(hi, epsilon), 0.0] +
                            [b for b in breaks if abs(b) <= epsilon])

@@ -26,7 +26,7 @@ DELTA_METHODS = ("direct", "holdability")
 DISCARD_RULES = ("term", "estimate")
 
 
-def _number(name: str, value: Any, *, allow_none: bool = False, **bounds: float) -> float | None:
+def _number(name: str, value: Any, *, allow_none: bool = False, **bounds: Any) -> float | None:
     if value is None and allow_none:
         return None
     return as_float(name, value, **bounds)
@@ -53,10 +53,12 @@ class CertifyOptions:
         sets in any dimension (explicit partition, proven bounds within
         ``tolerance``). ``estimate``: sampling, for everything else; never
         certified. ``auto`` picks the strongest that applies.
-    sigma : (s1, s2, s3, s4) or None
-        Decay rates in (0, 1) for ``C1..C4`` (Assumptions 3-4). A posteriori,
-        ``s1, s2`` are estimated along the trajectory and ``s3, s4`` are used
-        for Theorem 2.
+    sigma : (s1, s2, s3, s4), "auto" or None
+        Decay rates in (0, 1) for ``C1..C4`` (Assumptions 3-4). ``"auto"`` chooses
+        them from the sigma-free extremes to maximise Theorem 1's alpha and
+        Theorem 2's omega (:mod:`hcmpc.certificates.decay`; the report notes the
+        choice). A posteriori, ``s1, s2`` are estimated along the trajectory and
+        ``s3, s4`` are used for Theorem 2.
     delta : {"direct", "holdability"}
         ``delta`` of Theorem 1: eq:VtildeVdiff1 or Proposition 4 (eq:deltaeq).
     holdability_c : float >= 1, optional
@@ -90,7 +92,7 @@ class CertifyOptions:
 
     mode: str = "a-priori"
     method: str = "auto"
-    sigma: tuple[float, float, float, float] | None = None
+    sigma: tuple[float, float, float, float] | str | None = None
     delta: str = "direct"
     holdability_c: float | None = None
     epsilon: float | None = None
@@ -106,12 +108,14 @@ class CertifyOptions:
     simulate: bool = True
 
     def __post_init__(self) -> None:
-        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
+        set_ = lambda name, value: object.__setattr__(self, name, value)
         as_string("mode", self.mode, MODES)
         as_string("method", self.method, METHODS)
         as_string("delta", self.delta, DELTA_METHODS)
         as_string("discard", self.discard, DISCARD_RULES)
-        if self.sigma is not None:
+        if self.sigma == "auto":
+            pass  # chosen from the sigma-free extremes (hcmpc.certificates.decay)
+        elif self.sigma is not None:
             if isinstance(self.sigma, (str, bytes)) or not hasattr(self.sigma, "__len__"):
                 raise ConfigError("sigma", "expected 4 entries (sigma1, sigma2, sigma3, sigma4), "
                                            f"got {describe(self.sigma)}")
@@ -146,7 +150,7 @@ class CertifyOptions:
         unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
         if unknown:
             known = ", ".join(f.name for f in dataclasses.fields(self))
-            raise ConfigError(sorted(unknown)[0], f"unknown certify option; known: {known}")
+            raise ConfigError(min(unknown), f"unknown certify option; known: {known}")
         return dataclasses.replace(self, **changes)
 
     @property

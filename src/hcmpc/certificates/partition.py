@@ -268,7 +268,8 @@ def chebyshev(H: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, float]:
 
     norms = np.linalg.norm(H, axis=1)
     nx = H.shape[1]
-    mat = cdd.matrix_from_array(np.column_stack([h, -H, -norms]), rep_type=cdd.RepType.INEQUALITY)
+    mat = cdd.matrix_from_array(np.column_stack([h, -H, -norms]),  # type: ignore[arg-type]
+                                rep_type=cdd.RepType.INEQUALITY)
     mat.obj_type = cdd.LPObjType.MAX
     mat.obj_func = [0.0] * (nx + 1) + [1.0]
     lp = cdd.linprog_from_matrix(mat)

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from hcmpc._json import json_float as _json_float
 from hcmpc.certificates.evidence import Evidence
 from hcmpc.closed_loop import ClosedLoopResult
 
@@ -40,13 +41,6 @@ CERTIFIED, ESTIMATE, NOT_CERTIFIED, NOT_APPLICABLE = (
 
 class NotApplicable(Exception):
     """A paper result does not apply here; the message is the reason."""
-
-
-def _json_float(value: float | None) -> float | None:
-    if value is None:
-        return None
-    value = float(value)
-    return value if math.isfinite(value) else None
 
 
 @dataclass(frozen=True)

@@ -105,7 +105,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
     overrides = overrides_from(args)
     overrides["certify"] = {
         "mode": args.mode, "method": args.method,
-        "sigma": parse_floats("--sigma", args.sigma) if args.sigma is not None else None,
+        "sigma": (args.sigma if args.sigma in (None, "auto") else parse_floats("--sigma", args.sigma)),
         "delta": args.delta, "holdability_c": args.holdability_c, "epsilon": args.epsilon,
         "tolerance": args.tolerance, "time_limit": args.time_limit, "samples": args.samples,
         "confidence": args.confidence, "threshold": args.threshold, "discard": args.discard,

@@ -110,8 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a priori evidence: exact (1-D LQ), global (LQ, polyhedral sets, any "
                         "dimension; proven bounds), estimate (sampled, not a guarantee); auto "
                         "(default) picks the strongest that applies")
-    p.add_argument("--sigma", default=None, metavar="s1,s2,s3,s4",
-                   help="decay rates of Assumptions 3-4, each in (0, 1)")
+    p.add_argument("--sigma", default=None, metavar="s1,s2,s3,s4|auto",
+                   help="decay rates of Assumptions 3-4, each in (0, 1), or 'auto' (chosen to "
+                        "maximise Theorem 1's alpha and Theorem 2's omega)")
     p.add_argument("--delta", choices=DELTA_METHODS, default=None,
                    help="delta of eq:VtildeVdiff1: direct evaluation (default) or the holdability "
                         "bound of Proposition 4")

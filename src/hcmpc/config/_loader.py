@@ -13,12 +13,12 @@ from typing import Any
 
 import numpy as np
 
+from hcmpc.certificates.options import CertifyOptions
+from hcmpc.certificates.options import field_names as certify_field_names
 from hcmpc.config._fields import Table, as_string, describe, did_you_mean, join
 from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.config._models import options_table, parse_cost, parse_inputs, parse_model
 from hcmpc.config._sets import DOMAIN, SetBuilder
-from hcmpc.certificates.options import CertifyOptions
-from hcmpc.certificates.options import field_names as certify_field_names
 from hcmpc.config.settings import SimulationSettings, SolverSettings
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import BackendUnavailableError, ConfigError
