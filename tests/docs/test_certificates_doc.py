@@ -11,7 +11,7 @@ import pytest
 from hcmpc.cli.main import main
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "certificates.md"
-BLOCK = re.compile(r"^```(\w*)\n(.*?)^```", re.S | re.M)
+BLOCK = re.compile(r"^```(\w*)\n(.*?)^```", re.DOTALL | re.MULTILINE)
 
 
 def blocks(kind: str) -> list[str]:
