@@ -83,8 +83,31 @@ def interrupted(err: BaseException, partial: Any = None) -> Interrupted:
     return out
 
 
+#: a signal received while compiled code (a CasADi solver) swallowed the exception it raised
+_pending: list[int] = []
+
+
 def _raise(signum: int, frame: FrameType | None) -> None:
+    _pending.append(signum)
     raise Interrupted(signum)
+
+
+def raise_pending() -> None:
+    """Raise :class:`Interrupted` for a signal whose exception was swallowed.
+
+    A signal that arrives while a compiled solver runs (CasADi's IPOPT, fatrop)
+    raises inside a callback that the solver catches and turns into a failed
+    solve; solvers call this after every solve so that the run still stops.
+    """
+    if _pending:
+        signum = _pending.pop()
+        _pending.clear()
+        raise Interrupted(signum)
+
+
+def clear_pending() -> None:
+    """Forget a signal whose :class:`Interrupted` has been handled."""
+    _pending.clear()
 
 
 @contextlib.contextmanager
@@ -108,6 +131,7 @@ def signals_as_interrupts(signals: tuple[signal.Signals, ...] = SIGNALS) -> Iter
     try:
         yield
     finally:
+        _pending.clear()
         for sig, handler in previous.items():
             signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
 

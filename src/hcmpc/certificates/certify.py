@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -30,7 +31,24 @@ from hcmpc.certificates.report import CertificationReport
 from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError
+from hcmpc.interrupts import interrupted
 from hcmpc.sets.polyhedral import Box
+
+@dataclass(frozen=True)
+class PartialCertification:
+    """What an interrupted a posteriori certification had computed (``Interrupted.partial``)."""
+
+    closed_loop: ClosedLoopResult | None
+    states_done: int
+    states_total: int | None = None
+
+    def describe(self) -> str:
+        steps = 0 if self.closed_loop is None else self.closed_loop.steps
+        if self.states_total is None:
+            return f"the closed loop ({steps} steps), no certificate"
+        return (f"the closed loop ({steps} steps) and {self.states_done} of "
+                f"{self.states_total} pointwise decompositions, no certificate")
+
 
 #: certificate names, in report order
 CERTIFICATE_NAMES = (
@@ -75,11 +93,19 @@ def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray
         if not np.allclose(reuse.closed_loop.states[0], x0):
             raise ConfigError("reuse", "the reused report starts from another x0")
         return reuse.closed_loop, reuse.evidence, reuse.decompositions
-    run = simulate(mpc, x0, opts.n_steps, keep_solutions=True)
+    try:
+        run = simulate(mpc, x0, opts.n_steps, keep_solutions=True)
+    except KeyboardInterrupt as err:
+        stop = interrupted(err)
+        raise interrupted(stop, PartialCertification(stop.partial, 0)) from None
     last = run.converged_step if run.converged_step is not None else run.steps
     states = run.states[: min(last, len(run.solutions))]
-    ev, decs = over_points(mpc, states, ratios, opts.threshold, method="trajectory",
-                           hc_solutions=run.solutions[: len(states)])
+    decs: list = []
+    try:
+        ev, _ = over_points(mpc, states, ratios, opts.threshold, method="trajectory",
+                            hc_solutions=run.solutions[: len(states)], decs=decs)
+    except KeyboardInterrupt as err:
+        raise interrupted(err, PartialCertification(run, len(decs), len(states))) from None
     if not run.success:
         ev.failures.insert(0, f"closed loop stopped early: {run.message}")
     return run, ev, decs

@@ -163,15 +163,17 @@ def record(ev: Evidence, ratios: dict[str, Ratio], d: Decomposition, threshold: 
 
 def over_points(mpc: HCMPC, states: Iterable[np.ndarray], ratios: dict[str, Ratio],
                 threshold: float = 1e-5, method: str = "trajectory",
-                hc_solutions: list[Solution] | None = None) -> tuple[Evidence, list[Decomposition]]:
+                hc_solutions: list[Solution] | None = None,
+                decs: list[Decomposition] | None = None) -> tuple[Evidence, list[Decomposition]]:
     """Pointwise evidence over given states (a closed-loop trajectory or samples).
 
     ``hc_solutions[i]`` (a closed loop's open-loop solutions) is reused as the HC
     solution at ``states[i]``, and ``hc_solutions[i+1]`` as the one at its
-    successor when the plant was nominal.
+    successor when the plant was nominal. Decompositions are appended to
+    ``decs`` as they are made (so an interrupted run keeps them).
     """
     ev = Evidence(method)
-    decs = []
+    decs = [] if decs is None else decs
     for i, x in enumerate(states):
         x = np.asarray(x, dtype=float)
         hc = None if hc_solutions is None else hc_solutions[i]

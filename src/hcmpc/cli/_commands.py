@@ -13,10 +13,19 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from hcmpc.cli._output import ProgressBar, dumps, finalize, fmt, write_json
+from hcmpc.cli._output import (
+    ProgressBar,
+    check_out_path,
+    dumps,
+    finalize,
+    fmt,
+    save_json,
+    write_json,
+)
 from hcmpc.cli._simulate import certify_options, overrides_from, parse_floats, require_x0
 from hcmpc.config import load_config
 from hcmpc.exceptions import ConfigError, HCMPCError
+from hcmpc.interrupts import Interrupted, interrupted, mark_partial
 
 
 def lazy(module: str, attr: str, feature: str) -> Callable[..., Any]:
@@ -127,8 +136,12 @@ def cmd_certify(args: argparse.Namespace) -> int:
             "certificates assume x0 in X1 (Assumption 2); choose x0 inside X1",
         )
     certify = lazy("hcmpc.certificates", "certify", "hcmpc certify")
+    check_out_path(args.out, {"config file": cfg.source})
     mpc = cfg.controller()
-    report = certify(mpc, certify_options(cfg), x0=x0)
+    try:
+        report = certify(mpc, certify_options(cfg), x0=x0)
+    except KeyboardInterrupt as err:
+        return _certify_interrupted(args, cfg, mpc, interrupted(err))
     payload = finalize({"command": "certify", "config": cfg.source, "problem": cfg.ocp.name,
                         "backend": mpc.backend, **report.to_dict()})
     print(dumps(payload) if args.json else certify_summary(payload))
@@ -143,6 +156,30 @@ def cmd_certify(args: argparse.Namespace) -> int:
     if not report.ok:
         print("hcmpc: error: the report has error-level findings (see above)", file=sys.stderr)
     return code
+
+
+def _certify_interrupted(args: argparse.Namespace, cfg: Any, mpc: Any, stop: Interrupted) -> int:
+    """Keep what an interrupted certification computed: its closed loop, marked partial."""
+    from hcmpc.cli._simulate import result_payload
+
+    part = stop.partial
+    run = getattr(part, "closed_loop", None)
+    payload: dict[str, Any] = {"command": "certify", "config": cfg.source,
+                               "problem": cfg.ocp.name, "backend": mpc.backend,
+                               "mode": cfg.certify.mode, "N": cfg.N, "Ntilde": cfg.Ntilde}
+    if run is not None:
+        payload["closed_loop"] = result_payload(cfg, run, mpc.backend, cfg.simulation.steps,
+                                                None)
+    done = part.describe() if hasattr(part, "describe") else "nothing"
+    payload = mark_partial(finalize(payload), stop, done)
+    where, note = save_json(args.out, payload, "certify") if args.out else (None, "")
+    print(dumps(payload) if args.json else
+          f"certification interrupted by {stop.signal_name}; computed: {done}")
+    if note:
+        print(f"hcmpc: warning: {note}", file=sys.stderr)
+    print(f"hcmpc: interrupted by {stop.signal_name}: partial data ({done})"
+          + (f" written to {where}" if where is not None else ""), file=sys.stderr)
+    return stop.exit_code
 
 
 #: keys of a reproduce summary shown in the readable output

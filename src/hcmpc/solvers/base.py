@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from hcmpc.exceptions import BackendUnavailableError, ConfigError, InfeasibleError, SolverError
+from hcmpc.interrupts import raise_pending
 from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import NonFiniteValueError, Solution, Status
@@ -87,6 +88,7 @@ class BuiltSolver(ABC):
             sol = self._solve(x0, warm_start)
         except NonFiniteValueError as err:
             sol = self.failed(x0, Status.NUMERICAL_ERROR, "non-finite", 0.0, 0, str(err))
+        raise_pending()  # a signal a compiled solver swallowed still stops the run
         if sol.success:
             sol = self._checked(x0, sol)
         elif sol.status in _UNCONFIRMED:
