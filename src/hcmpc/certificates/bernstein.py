@@ -50,28 +50,59 @@ class SideBound:
     simplices: int
 
 
+def _pointwise(Zv: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """``z' P z`` at points ``Zv`` (M, d) with forms (M, d, d)."""
+    return np.sum(np.matmul(P, Zv[:, :, None])[:, :, 0] * Zv, axis=1)
+
+
 def _ratios(Zv: np.ndarray, P1: np.ndarray, P2: np.ndarray) -> np.ndarray:
     """Ratios at points ``Zv`` (M, d) with forms (M, d, d); NaN where the denominator is not > 0."""
-    num = np.einsum("md,mde,me->m", Zv, P1, Zv)
-    den = np.einsum("md,mde,me->m", Zv, P2, Zv)
-    scale = np.einsum("md,mde,me->m", np.abs(Zv), np.abs(P2), np.abs(Zv))
+    num = _pointwise(Zv, P1)
+    den = _pointwise(Zv, P2)
+    scale = _pointwise(np.abs(Zv), np.abs(P2))
     ok = den > 1e-12 * np.maximum(scale, 1e-300)
     out = np.full(num.shape, np.nan)
     out[ok] = num[ok] / den[ok]
     return out
 
 
-def _open(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, S1: np.ndarray, S2: np.ndarray,
-          t: float) -> np.ndarray:
-    """Simplices on which ``q1 - t q2 <= 0`` is not proven by the Bernstein coefficients.
+def _quad(Z: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """``Z_s P_s Z_s'`` for every simplex ``s`` (batched matrix products)."""
+    return np.matmul(np.matmul(Z, P), np.swapaxes(Z, 1, 2))
 
-    A margin of ``1e-12`` of the magnitudes (``S1``, ``S2``: elementwise bounds of
-    the terms the forms were computed from) absorbs round-off.
-    """
-    B = np.einsum("sid,sde,sje->sij", Z, P1 - t * P2, Z)
-    A = np.abs(Z)
-    mag = np.einsum("sid,sde,sje->sij", A, S1 + abs(t) * S2, A)
-    return np.max(B - 1e-12 * mag, axis=(1, 2)) > 0.0
+
+@dataclass
+class _Simplices:
+    """Simplices with their forms and Bernstein coefficients (computed once per simplex)."""
+
+    Z: np.ndarray
+    P1: np.ndarray
+    P2: np.ndarray
+    S1: np.ndarray
+    S2: np.ndarray
+
+    def __post_init__(self) -> None:
+        A = np.abs(self.Z)
+        self.B1, self.B2 = _quad(self.Z, self.P1), _quad(self.Z, self.P2)
+        self.M1, self.M2 = _quad(A, self.S1), _quad(A, self.S2)
+
+    def open(self, t: float) -> np.ndarray:
+        """Where ``q1 - t q2 <= 0`` is not proven by the Bernstein coefficients.
+
+        A margin of ``1e-12`` of the magnitudes (``S1``, ``S2``: elementwise bounds
+        of the terms the forms were computed from) absorbs round-off.
+        """
+        slack = self.B1 - t * self.B2 - 1e-12 * (self.M1 + abs(t) * self.M2)
+        return np.max(slack, axis=(1, 2)) > 0.0
+
+    def keep(self, mask: np.ndarray) -> _Simplices:
+        out = object.__new__(_Simplices)
+        for name in ("Z", "P1", "P2", "S1", "S2", "B1", "B2", "M1", "M2"):
+            setattr(out, name, getattr(self, name)[mask])
+        return out
+
+    def __len__(self) -> int:
+        return int(self.Z.shape[0])
 
 
 def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float = 1e-6,
@@ -104,39 +135,40 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float = 1e-6,
     S, k1, d = Z.shape
     if S == 0:
         return SideBound(-np.inf, -np.inf, None, True, 0)
-    S1 = np.abs(P1) if S1 is None else S1
-    S2 = np.abs(P2) if S2 is None else S2
     flat = Z.reshape(-1, d)
     r = _ratios(flat, np.repeat(P1, k1, axis=0), np.repeat(P2, k1, axis=0))
     witness, where = -np.inf, None
     if np.any(np.isfinite(r)):
         i = int(np.nanargmax(r))
         witness, where = float(r[i]), flat[i, :-1].copy()
+    work = _Simplices(Z, P1, P2, np.abs(P1) if S1 is None else S1,
+                      np.abs(P2) if S2 is None else S2)
     examined = S
     if np.isfinite(witness):
-        open_ = _open(Z, P1, P2, S1, S2, witness)
+        open_ = work.open(witness)
         if not np.any(open_):
             return SideBound(witness, witness, where, True, examined)
-        Z, P1, P2, S1, S2 = Z[open_], P1[open_], P2[open_], S1[open_], S2[open_]
+        work = work.keep(open_)
     while True:
         # a hair below W + tol, so that the reported gap t - W is <= tol in floating point
         t = witness + tol * (1.0 - 1e-6) if np.isfinite(witness) else 0.0
-        open_ = _open(Z, P1, P2, S1, S2, t)
+        open_ = work.open(t)
         if not np.any(open_):
             return SideBound(float(t), witness, where, np.isfinite(witness), examined)
-        Z, P1, P2, S1, S2 = Z[open_], P1[open_], P2[open_], S1[open_], S2[open_]
-        examined += int(Z.shape[0])
+        work = work.keep(open_)
+        examined += len(work)
         if examined > max_simplices:
-            return SideBound(max(t, _fallback(Z, P1, P2)), witness, where, False, examined)
+            return SideBound(max(t, _fallback(work)), witness, where, False, examined)
         # bisect every open simplex along its longest edge
+        Z = work.Z
         X = Z[:, :, :-1]
         diff = X[:, :, None, :] - X[:, None, :, :]
-        lengths = np.einsum("sijk,sijk->sij", diff, diff)
+        lengths = np.sum(diff * diff, axis=-1)
         flat_idx = np.argmax(lengths.reshape(Z.shape[0], -1), axis=1)
         a, b = np.divmod(flat_idx, k1)
         rows = np.arange(Z.shape[0])
         mid = 0.5 * (Z[rows, a] + Z[rows, b])
-        rm = _ratios(mid, P1, P2)
+        rm = _ratios(mid, work.P1, work.P2)
         if np.any(np.isfinite(rm)):
             i = int(np.nanargmax(rm))
             if rm[i] > witness:
@@ -144,15 +176,15 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float = 1e-6,
         left, right = Z.copy(), Z.copy()
         left[rows, a] = mid
         right[rows, b] = mid
-        Z = np.concatenate([left, right])
-        P1, P2 = np.concatenate([P1, P1]), np.concatenate([P2, P2])
-        S1, S2 = np.concatenate([S1, S1]), np.concatenate([S2, S2])
+        work = _Simplices(np.concatenate([left, right]), np.concatenate([work.P1, work.P1]),
+                          np.concatenate([work.P2, work.P2]), np.concatenate([work.S1, work.S1]),
+                          np.concatenate([work.S2, work.S2]))
 
 
-def _fallback(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray) -> float:
+def _fallback(work: _Simplices) -> float:
     """The largest Bernstein bound of the ratio over the simplices still open (may be inf)."""
-    B1 = np.einsum("sid,sde,sje->sij", Z, P1, Z).reshape(Z.shape[0], -1)
-    B2 = np.einsum("sid,sde,sje->sij", Z, P2, Z).reshape(Z.shape[0], -1)
+    B1 = work.B1.reshape(len(work), -1)
+    B2 = work.B2.reshape(len(work), -1)
     if np.any((B2 <= 0) & (B1 > 0)):
         return float(np.inf)
     with np.errstate(divide="ignore", invalid="ignore"):
