@@ -69,6 +69,6 @@ def test_every_option_is_a_cli_flag_or_toml_only_by_design():
     assert set(field_names()) - toml_only <= flags
 
 
-def test_cli_reports_the_toml_field(capsys):
+def test_cli_reports_the_flag(capsys):
     assert main(["certify", "scalar", "--confidence", "1.5"]) == 2
-    assert "certify.confidence" in capsys.readouterr().err
+    assert "--confidence" in capsys.readouterr().err
