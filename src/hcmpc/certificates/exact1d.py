@@ -187,27 +187,41 @@ def cells(ex: ExplicitSolvers, ratios: dict[str, Ratio]) -> list[float]:
     return merge(c for c in out + [0.0] if lo <= c <= hi)
 
 
+#: where each cell is sampled, as fractions of its width, and the inverse Vandermonde matrix
+#: that turns three samples into the coefficients (a, b, c) of a s^2 + b s + c
+SAMPLES = np.array([0.2, 0.5, 0.8])
+_FIT = np.linalg.inv(np.vander(SAMPLES, 3))
+
+
 def cell_candidates(pairs: list[RatioPair], ts: np.ndarray, a: float, b: float) -> tuple[
     list[float], np.ndarray, np.ndarray
 ]:
-    """Candidate extremisers of ``P/Q`` on ``[a, b]`` from three interior samples.
+    """Candidate extremisers of ``P/Q`` on ``[a, b]`` from its three samples at :data:`SAMPLES`.
 
-    ``P`` and ``Q`` are quadratics on the cell, fitted in the local coordinate
-    ``s = (t - a) / (b - a)`` so that narrow cells stay well conditioned; the
-    candidates are the ends and the real roots of ``P'Q - PQ'`` (degree <= 2)
-    inside the cell. Returns the candidates in ``t`` and ``P, Q`` in ``s``.
+    ``P`` and ``Q`` are quadratics on the cell, interpolated in the local
+    coordinate ``s = (t - a) / (b - a)`` so that narrow cells stay well
+    conditioned; the candidates are the ends and the real roots in (0, 1) of
+
+    .. math:: P'Q - PQ' = (a_1 b_2 - a_2 b_1) s^2 + 2 (a_1 c_2 - a_2 c_1) s + (b_1 c_2 - b_2 c_1).
+
+    Returns the candidates in ``t`` and the coefficients of ``P, Q`` in ``s``.
     """
     width = b - a
-    s = (ts - a) / width
-    P = np.polyfit(s, np.array([p[0] for p in pairs]), 2)
-    Q = np.polyfit(s, np.array([p[1] for p in pairs]), 2)
-    W: np.ndarray = np.polysub(np.polymul(np.polyder(P), Q), np.polymul(P, np.polyder(Q)))
-    scale = max(1e-300, float(np.max(np.abs(W)))) if W.size else 1.0
-    W = np.trim_zeros(np.where(np.abs(W) < 1e-12 * scale, 0.0, W), "f")
-    candidates = [a, b]
-    if W.size > 1:
-        candidates += [a + width * float(r.real) for r in np.roots(W)
-                       if abs(r.imag) < 1e-10 and 0.0 < r.real < 1.0]
+    P = _FIT @ np.array([p[0] for p in pairs])
+    Q = _FIT @ np.array([p[1] for p in pairs])
+    (a1, b1, c1), (a2, b2, c2) = P, Q
+    W = np.array([a1 * b2 - a2 * b1, 2.0 * (a1 * c2 - a2 * c1), b1 * c2 - b2 * c1])
+    scale = float(np.max(np.abs(W)))
+    W = np.where(np.abs(W) < 1e-12 * scale, 0.0, W)  # round-off of an identically zero term
+    roots: list[float] = []
+    if W[0] != 0.0:
+        disc = W[1] * W[1] - 4.0 * W[0] * W[2]
+        if disc >= 0.0:
+            sq = np.sqrt(disc)
+            roots = [(-W[1] - sq) / (2.0 * W[0]), (-W[1] + sq) / (2.0 * W[0])]
+    elif W[1] != 0.0:
+        roots = [-W[2] / W[1]]
+    candidates = [a, b] + [a + width * float(r) for r in roots if 0.0 < r < 1.0]
     return candidates, P, Q
 
 
@@ -216,7 +230,7 @@ def extremise_cell(entry: Extreme, fn: Callable[[float], RatioPair | None], a: f
     """Update ``entry`` with the exact extremes of ``fn`` (a ratio of quadratics) on ``[a, b]``."""
     if b - a < 1e-12:
         return
-    ts = a + (b - a) * np.array([0.2, 0.5, 0.8])
+    ts = a + (b - a) * SAMPLES
     pairs = [fn(float(t)) for t in ts]
     if any(p is None for p in pairs):
         entry.n_failed += 1
