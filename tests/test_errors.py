@@ -94,8 +94,11 @@ CASES = [
     Case("nan-entry", edit("A = [[1.5]]", "A = [[nan]]"), r"model\.A\[0\]\[0\]: expected a number, got nan"),
     Case("inf-entry", edit("Q = [[1.0]]", "Q = [[inf]]"),
          r"cost\.Q\[0\]\[0\]: expected a finite number, got inf"),
-    Case("matrix-as-number", edit("Q = [[1.0]]", "Q = 1.0"),
+    Case("matrix-as-string", edit("Q = [[1.0]]", 'Q = "1.0"'),
          r"cost\.Q: expected a matrix \(an array of rows"),
+    Case("scalar-for-wider-matrix", edit("B = [[1.0]]", "B = 1.0").replace(
+        "A = [[1.5]]", "A = [[1.5, 0.0], [0.0, 1.0]]"),
+         r"model\.B: expected a matrix \(an array of rows"),
     Case("Q-wrong-shape", edit("Q = [[1.0]]", "Q = [[1.0, 0.0], [0.0, 1.0]]"),
          r"cost\.Q: expected shape \(1, 1\) \(nx = 1\), got \(2, 2\)"),
     Case("Q-not-pd", edit("Q = [[1.0]]", "Q = [[-1.0]]"),

@@ -25,17 +25,17 @@ def make(**over):
 
 
 @pytest.mark.parametrize("over, match", [
-    (dict(N=1), "horizon.N: HC-MPC needs N >= 2"),
-    (dict(Ntilde=1), "horizon.Ntilde: HC-MPC needs Ntilde >= 2"),
-    (dict(Ntilde=6), "horizon.Ntilde: Ntilde = 6 exceeds N = 5"),
-    (dict(X1=Box([1.0], [5.0])), "sets.X1: 0 must lie in X1"),
-    (dict(X1=Box([-20.0], [5.0])), "sets.X1: X1 must lie inside X2"),
+    (dict(N=1), "^N: HC-MPC needs N >= 2"),
+    (dict(Ntilde=1), "^Ntilde: HC-MPC needs Ntilde >= 2"),
+    (dict(Ntilde=6), "^Ntilde: Ntilde = 6 exceeds N = 5"),
+    (dict(X1=Box([1.0], [5.0])), "^X1: 0 must lie in X1"),
+    (dict(X1=Box([-20.0], [5.0])), "^X1: X1 must lie inside X2"),
     (dict(inputs=Box([1.0], [5.0])), "inputs: 0 must lie in U"),
     (dict(inputs=Box([-np.inf], [5.0])), "inputs: U must be compact"),
     (dict(inputs=Box([-1.0, -1.0], [1.0, 1.0])), "inputs: expected bounds for 1 inputs, got 2"),
     (dict(cost=QuadraticCost(np.eye(2), [[1.0]])), "cost: cost is for"),
-    (dict(X2=Box([-1.0, -1.0], [1.0, 1.0])), "sets.X2: constrains 2 states but the model has 1"),
-    (dict(N=5.0), "horizon.N: expected an integer"),
+    (dict(X2=Box([-1.0, -1.0], [1.0, 1.0])), "^X2: constrains 2 states but the model has 1"),
+    (dict(N=5.0), "^N: expected an integer"),
 ])
 def test_problem_validation(over, match):
     with pytest.raises(ConfigError, match=match):

@@ -8,6 +8,11 @@ the result names the failing step and state; an interrupt raises
 :class:`~hcmpc.interrupts.Interrupted` carrying the same partial result. The
 trajectory is kept in preallocated arrays that grow by doubling, and the
 number of steps is checked against :mod:`hcmpc.limits` first.
+
+A result knows the model's sample time (``dt``, when the dynamics carry one)
+and gives its time axis (:attr:`ClosedLoopResult.times`); it converts to a
+pandas ``DataFrame`` with :meth:`ClosedLoopResult.to_dataframe` (pandas is an
+optional dependency).
 """
 
 from __future__ import annotations
@@ -16,11 +21,12 @@ import logging
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from hcmpc.controller import HCMPC, MPC
-from hcmpc.exceptions import ConfigError
+from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, interrupted
 from hcmpc.limits import check_steps
 from hcmpc.models.dynamics import Dynamics
@@ -62,6 +68,9 @@ class ClosedLoopResult:
         The backend's own status of the last solve (the failing one, if any).
     raw_status_counts : dict
         How often each raw status occurred over the run.
+    dt : float or None
+        Sample time of the model in seconds (``None``: not known; time axes
+        then count steps).
     """
 
     status: str
@@ -83,6 +92,52 @@ class ClosedLoopResult:
     solutions: list[Solution] = field(default_factory=list, repr=False)
     raw_status: str = ""
     raw_status_counts: dict[str, int] = field(default_factory=dict)
+    dt: float | None = None
+
+    @property
+    def times(self) -> np.ndarray:
+        """Time of each state ``x_0 .. x_K``: ``k * dt`` seconds, or ``k`` when ``dt`` is unknown."""
+        steps = np.arange(self.states.shape[0], dtype=float)
+        return steps * self.dt if self.dt is not None else steps
+
+    @property
+    def time_unit(self) -> str:
+        """``"s"`` when the sample time is known, else ``"step"``."""
+        return "s" if self.dt is not None else "step"
+
+    def to_dataframe(self) -> Any:
+        """The trajectory as a pandas ``DataFrame``, one row per state ``x_0 .. x_K``.
+
+        Columns: ``step``, ``time`` (seconds, or steps when ``dt`` is unknown),
+        ``x[i]`` for each state, ``u[j]`` for each input, ``stage_cost``,
+        ``value`` (``V(x_k)``), ``solve_time_ms``, ``iterations`` and
+        ``constraint_violation`` (of ``x_k``). The last row (the final state)
+        has no input: its input columns are NaN, and so are the first row's
+        ``constraint_violation``.
+
+        Raises
+        ------
+        HCMPCError
+            pandas is not installed (``pip install pandas``).
+        """
+        try:
+            import pandas as pd
+        except ModuleNotFoundError as err:
+            raise HCMPCError('to_dataframe needs pandas, which is not installed: pip install '
+                             'pandas (or pip install "hcmpc[interop]")') from err
+        K = self.steps
+        pad = lambda v: np.concatenate([np.asarray(v, dtype=float), [np.nan]])
+        data: dict[str, Any] = {"step": np.arange(K + 1), "time": self.times}
+        for i in range(self.states.shape[1]):
+            data[f"x[{i}]"] = self.states[:, i]
+        for j in range(self.inputs.shape[1]):
+            data[f"u[{j}]"] = pad(self.inputs[:, j])
+        data["stage_cost"] = pad(self.stage_costs)
+        data["value"] = pad(self.values)
+        data["solve_time_ms"] = pad(1e3 * self.solve_times)
+        data["iterations"] = pad(self.iterations)
+        data["constraint_violation"] = np.concatenate([[np.nan], self.constraint_violation])
+        return pd.DataFrame(data)
 
     @property
     def success(self) -> bool:
@@ -185,6 +240,7 @@ def simulate(
     warm_start: bool = True,
     *,
     stop_at_convergence: bool = True,
+    progress: Callable[[int, int], None] | None = None,
 ) -> ClosedLoopResult:
     """Run the HC-MPC closed loop from ``x0`` for at most ``steps`` steps.
 
@@ -208,6 +264,13 @@ def simulate(
         Stop at the first step whose state satisfies ``||x_{k+1}|| <= tol``
         (default): ``J`` only sums stage costs before that state, so further
         steps change nothing but the run time. ``False`` runs all ``steps``.
+    progress : callable, optional
+        ``progress(done, steps)`` after every step (the CLI draws a bar with it).
+
+    Returns
+    -------
+    ClosedLoopResult
+        With ``dt`` from the model (``problem.dynamics.dt``).
 
     Raises
     ------
@@ -219,12 +282,13 @@ def simulate(
         ``status = "interrupted"``.
     """
     if not isinstance(steps, int) or isinstance(steps, bool) or steps < 1:
-        raise ConfigError("simulation.steps", f"expected an integer >= 1, got {steps!r}")
+        raise ConfigError("steps", f"expected an integer >= 1, got {steps!r}")
     x = np.asarray(x0, dtype=float).reshape(-1)
     problem = controller.problem
     if x.size != problem.nx:
-        raise ConfigError("simulation.x0", f"expected {problem.nx} entries, got {x.size}")
-    check_steps(steps, problem.nx, problem.nu, solutions_N=problem.N if keep_solutions else 0)
+        raise ConfigError("x0", f"expected {problem.nx} entries, got {x.size}")
+    check_steps(steps, problem.nx, problem.nu, solutions_N=problem.N if keep_solutions else 0,
+                field="steps")
     model_step = problem.dynamics.step
     plant_step: Callable[[np.ndarray, np.ndarray], np.ndarray]
     if plant is None:
@@ -265,6 +329,8 @@ def simulate(
             if keep_solutions:
                 sols.append(sol)
             x = x_next
+            if progress is not None:
+                progress(traj.n, steps)
             if stop_at_convergence and float(np.linalg.norm(x)) <= tol:
                 break
             guess = shift(sol, model_step) if warm_start else None
@@ -273,7 +339,7 @@ def simulate(
         status = "interrupted"
         message = f"interrupted by {stop.signal_name} after {traj.n} completed steps"
     result = _result(traj, problem.nu, tol, status, failed_step, failed_state, message, sols,
-                     last_raw, dict(raw))
+                     last_raw, dict(raw), getattr(problem.dynamics, "dt", None))
     if stop is not None:
         stop.partial = result
         raise stop
@@ -282,7 +348,8 @@ def simulate(
 
 def _result(traj: _Trajectory, nu: int, tol: float, status: str, failed_step: int | None,
             failed_state: np.ndarray | None, message: str, sols: list[Solution],
-            raw_status: str, raw_counts: dict[str, int]) -> ClosedLoopResult:
+            raw_status: str, raw_counts: dict[str, int],
+            dt: float | None = None) -> ClosedLoopResult:
     data = traj.arrays()
     states = data["states"]
     norms = np.linalg.norm(states, axis=1)
@@ -310,4 +377,5 @@ def _result(traj: _Trajectory, nu: int, tol: float, status: str, failed_step: in
         solutions=sols,
         raw_status=raw_status,
         raw_status_counts=raw_counts,
+        dt=dt,
     )

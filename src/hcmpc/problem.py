@@ -16,11 +16,29 @@ import numpy as np
 from hcmpc.exceptions import ConfigError
 from hcmpc.limits import check_horizon
 from hcmpc.models.costs import QuadraticCost, StageCost
-from hcmpc.models.dynamics import Dynamics, LinearDynamics
+from hcmpc.models.dynamics import Dynamics, LinearDynamics, is_statespace
 from hcmpc.sets.base import AffineRows, Constraint
 from hcmpc.sets.nonlinear import Intersection
 from hcmpc.sets.polyhedral import Box, Polytope, polytope_contains
 from hcmpc.sets.schedule import ConstraintSchedule, check_hc_horizons, hc_schedule, uc_schedule
+
+
+def as_dynamics(value: object, field_name: str = "dynamics") -> Dynamics:
+    """``value`` as :class:`~hcmpc.models.Dynamics`; a discrete-time python-control
+    ``StateSpace`` becomes :class:`~hcmpc.models.LinearDynamics` (its sample time kept)."""
+    if isinstance(value, Dynamics):
+        return value
+    if is_statespace(value):
+        try:
+            return LinearDynamics.from_statespace(value)
+        except ConfigError as err:
+            if "continuous-time" in err.message:
+                raise ConfigError(field_name, "a continuous-time StateSpace needs an explicit "
+                                  "discretisation: dynamics=LinearDynamics.from_statespace(sys, "
+                                  "dt=0.1, method='zoh')") from None
+            raise err.renamed(field_name) from None
+    raise ConfigError(field_name, "expected a Dynamics object (LinearDynamics, NonlinearDynamics, "
+                      f"ContinuousDynamics) or a control.StateSpace, got {type(value).__name__}")
 
 
 def _check_input_set(inputs: Box | Polytope, nu: int) -> None:
@@ -42,7 +60,8 @@ class OptimalControlProblem:
 
     Parameters
     ----------
-    dynamics : Dynamics
+    dynamics : Dynamics or control.StateSpace
+        The model (a discrete-time ``StateSpace`` is converted).
     cost : StageCost
     inputs : Box or Polytope
         The input set ``U`` (compact, containing 0).
@@ -59,6 +78,7 @@ class OptimalControlProblem:
     name: str = ""
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "dynamics", as_dynamics(self.dynamics))
         nx, nu = self.dynamics.nx, self.dynamics.nu
         if (self.cost.nx, self.cost.nu) != (nx, nu):
             raise ConfigError(
@@ -69,7 +89,7 @@ class OptimalControlProblem:
         _check_input_set(self.inputs, nu)
         built_in = self.schedule.name.startswith(("HC(", "UC("))  # else a [[schedule]]
         check_horizon(self.N, nx, nu, dense=self.is_linear_quadratic,
-                      field="horizon.N" if built_in else "schedule")
+                      field="N" if built_in else "schedule")
         for seg in self.schedule.segments:
             if seg.constraint is not None and seg.constraint.dim != nx:
                 raise ConfigError(
@@ -133,7 +153,9 @@ class HCMPCProblem:
 
     Parameters
     ----------
-    dynamics : Dynamics
+    dynamics : Dynamics or control.StateSpace
+        The model; a discrete-time python-control ``StateSpace`` is converted
+        by :meth:`~hcmpc.models.LinearDynamics.from_statespace`.
     cost : StageCost
     inputs : Box or Polytope
         Input set ``U``.
@@ -159,16 +181,17 @@ class HCMPCProblem:
     inclusion_checked: bool = field(init=False, default=False)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "dynamics", as_dynamics(self.dynamics))
         check_hc_horizons(self.N, self.Ntilde)
         nx = self.dynamics.nx
-        for label, s in (("sets.X1", self.X1), ("sets.X2", self.X2)):
+        for label, s in (("X1", self.X1), ("X2", self.X2)):
             if s is not None and s.dim != nx:
                 raise ConfigError(label, f"constrains {s.dim} states but the model has {nx}")
         if self.X1 is None:
-            raise ConfigError("sets.X1", "HC-MPC needs a near-term set X1")
+            raise ConfigError("X1", "HC-MPC needs a near-term set X1")
         if self.check_inclusion:
             if not self.X1.contains(np.zeros(nx)):
-                raise ConfigError("sets.X1", "0 must lie in X1 (Section II); the origin violates X1")
+                raise ConfigError("X1", "0 must lie in X1 (Section II); the origin violates X1")
             inner, inner_exact = _polyhedral_outer(self.X1)
             outer, outer_exact = _polyhedral_outer(self.X2)
             if inner is not None and outer is not None and outer_exact:
@@ -176,7 +199,7 @@ class HCMPCProblem:
                 if ok:
                     object.__setattr__(self, "inclusion_checked", True)
                 elif inner_exact:
-                    raise ConfigError("sets.X1", f"X1 must lie inside X2 (Section II): {why}")
+                    raise ConfigError("X1", f"X1 must lie inside X2 (Section II): {why}")
         # validates dynamics/cost/inputs consistency once
         self.hc()
 

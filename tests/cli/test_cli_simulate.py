@@ -146,7 +146,7 @@ def test_sweep(capsys: pytest.CaptureFixture[str]) -> None:
                  "--no-certify", "--json"])
     captured = capsys.readouterr()
     assert code == 0, captured.err
-    rows = json.loads(captured.out)
+    rows = json.loads(captured.out)["pairs"]
     assert [(r["N"], r["Ntilde"]) for r in rows] == [(5, 2), (5, 3), (5, 7), (6, 2), (6, 3), (6, 7)]
     by = {(r["N"], r["Ntilde"]): r for r in rows}
     assert by[(5, 7)]["status"] == "skipped"
@@ -212,14 +212,22 @@ def test_reproduce_and_bench_are_wired(monkeypatch: pytest.MonkeyPatch,
         return {"name": name, "out_dir": str(out_dir), "runtime_s": 0.1, "checks_hold": True}
 
     _fake_module(monkeypatch, "hcmpc.reproduce", run=fake_reproduce)
-    _fake_module(monkeypatch, "hcmpc.bench",
-                 run=lambda name, **kw: calls.append(("bench", name, kw)) or {
-                     "benchmark": name, "results": {"hcmpc-daqp": {"median_ms": 0.01, "mean_ms": 1.5},
-                                                    "do-mpc": {"error": "not installed"}}})
+    from hcmpc.bench._report import format_table
+
+    def fake_bench(name, progress=None, **kw):
+        progress("building", 0.5)
+        calls.append(("bench", name, kw))
+        return {"benchmark": name, "settings": {"steps": 3, "repeat": 1},
+                "variants": {"v": {"description": "one variant"}},
+                "results": {"hcmpc-daqp": {"median_ms": 0.01, "mean_ms": 1.5,
+                                           "closed_loop_cost": 409.83773041738285},
+                            "do-mpc": {"error": "not installed"}}}
+
+    _fake_module(monkeypatch, "hcmpc.bench", run=fake_bench, format_table=format_table)
     assert main(["reproduce", "scalar", "--out", str(tmp_path), "--fast"]) == 0
     assert calls[0] == ("reproduce", ("scalar", tmp_path, True))
     captured = capsys.readouterr()
-    assert "hcmpc: reproduce scalar:  50% half way" in captured.err
+    assert captured.err == ""  # quick stages print nothing off a terminal
     assert "checks_hold  True" in captured.out
     assert main(["bench", "scalar", "--steps", "3", "--repeat", "2", "--json"]) == 0
     assert calls[1] == ("bench", "scalar", {"steps": 3, "repeat": 2})
@@ -228,8 +236,9 @@ def test_reproduce_and_bench_are_wired(monkeypatch: pytest.MonkeyPatch,
     assert main(["bench", "scalar", "--backends", "daqp,do-mpc"]) == 0
     assert calls[2][2] == {"steps": None, "backends": ["daqp", "do-mpc"]}
     table = capsys.readouterr().out.splitlines()
-    assert table[1].split() == ["method", "median_ms", "mean_ms"]
-    assert table[3].endswith("error: not installed")
+    assert table[3].split()[:2] == ["method", "median"]
+    assert repr(409.83773041738285) in table[4].split()  # full precision
+    assert table[5].endswith("error: not installed")
 
 
 def test_no_subcommand_prints_help(capsys: pytest.CaptureFixture[str]) -> None:

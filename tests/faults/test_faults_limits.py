@@ -22,7 +22,7 @@ def test_huge_horizon_is_refused_at_once(cli) -> None:
     run = cli("simulate", "scalar", "--N", "20000")
     assert_clean(run, [2])
     assert time.perf_counter() - start < 10  # was: MemoryError after 27 s
-    assert run.err_lines == [("hcmpc: error: horizon.N: N = 20000 exceeds the limit of 5000 "
+    assert run.err_lines == [("hcmpc: error: --N: N = 20000 exceeds the limit of 5000 "
                              "predicted states; raise it with HCMPC_MAX_HORIZON=20000 if this is "
                              "intended (the problem data grows like N^2 for QPs)")]
 
@@ -32,20 +32,20 @@ def test_memory_limit_names_its_variable(cli, monkeypatch: pytest.MonkeyPatch) -
     run = cli("simulate", "scalar", "--N", "1000")
     assert_clean(run, [2])
     (line,) = run.err_lines
-    assert "horizon.N: N = 1000 needs about 61 MB for the condensed QP" in line
+    assert "--N: N = 1000 needs about 61 MB for the condensed QP" in line
     assert "HCMPC_MAX_MEMORY_MB=10" in line and "raise it with HCMPC_MAX_MEMORY_MB" in line
 
 
 def test_too_many_steps_are_refused(cli, monkeypatch: pytest.MonkeyPatch) -> None:
     run = cli("simulate", "scalar", "--steps", "100000000")
     assert_clean(run, [2])
-    assert run.err_lines == [("hcmpc: error: simulation.steps: 100000000 closed-loop steps exceed "
+    assert run.err_lines == [("hcmpc: error: --steps: 100000000 closed-loop steps exceed "
                              "the limit of 10000000; raise it with HCMPC_MAX_STEPS=100000000 if "
                              "this is intended (a run stops at convergence by default)")]
     monkeypatch.setenv("HCMPC_MAX_MEMORY_MB", "1")
     run = cli("simulate", "scalar", "--steps", "1000000")
     assert_clean(run, [2])
-    assert "simulation.steps: 1000000 closed-loop steps need up to" in run.err
+    assert "--steps: 1000000 closed-loop steps need up to" in run.err
 
 
 def test_raised_limit_and_convergence_stop(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -101,4 +101,4 @@ def test_raw_status_is_in_the_json(cli) -> None:
     run = cli("sweep", "scalar", "--N", "5", "--Ntilde", "3", "--steps", "3", "--no-certify",
               "--json")
     assert_clean(run, [0])
-    assert json.loads(run.out)[0]["raw_status"]
+    assert json.loads(run.out)["pairs"][0]["raw_status"]

@@ -38,8 +38,8 @@ def test_nonlinear_output_size_checked():
 @pytest.mark.parametrize(
     "Q, R, match",
     [
-        ([[1.0, 0.0], [0.0, 0.0]], [[1.0]], "cost.Q: must be positive definite"),
-        ([[1.0]], [[-1.0]], "cost.R: must be positive definite"),
+        ([[1.0, 0.0], [0.0, 0.0]], [[1.0]], "^Q: must be positive definite"),
+        ([[1.0]], [[-1.0]], "^R: must be positive definite"),
         ([[1.0, 2.0], [0.0, 1.0]], [[1.0]], "symmetric"),
     ],
 )

@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from hcmpc._json import json_ready
 from hcmpc.bench._cases import BENCHMARKS, PAPER_TABLE1, Case, Variant, make_case
 from hcmpc.bench._controllers import (
     CasadiIpoptController,
@@ -44,6 +45,7 @@ from hcmpc.bench._controllers import (
     DoMPCController,
     HcmpcController,
 )
+from hcmpc.bench._report import format_table, peer_hint
 from hcmpc.exceptions import ConfigError
 
 __all__ = ["BENCHMARKS", "PAPER_TABLE1", "format_table", "run"]
@@ -255,7 +257,8 @@ def _ratios(results: dict[str, dict[str, Any]]) -> None:
 
 # ----------------------------------------------------------------------------- public entry
 def run(name: str, steps: int | None = 100, repeat: int = 3,
-        backends: list[str] | None = None) -> dict:
+        backends: list[str] | None = None,
+        progress: Callable[[str, float], None] | None = None) -> dict:
     """Run the benchmark ``name`` and return a JSON-ready dict.
 
     Parameters
@@ -271,6 +274,9 @@ def run(name: str, steps: int | None = 100, repeat: int = 3,
     backends : list of str, optional
         Restrict the rows: hcmpc backend names (``"fatrop"`` or
         ``"hcmpc-fatrop"``) and/or ``"casadi-ipopt"``, ``"do-mpc"``.
+    progress : callable, optional
+        ``progress(message, fraction)`` after each build and each closed loop
+        (the CLI draws it).
 
     Returns
     -------
@@ -294,11 +300,17 @@ def run(name: str, steps: int | None = 100, repeat: int = 3,
     case = make_case(name)
     machine = machine_info()
     by_variant: dict[str, dict[str, dict[str, Any]]] = {}
-    for variant in case.variants:
+    report = progress or (lambda message, fraction: None)
+    for v_index, variant in enumerate(case.variants):
         rows = _methods(case, variant, backends)
+        share = 1.0 / len(case.variants)
+        units = max(len(rows) * (1 + repeat), 1)
+        done = 0
         built: dict[str, Any] = {}
         meta: dict[str, dict[str, Any]] = {}
         for row, make in rows:
+            report(f"{variant.label}: building {row}", share * (v_index + done / units))
+            done += 1
             rss0 = _rss_mb()
             t0 = time.perf_counter()
             try:
@@ -306,7 +318,8 @@ def run(name: str, steps: int | None = 100, repeat: int = 3,
                     built[row] = make()
                 meta[row] = {"build_s": time.perf_counter() - t0, **built[row].info()}
             except Exception as err:  # noqa: BLE001 - a peer that cannot run keeps an error row
-                meta[row] = {"error": f"build failed: {type(err).__name__}: {err}"}
+                meta[row] = {"error": f"build failed: {type(err).__name__}: {err}"
+                                      f"{peer_hint(err)}"}
                 log.warning("%s / %s: %s", name, row, meta[row]["error"])
             meta[row]["build_rss_mb"] = round(_rss_mb() - rss0, 1)
             log.info("%s %s: built %s in %.1f s", name, variant.label, row,
@@ -316,6 +329,9 @@ def run(name: str, steps: int | None = 100, repeat: int = 3,
         for r in range(repeat):
             shift_by = r % max(len(order), 1)
             for row in order[shift_by:] + order[:shift_by]:
+                report(f"{variant.label}: closed loop {r + 1}/{repeat} of {row}",
+                       share * (v_index + done / units))
+                done += 1
                 if runs[row] and runs[row][-1]["error"]:
                     continue
                 try:
@@ -360,60 +376,6 @@ def run(name: str, steps: int | None = 100, repeat: int = 3,
         if hasattr(os, "getloadavg") else None
     if name == "quadrotor":
         out["paper_table1"] = PAPER_TABLE1
-    return _json_ready(out)
+    return json_ready(out)
 
 
-# ----------------------------------------------------------------------------- output
-def _json_ready(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _json_ready(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_ready(v) for v in value]
-    if isinstance(value, (np.floating, float)):
-        v = float(value)
-        return v if np.isfinite(v) else None
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
-
-
-def _fmt(v: Any, spec: str) -> str:
-    if v is None:
-        return "-"
-    try:
-        return format(v, spec)
-    except (TypeError, ValueError):
-        return str(v)
-
-
-def format_table(result: dict) -> str:
-    """Plain-text table(s) of a :func:`run` result, one per variant."""
-    lines = [(f"hcmpc bench {result['benchmark']}: {result['settings']['steps']} steps x "
-             f"{result['settings']['repeat']} repeats, {result['machine']['cpu']}")]
-    top = result["results"]
-    labels = list(result["variants"])
-    for label in labels:
-        lines.append("")
-        lines.append(f"[{label}] {result['variants'][label]['description']}")
-        lines.append(f"{'method':<22}{'median ms':>10}{'mean ms':>10}{'max ms':>10}"
-                     f"{'step0 ms':>10}{'J':>16}{'dJ/J ipopt':>12}{'viol':>10}{'iters':>7}"
-                     f"{'x do-mpc':>10}{'build s':>9}")
-        for row, res in top.items():
-            m = res.get("variants", {}).get(label, res) if len(labels) > 1 else res
-            if "error" in m and m.get("median_ms") is None:
-                lines.append(f"{row:<22}  error: {m['error']}")
-                continue
-            lines.append(
-                f"{row:<22}{_fmt(m.get('median_ms'), '10.3f')}{_fmt(m.get('mean_ms'), '10.3f')}"
-                f"{_fmt(m.get('max_ms'), '10.3f')}{_fmt(m.get('step0_ms'), '10.1f')}"
-                f"{_fmt(m.get('closed_loop_cost'), '16.9f')}"
-                f"{_fmt(m.get('rel_cost_vs_hcmpc_ipopt'), '12.1e')}"
-                f"{_fmt(m.get('max_violation'), '10.1e')}{_fmt(m.get('mean_iterations'), '7.1f')}"
-                f"{_fmt(m.get('speedup_vs_do_mpc'), '10.1f')}{_fmt(m.get('build_s'), '9.1f')}"
-                + (f"  ({m['error']})" if m.get("error") else "")
-            )
-    lines.append("")
-    lines.append(f"peak RSS {result['peak_rss_mb']} MB, wall {result['wall_s']} s")
-    return "\n".join(lines)

@@ -1,4 +1,4 @@
-"""``hcmpc certify``, ``hcmpc reproduce`` and ``hcmpc bench``.
+"""``hcmpc certify`` and ``hcmpc reproduce`` (``hcmpc bench`` is :mod:`hcmpc.cli._bench`).
 
 Each imports its implementation lazily, so that the CLI works (and reports
 clearly) in an installation where that part is missing.
@@ -13,8 +13,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from hcmpc.cli._bench import cmd_bench  # noqa: F401 - main imports it from here too
+from hcmpc.cli._flags import check_backends, field_for, flags_named, load
 from hcmpc.cli._output import (
-    ProgressBar,
     check_out_path,
     dumps,
     finalize,
@@ -22,8 +23,8 @@ from hcmpc.cli._output import (
     save_json,
     write_json,
 )
+from hcmpc.cli._progress import Reporter
 from hcmpc.cli._simulate import certify_options, overrides_from, parse_floats, require_x0
-from hcmpc.config import load_config
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, interrupted, mark_partial
 
@@ -85,7 +86,9 @@ def certify_summary(payload: dict[str, Any]) -> str:
     head = (f"{payload['problem']}: mode {report.get('mode')}, method {report.get('method')}, "
             f"{report.get('n_states')} {'cells' if report.get('method') == 'global' else 'states'}"
             f", backend {payload['backend']}")
-    lines = [f"config  {payload['config']}", head]
+    x0 = report.get("x0")
+    lines = [f"config  {payload['config']}", head,
+             f"x0      {x0 if x0 is not None else 'none (uniform over X1; no closed loop)'}"]
     evidence = report.get("evidence") or {}
     if evidence.get("statement"):
         lines.append(f"evidence: {evidence['statement']}")
@@ -120,7 +123,14 @@ def cmd_certify(args: argparse.Namespace) -> int:
         "confidence": args.confidence, "threshold": args.threshold, "discard": args.discard,
         "baseline": False if args.no_baseline else None,
     }
-    cfg = load_config(args.config, overrides)
+    with Reporter("certify") as progress:
+        progress.stage("loading the config")
+        cfg = load(args, overrides)
+        return _certify_run(args, cfg, overrides, progress)
+
+
+def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
+                 progress: Reporter) -> int:
     if cfg.problem is None:
         raise ConfigError(
             "schedule", "certificates are stated for the two-horizon HC-MPC problem ([horizon] N, "
@@ -128,20 +138,29 @@ def cmd_certify(args: argparse.Namespace) -> int:
         )
     x0 = cfg.simulation.x0
     if cfg.certify.mode == "a-posteriori":
-        x0 = require_x0(cfg)
+        with flags_named(overrides):
+            x0 = require_x0(cfg)
     if x0 is not None and not cfg.problem.X1.contains(x0):
         raise ConfigError(
-            "simulation.x0",
+            field_for("x0", overrides),
             f"x0 = {x0.tolist()} lies outside X1 (violation {cfg.problem.X1.violation(x0):.3g}); the "
             "certificates assume x0 in X1 (Assumption 2); choose x0 inside X1",
         )
     certify = lazy("hcmpc.certificates", "certify", "hcmpc certify")
     check_out_path(args.out, {"config file": cfg.source})
+    check_out_path(getattr(args, "plot", None), {"config file": cfg.source}, "--plot")
+    check_backends(cfg, overrides, aux=True)
+    progress.stage("building the solvers")
     mpc = cfg.controller()
+    options = certify_options(cfg)
+    progress.stage(f"certifying ({options.mode}, method {options.method})")
     try:
-        report = certify(mpc, certify_options(cfg), x0=x0)
+        with flags_named(overrides):
+            report = certify(mpc, options, x0=x0)
     except KeyboardInterrupt as err:
+        progress.close()
         return _certify_interrupted(args, cfg, mpc, interrupted(err))
+    progress.close()
     payload = finalize({"command": "certify", "config": cfg.source, "problem": cfg.ocp.name,
                         "backend": mpc.backend, **report.to_dict()})
     print(dumps(payload) if args.json else certify_summary(payload))
@@ -155,6 +174,10 @@ def cmd_certify(args: argparse.Namespace) -> int:
             code = code or 1
     if not report.ok:
         print("hcmpc: error: the report has error-level findings (see above)", file=sys.stderr)
+    if getattr(args, "plot", None):
+        from hcmpc.cli._figures import plot_certificate
+
+        code = plot_certificate(args.plot, mpc, report) or code
     return code
 
 
@@ -187,13 +210,22 @@ _REPRODUCE_KEYS = ("name", "out_dir", "fast", "runtime_s", "matched", "compared"
                    "files")
 
 
-def _reproduce_lines(summary: dict[str, Any]) -> list[str]:
+def _shown(summary: dict[str, Any]) -> dict[str, Any]:
+    """The summary keys shown; ``matched``/``compared`` are n/a when nothing was compared."""
     shown = {k: summary[k] for k in _REPRODUCE_KEYS if k in summary}
-    lines = readable(shown)
+    if shown.get("compared") == 0:
+        why = "n/a (no number of the paper compared: the run's parameters differ, e.g. --fast)"
+        shown["matched"] = why
+        shown.pop("compared")
+    return shown
+
+
+def _reproduce_lines(summary: dict[str, Any]) -> list[str]:
+    lines = readable(_shown(summary))
     for part in (summary.get("parts") or {}).values():
         if isinstance(part, dict):
             lines.append(f"{part.get('name', '')}:")
-            lines += readable({k: part[k] for k in _REPRODUCE_KEYS if k in part and k != "name"}, 1)
+            lines += readable({k: v for k, v in _shown(part).items() if k != "name"}, 1)
     return lines
 
 
@@ -206,11 +238,8 @@ def _checks_fail(summary: dict[str, Any]) -> list[str]:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     run = lazy("hcmpc.reproduce", "run", "hcmpc reproduce")
     out_dir = Path(args.out) if args.out is not None else None
-    bar = ProgressBar(f"reproduce {args.name}")
-    try:
-        result = run(args.name, out_dir, args.fast, progress=bar)
-    finally:
-        bar.close()
+    with Reporter(f"reproduce {args.name}") as progress:
+        result = run(args.name, out_dir, args.fast, progress=progress.fraction)
     payload = finalize({"command": "reproduce", "result": result})
     summary = payload["result"]
     if args.json:
@@ -224,51 +253,4 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         print(f"hcmpc: error: structural checks of the paper do not all hold for "
               f"{', '.join(failing)}; see the report.md files", file=sys.stderr)
         return 1
-    return 0
-
-
-#: columns of the readable bench table, when the results have them
-BENCH_COLUMNS = ("median_ms", "mean_ms", "p95_ms", "max_ms", "step0_ms", "closed_loop_cost",
-                 "max_violation", "mean_iterations", "build_s")
-
-
-def bench_table(result: dict[str, Any]) -> str:
-    rows = result.get("results")
-    if not isinstance(rows, dict) or not rows:
-        return "\n".join(readable(result))
-    cols = [c for c in BENCH_COLUMNS if any(isinstance(r, dict) and c in r for r in rows.values())]
-    head = ["method", *cols]
-    body = []
-    for name, r in rows.items():
-        r = r if isinstance(r, dict) else {}
-        cells = [str(name), *(fmt(r.get(c), 5) for c in cols)]
-        if r.get("error"):
-            cells.append(f"error: {' '.join(str(r['error']).split())}")
-        body.append(cells)
-    widths = [max([len(h), *(len(b[i]) for b in body)]) for i, h in enumerate(head)]
-    lines = ["  ".join(h.rjust(w) if i else h.ljust(w) for i, (h, w) in enumerate(zip(head, widths)))]
-    for b in body:
-        cells = [c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(b, widths))]
-        lines.append("  ".join([*cells, *b[len(widths):]]))
-    title = f"benchmark {result.get('benchmark', '')}"
-    if result.get("primary_variant"):
-        title += f" (variant {result['primary_variant']})"
-    return "\n".join([title, *lines])
-
-
-def cmd_bench(args: argparse.Namespace) -> int:
-    run = lazy("hcmpc.bench", "run", "hcmpc bench")
-    kwargs: dict[str, Any] = {"steps": args.steps}
-    if args.repeat is not None:
-        kwargs["repeat"] = args.repeat
-    if args.backends is not None:
-        kwargs["backends"] = [b.strip() for b in args.backends.split(",") if b.strip()]
-    result = run(args.name, **kwargs)
-    payload = finalize({"command": "bench", "name": args.name, "result": result})
-    if args.json:
-        print(dumps(payload))
-    elif isinstance(payload["result"], dict):
-        print(bench_table(payload["result"]))
-    else:
-        print(fmt(payload["result"]))
     return 0

@@ -1,17 +1,12 @@
 """One JSON style for every command.
 
-snake_case keys, arrays as nested lists, and never NaN or inf: a non-finite
-number becomes ``null`` and its dotted path is listed in ``null_reasons`` with
-why it is missing. Files are written atomically (:mod:`hcmpc._io`); a result
-that cannot be written where asked goes elsewhere (:func:`save_json`), never
-nowhere without saying so.
+The JSON conversion itself is :mod:`hcmpc._json` (re-exported here). Files
+are written atomically (:mod:`hcmpc._io`); a result that cannot be written
+where asked goes elsewhere (:func:`save_json`), never nowhere without saying so.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import enum
-import json
 import math
 import os
 import tempfile
@@ -21,55 +16,10 @@ from typing import Any
 import numpy as np
 
 from hcmpc._io import atomic_write_text
+from hcmpc._json import dumps, finalize, json_ready
 from hcmpc.exceptions import ConfigError, HCMPCError
 
-
-def json_ready(value: Any, path: str = "", reasons: dict[str, str] | None = None) -> Any:
-    """Convert ``value`` to JSON types; non-finite numbers become ``None`` (noted in ``reasons``)."""
-    if reasons is None:
-        reasons = {}
-    if hasattr(value, "to_dict") and callable(value.to_dict):
-        value = value.to_dict()
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        value = {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
-    if isinstance(value, dict):
-        return {str(k): json_ready(v, f"{path}.{k}" if path else str(k), reasons)
-                for k, v in value.items()}
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    if isinstance(value, (list, tuple)):
-        return [json_ready(v, f"{path}[{i}]", reasons) for i, v in enumerate(value)]
-    if isinstance(value, enum.Enum):
-        return json_ready(value.value, path, reasons)
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        x = float(value)
-        if math.isfinite(x):
-            return x
-        reasons.setdefault(path, f"not a finite number ({x})")
-        return None
-    if isinstance(value, Path):
-        return str(value)
-    if value is None or isinstance(value, str):
-        return value
-    return str(value)
-
-
-def finalize(payload: dict[str, Any], reasons: dict[str, str] | None = None) -> dict[str, Any]:
-    """JSON-ready copy of ``payload`` with ``null_reasons`` added when any value is null for a reason."""
-    reasons = dict(reasons or {})
-    out = json_ready(payload, "", reasons)
-    if reasons:
-        out["null_reasons"] = {**out.get("null_reasons", {}), **reasons}
-    return out
-
-
-def dumps(payload: Any) -> str:
-    """The one serialisation used everywhere (``allow_nan=False``)."""
-    return json.dumps(payload, indent=2, allow_nan=False)
+__all__ = ["check_out_path", "dumps", "finalize", "fmt", "json_ready", "save_json", "write_json"]
 
 
 def write_json(path: str | Path, payload: Any) -> Path:

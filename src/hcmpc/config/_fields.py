@@ -8,7 +8,8 @@ did-you-mean suggestion.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import contextlib
+from collections.abc import Iterable, Iterator, Mapping
 from typing import Any
 
 import numpy as np
@@ -24,6 +25,36 @@ def join(path: str, key: str | int) -> str:
     if isinstance(key, int):
         return f"{path}[{key}]"
     return f"{path}.{key}" if path else key
+
+
+def rename_field(field: str, names: Mapping[str, str]) -> str:
+    """``field`` with a leading name replaced: ``rename_field("A[0]", {"A": "model.A"})``.
+
+    A name matches the whole field or its start followed by ``[`` or ``.``;
+    the longest match wins. Unmatched fields are returned unchanged.
+    """
+    for name in sorted(names, key=len, reverse=True):
+        if field == name or field.startswith((name + "[", name + ".")):
+            return names[name] + field[len(name):]
+    return field
+
+
+@contextlib.contextmanager
+def fields_as(names: Mapping[str, str]) -> Iterator[None]:
+    """Report :class:`ConfigError` raised inside under other field names.
+
+    The library names Python arguments (``Q``, ``X1``, ``N``); the loader
+    wraps the constructors it calls so that the same errors name the TOML
+    fields (``cost.Q``, ``sets.X1``, ``horizon.N``), and the CLI wraps the
+    loader so that they name the flags the user typed (``--N``).
+    """
+    try:
+        yield
+    except ConfigError as err:
+        new = rename_field(err.field, names)
+        if new == err.field:
+            raise
+        raise err.renamed(new) from err
 
 
 class Table:
@@ -138,9 +169,14 @@ def as_matrix(field: str, value: Any, *, rows: int | None = None, cols: int | No
               what: str = "", allow_vector: bool = False) -> np.ndarray:
     """A rectangular array of arrays of numbers.
 
-    With ``allow_vector`` a flat array is accepted too and returned 1-D (the
-    caller decides what it means, e.g. a diagonal).
+    A bare number is a 1x1 matrix (``R = 0.1``, as in Python), accepted where
+    the expected shape allows one row and one column. With ``allow_vector`` a
+    flat array is accepted too and returned 1-D (the caller decides what it
+    means, e.g. a diagonal).
     """
+    if isinstance(value, (int, float)) and not isinstance(value, bool) \
+            and rows in (None, 1) and cols in (None, 1):
+        return np.array([[_scalar(field, value, False)]], dtype=float)
     if not isinstance(value, list):
         raise ConfigError(
             field, f"expected a matrix (an array of rows, e.g. [[1.0]]), got {describe(value)}"

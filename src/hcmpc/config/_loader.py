@@ -15,7 +15,8 @@ import numpy as np
 
 from hcmpc.certificates.options import CertifyOptions
 from hcmpc.certificates.options import field_names as certify_field_names
-from hcmpc.config._fields import Table, as_string, describe, did_you_mean, join
+from hcmpc.config import schema
+from hcmpc.config._fields import Table, as_string, describe, did_you_mean, fields_as, join
 from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.config._models import options_table, parse_cost, parse_inputs, parse_model
 from hcmpc.config._sets import DOMAIN, SetBuilder
@@ -29,10 +30,11 @@ from hcmpc.solvers import backend_names, get_backend
 
 log = logging.getLogger(__name__)
 
-TOP_LEVEL_KEYS = (
-    "description", "model", "cost", "inputs", "sets", "horizon", "schedule", "simulation",
-    "solver", "certify",
-)
+#: keys of the document root (declared in :mod:`hcmpc.config.schema`)
+TOP_LEVEL_KEYS = schema.TOP_LEVEL_KEYS
+#: Python argument of :class:`HCMPCProblem` -> TOML field, for its errors
+_PROBLEM_FIELDS = {"X1": "sets.X1", "X2": "sets.X2", "N": "horizon.N", "Ntilde": "horizon.Ntilde",
+                   "dynamics": "model", "cost": "cost", "inputs": "inputs"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -253,20 +255,23 @@ def _parse_config(data: Mapping[str, Any], source: str, base_dir: Path | None) -
                 "[horizon] (and do not pass --N/--Ntilde)",
             )
         schedule = parse_schedule(root.raw("schedule"), builder)
-        ocp = OptimalControlProblem(part.dynamics, cost, inputs, schedule)
+        with fields_as({"N": "schedule"}):
+            ocp = OptimalControlProblem(part.dynamics, cost, inputs, schedule)
     else:
-        horizon = root.table("horizon", ("N", "Ntilde")) or Table({}, "horizon")
+        horizon = root.table("horizon", schema.keys("horizon")) or Table({}, "horizon")
         N = horizon.integer("N", **({"default": base.N} if base else {}))
         Ntilde = horizon.integer("Ntilde", **({"default": base.Ntilde} if base else {}))
-        check_hc_horizons(N, Ntilde)
+        with fields_as(_PROBLEM_FIELDS):
+            check_hc_horizons(N, Ntilde)
         if not builder.defines("X1"):
             raise ConfigError("sets.X1", "missing required set [sets.X1] (the near-term set)")
         X1 = builder.named("X1", "sets.X1")
         if X1 is None:
             raise ConfigError("sets.X1", f"X1 must be a constraint, not {DOMAIN!r}")
         X2 = builder.named("X2", "sets.X2") if builder.defines("X2") else None
-        problem = HCMPCProblem(part.dynamics, cost, inputs, X1, X2, N, Ntilde)
-        ocp = problem.hc()
+        with fields_as(_PROBLEM_FIELDS):
+            problem = HCMPCProblem(part.dynamics, cost, inputs, X1, X2, N, Ntilde)
+            ocp = problem.hc()
     for name in builder.names():  # report errors in sets nothing refers to, too
         builder.named(name, join("sets", name))
 
@@ -291,7 +296,7 @@ def parse_schedule(raw: Any, builder: SetBuilder) -> ConstraintSchedule:
         )
     segments = []
     for i, item in enumerate(raw):
-        t = Table(item, join("schedule", i), ("set", "length", "label"))
+        t = Table(item, join("schedule", i), schema.keys("schedule"))
         length = t.integer("length", minimum=1)
         set_value = t.raw("set")
         constraint = builder.build(set_value, t.field("set"))
@@ -305,7 +310,7 @@ def parse_schedule(raw: Any, builder: SetBuilder) -> ConstraintSchedule:
 def parse_simulation(t: Table | None, nx: int, default_x0: np.ndarray | None) -> SimulationSettings:
     if t is None:
         return SimulationSettings(x0=default_x0)
-    t.check_keys(("x0", "steps", "tol", "warm_start"))
+    t.check_keys(schema.keys("simulation"))
     x0 = t.vector("x0", default=default_x0, size=nx, what=f" (one per state, nx = {nx})")
     return SimulationSettings(
         x0=x0,
@@ -341,7 +346,7 @@ def check_backend(field: str, name: Any) -> str:
 def parse_solver(t: Table | None) -> SolverSettings:
     if t is None:
         return SolverSettings()
-    t.check_keys(("backend", "aux_backend", "options"))
+    t.check_keys(schema.keys("solver"))
     backend = check_backend(t.field("backend"), t.raw("backend")) if "backend" in t else None
     aux = check_backend(t.field("aux_backend"), t.raw("aux_backend")) if "aux_backend" in t else None
     return SolverSettings(backend, aux, options_table(t.table("options")))

@@ -8,7 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from hcmpc.config._fields import Table, describe, did_you_mean
+from hcmpc.config import schema
+from hcmpc.config._fields import Table, describe, did_you_mean, fields_as
 from hcmpc.config._imports import import_callable, is_reference
 from hcmpc.config._sets import polytope_checked
 from hcmpc.exceptions import ConfigError, HCMPCError
@@ -24,22 +25,16 @@ from hcmpc.models import (
 from hcmpc.problem import HCMPCProblem
 from hcmpc.sets import Box, Polytope
 
-#: built-in model kinds and the keys each accepts
-BUILTIN_KINDS = ("scalar", "double-integrator", "quadrotor")
 #: ``variant`` values of the built-in kinds
-BUILTIN_VARIANTS = {
-    "scalar": ("paper",),
-    "double-integrator": ("paper", "speed-limit"),
-    "quadrotor": ("paper", "fully-constrained"),
-}
-MODEL_KINDS: dict[str, tuple[str, ...]] = {
-    "linear": ("A", "B"),
-    "nonlinear": ("f", "nx", "nu"),
-    "continuous": ("f", "nx", "nu", "dt", "substeps"),
-    **{k: ("variant",) for k in BUILTIN_KINDS},
-}
+BUILTIN_VARIANTS = schema.BUILTIN_VARIANTS
+#: built-in model kinds
+BUILTIN_KINDS = tuple(BUILTIN_VARIANTS)
+#: model kind -> the keys it accepts besides ``kind`` (declared in :mod:`hcmpc.config.schema`)
+MODEL_KINDS = schema.MODEL_KINDS
 #: keys of a user model ``kind = "package.module:function"``
-USER_MODEL_KEYS = ("params",)
+USER_MODEL_KEYS = tuple(k for k in schema.keys("model:user") if k != "kind")
+#: Python argument -> TOML field, for errors of the model constructors
+_MODEL_FIELDS = {name: f"model.{name}" for name in ("A", "B", "f", "nx", "nu", "dt", "substeps")}
 
 
 @dataclass(frozen=True)
@@ -84,16 +79,21 @@ def parse_model(t: Table, base_dir: Path | None) -> ModelPart:
         if A.shape != (n, n):
             raise ConfigError(t.field("A"), f"expected a square matrix, got shape {A.shape}")
         B = t.matrix("B", rows=n, what=f" (one row per state: A is {n}x{n})")
-        return ModelPart(kind, LinearDynamics(A, B))
+        dt = t.number("dt", default=None, gt=0.0)
+        with fields_as(_MODEL_FIELDS):
+            return ModelPart(kind, LinearDynamics(A, B, dt=dt))
     if kind in ("nonlinear", "continuous"):
         f = import_callable(t.field("f"), t.raw("f"), base_dir)
         nx = t.integer("nx", minimum=1)
         nu = t.integer("nu", minimum=1)
         if kind == "nonlinear":
-            return ModelPart(kind, NonlinearDynamics(f, nx, nu))
+            dt = t.number("dt", default=None, gt=0.0)
+            with fields_as(_MODEL_FIELDS):
+                return ModelPart(kind, NonlinearDynamics(f, nx, nu, dt=dt))
         dt = t.number("dt", gt=0.0)
         substeps = t.integer("substeps", default=1, minimum=1)
-        return ModelPart(kind, ContinuousDynamics(f, nx, nu, dt, substeps))
+        with fields_as(_MODEL_FIELDS):
+            return ModelPart(kind, ContinuousDynamics(f, nx, nu, dt, substeps))
     return _builtin_model(t, kind)
 
 
@@ -141,11 +141,12 @@ def parse_cost(t: Table | None, nx: int, nu: int, base: StageCost | None,
         if base is None:
             raise ConfigError("cost", "missing required table [cost] (give Q and R)")
         return base
-    t.check_keys(("Q", "R", "l"))
+    t.check_keys(schema.keys("cost"))
     if "l" in t:
         if "Q" in t or "R" in t:
             raise ConfigError("cost.l", "give either Q and R or a general cost l, not both")
-        return GeneralCost(import_callable("cost.l", t.raw("l"), base_dir), nx, nu)
+        with fields_as({"l": "cost.l"}):
+            return GeneralCost(import_callable("cost.l", t.raw("l"), base_dir), nx, nu)
     quad = base if isinstance(base, QuadraticCost) else None
     weights = []
     for key, n, name in (("Q", nx, "nx"), ("R", nu, "nu")):
@@ -164,7 +165,8 @@ def parse_cost(t: Table | None, nx: int, nu: int, base: StageCost | None,
         elif M.shape != (n, n):
             raise ConfigError(t.field(key), f"expected shape ({n}, {n}) ({name} = {n}), got {M.shape}")
         weights.append(M)
-    return QuadraticCost(weights[0], weights[1])
+    with fields_as({"Q": "cost.Q", "R": "cost.R"}):
+        return QuadraticCost(weights[0], weights[1])
 
 
 def parse_inputs(t: Table | None, nu: int, base: Box | Polytope | None) -> Box | Polytope:
@@ -176,7 +178,7 @@ def parse_inputs(t: Table | None, nu: int, base: Box | Polytope | None) -> Box |
     kind = t.string("kind", default=None, choices=("box", "polytope"))
     if kind is None:
         kind = "polytope" if ("H" in t or "h" in t) else "box"
-    t.check_keys(("kind", "lower", "upper") if kind == "box" else ("kind", "H", "h"))
+    t.check_keys(schema.keys(f"inputs:{kind}"))
     if kind == "box":
         what = f" (one bound per input, nu = {nu})"
         lower = t.vector("lower", size=nu, allow_inf=True, what=what)

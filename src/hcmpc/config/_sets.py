@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from hcmpc.config import schema
 from hcmpc.config._fields import Table, describe, did_you_mean, join
 from hcmpc.config._imports import import_callable
 from hcmpc.exceptions import ConfigError, HCMPCError
@@ -50,18 +51,8 @@ logger = logging.getLogger(__name__)
 #: the name that means "no constraint" (the domain D of the a posteriori examples)
 DOMAIN = "domain"
 
-#: kind -> keys allowed next to ``kind``
-SET_KINDS: dict[str, tuple[str, ...]] = {
-    "box": ("lower", "upper"),
-    "polytope": ("H", "h"),
-    "intersection": ("parts",),
-    "cbf": ("gamma", "a", "b", "h"),
-    "keep-out": ("C", "center", "radius", "margin"),
-    "norm-bound": ("C", "radius"),
-    "nonlinear": ("g",),
-    "invariant": ("within", *OPTION_RULES),
-    DOMAIN: (),
-}
+#: kind -> keys allowed next to ``kind`` (declared in :mod:`hcmpc.config.schema`)
+SET_KINDS: dict[str, tuple[str, ...]] = schema.SET_KINDS
 
 _ALL_SET_KEYS = sorted({"kind", *(k for keys in SET_KINDS.values() for k in keys)})
 

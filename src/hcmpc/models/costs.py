@@ -63,8 +63,8 @@ class QuadraticCost(StageCost):
     _fun: ca.Function = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        Q = _check_pd("cost.Q", self.Q)
-        R = _check_pd("cost.R", self.R)
+        Q = _check_pd("Q", self.Q)
+        R = _check_pd("R", self.R)
         object.__setattr__(self, "Q", Q)
         object.__setattr__(self, "R", R)
         object.__setattr__(self, "nx", int(Q.shape[0]))
@@ -106,13 +106,13 @@ class GeneralCost(StageCost):
         try:
             expr = ca.vertcat(self.l(x, u))
         except Exception as err:
-            raise ConfigError("cost.l", f"could not evaluate on symbolic (x, u): {err}") from err
+            raise ConfigError("l", f"could not evaluate on symbolic (x, u): {err}") from err
         if expr.shape != (1, 1):
-            raise ConfigError("cost.l", f"must return a scalar, returned shape {expr.shape}")
+            raise ConfigError("l", f"must return a scalar, returned shape {expr.shape}")
         fun = ca.Function("l", [x, u], [expr], ["x", "u"], ["l"])
         at_origin = float(fun(np.zeros(self.nx), np.zeros(self.nu)))
         if abs(at_origin) > 1e-12:
-            raise ConfigError("cost.l", f"must vanish at the origin (Assumption 1), l(0,0) = {at_origin}")
+            raise ConfigError("l", f"must vanish at the origin (Assumption 1), l(0,0) = {at_origin}")
         object.__setattr__(self, "_fun", fun)
 
     def casadi_function(self) -> ca.Function:

@@ -8,7 +8,6 @@ is whole or absent, never truncated.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import platform
@@ -22,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from hcmpc._io import atomic_path, atomic_write_text
+from hcmpc._json import dumps, json_ready  # noqa: F401 - json_ready re-exported
 from hcmpc.exceptions import HCMPCError
 
 log = logging.getLogger("hcmpc.reproduce")
@@ -212,34 +212,9 @@ def md_table(headers: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
 # --- JSON ------------------------------------------------------------------------------------
 
 
-def json_ready(value: Any) -> Any:
-    """Plain JSON types; non-finite floats become ``None``."""
-    if hasattr(value, "to_dict") and callable(value.to_dict):
-        value = value.to_dict()
-    if isinstance(value, dict):
-        return {str(k): json_ready(v) for k, v in value.items()}
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    if isinstance(value, (list, tuple)):
-        return [json_ready(v) for v in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        v = float(value)
-        return v if math.isfinite(v) else None
-    if isinstance(value, Path):
-        return str(value)
-    if value is None or isinstance(value, str):
-        return value
-    return str(value)
-
-
 def write_json(path: Path, payload: Any) -> Path:
     """Write ``payload`` (JSON-ready, NaN as null) to ``path`` atomically."""
-    return atomic_write_text(path, json.dumps(json_ready(payload), indent=2, allow_nan=False)
-                             + "\n")
+    return atomic_write_text(path, dumps(payload) + "\n")
 
 
 def environment() -> dict[str, Any]:

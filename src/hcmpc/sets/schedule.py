@@ -99,21 +99,21 @@ def hc_schedule(X1: Constraint, X2: Constraint | None, N: int, Ntilde: int) -> C
 def uc_schedule(X2: Constraint | None, M: int) -> ConstraintSchedule:
     """Schedule of the UC-MPC problem eq:VN: ``X2`` on all ``M >= 1`` predicted states."""
     if not isinstance(M, int) or isinstance(M, bool) or M < 1:
-        raise ConfigError("horizon.M", f"the UC-MPC horizon must be an integer >= 1, got {M!r}")
+        raise ConfigError("M", f"the UC-MPC horizon must be an integer >= 1, got {M!r}")
     return ConstraintSchedule((Segment(X2, M, "X2"),), name=f"UC(M={M})")
 
 
 def check_hc_horizons(N: object, Ntilde: object) -> None:
     """Raise :class:`ConfigError` unless ``N >= 2`` and ``2 <= Ntilde <= N``."""
-    for label, value in (("horizon.N", N), ("horizon.Ntilde", Ntilde)):
+    for label, value in (("N", N), ("Ntilde", Ntilde)):
         if not isinstance(value, int) or isinstance(value, bool):
             raise ConfigError(label, f"expected an integer, got {value!r}")
     assert isinstance(N, int) and isinstance(Ntilde, int)
     if N < 2:
-        raise ConfigError("horizon.N", f"HC-MPC needs N >= 2, got N = {N}")
+        raise ConfigError("N", f"HC-MPC needs N >= 2, got N = {N}")
     if Ntilde < 2:
-        raise ConfigError("horizon.Ntilde", f"HC-MPC needs Ntilde >= 2, got Ntilde = {Ntilde}")
+        raise ConfigError("Ntilde", f"HC-MPC needs Ntilde >= 2, got Ntilde = {Ntilde}")
     if Ntilde > N:
         raise ConfigError(
-            "horizon.Ntilde", f"Ntilde = {Ntilde} exceeds N = {N}; choose 2 <= Ntilde <= N"
+            "Ntilde", f"Ntilde = {Ntilde} exceeds N = {N}; choose 2 <= Ntilde <= N"
         )

@@ -1,0 +1,254 @@
+"""Figures on request: closed loops, certificate ratios over ``X1``, benchmark timings.
+
+Each function returns a :class:`matplotlib.figure.Figure` (on the
+non-interactive Agg canvas: nothing is shown, no display is needed);
+:func:`save_figure` writes one atomically (:func:`hcmpc._io.atomic_path`), so
+an interrupted write leaves no truncated image. The CLI's ``--plot FILE``
+flags use them (``hcmpc simulate``, ``hcmpc certify``, ``hcmpc bench``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hcmpc._io import atomic_path
+from hcmpc.exceptions import ConfigError
+
+__all__ = ["bench_figure", "bounds_of", "certificate_ratio_figure", "closed_loop_figure",
+           "save_figure"]
+
+
+def _figure(rows: int, cols: int = 1, height: float = 2.4, width: float = 7.0) -> Any:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height * rows), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False)
+    return fig, axes
+
+
+def save_figure(fig: Any, path: str | Path) -> Path:
+    """Write ``fig`` to ``path`` atomically; the format follows the suffix (default PNG)."""
+    path = Path(path)
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=130, format=fmt)
+    return path
+
+
+def bounds_of(constraint: Any, dim: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Per-coordinate bounds of a polyhedral set (its bounding box), or None.
+
+    A :class:`~hcmpc.sets.Box` gives its bounds; a polytope or an intersection
+    with polyhedral parts gives its bounding box (two LPs per coordinate).
+    Other sets (keep-out balls, nonlinear constraints) have no box to draw.
+    """
+    from hcmpc.sets import Box, Polytope
+    from hcmpc.sets.nonlinear import Intersection
+
+    if constraint is None:
+        return None
+    if isinstance(constraint, Box):
+        return np.asarray(constraint.lower, float), np.asarray(constraint.upper, float)
+    parts = constraint.parts if isinstance(constraint, Intersection) else (constraint,)
+    rows = [(p.H, p.h) for p in parts if isinstance(p, Polytope)]
+    boxes = [p for p in parts if isinstance(p, Box)]
+    if not rows and not boxes:
+        return None
+    lo, hi = np.full(dim, -np.inf), np.full(dim, np.inf)
+    for box in boxes:
+        lo, hi = np.maximum(lo, box.lower), np.minimum(hi, box.upper)
+    if rows:
+        from scipy.optimize import linprog
+
+        H = np.vstack([r[0] for r in rows])
+        h = np.concatenate([r[1] for r in rows])
+        limits = [(a if np.isfinite(a) else None, b if np.isfinite(b) else None)
+                  for a, b in zip(lo, hi)]
+        for i in range(dim):
+            for sign in (1.0, -1.0):
+                c = np.zeros(dim)
+                c[i] = sign
+                res = linprog(c, A_ub=H, b_ub=h, bounds=limits, method="highs")
+                if res.status == 0:
+                    if sign > 0:
+                        lo[i] = max(lo[i], float(res.fun))
+                    else:
+                        hi[i] = min(hi[i], -float(res.fun))
+    return lo, hi
+
+
+def _band(ax: Any, bounds: tuple[np.ndarray, np.ndarray] | None, i: int, label: str,
+          alpha: float) -> None:
+    if bounds is None:
+        return
+    lo, hi = bounds[0][i], bounds[1][i]
+    if np.isfinite(lo) and np.isfinite(hi):
+        ax.axhspan(lo, hi, color="tab:green", alpha=alpha, lw=0, label=label)
+    else:
+        for value in (lo, hi):
+            if np.isfinite(value):
+                ax.axhline(value, color="tab:green", alpha=min(1.0, 4 * alpha), lw=1,
+                           label=label)
+
+
+def closed_loop_figure(result: Any, problem: Any = None, prediction: Any = None,
+                       title: str = "", max_states: int = 6) -> Any:
+    """States and inputs of a closed loop, with the ``X1``/``X2`` bands and the tail.
+
+    Parameters
+    ----------
+    result : ClosedLoopResult
+        What :func:`hcmpc.simulate` returned (its ``times`` are the x axis).
+    problem : HCMPCProblem, optional
+        For the bands of ``X1`` and ``X2`` (per-coordinate bounds of their
+        polyhedral parts) and the horizons.
+    prediction : Solution, optional
+        The open-loop solution at ``x0``, drawn dashed, with a vertical line
+        where its tail starts: ``x_{N-Ntilde+2}`` onwards holds ``X2`` only.
+    title : str
+    max_states : int
+        At most this many state panels (the first ones).
+    """
+    states, inputs = result.states, result.inputs
+    times = result.times
+    nx = min(states.shape[1], max_states)
+    fig, axes = _figure(nx + 1)
+    dt = result.dt if result.dt is not None else 1.0
+    X1 = bounds_of(getattr(problem, "X1", None), states.shape[1]) if problem is not None else None
+    X2 = bounds_of(getattr(problem, "X2", None), states.shape[1]) if problem is not None else None
+    for i in range(nx):
+        ax = axes[i, 0]
+        _band(ax, X2, i, "X2 (tail)", 0.08)
+        _band(ax, X1, i, "X1 (near term)", 0.18)
+        ax.plot(times, states[:, i], color="tab:blue", lw=1.6, label="closed loop")
+        if prediction is not None:
+            k = np.arange(prediction.states.shape[0]) * dt
+            ax.plot(k, prediction.states[:, i], "--", color="tab:orange", lw=1.2,
+                    label="prediction at x0")
+        ax.set_ylabel(f"x[{i}]")
+    if problem is not None and getattr(problem, "Ntilde", None) is not None:
+        start = (problem.N - problem.Ntilde + 2) * dt
+        for i in range(nx):
+            axes[i, 0].axvline(start, color="0.4", ls=":", lw=1.2,
+                               label=f"tail starts (x_{problem.N - problem.Ntilde + 2})")
+    ax = axes[nx, 0]
+    for j in range(inputs.shape[1]):
+        ax.step(times[:-1], inputs[:, j], where="post", lw=1.4, label=f"u[{j}]")
+    ax.set_ylabel("input")
+    ax.set_xlabel("time [s]" if result.dt is not None else "step")
+    handles: dict[str, Any] = {}
+    for row in axes[:, 0]:
+        for handle, label in zip(*row.get_legend_handles_labels()):
+            handles.setdefault(label, handle)
+    fig.legend(list(handles.values()), list(handles), loc="outside upper center",
+               ncols=min(len(handles), 4), fontsize=8)
+    if title:
+        axes[0, 0].set_title(title, fontsize=10)
+    return fig
+
+
+def certificate_ratio_figure(mpc: Any, report: Any = None, name: str = "alpha_implicit",
+                             points: int = 41, threshold: float = 1e-5) -> Any:
+    """The pointwise certificate over ``X1`` (1-D or 2-D), the worst state marked.
+
+    Evaluates ``alpha(x) = 1 - num(x)/den(x)`` of Lemma 3 (``implicit_alpha``)
+    or ``omega(x) = num/den`` of Lemma 5 (``implicit_omega``) at a grid of
+    ``X1``'s bounding box (points outside ``X1`` and denominators below
+    ``threshold`` are left blank) with
+    :func:`hcmpc.certificates.decompose`. The certificate is the infimum
+    (alpha) or supremum (omega) of this function over ``X1``; the report's
+    ``witness_state`` is marked when given, else the grid's extreme.
+
+    Raises
+    ------
+    ConfigError
+        ``nx > 2`` or an ``X1`` without polyhedral bounds.
+    """
+    from hcmpc.certificates import decompose, ratio_set
+
+    problem = mpc.problem
+    nx = problem.nx
+    if nx > 2:
+        raise ConfigError("--plot", f"the certificate figure is drawn for 1-D and 2-D models; "
+                                    f"this one has nx = {nx}")
+    box = bounds_of(problem.X1, nx)
+    if box is None or not (np.all(np.isfinite(box[0])) and np.all(np.isfinite(box[1]))):
+        raise ConfigError("--plot", "the certificate figure needs a bounded polyhedral X1")
+    key = {"alpha_implicit": "implicit_alpha", "omega_implicit": "implicit_omega"}.get(name)
+    if key is None:
+        raise ConfigError("--plot", f"expected alpha_implicit or omega_implicit, got {name!r}")
+    ratio = ratio_set(problem.N, problem.Ntilde, baseline=False)[key]
+    axes_pts = [np.linspace(box[0][i], box[1][i], points) for i in range(nx)]
+    grid = np.stack(np.meshgrid(*axes_pts, indexing="ij"), axis=-1).reshape(-1, nx)
+    values = np.full(grid.shape[0], np.nan)
+    for k, x in enumerate(grid):
+        if not problem.X1.contains(x):
+            continue
+        out = decompose(mpc, x).ratio(ratio)
+        if out is None or out[1] <= threshold:
+            continue
+        values[k] = 1.0 - out[0] / out[1] if key == "implicit_alpha" else out[0] / out[1]
+    worst = None
+    cert = report[name] if report is not None else None
+    if cert is not None and getattr(cert, "witness_state", None) is not None:
+        worst = np.asarray(cert.witness_state, float).reshape(-1)
+    elif np.any(np.isfinite(values)):
+        pick = np.nanargmin if key == "implicit_alpha" else np.nanargmax
+        worst = grid[int(pick(values))]
+    symbol = "alpha(x)" if key == "implicit_alpha" else "omega(x)"
+    fig, axes = _figure(1, height=4.0)
+    ax = axes[0, 0]
+    if nx == 1:
+        ax.plot(grid[:, 0], values, color="tab:blue", lw=1.6, label=symbol)
+        if worst is not None:
+            at = decompose(mpc, worst).ratio(ratio)
+            y = None if at is None or at[1] <= threshold else (
+                1.0 - at[0] / at[1] if key == "implicit_alpha" else at[0] / at[1])
+            ax.plot([worst[0]], [y if y is not None else np.nanmin(values)], "rv", ms=8,
+                    label=f"worst state x = {worst[0]:.4g}")
+        ax.set_xlabel("x")
+        ax.set_ylabel(symbol)
+    else:
+        Z = values.reshape(points, points).T
+        mesh = ax.pcolormesh(axes_pts[0], axes_pts[1], Z, shading="auto", cmap="viridis")
+        fig.colorbar(mesh, ax=ax, label=symbol)
+        if worst is not None:
+            ax.plot([worst[0]], [worst[1]], "r*", ms=12,
+                    label=f"worst state ({worst[0]:.3g}, {worst[1]:.3g})")
+        ax.set_xlabel("x[0]")
+        ax.set_ylabel("x[1]")
+    value = getattr(cert, "value", None)
+    ax.set_title(f"{name} over X1 (N = {problem.N}, Ntilde = {problem.Ntilde})"
+                 + (f": {value:.6g}" if value is not None else ""), fontsize=10)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def bench_figure(result: Mapping[str, Any]) -> Any:
+    """Median step time (with max as a whisker) per method and variant of ``hcmpc bench``."""
+    rows = result.get("results") or {}
+    labels = list(result.get("variants") or {"": {}})
+    fig, axes = _figure(len(labels), height=max(2.0, 0.35 * len(rows) + 1.0))
+    for ax, label in zip(axes[:, 0], labels):
+        names, med, top = [], [], []
+        for row, res in rows.items():
+            m = res.get("variants", {}).get(label, res) if len(labels) > 1 else res
+            if m.get("median_ms") is None:
+                continue
+            names.append(row)
+            med.append(m["median_ms"])
+            top.append(m.get("max_ms") or m["median_ms"])
+        y = np.arange(len(names))
+        ax.barh(y, med, color="tab:blue", alpha=0.8, label="median")
+        ax.errorbar(med, y, xerr=[np.zeros(len(med)), np.subtract(top, med)], fmt="none",
+                    ecolor="0.3", capsize=3, label="max")
+        ax.set_yticks(y, names, fontsize=8)
+        ax.set_xscale("log")
+        ax.set_xlabel("step time [ms]")
+        ax.set_title(f"{result.get('benchmark', '')} {label}".strip(), fontsize=10)
+        ax.invert_yaxis()
+    return fig
