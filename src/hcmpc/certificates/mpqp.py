@@ -119,10 +119,10 @@ class ParametricQP1D:
         K[:n, :n] = qp.H
         K[:n, n:] = GA.T
         K[n:, :n] = GA
-        rhs0 = np.concatenate([np.zeros(n), self.b[kept]])
-        rhs1 = np.concatenate([-qp.F[:, 0], self.s[kept]])
-        sol0 = np.linalg.solve(K, rhs0)
-        sol1 = np.linalg.solve(K, rhs1)
+        rhs = np.column_stack([np.concatenate([np.zeros(n), self.b[kept]]),
+                               np.concatenate([-qp.F[:, 0], self.s[kept]])])
+        sol = np.linalg.solve(K, rhs)  # offset and slope in theta, one factorisation
+        sol0, sol1 = sol[:, 0], sol[:, 1]
         return sol1[:n], sol0[:n], sol1[n:], sol0[n:], np.array(kept, dtype=int)
 
     def _interval(self, active: tuple[int, ...]) -> Region:
@@ -136,14 +136,11 @@ class ParametricQP1D:
         a = np.concatenate([a, -L1])
         c = np.concatenate([c, L0])
         scale = 1e-12 * max(1.0, abs(self.lo), abs(self.hi))
-        for ai, ci in zip(a, c):
-            if abs(ai) <= 1e-13:
-                continue
-            bound = ci / ai
-            if ai > 0:
-                hi = min(hi, bound + scale)
-            else:
-                lo = max(lo, bound - scale)
+        up, down = a > 1e-13, a < -1e-13
+        if up.any():
+            hi = min(hi, float(np.min(c[up] / a[up])) + scale)
+        if down.any():
+            lo = max(lo, float(np.max(c[down] / a[down])) - scale)
         return Region(lo, hi, U1, U0, tuple(int(k) for k in kept))
 
     def _region_at(self, theta: float, step: float, limit: float) -> tuple[float, Region]:

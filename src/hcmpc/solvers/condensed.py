@@ -30,6 +30,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
@@ -47,8 +48,7 @@ log = logging.getLogger(__name__)
 PRESTABILISE_ABOVE = 1e6
 
 
-@dataclass(frozen=True)
-class RowInfo:
+class RowInfo(NamedTuple):
     """Where a general constraint row comes from.
 
     Attributes
@@ -254,15 +254,17 @@ def _prediction_maps(A: np.ndarray, B: np.ndarray, K: np.ndarray | None,
     n = N * nu
     Acl = A if K is None else A + B @ K
     Phi = np.zeros((N + 1, nx, nx))
-    Gamma = np.zeros((N + 1, nx, n))
     Phi[0] = np.eye(nx)
     for j in range(1, N + 1):
         Phi[j] = Acl @ Phi[j - 1]
-        Gamma[j] = Acl @ Gamma[j - 1]
-        Gamma[j][:, (j - 1) * nu : j * nu] += B
-    Theta = np.zeros((N, nu, n))
-    for j in range(N):
-        Theta[j][:, j * nu : (j + 1) * nu] = np.eye(nu)
+    # Gamma_j = [Acl^{j-1} B, .., Acl B, B, 0, ..]: block (j, i) is Acl^{j-1-i} B for i < j
+    Gamma = np.zeros((N + 1, nx, N, nu))
+    jj, ii = np.nonzero(np.tri(N + 1, N, -1, dtype=bool))
+    Gamma[jj, :, ii, :] = (Phi[:N] @ B)[jj - 1 - ii]
+    Gamma = Gamma.reshape(N + 1, nx, n)
+    Theta = np.zeros((N, nu, N, nu))
+    Theta[np.arange(N), :, np.arange(N), :] = np.eye(nu)
+    Theta = Theta.reshape(N, nu, n)
     if K is None:
         Psi = np.zeros((N, nu, nx))
     else:
