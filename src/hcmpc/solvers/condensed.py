@@ -258,13 +258,13 @@ def _prediction_maps(A: np.ndarray, B: np.ndarray, K: np.ndarray | None,
     for j in range(1, N + 1):
         Phi[j] = Acl @ Phi[j - 1]
     # Gamma_j = [Acl^{j-1} B, .., Acl B, B, 0, ..]: block (j, i) is Acl^{j-1-i} B for i < j
-    Gamma = np.zeros((N + 1, nx, N, nu))
+    blocks = np.zeros((N + 1, nx, N, nu))
     jj, ii = np.nonzero(np.tri(N + 1, N, -1, dtype=bool))
-    Gamma[jj, :, ii, :] = (Phi[:N] @ B)[jj - 1 - ii]
-    Gamma = Gamma.reshape(N + 1, nx, n)
-    Theta = np.zeros((N, nu, N, nu))
-    Theta[np.arange(N), :, np.arange(N), :] = np.eye(nu)
-    Theta = Theta.reshape(N, nu, n)
+    blocks[jj, :, ii, :] = (Phi[:N] @ B)[jj - 1 - ii]
+    Gamma = blocks.reshape(N + 1, nx, n)
+    select = np.zeros((N, nu, N, nu))
+    select[np.arange(N), :, np.arange(N), :] = np.eye(nu)
+    Theta = select.reshape(N, nu, n)
     if K is None:
         Psi = np.zeros((N, nu, nx))
     else:
@@ -288,7 +288,7 @@ def condense(problem: OptimalControlProblem, prestabilise: bool | None = None) -
     dyn, cost = problem.dynamics, problem.cost
     if not (isinstance(dyn, LinearDynamics) and isinstance(cost, QuadraticCost)):
         raise TypeError("condense() needs linear dynamics and a quadratic cost")
-    A, B, Q, R = dyn.A, dyn.B, cost.Q, cost.R
+    A, B, Q, R = dyn.A, np.asarray(dyn.B, dtype=float), cost.Q, cost.R
     N, nx, nu = problem.N, problem.nx, problem.nu
     if prestabilise is None:
         prestabilise = plain_condition_bound(A, B, Q, R, N) > PRESTABILISE_ABOVE

@@ -45,7 +45,7 @@ class StageLP:
         if not (isinstance(dyn, LinearDynamics) and problem.schedule.is_affine):
             raise TypeError("StageLP needs linear dynamics and affine constraints")
         self.problem = problem
-        self.A, self.B = dyn.A, dyn.B
+        self.A, self.B = dyn.A, np.asarray(dyn.B, dtype=float)
         N, nx, nu = problem.N, problem.nx, problem.nu
         self.N, self.nx, self.nu = N, nx, nu
         self.n = (N + 1) * nx + N * nu

@@ -77,7 +77,8 @@ def _stage_parts(problem: OptimalControlProblem, xp: Any, x: Any, u: Any) -> tup
     """``x - f(xp, u)`` and ``l(xp, u)``, with sparse constants for linear/quadratic models."""
     dyn, cost = problem.dynamics, problem.cost
     if isinstance(dyn, LinearDynamics):
-        gap = x - ca.mtimes(_sparse(dyn.A), xp) - ca.mtimes(_sparse(dyn.B), u)
+        B = np.asarray(dyn.B, dtype=float)
+        gap = x - ca.mtimes(_sparse(dyn.A), xp) - ca.mtimes(_sparse(B), u)
     else:
         gap = x - dyn.casadi_function()(xp, u)
     if isinstance(cost, QuadraticCost):
@@ -195,7 +196,7 @@ class _LinearEvaluator:
             else problem.inputs
         keep = np.isfinite(poly.h)
         Hu, hu = poly.H[keep], poly.h[keep]
-        gap = block(-dyn.A, np.eye(nx), -dyn.B, nx)
+        gap = block(-dyn.A, np.eye(nx), -np.asarray(dyn.B, dtype=float), nx)
         rows = [gap, -gap, block(None, None, Hu, hu.size)]
         rhs = [np.zeros((N, 2 * nx)), np.tile(hu, (N, 1))]
         labels = ["U"] * hu.size
