@@ -137,7 +137,8 @@ def closed_loop_figure(result: Any, problem: Any = None, prediction: Any = None,
                                label=f"tail starts (x_{problem.N - problem.Ntilde + 2})")
     ax = axes[nx, 0]
     for j in range(inputs.shape[1]):
-        ax.step(times[:-1], inputs[:, j], where="post", lw=1.4, label=f"u[{j}]")
+        ax.step(times[:-1], inputs[:, j], where="post", lw=1.4, color=f"C{(j + 3) % 10}",
+                label=f"u[{j}]")
     ax.set_ylabel("input")
     ax.set_xlabel("time [s]" if result.dt is not None else "step")
     handles: dict[str, Any] = {}
@@ -152,13 +153,14 @@ def closed_loop_figure(result: Any, problem: Any = None, prediction: Any = None,
 
 
 def certificate_ratio_figure(mpc: Any, report: Any = None, name: str = "alpha_implicit",
-                             points: int = 41, threshold: float = 1e-5) -> Any:
+                             points: int | None = None, threshold: float = 1e-5) -> Any:
     """The pointwise certificate over ``X1`` (1-D or 2-D), the worst state marked.
 
     Evaluates ``alpha(x) = 1 - num(x)/den(x)`` of Lemma 3 (``implicit_alpha``)
     or ``omega(x) = num/den`` of Lemma 5 (``implicit_omega``) at a grid of
     ``X1``'s bounding box (points outside ``X1`` and denominators below
-    ``threshold`` are left blank) with
+    ``threshold`` are left blank; ``points`` per coordinate, default 201 in
+    1-D and 31 in 2-D) with
     :func:`hcmpc.certificates.decompose`. The certificate is the infimum
     (alpha) or supremum (omega) of this function over ``X1``; the report's
     ``witness_state`` is marked when given, else the grid's extreme.
@@ -182,6 +184,7 @@ def certificate_ratio_figure(mpc: Any, report: Any = None, name: str = "alpha_im
     if key is None:
         raise ConfigError("--plot", f"expected alpha_implicit or omega_implicit, got {name!r}")
     ratio = ratio_set(problem.N, problem.Ntilde, baseline=False)[key]
+    points = points if points is not None else (201 if nx == 1 else 31)
     axes_pts = [np.linspace(box[0][i], box[1][i], points) for i in range(nx)]
     grid = np.stack(np.meshgrid(*axes_pts, indexing="ij"), axis=-1).reshape(-1, nx)
     values = np.full(grid.shape[0], np.nan)

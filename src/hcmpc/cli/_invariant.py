@@ -38,20 +38,29 @@ def add_invariant_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("config", help="a TOML file or the name of a built-in config")
     p.add_argument("--within", required=True, metavar="NAME",
                    help="the candidate set: a set of the file's [sets] (box, polytope, parts)")
-    p.add_argument("--name", default="X1", help="table name of the printed set (default X1)")
+    p.add_argument("--name", default="X1", help="table name of the printed set (default: X1)")
     p.add_argument("--out", default=None, metavar="FILE",
-                   help="also write the result to FILE: JSON when FILE ends in .json, else TOML")
+                   help="also write the result to FILE: JSON when FILE ends in .json, else TOML "
+                        "(default: not written)")
     p.add_argument("--plot", default=None, metavar="FILE",
-                   help="2-D models: draw X, the iterates and the result (format from the suffix)")
+                   help="2-D models: draw X, the iterates and the result (format from the suffix; "
+                        "default: no figure)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--max-iterations", dest="max_iterations", type=int, default=None)
-    p.add_argument("--max-facets", dest="max_facets", type=int, default=None)
-    p.add_argument("--inner-iterations", dest="inner_iterations", type=int, default=None)
-    p.add_argument("--tol", type=float, default=None, help="feasibility tolerance (default 1e-8)")
+    p.add_argument("--max-iterations", dest="max_iterations", type=int, default=None,
+                   metavar="K", help="pre-set iterations before the recursion counts as not "
+                   "converged (default: 100)")
+    p.add_argument("--max-facets", dest="max_facets", type=int, default=None, metavar="F",
+                   help="largest number of facets of an iterate; beyond it an inner "
+                        "approximation is returned (default: 200)")
+    p.add_argument("--inner-iterations", dest="inner_iterations", type=int, default=None,
+                   metavar="K", help="steps of the inner recursion used when the outer one does "
+                   "not finish; 0 disables it (default: 30)")
+    p.add_argument("--tol", type=float, default=None,
+                   help="feasibility tolerance, relative to 1 + max |h| of X (default: 1e-8)")
     p.add_argument("--no-cache", dest="no_cache", action="store_true",
-                   help="compute without hcmpc's cache")
+                   help="compute without hcmpc's cache (default: cached by content hash)")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                   help="show the traceback of errors")
+                   help="show the traceback of errors (default: one line per error)")
     p.set_defaults(func=cmd_invariant)
     return p
 

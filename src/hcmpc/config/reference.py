@@ -10,6 +10,7 @@ loader accepts is in it.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import inspect
 import re
@@ -84,17 +85,17 @@ def _toml(value: Any) -> str:
     return repr(value)
 
 
-def _flag(name: str) -> str:
-    """The ``hcmpc certify`` flag of a ``[certify]`` key, or ``""`` when it has none."""
+def _certify_flags() -> dict[str, str]:
+    """``[certify]`` key -> its ``hcmpc certify`` flag (``baseline`` -> ``--no-baseline``)."""
     from hcmpc.cli.main import build_parser
 
     parser = build_parser()
-    sub = next(a for a in parser._actions if a.dest == "command")
-    certify = sub.choices["certify"]  # type: ignore[union-attr]
-    for action in certify._actions:
-        if action.dest in (name, f"no_{name}") and action.option_strings:
-            return action.option_strings[0]
-    return ""
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    out: dict[str, str] = {}
+    for action in sub.choices["certify"]._actions:
+        if action.option_strings:
+            out.setdefault(action.dest.removeprefix("no_"), action.option_strings[0])
+    return out
 
 
 def _is_literal(text: str) -> bool:
@@ -142,11 +143,12 @@ def render_markdown() -> str:
     for spec in rest:
         out += _table(spec)
     out += ["## `[certify]`", "",
-            "The fields of `hcmpc.certificates.CertifyOptions`: the same names as the Python "
-            "keywords and the `hcmpc certify` flags.", "",
+            ("The fields of `hcmpc.certificates.CertifyOptions`: the same names as the Python "
+             "keywords and the `hcmpc certify` flags."), "",
             "| key | flag | type | default | meaning |", "|---|---|---|---|---|"]
+    flags = _certify_flags()
     for name, kind, default, text in certify_fields():
-        flag = _flag(name)
+        flag = flags.get(name, "")
         shown = "not set" if default == "none" else f"`{_cell(default)}`"
         out.append(f"| `{name}` | {f'`{flag}`' if flag else '—'} | {_cell(kind)} | "
                    f"{shown} | {_cell(text)} |")

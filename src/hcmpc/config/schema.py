@@ -12,10 +12,11 @@ and docstring are read directly. The keys of ``kind = "invariant"`` sets are
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from hcmpc.exceptions import ConfigError
-from hcmpc.sets.invariant import OPTION_RULES
+from hcmpc.sets.invariant import OPTION_RULES, InvariantSetOptions
 
 __all__ = ["MODEL_KINDS", "SET_KINDS", "TABLES", "TOP_LEVEL_KEYS", "Key", "TableSpec", "keys",
            "table"]
@@ -88,6 +89,7 @@ class TableSpec:
         return tuple(k.name for k in self.keys)
 
 
+_INVARIANT_DEFAULTS = {f.name: f.default for f in dataclasses.fields(InvariantSetOptions)}
 _DT = _opt("dt", NUMBER, "Sample time in seconds (time axes of results and figures; the model "
            "itself is in steps).")
 _NX = Key("nx", INTEGER, "Number of states (>= 1).")
@@ -230,7 +232,7 @@ TABLES: tuple[TableSpec, ...] = (
                   _KIND_SET,
                   Key("within", STRING, "Name of the candidate set (a box or polytope)."),
                   *(_opt(name, "integer" if kind is int else NUMBER,
-                         f"{what[0].upper()}{what[1:]}.", "see Invariant sets")
+                         f"{what[0].upper()}{what[1:]}.", repr(_INVARIANT_DEFAULTS[name]))
                     for name, (kind, _, what) in OPTION_RULES.items()),
               )),
     TableSpec("sets:domain", '[sets.NAME] kind = "domain"', "No constraint (the domain D). "

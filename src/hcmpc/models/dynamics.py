@@ -114,7 +114,8 @@ class LinearDynamics(Dynamics):
     """
 
     A: np.ndarray
-    B: np.ndarray | None = None
+    #: ``None`` only while a StateSpace given as ``A`` is unpacked; always an array after
+    B: np.ndarray = None  # type: ignore[assignment]
     dt: float | None = None
     nx: int = field(init=False)
     nu: int = field(init=False)
@@ -169,7 +170,6 @@ class LinearDynamics(Dynamics):
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``A x + B u``."""
-        assert self.B is not None  # set in __post_init__
         return self.A @ np.asarray(x, float).reshape(-1) + self.B @ np.asarray(u, float).reshape(-1)
 
     @classmethod

@@ -1,0 +1,40 @@
+"""Every option of every ``hcmpc`` command has help text that shows its default (meta-test)."""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+from hcmpc.cli.main import build_parser, main
+
+#: actions whose default needs no words: flags, help and version
+SELF_EXPLAINING = (argparse._HelpAction, argparse._VersionAction, argparse._StoreTrueAction,
+                   argparse._StoreFalseAction)
+
+
+def _commands() -> dict[str, argparse.ArgumentParser]:
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return {"": parser, **sub.choices}
+
+
+@pytest.mark.parametrize("name", sorted(_commands()))
+def test_every_option_has_help_with_its_default(name: str) -> None:
+    parser = _commands()[name]
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            continue
+        label = "/".join(action.option_strings) or action.dest
+        assert action.help and action.help != argparse.SUPPRESS, f"hcmpc {name} {label}: no help"
+        if action.option_strings and not action.required \
+                and not isinstance(action, SELF_EXPLAINING):
+            assert "default" in action.help, f"hcmpc {name} {label}: help shows no default"
+
+
+@pytest.mark.parametrize("name", sorted(n for n in _commands() if n))
+def test_help_prints(name: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        main([name, "--help"])
+    assert info.value.code == 0
+    assert "usage: hcmpc" in capsys.readouterr().out

@@ -1,0 +1,98 @@
+"""Every code block of README.md and docs/*.md runs (see tests/docs/doc_runner.py), plus page checks.
+
+One test per page: its blocks run in order in one fresh folder. Checks that
+only make sense for one page (the shipped config a page shows, files a page
+says it writes, output a page promises) follow the run.
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from doc_runner import ROOT, PageRun, blocks, run_page
+
+#: pages whose blocks another test runs (with checks of its own), not run twice
+OWN_RUNNERS = {"sweep.md": ROOT / "tests" / "sweep" / "test_sweep_docs.py"}
+PAGES = [ROOT / "README.md", *sorted(p for p in (ROOT / "docs").glob("*.md")
+                                     if not OWN_RUNNERS.get(p.name, Path("/nonexistent")).is_file())]
+
+
+def _readme(run: PageRun) -> None:
+    kinds = [b.kind for b in blocks(run.page)]
+    assert kinds.count("bash") >= 2 and "python" in kinds and "console" in kinds
+    assert (run.folder / "hcmpc-results" / "scalar" / "report.md").is_file()
+
+
+def _certificates(run: PageRun) -> None:
+    assert [b.kind for b in blocks(run.page)].count("python") >= 2
+    assert json.loads((run.folder / "report.json").read_text())["method"] == "global"
+
+
+def _invariant_sets(run: PageRun) -> None:
+    from hcmpc.config._loader import builtin_configs
+
+    (toml,) = [b.code for b in blocks(run.page) if b.kind == "toml"]
+    shipped = tomllib.loads(builtin_configs()["double_integrator_invariant"].read_text())
+    assert tomllib.loads(toml) == shipped
+    assert run.configs[0].problem.X1.result.maximal
+    assert all("not control invariant" not in c.err for c in run.commands)
+    assert (run.folder / "X1.toml").is_file() and (run.folder / "invariant.png").is_file()
+
+
+def _trust_and_faults(run: PageRun) -> None:
+    kinds = [b.kind for b in blocks(run.page)]
+    assert kinds.count("bash") >= 3 and kinds.count("python") >= 2
+    for proc, block in zip(run.bash, [b for b in blocks(run.page) if b.kind == "bash"]):
+        if "--N 5,9000" in block.code:
+            assert "['completed', 'error']" in proc.stdout
+        if "--steps 100000000" in block.code:
+            assert "converged" in proc.stdout
+
+
+def _getting_started(run: PageRun) -> None:
+    names = {Path(c.source).name for c in run.configs}
+    assert {"msd.toml", "pendulum.toml"} <= names, names
+    assert (run.folder / "msd.png").stat().st_size > 10_000
+
+
+def _interop(run: PageRun) -> None:
+    assert run.namespace["run"].times[1] == pytest.approx(0.1)
+
+
+def _configuration(run: PageRun) -> None:
+    from hcmpc.config.reference import render_markdown
+    from hcmpc.config.schema import TABLES
+
+    text = render_markdown()
+    for spec in TABLES:
+        for key in spec.keys:
+            assert f"| `{key.name}` |" in text, (spec.name, key.name)
+    assert "<!-- hcmpc:config-reference -->" in run.page.read_text()
+
+
+CHECKS: dict[str, Callable[[PageRun], None]] = {
+    "README.md": _readme,
+    "certificates.md": _certificates,
+    "invariant-sets.md": _invariant_sets,
+    "trust-and-faults.md": _trust_and_faults,
+    "getting-started.md": _getting_started,
+    "interop.md": _interop,
+    "configuration.md": _configuration,
+}
+
+
+@pytest.mark.parametrize("page", PAGES, ids=[p.name for p in PAGES])
+def test_every_block_runs(page: Path, tmp_path: Path) -> None:
+    run = run_page(page, tmp_path)
+    check = CHECKS.get(page.name)
+    if check is not None:
+        check(run)
+
+
+def test_pages_with_checks_exist() -> None:
+    assert set(CHECKS) <= {p.name for p in PAGES}
