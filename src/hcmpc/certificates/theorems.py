@@ -56,11 +56,23 @@ def _proven(ev: Evidence, *sides_: Side) -> bool:
     return ev.method == "trajectory"
 
 
+def _statement(ev: Evidence, ratio: str) -> str:
+    """What the value rests on: the evidence's own statement, or what a trajectory checked."""
+    entry = ev[ratio]
+    if ev.method != "trajectory":
+        return ev.statement
+    text = f"checked at the {entry.n_states} states of the closed loop from x0 (not uniform over X1)"
+    if entry.n_discarded:
+        text += (f"; {entry.n_discarded} states whose denominator is below the threshold were not "
+                 "checked")
+    return text
+
+
 def _common(ev: Evidence, s: Side, ratio: str, equation: str) -> dict[str, Any]:
     entry = ev[ratio]
     return {"witness_state": s.witness_state, "n_states": entry.n_states,
-            "n_discarded": entry.n_discarded, "equation": equation, "statement": ev.statement,
-            "gap": s.gap if ev.method == "global" else 0.0}
+            "n_discarded": entry.n_discarded, "equation": equation,
+            "statement": _statement(ev, ratio), "gap": s.gap if ev.method == "global" else 0.0}
 
 
 def _guard(name: str, equation: str, method: str, make) -> Certificate:
