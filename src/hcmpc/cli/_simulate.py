@@ -86,6 +86,10 @@ def result_payload(cfg: Config, res: ClosedLoopResult, backend: str, steps_reque
         reasons["value_initial"] = (
             f"not computed: the solve at x0 failed ({res.status})"
         )
+    cost: float | None = res.closed_loop_cost
+    if res.steps == 0:
+        cost = None
+        reasons["closed_loop_cost"] = f"not computed: no closed-loop step completed ({res.status})"
     payload: dict[str, Any] = {
         "command": "simulate",
         "config": cfg.source,
@@ -98,10 +102,11 @@ def result_payload(cfg: Config, res: ClosedLoopResult, backend: str, steps_reque
         "success": res.success,
         "message": res.message,
         "x0": res.states[0],
+        "dt": res.dt,
         "steps": res.steps,
         "steps_requested": steps_requested,
         "value_initial": value_initial,
-        "closed_loop_cost": res.closed_loop_cost,
+        "closed_loop_cost": cost,
         "converged_step": res.converged_step,
         "truncated": res.truncated,
         "residual_norm": res.residual_norm,
@@ -133,6 +138,10 @@ def summary(payload: dict[str, Any]) -> str:
     t = payload["solve_time_ms"]
     if payload["converged_step"] is not None:
         conv = f"converged: ||x_k|| <= {payload['tol']:g} from step {payload['converged_step']}"
+    elif payload["closed_loop_cost"] is None:
+        conv = "no step completed"
+    elif not payload["success"]:
+        conv = f"partial sum over {payload['steps']} steps: the run stopped"
     else:
         conv = f"truncated: ||x_K|| = {fmt(payload['residual_norm'], 4)} > {payload['tol']:g}"
     status = payload["status"]
@@ -156,11 +165,12 @@ def summary(payload: dict[str, Any]) -> str:
 
 
 def run_closed_loop(cfg: Config, controller: HCMPC | MPC,
-                    stop_at_convergence: bool = True) -> ClosedLoopResult:
+                    stop_at_convergence: bool = True,
+                    progress: Any = None) -> ClosedLoopResult:
     x0 = require_x0(cfg)
     sim = cfg.simulation
     return simulate(controller, x0, sim.steps, tol=sim.tol, warm_start=sim.warm_start,  # type: ignore[arg-type]
-                    stop_at_convergence=stop_at_convergence)
+                    stop_at_convergence=stop_at_convergence, progress=progress)
 
 
 def config_inputs(cfg: Config) -> dict[str, str | Path]:
@@ -169,29 +179,49 @@ def config_inputs(cfg: Config) -> dict[str, str | Path]:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    cfg = load_config(args.config, overrides_from(args))
-    check_out_path(args.out, config_inputs(cfg))
-    require_x0(cfg)
-    invariance = invariance_of(cfg)
-    controller = build_controller(cfg)
-    stop: Interrupted | None = None
-    try:
-        res = run_closed_loop(cfg, controller, getattr(args, "stop_at_convergence", True))
-    except KeyboardInterrupt as err:
-        stop = interrupted(err)
-        if not isinstance(stop.partial, ClosedLoopResult):
-            raise stop from None
-        res = stop.partial
+    from hcmpc.cli._flags import check_backends, flags_named, load
+    from hcmpc.cli._progress import Reporter
+
+    overrides = overrides_from(args)
+    with Reporter("simulate") as progress:
+        progress.stage("loading the config")
+        cfg = load(args, overrides)
+        check_out_path(args.out, config_inputs(cfg))
+        check_out_path(getattr(args, "plot", None), config_inputs(cfg), "--plot")
+        with flags_named(overrides):
+            require_x0(cfg)
+        check_backends(cfg, overrides)
+        invariance = invariance_of(cfg)
+        progress.stage("building the solver")
+        controller = build_controller(cfg)
+        stop: Interrupted | None = None
+        try:
+            with flags_named(overrides):
+                res = run_closed_loop(cfg, controller, getattr(args, "stop_at_convergence", True),
+                                      progress.steps("closed loop", cfg.simulation.steps))
+        except KeyboardInterrupt as err:
+            stop = interrupted(err)
+            if not isinstance(stop.partial, ClosedLoopResult):
+                raise stop from None
+            res = stop.partial
     payload = result_payload(cfg, res, controller.backend, cfg.simulation.steps, invariance)
     payload = mark_partial(payload, stop, f"{res.steps} of {cfg.simulation.steps} steps")
     out = Path(args.out) if args.out else None
-    if (not res.success) and out is None:
+    fallback = (not res.success) and out is None
+    if fallback:
         out = DEFAULT_PARTIAL
     where, note = save_json(out, payload) if out is not None else (None, "")
     print(dumps(payload) if args.json else summary(payload))
     if note:
         print(f"hcmpc: warning: {note}", file=sys.stderr)
     saved = f"written to {where}" if where is not None else "not saved"
+    if fallback and where is not None:
+        saved += " (no --out given: a failed run always keeps its data; --out FILE chooses where)"
+    plot_code = 0
+    if getattr(args, "plot", None) and res.steps > 0:
+        from hcmpc.cli._figures import plot_closed_loop
+
+        plot_code = plot_closed_loop(args.plot, cfg, controller, res)
     if stop is not None:
         print(f"hcmpc: interrupted by {stop.signal_name}: partial data ({res.steps} completed "
               f"steps) {saved}", file=sys.stderr)
@@ -203,7 +233,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 1
-    return 0
+    return plot_code
 
 
 # -- sweep --------------------------------------------------------------------

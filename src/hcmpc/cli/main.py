@@ -24,7 +24,8 @@ from collections.abc import Sequence
 
 from hcmpc import __version__
 from hcmpc.certificates.options import DELTA_METHODS, DISCARD_RULES, METHODS, MODES
-from hcmpc.cli._commands import cmd_bench, cmd_certify, cmd_reproduce
+from hcmpc.cli._bench import cmd_bench
+from hcmpc.cli._commands import cmd_certify, cmd_reproduce
 from hcmpc.cli._invariant import add_invariant_parser
 from hcmpc.cli._simulate import cmd_simulate, cmd_sweep
 from hcmpc.config._imports import CodePolicy, code_policy
@@ -48,13 +49,22 @@ def _int_list(text: str) -> list[int]:
     return values
 
 
+#: the default of every flag that overrides a config value
+_FROM_FILE = "(default: the config's value)"
+#: backends, for help texts
+_BACKENDS = "daqp, daqp-fast, osqp, ipopt, ipopt-compiled, fatrop, rti"
+
+
 def _add_common(p: argparse.ArgumentParser, horizons: bool = True) -> None:
     p.add_argument("config", help="a TOML file or the name of a built-in config (e.g. 'scalar')")
     if horizons:
-        p.add_argument("--N", type=int, default=None, help="prediction horizon N (overrides the file)")
+        p.add_argument("--N", type=int, default=None,
+                       help=f"prediction horizon N >= 2 {_FROM_FILE}")
         p.add_argument("--Ntilde", type=int, default=None,
-                       help="Ntilde: X1 holds on x_1..x_{N-Ntilde+1} (overrides the file)")
-    p.add_argument("--x0", default=None, metavar="a,b,...", help="initial state (overrides the file)")
+                       help=f"tail horizon, 2 <= Ntilde <= N: X1 holds on x_1..x_{{N-Ntilde+1}}, X2 "
+                            f"on the rest {_FROM_FILE}")
+    p.add_argument("--x0", default=None, metavar="a,b,...",
+                   help=f"initial state, one number per state {_FROM_FILE}")
     _trust_flags(p, top=False)
 
 
@@ -63,10 +73,11 @@ def _trust_flags(p: argparse.ArgumentParser, top: bool) -> None:
     default: object = [] if top else argparse.SUPPRESS
     p.add_argument("--code-dir", dest="code_dir", action="append", default=default,
                    metavar="DIR", help="a folder whose module files the config's "
-                   "'module:function' references may load (besides the config's own folder)")
+                   "'module:function' references may load, besides the config's own folder "
+                   "(repeatable; default: none)")
     p.add_argument("--allow-module", dest="allow_module", action="append", default=default,
                    metavar="NAME", help="an installed module the config's references may import "
-                   "(none by default)")
+                   "(repeatable; default: none)")
 
 
 def _stop_flag(p: argparse.ArgumentParser) -> None:
@@ -77,7 +88,8 @@ def _stop_flag(p: argparse.ArgumentParser) -> None:
 
 def _debug_flag(p: argparse.ArgumentParser, top: bool) -> None:
     p.add_argument("--debug", action="store_true", default=False if top else argparse.SUPPRESS,
-                   help="show the traceback of errors")
+                   help="show the traceback of errors and all log messages (default: one line "
+                        "per error)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -85,18 +97,27 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hcmpc", description="Heterogeneously constrained MPC: simulate, certify, reproduce.",
     )
-    parser.add_argument("--version", action="version", version=f"hcmpc {__version__}")
+    parser.add_argument("--version", action="version", version=f"hcmpc {__version__}",
+                        help="print the version and exit")
     _debug_flag(parser, top=True)
     _trust_flags(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     p = sub.add_parser("simulate", help="run the closed loop of a configuration")
     _add_common(p)
-    p.add_argument("--steps", type=int, default=None, help="closed-loop steps (overrides the file)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="most closed-loop steps (default: the config's value, else 200)")
     p.add_argument("--backend", default=None,
-                   help="solver backend (daqp, daqp-fast, osqp, ipopt, ipopt-compiled, fatrop, rti)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--out", default=None, metavar="FILE", help="also write the JSON object to FILE")
+                   help=f"solver backend: {_BACKENDS} (default: the config's [solver] backend, "
+                        "else daqp for linear-quadratic problems and ipopt otherwise)")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object instead of the summary")
+    p.add_argument("--out", default=None, metavar="FILE",
+                   help="also write the JSON object to FILE (default: not written; a failed run "
+                        "writes hcmpc-results/simulate-partial.json and says so)")
+    p.add_argument("--plot", default=None, metavar="FILE",
+                   help="draw states, inputs, the X1/X2 bands and where the prediction's tail "
+                        "starts to FILE (.png, .pdf, .svg; default: no figure)")
     _stop_flag(p)
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_simulate)
@@ -104,22 +125,24 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("certify", help="closed-loop performance certificates (Theorems 1 and 2)")
     _add_common(p)
     p.add_argument("--mode", choices=MODES, default=None,
-                   help="a-priori: uniform over X1 (default); a-posteriori: along the closed loop "
-                        "from x0")
+                   help="a-priori: uniform over X1; a-posteriori: along the closed loop "
+                        "from x0 (default: the config's [certify] mode, else a-priori)")
     p.add_argument("--method", choices=METHODS, default=None,
                    help="a priori evidence: exact (1-D LQ), global (LQ, polyhedral sets, any "
                         "dimension; proven bounds), estimate (sampled, not a guarantee); auto "
-                        "(default) picks the strongest that applies")
+                        "picks the strongest that applies (default: auto)")
     p.add_argument("--sigma", default=None, metavar="s1,s2,s3,s4|auto",
                    help="decay rates of Assumptions 3-4, each in (0, 1), or 'auto' (chosen to "
-                        "maximise Theorem 1's alpha and Theorem 2's omega)")
+                        "maximise Theorem 1's alpha and Theorem 2's omega; default: none, "
+                        "Theorems 1-2 then report 'not applicable')")
     p.add_argument("--delta", choices=DELTA_METHODS, default=None,
-                   help="delta of eq:VtildeVdiff1: direct evaluation (default) or the holdability "
-                        "bound of Proposition 4")
+                   help="delta of eq:VtildeVdiff1: direct evaluation or the holdability "
+                        "bound of Proposition 4 (default: direct)")
     p.add_argument("--holdability-c", dest="holdability_c", type=float, default=None, metavar="C",
-                   help="a known local constant c >= 1 of eq:eps (computed when omitted)")
+                   help="a known local constant c >= 1 of eq:eps (default: computed)")
     p.add_argument("--epsilon", type=float, default=None, metavar="E",
-                   help="radius of eq:eps (Proposition 4)")
+                   help="radius of eq:eps, needed by --delta holdability (Proposition 4; default: "
+                        "none)")
     p.add_argument("--tolerance", type=float, default=None, metavar="T",
                    help="global method: largest gap between a proven bound and an attained "
                         "value (default 1e-6)")
@@ -135,33 +158,54 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--discard", choices=DISCARD_RULES, default=None,
                    help="reading of the a posteriori denominator rule (default term)")
     p.add_argument("--steps", type=int, default=None,
-                   help="closed-loop steps (a posteriori, and J at x0)")
-    p.add_argument("--backend", default=None, help="solver backend (daqp, osqp, ipopt, ...)")
+                   help="closed-loop steps (a posteriori, and J at x0; default: the config's "
+                        "value, else 200)")
+    p.add_argument("--backend", default=None,
+                   help=f"solver backend: {_BACKENDS} (default: the config's, else daqp for "
+                        "linear-quadratic problems and ipopt otherwise)")
     p.add_argument("--aux-backend", dest="aux_backend", default=None,
-                   help="backend of the auxiliary problems (e.g. ipopt-compiled for NLPs)")
+                   help="backend of the auxiliary problems, e.g. ipopt-compiled for nonlinear "
+                        "models (default: the config's aux_backend, else --backend)")
     p.add_argument("--no-baseline", dest="no_baseline", action="store_true",
                    help="skip the baseline alpha (eq:alpha_LCSS; N - Ntilde + 1 extra solves per "
-                        "state)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--out", default=None, metavar="FILE", help="also write the JSON object to FILE")
+                        "state; default: computed)")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object instead of the summary")
+    p.add_argument("--out", default=None, metavar="FILE",
+                   help="also write the JSON object to FILE (default: not written)")
+    p.add_argument("--plot", default=None, metavar="FILE",
+                   help="draw the implicit alpha (Lemma 3) over X1 with the worst state marked, "
+                        "for 1-D and 2-D models (default: no figure)")
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_certify)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's figures and tables")
-    p.add_argument("name", choices=(*EXAMPLE_NAMES, "all"))
+    p.add_argument("name", choices=(*EXAMPLE_NAMES, "all"),
+                   help="which example of Section VI, or all three")
     p.add_argument("--out", default=None, metavar="DIR",
-                   help="output directory (default hcmpc-results/NAME, or hcmpc-results for all)")
-    p.add_argument("--fast", action="store_true", help="fewer states and steps (for CI)")
+                   help="output directory (default: hcmpc-results/NAME, or hcmpc-results for all)")
+    p.add_argument("--fast", action="store_true",
+                   help="fewer states and steps, for CI (default: the paper's settings)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("bench", help="time the solvers on an example")
-    p.add_argument("name", choices=("quadrotor", "double-integrator", "scalar"))
-    p.add_argument("--steps", type=int, default=None, help="closed-loop steps per run")
-    p.add_argument("--repeat", type=int, default=None, help="closed loops per method")
-    p.add_argument("--backends", default=None, metavar="A,B,...", help="restrict the rows")
+    p.add_argument("name", choices=("quadrotor", "double-integrator", "scalar"),
+                   help="the example to time (docs/benchmarks.md)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="closed-loop steps per run (default: 100)")
+    p.add_argument("--repeat", type=int, default=None,
+                   help="closed loops per method, interleaved (default: 3)")
+    p.add_argument("--backends", default=None, metavar="A,B,...",
+                   help="restrict the rows to these hcmpc backends and peers (casadi-ipopt, "
+                        "do-mpc; default: every one that applies)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", default=None, metavar="FILE",
+                   help="also write the JSON object to FILE (default: not written)")
+    p.add_argument("--plot", default=None, metavar="FILE",
+                   help="draw median and max step time per method and variant (default: no "
+                        "figure)")
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_bench)
 
@@ -209,10 +253,12 @@ class _NoticeHandler(logging.Handler):
     """One line per record on the current ``sys.stderr`` (which tests replace)."""
 
     def emit(self, record: logging.LogRecord) -> None:
+        from hcmpc.cli._progress import write_line
+
         text = " ".join(record.getMessage().split())
         prefix = "hcmpc: warning: " if record.levelno >= logging.WARNING else "hcmpc: "
         try:
-            print(prefix + text, file=sys.stderr, flush=True)
+            write_line(prefix + text)
         except (OSError, ValueError):
             pass
 
