@@ -266,7 +266,7 @@ def test_cli_bad_x0_flag(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["simulate", "scalar", "--x0", "abc"]) == 2
     assert "--x0[0]: expected a comma-separated list of numbers, got 'abc'" in capsys.readouterr().err
     assert main(["simulate", "scalar", "--x0=nan"]) == 2
-    assert "simulation.x0[0]: expected a number, got nan" in capsys.readouterr().err
+    assert "--x0[0]: expected a number, got nan" in capsys.readouterr().err
 
 
 def test_cli_certify_x0_outside_X1(capsys: pytest.CaptureFixture[str]) -> None:
@@ -274,14 +274,14 @@ def test_cli_certify_x0_outside_X1(capsys: pytest.CaptureFixture[str]) -> None:
     code = main(["certify", "scalar", "--x0", "7", "--mode", "a-posteriori"])
     err = capsys.readouterr().err
     assert code == 2
-    assert "simulation.x0: x0 = [7.0] lies outside X1" in err
+    assert "--x0: x0 = [7.0] lies outside X1" in err
 
 
 def test_cli_certify_sigma_outside(capsys: pytest.CaptureFixture[str]) -> None:
     code = main(["certify", "scalar", "--sigma", "0.5,0.5,1.5,0.5"])
     err = capsys.readouterr().err
     assert code == 2
-    assert "certify.sigma[2]: decay rates must lie in (0, 1), got 1.5" in err
+    assert "--sigma[2]: decay rates must lie in (0, 1), got 1.5" in err
 
 
 def test_debug_flag_shows_traceback(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
