@@ -45,7 +45,7 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[2]
-FENCE = re.compile(r"^```([\w-]*)[^\n]*\n(.*?)^```", re.S | re.M)
+FENCE = re.compile(r"^```([\w-]*)[^\n]*\n(.*?)^```", re.DOTALL | re.MULTILINE)
 FILE = re.compile(r"^#\s*file:\s*(\S+)\s*$")
 FRAGMENT = re.compile(r"^#\s*fragment of\s+(\S+)\s*$")
 EXIT = re.compile(r"\s+#\s*exit\s+(\d+)\s*$")

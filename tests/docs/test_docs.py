@@ -13,7 +13,6 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-
 from doc_runner import ROOT, PageRun, blocks, run_page
 
 #: pages whose blocks another test runs (with checks of its own), not run twice

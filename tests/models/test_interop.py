@@ -86,7 +86,7 @@ def test_discrete_statespace_with_other_dt_is_refused() -> None:
 
 
 def test_every_dynamics_keeps_its_sample_time() -> None:
-    f = lambda x, u: x + u  # noqa: E731
+    f = lambda x, u: x + u
     assert NonlinearDynamics(f, 1, 1, dt=0.5).dt == 0.5
     assert NonlinearDynamics(f, 1, 1).dt is None
     assert ContinuousDynamics(f, 1, 1, 0.2).dt == 0.2

@@ -61,6 +61,7 @@ class Reporter:
         self._quarter = -1
         self._done = 0
         self._total: int | None = None
+        self._percent = False  # fraction() reports: percent, a line per message
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -80,10 +81,18 @@ class Reporter:
                 TimeElapsedColumn,
             )
 
+            class Count(MofNCompleteColumn):
+                """``done/total``, or nothing while the amount of work is unknown."""
+
+                def render(self, task: Any) -> Any:
+                    from rich.text import Text
+
+                    return super().render(task) if task.total is not None else Text("")
+
             console = Console(file=self.stream, stderr=self.stream is sys.stderr)
             self.live = Progress(SpinnerColumn(), TextColumn(f"{self.command}: "
                                                              "{task.description}"),
-                                 BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                                 BarColumn(), Count(), TimeElapsedColumn(),
                                  console=console, transient=True)
             self.live.start()
             self._task = self.live.add_task("starting", total=None)
@@ -153,7 +162,7 @@ class Reporter:
             self.live.update(self._task, description=message, total=100,
                              completed=round(100 * frac))
         with self._lock:
-            self._total, self._done = 100, round(100 * frac)
+            self._total, self._done, self._percent = 100, round(100 * frac), True
 
     # -- the line printer (not a terminal) --------------------------------------------------
     def _watch(self) -> None:
@@ -164,9 +173,10 @@ class Reporter:
                 line = None
                 if stage and not self._announced and elapsed >= QUIET_S:
                     self._announced = True
-                    count = f" ({done} of {total})" if total else ""
+                    count = (f" ({done}%)" if self._percent else f" ({done} of {total})") \
+                        if total else ""
                     line = f"hcmpc: {self.command}: {stage}...{count}"
-                elif self._announced and total:
+                elif self._announced and total and not self._percent:
                     quarter = int(4 * done / total)
                     if quarter > self._quarter and 0 < quarter < 4:
                         self._quarter = quarter
