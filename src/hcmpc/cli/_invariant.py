@@ -165,7 +165,11 @@ def plot(result: InvariantSetResult, path: str | Path, within: str) -> Path:
 
 
 def cmd_invariant(args: argparse.Namespace) -> int:
-    path, result = compute(args)
+    from hcmpc.cli._progress import Reporter
+
+    with Reporter("invariant") as progress:
+        progress.stage(f"control invariant subset of {args.within}")
+        path, result = compute(args)
     payload = finalize({"command": "invariant", "config": str(path), "within": args.within,
                         **result.to_dict()})
     text = toml_text(result, args.name, args.within)
