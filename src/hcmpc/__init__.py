@@ -41,6 +41,7 @@ from hcmpc.sets import (
 )
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers import backend_names, build_solver
+from hcmpc.sweep import sweep  # the function: import the rest from the hcmpc.sweep module
 
 __version__ = "0.1.0"
 
@@ -78,5 +79,6 @@ __all__ = [
     "control_invariant_set",
     "hc_schedule",
     "simulate",
+    "sweep",
     "uc_schedule",
 ]

@@ -1,9 +1,8 @@
-"""``hcmpc simulate`` and ``hcmpc sweep``."""
+"""``hcmpc simulate`` (``hcmpc sweep`` is in :mod:`hcmpc.cli._sweep`)."""
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 from pathlib import Path
 from typing import Any
@@ -13,7 +12,7 @@ import numpy as np
 from hcmpc.checks import InvarianceCheck, check_control_invariance
 from hcmpc.cli._output import check_out_path, dumps, finalize, fmt, save_json
 from hcmpc.closed_loop import ClosedLoopResult, simulate
-from hcmpc.config import Config, load_config
+from hcmpc.config import Config
 from hcmpc.controller import HCMPC, MPC
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import Interrupted, interrupted, mark_partial
@@ -236,152 +235,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return plot_code
 
 
-# -- sweep --------------------------------------------------------------------
-def _certify_function() -> Any:
-    """``hcmpc.certificates.certify`` if that module is installed, else None.
-
-    Only the module's own absence counts as "not installed"; an import error
-    inside it propagates.
-    """
-    try:
-        module = importlib.import_module("hcmpc.certificates")
-    except ModuleNotFoundError as err:
-        if err.name == "hcmpc.certificates":
-            return None
-        raise
-    fun = getattr(module, "certify", None)
-    return fun if callable(fun) else None
-
-
 def certify_options(cfg: Config) -> Any:
     """The config's ``[certify]`` options, with the closed-loop steps of ``[simulation]``."""
     opts = cfg.certify
     return opts if opts.steps is not None else opts.replace(steps=cfg.simulation.steps)
-
-
-def cmd_sweep(args: argparse.Namespace) -> int:
-    overrides = overrides_from(args)
-    overrides["horizon"] = {}
-    cfg = load_config(args.config, overrides)
-    if cfg.problem is None:
-        raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment [[schedule]]")
-    x0 = require_x0(cfg)
-    invariance = invariance_of(cfg)
-    certify = None if args.no_certify else _certify_function()
-    if args.no_certify:
-        certificates = "skipped (--no-certify)"
-    elif certify is None:
-        certificates = "not computed: hcmpc.certificates.certify is not installed"
-    else:
-        certificates = "computed"
-    check_out_path(args.out, config_inputs(cfg))
-    base = cfg.controller()
-    rows: list[dict[str, Any]] = []
-    stop: Interrupted | None = None
-    try:
-        _sweep_rows(args, cfg, base, x0, certify, rows)
-    except KeyboardInterrupt as err:
-        stop = interrupted(err)
-    failed = [r for r in rows if r["status"] not in ("completed", "skipped")]
-    payload = {"command": "sweep", "config": cfg.source, "backend": base.backend,
-               "x0": x0, "certificates": certificates, "invariance": invariance.to_dict(),
-               "rows": rows}
-    payload = mark_partial(finalize(payload), stop,
-                           f"{len(rows)} of {len(args.N) * len(args.Ntilde)} pairs")
-    where, note = save_json(args.out, payload, "sweep") if args.out else (None, "")
-    if args.json:
-        print(dumps(rows))
-    else:
-        print(sweep_table(rows, certify is not None))
-        print(f"certificates: {certificates}")
-    if note:
-        print(f"hcmpc: warning: {note}", file=sys.stderr)
-    if stop is not None:
-        print(f"hcmpc: interrupted by {stop.signal_name}: {len(rows)} completed rows"
-              + (f" written to {where}" if where is not None else ""), file=sys.stderr)
-        return stop.exit_code
-    if failed:
-        print(f"hcmpc: error: {len(failed)} of {len(rows)} closed loops did not complete "
-              f"(first: N = {failed[0]['N']}, Ntilde = {failed[0]['Ntilde']}: "
-              f"{' '.join(str(failed[0]['message']).split())})", file=sys.stderr)
-        return 1
-    return 0
-
-
-def _sweep_rows(args: argparse.Namespace, cfg: Config, base: HCMPC, x0: np.ndarray,
-                certify: Any, rows: list[dict[str, Any]]) -> None:
-    """Append one row per (N, Ntilde) to ``rows``; a failing pair is a row with its error."""
-    for N in args.N:
-        for Nt in args.Ntilde:
-            row: dict[str, Any] = {"N": N, "Ntilde": Nt}
-            if N < 2 or not 2 <= Nt <= N:
-                row.update(status="skipped", message=f"needs N >= 2 and 2 <= Ntilde <= N, got ({N}, {Nt})")
-                rows.append(finalize(row))
-                continue
-            try:
-                mpc = base.with_horizons(N, Nt)
-                res = simulate(mpc, x0, cfg.simulation.steps, tol=cfg.simulation.tol,
-                               warm_start=cfg.simulation.warm_start,
-                               stop_at_convergence=getattr(args, "stop_at_convergence", True))
-            except Exception as err:  # noqa: BLE001 - one failing pair must not lose the others
-                row.update(status="error", message=f"{type(err).__name__}: {err}")
-                rows.append(finalize(row))
-                continue
-            reasons: dict[str, str] = {}
-            value = res.value_initial if res.values.size else None
-            if value is None:
-                reasons["value_initial"] = f"not computed: the solve at x0 failed ({res.status})"
-            row.update(
-                status=res.status,
-                message=res.message,
-                value_initial=value,
-                closed_loop_cost=res.closed_loop_cost,
-                steps=res.steps,
-                converged_step=res.converged_step,
-                truncated=res.truncated,
-                solve_time_ms=res.solve_time_stats(),
-                constraint_violation_max=res.constraint_violation_max,
-                raw_status=res.raw_status,
-            )
-            if certify is not None:
-                try:
-                    report = certify(mpc, certify_options(cfg), x0=x0)
-                    row["certificate"] = report.to_dict()
-                except Exception as err:  # noqa: BLE001 - keep the row, record why
-                    row["certificate"] = None
-                    reasons["certificate"] = (f"certification failed: {type(err).__name__}: "
-                                              f"{' '.join(str(err).split())}")
-            rows.append(finalize(row, reasons))
-
-
-#: certificate values shown as sweep table columns when the report has them
-SWEEP_CERTIFICATES = ("alpha_implicit", "omega_implicit", "alpha_theorem1", "omega_theorem2")
-
-
-def _certificate_value(row: dict[str, Any], name: str) -> Any:
-    cert = row.get("certificate")
-    if not isinstance(cert, dict):
-        return None
-    inner = cert.get("certificates", cert)
-    item = inner.get(name) if isinstance(inner, dict) else None
-    return item.get("value") if isinstance(item, dict) else item
-
-
-def sweep_table(rows: list[dict[str, Any]], with_certificates: bool) -> str:
-    head = ["N", "Ntilde", "status", "V(x0)", "J", "steps", "mean ms"]
-    cert_cols: list[str] = []
-    if with_certificates:
-        cert_cols = [c for c in SWEEP_CERTIFICATES
-                     if any(_certificate_value(r, c) is not None for r in rows)]
-        head += cert_cols
-    lines = []
-    for r in rows:
-        cells = [str(r["N"]), str(r["Ntilde"]), r["status"], fmt(r.get("value_initial"), 10),
-                 fmt(r.get("closed_loop_cost"), 10), fmt(r.get("steps")),
-                 fmt((r.get("solve_time_ms") or {}).get("mean"), 4)]
-        cells += [fmt(_certificate_value(r, c), 6) for c in cert_cols]
-        lines.append(cells)
-    widths = [max([len(h), *(len(c[i]) for c in lines)]) for i, h in enumerate(head)]
-    out = ["  ".join(h.rjust(w) for h, w in zip(head, widths))]
-    out += ["  ".join(c.rjust(w) for c, w in zip(cells, widths)) for cells in lines]
-    return "\n".join(out)

@@ -27,7 +27,8 @@ from hcmpc.certificates.options import DELTA_METHODS, DISCARD_RULES, METHODS, MO
 from hcmpc.cli._bench import cmd_bench
 from hcmpc.cli._commands import cmd_certify, cmd_reproduce
 from hcmpc.cli._invariant import add_invariant_parser
-from hcmpc.cli._simulate import cmd_simulate, cmd_sweep
+from hcmpc.cli._simulate import cmd_simulate
+from hcmpc.cli._sweep import add_sweep_parser
 from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.exceptions import HCMPCError, InfeasibleError, SolverError
 from hcmpc.interrupts import signals_as_interrupts
@@ -37,16 +38,6 @@ _LOG_HANDLER: logging.Handler | None = None
 _NOTICE_HANDLER: logging.Handler | None = None
 #: loggers whose warnings (and records marked ``notice``) the CLI prints without --debug
 NOTICE_LOGGERS = ("hcmpc.cache", "hcmpc.solvers.codegen", "hcmpc.config")
-
-
-def _int_list(text: str) -> list[int]:
-    try:
-        values = [int(part) for part in text.split(",")]
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(
-            f"expected a comma-separated list of integers, got {text!r}"
-        ) from err
-    return values
 
 
 #: the default of every flag that overrides a config value
@@ -209,21 +200,10 @@ def build_parser() -> argparse.ArgumentParser:
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_bench)
 
-    p = sub.add_parser("sweep", help="simulate (and certify) over a grid of (N, Ntilde)")
-    p.add_argument("config", help="a TOML file or the name of a built-in config")
-    p.add_argument("--N", type=_int_list, required=True, metavar="N1,N2,...")
-    p.add_argument("--Ntilde", type=_int_list, required=True, metavar="NT1,NT2,...")
-    p.add_argument("--x0", default=None, metavar="a,b,...")
-    p.add_argument("--steps", type=int, default=None)
-    p.add_argument("--backend", default=None)
-    p.add_argument("--no-certify", dest="no_certify", action="store_true",
-                   help="skip certificates even when hcmpc.certificates is installed")
-    p.add_argument("--json", action="store_true", help="print a JSON list, one object per pair")
-    p.add_argument("--out", default=None, metavar="FILE", help="also write the JSON to FILE")
+    p = add_sweep_parser(sub)
     _stop_flag(p)
     _trust_flags(p, top=False)
     _debug_flag(p, top=False)
-    p.set_defaults(func=cmd_sweep)
 
     add_invariant_parser(sub)
     return parser

@@ -1,0 +1,307 @@
+"""``hcmpc sweep``: a thin layer over :func:`hcmpc.sweep.sweep`.
+
+``--out FILE.jsonl`` is the JSON-lines store itself (one row per line,
+appended as rows finish). Any other ``--out FILE`` (``sweep.json``) is one
+JSON document written atomically when the sweep ends or is interrupted
+(``"partial": true``), and its rows stream to ``FILE.rows.jsonl`` meanwhile.
+Rerunning the same command reuses the rows of that store.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any, TextIO
+
+from hcmpc.certificates.options import METHODS, MODES
+from hcmpc.cli._output import check_out_path, dumps, finalize, fmt, save_json
+from hcmpc.cli._simulate import config_inputs, invariance_of, parse_floats, warn
+from hcmpc.config import load_config
+from hcmpc.exceptions import ConfigError, HCMPCError
+from hcmpc.interrupts import Interrupted, mark_partial
+from hcmpc.sweep import SweepProgress, SweepResult, plot_heatmaps, sweep, x0_grid
+
+#: certificate columns of the readable table, when any row has them
+TABLE_CERTIFICATES = ("alpha_implicit", "omega_implicit", "alpha_theorem1", "omega_theorem2")
+#: suffix of the row store beside a JSON document ``--out``
+STORE_SUFFIX = ".rows.jsonl"
+
+
+def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
+    """Register ``hcmpc sweep`` on the subparsers object ``sub`` (main adds the common flags)."""
+    p = sub.add_parser(
+        "sweep", help="simulate and certify a grid of (N, Ntilde); recommend a pair",
+        description="Evaluate every (N, Ntilde) of a grid (and every initial state): the "
+                    "certificates of 'hcmpc certify' and the closed loop's cost and solve times; "
+                    "on local worker processes by default or on a Dask cluster (--scheduler). "
+                    "Prints the cheapest pair whose certified alpha meets --target-alpha.")
+    p.add_argument("config", help="a TOML file or the name of a built-in config")
+    p.add_argument("--N", required=True, metavar="SPEC",
+                   help="prediction horizons: a:b (both ends included), a:b:step, or a list "
+                        "5,6,7 (items may be ranges)")
+    p.add_argument("--Ntilde", required=True, metavar="SPEC",
+                   help="Ntilde values, as --N; pairs outside 2 <= Ntilde <= N are skipped rows")
+    states = p.add_mutually_exclusive_group()
+    states.add_argument("--x0", action="append", default=None, metavar="a,b,...",
+                        help="an initial state (repeat for several; default: the config's "
+                             "[simulation] x0)")
+    states.add_argument("--x0-grid", dest="x0_grid", type=int, default=None, metavar="K",
+                        help="K states per coordinate over the bounding box of X1, those in X1 "
+                             "(default: off)")
+    p.add_argument("--mode", choices=MODES, default=None,
+                   help="a-priori: certificates uniform over X1; a-posteriori: along each closed "
+                        "loop (default: the config's [certify] mode)")
+    p.add_argument("--method", choices=METHODS, default=None,
+                   help="a priori evidence, as for 'hcmpc certify' (default: the config's value, "
+                        "else auto)")
+    p.add_argument("--target-alpha", dest="target_alpha", type=float, default=None, metavar="A",
+                   help="certified alpha the recommended pair must reach, in (0, 1] (default: "
+                        "any certified alpha)")
+    p.add_argument("--workers", type=int, default=None, metavar="K",
+                   help="local worker processes (default: the CPUs available; 1 computes in "
+                        "this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on an existing Dask cluster: tcp://host:port or the file of 'dask "
+                        "scheduler --scheduler-file' (needs pip install 'hcmpc[dask]'; default: "
+                        "none, local processes)")
+    p.add_argument("--out", default=None, metavar="FILE",
+                   help="FILE.jsonl: stream the rows to it (JSON lines); other names: write one "
+                        "JSON document at the end, streaming rows to FILE.rows.jsonl; rerunning "
+                        "reuses the rows found there (default: no file)")
+    p.add_argument("--no-resume", dest="resume", action="store_false",
+                   help="compute every row again even when --out holds it")
+    p.add_argument("--plot", default=None, metavar="FILE",
+                   help="heat maps (PNG) of alpha, omega, mean and max solve time over "
+                        "(N, Ntilde) (default: none)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="closed-loop steps per row (default: the config's value)")
+    p.add_argument("--backend", default=None,
+                   help="solver backend (default: the config's value)")
+    p.add_argument("--aux-backend", dest="aux_backend", default=None,
+                   help="backend of the auxiliary problems, e.g. ipopt-compiled for NLPs "
+                        "(default: the config's value)")
+    p.add_argument("--no-certify", dest="no_certify", action="store_true",
+                   help="closed loops only, no certificates")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object: {\"pairs\": [...], \"recommendation\": {...}}")
+    p.set_defaults(func=cmd_sweep)
+    return p
+
+
+class SweepBar:
+    """Progress on stderr: pairs done / total and the ETA.
+
+    On a terminal a `rich <https://rich.readthedocs.io>`_ display (bar, pairs,
+    rows, elapsed time and time remaining) that disappears at the end;
+    otherwise one line when the sweep starts and one per tenth of the rows.
+    """
+
+    def __init__(self, store: Path | None, stream: TextIO | None = None) -> None:
+        self.stream = stream or sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.store = store
+        self.live: Any = None
+        self.task: Any = None
+        self.tenth = 0
+
+    def __call__(self, p: SweepProgress) -> None:
+        if p.stage == "start":
+            self._start(p)
+        elif p.stage == "row" and self.live is not None:
+            self.live.update(self.task, completed=p.pairs_done,
+                             description=f"{p.rows_done}/{p.rows_total} rows")
+        elif p.stage == "row":
+            tenth = math.floor(10 * p.rows_done / max(1, p.rows_total))
+            if tenth > self.tenth or p.rows_done == p.rows_total:
+                self.tenth = tenth
+                eta = "" if p.eta_s is None or p.rows_done == p.rows_total else \
+                    f", ETA {_clock(p.eta_s)}"
+                self._line(f"{p.pairs_done}/{p.pairs_total} pairs done ({p.rows_done}/"
+                           f"{p.rows_total} rows), {_clock(p.elapsed_s)} elapsed{eta}")
+
+    def _start(self, p: SweepProgress) -> None:
+        where = ("in this process" if p.executor == "serial" else
+                 f"on {p.workers} worker processes" if p.executor == "process" else
+                 "on the Dask cluster")
+        reused = f"; {p.reused} of {p.rows_total} rows already in {self.store}" if p.reused \
+            else ""
+        todo = p.rows_total - p.rows_done
+        self._line(f"{_count(todo, 'row')} to compute ({_count(p.pairs_total, 'pair')}) "
+                   f"{where}{reused}")
+        if self.tty and todo:
+            from rich.console import Console
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            console = Console(file=self.stream, stderr=self.stream is sys.stderr)
+            self.live = Progress(TextColumn("sweep: pairs"), BarColumn(), MofNCompleteColumn(),
+                                 TextColumn("{task.description}"), TimeElapsedColumn(),
+                                 TextColumn("ETA"), TimeRemainingColumn(), console=console,
+                                 transient=True)
+            self.live.start()
+            self.task = self.live.add_task(f"{p.rows_done}/{p.rows_total} rows",
+                                           total=p.pairs_total, completed=p.pairs_done)
+
+    def _line(self, text: str) -> None:
+        line = f"hcmpc: sweep: {text}"
+        if self.live is not None:
+            self.live.console.print(line, markup=False, highlight=False, soft_wrap=True)
+        else:
+            print(line, file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.live is not None:
+            self.live.stop()
+            self.live = None
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+def _clock(seconds: float) -> str:
+    whole = round(max(0.0, seconds))
+    hours, rest = divmod(whole, 3600)
+    return f"{hours}:{rest // 60:02d}:{rest % 60:02d}" if hours else f"{rest // 60}:{rest % 60:02d}"
+
+
+def _outputs(out: str | None) -> tuple[Path | None, Path | None]:
+    """(JSON document, JSON-lines store) of ``--out``."""
+    if out is None:
+        return None, None
+    path = Path(out)
+    if path.suffix == ".jsonl":
+        return None, path
+    return path, path.with_name(path.name + STORE_SUFFIX)
+
+
+def _states(args: argparse.Namespace, cfg: Any) -> Any:
+    if args.x0:
+        return [parse_floats("--x0", text) for text in args.x0]
+    if args.x0_grid is not None:
+        return x0_grid(cfg.problem.X1, args.x0_grid, "--x0-grid")
+    return None
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    overrides = {
+        "simulation": {"steps": args.steps},
+        "solver": {"backend": args.backend, "aux_backend": args.aux_backend},
+        "certify": {"mode": args.mode, "method": args.method},
+    }
+    cfg = load_config(args.config, overrides)
+    if cfg.problem is None:
+        raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment "
+                                      "[[schedule]]")
+    doc, store = _outputs(args.out)
+    for path in (doc, store):
+        check_out_path(path, config_inputs(cfg))
+    invariance = invariance_of(cfg)
+    x0s = _states(args, cfg)
+    bar = SweepBar(store)
+    stop: Interrupted | None = None
+    try:
+        result = sweep(args.config, N=args.N, Ntilde=args.Ntilde, x0s=x0s,
+                       workers=args.workers, scheduler=args.scheduler, out=store,
+                       target_alpha=args.target_alpha, certify=not args.no_certify,
+                       overrides=overrides, resume=args.resume,
+                       stop_at_convergence=getattr(args, "stop_at_convergence", True),
+                       progress=bar)
+    except ConfigError as err:
+        raise _renamed(err, args) from None
+    except Interrupted as err:
+        if not isinstance(err.partial, SweepResult):
+            raise
+        stop, result = err, err.partial
+    finally:
+        bar.close()
+    certificates = "skipped (--no-certify)" if args.no_certify else "computed"
+    backend = next((r.backend for r in result.rows if r.backend), cfg.solver.backend)
+    payload = finalize({"command": "sweep", "config": cfg.source, "backend": backend,
+                        "certificates": certificates, "invariance": invariance.to_dict(),
+                        **result.to_dict()})
+    done = sum(r.status != "skipped" for r in result.rows)
+    payload = mark_partial(payload, stop, f"{len(result.rows)} of {result.total} rows")
+    where, note = (None, "")
+    if doc is not None:
+        full = {**payload, "rows": finalize({"rows": [r.to_dict() for r in result.rows]})["rows"]}
+        where, note = save_json(doc, full, "sweep")
+    elif store is not None:
+        where = store
+    print(dumps(payload) if args.json else _summary(result, not args.no_certify))
+    if note:
+        print(f"hcmpc: warning: {note}", file=sys.stderr)
+    if args.plot:
+        _plot(result, args.plot)
+    if stop is not None:
+        print(f"hcmpc: interrupted by {stop.signal_name}: {done} completed rows"
+              + (f" written to {where}" if where is not None else ""), file=sys.stderr)
+        return stop.exit_code
+    failed = [r for r in result.rows if r.status not in ("completed", "skipped")]
+    if failed:
+        first = failed[0]
+        print(f"hcmpc: error: {len(failed)} of {len(result.rows)} closed loops did not complete "
+              f"(first: N = {first.N}, Ntilde = {first.Ntilde}: "
+              f"{' '.join(str(first.message).split())})", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _renamed(err: ConfigError, args: argparse.Namespace) -> ConfigError:
+    """A library error under the flag the user typed."""
+    flags = {"N": "--N", "Ntilde": "--Ntilde", "workers": "--workers", "out": "--out",
+             "scheduler": "--scheduler", "target_alpha": "--target-alpha",
+             "x0s": "--x0-grid" if args.x0_grid is not None else "--x0" if args.x0 else
+             "simulation.x0"}
+    head, _, rest = err.field.partition("[")
+    if head in flags:
+        return err.renamed(flags[head] + (f"[{rest}" if rest else ""))
+    return err
+
+
+def _plot(result: SweepResult, path: str) -> None:
+    try:
+        written = plot_heatmaps(result, path)
+    except (OSError, HCMPCError) as err:
+        warn(f"cannot write the heat maps to {path!r}: {err}")
+        return
+    print(f"hcmpc: sweep: heat maps written to {written}", file=sys.stderr)
+
+
+def _summary(result: SweepResult, with_certificates: bool) -> str:
+    """The readable table and the recommendation."""
+    table = result.pairs()
+    multi = len(result.x0s) > 1
+    head = ["N", "Ntilde", *(["x0"] if multi else []), "status", "V(x0)", "J", "steps", "mean ms"]
+    cols = [c for c in TABLE_CERTIFICATES if any(r.get(c) is not None for r in table)] \
+        if with_certificates else []
+    if with_certificates:
+        cols.append("alpha")
+    head += cols
+    lines = []
+    for r in table:
+        cells = [str(r["N"]), str(r["Ntilde"]),
+                 *([",".join(f"{v:g}" for v in r["x0"])] if multi else []), r["status"],
+                 fmt(r.get("value_initial"), 10), fmt(r.get("closed_loop_cost"), 10),
+                 fmt(r.get("steps")), fmt(r.get("mean_solve_ms"), 4)]
+        cells += [fmt(r.get(c), 6) for c in cols]
+        lines.append(cells)
+    widths = [max([len(h), *(len(c[i]) for c in lines)]) for i, h in enumerate(head)]
+    out = ["  ".join(h.rjust(w) for h, w in zip(head, widths))]
+    out += ["  ".join(c.rjust(w) for c, w in zip(cells, widths)) for cells in lines]
+    if with_certificates:
+        out.append("certificates: computed (alpha: the largest certified alpha of the pair)")
+    else:
+        out.append("certificates: skipped (--no-certify)")
+    rec = result.recommendation
+    pair = f"(N, Ntilde) = ({rec.N}, {rec.Ntilde})" if rec.N is not None else "none"
+    out.append(f"recommendation: {pair}: {rec.reason}")
+    return "\n".join(out)

@@ -1,0 +1,373 @@
+"""``hcmpc.sweep``: evaluate a grid of ``(N, Ntilde)`` (and initial states) and recommend a pair."""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import numpy as np
+
+from hcmpc._validate import as_int, as_string
+from hcmpc.certificates.options import MODES, CertifyOptions
+from hcmpc.config import Config, apply_overrides, load_config, read_toml, resolve_config_path
+from hcmpc.config._imports import CodePolicy, current_policy
+from hcmpc.controller import HCMPC
+from hcmpc.exceptions import ConfigError
+from hcmpc.interrupts import SIGNALS, interrupted
+from hcmpc.problem import HCMPCProblem
+from hcmpc.sweep import grid, runner
+from hcmpc.sweep.recommend import check_target, recommend
+from hcmpc.sweep.result import ERROR, SKIPPED, SweepResult, SweepRow
+from hcmpc.sweep.spec import SweepSpec, Task, caller_environment, caller_limits
+from hcmpc.sweep.store import SweepStore
+
+
+@dataclass(frozen=True)
+class SweepProgress:
+    """What a progress callback receives after each finished row (and once at the start).
+
+    Attributes
+    ----------
+    stage : str
+        ``"start"`` (``reused`` rows were read from the store), ``"row"`` or ``"done"``.
+    executor : str
+        ``serial``, ``process`` or ``dask``.
+    workers : int
+        Local worker processes (``serial``: 1; ``dask``: the CPU count here, the
+        cluster decides).
+    rows_done, rows_total : int
+        Rows with a result (reused ones included), and all rows to evaluate
+        (skipped pairs, outside the HC-MPC family, are not counted).
+    pairs_done, pairs_total : int
+        ``(N, Ntilde)`` pairs whose every state has a result, and all pairs to evaluate.
+    computed, reused : int
+        Rows computed by this run so far, and rows read back from the store.
+    elapsed_s : float
+    eta_s : float or None
+        Estimated seconds left (from this run's rate; ``None`` before the first row).
+    row : SweepRow or None
+        The row just finished.
+    """
+
+    stage: str
+    executor: str
+    workers: int
+    rows_done: int
+    rows_total: int
+    pairs_done: int
+    pairs_total: int
+    computed: int
+    reused: int
+    elapsed_s: float
+    eta_s: float | None = None
+    row: SweepRow | None = None
+
+
+Progress = Callable[[SweepProgress], None]
+
+
+def _family(obj: Any, overrides: Mapping[str, Mapping[str, Any]] | None,
+            policy: CodePolicy) -> tuple[dict[str, Any], Config | None, HCMPCProblem]:
+    """Spec fields that describe the family, the config (if any) and the problem."""
+    fields: dict[str, Any]
+    if isinstance(obj, (str, Path)):
+        cfg = load_config(obj, overrides, code_dirs=policy.code_dirs,
+                          allow_modules=policy.allow_modules)
+        path = resolve_config_path(obj)
+        data = read_toml(path)
+        data = apply_overrides(data, overrides) if overrides else data
+        fields = {"config_data": data, "config_source": str(path),
+                  "base_dir": str(path.resolve().parent),
+                  "code_dirs": tuple(str(d) for d in policy.code_dirs),
+                  "allow_modules": tuple(policy.allow_modules)}
+    elif isinstance(obj, Config):
+        cfg, fields = obj, {"problem": obj.problem, "config_source": obj.source}
+    elif overrides:
+        raise ConfigError("overrides", "overrides apply to a configuration file; pass a config "
+                                       "path or name, or change the problem itself")
+    elif isinstance(obj, HCMPC):
+        return ({"problem": obj.problem, "backend": obj.backend, "aux_backend": obj.aux_backend,
+                 "backend_options": dict(obj.options)}, None, obj.problem)
+    elif isinstance(obj, HCMPCProblem):
+        return {"problem": obj}, None, obj
+    else:
+        raise ConfigError("problem_or_config", (
+            f"expected a config path or name, a Config, an HCMPCProblem or an HCMPC controller, "
+            f"got {type(obj).__name__}"))
+    if cfg.problem is None:
+        raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment "
+                                      "[[schedule]]")
+    fields.update(backend=cfg.solver.backend, aux_backend=cfg.solver.aux_backend,
+                  backend_options=dict(cfg.solver.options or {}))
+    return fields, cfg, cfg.problem
+
+
+def _certify_options(cfg: Config | None, options: CertifyOptions | None, mode: str | None,
+                     steps: int) -> CertifyOptions:
+    opts = options if options is not None else (cfg.certify if cfg is not None
+                                                 else CertifyOptions())
+    if not isinstance(opts, CertifyOptions):
+        raise ConfigError("options", f"expected CertifyOptions, got {type(opts).__name__}")
+    if mode is not None:
+        opts = opts.replace(mode=as_string("mode", mode, MODES))
+    return opts if opts.steps is not None else opts.replace(steps=steps)
+
+
+def _executor(executor: Any, workers: int | None, scheduler: str | None,
+              todo: int) -> tuple[str, Any, int]:
+    """(kind, dask client or None, local workers)."""
+    client = None
+    if executor is not None and not isinstance(executor, str):
+        if not (hasattr(executor, "submit") and hasattr(executor, "scatter")):
+            raise ConfigError("executor", f"expected one of {', '.join(runner.EXECUTORS)} or a "
+                                          f"dask.distributed.Client, got {type(executor).__name__}")
+        client, executor = executor, "dask"
+    kind = as_string("executor", executor or "auto", runner.EXECUTORS)
+    if scheduler is not None:
+        if not isinstance(scheduler, str) or not scheduler.strip():
+            raise ConfigError("scheduler", f"expected an address such as tcp://host:8786 or a "
+                                           f"scheduler file, got {scheduler!r}")
+        if kind not in ("auto", "dask"):
+            raise ConfigError("scheduler", f"a scheduler is for the dask executor, not {kind!r}")
+        kind = "dask"
+    if kind == "dask" and client is None and scheduler is None:
+        raise ConfigError("scheduler", "the dask executor needs scheduler='tcp://host:port' (or "
+                                       "a scheduler file) or executor=Client(...)")
+    n = runner.cpu_count() if workers is None else as_int("workers", workers, 1)
+    if kind == "auto":
+        kind = "process" if n > 1 and todo > 1 else "serial"
+    return kind, client, n
+
+
+def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
+          mode: str | None = None, options: CertifyOptions | None = None,
+          executor: Any = None, workers: int | None = None, scheduler: str | None = None,
+          out: str | Path | None = None, target_alpha: float | None = None,
+          certify: bool = True, overrides: Mapping[str, Mapping[str, Any]] | None = None,
+          code_dirs: Sequence[str | Path] = (), allow_modules: Sequence[str] = (),
+          stop_at_convergence: bool = True, resume: bool = True,
+          progress: Progress | None = None) -> SweepResult:
+    """Simulate and certify every ``(N, Ntilde)`` of a grid, at every initial state.
+
+    Each row is what ``hcmpc certify`` computes for the pair (same options,
+    same report) plus the closed loop from ``x0`` (``J``, solve times).
+
+    Parameters
+    ----------
+    problem_or_config : str, Path, Config, HCMPCProblem or HCMPC
+        A TOML file or built-in config name (``"scalar"``), a loaded config,
+        a problem family, or a controller (its backends are used).
+    N, Ntilde : int, sequence of int, range or str
+        Horizons: ``"6:20"`` (ends included), ``"2:10:2"``, ``"5,6,7"``
+        (:func:`hcmpc.sweep.grid.parse_horizons`). Pairs outside
+        ``N >= 2, 2 <= Ntilde <= N`` are skipped rows.
+    x0s : array_like, optional
+        One state or a list of states (default: the config's
+        ``[simulation] x0``); see :func:`hcmpc.sweep.grid.x0_grid` for a grid.
+    mode : {"a-priori", "a-posteriori"}, optional
+        Replaces the options' mode.
+    options : CertifyOptions, optional
+        Certificate options (default: the config's ``[certify]``).
+    executor : {"auto", "serial", "process", "dask"} or dask.distributed.Client
+        ``auto`` (default): ``dask`` with a scheduler, else a local process
+        pool when ``workers > 1`` and more than one row is left, else serial.
+    workers : int, optional
+        Local worker processes (default: the CPUs this process may use).
+    scheduler : str, optional
+        Address (``tcp://host:8786``) or scheduler file of a Dask cluster.
+    out : str or Path, optional
+        JSON-lines store: rows are appended as they finish; rows already there
+        (same problem, settings and ``(N, Ntilde, x0, mode)``) are reused
+        unless ``resume=False``; error rows are computed again.
+    target_alpha : float in (0, 1], optional
+        Certified alpha the recommendation must reach (default: any).
+    certify : bool
+        ``False``: closed loops only.
+    overrides : mapping, optional
+        Config table -> ``{key: value}`` (as :func:`hcmpc.config.load_config`).
+    code_dirs, allow_modules : sequence
+        Trust policy of the config's code references (joined with any
+        enclosing :func:`~hcmpc.config._imports.code_policy`), passed to
+        every worker.
+    stop_at_convergence : bool
+        Stop each closed loop once ``||x|| <= tol``.
+    resume : bool
+        Reuse the rows found in ``out``.
+    progress : callable, optional
+        Called with a :class:`SweepProgress` at the start and after each row.
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ConfigError
+        An invalid argument (named) or configuration.
+    Interrupted
+        SIGINT/SIGTERM arrived; ``partial`` is the :class:`SweepResult` so
+        far (``partial=True``); the rows in ``out`` are kept.
+    """
+    start = time.perf_counter()
+    Ns, Nts = grid.parse_horizons("N", N), grid.parse_horizons("Ntilde", Ntilde)
+    target = check_target(target_alpha)
+    for name, flag in (("certify", certify), ("stop_at_convergence", stop_at_convergence),
+                       ("resume", resume)):
+        if not isinstance(flag, bool):
+            raise ConfigError(name, f"expected True or False, got {flag!r}")
+    policy = current_policy().merged(CodePolicy.make(code_dirs, allow_modules))
+    fields, cfg, problem = _family(problem_or_config, overrides, policy)
+    steps, tol, warm = ((cfg.simulation.steps, cfg.simulation.tol, cfg.simulation.warm_start)
+                        if cfg is not None else (200, 1e-6, True))
+    if x0s is None:
+        if cfg is None or cfg.simulation.x0 is None:
+            raise ConfigError("x0s", "no initial state: give x0s=[...] (or [simulation] x0 in "
+                                     "the config)")
+        x0s = cfg.simulation.x0
+    states = grid.parse_states("x0s", x0s, problem.nx)
+    outside = [np.asarray(x) for x in states if not problem.X1.contains(np.asarray(x))]
+    if certify and outside:
+        raise ConfigError("x0s", (
+            f"x0 = {outside[0].tolist()} lies outside X1 (violation "
+            f"{problem.X1.violation(outside[0]):.3g}); the certificates assume x0 in X1 "
+            "(Assumption 2); choose states inside X1"))
+    spec = SweepSpec(
+        **fields, steps=int(steps), tol=float(tol), warm_start=bool(warm),  # type: ignore[arg-type]
+        stop_at_convergence=stop_at_convergence,
+        certify=_certify_options(cfg, options, mode, int(steps)) if certify else None,
+        limits=caller_limits(), env=caller_environment(),
+        log_level=logging.getLogger("hcmpc").getEffectiveLevel())
+    rows: dict[str, SweepRow] = {}
+    order: list[str] = []
+    tasks: list[Task] = []
+    for n, nt in grid.pairs(Ns, Nts):
+        for x0 in states:
+            task = spec.task(n, nt, x0)
+            order.append(task.key)
+            why = grid.skip_reason(n, nt)
+            if why:
+                rows[task.key] = SweepRow(key=task.key, spec=spec.key, N=n, Ntilde=nt, x0=x0,
+                                          mode=spec.mode, status=SKIPPED, message=why)
+            else:
+                tasks.append(task)
+    store = SweepStore(out, "out") if out is not None else None
+    found = store.load() if store is not None and resume else {}
+    for task in tasks:
+        old = found.get(task.key)
+        if old is not None and old.get("status") != ERROR:
+            rows[task.key] = SweepRow.from_dict(old, reused=True)
+    todo = [t for t in tasks if t.key not in rows]
+    kind, client, n_workers = _executor(executor, workers, scheduler, len(todo))
+    state = _Tracker(order, rows, [t.key for t in tasks], len(states), progress,
+                     len(tasks) - len(todo), kind,
+                     1 if kind == "serial" else min(n_workers, max(1, len(todo))))
+    state.report("start")
+
+    def on_row(data: dict[str, Any]) -> None:
+        with _signals_deferred():  # the store and the result never disagree on a row
+            if store is not None:
+                store.append(data)
+            state.add(SweepRow.from_dict(data))
+
+    used = n_workers
+    stop = None
+    try:
+        if not todo:
+            used = 0
+        elif kind == "serial":
+            used = runner.run_serial(spec, todo, on_row)
+        elif kind == "process":
+            used = runner.run_process_pool(spec, todo, n_workers, on_row)
+        else:
+            used = runner.run_dask(spec, todo, on_row, client=client, scheduler=scheduler)
+    except KeyboardInterrupt as err:
+        stop = interrupted(err)
+    finally:
+        if store is not None:
+            store.close()
+    result = _result(state, spec, Ns, Nts, states, target, kind, used, start, store,
+                     stop.signal_name if stop is not None else None)
+    if stop is not None:
+        raise interrupted(stop, partial=result) from None
+    state.report("done")
+    return result
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """SIGINT/SIGTERM handlers that raise (see :mod:`hcmpc.interrupts`) run after the block."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous: dict[int, Callable[[int, FrameType | None], Any]] = {}
+    for sig in SIGNALS:
+        handler = signal.getsignal(sig)
+        if callable(handler):
+            previous[sig] = handler
+            signal.signal(sig, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+        if caught:
+            previous[caught[0]](caught[0], None)
+
+
+class _Tracker:
+    """Rows by key, counts and the progress callback."""
+
+    def __init__(self, order: list[str], rows: dict[str, SweepRow], valid: list[str],
+                 n_states: int, progress: Progress | None, reused: int, kind: str,
+                 workers: int) -> None:
+        self.order, self.rows, self.progress = order, rows, progress
+        self.valid = set(valid)
+        self.kind, self.workers = kind, workers
+        self.n_states, self.reused, self.computed = n_states, reused, 0
+        self.pairs_total = len(valid) // max(1, n_states)
+        self.start = time.perf_counter()
+        self.left = len(valid) - reused
+
+    def add(self, row: SweepRow) -> None:
+        self.rows[row.key] = row
+        self.computed += 1
+        self.report("row", row)
+
+    def report(self, stage: str, row: SweepRow | None = None) -> None:
+        if self.progress is None:
+            return
+        elapsed = time.perf_counter() - self.start
+        remaining = self.left - self.computed
+        eta = elapsed / self.computed * remaining if self.computed else None
+        per_pair: dict[tuple[int, int], int] = {}
+        for key, r in self.rows.items():
+            if key in self.valid:
+                per_pair[(r.N, r.Ntilde)] = per_pair.get((r.N, r.Ntilde), 0) + 1
+        done = sum(1 for c in per_pair.values() if c >= self.n_states)
+        self.progress(SweepProgress(stage, self.kind, self.workers, self.reused + self.computed,
+                                    len(self.valid), done,
+                                    self.pairs_total, self.computed, self.reused, elapsed, eta,
+                                    row))
+
+
+def _result(state: _Tracker, spec: SweepSpec, Ns: tuple[int, ...], Nts: tuple[int, ...],
+            states: tuple[tuple[float, ...], ...], target: float | None, kind: str, used: int,
+            start: float, store: SweepStore | None, signal_name: str | None) -> SweepResult:
+    rows = tuple(state.rows[k] for k in state.order if k in state.rows)
+    return SweepResult(
+        rows=rows, recommendation=recommend(rows, target), N=Ns, Ntilde=Nts, x0s=states,
+        mode=spec.mode, spec=spec.key, source=spec.config_source, computed=state.computed,
+        reused=state.reused, skipped=sum(r.status == SKIPPED for r in rows),
+        failed=sum(r.status == ERROR for r in rows), executor=kind, workers=used,
+        elapsed_s=time.perf_counter() - start, target_alpha=target,
+        store=None if store is None else str(store.path), partial=signal_name is not None,
+        interrupted_by=signal_name)

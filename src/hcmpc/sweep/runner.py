@@ -1,0 +1,217 @@
+"""Where the rows of a sweep are computed: in-process, a local process pool, or a Dask cluster.
+
+All three run :func:`hcmpc.sweep._worker.evaluate` on one
+:class:`~hcmpc.sweep.spec.Task` at a time and hand each finished row to
+``on_row`` in the calling process (which streams it to the store), in
+completion order.
+
+``serial``
+    In the calling process, one row after another.
+``process``
+    A :class:`concurrent.futures.ProcessPoolExecutor` (``forkserver`` where
+    available, else ``spawn``): no server needed. Each worker process
+    validates the problem once and keeps its solver cache for every row it
+    computes. A worker that dies (a crash in a solver, an out-of-memory kill)
+    breaks the pool: the rows in flight are tried again in a fresh pool, up to
+    :data:`MAX_ATTEMPTS` times, then recorded as errors.
+``dask``
+    An existing ``dask.distributed`` cluster (``scheduler`` address or
+    scheduler file, or a ``Client``): the spec is broadcast once, each row is
+    one task; a worker keeps its context (and solvers) across tasks.
+
+On SIGINT/SIGTERM (:class:`~hcmpc.interrupts.Interrupted` in the main
+thread) the pending rows are cancelled, the local worker processes are
+terminated, and the interrupt propagates; rows already handed to ``on_row``
+are kept.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import multiprocessing as mp
+import os
+import uuid
+from collections import Counter
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+from typing import Any
+
+from hcmpc.exceptions import ConfigError
+from hcmpc.sweep._worker import evaluate, initialize
+from hcmpc.sweep.jsonable import one_line
+from hcmpc.sweep.result import ERROR, optional
+from hcmpc.sweep.spec import SweepSpec, Task
+
+EXECUTORS = ("auto", "serial", "process", "dask")
+#: a row whose worker died this many times is recorded as an error
+MAX_ATTEMPTS = 3
+#: seconds to reach a Dask scheduler, and to wait for its first worker
+CONNECT_TIMEOUT_S = 30
+#: modules the forkserver imports once, so that each worker starts without importing them
+PRELOAD = ["hcmpc.sweep._worker", "hcmpc.certificates"]
+
+OnRow = Callable[[dict[str, Any]], None]
+
+
+def cpu_count() -> int:
+    """CPUs this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def error_row(spec: SweepSpec, task: Task, message: str) -> dict[str, Any]:
+    """The row of a task that produced no result."""
+    return {"key": task.key, "spec": spec.key, "N": task.N, "Ntilde": task.Ntilde,
+            "x0": list(task.x0), "mode": spec.mode, "status": ERROR, "message": message}
+
+
+def run_serial(spec: SweepSpec, tasks: Sequence[Task], on_row: OnRow) -> int:
+    """Every row in this process; returns 1 (the number of workers)."""
+    for task in tasks:
+        on_row(evaluate(spec, task))
+    return 1
+
+
+def _context() -> Any:
+    if "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(PRELOAD)
+        return ctx
+    return mp.get_context("spawn")  # pragma: no cover - not POSIX
+
+
+def _terminate(pool: ProcessPoolExecutor, before: set[Any]) -> None:
+    """End this pool's worker processes now, then the pool (its queued rows are dropped).
+
+    The workers go first: with at most one row per worker in flight, nothing
+    is left for the pool's feeder thread to send while its pipes close.
+    """
+    ours = [p for p in mp.active_children() if p not in before]
+    for proc in ours:
+        with contextlib.suppress(OSError):
+            proc.terminate()
+    for proc in ours:
+        proc.join(timeout=5)
+        if proc.is_alive():  # pragma: no cover - a worker ignoring SIGTERM
+            proc.kill()
+            proc.join(timeout=5)
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+def run_process_pool(spec: SweepSpec, tasks: Sequence[Task], workers: int,
+                     on_row: OnRow) -> int:
+    """Every row on a local pool of ``workers`` processes; returns the pool size."""
+    ctx = _context()
+    attempts: Counter[str] = Counter()
+    pending = list(tasks)
+    size = max(1, min(workers, len(pending)))
+    while pending:
+        before = set(mp.active_children())
+        pool = ProcessPoolExecutor(max_workers=min(size, len(pending)), mp_context=ctx,
+                                   initializer=initialize, initargs=(spec,))
+        retry: list[Task] = []
+        queue = iter(pending)
+        running: dict[Future[dict[str, Any]], Task] = {}
+        broken = False
+        try:
+            for task in itertools.islice(queue, size):  # one row per worker in flight
+                running[pool.submit(evaluate, spec, task)] = task
+            while running:
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    task = running.pop(future)
+                    try:
+                        row = future.result()
+                    except BrokenProcessPool as err:
+                        broken = True  # every row in flight fails; no more submissions here
+                        attempts[task.key] += 1
+                        if attempts[task.key] < MAX_ATTEMPTS:
+                            retry.append(task)
+                            continue
+                        row = error_row(spec, task, (
+                            f"the worker process computing this row died {MAX_ATTEMPTS} "
+                            f"times (a crash in a solver or an out-of-memory kill?): "
+                            f"{one_line(err)}"))
+                    on_row(row)
+                for task in itertools.islice(queue, 0 if broken else len(finished)):
+                    running[pool.submit(evaluate, spec, task)] = task
+        except BaseException:
+            _terminate(pool, before)
+            raise
+        pool.shutdown(wait=True)
+        pending = retry + list(queue)
+    return size
+
+
+def _client(distributed: Any, scheduler: str) -> Any:
+    text = str(scheduler)
+    kwargs: dict[str, Any] = ({"scheduler_file": text} if Path(text).is_file()
+                              else {"address": text})
+    try:
+        client = distributed.Client(timeout=CONNECT_TIMEOUT_S, **kwargs)
+    except (OSError, TimeoutError, ValueError) as err:
+        raise ConfigError("scheduler", (
+            f"cannot connect to the Dask scheduler at {text!r}: {one_line(err)}; start one with "
+            "'dask scheduler' (and workers with 'dask worker ADDRESS'), then give its address "
+            "tcp://host:port or its --scheduler-file")) from err
+    try:
+        client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError) as err:
+        client.close()
+        raise ConfigError("scheduler", (
+            f"the Dask scheduler at {text!r} has no workers after {CONNECT_TIMEOUT_S} s; start "
+            "some with 'dask worker ADDRESS --nthreads 1'")) from err
+    return client
+
+
+def run_dask(spec: SweepSpec, tasks: Sequence[Task], on_row: OnRow, *,
+             client: Any = None, scheduler: str | None = None) -> int:
+    """Every row on a Dask cluster; returns the number of its workers.
+
+    Parameters
+    ----------
+    client : dask.distributed.Client, optional
+        A connected client (left open).
+    scheduler : str, optional
+        ``tcp://host:port`` or a scheduler file, when no client is given (the
+        client made here is closed at the end).
+    """
+    distributed = optional("distributed", "dask", "a sweep on a Dask cluster")
+    own = client is None
+    if own:
+        if scheduler is None:
+            raise ConfigError("scheduler", "the dask executor needs a scheduler address or a "
+                                           "Client")
+        client = _client(distributed, scheduler)
+    futures: list[Any] = []
+    try:
+        workers = max(1, len(client.scheduler_info().get("workers", {})))
+        shared = client.scatter(spec, broadcast=True, hash=False)
+        run = uuid.uuid4().hex[:8]
+        futures = [client.submit(evaluate, shared, task, key=f"hcmpc-sweep-{task.key}-{run}",
+                                 pure=False) for task in tasks]
+        by_key = {future.key: task for future, task in zip(futures, tasks)}
+        for future in distributed.as_completed(futures):
+            task = by_key[future.key]
+            try:
+                row = future.result()
+            except Exception as err:  # noqa: BLE001 - a lost task is an error row, not a lost sweep
+                row = error_row(spec, task, f"the Dask task failed: {type(err).__name__}: "
+                                            f"{one_line(err)}")
+            on_row(row)
+            future.release()
+    except BaseException:
+        if futures:
+            with contextlib.suppress(Exception):
+                client.cancel(futures)
+        raise
+    finally:
+        if own:
+            with contextlib.suppress(Exception):
+                client.close()
+    return workers

@@ -1,0 +1,133 @@
+"""Durable sweep rows: a JSON-lines file, one row per line, appended as rows finish.
+
+Each row is written with one ``write`` on a file opened for appending, then
+``fsync``-ed, so a finished row survives a crash, a Ctrl-C or a lost worker.
+A line torn by a crash mid-write (no final newline, or not JSON) is skipped
+when the file is read, and the next row starts on a new line. Rerunning a
+sweep with the same store reads it and computes only the rows it lacks
+(:func:`hcmpc.sweep.sweep`); rows are matched by their ``key``
+(``(N, Ntilde, x0, mode)`` and the hash of the problem and settings).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from pathlib import Path
+from types import TracebackType
+from typing import Any, Self
+
+from hcmpc.exceptions import ConfigError, HCMPCError
+
+log = logging.getLogger(__name__)
+#: how every row line begins (rows are written with ``key`` first)
+ROW_START = '{"key":'
+
+
+class SweepStore:
+    """Rows of sweeps in the JSON-lines file ``path`` (created on the first row).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file. Rows of other sweeps (other problems, settings or grids)
+        may share it; they are kept and ignored.
+    field : str
+        Name reported in errors (``"out"``, ``"--out"``).
+    """
+
+    def __init__(self, path: str | Path, field: str = "out") -> None:
+        self.path = Path(path)
+        self.field = field
+        self._fd: int | None = None
+
+    def load(self) -> dict[str, dict[str, Any]]:
+        """Every row in the file by key (the last line of a key wins); ``{}`` if there is no file.
+
+        Raises
+        ------
+        ConfigError
+            The path is a folder, or the file is not a sweep row file (its
+            first line is not a row).
+        """
+        if self.path.is_dir():
+            raise ConfigError(self.field, f"{str(self.path)!r} is a directory; give a file name")
+        try:
+            text = self.path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            return {}
+        except (OSError, UnicodeDecodeError) as err:
+            raise ConfigError(self.field, f"cannot read {str(self.path)!r}: {err}") from err
+        lines = text.split("\n")
+        complete = lines[:-1]  # the last item follows the final newline (or is torn)
+        rows: dict[str, dict[str, Any]] = {}
+        torn = 1 if lines[-1].strip() else 0
+        for i, line in enumerate(complete):
+            if not line.strip():
+                continue
+            row = _parse(line)
+            if row is None:
+                if i == 0:
+                    raise ConfigError(self.field, f"{str(self.path)!r} is not a file of sweep "
+                                                  "rows (JSON lines); choose another file")
+                torn += 1
+                continue
+            rows[row["key"]] = row
+        if not complete and torn and not lines[-1].startswith(ROW_START):
+            raise ConfigError(self.field, f"{str(self.path)!r} is not a file of sweep rows "
+                                          "(JSON lines); choose another file")
+        if torn:
+            log.warning("%s: %d incomplete line(s) skipped (a write cut short by a crash); "
+                        "those rows are computed again", self.path, torn)
+        return rows
+
+    def append(self, row: dict[str, Any]) -> None:
+        """Append ``row`` (JSON-ready, with a ``key``) as one line and ``fsync`` it.
+
+        Raises
+        ------
+        HCMPCError
+            The file cannot be written (the message names it).
+        """
+        line = json.dumps(row, allow_nan=False, separators=(",", ":")) + "\n"
+        try:
+            fd = self._open()
+            size = os.fstat(fd).st_size
+            if size and os.pread(fd, 1, size - 1) != b"\n":
+                line = "\n" + line  # a torn last line stays alone on its line
+            data = line.encode("utf-8")
+            while data:
+                data = data[os.write(fd, data):]
+            os.fsync(fd)
+        except OSError as err:
+            raise HCMPCError(f"cannot write {str(self.path)!r}: {err.strerror or err}") from err
+
+    def _open(self) -> int:
+        if self._fd is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o666)
+        return self._fd
+
+    def close(self) -> None:
+        """Close the file (appending again reopens it)."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, err: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+def _parse(line: str) -> dict[str, Any] | None:
+    try:
+        row = json.loads(line)
+    except ValueError:
+        return None
+    if not isinstance(row, dict) or not isinstance(row.get("key"), str) or "N" not in row:
+        return None
+    return row

@@ -1,0 +1,116 @@
+"""``hcmpc sweep``: the --json shape, outputs, flags, help texts and errors."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import pytest
+
+from hcmpc.cli.main import build_parser
+from hcmpc.sweep import runner
+
+from .conftest import SCALAR, lines
+
+#: keys every entry of "pairs" has (the issue's shape, and the closed-loop columns)
+PAIR_KEYS = {"N", "Ntilde", "x0", "status", "alpha_implicit", "omega_implicit", "alpha_theorem1",
+             "omega_theorem2", "alpha_rdp", "alpha", "alpha_by", "omega", "mean_solve_ms",
+             "max_solve_ms", "value_initial", "closed_loop_cost", "raw_status",
+             "stabilizing_horizon"}
+
+
+def test_json_shape(cli) -> None:
+    run = cli("sweep", str(SCALAR), "--N", "6:7", "--Ntilde", "2:3", "--mode", "a-priori",
+              "--workers", "2", "--target-alpha", "0.9", "--json")
+    assert run.code == 0, run.err
+    data = run.json
+    assert [(p["N"], p["Ntilde"]) for p in data["pairs"]] == [(6, 2), (6, 3), (7, 2), (7, 3)]
+    for pair in data["pairs"]:
+        assert PAIR_KEYS <= set(pair)
+        assert pair["status"] == "completed" and pair["alpha_implicit_status"] == "certified"
+        assert pair["alpha_theorem1"] is None and pair["alpha_theorem1_status"] == "not applicable"
+        assert pair["mean_solve_ms"] > 0
+    rec = data["recommendation"]
+    assert {"N", "Ntilde", "reason"} <= set(rec) and rec["N"] == 7 and rec["alpha"] >= 0.9
+    assert "certified alpha >= 0.9" in rec["reason"]
+    assert data["partial"] is False and data["computed"] == 4 and "rows" not in data
+    assert "hcmpc: sweep: 4 rows to compute (4 pairs) on 2 worker processes" in run.err
+
+
+def test_out_json_document_and_its_row_store(cli, tmp_path: Path) -> None:
+    out = tmp_path / "work" / "sweep.json"
+    run = cli("sweep", "scalar", "--N", "5,6", "--Ntilde", "3", "--no-certify", "--workers", "1",
+              "--out", str(out), "--plot", "maps.png")
+    assert run.code == 0, run.err
+    data = json.loads(out.read_text())
+    assert [r["status"] for r in data["rows"]] == ["completed", "completed"]
+    assert data["rows"][0]["value_initial"] == pytest.approx(409.8377281947)
+    assert data["pairs"][0]["mean_solve_ms"] > 0 and data["certificates"] == "skipped (--no-certify)"
+    assert len(lines(out.with_name("sweep.json.rows.jsonl"))) == 2
+    assert Path("maps.png").read_bytes().startswith(b"\x89PNG")
+    table = run.out.splitlines()
+    assert table[0].split()[:4] == ["N", "Ntilde", "status", "V(x0)"]
+    assert table[-1].startswith("recommendation: none: no certificates were computed")
+    again = cli("sweep", "scalar", "--N", "5,6", "--Ntilde", "3", "--no-certify", "--workers", "1",
+                "--out", str(out), "--json")
+    assert again.json["reused"] == 2 and again.json["computed"] == 0
+    assert "2 of 2 rows already in" in again.err
+
+
+def test_several_states_and_a_grid_of_states(cli) -> None:
+    run = cli("sweep", "scalar", "--N", "6", "--Ntilde", "3", "--x0", "5", "--x0", "-2.5",
+              "--mode", "a-posteriori", "--workers", "1", "--json")
+    assert run.code == 0, run.err
+    assert [p["x0"] for p in run.json["pairs"]] == [[5.0], [-2.5]]
+    assert all(p["alpha_implicit_status"] == "certified" for p in run.json["pairs"])
+    grid = cli("sweep", "scalar", "--N", "6", "--Ntilde", "3", "--x0-grid", "3", "--no-certify",
+               "--workers", "1")
+    assert grid.code == 0, grid.err
+    assert grid.out.splitlines()[0].split()[:3] == ["N", "Ntilde", "x0"]
+    assert len(grid.out.splitlines()) == 1 + 3 + 2
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--N", "9:3", "--Ntilde", "3"], "hcmpc: error: --N: the range '9:3' is empty"),
+    (["--N", "6", "--Ntilde", "3", "--workers", "0"],
+     "hcmpc: error: --workers: expected an integer >= 1, got 0"),
+    (["--N", "6", "--Ntilde", "3", "--target-alpha", "1.5"],
+     "hcmpc: error: --target-alpha: a target alpha must lie in (0, 1]"),
+    (["--N", "6", "--Ntilde", "3", "--x0", "9"], "hcmpc: error: --x0: x0 = [9.0] lies outside X1"),
+    (["--N", "6", "--Ntilde", "3", "--x0", "1,2"],
+     "hcmpc: error: --x0: expected one state or a list of states with 1 entries"),
+    (["--N", "6", "--Ntilde", "3", "--x0-grid", "0"],
+     "hcmpc: error: --x0-grid: expected a positive integer"),
+    (["--N", "6", "--Ntilde", "3", "--mode", "a-posteriori", "--out", "notes.jsonl"],
+     "hcmpc: error: --out: 'notes.jsonl' is not a file of sweep rows"),
+])
+def test_errors_name_the_flag(cli, args: list[str], message: str) -> None:
+    Path("notes.jsonl").write_text("not rows\nat all\n")
+    run = cli("sweep", "scalar", *args)
+    assert run.code == 2
+    (line,) = [ln for ln in run.err.splitlines() if ln.startswith("hcmpc: error")]
+    assert line.startswith(message), line
+
+
+def test_an_unreachable_scheduler_is_one_error_line(cli, monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("distributed")
+    monkeypatch.setattr(runner, "CONNECT_TIMEOUT_S", 2)
+    run = cli("sweep", "scalar", "--N", "6", "--Ntilde", "3", "--no-certify", "--scheduler",
+              "tcp://127.0.0.1:9")
+    assert run.code == 2
+    line = run.err.strip().splitlines()[-1]
+    assert line.startswith("hcmpc: error: --scheduler: cannot connect to the Dask scheduler at "
+                           "'tcp://127.0.0.1:9'") and "dask scheduler" in line
+
+
+def test_every_option_has_help_text() -> None:
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    sweep = sub.choices["sweep"]
+    options = [a for a in sweep._actions if a.option_strings and a.dest != "help"]
+    assert {"--N", "--Ntilde", "--x0", "--x0-grid", "--mode", "--target-alpha", "--workers",
+            "--scheduler", "--out", "--plot", "--json"} <= {s for a in options
+                                                             for s in a.option_strings}
+    for action in options + [a for a in sweep._actions if not a.option_strings]:
+        assert action.help and action.help.strip(), action.option_strings or action.dest
