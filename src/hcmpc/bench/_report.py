@@ -56,7 +56,9 @@ def format_table(result: dict) -> str:
     for label in labels:
         lines.append("")
         primary = " (primary)" if label == result.get("primary_variant") else ""
-        lines.append(f"[{label}]{primary} {result['variants'][label].get('description', '')}")
+        variant = result["variants"][label]
+        x0 = f" from x0 = {variant['x0']}" if variant.get("x0") is not None else ""
+        lines.append(f"[{label}]{primary} {variant.get('description', '')}{x0}")
         header = f"{'method':<{width}}" + "".join(f"{h:>{len(format(0.0, f))}}"
                                                  for h, _, f in COLUMNS[:5])
         header += f"  {'J':<22}" + "".join(f"{h:>{len(format(0.0, f))}}" for h, _, f in COLUMNS[5:])
