@@ -80,6 +80,7 @@ def assemble(mpc: HCMPC, ev: Evidence, opts: CertifyOptions, decs: list | None,
     which the Section VI-B estimators read ``sigma1, C1, sigma2, delta``.
     """
     N, Nt, method = mpc.N, mpc.Ntilde, ev.method
+    res = theorems.resolution(ev)
     certs: dict[str, Certificate] = {}
     notes: list[str] = []
     constants: dict[str, float | None] = dict.fromkeys(CONSTANT_NAMES)
@@ -152,7 +153,7 @@ def assemble(mpc: HCMPC, ev: Evidence, opts: CertifyOptions, decs: list | None,
             return not_applicable(name, delta_reason or "delta unavailable", equation, method)
         try:
             return theorems.theorem1(N, Nt, C, sigma12, delta_c, how, name, equation,
-                                     ev.statement if how == "estimate" else "")
+                                     ev.statement if how == "estimate" else "", res)
         except NotApplicable as why:
             return not_applicable(name, str(why), equation, method)
 
@@ -171,7 +172,7 @@ def assemble(mpc: HCMPC, ev: Evidence, opts: CertifyOptions, decs: list | None,
     if "C1" in C and sigma12 is not None and delta_direct is not None:
         certs["alpha_reduced"] = theorems._guard(
             "alpha_reduced", "eq:alp_red", method,
-            lambda: theorems.reduced(N, Nt, C, sigma12, delta_direct, method, ev.statement))
+            lambda: theorems.reduced(N, Nt, C, sigma12, delta_direct, method, ev.statement, res))
     else:
         certs["alpha_reduced"] = not_applicable("alpha_reduced", c_why or delta_why, "eq:alp_red",
                                                 method)

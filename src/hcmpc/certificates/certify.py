@@ -34,6 +34,7 @@ from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import interrupted
 from hcmpc.sets.polyhedral import Box
 
+
 @dataclass(frozen=True)
 class PartialCertification:
     """What an interrupted a posteriori certification had computed (``Interrupted.partial``)."""

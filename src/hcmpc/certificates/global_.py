@@ -128,6 +128,7 @@ def global_extremes(problem: HCMPCProblem, ratios: dict[str, Ratio],
         pieces += part.pieces
         slivers += part.slivers
         _bound_group(ev, part, {n: ratios[n] for n in names}, N, Nt, budget)
+    _check_witnesses(problem, ev, ratios, budget.tolerance)
     ev.n_states = cells
     ev.details = {"cells": cells, "pieces": pieces, "slivers": slivers,
                   "tolerance": budget.tolerance,
@@ -176,3 +177,38 @@ def _bound_group(ev: Evidence, part: Partition, ratios: dict[str, Ratio], N: int
                 entry.sup = side
             else:
                 entry.inf = side
+
+
+def _check_witnesses(problem: HCMPCProblem, ev: Evidence, ratios: dict[str, Ratio],
+                     tol: float) -> None:
+    """Re-evaluate every witness with the QP solvers, independently of the partition's laws.
+
+    The attained value becomes the ratio the solvers give at the witness state. A
+    witness beyond the proven bound (an error of the laws) makes the side unproven;
+    so does a gap the re-evaluated witness leaves above the tolerance.
+    """
+    from hcmpc.certificates.decomposition import Decomposition
+    from hcmpc.controller import HCMPC
+
+    mpc = HCMPC(problem)
+    for name, ratio in ratios.items():
+        for direction in sides(name):
+            side = ev[name].side(direction)
+            if not (side.proven and side.witness_state is not None):
+                continue
+            pair = Decomposition(mpc, side.witness_state).ratio(ratio)
+            if pair is None or not pair[1] > 0.0:
+                continue  # the origin (a homogeneous limit) or an unsolvable point
+            seen = pair[0] / pair[1]
+            worse = seen - side.value if direction == "sup" else side.value - seen
+            scale = 1e-9 * (1.0 + abs(side.value))
+            side.witness_value = seen
+            if worse > scale:
+                side.proven = False
+                side.reason = (f"the ratio at the witness state, {seen:.12g}, lies beyond the "
+                               f"proven bound {side.value:.12g} (a numerical error of the "
+                               "partition's laws)")
+            elif -worse > tol + scale:
+                side.proven = False
+                side.reason = (f"the ratio at the witness state is {seen:.12g}, {-worse:.3g} from "
+                               f"the proven bound (tolerance {tol:g})")

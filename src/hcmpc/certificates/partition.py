@@ -94,26 +94,31 @@ class QPData:
         return cls(problem.name, qp.H, qp.F, qp.Y, A, b, s, qp.Phi, qp.Gamma, np.asarray(Psi),
                    np.asarray(Theta), cost.Q, cost.R)  # type: ignore[attr-defined]
 
-    def active_set(self, theta: np.ndarray) -> tuple[int, ...]:
-        """Active rows of the optimum at ``theta`` (DAQP), multipliers above the threshold."""
+    def active_set(self, theta: np.ndarray) -> tuple[tuple[int, ...], bool]:
+        """Active rows of the optimum at ``theta`` (DAQP, multipliers above the threshold).
+
+        The flag says whether the constraints had to be relaxed by
+        :data:`FEASIBILITY_TOL` to be feasible at ``theta``: ``X1`` is control
+        invariant only up to its check's tolerance, so a state on its boundary
+        may need that slack.
+        """
         import daqp
 
         rhs = self.b + self.s @ theta
         lower = np.full(rhs.size, -1e30)
         _, _, flag, info = daqp.solve(self.H, self.F @ theta, self.A, rhs, lower,
                                       primal_tol=1e-12, dual_tol=1e-12)
-        if flag == -1:
-            # X1 is control invariant only up to its check's tolerance: a state on its boundary
-            # may need that slack (the laws are then checked with the same tolerance)
-            relaxed = rhs + FEASIBILITY_TOL * (1.0 + np.abs(rhs))
-            _, _, flag, info = daqp.solve(self.H, self.F @ theta, self.A, relaxed, lower,
+        relaxed = flag == -1
+        if relaxed:
+            _, _, flag, info = daqp.solve(self.H, self.F @ theta, self.A,
+                                          rhs + FEASIBILITY_TOL * (1.0 + np.abs(rhs)), lower,
                                           primal_tol=1e-12, dual_tol=1e-12)
         if flag != 1:
             raise PartitionError(f"{self.name} has no optimum at {np.round(theta, 9).tolist()} "
                                  f"(DAQP exitflag {flag})", theta)
         lam = np.asarray(info["lam"], dtype=float)
         scale = max(1.0, float(np.max(np.abs(lam)))) if lam.size else 1.0
-        return tuple(int(i) for i in np.nonzero(lam > ACTIVE_TOL * scale)[0])
+        return tuple(int(i) for i in np.nonzero(lam > ACTIVE_TOL * scale)[0]), relaxed
 
     def law(self, active: tuple[int, ...]) -> Law:
         """KKT law of ``active`` (cached); dependent active rows are kept as inactive rows."""
@@ -171,6 +176,7 @@ class NodeLaw:
     inputs: np.ndarray  # (N, nu, nx+1)
     qp: QPData
     law: Law
+    relaxed: bool = False  # identified with the constraints relaxed by FEASIBILITY_TOL
 
     def value_form(self) -> np.ndarray:
         qp, V, T = self.qp, self.v, self.theta
@@ -183,12 +189,12 @@ class NodeLaw:
         return 0.5 * (P + P.T)
 
 
-def node_law(qp: QPData, law: Law, theta: np.ndarray) -> NodeLaw:
+def node_law(qp: QPData, law: Law, theta: np.ndarray, relaxed: bool = False) -> NodeLaw:
     V = law.Lv @ theta
     V[:, -1] += law.lv
     states = np.einsum("jab,bc->jac", qp.Phi, theta) + np.einsum("jab,bc->jac", qp.Gamma, V)
     inputs = np.einsum("jab,bc->jac", qp.Psi, theta) + np.einsum("jab,bc->jac", qp.Theta, V)
-    return NodeLaw(theta, V, states, inputs, qp, law)
+    return NodeLaw(theta, V, states, inputs, qp, law, relaxed)
 
 
 def validity_rows(nl: NodeLaw, magnitudes: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
@@ -376,10 +382,10 @@ def _identify(chain: list[tuple[str, QPData, str | None, int]], x: np.ndarray,
         theta_map = root if parent is None else laws[parent].states[index]
         theta = theta_map @ z
         try:
-            active = qp.active_set(theta)
+            active, relaxed = qp.active_set(theta)
         except PartitionError as err:
             raise PartitionError(f"node {name}: {err}", x) from err
-        laws[name] = node_law(qp, qp.law(active), theta_map)
+        laws[name] = node_law(qp, qp.law(active), theta_map, relaxed)
     return laws
 
 
@@ -394,6 +400,9 @@ def _cell_rows(chain, laws: dict[str, NodeLaw], nx: int,
     parts = [validity_rows(laws[name], magnitudes=True) for name, *_ in chain]
     rows = np.vstack([p[0] for p in parts])
     size = np.concatenate([p[1] for p in parts])
+    # the rows of a node that was only feasible within the tolerance get that slack
+    slack = np.concatenate([np.full(p[0].shape[0], FEASIBILITY_TOL if laws[name].relaxed else 0.0)
+                            for p, (name, *_) in zip(parts, chain)])
     H, h = rows[:, :nx], -rows[:, nx]
     norms = np.linalg.norm(H, axis=1)
     # rows that vanish up to round-off of their terms hold identically (weakly active rows)
@@ -401,12 +410,11 @@ def _cell_rows(chain, laws: dict[str, NodeLaw], nx: int,
     flat = norms <= noise
     if np.any(h[flat] < -noise[flat] * (1.0 + radius)):
         raise PartitionError("an identified active set is not optimal anywhere (degenerate)")
-    H, h = H[~flat] / norms[~flat, None], h[~flat] / norms[~flat]
+    H, h, slack = H[~flat] / norms[~flat, None], h[~flat] / norms[~flat], slack[~flat]
     if np.any(h < -(radius + 1.0)):
         raise PartitionError("an identified active set is not optimal on the domain (degenerate)")
     near = h <= 2.0 * radius + 1.0
-    # laws hold within the feasibility tolerance: neighbouring cells may overlap by it
-    return H[near], h[near] + FEASIBILITY_TOL * (1.0 + radius)
+    return H[near], h[near] + slack[near] * (1.0 + radius)
 
 
 def explore(H0: np.ndarray, h0: np.ndarray, chain: list[tuple[str, QPData, str | None, int]],

@@ -149,19 +149,20 @@ def _status(method: str, in_range: bool, proven: bool, reason: str) -> tuple[str
 
 
 def alpha_certificate(name: str, value: float, *, method: str, proven: bool = True,
-                      **kwargs: Any) -> Certificate:
+                      resolution: float = ALPHA_TOL, **kwargs: Any) -> Certificate:
     """Upper-bound coefficient: certified when ``alpha in (0, 1]`` (Lemma 1, eq:alpha).
 
     ``alpha = 0`` satisfies eq:dyn_prog but gives no closed-loop bound, so an
-    alpha at or below ``ALPHA_TOL`` (zero within round-off) is not certified.
+    alpha at or below ``resolution`` (zero within the accuracy of the evidence:
+    round-off, or the global method's proof tolerance) is not certified.
     """
     if not math.isfinite(value):
         return Certificate(name, None, NOT_CERTIFIED, "value is not finite", method=method,
                            **kwargs)
     reason = ""
-    if value <= ALPHA_TOL:
-        reason = (f"alpha = {value:.6g} is not > 0 (zero within {ALPHA_TOL:g}): no closed-loop "
-                  "bound (needs alpha in (0, 1])")
+    if value <= resolution:
+        reason = (f"alpha = {value:.6g} is not > 0 (zero within {resolution:g}, the accuracy of "
+                  "its evidence): no closed-loop bound (needs alpha in (0, 1])")
     elif value > 1.0 + RANGE_TOL:
         reason = f"alpha = {value:.6g} > 1 (needs alpha in (0, 1])"
     status, reason = _status(method, not reason, proven, reason)

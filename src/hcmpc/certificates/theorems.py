@@ -18,6 +18,7 @@ import numpy as np
 from hcmpc.certificates import formulas
 from hcmpc.certificates.evidence import Evidence, Side
 from hcmpc.certificates.report import (
+    ALPHA_TOL,
     Certificate,
     NotApplicable,
     alpha_certificate,
@@ -68,6 +69,11 @@ def _statement(ev: Evidence, ratio: str) -> str:
     return text
 
 
+def resolution(ev: Evidence) -> float:
+    """Below this an alpha is zero within the evidence's accuracy."""
+    return max(ALPHA_TOL, ev.tolerance)
+
+
 def _common(ev: Evidence, s: Side, ratio: str, equation: str) -> dict[str, Any]:
     entry = ev[ratio]
     return {"witness_state": s.witness_state, "n_states": entry.n_states,
@@ -87,7 +93,8 @@ def rdp(ev: Evidence) -> dict[str, Certificate]:
     def alpha() -> Certificate:
         s = side(ev, "rdp", "inf")
         return alpha_certificate("alpha_rdp", s.value, method=ev.method, proven=_proven(ev, s),
-                                 witness_value=s.witness_value, **_common(ev, s, "rdp", "eq:dyn_prog"))
+                                 resolution=resolution(ev), witness_value=s.witness_value,
+                                 **_common(ev, s, "rdp", "eq:dyn_prog"))
 
     def omega() -> Certificate:
         s = side(ev, "rdp", "sup")
@@ -105,7 +112,8 @@ def implicit(ev: Evidence, N: int, Nt: int) -> dict[str, Certificate]:
         lemma_horizons(N, Nt)
         s = side(ev, "implicit_alpha", "sup")
         return alpha_certificate("alpha_implicit", 1.0 - s.value, method=ev.method,
-                                 proven=_proven(ev, s), witness_value=1.0 - s.witness_value,
+                                 proven=_proven(ev, s), resolution=resolution(ev),
+                                 witness_value=1.0 - s.witness_value,
                                  **_common(ev, s, "implicit_alpha", "opt_alpha"))
 
     def omega() -> Certificate:
@@ -161,7 +169,8 @@ def decay_constants(ev: Evidence, N: int, Nt: int,
 
 def theorem1(N: int, Nt: int, C: dict[str, Constant], sigma12: tuple[float, float],
              delta_: Constant, method: str, name: str = "alpha_theorem1",
-             equation: str = "eq:thm_alpha", statement: str = "") -> Certificate:
+             equation: str = "eq:thm_alpha", statement: str = "",
+             resolution: float = ALPHA_TOL) -> Certificate:
     """Theorem 1, eq:thm_alpha (decreasing in ``C1, C2, delta``, so safe constants give a safe alpha)."""
     lemma_horizons(N, Nt)
     s1, s2 = sigma12
@@ -169,14 +178,15 @@ def theorem1(N: int, Nt: int, C: dict[str, Constant], sigma12: tuple[float, floa
     seen = formulas.theorem1_alpha(C["C1"].witness, C["C2"].witness, s1, s2, delta_.witness, N, Nt)
     used = {"C1": C["C1"].value, "C2": C["C2"].value, "sigma1": s1, "sigma2": s2,
             "delta": delta_.value}
-    return alpha_certificate(name, value, method=method,
+    return alpha_certificate(name, value, method=method, resolution=resolution,
                              proven=C["C1"].proven and C["C2"].proven and delta_.proven,
                              witness_value=seen, gap=abs(value - seen), constants=used,
                              equation=equation, statement=statement)
 
 
 def reduced(N: int, Nt: int, C: dict[str, Constant], sigma12: tuple[float, float],
-            delta_: Constant, method: str, statement: str = "") -> Certificate:
+            delta_: Constant, method: str, statement: str = "",
+            resolution: float = ALPHA_TOL) -> Certificate:
     """eq:alp_red, valid when ``V_Ntilde(x_s)`` keeps ``x_d^*(1|x_s)`` in X1 (``delta = 0``)."""
     lemma_horizons(N, Nt)
     if delta_.value > 1e-12:
@@ -185,7 +195,7 @@ def reduced(N: int, Nt: int, C: dict[str, Constant], sigma12: tuple[float, float
     s1, s2 = sigma12
     value = formulas.reduced_alpha(C["C1"].value, C["C2"].value, s1, s2, N, Nt)
     seen = formulas.reduced_alpha(C["C1"].witness, C["C2"].witness, s1, s2, N, Nt)
-    return alpha_certificate("alpha_reduced", value, method=method,
+    return alpha_certificate("alpha_reduced", value, method=method, resolution=resolution,
                              proven=C["C1"].proven and C["C2"].proven and delta_.proven,
                              witness_value=seen, gap=abs(value - seen),
                              constants={"C1": C["C1"].value, "C2": C["C2"].value,
@@ -225,6 +235,7 @@ def lcss(ev: Evidence, N: int, Nt: int) -> Certificate:
     seen = formulas.lcss_alpha(beta_seen, N, nt_lcss) if beta_seen > 0 else value
     worst = max(sides_, key=lambda s: s.value)
     return alpha_certificate("alpha_lcss", value, method=ev.method, proven=_proven(ev, *sides_),
+                             resolution=resolution(ev),
                              witness_value=seen, witness_state=worst.witness_state,
                              gap=abs(value - seen),
                              constants={"beta": beta, "Ntilde_lcss": nt_lcss},
