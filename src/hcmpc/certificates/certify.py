@@ -81,8 +81,8 @@ def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict) -> Evidence:
     if method == "global":
         budget = GlobalBudget(tolerance=opts.tolerance, time_limit=opts.time_limit)
         return global_extremes(mpc.problem, ratios, budget)
-    return estimate_extremes(mpc, ratios, samples=opts.samples, confidence=opts.confidence,
-                             threshold=opts.threshold, seed=opts.seed)
+    return estimate_extremes(mpc.certifying(), ratios, samples=opts.samples,
+                             confidence=opts.confidence, threshold=opts.threshold, seed=opts.seed)
 
 
 def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray,
@@ -159,13 +159,20 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     if opts.mode == "a-posteriori":
         if x0_arr is None:
             raise ConfigError("x0", "a posteriori certification needs x0 (the trajectory start)")
-        run, ev, decs = _a_posteriori(mpc, opts, ratios, x0_arr, reuse)
+        # the fast certificate-grade backend when it was chosen automatically
+        run, ev, decs = _a_posteriori(mpc.certifying(), opts, ratios, x0_arr, reuse)
     else:
         checks["invariance"] = assumptions.invariance(problem)
         ev = _a_priori(mpc, opts, ratios)
     certs, constants, notes = assemble(mpc, ev, opts, decs, bridge)
+    if mpc.certifying() is not mpc and ev.method in ("trajectory", "estimate"):
+        notes.append(f"closed loop and auxiliary problems solved by {mpc.aux_backend!r}, chosen "
+                     f"automatically as the fastest backend meeting the certificates' tolerance "
+                     f"(same optima as {mpc.backend!r} to its tolerance); set aux_backend to "
+                     "choose")
     certs = assumptions.apply(certs, checks)
-    bounds = bounds_at(mpc, certs, x0_arr, run, opts)
+    bounds = bounds_at(mpc.certifying() if ev.method in ("trajectory", "estimate") else mpc,
+                       certs, x0_arr, run, opts)
     findings = assumptions.bound_findings(bounds)
     notes += [f"{len(ev.failures)} auxiliary solves failed, e.g. {ev.failures[0]}"] \
         if ev.failures else []

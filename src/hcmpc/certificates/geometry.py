@@ -1,0 +1,90 @@
+"""Small-polytope geometry of the global method: inscribed balls, triangulations, facets."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull
+
+from hcmpc.certificates.laws import PartitionError
+
+
+def chebyshev(H: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, float]:
+    """Centre and radius of the largest ball in ``H x <= h`` (radius < 0: empty).
+
+    cddlib's simplex (an order of magnitude less overhead than scipy's HiGHS
+    wrapper on these small LPs), with HiGHS as the fallback.
+    """
+    import cdd
+
+    norms = np.linalg.norm(H, axis=1)
+    nx = H.shape[1]
+    mat = cdd.matrix_from_array(np.column_stack([h, -H, -norms]),  # type: ignore[arg-type]
+                                rep_type=cdd.RepType.INEQUALITY)
+    mat.obj_type = cdd.LPObjType.MAX
+    mat.obj_func = [0.0] * (nx + 1) + [1.0]
+    lp = cdd.linprog_from_matrix(mat)
+    try:
+        cdd.linprog_solve(lp)
+        solved = lp.status == cdd.LPStatusType.OPTIMAL
+    except RuntimeError:  # cddlib's simplex cycling: HiGHS below
+        solved = False
+    if solved:
+        sol = np.asarray(lp.primal_solution, dtype=float)
+        return sol[:nx], float(sol[nx])
+    c = np.zeros(nx + 1)
+    c[-1] = -1.0
+    res = linprog(c, A_ub=np.column_stack([H, norms]), b_ub=h,
+                  bounds=[(None, None)] * (nx + 1), method="highs")
+    if res.status == 2:
+        return np.zeros(nx), -1.0
+    if res.status != 0:
+        raise PartitionError(f"Chebyshev-centre LP failed: {res.message}")
+    return np.asarray(res.x[:nx]), float(res.x[-1])
+
+
+def pulling_simplices(points: np.ndarray) -> list[np.ndarray]:
+    """Index arrays of a triangulation of the convex hull of ``points``.
+
+    The hull is triangulated in its own affine hull (a thin cell whose vertices
+    are numerically lower-dimensional gives lower-dimensional simplices).
+    """
+    base = points[0]
+    centred = points - base
+    scale = max(1.0, float(np.max(np.abs(points))))
+    _, sv, vt = np.linalg.svd(centred, full_matrices=False)
+    k = int(np.sum(sv > 1e-10 * scale))
+    if k == 0:
+        return [np.array([0])]
+    coords = centred @ vt[:k].T
+    if k == 1:
+        order = np.argsort(coords[:, 0])
+        return [np.array([order[0], order[-1]])]
+    hull = ConvexHull(coords)
+    apex = int(hull.vertices[0])
+    out = []
+    for simplex in hull.simplices:
+        if apex in simplex:
+            continue
+        idx = np.concatenate([[apex], simplex])
+        edges = coords[idx[1:]] - coords[apex]
+        if abs(np.linalg.det(edges)) > 1e-14 * max(1.0, float(np.max(np.abs(edges)))) ** k:
+            out.append(idx)
+    return out
+
+
+def facet_rows(H: np.ndarray, h: np.ndarray, V: np.ndarray, scale: float) -> list[int]:
+    """Rows of ``H x <= h`` that are facets of the polytope with vertices ``V`` (one per facet)."""
+    nx = H.shape[1]
+    if V.shape[0] <= nx or np.linalg.matrix_rank(V - V[0], tol=1e-12 * scale) < nx:
+        raise PartitionError("a leaf has no interior (degenerate partition)")
+    tight = np.abs(V @ H.T - h) <= 1e-9 * scale  # (vertices, rows)
+    facets: list[int] = []
+    for i in np.nonzero(tight.sum(axis=0) >= nx)[0]:
+        on = V[tight[:, i]]
+        if np.linalg.matrix_rank(on - on[0], tol=1e-12 * scale) < nx - 1:
+            continue
+        if not any(np.allclose(H[i], H[j], atol=1e-12) and abs(h[i] - h[j]) <= 1e-12 * scale
+                   for j in facets):
+            facets.append(int(i))
+    return facets
