@@ -170,7 +170,10 @@ class ClosedLoopResult:
 
 
 def shift(solution: Solution, step: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> Solution:
-    """Shift an open-loop solution by one step (repeat the last input) for warm starts."""
+    """Shift an open-loop solution by one step (repeat the last input) for warm starts.
+
+    Multipliers, when the solution has them, move one stage on as well.
+    """
     inputs = np.vstack([solution.inputs[1:], solution.inputs[-1:]])
     last = step(solution.states[-1], solution.inputs[-1])
     states = np.vstack([solution.states[1:], last[None, :]])
@@ -179,6 +182,7 @@ def shift(solution: Solution, step: Callable[[np.ndarray, np.ndarray], np.ndarra
         stage_costs=solution.stage_costs, solve_time=0.0, iterations=0,
         raw_status="shifted", problem=solution.problem, x0=states[0],
         active_set=solution.active_set,
+        multipliers=None if solution.multipliers is None else solution.multipliers.shifted(),
     )
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from hcmpc.problem import HCMPCProblem, OptimalControlProblem
 from hcmpc.solution import Solution
-from hcmpc.solvers.base import BuiltSolver, build_solver, default_backend
+from hcmpc.solvers.base import BuiltSolver, build_solver, default_backend, validate_solver
 
 
 class SolverCache:
@@ -39,6 +39,9 @@ class SolverCache:
     def __len__(self) -> int:
         return len(self._solvers)
 
+    def __contains__(self, key: tuple) -> bool:
+        return key in self._solvers
+
 
 class HCMPC:
     """HC-MPC controller ``mu_N^Ntilde(x) = u_h^*(0|x)`` (eq:closed-loop-control).
@@ -52,7 +55,11 @@ class HCMPC:
     options : dict, optional
         Backend options, passed to every solver this controller builds.
     aux_backend : str, optional
-        Backend for the auxiliary problems (default: same as ``backend``).
+        Backend for the auxiliary problems. By default the fastest backend that
+        meets the certificates' tolerance (:func:`auto_aux_backend`): for a
+        nonlinear problem the compiled ``sqp`` (KKT tolerance 1e-10) where it
+        is available, else ``backend``; ``options`` go only to solvers of a
+        backend the caller chose.
     cache : SolverCache, optional
         Built solvers shared with other controllers of the same family (see
         :meth:`with_horizons`); a new cache by default.
@@ -71,9 +78,19 @@ class HCMPC:
         self.options = dict(options or {})
         hc = problem.hc()
         self.backend = backend or default_backend(hc)
-        self.aux_backend = aux_backend or self.backend
+        #: whether the auxiliary backend was chosen automatically (:func:`auto_aux_backend`)
+        self.aux_backend_auto = aux_backend is None
+        self.aux_backend = aux_backend or auto_aux_backend(hc, self.backend)
         self.cache = SolverCache() if cache is None else cache
-        self.solver = self._get(("hc", problem.N, problem.Ntilde), lambda: hc, self.backend)
+        self._hc = hc
+        if (self.backend, "hc", problem.N, problem.Ntilde) not in self.cache:
+            validate_solver(hc, self.backend, **self.options)  # errors now, the build on use
+
+    @property
+    def solver(self) -> BuiltSolver:
+        """The solver of eq:VN_Ntilde (built on first use, shared through :attr:`cache`)."""
+        hc = self._hc
+        return self._get(("hc", self.problem.N, self.problem.Ntilde), lambda: hc, self.backend)
 
     @property
     def N(self) -> int:
@@ -85,8 +102,9 @@ class HCMPC:
 
     def _get(self, key: tuple, make: Callable[[], OptimalControlProblem], backend: str) -> BuiltSolver:
         """Cached solver for ``key``; the problem is only built (and validated) on a miss."""
-        return self.cache.get((backend, *key),
-                              lambda: build_solver(make(), backend, **self.options))
+        chosen = backend == self.backend or not self.aux_backend_auto
+        options = self.options if chosen else {}
+        return self.cache.get((backend, *key), lambda: build_solver(make(), backend, **options))
 
     def solve(self, x: np.ndarray, warm_start: Solution | None = None, check: bool = True) -> Solution:
         """Solve eq:VN_Ntilde at ``x``."""
@@ -119,7 +137,33 @@ class HCMPC:
     def with_horizons(self, N: int, Ntilde: int) -> HCMPC:
         """A controller for other horizons that shares this one's solver cache."""
         return HCMPC(self.problem.with_horizons(N, Ntilde), self.backend, self.options,
-                     self.aux_backend, cache=self.cache)
+                     None if self.aux_backend_auto else self.aux_backend, cache=self.cache)
+
+    def certifying(self) -> HCMPC:
+        """The controller certification runs: this one, or, when the auxiliary backend was
+        chosen automatically and differs from ``backend``, the same problem solved by the
+        auxiliary backend throughout (closed loop included; the same optimum to its
+        tolerance, sharing this controller's solver cache)."""
+        if not self.aux_backend_auto or self.aux_backend == self.backend:
+            return self
+        return HCMPC(self.problem, self.aux_backend, None, self.aux_backend, cache=self.cache)
+
+
+def auto_aux_backend(problem: OptimalControlProblem, backend: str) -> str:
+    """The fastest certificate-grade backend for the auxiliary problems of ``problem``'s family.
+
+    ``sqp`` (compiled Gauss-Newton SQP, KKT tolerance 1e-10) for a nonlinear
+    problem when a C compiler and CasADi's HPIPM are available and ``backend``
+    is a converged one; ``backend`` otherwise (the QP backends of
+    linear-quadratic problems are exact already, and an approximate backend
+    such as ``rti`` is refused by certificates either way).
+    """
+    if problem.is_linear_quadratic or backend not in ("ipopt", "ipopt-compiled", "fatrop"):
+        return backend
+    from hcmpc.solvers._compile import find_compiler
+    from hcmpc.transcription.sqp_kernels import hpipm_paths
+
+    return "sqp" if find_compiler() and hpipm_paths() is not None else backend
 
 
 class MPC:

@@ -53,6 +53,41 @@ class Status(enum.Enum):
 
 
 @dataclass(frozen=True)
+class Multipliers:
+    """Lagrange multipliers of a solution in the stage-wise layout.
+
+    The layout is :class:`~hcmpc.transcription.layout.StageLayout`'s: with the
+    Lagrangian ``sum l_k + sum pi_k'(f(x_k, u_k) - x_{k+1}) + sum mu_k' c_k +
+    sum nu_k' z_k``,
+
+    Attributes
+    ----------
+    dynamics : ndarray, shape (N, nx)
+        ``pi_k``, multiplier of ``x_{k+1} = f(x_k, u_k)``.
+    rows : tuple of ndarray
+        ``mu_k >= 0`` of the path rows ``c_k <= 0`` of each stage ``k = 0 .. N``.
+    states : ndarray, shape (N+1, nx)
+        Bound multipliers of ``x_k``: positive at an active upper bound,
+        negative at an active lower bound (row 0 unused: ``x_0`` is fixed).
+    inputs : ndarray, shape (N, nu)
+        Bound multipliers of ``u_k`` (same signs).
+    """
+
+    dynamics: np.ndarray
+    rows: tuple[np.ndarray, ...]
+    states: np.ndarray
+    inputs: np.ndarray
+
+    def shifted(self) -> Multipliers:
+        """The multipliers one stage on (the closed loop's warm start): stage ``k`` takes
+        stage ``k + 1``'s, the last stage repeats its predecessor's."""
+        rows = (*self.rows[1:], self.rows[-1])
+        return Multipliers(np.vstack([self.dynamics[1:], self.dynamics[-1:]]), rows,
+                           np.vstack([self.states[1:], self.states[-1:]]),
+                           np.vstack([self.inputs[1:], self.inputs[-1:]]))
+
+
+@dataclass(frozen=True)
 class Solution:
     """Optimal open-loop solution of one problem at one initial state.
 
@@ -87,6 +122,9 @@ class Solution:
         the backend's, see :mod:`hcmpc.solvers.recall`).
     message : str
         Human-readable explanation, in particular on failure.
+    multipliers : Multipliers or None
+        Lagrange multipliers at the solution (backends that report them, such
+        as ``sqp``); a warm start's multipliers start the dual iterate.
     """
 
     status: Status
@@ -101,6 +139,7 @@ class Solution:
     x0: np.ndarray
     active_set: np.ndarray | None = None
     message: str = ""
+    multipliers: Multipliers | None = None
     success: bool = field(init=False)
 
     def __post_init__(self) -> None:

@@ -61,6 +61,8 @@ RECORD_VERSION = 1
 _BUILD_PREFIX = ".build-"
 _NAME = re.compile(r"^hcmpc_(?P<kind>[a-z]+)_N(?P<N>\d+)_")
 _WHAT = {"fatrop": "fatrop solver", "ipopt": "ipopt-compiled solver", "rti": "rti solver"}
+#: libraries without a horizon in their name (shared by every horizon)
+_SHARED_WHAT = {"hcmpc_sqp_kernels": "sqp solver kernels (shared by every horizon)"}
 
 
 def cache_dir() -> Path:
@@ -180,6 +182,8 @@ def _discard(path: Path) -> None:
 
 def describe_build(name: str) -> str:
     """What a library of that name is, for the one-line notice (``fatrop solver for N = 1000``)."""
+    if name in _SHARED_WHAT:
+        return _SHARED_WHAT[name]
     match = _NAME.match(name)
     if match is None:
         return name
@@ -228,7 +232,8 @@ def _check_flags(flags: Sequence[str]) -> tuple[str, ...]:
 
 
 def compile_library(source: str, name: str, flags: Sequence[str] = DEFAULT_FLAGS,
-                    compiler: str | None = None) -> CompiledLibrary | None:
+                    compiler: str | None = None,
+                    libraries: Sequence[str] = ()) -> CompiledLibrary | None:
     """Compile C ``source`` to a shared library, cached on disk and verified.
 
     Parameters
@@ -241,6 +246,9 @@ def compile_library(source: str, name: str, flags: Sequence[str] = DEFAULT_FLAGS
         Compiler flags; a library built with ``-march=native`` is keyed by the CPU.
     compiler : str, optional
         The compiler (default :func:`find_compiler`).
+    libraries : sequence of str
+        Linker inputs placed after the source (shared libraries by path, ``-Wl,...``
+        options); part of the cache key.
 
     Returns
     -------
@@ -265,17 +273,20 @@ def compile_library(source: str, name: str, flags: Sequence[str] = DEFAULT_FLAGS
         log.info("no C compiler found (gcc/cc not on PATH): %s uses interpreted CasADi "
                  "functions, which are slower", name)
         return None
-    lib = _cached_or_built(source, name, flags, compiler, announce=True)
+    libs = _check_flags(libraries)
+    lib = _cached_or_built(source, name, flags, compiler, announce=True, libraries=libs)
     if lib == "retry":  # -march=native unsupported here: build without it
         log.info("compiling %s with -march=native failed; retrying without it", name)
         rest = tuple(f for f in flags if f != "-march=native")
-        lib = _cached_or_built(source, name, rest, compiler, announce=False)
+        lib = _cached_or_built(source, name, rest, compiler, announce=False, libraries=libs)
     return lib if isinstance(lib, CompiledLibrary) else None
 
 
 def _cached_or_built(source: str, name: str, flags: tuple[str, ...], compiler: str,
-                     announce: bool) -> CompiledLibrary | str | None:
+                     announce: bool, libraries: tuple[str, ...] = ()) -> CompiledLibrary | str | None:
     parts = [source, os.path.basename(compiler), " ".join(flags), ca.CasadiMeta.version()]
+    if libraries:
+        parts.append(" ".join(libraries))
     if "-march=native" in flags:
         parts.append(_cpu_id())  # native code must not be reused on another CPU
     key = hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
@@ -305,7 +316,7 @@ def _cached_or_built(source: str, name: str, flags: tuple[str, ...], compiler: s
         why = "first use, cached afterwards" if problem == "missing" else "replacing the cached one"
         log.info("compiling %s (%s)...", describe_build(name), why, extra={"notice": True})
     try:
-        return _build(source, name, flags, compiler, target, key)
+        return _build(source, name, flags, compiler, target, key, libraries)
     except OSError as err:
         log.warning("cannot write the kernel cache %s (%s); %s uses interpreted CasADi functions "
                     "(slower)", directory, err.strerror or err, describe_build(name))
@@ -313,7 +324,7 @@ def _cached_or_built(source: str, name: str, flags: tuple[str, ...], compiler: s
 
 
 def _build(source: str, name: str, flags: tuple[str, ...], compiler: str, target: Path,
-           key: str) -> CompiledLibrary | str | None:
+           key: str, libraries: tuple[str, ...] = ()) -> CompiledLibrary | str | None:
     """Compile into a private build folder, move into place, record; ``"retry"``: drop -march."""
     start = time.perf_counter()
     prefix = f"{_BUILD_PREFIX}{os.getpid()}-"
@@ -323,7 +334,8 @@ def _build(source: str, name: str, flags: tuple[str, ...], compiler: str, target
         with os.fdopen(fd, "w", encoding="utf-8") as handle:
             handle.write(source)
         so_tmp = Path(tmp) / f"{name}.so"
-        cmd = [compiler, "-shared", "-fPIC", *flags, str(c_file), "-o", str(so_tmp), "-lm"]
+        cmd = [compiler, "-shared", "-fPIC", *flags, str(c_file), "-o", str(so_tmp),
+               *libraries, "-lm"]
         try:
             code, err = _run_compiler(cmd)
         except OSError as exc:

@@ -117,7 +117,7 @@ class BuiltSolver(ABC):
                 status=Status.INACCURATE, value=sol.value, inputs=sol.inputs, states=sol.states,
                 stage_costs=report.stage_costs, solve_time=sol.solve_time,
                 iterations=sol.iterations, raw_status=sol.raw_status, problem=sol.problem,
-                x0=x0, active_set=sol.active_set,
+                x0=x0, active_set=sol.active_set, multipliers=sol.multipliers,
                 message=f"{self.backend_name} reported {sol.raw_status!r} but "
                         + "; ".join(problems),
             )
@@ -125,7 +125,7 @@ class BuiltSolver(ABC):
             status=sol.status, value=report.total, inputs=sol.inputs,
             states=sol.states, stage_costs=report.stage_costs, solve_time=sol.solve_time,
             iterations=sol.iterations, raw_status=sol.raw_status, problem=sol.problem, x0=x0,
-            active_set=sol.active_set, message=sol.message,
+            active_set=sol.active_set, message=sol.message, multipliers=sol.multipliers,
         )
 
     def condensed(self) -> CondensedQP | None:
@@ -250,6 +250,15 @@ class Backend(ABC):
         return check_options(self.name, options, self.options, self.passthrough,
                              self.passthrough_options)
 
+    def validate(self, problem: OptimalControlProblem, options: Mapping[str, Any]) -> None:
+        """Raise the :class:`ConfigError` that :meth:`build` would raise for ``problem`` and
+        ``options``, without building (unsupported problem, unknown or wrong-typed option)."""
+        reason = self.supports(problem)
+        if reason:
+            raise ConfigError("solver.backend",
+                              f"backend {self.name!r} cannot solve {problem.name}: {reason}")
+        self.checked_options(options)
+
 
 @dataclass(frozen=True)
 class _Entry:
@@ -266,6 +275,7 @@ _REGISTRY: dict[str, _Entry] = {
     "ipopt-compiled": _Entry("hcmpc.solvers.fatrop_", "IpoptCompiledBackend", "pip install casadi"),
     "rti": _Entry("hcmpc.solvers.rti", "RTIBackend", "pip install casadi"),
     "daqp-fast": _Entry("hcmpc.solvers.daqp_fast", "DaqpFastBackend", "pip install daqp"),
+    "sqp": _Entry("hcmpc.solvers.sqp", "SQPBackend", "pip install casadi"),
 }
 
 
@@ -306,6 +316,12 @@ def get_backend(name: str) -> Backend:
 def default_backend(problem: OptimalControlProblem) -> str:
     """``daqp`` for linear-quadratic problems, ``ipopt`` otherwise."""
     return "daqp" if problem.is_linear_quadratic else "ipopt"
+
+
+def validate_solver(problem: OptimalControlProblem, backend: str | None = None,
+                    **options: Any) -> None:
+    """Check that :func:`build_solver` would accept these arguments, without building."""
+    get_backend(backend or default_backend(problem)).validate(problem, options)
 
 
 def build_solver(problem: OptimalControlProblem, backend: str | None = None, **options) -> BuiltSolver:

@@ -397,6 +397,11 @@ class IpoptCompiledBackend(Backend):
     def supports(self, problem: OptimalControlProblem) -> str:
         return ""
 
+    def validate(self, problem: OptimalControlProblem, options: dict[str, Any]) -> None:
+        opts: dict[str, Any] = dict(IPOPT_DEFAULTS)
+        opts.update(ipopt_options(self.name, options, dict(self.options)))
+        probe_options(self.name, {k: v for k, v in opts.items() if k not in self.options})
+
     def build(self, problem: OptimalControlProblem, **options: Any) -> IpoptCompiledSolver:
         return IpoptCompiledSolver(problem, **ipopt_options(self.name, options,
                                                             dict(self.options)))

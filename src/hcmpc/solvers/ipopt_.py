@@ -193,5 +193,10 @@ class IpoptBackend(Backend):
     def supports(self, problem: OptimalControlProblem) -> str:
         return ""
 
+    def validate(self, problem: OptimalControlProblem, options: dict[str, Any]) -> None:
+        opts = dict(DEFAULT_OPTIONS)
+        opts.update(ipopt_options(self.name, options, dict(self.options)))
+        probe_options(self.name, {k: v for k, v in opts.items() if k not in self.options})
+
     def build(self, problem: OptimalControlProblem, **options: Any) -> IpoptSolver:
         return IpoptSolver(problem, **ipopt_options(self.name, options, dict(self.options)))
