@@ -176,7 +176,7 @@ def test_certify_calls_the_certificates_api(monkeypatch: pytest.MonkeyPatch,
 
     seen: dict = {}
 
-    def certify(mpc, options, x0=None):
+    def certify(mpc, options, x0=None, progress=None):
         seen.update(options.to_dict(), x0=x0, N=mpc.N, Ntilde=mpc.Ntilde)
         return Report()
 

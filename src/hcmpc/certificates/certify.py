@@ -22,7 +22,7 @@ import numpy as np
 from hcmpc.certificates import assumptions
 from hcmpc.certificates.assemble import assemble, bounds_at
 from hcmpc.certificates.estimate import estimate_extremes
-from hcmpc.certificates.evidence import Evidence, over_points
+from hcmpc.certificates.evidence import Evidence, Progress, over_points
 from hcmpc.certificates.exact1d import exact_1d
 from hcmpc.certificates.global_ import GlobalBudget, global_extremes
 from hcmpc.certificates.options import CertifyOptions
@@ -86,7 +86,8 @@ def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict) -> Evidence:
 
 
 def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray,
-                  reuse: CertificationReport | None) -> tuple[ClosedLoopResult, Evidence, list]:
+                  reuse: CertificationReport | None,
+                  progress: Progress | None = None) -> tuple[ClosedLoopResult, Evidence, list]:
     if reuse is not None:
         if (reuse.mode != "a-posteriori" or reuse.evidence is None or reuse.closed_loop is None
                 or (reuse.N, reuse.Ntilde) != (mpc.N, mpc.Ntilde)):
@@ -104,7 +105,8 @@ def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray
     decs: list = []
     try:
         ev, _ = over_points(mpc, states, ratios, opts.threshold, method="trajectory",
-                            hc_solutions=run.solutions[: len(states)], decs=decs)
+                            hc_solutions=run.solutions[: len(states)], decs=decs,
+                            progress=progress)
     except KeyboardInterrupt as err:
         raise interrupted(err, PartialCertification(run, len(decs), len(states))) from None
     if not run.success:
@@ -114,7 +116,7 @@ def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray
 
 def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None,
             bridge: Callable | None = None, reuse: CertificationReport | None = None,
-            **changes: Any) -> CertificationReport:
+            progress: Progress | None = None, **changes: Any) -> CertificationReport:
     """Compute every certificate of the paper for ``mpc``'s ``(N, Ntilde)``.
 
     Parameters
@@ -133,6 +135,9 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     reuse : CertificationReport, optional
         An a posteriori report of the same controller and ``x0``: its closed loop
         and decompositions are reused (e.g. with another ``discard`` or ``sigma``).
+    progress : callable, optional
+        ``progress(message, fraction)``, called as the evidence is computed (the
+        CLI draws it; library code prints nothing).
     **changes
         Option fields given as keywords (``certify(mpc, sigma=(...), x0=...)``).
 

@@ -26,7 +26,7 @@ import numpy as np
 from scipy.optimize import linprog, minimize
 
 from hcmpc.certificates.decomposition import decompose
-from hcmpc.certificates.evidence import Evidence, over_points, record
+from hcmpc.certificates.evidence import Evidence, Progress, over_points, record
 from hcmpc.certificates.ratios import Ratio, sides
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError, HCMPCError
@@ -116,14 +116,15 @@ def boundary_points(X1: Constraint, limit: int = 512) -> np.ndarray:
 
 
 def estimate_extremes(mpc: HCMPC, ratios: dict[str, Ratio], *, samples: int, confidence: float,
-                      threshold: float, seed: int = 0, refine_starts: int = 1) -> Evidence:
+                      threshold: float, seed: int = 0, refine_starts: int = 1,
+                      progress: Progress | None = None) -> Evidence:
     """Sampled extremes over ``X1`` (see the module docstring for their meaning)."""
     X1 = mpc.problem.X1
     iid = sample_states(X1, samples, seed)
     extra = boundary_points(X1)
     states = np.vstack([iid, extra]) if extra.size else iid
     states = np.array([x for x in states if np.linalg.norm(x) > 1e-12])
-    ev, decs = over_points(mpc, states, ratios, threshold, method="estimate")
+    ev, decs = over_points(mpc, states, ratios, threshold, method="estimate", progress=progress)
     H, h = polyhedral_part(X1)
     constraints = [{"type": "ineq", "fun": lambda x: h - H @ x}] if H.size else []
     refined = 0

@@ -15,7 +15,7 @@ nothing is proven.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,6 +25,9 @@ from hcmpc.certificates.ratios import Ratio
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import HCMPCError
 from hcmpc.solution import Solution
+
+#: ``progress(message, fraction)`` callbacks of the evidence strategies
+Progress = Callable[[str, float], None]
 
 #: evidence methods, from strongest to weakest
 METHODS = ("exact", "global", "trajectory", "estimate")
@@ -161,10 +164,11 @@ def record(ev: Evidence, ratios: dict[str, Ratio], d: Decomposition, threshold: 
         entry.update(num / den, d.x)
 
 
-def over_points(mpc: HCMPC, states: Iterable[np.ndarray], ratios: dict[str, Ratio],
+def over_points(mpc: HCMPC, states: Sequence[np.ndarray] | np.ndarray, ratios: dict[str, Ratio],
                 threshold: float = 1e-5, method: str = "trajectory",
                 hc_solutions: list[Solution] | None = None,
-                decs: list[Decomposition] | None = None) -> tuple[Evidence, list[Decomposition]]:
+                decs: list[Decomposition] | None = None,
+                progress: Progress | None = None) -> tuple[Evidence, list[Decomposition]]:
     """Pointwise evidence over given states (a closed-loop trajectory or samples).
 
     ``hc_solutions[i]`` (a closed loop's open-loop solutions) is reused as the HC
@@ -175,6 +179,8 @@ def over_points(mpc: HCMPC, states: Iterable[np.ndarray], ratios: dict[str, Rati
     ev = Evidence(method)
     decs = [] if decs is None else decs
     for i, x in enumerate(states):
+        if progress is not None:
+            progress(f"{method}: state {i + 1} of {len(states)}", i / max(1, len(states)))
         x = np.asarray(x, dtype=float)
         hc = None if hc_solutions is None else hc_solutions[i]
         hc_next = None

@@ -17,7 +17,7 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 from hcmpc.certificates.decomposition import Decomposition
-from hcmpc.certificates.evidence import Evidence, Extreme, failed_evidence
+from hcmpc.certificates.evidence import Evidence, Extreme, Progress, failed_evidence
 from hcmpc.certificates.mpqp import ExplicitSolver, feasible_interval
 from hcmpc.certificates.partition import PartitionError
 from hcmpc.certificates.ratios import Ratio
@@ -259,7 +259,7 @@ def exact_ratio_1d(fn: Callable[[float], RatioPair | None], points: list[float],
     return entry
 
 
-def exact_1d(mpc: HCMPC, ratios: dict[str, Ratio]) -> Evidence:
+def exact_1d(mpc: HCMPC, ratios: dict[str, Ratio], progress: Progress | None = None) -> Evidence:
     """Exact extremes over ``X1`` of every ratio of a one-dimensional LQ family.
 
     Each ratio is evaluated by a fresh decomposition on the explicit solvers
@@ -279,7 +279,9 @@ def exact_1d(mpc: HCMPC, ratios: dict[str, Ratio]) -> Evidence:
         return cache[t]
 
     ev = Evidence("exact", details={"cells": len(points) - 1})
-    for name, ratio in ratios.items():
+    for i, (name, ratio) in enumerate(ratios.items()):
+        if progress is not None:
+            progress(f"exact: {name} over {len(points) - 1} cells", i / len(ratios))
         entry = ev[name]
         fn = lambda t, ratio=ratio: dec(t).ratio(ratio)
         for a, b in itertools.pairwise(points):

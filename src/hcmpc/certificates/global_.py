@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hcmpc.certificates.bernstein import SideBound, bound_inf, bound_sup
-from hcmpc.certificates.evidence import Evidence, Side
+from hcmpc.certificates.evidence import Evidence, Progress, Side
 from hcmpc.certificates.partition import CellEvaluation, Partition, PartitionError, QPData, explore
 from hcmpc.certificates.ratios import Ratio, closure, nodes, sides
 from hcmpc.exceptions import ConfigError
@@ -92,7 +92,8 @@ def _side(bound: SideBound, direction: str, tol: float) -> Side:
 
 
 def global_extremes(problem: HCMPCProblem, ratios: dict[str, Ratio],
-                    budget: GlobalBudget | None = None) -> Evidence:
+                    budget: GlobalBudget | None = None,
+                    progress: Progress | None = None) -> Evidence:
     """Proven extremes over ``X1`` of every ratio of an LQ problem with polyhedral sets."""
     budget = budget or GlobalBudget()
     start = time.perf_counter()
@@ -109,7 +110,11 @@ def global_extremes(problem: HCMPCProblem, ratios: dict[str, Ratio],
 
     ev = Evidence("global", tolerance=budget.tolerance)
     cells = pieces = slivers = 0
-    for group_nodes, names in _groups(ratios, N, Nt):
+    groups = _groups(ratios, N, Nt)
+    for g, (group_nodes, names) in enumerate(groups):
+        if progress is not None:
+            progress(f"global: partition {g + 1} of {len(groups)} ({', '.join(group_nodes)}), "
+                     f"{cells} cells so far", g / len(groups))
         chain = [(name, qp(spec[name][0]), spec[name][1], spec[name][2]) for name in group_nodes]
         remaining = budget.time_limit - (time.perf_counter() - start)
         try:

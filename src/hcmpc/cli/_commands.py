@@ -156,7 +156,7 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
     progress.stage(f"certifying ({options.mode}, method {options.method})")
     try:
         with flags_named(overrides):
-            report = certify(mpc, options, x0=x0)
+            report = certify(mpc, options, x0=x0, progress=progress.fraction)
     except KeyboardInterrupt as err:
         progress.close()
         return _certify_interrupted(args, cfg, mpc, interrupted(err))
