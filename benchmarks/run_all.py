@@ -63,23 +63,27 @@ def _targets_quadrotor(res: dict) -> list[str]:
                 vals.append("–")
         return " | ".join(vals)
 
-    def fat(rows, key):
-        return rows["hcmpc-fatrop"][key]
+    def sqp(rows, key):
+        return rows["hcmpc-sqp"][key]
 
-    lines.append("| converged (`hcmpc-fatrop`) median ≤ 3 ms | " + cells(
-        lambda r: f"{fat(r, 'median_ms'):.2f} ms {_ok(fat(r, 'median_ms') <= 3)}") + " |")
-    lines.append("| converged max ≤ 10 ms after step 0 | " + cells(
-        lambda r: f"{fat(r, 'max_ms'):.2f} ms {_ok(fat(r, 'max_ms') <= 10)}") + " |")
+    lines.append("| converged (`hcmpc-sqp`) median ≤ 1.0 ms | " + cells(
+        lambda r: f"{sqp(r, 'median_ms'):.3f} ms {_ok(sqp(r, 'median_ms') <= 1.0)}") + " |")
+    lines.append("| converged max ≤ 3 ms after step 0 | " + cells(
+        lambda r: f"{sqp(r, 'max_ms'):.2f} ms {_ok(sqp(r, 'max_ms') <= 3.0)}") + " |")
     lines.append("| (converged 95th percentile) | " + cells(
-        lambda r: f"{fat(r, 'p95_ms'):.2f} ms") + " |")
-    lines.append("| converged J = IPOPT J to 1e-6 (vs `hcmpc-ipopt`, tol 1e-10) | " + cells(
-        lambda r: f"{fat(r, 'rel_cost_vs_hcmpc_ipopt'):+.1e} "
-                  f"{_ok(abs(fat(r, 'rel_cost_vs_hcmpc_ipopt')) <= 1e-6)}") + " |")
-    lines.append("| converged J vs `casadi-ipopt` (defaults, tol 1e-8) | " + cells(
-        lambda r: f"{fat(r, 'rel_cost_vs_casadi_ipopt'):+.1e}") + " |")
-    lines.append("| converged: constraints hold on closed-loop states | " + cells(
-        lambda r: f"viol {fat(r, 'max_violation'):.1e} {_ok(fat(r, 'max_violation') <= 1e-6)}")
+        lambda r: f"{sqp(r, 'p95_ms'):.2f} ms") + " |")
+    lines.append("| converged J = IPOPT J (tol 1e-10) within 1e-7 | " + cells(
+        lambda r: f"{sqp(r, 'rel_cost_vs_hcmpc_ipopt'):+.1e} "
+                  f"{_ok(abs(sqp(r, 'rel_cost_vs_hcmpc_ipopt')) <= 1e-7)}") + " |")
+    lines.append("| converged ≥ 30× do-mpc (medians) | " + cells(
+        lambda r: f"{sqp(r, 'speedup_vs_do_mpc'):.1f}× {_ok(sqp(r, 'speedup_vs_do_mpc') >= 30)}")
         + " |")
+    lines.append("| converged: constraints hold on closed-loop states | " + cells(
+        lambda r: f"viol {sqp(r, 'max_violation'):.1e} {_ok(sqp(r, 'max_violation') <= 1e-6)}")
+        + " |")
+    lines.append("| (`hcmpc-fatrop` median / J vs IPOPT) | " + cells(
+        lambda r: f"{r['hcmpc-fatrop']['median_ms']:.2f} ms / "
+                  f"{r['hcmpc-fatrop']['rel_cost_vs_hcmpc_ipopt']:+.1e}") + " |")
 
     def rti(rows, key):
         return rows["hcmpc-rti"][key]
@@ -92,7 +96,7 @@ def _targets_quadrotor(res: dict) -> list[str]:
         lambda r: f"{rti(r, 'max_violation'):.1e} {_ok(rti(r, 'max_violation') <= 1e-5)}") + " |")
 
     def rti_gap(rows):
-        J, Jc = rows["hcmpc-rti"]["closed_loop_cost"], rows["hcmpc-fatrop"]["closed_loop_cost"]
+        J, Jc = rows["hcmpc-rti"]["closed_loop_cost"], rows["hcmpc-sqp"]["closed_loop_cost"]
         gap = (J - Jc) / Jc
         return f"{gap:+.1e} {_ok(abs(gap) <= 1e-3)}"
 
@@ -121,9 +125,9 @@ def _rows_table(res: dict, label: str, multi: bool) -> list[str]:
 
 def _table1(res: dict) -> list[str]:
     paper = res["paper_table1"]
-    lines = [("| N-Ñ | paper avg ms | paper max ms | paper J | `hcmpc-fatrop` avg / max ms | "
+    lines = [("| N-Ñ | paper avg ms | paper max ms | paper J | `hcmpc-sqp` avg / max ms | "
              "`hcmpc-rti` avg / max ms | `casadi-ipopt` avg / max ms | `do-mpc` avg / max ms | "
-             "our J (fatrop) |"),
+             "our J (sqp) |"),
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for label, p in paper.items():
         rows = _variant_rows(res, label, True)
@@ -137,8 +141,8 @@ def _table1(res: dict) -> list[str]:
         name = "MPC (full)" if label == "full" else label.split("=")[1]
         lines.append(
             f"| {name} | {p['mean_ms']:.3f} | {p['max_ms']:.3f} | {p['closed_loop_cost']:.3f} | "
-            f"{am('hcmpc-fatrop')} | {am('hcmpc-rti')} | {am('casadi-ipopt')} | {am('do-mpc')} | "
-            f"{_f(rows.get('hcmpc-fatrop', {}).get('closed_loop_cost'), '.3f')} |")
+            f"{am('hcmpc-sqp')} | {am('hcmpc-rti')} | {am('casadi-ipopt')} | {am('do-mpc')} | "
+            f"{_f(rows.get('hcmpc-sqp', {}).get('closed_loop_cost'), '.3f')} |")
     return lines
 
 
@@ -247,8 +251,8 @@ def render(all_results: dict) -> str:
         for row in ("hcmpc-daqp", "hcmpc-daqp-fast"):
             if rows.get(row, {}).get("median_ms") is not None:
                 med = rows[row]["median_ms"] * 1e3
-                out.append(f"* `{row}`: median {med:.1f} µs per step (target ≤ 100 µs: "
-                           f"{_ok(med <= 100)})")
+                out.append(f"* `{row}`: median {med:.1f} µs per step (target ≤ 30 µs: "
+                           f"{_ok(med <= 30)})")
         out += [""]
         out += _rows_table(res, label, False)
     if "scalar" in all_results:
@@ -260,6 +264,11 @@ def render(all_results: dict) -> str:
         "",
         "## Notes",
         "",
+        ("* `hcmpc-sqp` is the compiled Gauss-Newton SQP (`hcmpc.solvers.sqp`): KKT tolerance "
+        "1e-10, QPs by a structured active set on Riccati recursions warm-started from the "
+        "shifted multipliers (HPIPM as the QP fallback, IPOPT as the converged fallback: "
+        "`sqp-fallback` raw statuses, none unless stated); step 0 starts from x0 held with zero "
+        "input."),
         ("* `hcmpc-fatrop` stops at fatrop's `tol = 1e-6` (tighter tolerances make fatrop stall "
         "in inertia correction near the optimum of the quadrotor problem), so its closed-loop "
         "cost sits about 1e-7 above IPOPT's at 1e-10; its inputs are clipped to U and its "

@@ -89,10 +89,10 @@ def test_optimal_warm_start_with_multipliers_needs_no_qp(quad: HCMPCProblem) -> 
     assert again.raw_status.startswith("sqp: converged (0 iterations"), again.raw_status
     assert again.value == pytest.approx(sol.value, rel=1e-12)
     # without the multipliers the KKT test fails at the same primal point: one QP
-    bare = sqp.solve(quadrotor.X0, warm_start=type(sol)(**{
-        **{f: getattr(sol, f) for f in ("status", "value", "inputs", "states", "stage_costs",
-                                         "solve_time", "iterations", "raw_status", "problem",
-                                         "x0")}}))
+    fields = ("status", "value", "inputs", "states", "stage_costs", "solve_time", "iterations",
+              "raw_status", "problem", "x0")
+    bare = sqp.solve(quadrotor.X0,
+                     warm_start=type(sol)(**{f: getattr(sol, f) for f in fields}))
     assert not bare.raw_status.startswith("sqp: converged (0 iterations")
 
 

@@ -87,12 +87,17 @@ def _problem(gap: int | None):
 def solve_time_table(fast: bool, progress: Progress) -> dict[str, Any]:
     """Table 1: ``runs`` closed loops of ``steps`` steps per controller and backend."""
     runs, steps = (1, 30) if fast else (7, 100)
-    backends = ["ipopt"] + (["fatrop"] if "fatrop" in backend_names() else [])
+    # ipopt (the paper's solver, about 45 ms a step) makes one run: its times vary less than
+    # the fast backends' and seven runs of it took 150 s; the others make ``runs`` runs
+    backends = ["ipopt"] + [b for b in ("sqp", "fatrop") if b in backend_names()]
+    runs_of = {b: 1 if b == "ipopt" else runs for b in backends}
     configs = _configs(fast)
-    out: dict[str, Any] = {"runs": runs, "steps": steps, "backends": {}, "trajectories": {}}
-    total = len(backends) * len(configs) * runs
+    out: dict[str, Any] = {"runs": runs, "runs_by_backend": runs_of, "steps": steps,
+                           "backends": {}, "trajectories": {}}
+    total = sum(runs_of.values()) * len(configs)
     done = 0
     for backend in backends:
+        runs = runs_of[backend]
         rows: list[dict[str, Any]] = []
         for label, gap in configs:
             try:
@@ -388,11 +393,13 @@ def report(data, rows, chk, figs, runtime, fast) -> str:
         "",
         "## Table 1: solve times",
         "",
-        f"{t['runs']} run(s) of {t['steps']} steps per controller, default backend ipopt (NLP "
-        "tolerance 1e-10)" + (", and fatrop" if "fatrop" in t["backends"] else
-                              "; fatrop is not registered in this build, so there are no fatrop "
-                              "columns") + ". Solve times are the backend's wall time per "
-        "step, measured on this machine.",
+        f"{t['steps']} steps per controller; runs: "
+        + ", ".join(f"{b} {n}" for b, n in t.get("runs_by_backend", {"ipopt": t["runs"]}).items())
+        + ". Backends: ipopt (the default, NLP tolerance 1e-10), sqp (compiled Gauss-Newton "
+        "SQP, KKT tolerance 1e-10)" + (", and fatrop" if "fatrop" in t["backends"] else
+                                      "; fatrop is not registered in this build, so there are "
+                                      "no fatrop columns") + ". Solve times are the backend's "
+        "wall time per step, measured on this machine.",
         "",
         _time_table(data),
         "",

@@ -9,6 +9,7 @@ missing optional package only matters when that backend is asked for.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
@@ -22,10 +23,10 @@ from hcmpc.interrupts import raise_pending
 from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import NonFiniteValueError, Solution, Status
-from hcmpc.solvers.condensed import CondensedQP, condense
 from hcmpc.solvers.options import Option, check_options
-from hcmpc.solvers.stage_lp import StageLP
 from hcmpc.solvers.verify import CheckTolerances, findings, trajectory_check
+from hcmpc.transcription.condensed import CondensedQP, condense
+from hcmpc.transcription.stage_lp import StageLP
 
 
 class BuiltSolver(ABC):
@@ -229,6 +230,17 @@ class Backend(ABC):
         :meth:`checked_options`).
     passthrough : str or None
         Prefix of options passed to the solver package (``"ipopt"``).
+    requires : tuple of str
+        Python modules the backend imports (a missing one makes :func:`get_backend`
+        raise :class:`~hcmpc.exceptions.BackendUnavailableError` with :attr:`install_hint`).
+    status_map : mapping
+        The solver's own status codes and what they mean (:class:`~hcmpc.solution.Status`);
+        unknown codes are solver errors (:meth:`Status.from_code`).
+
+    Together these are the backend's contract, declared once as data: every
+    backend rejects an unknown or wrong-typed option the same way
+    (:meth:`checked_options`, :meth:`validate`), which one meta-test checks for
+    every registered backend (``tests/solvers/test_contracts.py``).
     """
 
     name: str
@@ -236,6 +248,8 @@ class Backend(ABC):
     options: Mapping[str, Option] = {}
     passthrough: str | None = None
     passthrough_options: Mapping[str, Option] = {}
+    requires: tuple[str, ...] = ()
+    status_map: Mapping[Any, Status] = {}
 
     @abstractmethod
     def supports(self, problem: OptimalControlProblem) -> str:
@@ -272,7 +286,8 @@ _REGISTRY: dict[str, _Entry] = {
     "osqp": _Entry("hcmpc.solvers.osqp_", "OsqpBackend", 'pip install "hcmpc[osqp]"'),
     "ipopt": _Entry("hcmpc.solvers.ipopt_", "IpoptBackend", "pip install casadi"),
     "fatrop": _Entry("hcmpc.solvers.fatrop_", "FatropBackend", "pip install casadi"),
-    "ipopt-compiled": _Entry("hcmpc.solvers.fatrop_", "IpoptCompiledBackend", "pip install casadi"),
+    "ipopt-compiled": _Entry("hcmpc.solvers.ipopt_compiled", "IpoptCompiledBackend",
+                             "pip install casadi"),
     "rti": _Entry("hcmpc.solvers.rti", "RTIBackend", "pip install casadi"),
     "daqp-fast": _Entry("hcmpc.solvers.daqp_fast", "DaqpFastBackend", "pip install daqp"),
     "sqp": _Entry("hcmpc.solvers.sqp", "SQPBackend", "pip install casadi"),
@@ -310,7 +325,13 @@ def get_backend(name: str) -> Backend:
             f"backend {name!r} needs a package that is not installed ({err}); "
             f"install it with: {entry.install_hint}"
         ) from err
-    return getattr(module, entry.cls)()
+    backend = getattr(module, entry.cls)()
+    missing = [m for m in backend.requires if importlib.util.find_spec(m) is None]
+    if missing:
+        raise BackendUnavailableError(
+            f"backend {name!r} needs {', '.join(missing)}, which is not installed; install it "
+            f"with: {entry.install_hint}")
+    return backend
 
 
 def default_backend(problem: OptimalControlProblem) -> str:

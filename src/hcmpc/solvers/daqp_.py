@@ -1,7 +1,7 @@
 """DAQP backend: dual active-set solver on the well-conditioned condensed QP.
 
 The default for linear-quadratic problems. The QP is condensed by
-:func:`~hcmpc.solvers.condensed.condense`, pre-stabilised by the LQR gain when
+:func:`~hcmpc.transcription.condensed.condense`, pre-stabilised by the LQR gain when
 the plain Hessian would be ill-conditioned (unstable dynamics over long
 horizons), and the predicted states and inputs come from its prediction maps,
 never from an open-loop rollout. An active-set method ends on the exact KKT
@@ -30,10 +30,10 @@ import numpy as np
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
-from hcmpc.solvers.condensed import CondensedQP, condense
 from hcmpc.solvers.options import Option
 from hcmpc.solvers.recall import ActiveSetRecall
 from hcmpc.solvers.verify import CheckTolerances
+from hcmpc.transcription.condensed import CondensedQP, condense
 
 _STATUS = {
     1: Status.OPTIMAL,
@@ -55,13 +55,16 @@ RELAXED_TOLS = (1e-8, 1e-6)
 #: the daqp and daqp-fast backends' options
 OPTIONS = {
     "primal_tol": Option("float", "DAQP primal feasibility tolerance (default 1e-12)",
-                         positive=True),
-    "dual_tol": Option("float", "DAQP dual feasibility tolerance (default 1e-12)", positive=True),
-    "iter_limit": Option("int", "DAQP iteration limit (default 2000)", positive=True),
+                         positive=True, default=DEFAULT_SETTINGS["primal_tol"]),
+    "dual_tol": Option("float", "DAQP dual feasibility tolerance (default 1e-12)", positive=True,
+                       default=DEFAULT_SETTINGS["dual_tol"]),
+    "iter_limit": Option("int", "DAQP iteration limit (default 2000)", positive=True,
+                         default=DEFAULT_SETTINGS["iter_limit"]),
     "zero_tol": Option("float", "DAQP zero tolerance", positive=True),
     "pivot_tol": Option("float", "DAQP pivot tolerance", positive=True),
     "prestabilise": Option("bool", "condense with u = K x + v (default: by conditioning)"),
-    "recall": Option("bool", "try the warm start's active set first (default true)"),
+    "recall": Option("bool", "try the warm start's active set first (default true)",
+                     default=True),
 }
 _INF = 1e30  # DAQP's infinity
 
@@ -74,7 +77,7 @@ class DaqpSolver(BuiltSolver):
     problem : OptimalControlProblem
     prestabilise : bool, optional
         Force (``True``) or forbid (``False``) pre-stabilised condensing; by
-        default :func:`~hcmpc.solvers.condensed.condense` decides.
+        default :func:`~hcmpc.transcription.condensed.condense` decides.
     recall : bool
         Try a warm start's active set with :class:`ActiveSetRecall` first (default).
     **settings
@@ -204,6 +207,8 @@ class DaqpBackend(Backend):
     name = "daqp"
     install_hint = "pip install daqp"
     options = OPTIONS
+    requires = ("daqp",)
+    status_map = _STATUS
 
     def supports(self, problem: OptimalControlProblem) -> str:
         if problem.is_linear_quadratic:

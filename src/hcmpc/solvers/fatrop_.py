@@ -39,21 +39,11 @@ from hcmpc.exceptions import ConfigError
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
-from hcmpc.solvers.codegen import (
-    DEFAULT_FLAGS,
-    CompiledLibrary,
-    StructuredOCP,
-    compile_library,
-    generate_source,
-)
-from hcmpc.solvers.ipopt_ import DEFAULT_OPTIONS as IPOPT_DEFAULTS
-from hcmpc.solvers.ipopt_ import check_tolerances as ipopt_tolerances
-from hcmpc.solvers.ipopt_ import ipopt_options, probe_options
-from hcmpc.solvers.ipopt_ import map_status as ipopt_status
-from hcmpc.solvers.ipopt_ import rejected as ipopt_rejected
-from hcmpc.solvers.options import FATROP_OPTIONS, IPOPT_OPTIONS, Option
+from hcmpc.solvers.codegen import DEFAULT_FLAGS, CompiledLibrary, compile_library, generate_source
+from hcmpc.solvers.options import FATROP_OPTIONS, Option
 from hcmpc.solvers.transcription import initial_guess
 from hcmpc.solvers.verify import CheckTolerances
+from hcmpc.transcription.structured import StructuredOCP
 
 log = logging.getLogger(__name__)
 
@@ -203,17 +193,12 @@ class _StructuredNLPSolver(BuiltSolver):
 _FATROP_ORACLE = ("nlp", "nlp_f", "nlp_grad", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
 #: the fatrop backend's own options ("fatrop.<name>" options pass through to fatrop)
 FATROP_BACKEND_OPTIONS = {
-    "tol": Option("float", "fatrop's convergence tolerance (default 1e-6)", positive=True),
+    "tol": Option("float", "fatrop's convergence tolerance (default 1e-6)", positive=True, default=1e-6),
     "mu_init": Option("float", "initial barrier parameter of a cold solve", positive=True),
     "mu_init_warm": Option("float", "initial barrier parameter of a warm-started solve "
-                           "(default 1e-4)", positive=True),
-    "max_iter": Option("int", "iteration limit (default 500)", positive=True),
-    "compile": Option("bool", "compile the NLP oracle to C (default true)"),
-    "flags": Option("flags", "C compiler flags (default ['-O2', '-march=native'])"),
-}
-#: the ipopt-compiled backend's own options (IPOPT options as in the ipopt backend)
-IPOPT_COMPILED_OPTIONS = {
-    "compile": Option("bool", "compile the derivatives to C (default true)"),
+                           "(default 1e-4)", positive=True, default=1e-4),
+    "max_iter": Option("int", "iteration limit (default 500)", positive=True, default=500),
+    "compile": Option("bool", "compile the NLP oracle to C (default true)", default=True),
     "flags": Option("flags", "C compiler flags (default ['-O2', '-march=native'])"),
 }
 
@@ -311,6 +296,8 @@ class FatropBackend(Backend):
     name = "fatrop"
     install_hint = "pip install casadi (a build with the fatrop plugin, >= 3.6.4)"
     options = FATROP_BACKEND_OPTIONS
+    requires = ("casadi",)
+    status_map = _STATUS
     passthrough = "fatrop"
     passthrough_options = FATROP_OPTIONS
 
@@ -319,89 +306,3 @@ class FatropBackend(Backend):
 
     def build(self, problem: OptimalControlProblem, **options: Any) -> FatropSolver:
         return FatropSolver(problem, **self.checked_options(options))
-
-
-# ----------------------------------------------------------------------------- ipopt-compiled
-_IPOPT_WARM: dict[str, Any] = {
-    "ipopt.warm_start_init_point": "yes",
-    "ipopt.warm_start_bound_push": 1e-9,
-    "ipopt.warm_start_mult_bound_push": 1e-9,
-    "ipopt.mu_init": 1e-4,
-}
-
-
-class IpoptCompiledSolver(_StructuredNLPSolver):
-    """IPOPT with the compiled stage-wise ``jac_g``, ``grad_f`` and ``hess_lag``.
-
-    Same tolerances as the ``ipopt`` backend (1e-10). Warm starts reuse the
-    given states/inputs with a small ``mu_init`` and IPOPT's warm-start bound
-    pushes (no multipliers: a :class:`Solution` does not carry them).
-
-    Parameters
-    ----------
-    problem : OptimalControlProblem
-    compile : bool
-        Compile the derivatives (default); ``False`` uses them interpreted.
-    flags : tuple of str
-        Compiler flags.
-    **options
-        IPOPT options (``"tol"`` or ``"ipopt.tol"``), as in the ``ipopt`` backend.
-    """
-
-    backend_name = "ipopt-compiled"
-
-    def __init__(self, problem: OptimalControlProblem, compile: bool = True,
-                 flags: tuple[str, ...] = DEFAULT_FLAGS, **options: Any) -> None:
-        self.problem = problem
-        start = time.perf_counter()
-        opts: dict[str, Any] = dict(IPOPT_DEFAULTS)  # the same tolerances as ipopt
-        opts.update(options)
-        probe_options(self.backend_name, opts)  # an unknown IPOPT option fails before compiling
-        self.tolerances = ipopt_tolerances(opts)
-        self.ocp = StructuredOCP(problem)
-        funs = self.ocp.nlp_functions()
-        self.library = build_library(self.ocp, "ipopt", funs, compile, tuple(flags))
-        self.compiled = self.library is not None
-        if self.library is not None:
-            derivs = {key: self.library.function(f"hc_{key}")
-                      for key in ("jac_g", "grad_f", "hess_lag")}
-        else:
-            derivs = {key: funs[f"hc_{key}"] for key in ("jac_g", "grad_f", "hess_lag")}
-        nlp = self.ocp.nlp_dict()
-        try:
-            self._cold = ca.nlpsol("hc_ipopt_c", "ipopt", nlp, dict(opts, expand=True, **derivs))
-            self._warm = ca.nlpsol("hc_ipopt_w", "ipopt", nlp,
-                                   dict(opts, expand=True, **derivs, **_IPOPT_WARM))
-        except RuntimeError as err:
-            raise ipopt_rejected(self.backend_name, err) from err
-        self._setup_buffers()
-        self._cold_call = self._bind(self._cold)
-        self._warm_call = self._bind(self._warm)
-        self.build_time = time.perf_counter() - start
-
-    def _pick(self, warm: bool) -> _Buffered:
-        return self._warm_call if warm else self._cold_call
-
-    def _raw(self, stats: dict) -> tuple[Status, str, int]:
-        raw = str(stats.get("return_status", "unknown"))
-        return ipopt_status(raw), raw, int(stats.get("iter_count", 0))
-
-
-class IpoptCompiledBackend(Backend):
-    name = "ipopt-compiled"
-    install_hint = "pip install casadi"
-    options = IPOPT_COMPILED_OPTIONS
-    passthrough = "ipopt"
-    passthrough_options = IPOPT_OPTIONS
-
-    def supports(self, problem: OptimalControlProblem) -> str:
-        return ""
-
-    def validate(self, problem: OptimalControlProblem, options: dict[str, Any]) -> None:
-        opts: dict[str, Any] = dict(IPOPT_DEFAULTS)
-        opts.update(ipopt_options(self.name, options, dict(self.options)))
-        probe_options(self.name, {k: v for k, v in opts.items() if k not in self.options})
-
-    def build(self, problem: OptimalControlProblem, **options: Any) -> IpoptCompiledSolver:
-        return IpoptCompiledSolver(problem, **ipopt_options(self.name, options,
-                                                            dict(self.options)))

@@ -179,7 +179,7 @@ class IpoptSolver(BuiltSolver):
 #: the ipopt backend's own options (IPOPT's pass through as ``"tol"`` or ``"ipopt.tol"``)
 IPOPT_BACKEND_OPTIONS = {
     "objective_scale": Option("float", "the NLP minimises sum l / objective_scale",
-                              positive=True),
+                              positive=True, default=1.0),
 }
 
 
@@ -187,6 +187,8 @@ class IpoptBackend(Backend):
     name = "ipopt"
     install_hint = "pip install casadi"
     options = IPOPT_BACKEND_OPTIONS
+    requires = ("casadi",)
+    status_map = _STATUS
     passthrough = "ipopt"
     passthrough_options = IPOPT_OPTIONS
 

@@ -38,12 +38,16 @@ class Option:
         Require a value > 0 (numbers only).
     choices : tuple of str
         Allowed values of a ``"str"`` option (empty: any).
+    default : object
+        The value used when the option is not given (``None``: decided by the
+        backend or the solver package, as ``doc`` says).
     """
 
     kind: str
     doc: str = ""
     positive: bool = False
     choices: tuple[str, ...] = ()
+    default: Any = None
 
 
 def _type_error(name: str, expected: str, value: Any) -> ConfigError:

@@ -18,9 +18,9 @@ from hcmpc.exceptions import ConfigError
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
-from hcmpc.solvers.condensed import condense
 from hcmpc.solvers.options import Option
 from hcmpc.solvers.verify import CheckTolerances
+from hcmpc.transcription.condensed import condense
 
 DEFAULT_SETTINGS: dict[str, Any] = {
     "eps_abs": 1e-10,
@@ -43,6 +43,17 @@ OPTIONS = {
     **{name: Option(_B, f"OSQP setting {name}") for name in (
         "adaptive_rho", "polishing", "verbose", "warm_starting", "scaled_termination")},
     "prestabilise": Option(_B, "condense with u = K x + v (default: by conditioning)"),
+}
+
+
+#: OSQP's status texts (matched by :func:`map_status`, which also reads variants)
+STATUS = {
+    "solved": Status.OPTIMAL, "solved inaccurate": Status.ACCEPTABLE,
+    "primal infeasible": Status.INFEASIBLE, "primal infeasible inaccurate": Status.INFEASIBLE,
+    "dual infeasible": Status.NUMERICAL_ERROR, "dual infeasible inaccurate":
+        Status.NUMERICAL_ERROR, "maximum iterations reached": Status.MAX_ITERATIONS,
+    "run time limit reached": Status.MAX_ITERATIONS, "problem non convex": Status.NUMERICAL_ERROR,
+    "interrupted": Status.SOLVER_ERROR, "unsolved": Status.SOLVER_ERROR,
 }
 
 
@@ -135,6 +146,8 @@ class OsqpBackend(Backend):
     name = "osqp"
     install_hint = 'pip install "hcmpc[osqp]"'
     options = OPTIONS
+    requires = ("osqp",)
+    status_map = STATUS
 
     def supports(self, problem: OptimalControlProblem) -> str:
         return "" if problem.is_linear_quadratic else "OSQP solves linear-quadratic problems only"

@@ -1,7 +1,7 @@
 """Active-set recall: the exact KKT point of a guessed active set, verified, in O(N) per call.
 
 In a closed loop the active set of the previous solution is usually the
-active set of the next one. For a :class:`~hcmpc.solvers.condensed.CondensedQP`
+active set of the next one. For a :class:`~hcmpc.transcription.condensed.CondensedQP`
 with all inequalities written as ``A v <= b + S_b x0`` (upper bounds, lower
 bounds, then the rows of ``G``), the KKT point of an active set ``W`` is
 
@@ -29,13 +29,15 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.linalg.lapack import dgesv as _lapack_gesv
 
-from hcmpc.solvers.condensed import CondensedQP
+from hcmpc.transcription.condensed import CondensedQP
 
 #: recall data is built only up to this many inequality rows (``D`` is ``m x m``)
 MAX_ROWS = 2500
 #: relative tolerances of the primal (slack) and dual (multiplier sign) tests
 PRIMAL_TOL = 1e-10
 DUAL_TOL = 1e-10
+#: region laws kept per recall object (the most recent active sets)
+LAWS = 8
 
 
 def _gesv(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
@@ -92,6 +94,7 @@ class ActiveSetRecall:
         self._b_scale = float(np.abs(self.b0).max(initial=0.0))
         self._S_scale = float(np.abs(Sb).max(initial=0.0))
         self._x_end = self.m + N1 * nx
+        self._laws: dict[bytes, tuple | None] = {}
 
     @staticmethod
     def affordable(qp: CondensedQP) -> bool:
@@ -100,29 +103,61 @@ class ActiveSetRecall:
         return rows <= MAX_ROWS
 
     def solve(self, x0: np.ndarray, active: np.ndarray) -> Recalled | None:
-        """The KKT point of ``active`` at ``x0`` if it is optimal, else ``None``."""
-        idx = np.flatnonzero(active)
-        y = self.Z0 @ x0
-        y += self.offset
-        value = float(x0 @ (self.P0 @ x0))
-        if idx.size:
-            s_A = y[idx]  # free slacks of the active rows
-            rows = self.ZWt[idx]
-            D_AA = rows[:, idx]  # holds -D_AA: D_AA lam = -s_A
-            if idx.size == 1:
-                lam = s_A / D_AA[0]
-            else:
-                lam, _, info = _gesv(D_AA, s_A)
-                if info != 0:
-                    return None  # singular: linearly dependent active rows
+        """The KKT point of ``active`` at ``x0`` if it is optimal, else ``None``.
+
+        The KKT point is affine in ``x0`` for a fixed active set (the region law of an
+        explicit MPC): the law of each recent active set is kept (:data:`LAWS`), so the
+        common closed-loop step is two matrix-vector products and two tests.
+        """
+        key = active.tobytes()
+        law = self._laws.get(key)
+        if law is None:
+            if key in self._laws:
+                return None  # singular: linearly dependent active rows
+            law = self._law(active)
+            if len(self._laws) >= LAWS:
+                self._laws.pop(next(iter(self._laws)))
+            self._laws[key] = law
+            if law is None:
+                return None
+        Y, L, y0, l0, V, v, c, act = law
+        if L is not None:
+            lam = L @ x0
+            lam += l0
             values = lam.tolist()
             if not min(values) >= -DUAL_TOL * (1.0 + max(map(abs, values))):
                 return None  # a negative (or NaN) multiplier: not optimal
-            y -= lam @ rows
-            value -= 0.5 * float(lam @ s_A)  # lam' D_AA lam / 2 = -lam' s_A / 2
+        y = Y @ x0
+        y += y0
         scale = 1.0 + self._b_scale + self._S_scale * max(map(abs, x0.tolist()))
         if not float(y[: self.m].min(initial=0.0)) >= -PRIMAL_TOL * scale:
             return None
+        value = float(x0 @ (V @ x0) + v @ x0 + c)
         return Recalled(y[self.m : self._x_end].reshape(self.N + 1, self.nx),
-                        y[self._x_end :].reshape(self.N, self.nu), value,
-                        np.array(active, dtype=bool))
+                        y[self._x_end :].reshape(self.N, self.nu), value, act)
+
+    def _law(self, active: np.ndarray) -> tuple | None:
+        """``(Y, L, y0, l0, V, v, c, active)``: ``y = Y x0 + y0`` (slacks, states, inputs),
+        ``lambda = L x0 + l0`` and the value ``x0'V x0 + v'x0 + c``; None if singular."""
+        idx = np.flatnonzero(active)
+        act = np.array(active, dtype=bool)
+        act.setflags(write=False)
+        if not idx.size:
+            return self.Z0, None, self.offset, None, self.P0, np.zeros(self.nx), 0.0, act
+        rows = self.ZWt[idx]
+        D_AA = rows[:, idx]  # holds -D_AA: D_AA lam = -s_A
+        Z0_A, off_A = self.Z0[idx], self.offset[idx]
+        try:
+            sol = np.linalg.solve(D_AA, np.column_stack([Z0_A, off_A]))
+        except np.linalg.LinAlgError:
+            return None
+        if not np.all(np.isfinite(sol)):
+            return None
+        L, l0 = sol[:, :-1], sol[:, -1]
+        Y = self.Z0 - rows.T @ L
+        y0 = self.offset - rows.T @ l0
+        V = self.P0 - 0.5 * (L.T @ Z0_A)
+        V = 0.5 * (V + V.T)
+        v = -0.5 * (L.T @ off_A + Z0_A.T @ l0)
+        c = -0.5 * float(l0 @ off_A)
+        return (np.ascontiguousarray(Y), np.ascontiguousarray(L), y0, l0, V, v, c, act)

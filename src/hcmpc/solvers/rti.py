@@ -11,7 +11,7 @@ shifted previous solution) and solves one structured QP
 
 (initial-value embedding), with HPIPM through ``casadi.conic``. The QP data
 come from one compiled CasADi function of per-stage kernels
-(:meth:`~hcmpc.solvers.codegen.StructuredOCP.qp_function`); the QP and that
+(:func:`~hcmpc.transcription.structured_qp.qp_function`); the QP and that
 function are called through preallocated buffers, so a call costs one
 compiled evaluation, one HPIPM solve and one compiled rollout.
 
@@ -44,10 +44,11 @@ from hcmpc.exceptions import ConfigError, SolverError
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
-from hcmpc.solvers.codegen import DEFAULT_FLAGS, CompiledLibrary, StructuredOCP
+from hcmpc.solvers.codegen import DEFAULT_FLAGS, CompiledLibrary
 from hcmpc.solvers.fatrop_ import _Buffered, build_library
 from hcmpc.solvers.options import Option
 from hcmpc.solvers.verify import CheckTolerances
+from hcmpc.transcription.structured import StructuredOCP
 
 #: HPIPM settings: ``speed_abs``, ``mu0 = 10`` and residual tolerances 1e-6. On the quadrotor
 #: (N = 17) this takes 6-7 IPM iterations per QP instead of 9-10 at HPIPM's default
@@ -292,10 +293,10 @@ class RTISolver(CompiledRollout, BuiltSolver):
 RTI_OPTIONS = {
     "hpipm": Option("dict", "HPIPM options (default DEFAULT_HPIPM)"),
     "init_backend": Option("str", "backend of the converged solves",
-                           choices=("ipopt", "ipopt-compiled", "fatrop")),
+                           choices=("ipopt", "ipopt-compiled", "fatrop"), default="ipopt"),
     "init_options": Option("dict", "options of that backend"),
-    "fallback": Option("bool", "converged solve when the QP fails (default true)"),
-    "compile": Option("bool", "compile the QP-data and rollout functions (default true)"),
+    "fallback": Option("bool", "converged solve when the QP fails (default true)", default=True),
+    "compile": Option("bool", "compile the QP-data and rollout functions (default true)", default=True),
     "flags": Option("flags", "C compiler flags"),
 }
 
@@ -304,6 +305,8 @@ class RTIBackend(Backend):
     name = "rti"
     install_hint = "pip install casadi (a build with the hpipm plugin)"
     options = RTI_OPTIONS
+    requires = ("casadi",)
+    status_map = _HPIPM_STATUS
 
     def supports(self, problem: OptimalControlProblem) -> str:
         return ""

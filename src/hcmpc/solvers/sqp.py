@@ -52,17 +52,17 @@ HPIPM_MODES = ("speed_abs", "speed", "balance", "robust")
 #: the sqp backend's options
 OPTIONS = {
     "tol": Option("float", "KKT tolerance (primal, scaled stationarity and complementarity; "
-                  "default 1e-10)", positive=True),
-    "max_iter": Option("int", "SQP iteration limit (default 100)", positive=True),
+                  "default 1e-10)", positive=True, default=1e-10),
+    "max_iter": Option("int", "SQP iteration limit (default 100)", positive=True, default=100),
     "active_set": Option("bool", "solve the QPs by the structured active set first "
-                         "(default true; false: HPIPM only)"),
-    "qp_tol": Option("float", "HPIPM's residual tolerances (default 1e-11)", positive=True),
-    "hpipm_mode": Option("str", "HPIPM's mode (default 'speed')", choices=HPIPM_MODES),
+                         "(default true; false: HPIPM only)", default=True),
+    "qp_tol": Option("float", "HPIPM's residual tolerances (default 1e-11)", positive=True, default=1e-11),
+    "hpipm_mode": Option("str", "HPIPM's mode (default 'speed')", choices=HPIPM_MODES, default="speed"),
     "init_backend": Option("str", "backend of fallback solves (default 'ipopt')",
-                           choices=("ipopt", "ipopt-compiled", "fatrop")),
+                           choices=("ipopt", "ipopt-compiled", "fatrop"), default="ipopt"),
     "init_options": Option("dict", "options of that backend"),
     "fallback": Option("bool", "converged solve with init_backend when the loop fails "
-                       "(default true)"),
+                       "(default true)", default=True),
     "flags": Option("flags", "C compiler flags (default ['-O2', '-march=native'])"),
 }
 
@@ -245,6 +245,8 @@ class SQPBackend(Backend):
     name = "sqp"
     install_hint = "pip install casadi (with its HPIPM) and a C compiler (gcc or cc)"
     options = OPTIONS
+    requires = ("casadi",)
+    status_map = STATUS
 
     def supports(self, problem: OptimalControlProblem) -> str:
         return ""

@@ -1,0 +1,104 @@
+"""One meta-test over every registered backend: its contract, declared once as data.
+
+Each backend states its required modules, its status map and its options
+(kind, default); every backend must reject an unknown option and a
+wrong-typed value of each of its options with the same kind of error, naming
+the option, before anything is built (:meth:`Backend.validate`), and
+``build_solver`` must raise the same error. Nothing here compiles or solves.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import inspect
+
+import pytest
+
+from hcmpc.exceptions import ConfigError
+from hcmpc.solution import Status
+from hcmpc.solvers import backend_names, build_solver, get_backend
+from hcmpc.solvers.base import validate_solver
+from hcmpc.solvers.options import KINDS
+
+#: a value of the wrong type for each option kind
+WRONG = {"float": "1e-3", "int": 2.5, "bool": 1, "str": 3, "flags": "-O2", "dict": [1],
+         "number-or-str": [1.0]}
+
+
+@pytest.fixture(scope="module")
+def problems():
+    from hcmpc.examples import quadrotor, scalar
+
+    return {"lq": scalar.problem(5, 3).hc(), "nlp": quadrotor.problem(4, 2).hc()}
+
+
+def _problem(backend, problems):
+    return problems["lq"] if backend.supports(problems["nlp"]) else problems["nlp"]
+
+
+@pytest.mark.parametrize("name", backend_names())
+def test_contract_is_declared(name: str) -> None:
+    backend = get_backend(name)
+    assert backend.name == name
+    assert backend.install_hint
+    assert backend.requires and all(importlib.util.find_spec(m) for m in backend.requires)
+    assert backend.status_map and all(isinstance(v, Status) for v in backend.status_map.values())
+    assert Status.OPTIMAL in backend.status_map.values()
+    for opt_name, option in backend.options.items():
+        assert option.kind in KINDS, (name, opt_name)
+        assert option.doc, (name, opt_name)
+        if option.choices and option.default is not None:
+            assert option.default in option.choices
+
+
+@pytest.mark.parametrize("name", backend_names())
+def test_declared_defaults_are_the_solvers_defaults(name: str) -> None:
+    """Where the solver class takes an option as a keyword, its default is the declared one."""
+    backend = get_backend(name)
+    built = type(backend).build
+    solver_cls = inspect.signature(built).return_annotation
+    cls = getattr(importlib.import_module(type(backend).__module__), str(solver_cls), None)
+    if cls is None:
+        pytest.skip(f"{name}: solver class not resolvable from {solver_cls!r}")
+    params = inspect.signature(cls.__init__).parameters
+    for opt_name, option in backend.options.items():
+        if option.default is not None and opt_name in params:
+            assert params[opt_name].default == option.default, (name, opt_name)
+
+
+@pytest.mark.parametrize("name", backend_names())
+def test_unknown_option_is_rejected_the_same_way(name: str, problems) -> None:
+    backend = get_backend(name)
+    problem = _problem(backend, problems)
+    with pytest.raises(ConfigError, match="solver.options") as err:
+        backend.validate(problem, {"no_such_option_xyz": 1.0})
+    assert "no_such_option_xyz" in str(err.value)
+    with pytest.raises(ConfigError, match="no_such_option_xyz"):
+        validate_solver(problem, name, no_such_option_xyz=1.0)
+
+
+@pytest.mark.parametrize("name", backend_names())
+def test_wrong_type_of_every_option_is_rejected(name: str, problems) -> None:
+    backend = get_backend(name)
+    problem = _problem(backend, problems)
+    for opt_name, option in backend.options.items():
+        with pytest.raises(ConfigError, match=f"solver.options.{opt_name}"):
+            backend.validate(problem, {opt_name: WRONG[option.kind]})
+
+
+@pytest.mark.parametrize("name", ["daqp", "daqp-fast", "osqp", "ipopt"])
+def test_build_raises_what_validate_raises(name: str, problems) -> None:
+    problem = problems["lq"]
+    for options in ({"no_such_option_xyz": 1}, {next(iter(get_backend(name).options)): [1]}):
+        with pytest.raises(ConfigError) as from_validate:
+            validate_solver(problem, name, **options)
+        with pytest.raises(ConfigError) as from_build:
+            build_solver(problem, name, **options)
+        assert from_validate.value.field == from_build.value.field
+
+
+def test_unknown_codes_are_solver_errors() -> None:
+    for name in backend_names():
+        table = get_backend(name).status_map
+        assert Status.from_code(dict(table), "no such code") is Status.SOLVER_ERROR
