@@ -146,10 +146,11 @@ def test_signal_during_simulate_writes_the_partial_run(sig: int, tmp_path: Path)
 
 def test_sigint_during_sweep_keeps_the_completed_rows(tmp_path: Path) -> None:
     out = tmp_path / "sweep.json"
-    # --workers 1: in this process, where the child's patched HCMPC.solve counts the solves
+    # --workers 1: in this process, where the child's patched HCMPC.solve counts the solves;
+    # each row runs its closed loop twice (the second one times the warm solvers)
     run = interrupt_child(["sweep", "scalar", "--N", "5,6,7,8", "--Ntilde", "3", "--no-certify",
                            "--workers", "1", "--out", str(out)], cwd=tmp_path,
-                          after=170)  # in the third pair
+                          after=350)  # in the third pair (solves 315-396)
     assert_clean(run, [130])
     data = json.loads(out.read_text())
     assert data["partial"] is True and data["interrupted_by"] == "SIGINT"

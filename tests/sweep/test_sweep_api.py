@@ -14,7 +14,13 @@ from hcmpc.cli.main import main
 from hcmpc.examples import scalar
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import Interrupted
-from hcmpc.sweep import OptionalDependencyError, SweepResult, plot_heatmaps, sweep
+from hcmpc.sweep import (
+    OptionalDependencyError,
+    SweepOptions,
+    SweepResult,
+    plot_heatmaps,
+    sweep,
+)
 
 from .conftest import SCALAR, lines
 
@@ -111,6 +117,17 @@ def test_argument_errors_name_the_argument(kwargs: dict, match: str) -> None:
     args = {"N": "6", "Ntilde": "3", "workers": 1, **kwargs}
     with pytest.raises(ConfigError, match=match):
         sweep(SCALAR, **args)
+
+
+def test_options_resolve_the_executor() -> None:
+    assert SweepOptions().resolve(todo=10, cpus=2) == ("process", 2)
+    assert SweepOptions().resolve(todo=1, cpus=2) == ("serial", 2)
+    assert SweepOptions(workers=1).resolve(todo=10, cpus=2) == ("serial", 1)
+    assert SweepOptions(executor="process", workers=1).resolve(todo=10, cpus=2) == ("process", 1)
+    assert SweepOptions(scheduler="tcp://127.0.0.1:8786").resolve(10, 2)[0] == "dask"
+    assert SweepOptions(out="rows.jsonl").out == Path("rows.jsonl")
+    with pytest.raises(ConfigError, match=r"^resume: expected True or False"):
+        SweepOptions(resume=1)  # type: ignore[arg-type]
 
 
 def test_inputs_that_cannot_be_swept() -> None:

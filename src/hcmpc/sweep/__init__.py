@@ -15,6 +15,7 @@ import the other names from this module: ``from hcmpc.sweep import SweepResult``
 
 from hcmpc.sweep.api import SweepProgress, sweep
 from hcmpc.sweep.grid import parse_horizons, x0_grid
+from hcmpc.sweep.options import SweepOptions
 from hcmpc.sweep.plot import plot_heatmaps
 from hcmpc.sweep.recommend import Recommendation, recommend
 from hcmpc.sweep.result import (
@@ -31,6 +32,7 @@ __all__ = [
     "OptionalDependencyError",
     "PairSummary",
     "Recommendation",
+    "SweepOptions",
     "SweepProgress",
     "SweepResult",
     "SweepRow",

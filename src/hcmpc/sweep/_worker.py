@@ -147,7 +147,7 @@ def evaluate(spec: SweepSpec, task: Task) -> dict[str, Any]:
         built_before = len(ctx.cache.built)
         with limits.using(**spec.limits):
             _compute(ctx, task, row, reasons)
-    except Exception as err:  # noqa: BLE001 - one failing pair must not lose the others
+    except (Exception, SystemExit) as err:  # noqa: BLE001 - one failing pair must not lose the others
         row.update(status="error", message=f"{type(err).__name__}: {one_line(err)}")
     row["elapsed_s"] = time.perf_counter() - start
     if ctx is not None:
@@ -159,8 +159,14 @@ def evaluate(spec: SweepSpec, task: Task) -> dict[str, Any]:
 def _compute(ctx: WorkerContext, task: Task, row: dict[str, Any], reasons: dict[str, str]) -> None:
     spec = ctx.spec
     mpc = ctx.controller(task.N, task.Ntilde)
-    res = simulate(mpc, np.asarray(task.x0), spec.steps, tol=spec.tol, warm_start=spec.warm_start,
+    x0 = np.asarray(task.x0)
+    res = simulate(mpc, x0, spec.steps, tol=spec.tol, warm_start=spec.warm_start,
                    stop_at_convergence=spec.stop_at_convergence)
+    # The same closed loop again on the now warm solvers: its solve times are free of one-time
+    # set-up costs (a fresh solver's first solves, e.g. DAQP building its active-set recall),
+    # which depend on what the worker computed before, not on the pair.
+    steady = simulate(mpc, x0, spec.steps, tol=spec.tol, warm_start=spec.warm_start,
+                      stop_at_convergence=spec.stop_at_convergence) if res.success else None
     value = res.value_initial if res.values.size else None
     if value is None:
         reasons["value_initial"] = f"not computed: the solve at x0 failed ({res.status})"
@@ -169,7 +175,7 @@ def _compute(ctx: WorkerContext, task: Task, row: dict[str, Any], reasons: dict[
         closed_loop_cost=res.closed_loop_cost, steps=res.steps,
         converged_step=res.converged_step, truncated=res.truncated,
         solve_time_ms=res.solve_time_stats(),
-        solve_time_ms_steady=res.solve_time_stats(skip_first=True),
+        solve_time_ms_steady={} if steady is None else steady.solve_time_stats(),
         constraint_violation_max=res.constraint_violation_max, raw_status=res.raw_status,
     )
     if spec.certify is None:

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from hcmpc._validate import as_int, as_string
+from hcmpc._validate import as_string
 from hcmpc.certificates.options import MODES, CertifyOptions
 from hcmpc.config import Config, apply_overrides, load_config, read_toml, resolve_config_path
 from hcmpc.config._imports import CodePolicy, current_policy
@@ -24,7 +24,8 @@ from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import SIGNALS, interrupted
 from hcmpc.problem import HCMPCProblem
 from hcmpc.sweep import grid, runner
-from hcmpc.sweep.recommend import check_target, recommend
+from hcmpc.sweep.options import SweepOptions
+from hcmpc.sweep.recommend import recommend
 from hcmpc.sweep.result import ERROR, SKIPPED, SweepResult, SweepRow
 from hcmpc.sweep.spec import SweepSpec, Task, caller_environment, caller_limits
 from hcmpc.sweep.store import SweepStore
@@ -121,32 +122,6 @@ def _certify_options(cfg: Config | None, options: CertifyOptions | None, mode: s
     return opts if opts.steps is not None else opts.replace(steps=steps)
 
 
-def _executor(executor: Any, workers: int | None, scheduler: str | None,
-              todo: int) -> tuple[str, Any, int]:
-    """(kind, dask client or None, local workers)."""
-    client = None
-    if executor is not None and not isinstance(executor, str):
-        if not (hasattr(executor, "submit") and hasattr(executor, "scatter")):
-            raise ConfigError("executor", f"expected one of {', '.join(runner.EXECUTORS)} or a "
-                                          f"dask.distributed.Client, got {type(executor).__name__}")
-        client, executor = executor, "dask"
-    kind = as_string("executor", executor or "auto", runner.EXECUTORS)
-    if scheduler is not None:
-        if not isinstance(scheduler, str) or not scheduler.strip():
-            raise ConfigError("scheduler", f"expected an address such as tcp://host:8786 or a "
-                                           f"scheduler file, got {scheduler!r}")
-        if kind not in ("auto", "dask"):
-            raise ConfigError("scheduler", f"a scheduler is for the dask executor, not {kind!r}")
-        kind = "dask"
-    if kind == "dask" and client is None and scheduler is None:
-        raise ConfigError("scheduler", "the dask executor needs scheduler='tcp://host:port' (or "
-                                       "a scheduler file) or executor=Client(...)")
-    n = runner.cpu_count() if workers is None else as_int("workers", workers, 1)
-    if kind == "auto":
-        kind = "process" if n > 1 and todo > 1 else "serial"
-    return kind, client, n
-
-
 def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
           mode: str | None = None, options: CertifyOptions | None = None,
           executor: Any = None, workers: int | None = None, scheduler: str | None = None,
@@ -179,6 +154,8 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     executor : {"auto", "serial", "process", "dask"} or dask.distributed.Client
         ``auto`` (default): ``dask`` with a scheduler, else a local process
         pool when ``workers > 1`` and more than one row is left, else serial.
+        This and the other execution keywords are validated by
+        :class:`~hcmpc.sweep.options.SweepOptions`.
     workers : int, optional
         Local worker processes (default: the CPUs this process may use).
     scheduler : str, optional
@@ -218,11 +195,9 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     """
     start = time.perf_counter()
     Ns, Nts = grid.parse_horizons("N", N), grid.parse_horizons("Ntilde", Ntilde)
-    target = check_target(target_alpha)
-    for name, flag in (("certify", certify), ("stop_at_convergence", stop_at_convergence),
-                       ("resume", resume)):
-        if not isinstance(flag, bool):
-            raise ConfigError(name, f"expected True or False, got {flag!r}")
+    run = SweepOptions(executor=executor, workers=workers, scheduler=scheduler, out=out,
+                       target_alpha=target_alpha, certify=certify, resume=resume,
+                       stop_at_convergence=stop_at_convergence)
     policy = current_policy().merged(CodePolicy.make(code_dirs, allow_modules))
     fields, cfg, problem = _family(problem_or_config, overrides, policy)
     steps, tol, warm = ((cfg.simulation.steps, cfg.simulation.tol, cfg.simulation.warm_start)
@@ -234,15 +209,15 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
         x0s = cfg.simulation.x0
     states = grid.parse_states("x0s", x0s, problem.nx)
     outside = [np.asarray(x) for x in states if not problem.X1.contains(np.asarray(x))]
-    if certify and outside:
+    if run.certify and outside:
         raise ConfigError("x0s", (
             f"x0 = {outside[0].tolist()} lies outside X1 (violation "
             f"{problem.X1.violation(outside[0]):.3g}); the certificates assume x0 in X1 "
             "(Assumption 2); choose states inside X1"))
     spec = SweepSpec(
         **fields, steps=int(steps), tol=float(tol), warm_start=bool(warm),  # type: ignore[arg-type]
-        stop_at_convergence=stop_at_convergence,
-        certify=_certify_options(cfg, options, mode, int(steps)) if certify else None,
+        stop_at_convergence=run.stop_at_convergence,
+        certify=_certify_options(cfg, options, mode, int(steps)) if run.certify else None,
         limits=caller_limits(), env=caller_environment(),
         log_level=logging.getLogger("hcmpc").getEffectiveLevel())
     rows: dict[str, SweepRow] = {}
@@ -258,14 +233,14 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
                                           mode=spec.mode, status=SKIPPED, message=why)
             else:
                 tasks.append(task)
-    store = SweepStore(out, "out") if out is not None else None
-    found = store.load() if store is not None and resume else {}
+    store = SweepStore(run.out, "out") if run.out is not None else None
+    found = store.load() if store is not None and run.resume else {}
     for task in tasks:
         old = found.get(task.key)
         if old is not None and old.get("status") != ERROR:
             rows[task.key] = SweepRow.from_dict(old, reused=True)
     todo = [t for t in tasks if t.key not in rows]
-    kind, client, n_workers = _executor(executor, workers, scheduler, len(todo))
+    kind, n_workers = run.resolve(len(todo), runner.cpu_count())
     state = _Tracker(order, rows, [t.key for t in tasks], len(states), progress,
                      len(tasks) - len(todo), kind,
                      1 if kind == "serial" else min(n_workers, max(1, len(todo))))
@@ -287,13 +262,13 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
         elif kind == "process":
             used = runner.run_process_pool(spec, todo, n_workers, on_row)
         else:
-            used = runner.run_dask(spec, todo, on_row, client=client, scheduler=scheduler)
+            used = runner.run_dask(spec, todo, on_row, client=run.client, scheduler=run.scheduler)
     except KeyboardInterrupt as err:
         stop = interrupted(err)
     finally:
         if store is not None:
             store.close()
-    result = _result(state, spec, Ns, Nts, states, target, kind, used, start, store,
+    result = _result(state, spec, Ns, Nts, states, run.target_alpha, kind, used, start, store,
                      stop.signal_name if stop is not None else None)
     if stop is not None:
         raise interrupted(stop, partial=result) from None

@@ -2,7 +2,7 @@
 
 Cells without a value (pairs outside the HC-MPC family, failed rows, no
 certified alpha) are left blank; the recommended pair is framed in red. Solve
-times exclude step 0 (the one-time set-up of a freshly built solver). The PNG is
+times are those of the warm closed loop (:attr:`~hcmpc.sweep.result.SweepRow.solve_time_ms_steady`). The PNG is
 written atomically (:func:`hcmpc._io.atomic_path`): whole or not at all.
 """
 
@@ -19,8 +19,8 @@ from hcmpc.sweep.result import SweepResult
 #: the four panels: attribute of PairSummary, title
 PANELS = (("alpha", "certified alpha (larger is better)"),
           ("omega", "certified omega"),
-          ("mean_solve_ms", "mean solve time after step 0 [ms]"),
-          ("max_solve_ms", "max solve time after step 0 [ms]"))
+          ("mean_solve_ms", "mean solve time, warm [ms]"),
+          ("max_solve_ms", "max solve time, warm [ms]"))
 #: cells annotated with their value up to this grid size
 ANNOTATE_UP_TO = 200
 

@@ -79,9 +79,10 @@ class SweepRow:
     solve_time_ms : mapping
         ``mean``, ``median``, ``max`` of the closed loop's solves (as ``hcmpc simulate``).
     solve_time_ms_steady : mapping
-        The same without step 0, whose solve pays the one-time set-up of a freshly
-        built solver (so it depends on which rows the worker computed before); the
-        ``*_solve_ms`` columns, heat maps and the recommendation use these.
+        The same for a second closed loop from ``x0`` on the now warm solvers, free
+        of one-time set-up costs (a fresh solver's first solves, which depend on
+        what the worker computed before); the ``*_solve_ms`` columns, heat maps
+        and the recommendation use these (the first loop's when it failed).
     certificate : mapping or None
         The certification report (``hcmpc certify --json``'s fields).
     null_reasons : mapping
@@ -195,12 +196,12 @@ class SweepRow:
 
     @property
     def mean_solve_ms(self) -> float | None:
-        """Mean solve time of the closed loop after step 0 [ms]."""
+        """Mean solve time of the warm closed loop [ms]."""
         return self._steady("mean")
 
     @property
     def max_solve_ms(self) -> float | None:
-        """Largest solve time of the closed loop after step 0 [ms]."""
+        """Largest solve time of the warm closed loop [ms]."""
         return self._steady("max")
 
     def summary(self) -> dict[str, Any]:

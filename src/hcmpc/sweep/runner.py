@@ -45,7 +45,6 @@ from hcmpc.sweep.jsonable import one_line
 from hcmpc.sweep.result import ERROR, optional
 from hcmpc.sweep.spec import SweepSpec, Task
 
-EXECUTORS = ("auto", "serial", "process", "dask")
 #: a row whose worker died this many times is recorded as an error
 MAX_ATTEMPTS = 3
 #: seconds to reach a Dask scheduler, and to wait for its first worker
@@ -137,6 +136,8 @@ def run_process_pool(spec: SweepSpec, tasks: Sequence[Task], workers: int,
                             f"the worker process computing this row died {MAX_ATTEMPTS} "
                             f"times (a crash in a solver or an out-of-memory kill?): "
                             f"{one_line(err)}"))
+                    except (Exception, SystemExit) as err:  # noqa: BLE001 - e.g. an unpicklable result
+                        row = error_row(spec, task, f"{type(err).__name__}: {one_line(err)}")
                     on_row(row)
                 for task in itertools.islice(queue, 0 if broken else len(finished)):
                     running[pool.submit(evaluate, spec, task)] = task
