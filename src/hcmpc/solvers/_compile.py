@@ -62,7 +62,8 @@ _BUILD_PREFIX = ".build-"
 _NAME = re.compile(r"^hcmpc_(?P<kind>[a-z]+)_N(?P<N>\d+)_")
 _WHAT = {"fatrop": "fatrop solver", "ipopt": "ipopt-compiled solver", "rti": "rti solver"}
 #: libraries without a horizon in their name (shared by every horizon)
-_SHARED_WHAT = {"hcmpc_sqp_kernels": "sqp solver kernels (shared by every horizon)"}
+_SHARED_WHAT = {"hcmpc_sqp_kernels": "sqp solver kernels (shared by every horizon)",
+                "hcmpc_check_kernels": "solution-check kernels (shared by every horizon)"}
 
 
 def cache_dir() -> Path:

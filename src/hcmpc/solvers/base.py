@@ -49,6 +49,8 @@ class BuiltSolver(ABC):
     uses_initial_guess: bool = False
     #: relative tolerances of the solution check
     tolerances: CheckTolerances = CheckTolerances()
+    #: check solutions with compiled stage functions (backends that compile anyway)
+    compiled_check: bool = False
 
     @abstractmethod
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
@@ -107,7 +109,7 @@ class BuiltSolver(ABC):
         """``sol`` with the stage costs of its trajectory, or ``INACCURATE`` with the numbers."""
         tol = self.tolerances
         try:
-            report = trajectory_check(self.problem)(
+            report = trajectory_check(self.problem, self.compiled_check)(
                 x0, sol.states, sol.inputs, min(tol.dynamics, tol.constraints))
         except ValueError as err:
             return self.failed(x0, Status.SOLVER_ERROR, sol.raw_status, sol.solve_time,

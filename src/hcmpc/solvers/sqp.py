@@ -95,6 +95,7 @@ class SQPSolver(BuiltSolver):
 
     backend_name = "sqp"
     uses_initial_guess = True
+    compiled_check = True
 
     def __init__(self, problem: OptimalControlProblem, tol: float = 1e-10, max_iter: int = 100,
                  active_set: bool = True, qp_tol: float = 1e-11, hpipm_mode: str = "speed",

@@ -106,9 +106,16 @@ def _input_rows(problem: OptimalControlProblem, u: Any) -> list:
 
 
 class _CasadiEvaluator:
-    """All residuals of a (nonlinear) problem in one SX function over the horizon."""
+    """All residuals of a (nonlinear) problem in one CasADi function over the horizon.
 
-    def __init__(self, problem: OptimalControlProblem) -> None:
+    Each schedule segment has one stage function ``(x_{j-1}, x_j, u_{j-1}) -> (gap, rows,
+    cost)`` mapped over the segment. With ``compiled`` the stage functions are compiled
+    through the kernel cache (they do not depend on the horizon, so the problems of one
+    family share the library) and mapped in an MX function; otherwise (or when compiling
+    fails) the whole horizon is one expanded SX function.
+    """
+
+    def __init__(self, problem: OptimalControlProblem, compiled: bool = False) -> None:
         N, nx, nu = problem.N, problem.nx, problem.nu
         xp, x, u = ca.SX.sym("xp", nx), ca.SX.sym("x", nx), ca.SX.sym("u", nu)
         u_rows = ca.vertcat(*_input_rows(problem, u))
@@ -120,30 +127,43 @@ class _CasadiEvaluator:
             segs.append((seg, start, rows))
             start += seg.length
         R = n_u + max(0 if r is None else r.shape[0] for _, _, r in segs) or 1
-        X, U, p = ca.SX.sym("X", nx, N + 1), ca.SX.sym("U", nu, N), ca.SX.sym("x0", nx)
-        dyn, ineq, cost = [X[:, 0] - p], [], []
-        self.labels: list[list[str]] = []  # per stage j = 1..N: the label of each ineq row
-        for seg, a, rows in segs:
+        stages, self.labels = [], []  # labels: per stage j = 1..N, the label of each ineq row
+        for i, (seg, _a, rows) in enumerate(segs):
             parts = [u_rows] + ([] if rows is None else [rows])
             n_rows = 0 if rows is None else rows.shape[0]
             pad = R - n_u - n_rows
             if pad:
                 parts.append(-ca.SX.ones(pad))
-            stage = ca.Function("hc_check_stage", [xp, x, u],
-                                [gap, ca.vertcat(*parts), stage_cost]).map(seg.length)
-            d, g, c = stage(X[:, a - 1 : a - 1 + seg.length], X[:, a : a + seg.length],
-                            U[:, a - 1 : a - 1 + seg.length])
+            stages.append(ca.Function(f"hc_check_s{i}", [xp, x, u],
+                                      [gap, ca.vertcat(*parts), stage_cost]))
+            self.labels += [["U"] * n_u + [seg.label or "X"] * n_rows + [""] * pad] * seg.length
+        self._native = None
+        if compiled:
+            self._native = _NativeStages.build(stages, [(a, seg.length) for seg, a, _ in segs],
+                                               nx, nu, R)
+            if self._native is not None:
+                self._dims = (N, nx, nu, R)
+                self.dyn, self.ineq = np.zeros((N + 1, nx)), np.zeros((N, R))
+                self._cost = np.zeros(N)
+                return
+        sym = ca.SX.sym
+        X, U, p = sym("X", nx, N + 1), sym("U", nu, N), sym("x0", nx)  # type: ignore[operator]
+        dyn, ineq, cost = [X[:, 0] - p], [], []
+        for stage, (seg, a, _rows) in zip(stages, segs):
+            d, g, c = stage.map(seg.length)(X[:, a - 1 : a - 1 + seg.length],
+                                            X[:, a : a + seg.length],
+                                            U[:, a - 1 : a - 1 + seg.length])
             dyn.append(d)
             ineq.append(g)
             cost.append(c)
-            self.labels += [["U"] * n_u + [seg.label or "X"] * n_rows + [""] * pad] * seg.length
         D, G, C = ca.horzcat(*dyn), ca.horzcat(*ineq), ca.horzcat(*cost)
         # fmax skips NaN: a NaN state, input or residual makes the probe non-finite
         probe = ca.sum1(ca.sum2(X)) + ca.sum1(ca.sum2(U)) + ca.sum1(ca.sum2(D)) \
             + ca.sum1(ca.sum2(G))
         summary = ca.vertcat(ca.mmax(ca.fabs(D)), ca.mmax(G), ca.mmax(ca.fabs(X)),
                              ca.mmax(ca.fabs(U)), probe, ca.sum2(C))
-        fun = ca.Function("hc_check", [X, U, p], [summary, C, D, G])
+        fun = ca.Function("hc_check", [X, U, p], [ca.densify(summary), ca.densify(C),
+                                                  ca.densify(D), ca.densify(G)])
         self._buffer, self._trigger = fun.buffer()
         # column-major (nx, N+1) CasADi matrices are C-order (N+1, nx) arrays
         self._summary, self._cost = np.zeros(6), np.zeros(N)
@@ -152,6 +172,16 @@ class _CasadiEvaluator:
             self._buffer.set_res(i, memoryview(arr))  # type: ignore[call-arg,arg-type]
 
     def __call__(self, x0: np.ndarray, X: np.ndarray, U: np.ndarray) -> tuple[Any, ...]:
+        if self._native is not None:
+            D, G, C = self.dyn, self.ineq, self._cost
+            self._native(X, U, D, G, C)
+            np.subtract(X[0], x0, out=D[0])
+            dyn_max = float(np.abs(D).max())
+            ineq_max = float(G.max()) if G.size else 0.0
+            size = max(float(np.abs(X).max()), float(np.abs(U).max()) if U.size else 0.0)
+            total = float(C.sum())
+            probe = dyn_max + ineq_max + size + total  # NaN or inf anywhere: not finite
+            return C.copy(), total, dyn_max, ineq_max, size, math.isfinite(probe)
         for i, arr in enumerate((X, U, x0)):
             self._buffer.set_arg(i, memoryview(arr))  # type: ignore[call-arg,arg-type]
         self._trigger()
@@ -164,6 +194,62 @@ class _CasadiEvaluator:
         """Dynamics residuals ``(N+1, nx)`` (row 0: ``x_0 - x``) and rows ``(N, R)``."""
         self(x0, X, U)
         return self.dyn.copy(), self.ineq.copy()
+
+
+class _NativeStages:
+    """The stage functions of a :class:`_CasadiEvaluator`, compiled with a loop over stages.
+
+    One C call per schedule segment evaluates the segment's stages into the
+    evaluator's arrays (column-major CasADi outputs are C-order rows). The
+    source depends on the stage functions only, not on the horizon.
+    """
+
+    def __init__(self, dll: Any, segments: list[tuple[int, int]]) -> None:
+        self._run = dll.hc_check_run
+        self._segments = segments
+
+    @classmethod
+    def build(cls, stages: list, segments: list[tuple[int, int]], nx: int, nu: int,
+              R: int) -> _NativeStages | None:
+        import ctypes
+
+        from hcmpc.solvers._compile import DEFAULT_FLAGS, compile_library
+        from hcmpc.solvers.codegen import generate_source
+
+        sz_iw = max(int(f.sz_iw()) for f in stages) + 1
+        sz_w = max(int(f.sz_w()) for f in stages) + 1
+        table = ", ".join(f.name() for f in stages)
+        source = generate_source(stages, "hcmpc_check_kernels") + f"""
+typedef int (*hc_stage_t)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
+static hc_stage_t HC_STAGES[] = {{{table}}};
+CASADI_SYMBOL_EXPORT int hc_check_run(int seg, int a, int L, const double *X, const double *U,
+                                      double *D, double *G, double *C) {{
+  const casadi_real *arg[3]; casadi_real *res[3]; casadi_int iw[{sz_iw}]; casadi_real w[{sz_w}];
+  for (int j = 0; j < L; j++) {{
+    int k = a - 1 + j;
+    arg[0] = X + k * {nx}; arg[1] = X + (k + 1) * {nx}; arg[2] = U + k * {nu};
+    res[0] = D + (k + 1) * {nx}; res[1] = G + k * {R}; res[2] = C + k;
+    if (HC_STAGES[seg](arg, res, iw, w, 0)) return 1;
+  }}
+  return 0;
+}}
+"""
+        lib = compile_library(source, "hcmpc_check_kernels", DEFAULT_FLAGS)
+        if lib is None:
+            return None
+        lib.verify()
+        dll = ctypes.CDLL(str(lib.path))
+        dll.hc_check_run.restype = ctypes.c_int
+        dll.hc_check_run.argtypes = [ctypes.c_int] * 3 + [ctypes.c_void_p] * 5
+        return cls(dll, segments)
+
+    def __call__(self, X: np.ndarray, U: np.ndarray, D: np.ndarray, G: np.ndarray,
+                 C: np.ndarray) -> None:
+        ptrs = (X.ctypes.data, U.ctypes.data, D.ctypes.data, G.ctypes.data, C.ctypes.data)
+        for i, (a, L) in enumerate(self._segments):
+            if self._run(i, a, L, *ptrs):
+                D.fill(np.nan)  # an evaluation error: the check fails
+                return
 
 
 class _LinearEvaluator:
@@ -253,11 +339,15 @@ class _LinearEvaluator:
 _SHARED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def trajectory_check(problem: OptimalControlProblem) -> TrajectoryCheck:
-    """The :class:`TrajectoryCheck` of ``problem``, built once and shared by its solvers."""
+def trajectory_check(problem: OptimalControlProblem, compiled: bool = False) -> TrajectoryCheck:
+    """The :class:`TrajectoryCheck` of ``problem``, built once and shared by its solvers.
+
+    ``compiled`` asks for compiled stage functions (nonlinear problems; solvers that
+    compile anyway ask for it); a compiled check, once built, serves every caller.
+    """
     check = _SHARED.get(problem)
-    if check is None:
-        check = _SHARED[problem] = TrajectoryCheck(problem)
+    if check is None or (compiled and not check.compiled):
+        check = _SHARED[problem] = TrajectoryCheck(problem, compiled)
     return check
 
 
@@ -266,14 +356,15 @@ class TrajectoryCheck:
 
     Linear-quadratic problems are evaluated with numpy (:class:`_LinearEvaluator`,
     nothing symbolic to build), others with one CasADi SX function over the
-    horizon (:class:`_CasadiEvaluator`).
+    horizon (:class:`_CasadiEvaluator`), compiled where asked for.
     """
 
-    def __init__(self, problem: OptimalControlProblem) -> None:
+    def __init__(self, problem: OptimalControlProblem, compiled: bool = False) -> None:
         self.N, self.nx, self.nu = problem.N, problem.nx, problem.nu
+        lq = problem.is_linear_quadratic
+        self.compiled = compiled and not lq
         self._eval: _LinearEvaluator | _CasadiEvaluator = (
-            _LinearEvaluator(problem) if problem.is_linear_quadratic
-            else _CasadiEvaluator(problem))
+            _LinearEvaluator(problem) if lq else _CasadiEvaluator(problem, self.compiled))
 
     def __call__(self, x0: np.ndarray, states: np.ndarray, inputs: np.ndarray,
                  locate_above: float = 0.0) -> CheckReport:

@@ -50,7 +50,7 @@ MAX_ATTEMPTS = 3
 #: seconds to reach a Dask scheduler, and to wait for its first worker
 CONNECT_TIMEOUT_S = 30
 #: modules the forkserver imports once, so that each worker starts without importing them
-PRELOAD = ["hcmpc.sweep._worker", "hcmpc.certificates"]
+PRELOAD = ["hcmpc.sweep._worker", "hcmpc.certificates", "hcmpc.config", "hcmpc.solvers.daqp_"]
 
 OnRow = Callable[[dict[str, Any]], None]
 

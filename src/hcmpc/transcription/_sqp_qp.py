@@ -40,11 +40,6 @@ typedef struct {
 """
 
 QP = r"""
-#ifdef HC_PROF
-#include <time.h>
-static double hc_now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec; }
-double HC_T[4];
-#endif
 /* Cholesky of the n x n col-major SPD matrix A in place (lower); 0 on success */
 static int hc_chol(double *A, int n) {
   int i, j, k;
@@ -218,33 +213,18 @@ static int hc_as_eqp(hc_as *a) {
 /* column j of D: D_ij = -a_i' s_j with s_j the response to the gradient a_j */
 static void hc_as_column(hc_sqp *s, hc_as *a, int j, int slot) {
   int i, nxu = s->nxu, t = a->row_stage[j];
-#ifdef HC_PROF
-  double t0 = hc_now();
-#endif
   for (i = 0; i < nxu; i++) a->gcol[t * nxu + i] = a->row_a[j * nxu + i];
   hc_lq(s, a, a->gcol, 0, t, a->col, 0);
   for (i = 0; i < nxu; i++) a->gcol[t * nxu + i] = 0.0;
   for (i = 0; i < a->m; i++) a->D[slot * a->m + i] = -hc_rowdot(s, a, i, a->col);
-#ifdef HC_PROF
-  HC_T[2] += hc_now() - t0; HC_T[3] += 1;
-#endif
 }
 
 /* the QP: on entry gq/bq hold the gradient and gaps, the rows and W (warm working set);
    on success dz, pi and lam (per W slot) hold the solution; 0: solved */
 static int hc_as_solve(hc_sqp *s, hc_as *a, double tol, int max_iter) {
   int i, j, m = a->m, it;
-#ifdef HC_PROF
-  double t0 = hc_now();
-#endif
   if (hc_riccati(s, a)) return 1;
-#ifdef HC_PROF
-  double t1 = hc_now(); HC_T[0] += t1 - t0;
-#endif
   hc_lq(s, a, a->gq, a->bq, s->N, a->dz, 0);
-#ifdef HC_PROF
-  HC_T[1] += hc_now() - t1;
-#endif
   for (i = 0; i < m; i++) a->wv[i] = hc_rowdot(s, a, i, a->dz) - a->row_h[i];
   /* the warm working set: columns, then drop rows with negative multipliers */
   for (i = 0; i < m; i++) a->inW[i] = 0;
@@ -297,21 +277,6 @@ static int hc_as_solve(hc_sqp *s, hc_as *a, double tol, int max_iter) {
         for (j = 0; j < s->nxu; j++) a->gq[t * s->nxu + j] += a->lam[i] * a->row_a[r * s->nxu + j];
       }
       hc_lq(s, a, a->gq, a->bq, s->N, a->dz, a->pi);
-#ifdef HC_DEBUG
-      for (i = 0; i < a->nw; i++) {
-        fprintf(stderr, "DWW row %d w %g: ", a->W[i], a->wv[a->W[i]]);
-        for (j = 0; j < a->nw; j++) fprintf(stderr, "%.6g ", a->D[j * m + a->W[i]]);
-        fprintf(stderr, "| lam %g\n", a->lam[i]);
-      }
-      for (i = 0; i < a->nw; i++) {
-        int r = a->W[i];
-        double yd = a->wv[r];
-        for (j = 0; j < a->nw; j++) yd -= a->D[j * m + r] * a->lam[j];
-        fprintf(stderr, "  yD %g\n", yd);
-        fprintf(stderr, "W row %d stage %d kind %d lam %g y %g h %g\n", r, a->row_stage[r],
-                a->row_kind[r], a->lam[i], hc_rowdot(s, a, r, a->dz) - a->row_h[r], a->row_h[r]);
-      }
-#endif
       return 0;
     }
     if (a->nw >= a->wmax) return 3;
