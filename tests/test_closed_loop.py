@@ -49,7 +49,7 @@ QUAD_CONFIGS = [("HC", 17, 17 - m) for m in (3, 7, 11, 15)] + [("MPC", 17, None)
 @pytest.mark.parametrize("kind, N, Ntilde", QUAD_CONFIGS)
 def test_quadrotor_lands_and_avoids_obstacle(kind, N, Ntilde):
     problem = quadrotor.problem(N, Ntilde) if kind == "HC" else quadrotor.fully_constrained(N)
-    run = simulate(HCMPC(problem), quadrotor.X0, 100)
+    run = simulate(HCMPC(problem, backend="sqp"), quadrotor.X0, 100)
     assert run.success, run.message
     assert np.linalg.norm(run.states[-1, :3]) <= 1e-3
     assert quadrotor.obstacle_distance(run.states).min() >= np.sqrt(0.35) - 1e-6

@@ -9,7 +9,9 @@ never a truncated one, and removes its temporary file.
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
+import sys
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -69,3 +71,23 @@ def atomic_write_text(path: str | Path, text: str, mode: int | None = None) -> P
 def atomic_write_bytes(path: str | Path, data: bytes, mode: int | None = None) -> Path:
     """Write ``data`` to ``path`` atomically."""
     return atomic_write(path, lambda handle: handle.write(data), binary=True, mode=mode)
+
+
+class CurrentStderrHandler(logging.StreamHandler):  # type: ignore[type-arg]
+    """A logging handler that writes to the ``sys.stderr`` of the moment it emits.
+
+    A plain ``StreamHandler(sys.stderr)`` keeps the stream it was created with; when that
+    stream is replaced and closed (a test's capture, a redirected CLI call in the same
+    process), every later record fails with "I/O operation on closed file".
+    """
+
+    def __init__(self) -> None:
+        super().__init__(sys.stderr)
+
+    @property  # type: ignore[override]
+    def stream(self) -> IO[str]:
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value: IO[str]) -> None:  # the current stderr is always used
+        pass

@@ -30,12 +30,6 @@ CASES = [
     Case(4, 2, 1, 6, 2, "cis"),
     Case(6, 2, 1, 6, 4, "polytope"),
     Case(5, 3, 1, 4, 2, "polytope"),
-    # discrepancy 1 (see test_global_crosscheck): the X1 vertex v = (-0.96822, -0.25061) is a
-    # closed-loop equilibrium (its only admissible input holds it), so J(v) is infinite while
-    # alpha_implicit ~1e-9 is certified; closed loops reaching v do not converge
-    pytest.param(Case(3, 2, 1, 6, 4, "cis"), id="cis-nx2-nu1-N6-Nt4-s3",
-                 marks=pytest.mark.xfail(strict=True, reason="certified alpha_implicit > 0 but "
-                                         "an X1 vertex is a closed-loop equilibrium")),
 ]
 
 
@@ -74,3 +68,22 @@ def test_closed_loops_respect_certified_bounds(case):
                                                           V, J)
                 checked += 1
     assert checked
+
+
+def test_equilibrium_vertex_certifies_no_alpha():
+    """A vertex of the maximal control invariant X1 that is a closed-loop equilibrium.
+
+    At ``v = (-0.96822, -0.25061)`` of ``Case(3, 2, 1, 6, 4, "cis")`` the only admissible
+    input holds the state at ``v``, so ``J(v)`` is infinite and alpha is 0 in theory
+    (discrepancy 1 of ``test_global_crosscheck``): no alpha may be certified, and the closed
+    loop from ``v`` indeed does not converge.
+    """
+    problem, mpc, report = certified_case(Case(3, 2, 1, 6, 4, "cis"))
+    for alpha, _ in PAIRS:
+        assert report[alpha].status != "certified", (alpha, report[alpha])
+    vertex = min(LQInstance.from_problem(problem).X1.vertices(),
+                 key=lambda v: np.linalg.norm(v - np.array([-0.968222140215818,
+                                                            -0.250610569208067])))
+    assert np.linalg.norm(vertex - np.array([-0.968222140215818, -0.250610569208067])) < 1e-6
+    run = simulate(mpc, vertex, 100, tol=1e-9)
+    assert not (run.success and not run.truncated), run.status

@@ -13,8 +13,10 @@ states, and local searches that try to beat each certificate:
 The CI version checks a few instances with modest grids; the larger run is
 ``HCMPC_CROSSCHECK_SLOW=1 pytest -m slow tests/certificates/test_global_crosscheck.py``.
 
-Discrepancies found (at commit a9fcbf6; instances are reproducible from their
-:class:`~independent.Case`, ``build_problem(case)`` gives the data), marked ``xfail`` below:
+Discrepancies this search found at commit a9fcbf6 (instances are reproducible from their
+:class:`~independent.Case`, ``build_problem(case)`` gives the data); both were fixed in
+e25acb7 (an alpha within the proof tolerance of 0 is not certified; every witness is
+re-evaluated by the QP solvers) and both instances are regular CI cases now:
 
 1. ``Case(3, 2, 1, 6, 4, "cis")`` (also (5, 3) at earlier commits): the vertex
    ``v = (-0.968222140215818, -0.250610569208067)`` of the maximal control invariant ``X1``
@@ -177,18 +179,11 @@ def crosscheck(case: Case, **search) -> Outcome:
     return out
 
 
-#: discrepancy 1 (module docstring): a vertex of the maximal control invariant X1 is a
-#: closed-loop equilibrium, so alpha is 0 in theory; the library certifies alpha_implicit ~1e-9
-EQUILIBRIUM_VERTEX = pytest.param(
-    Case(3, 2, 1, 6, 4, "cis"), id="cis-nx2-nu1-N6-Nt4-s3",
-    marks=pytest.mark.xfail(strict=True, reason="library certifies alpha_implicit ~1e-9 where "
-                            "alpha is 0 (an X1 vertex is a closed-loop equilibrium)"))
-#: discrepancy 2 (module docstring): the reported witness value of alpha_implicit is not the
-#: ratio at its witness state (1.5e-6 off; the library's own decompose() agrees with us)
-WITNESS_OFF = pytest.param(
-    Case(4, 2, 1, 6, 2, "cis"), id="cis-nx2-nu1-N6-Nt2-s4",
-    marks=pytest.mark.xfail(strict=False, reason="alpha_implicit witness_value 0.3473590559 "
-                            "but the ratio at witness_state is 0.3473605616"))
+#: former discrepancy 1 (module docstring): a vertex of the maximal control invariant X1 is
+#: a closed-loop equilibrium, so alpha is 0 in theory; nothing positive may be certified
+EQUILIBRIUM_VERTEX = pytest.param(Case(3, 2, 1, 6, 4, "cis"), id="cis-nx2-nu1-N6-Nt4-s3")
+#: former discrepancy 2 (module docstring): the witness value must be the ratio at the witness
+WITNESS_OFF = pytest.param(Case(4, 2, 1, 6, 2, "cis"), id="cis-nx2-nu1-N6-Nt2-s4")
 CI_CASES = [
     Case(11, 2, 1, 4, 2, "box"),
     Case(7, 2, 1, 4, 2, "cis"),

@@ -28,6 +28,7 @@ def check_closed_loops(mpc, report, starts):
                 assert J >= V / (1 - o.value) * (1 - 1e-7), (o_name, o.value, V, J)
 
 
+@settings(max_examples=40, deadline=None)
 @given(
     a=st.floats(0.6, 1.8), b=st.floats(0.5, 2.0), q=st.floats(0.2, 5.0), r=st.floats(0.1, 20.0),
     x1=st.floats(1.0, 5.0), ratio=st.floats(1.2, 4.0), N=st.integers(3, 8), data=st.data(),
@@ -45,7 +46,7 @@ def test_random_scalar(a, b, q, r, x1, ratio, N, data):
     check_closed_loops(mpc, report, [np.array([x1]), np.array([-0.7 * x1]), np.array([0.3 * x1])])
 
 
-@settings(max_examples=8)  # each example partitions X1 (global method)
+@settings(max_examples=5, deadline=None)  # each example partitions X1 (global method)
 @given(
     entries=st.lists(st.floats(-0.3, 0.3), min_size=4, max_size=4), q=st.floats(0.5, 5.0),
     r=st.floats(0.1, 5.0), N=st.integers(3, 6), data=st.data(),

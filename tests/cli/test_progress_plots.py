@@ -87,7 +87,7 @@ def test_certify_plot_1d_and_refusal_in_3d(tmp_path: Path,
     assert (tmp_path / "cert.svg").read_text().lstrip().startswith("<?xml")
     capsys.readouterr()
     assert main(["certify", "quadrotor", "--mode", "a-posteriori", "--steps", "3",
-                 "--no-baseline", "--plot", "q.png"]) == 1
+                 "--no-baseline", "--plot", "q.png"]) == 2  # refused before certifying
     assert "--plot: the certificate figure is drawn for 1-D and 2-D models" in \
         capsys.readouterr().err
     assert not (tmp_path / "q.png").exists()

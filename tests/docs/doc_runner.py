@@ -193,7 +193,7 @@ def _bash(run: PageRun, block: Block) -> None:
         for i, (names, cmd) in enumerate(s for s in setups if s is not None):
             missing = set(names) - set(extras)
             assert not missing, f"{_where(run, block)}: no extras {missing} in pyproject.toml"
-            if cmd == "python -m pytest":
+            if cmd.startswith("python -m pytest"):
                 ci = (ROOT / ".ci" / "run").read_text()
                 assert lines[i].strip() in ci.splitlines(), "CI must run the README's command"
             elif cmd.startswith("mkdocs build"):

@@ -169,9 +169,13 @@ def test_quadrotor_fast(quadrotor_run):
         assert key in c
     assert c["alpha_theorem1_admissible"] and c["alpha_theorem1"] <= c["alpha_rdp"]
     assert not res["cert_17_14"]["alpha_theorem1_admissible"]
-    rows = res["table1"]["backends"]["ipopt"]
-    assert all(r["safe"] and r["all_completed"] for r in rows)
+    table = res["table1"]
+    assert table["primary"] == "sqp" and "ipopt" in table["backends"]
+    for rows in table["backends"].values():
+        assert all(r["safe"] and r["all_completed"] for r in rows if r["available"])
+    rows = table["backends"]["sqp"]
     assert {"max_ms", "mean_ms", "closed_loop_cost"} <= set(rows[0])
+    assert {c["key"] for c in res["checks"]} >= {"table1_cost_vs_ipopt_sqp"}
     assert all(not r["comparable"] for r in res["comparisons"])
 
 

@@ -22,19 +22,28 @@ from hcmpc.checks import InvarianceCheck, check_control_invariance
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError
 from hcmpc.problem import HCMPCProblem
+from hcmpc.solvers.base import get_backend
 
 #: relative tolerance of the closed-loop bound check
 BOUND_TOL = 1e-7
 
 
 def refuse_approximate(mpc: HCMPC, auxiliary: bool = True) -> None:
-    """Certificates take differences of converged value functions: refuse approximate solvers."""
-    solvers = [("backend", mpc.solver)] + ([("aux_backend", mpc.tail())] if auxiliary else [])
-    for label, solver in solvers:
-        if getattr(solver, "is_approximate", False):
+    """Certificates take differences of converged value functions: refuse approximate solvers.
+
+    Decided from the backends' contracts (:attr:`~hcmpc.solvers.base.Backend.approximate`),
+    so a main solver the certificate never calls is not built for the check.
+    """
+    names = [("backend", mpc.backend, mpc.N, mpc.Ntilde)]
+    if auxiliary:
+        names.append(("aux_backend", mpc.aux_backend, mpc.Ntilde, mpc.Ntilde))
+    for label, name, N, Ntilde in names:
+        key = (name, "hc", N, Ntilde)
+        built = mpc.cache.get(key, lambda: None) if key in mpc.cache else None  # type: ignore[arg-type,return-value]
+        if get_backend(name).approximate or getattr(built, "is_approximate", False):
             raise ConfigError(label, f"certificates take differences of converged value "
-                              f"functions; backend {solver.backend_name!r} returns approximate "
-                              "iterates. Use a converged backend (daqp for QPs; ipopt or "
+                              f"functions; backend {name!r} returns approximate "
+                              "iterates. Use a converged backend (daqp for QPs; ipopt, sqp or "
                               "ipopt-compiled for NLPs)")
 
 

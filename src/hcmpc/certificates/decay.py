@@ -25,7 +25,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from hcmpc.certificates.formulas import geometric
 
@@ -65,6 +64,7 @@ def choose(extremes: dict[str, float], N: int, Ntilde: int, delta: float) -> Dec
     ``extremes`` maps ``c1[n]``, ``c2[n]`` to their (safe) sups and ``c3[n]``, ``c4[n]``
     to their infs, as :func:`hcmpc.certificates.formulas.sigma_constants` reads them.
     """
+    from scipy.optimize import minimize_scalar
     m, Nt = N - Ntilde, Ntilde
     M = [extremes[f"c1[{n}]"] for n in range(m + 1)]
     R = [extremes[f"c3[{n}]"] for n in range(m + 1)]

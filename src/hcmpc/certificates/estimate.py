@@ -23,7 +23,6 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-from scipy.optimize import linprog, minimize
 
 from hcmpc.certificates.decomposition import decompose
 from hcmpc.certificates.evidence import Evidence, Progress, over_points, record
@@ -61,6 +60,7 @@ def polyhedral_part(X1: Constraint) -> tuple[np.ndarray, np.ndarray]:
 
 def bounding_box(H: np.ndarray, h: np.ndarray, nx: int) -> tuple[np.ndarray, np.ndarray]:
     """Smallest box containing ``H x <= h`` (2 nx LPs); ConfigError when unbounded."""
+    from scipy.optimize import linprog
     lower, upper = np.full(nx, -np.inf), np.full(nx, np.inf)
     if H.shape[0]:
         for i in range(nx):
@@ -153,6 +153,7 @@ def estimate_extremes(mpc: HCMPC, ratios: dict[str, Ratio], *, samples: int, con
 def _refine(mpc: HCMPC, ev: Evidence, ratios: dict[str, Ratio], name: str, sign: float,
             start: np.ndarray, constraints: list, threshold: float, iters: int) -> int:
     """Local search from ``start`` inside ``X1``; every point it evaluates is recorded."""
+    from scipy.optimize import minimize
     X1 = mpc.problem.X1
     count = 0
 

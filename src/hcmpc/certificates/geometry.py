@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linprog
-from scipy.spatial import ConvexHull
 
 from hcmpc.certificates.laws import PartitionError
 
@@ -16,6 +14,7 @@ def chebyshev(H: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, float]:
     wrapper on these small LPs), with HiGHS as the fallback.
     """
     import cdd
+    from scipy.optimize import linprog
 
     norms = np.linalg.norm(H, axis=1)
     nx = H.shape[1]
@@ -49,6 +48,7 @@ def pulling_simplices(points: np.ndarray) -> list[np.ndarray]:
     The hull is triangulated in its own affine hull (a thin cell whose vertices
     are numerically lower-dimensional gives lower-dimensional simplices).
     """
+    from scipy.spatial import ConvexHull
     base = points[0]
     centred = points - base
     scale = max(1.0, float(np.max(np.abs(points))))

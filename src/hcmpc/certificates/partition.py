@@ -21,7 +21,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import HalfspaceIntersection, QhullError
 
 from hcmpc.certificates.geometry import chebyshev, facet_rows, pulling_simplices
 from hcmpc.certificates.laws import (
@@ -211,6 +210,7 @@ def _make_leaf(H: np.ndarray, h: np.ndarray, inner: np.ndarray, laws: dict[str, 
     ``scale`` (``1 +`` the radius of a ball around 0 containing the domain) makes
     the vertex tolerances relative.
     """
+    from scipy.spatial import HalfspaceIntersection, QhullError
     if H.shape[1] == 1:
         a = H[:, 0]
         bounds = h / np.where(a == 0.0, np.inf, a)

@@ -149,6 +149,9 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
     certify = lazy("hcmpc.certificates", "certify", "hcmpc certify")
     check_out_path(args.out, {"config file": cfg.source})
     check_out_path(getattr(args, "plot", None), {"config file": cfg.source}, "--plot")
+    if getattr(args, "plot", None) and cfg.problem.nx > 2:  # refused before the work, not after
+        raise ConfigError("--plot", "the certificate figure is drawn for 1-D and 2-D models; "
+                          f"this one has nx = {cfg.problem.nx}")
     check_backends(cfg, overrides, aux=True)
     progress.stage("building the solvers")
     mpc = cfg.controller()

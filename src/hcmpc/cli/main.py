@@ -23,6 +23,7 @@ import traceback
 from collections.abc import Sequence
 
 from hcmpc import __version__
+from hcmpc._io import CurrentStderrHandler
 from hcmpc.certificates.options import DELTA_METHODS, DISCARD_RULES, METHODS, MODES
 from hcmpc.cli._bench import cmd_bench
 from hcmpc.cli._commands import cmd_certify, cmd_reproduce
@@ -215,11 +216,15 @@ def _setup_logging(debug: bool) -> None:
     logger = logging.getLogger("hcmpc")
     if debug:
         if _LOG_HANDLER is None:
-            _LOG_HANDLER = logging.StreamHandler(sys.stderr)
+            _LOG_HANDLER = CurrentStderrHandler()
             _LOG_HANDLER.setFormatter(logging.Formatter("hcmpc: %(levelname)s: %(name)s: %(message)s"))
+        if _LOG_HANDLER not in logger.handlers:
             logger.addHandler(_LOG_HANDLER)
         logger.setLevel(logging.DEBUG)
     else:
+        # an earlier --debug call in this process (tests, embedding) must not keep printing
+        if _LOG_HANDLER is not None:
+            logger.removeHandler(_LOG_HANDLER)
         logger.setLevel(logging.ERROR)
     _setup_notices(not debug)
 

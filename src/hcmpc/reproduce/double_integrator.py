@@ -147,7 +147,9 @@ def _activity(mpc: HCMPC, sols) -> dict[str, Any]:
 def case(factory, N: int, Nt: int, steps: int) -> dict[str, Any]:
     mpc = HCMPC(factory(N, Nt))
     rep = certify(mpc, mode="a-posteriori", x0=ex.X0, steps=steps)
-    run = simulate(mpc, ex.X0, steps, keep_solutions=True)
+    # the certificate's own closed loop (kept with its solutions), not a second simulation
+    run = rep.closed_loop if rep.closed_loop is not None else simulate(
+        mpc, ex.X0, steps, keep_solutions=True)
     last = run.converged_step if run.converged_step is not None else run.steps
     sols = run.solutions[: min(last, len(run.solutions))]
     c, k, b = rep.certificates, numbers(rep.constants), rep.bounds

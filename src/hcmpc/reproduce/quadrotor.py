@@ -84,20 +84,40 @@ def _problem(gap: int | None):
     return ex.fully_constrained(N) if gap is None else ex.problem(N, N - gap)
 
 
-def solve_time_table(fast: bool, progress: Progress) -> dict[str, Any]:
-    """Table 1: ``runs`` closed loops of ``steps`` steps per controller and backend."""
-    runs, steps = (1, 30) if fast else (7, 100)
-    # ipopt (the paper's solver, about 45 ms a step) makes one run: its times vary less than
-    # the fast backends' and seven runs of it took 150 s; the others make ``runs`` runs
-    backends = ["ipopt"] + [b for b in ("sqp", "fatrop") if b in backend_names()]
-    runs_of = {b: 1 if b == "ipopt" else runs for b in backends}
+def table1_plan(fast: bool) -> dict[str, tuple[int, list[tuple[str, int | None]]]]:
+    """Backend -> (runs, controllers) of Table 1.
+
+    The compiled SQP (converged to a KKT tolerance of 1e-10) is the primary backend: every
+    controller, ``runs`` runs. fatrop makes one run of every controller; ipopt (the paper's
+    solver, about 100 ms a step at tolerance 1e-10) one run of the fully constrained MPC only,
+    the reference for the closed-loop cost (one run of all five took 52 s of the 90 s that
+    ``hcmpc reproduce all`` may take).
+    """
+    runs = 1 if fast else 7
     configs = _configs(fast)
-    out: dict[str, Any] = {"runs": runs, "runs_by_backend": runs_of, "steps": steps,
+    available = backend_names()
+    plan: dict[str, tuple[int, list[tuple[str, int | None]]]] = {}
+    if "sqp" in available:
+        plan["sqp"] = (runs, configs)
+    if "fatrop" in available:
+        plan["fatrop"] = (1, configs)
+    plan["ipopt"] = (1, configs[:1] if fast else [("MPC", None)])
+    return plan
+
+
+def solve_time_table(fast: bool, progress: Progress) -> dict[str, Any]:
+    """Table 1: closed loops of ``steps`` steps per controller and backend (:func:`table1_plan`)."""
+    steps = 30 if fast else 100
+    plan = table1_plan(fast)
+    primary = next(iter(plan))
+    out: dict[str, Any] = {"runs": plan[primary][0], "primary": primary, "steps": steps,
+                           "runs_by_backend": {b: r for b, (r, _) in plan.items()},
+                           "controllers_by_backend": {b: [g for _, g in c]
+                                                      for b, (_, c) in plan.items()},
                            "backends": {}, "trajectories": {}}
-    total = sum(runs_of.values()) * len(configs)
+    total = sum(r * len(c) for r, c in plan.values())
     done = 0
-    for backend in backends:
-        runs = runs_of[backend]
+    for backend, (runs, configs) in plan.items():
         rows: list[dict[str, Any]] = []
         for label, gap in configs:
             try:
@@ -119,7 +139,7 @@ def solve_time_table(fast: bool, progress: Progress) -> dict[str, Any]:
                 statuses.append(run.status)
                 violations.append(run.constraint_violation_max)
                 distances.append(float(np.min(ex.obstacle_distance(run.states[1:]))))
-                if r == 0 and backend == "ipopt":
+                if r == 0 and backend == primary:
                     out["trajectories"][label if gap is None else f"HC-MPC {gap}"] = {
                         "N_minus_Ntilde": gap, "states": run.states,
                         "obstacle_distance": ex.obstacle_distance(run.states),
@@ -178,7 +198,7 @@ def comparisons(data: dict[str, Any]) -> list[Comparison]:
               "omega_implicit": "(17,2) omega, implicit (opt_omega)"}
     rows = [Comparison(f"cert_17_2.{k}", labels[k], c[k], p, note, comparable=False)
             for k, p in PAPER_17_2.items()]
-    for row in data["table1"]["backends"]["ipopt"]:
+    for row in data["table1"]["backends"][data["table1"].get("primary", "ipopt")]:
         if not row.get("available", False):
             continue
         paper = PAPER_TABLE[row["N_minus_Ntilde"]]
@@ -230,6 +250,7 @@ def checks(data: dict[str, Any]) -> list[Check]:
                      f"{fmt(est['alpha_theorem1'], 8)} vs alpha_rdp {fmt(est['alpha_rdp'], 8)} "
                      f"({fmt(est['n_discarded_states'])} of {est['n_states']} states discarded, "
                      f"against {fmt(c2['n_discarded_states'])} with 'term')"))
+    costs_by_backend: dict[str, dict[int | None, float]] = {}
     for backend, rows in data["table1"]["backends"].items():
         hc = [r for r in rows if r["controller"] == "HC-MPC" and r.get("available")]
         # ordered from fewest to most constrained states
@@ -237,22 +258,36 @@ def checks(data: dict[str, Any]) -> list[Check]:
         mpc = [r for r in rows if r["controller"] == "MPC" and r.get("available")]
         seq = hc + mpc
         J = [r["closed_loop_cost"] for r in seq]
+        costs_by_backend[backend] = {r["N_minus_Ntilde"]: r["closed_loop_cost"] for r in seq}
         mean = [r["mean_ms"] for r in seq]
         order = ", ".join(str(r["N_minus_Ntilde"] or "MPC") for r in seq)
         out.append(Check(f"table1_cost_{backend}", f"Table 1 ({backend}): closed-loop cost "
                          "non-decreasing as fewer states are constrained",
                          _monotone(J[::-1], increasing=True),
                          f"J for N-Ntilde = {order}: " + ", ".join(fmt(j, 9) for j in J)))
-        out.append(Check(f"table1_time_{backend}", f"Table 1 ({backend}): mean solve time "
-                         "non-increasing as fewer states are constrained",
-                         _monotone(mean[::-1], increasing=False, rtol=0.0),
-                         f"mean ms for N-Ntilde = {order}: " + ", ".join(f"{m:.2f}" for m in mean)))
+        if len(seq) > 1:
+            out.append(Check(f"table1_time_{backend}", f"Table 1 ({backend}): mean solve time "
+                             "non-increasing as fewer states are constrained",
+                             _monotone(mean[::-1], increasing=False, rtol=0.0),
+                             f"mean ms for N-Ntilde = {order}: "
+                             + ", ".join(f"{m:.2f}" for m in mean)))
         out.append(Check(f"table1_safe_{backend}", f"Table 1 ({backend}): every trajectory "
                          "satisfies the safety constraints",
                          all(r["safe"] and r["all_completed"] for r in seq),
                          "min obstacle distance " + ", ".join(
                              f"{r['min_obstacle_distance']:.4f}" for r in seq)
                          + f" m (>= {SAFE_DISTANCE:.4f})", required=True))
+    ref = costs_by_backend.get("ipopt", {})
+    for backend, costs in costs_by_backend.items():
+        common = [g for g in costs if g in ref]
+        if backend == "ipopt" or not common:
+            continue
+        rel = max(abs(costs[g] - ref[g]) / abs(ref[g]) for g in common)
+        tol = 1e-6 if backend == "fatrop" else 1e-7  # fatrop stops at its tol = 1e-6
+        out.append(Check(f"table1_cost_vs_ipopt_{backend}", f"Table 1 ({backend}): closed-loop "
+                         f"cost equal to ipopt's (tol 1e-10) within {tol:g} relative",
+                         rel <= tol, f"largest relative difference {rel:.1e} over N-Ntilde = "
+                         + ", ".join(str(g or "MPC") for g in common), required=True))
     return out
 
 
@@ -395,10 +430,13 @@ def report(data, rows, chk, figs, runtime, fast) -> str:
         "",
         f"{t['steps']} steps per controller; runs: "
         + ", ".join(f"{b} {n}" for b, n in t.get("runs_by_backend", {"ipopt": t["runs"]}).items())
-        + ". Backends: ipopt (the default, NLP tolerance 1e-10), sqp (compiled Gauss-Newton "
-        "SQP, KKT tolerance 1e-10)" + (", and fatrop" if "fatrop" in t["backends"] else
-                                      "; fatrop is not registered in this build, so there are "
-                                      "no fatrop columns") + ". Solve times are the backend's "
+        + ". Backends: sqp (compiled Gauss-Newton SQP, KKT tolerance 1e-10; the primary "
+        "backend, every controller)" + (", fatrop (every controller, one run)" if "fatrop"
+                                        in t["backends"] else "; fatrop is not registered in "
+                                        "this build, so there are no fatrop columns")
+        + " and ipopt (the paper's solver and hcmpc's default for NLPs, tolerance 1e-10; "
+        "the fully constrained MPC only, as the reference closed-loop cost: its 100 ms a step "
+        "would make it half of `hcmpc reproduce all`). Solve times are the backend's "
         "wall time per step, measured on this machine.",
         "",
         _time_table(data),

@@ -17,7 +17,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog
 
 from hcmpc.exceptions import HCMPCError
 from hcmpc.sets.base import Constraint
@@ -236,6 +235,7 @@ def lp_max(c: np.ndarray, A_ub: np.ndarray, b_ub: np.ndarray,
 
     Status as :func:`scipy.optimize.linprog` (0 optimal, 2 infeasible, 3 unbounded).
     """
+    from scipy.optimize import linprog
     check_range("LP data", c, A_ub, b_ub, *(a for a in (A_eq, b_eq) if a is not None))
     # tight tolerances first; HiGHS's defaults and its interior point method when it reports
     # numerical difficulties (status 4)
@@ -259,6 +259,7 @@ def lp_max_blocks(blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
     is not solved (some block infeasible or unbounded) each block is solved
     on its own, so that every status is that block's.
     """
+    from scipy.optimize import linprog
     from scipy.sparse import block_diag
 
     if not blocks:

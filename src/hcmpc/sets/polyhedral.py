@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import linprog
 
 from hcmpc.exceptions import ConfigError, check_finite
 from hcmpc.sets.base import AffineRows, Constraint, affine_expressions
@@ -128,11 +127,13 @@ class Polytope(Constraint):
         return affine_expressions(self.affine_rows(), x_prev, x)
 
     def is_empty(self) -> bool:
+        from scipy.optimize import linprog
         res = linprog(np.zeros(self.dim), A_ub=self.H, b_ub=self.h, bounds=(None, None))
         return res.status == 2
 
     def is_bounded(self) -> bool:
         """Whether the polytope is bounded (checked with 2n LPs)."""
+        from scipy.optimize import linprog
         for i in range(self.dim):
             for sign in (1.0, -1.0):
                 c = np.zeros(self.dim)
@@ -156,6 +157,7 @@ def polytope_contains(inner: Box | Polytope, outer: Box | Polytope, tol: float =
     (bool, str)
         Whether the inclusion holds, and which row of ``outer`` fails if not.
     """
+    from scipy.optimize import linprog
     inner_rows = inner.affine_rows()
     outer_rows = outer.affine_rows()
     for i in range(outer_rows.count):

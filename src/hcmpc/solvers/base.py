@@ -238,6 +238,9 @@ class Backend(ABC):
     status_map : mapping
         The solver's own status codes and what they mean (:class:`~hcmpc.solution.Status`);
         unknown codes are solver errors (:meth:`Status.from_code`).
+    approximate : bool
+        Whether its solvers return approximate iterates (``is_approximate``), known
+        without building one.
 
     Together these are the backend's contract, declared once as data: every
     backend rejects an unknown or wrong-typed option the same way
@@ -247,6 +250,7 @@ class Backend(ABC):
 
     name: str
     install_hint: str = ""
+    approximate: bool = False
     options: Mapping[str, Option] = {}
     passthrough: str | None = None
     passthrough_options: Mapping[str, Option] = {}

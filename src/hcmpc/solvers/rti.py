@@ -304,6 +304,7 @@ RTI_OPTIONS = {
 class RTIBackend(Backend):
     name = "rti"
     install_hint = "pip install casadi (a build with the hpipm plugin)"
+    approximate = True
     options = RTI_OPTIONS
     requires = ("casadi",)
     status_map = _HPIPM_STATUS

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import casadi as ca
 import numpy as np
@@ -139,8 +139,11 @@ class _CasadiEvaluator:
             self.labels += [["U"] * n_u + [seg.label or "X"] * n_rows + [""] * pad] * seg.length
         self._native = None
         if compiled:
+            # the stage functions are those of every problem with these parts, whatever N
+            parts = (problem.dynamics, problem.cost, problem.inputs,
+                     *(seg.constraint for seg, _, _ in segs))
             self._native = _NativeStages.build(stages, [(a, seg.length) for seg, a, _ in segs],
-                                               nx, nu, R)
+                                               nx, nu, R, parts)
             if self._native is not None:
                 self._dims = (N, nx, nu, R)
                 self.dyn, self.ineq = np.zeros((N + 1, nx)), np.zeros((N, R))
@@ -208,9 +211,24 @@ class _NativeStages:
         self._run = dll.hc_check_run
         self._segments = segments
 
+    #: loaded libraries by the identities of the problem parts they were generated from
+    #: (the parts are kept with them, so an identity is never reused while cached)
+    _LOADED: ClassVar[dict[tuple, tuple[tuple, Any]]] = {}
+
     @classmethod
     def build(cls, stages: list, segments: list[tuple[int, int]], nx: int, nu: int,
-              R: int) -> _NativeStages | None:
+              R: int, parts: tuple = ()) -> _NativeStages | None:
+        key = (nx, nu, R, *map(id, parts))
+        found = cls._LOADED.get(key) if parts else None
+        if found is not None and all(a is b for a, b in zip(found[0], parts)):
+            return cls(found[1], segments)
+        dll = cls._load(stages, nx, nu, R)
+        if dll is not None and parts:
+            cls._LOADED[key] = (parts, dll)
+        return None if dll is None else cls(dll, segments)
+
+    @staticmethod
+    def _load(stages: list, nx: int, nu: int, R: int) -> Any:
         import ctypes
 
         from hcmpc.solvers._compile import DEFAULT_FLAGS, compile_library
@@ -241,7 +259,7 @@ CASADI_SYMBOL_EXPORT int hc_check_run(int seg, int a, int L, const double *X, co
         dll = ctypes.CDLL(str(lib.path))
         dll.hc_check_run.restype = ctypes.c_int
         dll.hc_check_run.argtypes = [ctypes.c_int] * 3 + [ctypes.c_void_p] * 5
-        return cls(dll, segments)
+        return dll
 
     def __call__(self, X: np.ndarray, U: np.ndarray, D: np.ndarray, G: np.ndarray,
                  C: np.ndarray) -> None:

@@ -15,7 +15,6 @@ import logging
 import os
 import signal
 import socket
-import sys
 import threading
 import time
 from collections import OrderedDict
@@ -26,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from hcmpc import limits
+from hcmpc._io import CurrentStderrHandler
 from hcmpc.closed_loop import simulate
 from hcmpc.controller import HCMPC, SolverCache
 from hcmpc.problem import HCMPCProblem
@@ -123,7 +123,7 @@ def initialize(spec: SweepSpec) -> None:
     logger = logging.getLogger("hcmpc")
     logger.setLevel(spec.log_level)
     if not logger.handlers:
-        handler = logging.StreamHandler(sys.stderr)
+        handler = CurrentStderrHandler()
         handler.setLevel(max(spec.log_level, logging.WARNING))
         handler.setFormatter(logging.Formatter(f"hcmpc: warning: worker {os.getpid()}: "
                                                "%(message)s"))

@@ -14,7 +14,6 @@ from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
-from scipy.optimize import linprog
 
 from hcmpc._validate import describe
 from hcmpc.exceptions import ConfigError
@@ -130,6 +129,8 @@ def _bounding_box(E: np.ndarray, e: np.ndarray, field: str) -> tuple[np.ndarray,
     n = E.shape[1]
     lower, upper = np.empty(n), np.empty(n)
     for i in range(n):
+        from scipy.optimize import linprog
+
         for sign, out in ((1.0, lower), (-1.0, upper)):
             c = np.zeros(n)
             c[i] = sign

@@ -114,12 +114,19 @@ def run_process_pool(spec: SweepSpec, tasks: Sequence[Task], workers: int,
         pool = ProcessPoolExecutor(max_workers=min(size, len(pending)), mp_context=ctx,
                                    initializer=initialize, initargs=(spec,))
         retry: list[Task] = []
+        failed: list[Task] = []
         queue = iter(pending)
         running: dict[Future[dict[str, Any]], Task] = {}
         broken = False
         try:
             for task in itertools.islice(queue, size):  # one row per worker in flight
-                running[pool.submit(evaluate, spec, task)] = task
+                try:
+                    running[pool.submit(evaluate, spec, task)] = task
+                except BrokenProcessPool:  # a worker died while the pool started
+                    broken = True
+                    attempts[task.key] += 1  # counted: a pool that never starts ends
+                    (retry if attempts[task.key] < MAX_ATTEMPTS else failed).append(task)
+                    break
             while running:
                 finished, _ = wait(running, return_when=FIRST_COMPLETED)
                 for future in finished:
@@ -140,11 +147,18 @@ def run_process_pool(spec: SweepSpec, tasks: Sequence[Task], workers: int,
                         row = error_row(spec, task, f"{type(err).__name__}: {one_line(err)}")
                     on_row(row)
                 for task in itertools.islice(queue, 0 if broken else len(finished)):
-                    running[pool.submit(evaluate, spec, task)] = task
+                    try:
+                        running[pool.submit(evaluate, spec, task)] = task
+                    except BrokenProcessPool:  # a worker died since the last result arrived
+                        broken = True
+                        retry.append(task)  # not started: no attempt counted
+                        break
         except BaseException:
             _terminate(pool, before)
             raise
         pool.shutdown(wait=True)
+        for task in failed:
+            on_row(error_row(spec, task, f"the worker pool failed to start {MAX_ATTEMPTS} times"))
         pending = retry + list(queue)
     return size
 

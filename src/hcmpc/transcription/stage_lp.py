@@ -23,7 +23,6 @@ from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.optimize import linprog
 
 from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
@@ -94,6 +93,8 @@ class StageLP:
         keep = stage <= (self.N if upto is None else upto)
         bounds: list[tuple[float | None, float | None]] = [(None, None)] * self.n
         bounds[: self.nx] = [(float(v), float(v)) for v in np.asarray(x0, dtype=float)]
+        from scipy.optimize import linprog
+
         res = linprog(np.zeros(self.n), A_ub=A_ub[keep] if keep.any() else None,
                       b_ub=b_ub[keep] if keep.any() else None, A_eq=A_eq,
                       b_eq=np.zeros(A_eq.shape[0]), bounds=bounds, method="highs")
@@ -157,6 +158,8 @@ class StageLP:
             return float(ends.min(axis=0).sum()), float(ends.max(axis=0).sum())
         out = []
         for sign in (1.0, -1.0):
+            from scipy.optimize import linprog
+
             res = linprog(sign * b, A_ub=self.Hu, b_ub=self.hu, bounds=(None, None),
                           method="highs")
             out.append(sign * float(res.fun))
