@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from hcmpc import HCMPC, Box, HCMPCProblem, HCMPCError, LinearDynamics, QuadraticCost, simulate
+from hcmpc import HCMPC, Box, HCMPCError, HCMPCProblem, LinearDynamics, QuadraticCost, simulate
 from hcmpc.certificates import certify
 
 PAIRS = [("alpha_rdp", "omega_rdp"), ("alpha_implicit", "omega_implicit")]

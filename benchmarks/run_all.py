@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import re
 import sys
 import time
 from pathlib import Path
@@ -299,6 +300,19 @@ def render(all_results: dict) -> str:
     return "\n".join(out + _certification(all_results))
 
 
+def _sections(text: str) -> list[tuple[str, str]]:
+    """``(heading, body)`` for each ``## `` section of a Markdown page (the preamble: "")."""
+    parts = re.split(r"(?m)^(?=## )", text)
+    return [(part.splitlines()[0] if part.startswith("## ") else "", part) for part in parts]
+
+
+def keep_other_sections(generated: str, existing: str) -> str:
+    """``generated`` followed by the sections of ``existing`` it does not produce itself."""
+    ours = {heading for heading, _ in _sections(generated)}
+    kept = [body for heading, body in _sections(existing) if heading and heading not in ours]
+    return generated.rstrip("\n") + "\n\n" + "".join(kept) if kept else generated
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=100)
@@ -335,7 +349,10 @@ def main(argv: list[str] | None = None) -> int:
         RESULTS.parent.mkdir(parents=True, exist_ok=True)
         RESULTS.write_text(json.dumps(all_results, indent=1, allow_nan=False) + "\n")
     args.doc.parent.mkdir(parents=True, exist_ok=True)
-    args.doc.write_text(render(all_results))
+    text = render(all_results)
+    if args.doc.exists():  # the sections other benchmarks wrote (invariant sets, sweeps, ...)
+        text = keep_other_sections(text, args.doc.read_text())
+    args.doc.write_text(text)
     print(f"wrote {args.doc}")
     return 0
 

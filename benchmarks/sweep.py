@@ -7,8 +7,8 @@ Scalar: ``hcmpc sweep examples/scalar.toml --N 6:20 --Ntilde 2:10 --mode a-prior
 K = 1 and 2, interleaved (the order alternates between repeats), with the load average before
 and after each run. Every run must give the same certificates.
 
-Quadrotor: ``hcmpc sweep quadrotor --N 5:8 --Ntilde 2 --mode a-posteriori --backend fatrop
---aux-backend ipopt-compiled --workers 2`` with an empty kernel cache: every row completes, and
+Quadrotor: ``hcmpc sweep quadrotor --N 5:8 --Ntilde 2 --mode a-posteriori --backend sqp
+--workers 2`` (the auxiliary problems on sqp too, chosen automatically) with an empty kernel cache: every row completes, and
 the rows' ``built`` lists show that each worker built (and compiled) each solver once.
 """
 
@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SCALAR = ["sweep", str(ROOT / "examples" / "scalar.toml"), "--N", "6:20", "--Ntilde", "2:10",
           "--mode", "a-priori", "--json"]
 QUADROTOR = ["sweep", "quadrotor", "--N", "5:8", "--Ntilde", "2", "--mode", "a-posteriori",
-             "--backend", "fatrop", "--aux-backend", "ipopt-compiled", "--workers", "2", "--json"]
+             "--backend", "sqp", "--workers", "2", "--json"]
 
 
 def _hcmpc(args: list[str], env: dict[str, str] | None = None) -> tuple[float, dict, str]:
@@ -121,7 +121,7 @@ def main() -> None:
         print(f"speed-up of 2 workers over 1: {s['speedup_wall']:.2f}x wall "
               f"({s['speedup_sweep']:.2f}x inside the sweep)")
     if not args.skip_quadrotor:
-        print("quadrotor a posteriori sweep, 4 pairs, fatrop + ipopt-compiled, 2 workers:",
+        print("quadrotor a posteriori sweep, 4 pairs, sqp, 2 workers:",
               flush=True)
         result["quadrotor"] = q = quadrotor()
         print(f"  {q['wall_s']:.0f} s, all completed: {q['all_completed']}, solvers built per "

@@ -131,3 +131,13 @@ def test_a_priori_with_any_converged_backend(backend):
     report = certify(mpc, x0=[5.0], simulate=False)
     assert report.method == "exact"
     assert report["alpha_implicit"].value == pytest.approx(0.13811763, abs=1e-7)
+
+
+def test_a_posteriori_json_keeps_the_solvers_own_statuses():
+    from hcmpc.examples import scalar
+
+    report = certify(HCMPC(scalar.problem(5, 3)), mode="a-posteriori", x0=[5.0], steps=60)
+    loop = json.loads(json.dumps(report.to_dict()))["closed_loop"]
+    assert loop["status"] == "completed" and loop["steps"] == report.closed_loop.steps
+    assert sum(loop["raw_status_counts"].values()) == loop["steps"]
+    assert loop["raw_status"] in loop["raw_status_counts"]

@@ -119,3 +119,15 @@ def test_simulate_failure_announces_its_file(capsys: pytest.CaptureFixture[str],
     assert "closed-loop cost J      n/a   (no step completed)" in captured.out
     assert "written to hcmpc-results/simulate-partial.json (no --out given" in captured.err
     assert (tmp_path / "hcmpc-results" / "simulate-partial.json").is_file()
+
+
+@pytest.mark.parametrize("name", ["double-integrator", "scalar", "quadrotor"])
+def test_bench_rows_of_every_model_build_without_a_sample_time(name: str) -> None:
+    """The do-mpc row takes the model's dt, 1.0 for models without one (dt None)."""
+    from hcmpc.bench import _methods
+    from hcmpc.bench._cases import make_case
+
+    case = make_case(name)
+    for variant in case.variants:
+        rows = dict(_methods(case, variant, ["daqp", "do-mpc"]))
+        assert "do-mpc" in rows

@@ -142,7 +142,8 @@ def _methods(case: Case, variant: Variant,
     if selected is None or "casadi-ipopt" in selected:
         rows.append(("casadi-ipopt", lambda: CasadiIpoptController(variant.ocp)))
     if selected is None or "do-mpc" in selected:
-        dt = float(getattr(variant.family.dynamics, "dt", 1.0))
+        model_dt = getattr(variant.family.dynamics, "dt", None)  # None: a model without one
+        dt = 1.0 if model_dt is None else float(model_dt)
         rows.append(("do-mpc", lambda: DoMPCController(variant.ocp, dt=dt)))
     return rows
 

@@ -256,5 +256,14 @@ class CertificationReport:
             "findings": [f.to_dict() for f in self.findings],
             "notes": self.notes,
             "options": self.options,
+            "closed_loop": None if self.closed_loop is None else _closed_loop_summary(
+                self.closed_loop),
             "elapsed_s": self.elapsed,
         }
+
+
+def _closed_loop_summary(run: ClosedLoopResult) -> dict[str, Any]:
+    """How the closed loop a certificate was evaluated along ended, with the solvers' own
+    statuses (``raw_status_counts``: e.g. IPOPT's ``Solve_Succeeded`` per step)."""
+    return {"status": run.status, "steps": run.steps, "truncated": run.truncated,
+            "raw_status": run.raw_status, "raw_status_counts": dict(run.raw_status_counts)}

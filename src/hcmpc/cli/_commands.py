@@ -217,7 +217,9 @@ def _shown(summary: dict[str, Any]) -> dict[str, Any]:
     """The summary keys shown; ``matched``/``compared`` are n/a when nothing was compared."""
     shown = {k: summary[k] for k in _REPRODUCE_KEYS if k in summary}
     if shown.get("compared") == 0:
-        why = "n/a (no number of the paper compared: the run's parameters differ, e.g. --fast)"
+        # only the double integrator and the quadrotor, whose parameters the paper omits
+        why = ("n/a (no number of the paper compared: the paper does not give this example's "
+               "parameters; see report.md)")
         shown["matched"] = why
         shown.pop("compared")
     return shown

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import re
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import casadi as ca
@@ -195,9 +196,9 @@ class IpoptBackend(Backend):
     def supports(self, problem: OptimalControlProblem) -> str:
         return ""
 
-    def validate(self, problem: OptimalControlProblem, options: dict[str, Any]) -> None:
+    def validate(self, problem: OptimalControlProblem, options: Mapping[str, Any]) -> None:
         opts = dict(DEFAULT_OPTIONS)
-        opts.update(ipopt_options(self.name, options, dict(self.options)))
+        opts.update(ipopt_options(self.name, dict(options), dict(self.options)))
         probe_options(self.name, {k: v for k, v in opts.items() if k not in self.options})
 
     def build(self, problem: OptimalControlProblem, **options: Any) -> IpoptSolver:

@@ -8,6 +8,7 @@ IPOPT with the compiled ``jac_g``, ``grad_f`` and ``hess_lag`` of
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import casadi as ca
@@ -109,9 +110,9 @@ class IpoptCompiledBackend(Backend):
     def supports(self, problem: OptimalControlProblem) -> str:
         return ""
 
-    def validate(self, problem: OptimalControlProblem, options: dict[str, Any]) -> None:
+    def validate(self, problem: OptimalControlProblem, options: Mapping[str, Any]) -> None:
         opts: dict[str, Any] = dict(IPOPT_DEFAULTS)
-        opts.update(ipopt_options(self.name, options, dict(self.options)))
+        opts.update(ipopt_options(self.name, dict(options), dict(self.options)))
         probe_options(self.name, {k: v for k, v in opts.items() if k not in self.options})
 
     def build(self, problem: OptimalControlProblem, **options: Any) -> IpoptCompiledSolver:
