@@ -36,6 +36,10 @@ class SolverCache:
             solver = self._solvers[key] = make()
         return solver
 
+    def peek(self, key: tuple) -> BuiltSolver | None:
+        """The solver cached under ``key``, or None (nothing is built)."""
+        return self._solvers.get(key)
+
     def __len__(self) -> int:
         return len(self._solvers)
 

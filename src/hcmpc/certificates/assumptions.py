@@ -38,8 +38,7 @@ def refuse_approximate(mpc: HCMPC, auxiliary: bool = True) -> None:
     if auxiliary:
         names.append(("aux_backend", mpc.aux_backend, mpc.Ntilde, mpc.Ntilde))
     for label, name, N, Ntilde in names:
-        key = (name, "hc", N, Ntilde)
-        built = mpc.cache.get(key, lambda: None) if key in mpc.cache else None  # type: ignore[arg-type,return-value]
+        built = mpc.cache.peek((name, "hc", N, Ntilde))  # a solver given or built before
         if get_backend(name).approximate or getattr(built, "is_approximate", False):
             raise ConfigError(label, f"certificates take differences of converged value "
                               f"functions; backend {name!r} returns approximate "

@@ -128,9 +128,9 @@ def parse_states(field: str, x0s: Any, nx: int) -> tuple[tuple[float, ...], ...]
 def _bounding_box(E: np.ndarray, e: np.ndarray, field: str) -> tuple[np.ndarray, np.ndarray]:
     n = E.shape[1]
     lower, upper = np.empty(n), np.empty(n)
-    for i in range(n):
-        from scipy.optimize import linprog
+    from scipy.optimize import linprog
 
+    for i in range(n):
         for sign, out in ((1.0, lower), (-1.0, upper)):
             c = np.zeros(n)
             c[i] = sign
