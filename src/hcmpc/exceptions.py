@@ -12,6 +12,11 @@ from typing import Any
 import numpy as np
 
 
+def one_line(err: BaseException) -> str:
+    """An exception's message on one line (its type name when the message is empty)."""
+    return " ".join(str(err).split()) or type(err).__name__
+
+
 class HCMPCError(Exception):
     """Base class of every exception raised by hcmpc."""
 

@@ -31,7 +31,7 @@ from hcmpc.cli._invariant import add_invariant_parser
 from hcmpc.cli._simulate import cmd_simulate
 from hcmpc.cli._sweep import add_sweep_parser
 from hcmpc.config._imports import CodePolicy, code_policy
-from hcmpc.exceptions import HCMPCError, InfeasibleError, SolverError
+from hcmpc.exceptions import HCMPCError, InfeasibleError, SolverError, one_line
 from hcmpc.interrupts import signals_as_interrupts
 
 EXAMPLE_NAMES = ("scalar", "double-integrator", "quadrotor")
@@ -265,10 +265,6 @@ def _setup_notices(on: bool) -> None:
             logger.setLevel(logging.NOTSET)
 
 
-def _one_line(err: BaseException) -> str:
-    return " ".join(str(err).split()) or type(err).__name__
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``hcmpc``; returns the exit code."""
     parser = build_parser()
@@ -286,12 +282,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (InfeasibleError, SolverError) as err:
         if debug:
             traceback.print_exc()
-        print(f"hcmpc: error: {_one_line(err)}", file=sys.stderr)
+        print(f"hcmpc: error: {one_line(err)}", file=sys.stderr)
         return 1
     except HCMPCError as err:
         if debug:
             traceback.print_exc()
-        print(f"hcmpc: error: {_one_line(err)}", file=sys.stderr)
+        print(f"hcmpc: error: {one_line(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as err:
         code = getattr(err, "exit_code", 130)
@@ -311,7 +307,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as err:  # noqa: BLE001 - a bug: one line, the traceback with --debug
         if debug:
             traceback.print_exc()
-        print(f"hcmpc: error: internal error ({type(err).__name__}: {_one_line(err)}); rerun "
+        print(f"hcmpc: error: internal error ({type(err).__name__}: {one_line(err)}); rerun "
               "with --debug for the traceback and report it", file=sys.stderr)
         return 1
 

@@ -26,11 +26,12 @@ import numpy as np
 
 from hcmpc import limits
 from hcmpc._io import CurrentStderrHandler
+from hcmpc._json import finalize
 from hcmpc.closed_loop import simulate
 from hcmpc.controller import HCMPC, SolverCache
+from hcmpc.exceptions import one_line
 from hcmpc.problem import HCMPCProblem
 from hcmpc.solvers.base import BuiltSolver
-from hcmpc.sweep.jsonable import jsonable, one_line
 from hcmpc.sweep.spec import SweepSpec, Task
 
 #: contexts kept per process (a long-lived Dask worker may see several sweeps)
@@ -153,7 +154,7 @@ def evaluate(spec: SweepSpec, task: Task) -> dict[str, Any]:
     if ctx is not None:
         row["worker"] = ctx.worker
         row["built"] = ctx.cache.built[built_before:]
-    return jsonable(row, reasons)
+    return finalize(row, reasons)
 
 
 def _compute(ctx: WorkerContext, task: Task, row: dict[str, Any], reasons: dict[str, str]) -> None:

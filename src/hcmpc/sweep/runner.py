@@ -39,9 +39,8 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
-from hcmpc.exceptions import ConfigError
+from hcmpc.exceptions import ConfigError, one_line
 from hcmpc.sweep._worker import evaluate, initialize
-from hcmpc.sweep.jsonable import one_line
 from hcmpc.sweep.result import ERROR, optional
 from hcmpc.sweep.spec import SweepSpec, Task
 
