@@ -11,6 +11,20 @@ settings.register_profile("dev", max_examples=60, deadline=None)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
+@pytest.fixture(autouse=True)
+def _no_timed_progress_lines(monkeypatch: pytest.MonkeyPatch) -> None:
+    """In-process CLI runs print no "stage took longer than QUIET_S" lines.
+
+    Off a terminal a stage announces itself once it has run for ``QUIET_S`` seconds, so on a
+    busy machine a stage that is quick elsewhere adds a line to stderr. Tests that compare
+    stderr would then depend on the machine's load; the tests of the progress lines
+    themselves set ``QUIET_S`` explicitly.
+    """
+    from hcmpc.cli import _progress
+
+    monkeypatch.setattr(_progress, "QUIET_S", float("inf"))
+
+
 @pytest.fixture
 def scalar_problem():
     from hcmpc.examples import scalar

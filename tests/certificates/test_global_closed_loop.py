@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from independent import Case, LQInstance, certified_case
+from scipy.optimize import linprog
 
 from hcmpc import simulate
 
@@ -74,16 +75,34 @@ def test_equilibrium_vertex_certifies_no_alpha():
     """A vertex of the maximal control invariant X1 that is a closed-loop equilibrium.
 
     At ``v = (-0.96822, -0.25061)`` of ``Case(3, 2, 1, 6, 4, "cis")`` the only admissible
-    input holds the state at ``v``, so ``J(v)`` is infinite and alpha is 0 in theory
-    (discrepancy 1 of ``test_global_crosscheck``): no alpha may be certified, and the closed
-    loop from ``v`` indeed does not converge.
+    input ``u*`` (``A v + B u in X1``, ``u in U``: an interval of width 0, by two LPs) maps
+    ``v`` onto itself, and the controller applies it. The exact closed loop from ``v`` then
+    stays at ``v`` with stage cost ``l(v, u*) > 0`` at every step, so ``J(v)`` is infinite
+    and ``V(v) / J(v) = 0``: no alpha > 0 can satisfy eq:alpha there (discrepancy 1 of
+    ``test_global_crosscheck``), and none may be certified.
+
+    The equilibrium is checked from the data, not by simulating it: the fixed point is
+    unstable, so a simulated closed loop leaves it after a few steps by round-off (how soon
+    depends on the BLAS and the QP solver's version), which says nothing about ``J(v)``.
     """
     problem, mpc, report = certified_case(Case(3, 2, 1, 6, 4, "cis"))
     for alpha, _ in PAIRS:
         assert report[alpha].status != "certified", (alpha, report[alpha])
-    vertex = min(LQInstance.from_problem(problem).X1.vertices(),
-                 key=lambda v: np.linalg.norm(v - np.array([-0.968222140215818,
-                                                            -0.250610569208067])))
-    assert np.linalg.norm(vertex - np.array([-0.968222140215818, -0.250610569208067])) < 1e-6
-    run = simulate(mpc, vertex, 100, tol=1e-9)
-    assert not (run.success and not run.truncated), run.status
+    inst = LQInstance.from_problem(problem)
+    target = np.array([-0.968222140215818, -0.250610569208067])
+    vertex = min(inst.X1.vertices(), key=lambda v: np.linalg.norm(v - target))
+    assert np.linalg.norm(vertex - target) < 1e-6
+    assert inst.nu == 1
+    # inputs that keep the next state in X1: {u in U : H (A v + B u) <= h}
+    rows = np.vstack([inst.X1.H @ inst.B, inst.U.H])
+    rhs = np.concatenate([inst.X1.h - inst.X1.H @ inst.A @ vertex, inst.U.h])
+    ends = [linprog([sign], A_ub=rows, b_ub=rhs, bounds=[(None, None)]) for sign in (1.0, -1.0)]
+    assert all(end.status == 0 for end in ends), [end.message for end in ends]
+    low, high = (float(end.x[0]) for end in ends)
+    assert high - low <= 1e-9 * (1.0 + abs(low)), (low, high)
+    u_star = np.array([0.5 * (low + high)])
+    assert np.linalg.norm(inst.A @ vertex + inst.B @ u_star - vertex) <= 1e-9
+    assert inst.stage(vertex, u_star) > 1e-3  # J(v) = sum over infinitely many equal steps
+    law = mpc.solve(vertex)
+    assert law.success and np.allclose(law.inputs[0], u_star, atol=1e-6), law.inputs[0]
+    assert 0.0 < law.value < np.inf

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-import time
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -17,11 +17,23 @@ from hcmpc.exceptions import ConfigError
 from .conftest import SCALAR, assert_clean
 
 
+def _peak_mb(action) -> float:
+    """Peak of Python-tracked allocations (numpy arrays included) while ``action`` runs [MB]."""
+    tracemalloc.start()
+    try:
+        action()
+        return tracemalloc.get_traced_memory()[1] / 2**20
+    finally:
+        tracemalloc.stop()
+
+
 def test_huge_horizon_is_refused_at_once(cli) -> None:
-    start = time.perf_counter()
-    run = cli("simulate", "scalar", "--N", "20000")
+    runs = []
+    # refused before the N^2 problem data exist (was: MemoryError after 27 s, gigabytes);
+    # measured by what was allocated, not by the wall clock of a possibly busy machine
+    assert _peak_mb(lambda: runs.append(cli("simulate", "scalar", "--N", "20000"))) < 100
+    (run,) = runs
     assert_clean(run, [2])
-    assert time.perf_counter() - start < 10  # was: MemoryError after 27 s
     assert run.err_lines == [("hcmpc: error: --N: N = 20000 exceeds the limit of 5000 "
                              "predicted states; raise it with HCMPC_MAX_HORIZON=20000 if this is "
                              "intended (the problem data grows like N^2 for QPs)")]
@@ -67,10 +79,12 @@ def test_schedule_length_is_bounded(tmp_path: Path) -> None:
     text = SCALAR.replace("[horizon]\nN = 5\nNtilde = 3\n",
                           '[[schedule]]\nset = "X1"\nlength = 1000000000000\n')
     (tmp_path / "s.toml").write_text(text)
-    start = time.perf_counter()
-    with pytest.raises(ConfigError, match=r"^schedule: N = 1000000000000 exceeds the limit of 5000"):
-        load_config(tmp_path / "s.toml")
-    assert time.perf_counter() - start < 5
+    def load() -> None:
+        with pytest.raises(ConfigError,
+                           match=r"^schedule: N = 1000000000000 exceeds the limit of 5000"):
+            load_config(tmp_path / "s.toml")
+
+    assert _peak_mb(load) < 50  # refused from the length, nothing of that size was built
 
 
 def test_trajectory_storage_is_compact() -> None:

@@ -2,21 +2,33 @@
 
 from __future__ import annotations
 
+import dataclasses
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
 from hcmpc.exceptions import ConfigError
-from hcmpc.sweep import SweepRow, recommend
+from hcmpc.sweep import SweepRow, recommend, sweep
+
+ROOT = Path(__file__).resolve().parents[2]
+#: what a recommendation says that is measured, not decided (excluded from comparisons)
+TIMING_FIELDS = {"mean_solve_ms"}
 
 
 def row(N: int, Nt: int, alpha: float | None, mean_ms: float, *, status: str = "completed",
         stab: float | None = None, x0: float = 5.0, cert_status: str = "certified",
-        omega: float | None = 0.1) -> SweepRow:
+        omega: float | None = 0.1, size: tuple[int, int] | None = None) -> SweepRow:
     certs = {"alpha_rdp": {"value": alpha, "status": cert_status},
              "alpha_implicit": {"value": None if alpha is None else alpha / 2,
                                 "status": "certified"},
              "omega_rdp": {"value": omega, "status": "certified"}}
+    variables, constraints = size or (2 * N, 4 * N)
     return SweepRow(key=f"{N}-{Nt}-{x0}", N=N, Ntilde=Nt, x0=(x0,), mode="a-priori",
                     status=status, solve_time_ms_steady={"mean": mean_ms, "max": 2 * mean_ms},
+                    problem_size={"variables": variables, "constraints": constraints},
                     certificate={"certificates": certs,
                                  "constants": {"stabilizing_horizon": stab}})
 
@@ -25,10 +37,36 @@ def test_cheapest_pair_meeting_the_target() -> None:
     rows = [row(6, 2, 0.80, 0.10), row(7, 2, 0.95, 0.30), row(8, 2, 0.99, 0.20),
             row(9, 2, 0.99, 0.25)]
     rec = recommend(rows, target_alpha=0.9)
-    assert (rec.N, rec.Ntilde) == (8, 2) and rec.candidates == 3
-    assert rec.alpha == 0.99 and rec.alpha_by == "alpha_rdp"
-    assert "lowest mean solve time (0.2 ms" in rec.reason and "alpha = 0.99 (alpha_rdp)" in rec.reason
+    assert (rec.N, rec.Ntilde) == (7, 2) and rec.candidates == 3
+    assert rec.alpha == 0.95 and rec.alpha_by == "alpha_rdp"
+    assert (rec.variables, rec.constraints) == (14, 28)
+    assert "fewest decision variables and constraints (14 and 28" in rec.reason
+    assert "alpha = 0.95 (alpha_rdp)" in rec.reason
     assert (recommend(rows).N, recommend(rows).Ntilde) == (6, 2)  # any certified alpha
+
+
+def test_solve_times_never_rank() -> None:
+    """Pairs whose only difference is the measured time: the same answer whatever the times."""
+    fast_first = [row(8, 2, 0.99, 0.01), row(8, 3, 0.99, 0.50), row(9, 2, 0.99, 0.001)]
+    slow_first = [row(8, 2, 0.99, 0.50), row(8, 3, 0.99, 0.01), row(9, 2, 0.99, 0.001)]
+    a, b = recommend(fast_first), recommend(slow_first)
+    assert (a.N, a.Ntilde) == (b.N, b.Ntilde) == (8, 2)
+    assert a.mean_solve_ms != b.mean_solve_ms  # reported beside, as measured
+    strip = {k: v for k, v in a.to_dict().items() if k not in TIMING_FIELDS}
+    assert strip == {k: v for k, v in b.to_dict().items() if k not in TIMING_FIELDS}
+    assert "ms" not in a.reason
+
+
+def test_constraints_rank_before_Ntilde_and_sizeless_rows_last() -> None:
+    # same N: the pair with fewer constraint rows wins over the smaller Ntilde
+    rows = [row(8, 3, 0.99, 0.1, size=(16, 40)), row(8, 4, 0.99, 0.1, size=(16, 36))]
+    assert (recommend(rows).N, recommend(rows).Ntilde) == (8, 4)
+    # rows stored without a size (an older store) rank after every sized pair
+    bare = dataclasses.replace(row(6, 2, 0.99, 0.1), problem_size={})
+    rec = recommend([bare, row(9, 2, 0.99, 0.1)])
+    assert (rec.N, rec.Ntilde) == (9, 2)
+    alone = recommend([bare])
+    assert alone.N == 6 and alone.variables is None and "no problem size stored" in alone.reason
 
 
 def test_ties_go_to_the_smaller_N_then_Ntilde() -> None:
@@ -86,3 +124,23 @@ def test_row_summary_and_json_round_trip() -> None:
     assert flat["alpha"] == 0.99 and flat["alpha_by"] == "alpha_rdp"
     assert flat["omega"] == 0.1 and flat["mean_solve_ms"] == 0.2 and flat["max_solve_ms"] == 0.4
     assert flat["alpha_theorem1"] is None and flat["alpha_rdp_status"] == "certified"
+
+
+def _msd_recommendation() -> dict:
+    result = sweep(ROOT / "examples" / "mass_spring_damper.toml", N="10:11", Ntilde="3:4",
+                   mode="a-posteriori", target_alpha=0.7, workers=1)
+    return {k: v for k, v in result.recommendation.to_dict().items() if k not in TIMING_FIELDS}
+
+
+def test_identical_sweeps_recommend_the_same_pair_under_load() -> None:
+    """Issue 18: two identical sweeps agree byte for byte (timings aside), one beside a busy CPU."""
+    quiet = _msd_recommendation()
+    burner = subprocess.Popen([sys.executable, "-c", "while True: pass"],
+                              env={**os.environ, "OMP_NUM_THREADS": "1"})
+    try:
+        loaded = _msd_recommendation()
+    finally:
+        burner.kill()
+        burner.wait()
+    assert quiet["N"] is not None and quiet["candidates"] >= 2, quiet
+    assert repr(quiet) == repr(loaded)

@@ -33,6 +33,7 @@ from hcmpc.exceptions import one_line
 from hcmpc.problem import HCMPCProblem
 from hcmpc.solvers.base import BuiltSolver
 from hcmpc.sweep.spec import SweepSpec, Task
+from hcmpc.transcription.layout import StageLayout
 
 #: contexts kept per process (a long-lived Dask worker may see several sweeps)
 MAX_CONTEXTS = 2
@@ -178,6 +179,8 @@ def _compute(ctx: WorkerContext, task: Task, row: dict[str, Any], reasons: dict[
         solve_time_ms=res.solve_time_stats(),
         solve_time_ms_steady={} if steady is None else steady.solve_time_stats(),
         constraint_violation_max=res.constraint_violation_max, raw_status=res.raw_status,
+        problem_size=dict(zip(("variables", "constraints"), StageLayout(mpc.problem.hc()).size(),
+                              strict=True)),
     )
     if spec.certify is None:
         return

@@ -5,8 +5,13 @@ its certified alpha (the largest certified alpha of the report, the one whose
 bound ``J <= V / alpha`` of eq:clbd is tightest; the smallest over the states)
 meets ``target_alpha`` (``alpha >= target_alpha``; without a target, any
 certified alpha, i.e. ``alpha in (0, 1]``). Among those, the recommendation
-is the one with the lowest mean solve time, then the smallest ``N`` (then the
-smallest ``Ntilde``).
+is the cheapest by deterministic measures of the pair's problem: the fewest
+decision variables, then the fewest constraint rows
+(:meth:`~hcmpc.transcription.layout.StageLayout.size`), then the smallest ``N``,
+then the smallest ``Ntilde``. Measured solve times are reported beside it
+(``mean_solve_ms``) but never rank: on a shared machine their spread between
+two identical runs exceeds the differences between pairs, and a recommendation
+must not change from one run to the next.
 
 The pair is checked against Proposition 5 (eq:stabhoriz) when the report
 knows its constants (``C1, C2, sigma1, sigma2, delta``, i.e. when ``sigma``
@@ -43,6 +48,9 @@ class Recommendation:
     alpha_by : str or None
         The certificate that gave ``alpha`` (``alpha_rdp``, ``alpha_implicit``...).
     mean_solve_ms : float or None
+        The pair's measured mean solve time (reported, not ranked by).
+    variables, constraints : int or None
+        The pair's problem size (what the recommendation ranks by).
     stabilizing_horizon : float or None
         Proposition 5's horizon, when known.
     proposition5 : bool or None
@@ -59,6 +67,8 @@ class Recommendation:
     alpha_by: str | None = None
     omega: float | None = None
     mean_solve_ms: float | None = None
+    variables: int | None = None
+    constraints: int | None = None
     stabilizing_horizon: float | None = None
     proposition5: bool | None = None
     candidates: int = 0
@@ -67,7 +77,8 @@ class Recommendation:
         return {"N": self.N, "Ntilde": self.Ntilde, "reason": self.reason,
                 "target_alpha": self.target_alpha, "alpha": self.alpha,
                 "alpha_by": self.alpha_by, "omega": self.omega,
-                "mean_solve_ms": self.mean_solve_ms,
+                "mean_solve_ms": self.mean_solve_ms, "variables": self.variables,
+                "constraints": self.constraints,
                 "stabilizing_horizon": self.stabilizing_horizon,
                 "proposition5": self.proposition5, "candidates": self.candidates}
 
@@ -111,23 +122,30 @@ def recommend(rows: Sequence[SweepRow], target_alpha: float | None = None) -> Re
     pairs = summarize_pairs(list(rows))
     need = f">= {target:g}" if target is not None else "in (0, 1]"
     ok = [p for p in pairs if p.all_completed and p.alpha is not None
-          and p.mean_solve_ms is not None and (target is None or p.alpha >= target)]
+          and (target is None or p.alpha >= target)]
     if not ok:
         return Recommendation(N=None, Ntilde=None, target_alpha=target,
                               reason=_none_reason(pairs, need))
-    best = min(ok, key=lambda p: (p.mean_solve_ms, p.N, p.Ntilde))
+    best = min(ok, key=_cost)
     holds, prop5 = _proposition5(best)
-    states = len(best.rows)
     omega = f", omega = {best.omega:.4g}" if best.omega is not None else ""
-    reason = (f"the lowest mean solve time ({best.mean_solve_ms:.4g} ms over {states} closed "
-              f"loop{'s' if states != 1 else ''}) of the {len(ok)} pair"
-              f"{'s' if len(ok) != 1 else ''} with a certified alpha {need}: alpha = "
-              f"{best.alpha:.6g} ({best.alpha_by}){omega}; {prop5}")
+    variables, constraints = best.problem_size or (None, None)
+    size = ("the fewest decision variables and constraints "
+            f"({variables} and {constraints}, then the smallest N and Ntilde)"
+            if best.problem_size else "the smallest N, then Ntilde (no problem size stored)")
+    reason = (f"{size} of the {len(ok)} pair{'s' if len(ok) != 1 else ''} with a certified "
+              f"alpha {need}: alpha = {best.alpha:.6g} ({best.alpha_by}){omega}; {prop5}")
     return Recommendation(N=best.N, Ntilde=best.Ntilde, reason=reason, target_alpha=target,
                           alpha=best.alpha, alpha_by=best.alpha_by, omega=best.omega,
-                          mean_solve_ms=best.mean_solve_ms,
+                          mean_solve_ms=best.mean_solve_ms, variables=variables,
+                          constraints=constraints,
                           stabilizing_horizon=best.stabilizing_horizon, proposition5=holds,
                           candidates=len(ok))
+
+
+def _cost(pair: PairSummary) -> tuple:
+    """Deterministic ranking key: problem size (stored rows without one last), N, Ntilde."""
+    return (pair.problem_size is None, pair.problem_size or (0, 0), pair.N, pair.Ntilde)
 
 
 def _none_reason(pairs: list[PairSummary], need: str) -> str:

@@ -78,11 +78,15 @@ class SweepRow:
         ``V_N^Ntilde(x0)`` and ``J`` of the closed loop.
     solve_time_ms : mapping
         ``mean``, ``median``, ``max`` of the closed loop's solves (as ``hcmpc simulate``).
+    problem_size : mapping
+        ``variables`` and ``constraints`` of the pair's HC-MPC problem
+        (:meth:`~hcmpc.transcription.layout.StageLayout.size`): the deterministic cost
+        measure the recommendation ranks by.
     solve_time_ms_steady : mapping
         The same for a second closed loop from ``x0`` on the now warm solvers, free
         of one-time set-up costs (a fresh solver's first solves, which depend on
         what the worker computed before); the ``*_solve_ms`` columns, heat maps
-        and the recommendation use these (the first loop's when it failed).
+        report these (the first loop's when it failed).
     certificate : mapping or None
         The certification report (``hcmpc certify --json``'s fields).
     null_reasons : mapping
@@ -113,6 +117,7 @@ class SweepRow:
     truncated: bool | None = None
     solve_time_ms: Mapping[str, float] = field(default_factory=dict)
     solve_time_ms_steady: Mapping[str, float] = field(default_factory=dict)
+    problem_size: Mapping[str, int] = field(default_factory=dict)
     constraint_violation_max: float | None = None
     raw_status: str = ""
     certificate: Mapping[str, Any] | None = None
@@ -139,6 +144,7 @@ class SweepRow:
         out["built"] = list(self.built)
         out["solve_time_ms"] = dict(self.solve_time_ms)
         out["solve_time_ms_steady"] = dict(self.solve_time_ms_steady)
+        out["problem_size"] = dict(self.problem_size)
         out["null_reasons"] = dict(self.null_reasons)
         return out
 
@@ -237,7 +243,9 @@ class PairSummary:
 
     ``alpha``/``omega`` are the smallest over the states (``None`` unless every
     state has a certified one); solve times are the mean of the means and the
-    largest maximum; ``stabilizing_horizon`` the largest known.
+    largest maximum; ``stabilizing_horizon`` the largest known; ``problem_size``
+    ``(variables, constraints)`` of the pair's problem (``None`` for rows stored
+    without it).
     """
 
     N: int
@@ -250,6 +258,7 @@ class PairSummary:
     max_solve_ms: float | None
     stabilizing_horizon: float | None
     all_completed: bool
+    problem_size: tuple[int, int] | None = None
 
 
 def summarize_pairs(rows: tuple[SweepRow, ...] | list[SweepRow]) -> list[PairSummary]:
@@ -265,6 +274,8 @@ def summarize_pairs(rows: tuple[SweepRow, ...] | list[SweepRow]) -> list[PairSum
         means = [r.mean_solve_ms for r in group if r.mean_solve_ms is not None]
         maxes = [r.max_solve_ms for r in group if r.max_solve_ms is not None]
         stab = [r.stabilizing_horizon for r in group if r.stabilizing_horizon is not None]
+        sizes = {(int(r.problem_size["variables"]), int(r.problem_size["constraints"]))
+                 for r in group if r.problem_size}
         alpha = min(alphas) if alphas and None not in alphas else None  # type: ignore[type-var]
         by = min(group, key=lambda r: r.alpha or 0.0).alpha_by if alpha is not None else None
         out.append(PairSummary(
@@ -272,7 +283,7 @@ def summarize_pairs(rows: tuple[SweepRow, ...] | list[SweepRow]) -> list[PairSum
             min(omegas) if omegas and None not in omegas else None,  # type: ignore[type-var]
             sum(means) / len(means) if len(means) == len(group) else None,
             max(maxes) if maxes else None, max(stab) if stab else None,
-            all(r.success for r in group)))
+            all(r.success for r in group), max(sizes) if sizes else None))
     return out
 
 

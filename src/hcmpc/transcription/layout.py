@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 
 from hcmpc.problem import OptimalControlProblem
@@ -38,6 +39,14 @@ def flatten(constraint: Constraint | None) -> list[Constraint]:
     if isinstance(constraint, Intersection):
         return [leaf for part in constraint.parts for leaf in flatten(part)]
     return [constraint]
+
+
+def _row_count(constraint: Constraint) -> int:
+    """Rows of one constraint leaf (``g(x_prev, x) <= 0`` has ``len(g)`` rows)."""
+    if constraint.is_affine:
+        return constraint.affine_rows().count
+    x = ca.SX.sym("x", constraint.dim)
+    return int(constraint.expressions(x, x).numel())
 
 
 @dataclass(frozen=True)
@@ -116,6 +125,23 @@ class StageLayout:
     @property
     def N(self) -> int:
         return self.problem.N
+
+    def size(self) -> tuple[int, int]:
+        """``(variables, constraints)`` of the problem: a deterministic measure of its cost.
+
+        Variables are ``u_0 .. u_{N-1}`` and ``x_1 .. x_N`` (``x_0`` is the given state);
+        constraints count the finite state and input bounds, every row of the stage
+        constraints (own and linked) and the rows of a polytopic input set on every
+        ``u_k``. The dynamics equalities are not counted (they are the same ``N nx`` rows
+        for every pair of one model).
+        """
+        p = self.problem
+        bounds = int(np.isfinite(self.lbx[1:]).sum() + np.isfinite(self.ubx[1:]).sum()
+                     + np.isfinite(self.lbu).sum() + np.isfinite(self.ubu).sum())
+        rows = sum(_row_count(c) for st in self.stages for c in (*st.own, *st.linked))
+        if self.polytope_inputs:
+            rows += self.N * int(np.asarray(p.inputs.h).size)
+        return p.N * (p.nx + p.nu), bounds + rows
 
     def stage_key(self, k: int) -> tuple:
         """Key of stage ``k``'s row functions (see :meth:`Stage.key`)."""
