@@ -1,0 +1,139 @@
+"""Compile an exported controller with the system's C compiler and call it through ``ctypes``.
+
+:func:`compile_library` builds ``lib<name>.so`` from the export's sources with the
+flags the export's ``Makefile`` uses (:data:`~hcmpc.export.csource.CFLAGS`);
+:class:`CompiledController` loads it and calls ``hcmpc_step``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hcmpc.exceptions import ConfigError, HCMPCError
+from hcmpc.export.csource import CFLAGS, CONTROLLER_FILES, LIB_NAME, SOLVER_FILES
+from hcmpc.export.status import decode
+from hcmpc.solution import Status
+from hcmpc.solvers._compile import find_compiler
+
+#: seconds the compiler may take
+COMPILE_TIMEOUT = 300.0
+
+
+class _Info(ctypes.Structure):
+    _fields_ = [("status", ctypes.c_int), ("iterations", ctypes.c_int),
+                ("value", ctypes.c_double)]
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """One call of the exported ``hcmpc_step``.
+
+    Attributes
+    ----------
+    status : Status or str
+        The decoded status (``"invalid_state"`` for a non-finite state).
+    u : ndarray of shape (nu,) or None
+        The first optimal input; ``None`` unless the status is optimal.
+    iterations : int
+    value : float or None
+        ``V(x)``; ``None`` unless optimal.
+    """
+
+    status: Status | str
+    u: np.ndarray | None
+    iterations: int
+    value: float | None
+
+    @property
+    def success(self) -> bool:
+        return self.status is Status.OPTIMAL
+
+
+def library_path(folder: Path) -> Path:
+    """Where :func:`compile_library` puts the shared library of the export in ``folder``."""
+    suffix = ".dylib" if sys.platform == "darwin" else ".so"
+    return folder / f"lib{LIB_NAME}{suffix}"
+
+
+def compile_library(folder: str | Path, compiler: str | None = None) -> Path:
+    """Compile the export in ``folder`` into a shared library; returns its path.
+
+    Raises
+    ------
+    ConfigError
+        (field ``compiler``) when no C compiler is found.
+    HCMPCError
+        When compilation fails (the compiler's first lines of output are quoted).
+    """
+    folder = Path(folder)
+    cc = compiler or find_compiler()
+    if not cc:
+        raise ConfigError("compiler", "no C compiler found (set CC or install cc/gcc/clang); "
+                          "the export's sources are written but cannot be verified")
+    sources = [str(folder / f) for f in (*CONTROLLER_FILES, *SOLVER_FILES) if f.endswith(".c")]
+    out = library_path(folder)
+    cmd = [cc, *CFLAGS, "-shared", "-o", str(out), *sources, "-lm"]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=COMPILE_TIMEOUT,
+                              check=False)
+    except (OSError, subprocess.TimeoutExpired) as err:
+        raise HCMPCError(f"compiling the exported controller failed: {err}") from err
+    if proc.returncode != 0:
+        lines = " ".join((proc.stderr or proc.stdout).split())[:400]
+        raise HCMPCError(f"compiling the exported controller failed ({cc}, exit "
+                         f"{proc.returncode}): {lines}")
+    return out
+
+
+class CompiledController:
+    """The exported ``hcmpc_step`` of a compiled library, called through ``ctypes``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The shared library (:func:`compile_library`).
+    nx, nu : int
+        Its dimensions (``HCMPC_NX``, ``HCMPC_NU``).
+    """
+
+    def __init__(self, path: str | Path, nx: int, nu: int) -> None:
+        self.path = Path(path)
+        self.nx, self.nu = nx, nu
+        self._lib = ctypes.CDLL(str(self.path))
+        self._step = self._lib.hcmpc_step
+        pointer = ctypes.POINTER(ctypes.c_double)
+        self._step.argtypes = [pointer, pointer, ctypes.POINTER(_Info)]
+        self._step.restype = ctypes.c_int
+        self._x = np.zeros(nx)
+        self._u = np.zeros(nu)
+        self._info = _Info()
+        self._xp = self._x.ctypes.data_as(pointer)
+        self._up = self._u.ctypes.data_as(pointer)
+        self._infop = ctypes.byref(self._info)
+
+    def raw_step(self, x: np.ndarray) -> int:
+        """Call ``hcmpc_step`` at ``x``; the input is left in :attr:`last_input` (no copies)."""
+        self._x[:] = x
+        return int(self._step(self._xp, self._up, self._infop))
+
+    @property
+    def last_input(self) -> np.ndarray:
+        """The input buffer ``hcmpc_step`` writes (valid after an optimal :meth:`raw_step`)."""
+        return self._u
+
+    def step(self, x: np.ndarray) -> StepResult:
+        """``hcmpc_step`` at ``x``, decoded."""
+        x = np.asarray(x, dtype=float).reshape(-1)
+        if x.size != self.nx:
+            raise ConfigError("x0", f"expected {self.nx} entries, got {x.size}")
+        status = decode(self.raw_step(x))
+        ok = status is Status.OPTIMAL
+        return StepResult(status=status, u=self._u.copy() if ok else None,
+                          iterations=int(self._info.iterations),
+                          value=float(self._info.value) if ok else None)

@@ -1,0 +1,197 @@
+"""C99 sources of an exported controller: header, data and step function, Makefile.
+
+The generated ``hcmpc_controller.c`` holds the arrays of
+:class:`~hcmpc.export.data.ExportData` as ``static const double`` (printed with 17
+significant digits, which reproduce every double exactly) and
+``hcmpc_step``; the solver is ``hcmpc_ldp.c``, copied from this package
+(``hcmpc/export/c``). Nothing else is needed: ``<math.h>`` (``sqrt``,
+``isfinite``, ``NAN``) is the only library.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from hcmpc.export.data import ExportData
+from hcmpc.export.status import C_CODES, INVALID_STATE, INVALID_STATE_NAME, LDP_STATUS, c_name
+
+#: the solver's sources in this package, copied into every export
+SOLVER_FILES = ("hcmpc_ldp.c", "hcmpc_ldp.h")
+#: the generated sources
+CONTROLLER_FILES = ("hcmpc_controller.c", "hcmpc_controller.h")
+#: the C compiler's flags, for the verification build and the Makefile alike
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra")
+#: the library the Makefile builds (static) and the verification loads (shared)
+LIB_NAME = "hcmpc_controller"
+
+
+def _array(name: str, values: np.ndarray) -> str:
+    flat = np.asarray(values, dtype=float).reshape(-1)
+    if flat.size == 0:  # C has no empty arrays; the code never reads this entry
+        return f"static const double {name}[1] = {{0.0}};\n"
+    body = ",\n".join("    " + ", ".join(f"{v:.17g}" for v in flat[i : i + 4])
+                      for i in range(0, flat.size, 4))
+    return f"static const double {name}[{flat.size}] = {{\n{body}\n}};\n"
+
+
+def header(data: ExportData, stamp: str) -> str:
+    """``hcmpc_controller.h``: dimensions, status codes, ``hcmpc_info`` and ``hcmpc_step``."""
+    codes = [f"    {c_name(s)} = {code},  /* {s.value} */" for s, code in C_CODES.items()]
+    codes.insert(0, f"    HCMPC_INVALID_STATE = {INVALID_STATE},  /* x has a non-finite entry */")
+    return f"""/* {stamp} */
+#ifndef HCMPC_CONTROLLER_H
+#define HCMPC_CONTROLLER_H
+
+#define HCMPC_NX {data.nx}  /* states */
+#define HCMPC_NU {data.nu}  /* inputs */
+
+typedef enum {{
+{chr(10).join(codes)}
+}} hcmpc_status;
+
+typedef struct {{
+    int status;      /* an hcmpc_status */
+    int iterations;  /* working-set changes of the solver */
+    double value;    /* V(x), the optimal value; NAN when status != HCMPC_OPTIMAL */
+}} hcmpc_info;
+
+/* The HC-MPC feedback u = mu(x) (eq:closed-loop-control): solves the QP at x (HCMPC_NX
+   entries) and writes the first optimal input to u (HCMPC_NU entries). Returns the status
+   (also in info->status; info may be NULL). u is written only when the status is
+   HCMPC_OPTIMAL. Not reentrant: the solver's workspace is static. */
+int hcmpc_step(const double *x, double *u, hcmpc_info *info);
+
+/* The status's name as the Python controller reports it ("optimal", "infeasible", ...). */
+const char *hcmpc_status_name(int status);
+
+#endif
+"""
+
+
+def _workspace(data: ExportData) -> str:
+    nz, m = max(data.nz, 1), max(data.m, 1)
+    return f"""static int work_set[{nz}];
+static char in_set[{m}];
+static double lam[{nz}], lam_star[{nz}], tmp[{nz}], tmp2[{nz}], z[{nz}];
+static double chol[{nz * nz}], gram[{nz * nz}], d[{m}];
+static hcmpc_ldp_work work = {{work_set, in_set, lam, lam_star, chol, gram, tmp, tmp2}};
+static const hcmpc_ldp ldp = {{{data.nz}, {data.m}, M, {data.settings.max_iter}, \
+{data.settings.primal_tol!r}, {data.settings.dual_tol!r}, {data.settings.dep_tol!r}}};
+"""
+
+
+def _names() -> str:
+    cases = [f'    case {c_name(s)}: return "{s.value}";' for s in C_CODES]
+    return "\n".join([f'    case HCMPC_INVALID_STATE: return "{INVALID_STATE_NAME}";', *cases])
+
+
+def controller(data: ExportData, stamp: str) -> str:
+    """``hcmpc_controller.c``: the constant arrays and ``hcmpc_step``."""
+    arrays = "".join(_array(name, values) for name, values in data.arrays().items())
+    ldp_codes = ", ".join(c_name(LDP_STATUS[k]) for k in sorted(LDP_STATUS))
+    nx, nu, nz, m, k = data.nx, data.nu, data.nz, data.m, data.fixed_d0.size
+    tol = data.settings.primal_tol
+    return f"""/* {stamp} */
+#include <math.h>
+#include "hcmpc_controller.h"
+#include "hcmpc_ldp.h"
+
+{arrays}
+{_workspace(data)}
+static const int ldp_status[] = {{{ldp_codes}}};
+
+const char *hcmpc_status_name(int status)
+{{
+    switch (status) {{
+{_names()}
+    default: return "unknown";
+    }}
+}}
+
+static int finish(int status, int iterations, double value, hcmpc_info *info)
+{{
+    if (info) {{
+        info->status = status;
+        info->iterations = iterations;
+        info->value = value;
+    }}
+    return status;
+}}
+
+int hcmpc_step(const double *x, double *u, hcmpc_info *info)
+{{
+    for (int i = 0; i < {nx}; ++i)
+        if (!isfinite(x[i])) return finish(HCMPC_INVALID_STATE, 0, NAN, info);
+    for (int i = 0; i < {k}; ++i) {{  /* rows that do not depend on the inputs */
+        double r = FIXED_D0[i];
+        for (int j = 0; j < {nx}; ++j) r += FIXED_DX[i * {nx} + j] * x[j];
+        if (r < -{tol!r} * (1.0 + fabs(FIXED_D0[i]))) return finish(HCMPC_INFEASIBLE, 0, NAN, info);
+    }}
+    for (int i = 0; i < {m}; ++i) {{
+        double r = D0[i];
+        for (int j = 0; j < {nx}; ++j) r += DX[i * {nx} + j] * x[j];
+        d[i] = r;
+    }}
+    int iterations = 0;
+    int outcome = hcmpc_ldp_solve(&ldp, d, z, &work, &iterations);
+    int status = ldp_status[outcome];
+    if (status != HCMPC_OPTIMAL) return finish(status, iterations, NAN, info);
+    double value = 0.0;
+    for (int i = 0; i < {nz}; ++i) value += 0.5 * z[i] * z[i];
+    for (int i = 0; i < {nx}; ++i)
+        for (int j = 0; j < {nx}; ++j) value += x[i] * VX[i * {nx} + j] * x[j];
+    for (int r = 0; r < {nu}; ++r) {{
+        double s = 0.0;
+        for (int j = 0; j < {nx}; ++j) s += KX[r * {nx} + j] * x[j];
+        for (int j = 0; j < {nz}; ++j) s += KZ[r * {nz} + j] * z[j];
+        u[r] = s;
+    }}
+    return finish(status, iterations, value, info);
+}}
+"""
+
+
+def makefile() -> str:
+    """A ``Makefile`` building ``lib<LIB_NAME>.a`` and ``.so`` with :data:`CFLAGS`."""
+    objs = " ".join(f.replace(".c", ".o") for f in (*CONTROLLER_FILES, *SOLVER_FILES)
+                    if f.endswith(".c"))
+    return f"""# Builds the exported HC-MPC controller (C99, needs only libm).
+CC ?= cc
+CFLAGS ?= {" ".join(CFLAGS)}
+OBJS = {objs}
+
+all: lib{LIB_NAME}.a lib{LIB_NAME}.so
+
+%.o: %.c hcmpc_controller.h hcmpc_ldp.h
+\t$(CC) $(CFLAGS) -c $< -o $@
+
+lib{LIB_NAME}.a: $(OBJS)
+\t$(AR) rcs $@ $^
+
+lib{LIB_NAME}.so: $(OBJS)
+\t$(CC) -shared -o $@ $^ -lm
+
+clean:
+\trm -f $(OBJS) lib{LIB_NAME}.a lib{LIB_NAME}.so
+
+.PHONY: all clean
+"""
+
+
+def write_sources(folder: Path, data: ExportData, stamp: str) -> list[Path]:
+    """Write the generated sources, the solver's and the Makefile into ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    texts = {"hcmpc_controller.h": header(data, stamp),
+             "hcmpc_controller.c": controller(data, stamp), "Makefile": makefile()}
+    source = resources.files("hcmpc.export").joinpath("c")
+    for name in SOLVER_FILES:
+        texts[name] = source.joinpath(name).read_text(encoding="utf-8")
+    paths = []
+    for name, text in texts.items():
+        path = folder / name
+        path.write_text(text, encoding="utf-8")
+        paths.append(path)
+    return paths
