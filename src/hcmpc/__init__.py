@@ -8,6 +8,7 @@ Sections III-V.
 
 from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.controller import HCMPC, MPC
+from hcmpc.export import export  # the function: import the rest from the hcmpc.export module
 from hcmpc.exceptions import (
     BackendUnavailableError,
     ConfigError,
@@ -79,6 +80,7 @@ __all__ = [
     "control_invariant_set",
     "hc_schedule",
     "simulate",
+    "export",
     "sweep",
     "uc_schedule",
 ]

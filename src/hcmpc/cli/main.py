@@ -27,6 +27,7 @@ from hcmpc._io import CurrentStderrHandler
 from hcmpc.certificates.options import DELTA_METHODS, DISCARD_RULES, METHODS, MODES
 from hcmpc.cli._bench import cmd_bench
 from hcmpc.cli._commands import cmd_certify, cmd_reproduce
+from hcmpc.cli._export import add_export_parser
 from hcmpc.cli._invariant import add_invariant_parser
 from hcmpc.cli._simulate import cmd_simulate
 from hcmpc.cli._sweep import add_sweep_parser
@@ -207,6 +208,7 @@ def build_parser() -> argparse.ArgumentParser:
     _debug_flag(p, top=False)
 
     add_invariant_parser(sub)
+    add_export_parser(sub)
     return parser
 
 

@@ -1,0 +1,101 @@
+"""``hcmpc export``: write a linear-quadratic controller as a C99 library and verify it.
+
+The config's controller (``--N``/``--Ntilde`` override the horizons) is written
+to ``--out DIR`` by :func:`hcmpc.export.export`; the README gets the
+certificates of the config's ``[certify]`` settings (HC configs), the
+verification compiles the library and compares the closed loops of C and
+Python. Exit 0 when the verification passed, 1 when it did not, 2 for a
+configuration the export refuses (a nonlinear model). A K-segment
+``[[schedule]]`` config is exported and verified without certificates (they are
+stated for the two-horizon problem).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+from hcmpc.cli._flags import flags_named, load
+from hcmpc.cli._output import dumps, finalize
+from hcmpc.cli._simulate import build_controller, certify_options, overrides_from
+
+
+def add_export_parser(sub: Any) -> argparse.ArgumentParser:
+    """Register ``hcmpc export`` on the subparsers object ``sub``."""
+    p = sub.add_parser(
+        "export", help="write the controller as a dependency-free C library, verified",
+        description="Write the linear-quadratic controller of CONFIG as C99 sources "
+                    "(hcmpc_controller.h/.c, the solver, a Makefile and a README with the "
+                    "certificates) into --out, compile it with the system's cc and run the same "
+                    "closed loops in C and Python.")
+    p.add_argument("config", help="a TOML file or the name of a built-in config")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder of the sources")
+    p.add_argument("--N", type=int, default=None, help="prediction horizon (default: the config's)")
+    p.add_argument("--Ntilde", type=int, default=None,
+                   help="tail horizon (default: the config's)")
+    p.add_argument("--x0", default=None, metavar="a,b,...",
+                   help="reference state of the certificates and of the verification's states "
+                        "(default: the config's)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="closed-loop steps per verified state (default: the config's, else 200)")
+    p.add_argument("--backend", default=None,
+                   help="the Python controller's backend the C one is compared with (default: "
+                        "the config's)")
+    p.add_argument("--no-verify", dest="no_verify", action="store_true",
+                   help="write the sources only: no compilation, verification or certificates")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                   help="show the traceback of errors (default: one line per error)")
+    p.set_defaults(func=cmd_export)
+    return p
+
+
+def config_hash(path: str, overrides: dict[str, Any]) -> str:
+    """SHA-256 of the config file's bytes and the command-line values that replace them."""
+    digest = hashlib.sha256(Path(path).read_bytes())
+    given = {t: {k: v for k, v in vals.items() if v is not None} for t, vals in overrides.items()}
+    digest.update(json.dumps(given, sort_keys=True, default=repr).encode())
+    return digest.hexdigest()
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from hcmpc.export import export
+    from hcmpc.export.api import VERIFY_STEPS
+    from hcmpc.export.data import exportable_qp
+    from hcmpc.export.verify import INPUT_TOL
+
+    overrides = overrides_from(args)
+    cfg = load(args, overrides)
+    with flags_named(overrides):
+        mpc = build_controller(cfg)
+        exportable_qp(mpc)  # refuses a nonlinear model before any work
+        report = None
+        if cfg.problem is not None and not args.no_verify:
+            from hcmpc.certificates import certify
+
+            report = certify(mpc, certify_options(cfg), x0=cfg.simulation.x0)
+        result = export(mpc, args.out, report=report, x0=cfg.simulation.x0,
+                        steps=cfg.simulation.steps or VERIFY_STEPS, verify_export=not args.no_verify,
+                        config_hash=config_hash(cfg.source, overrides))
+    payload = finalize({
+        "command": "export", "config": cfg.source, "problem": result.data.problem,
+        "out": str(result.folder), "files": [p.name for p in result.files],
+        "data_sha256": result.data_hash, "config_sha256": result.config_hash,
+        "verification": None if result.verification is None else result.verification.to_dict(),
+        "certificates": None if report is None else {
+            k: {"value": v["value"], "status": v["status"]}
+            for k, v in report.to_dict()["certificates"].items()}})
+    if args.json:
+        print(dumps(payload))
+    else:
+        print(f"exported {result.data.problem} to {result.folder}/: "
+              + ", ".join(payload["files"]))
+        ver = result.verification
+        if ver is not None:
+            print(f"verification {'passed' if ver.passed else 'FAILED'}: {len(ver.checks)} "
+                  f"closed loops in C and Python ({ver.backend}), largest input difference "
+                  f"{ver.input_error:.2e} (tolerance {INPUT_TOL:g}); build with: make -C {result.folder}")
+    return 0 if result.verification is None or result.verification.passed else 1
