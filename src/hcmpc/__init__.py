@@ -8,7 +8,6 @@ Sections III-V.
 
 from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.controller import HCMPC, MPC
-from hcmpc.export import export  # the function: import the rest from the hcmpc.export module
 from hcmpc.exceptions import (
     BackendUnavailableError,
     ConfigError,
@@ -16,6 +15,7 @@ from hcmpc.exceptions import (
     InfeasibleError,
     SolverError,
 )
+from hcmpc.export import export  # the function: import the rest from the hcmpc.export module
 from hcmpc.models import (
     ContinuousDynamics,
     GeneralCost,
@@ -78,9 +78,9 @@ __all__ = [
     "backend_names",
     "build_solver",
     "control_invariant_set",
+    "export",
     "hc_schedule",
     "simulate",
-    "export",
     "sweep",
     "uc_schedule",
 ]

@@ -57,6 +57,7 @@ def config_hash(path: str, overrides: dict[str, Any]) -> str:
     """SHA-256 of the config file's bytes and the command-line values that replace them."""
     digest = hashlib.sha256(Path(path).read_bytes())
     given = {t: {k: v for k, v in vals.items() if v is not None} for t, vals in overrides.items()}
+    given = {t: vals for t, vals in given.items() if vals}  # no value given: the file's hash
     digest.update(json.dumps(given, sort_keys=True, default=repr).encode())
     return digest.hexdigest()
 

@@ -45,9 +45,9 @@ def _set_text(constraint: Any) -> str:
 
 def _certificates(report: dict[str, Any] | None) -> list[str]:
     if report is None:
-        return ["No certificate was computed for this export (`hcmpc export` computes them; "
+        return [("No certificate was computed for this export (`hcmpc export` computes them; "
                 "from Python pass `report=certify(mpc, ...)` to `hcmpc.export`). Nothing here "
-                "is certified."]
+                "is certified.")]
     lines = [f"Computed by `hcmpc.certificates.certify` for (N, Ntilde) = "
              f"({report['N']}, {report['Ntilde']}), mode {report['mode']}, method "
              f"{report['method']}" + (f", x0 = {report['x0']}" if report.get("x0") else "") + ".",
@@ -60,9 +60,9 @@ def _certificates(report: dict[str, Any] | None) -> list[str]:
                      f"{' '.join(str(statement).split())} |")
     bounds = report.get("bounds") or {}
     if bounds.get("upper") is not None or bounds.get("lower") is not None:
-        lines += ["", f"Bounds on the closed-loop cost J at x0: V/(1 - omega) = "
+        lines += ["", (f"Bounds on the closed-loop cost J at x0: V/(1 - omega) = "
                   f"{_fmt(bounds.get('lower'))} <= J <= V/alpha = {_fmt(bounds.get('upper'))} "
-                  f"(V = {_fmt(bounds.get('value'))})."]
+                  f"(V = {_fmt(bounds.get('value'))}).")]
     lines += ["", "Assumptions:", ""]
     assumptions = report.get("assumptions") or {}
     if not assumptions:
@@ -84,10 +84,10 @@ def _verification(result: Verification | None) -> list[str]:
     if result is None:
         return ["Not verified at export time (`verify=False`)."]
     verdict = "passed" if result.passed else "FAILED"
-    lines = [f"Verification {verdict}: the closed loop in C and in Python (backend "
+    lines = [(f"Verification {verdict}: the closed loop in C and in Python (backend "
              f"{result.backend}) from each x0; inputs equal to {result.to_dict()['tolerance']:g} "
              "(absolute, scaled by max(1, |u|)), values to the same relative tolerance, "
-             "statuses equal.", "",
+             "statuses equal."), "",
              "| x0 | steps | Python | C | input error | value error |", "|---|---|---|---|---|---|"]
     for c in result.checks:
         lines.append(f"| {[round(v, 6) for v in c.x0]} | {c.steps} | {c.python_status} | "
@@ -103,19 +103,19 @@ def readme(data: ExportData, *, title: str, hashes: dict[str, str], X1: Any,
         f"# {title}", "",
         "A self-contained C99 HC-MPC controller written by `hcmpc export` (needs only libm).",
         "", f"- problem: {data.problem}; nx = {data.nx}, nu = {data.nu}",
-        f"- QP: {data.nz} variables, {data.m} rows (condensed, "
+        (f"- QP: {data.nz} variables, {data.m} rows (condensed, "
         f"{'pre-stabilised u = Kx + v' if data.prestabilised else 'v = u'}), solved by the "
-        "dual active-set method of `hcmpc_ldp.c` (exact KKT point of its final working set)",
+        "dual active-set method of `hcmpc_ldp.c` (exact KKT point of its final working set)"),
         *hash_lines, "", "## Build and call", "",
         "```sh\nmake            # libhcmpc_controller.a and libhcmpc_controller.so\n```", "",
-        "```c\n#include \"hcmpc_controller.h\"\n\ndouble x[HCMPC_NX] = {0}, u[HCMPC_NU];\n"
+        ("```c\n#include \"hcmpc_controller.h\"\n\ndouble x[HCMPC_NX] = {0}, u[HCMPC_NU];\n"
         "hcmpc_info info;\nif (hcmpc_step(x, u, &info) != HCMPC_OPTIMAL) {\n"
-        "    /* refused: hcmpc_status_name(info.status); u was not written */\n}\n```", "",
+        "    /* refused: hcmpc_status_name(info.status); u was not written */\n}\n```"), "",
         "## Near-term set X1", "", _set_text(X1), "",
         "## Certificates", "", *_certificates(report), "",
         "## Verification", "", *_verification(verification), "",
-        "The certificates are about the exact minimiser of the QP; the exported solver "
+        ("The certificates are about the exact minimiser of the QP; the exported solver "
         "returns it to round-off, which the verification measures against the Python "
         "controller. Re-verify on the target by running the same closed loops there (see "
-        "the hcmpc documentation, *Deploying*).", ""]
+        "the hcmpc documentation, *Deploying*)."), ""]
     return "\n".join(body)
