@@ -95,6 +95,12 @@ def check_trajectory(controller: HCMPC | MPC, compiled: CompiledController, x0: 
                      steps: int) -> TrajectoryCheck:
     """Run the closed loop from ``x0`` in Python and in C and compare (module docstring)."""
     x0 = np.asarray(x0, dtype=float).reshape(-1)
+    first = controller.solve(x0, check=False)
+    if not first.success:  # a refused state: compare the verdicts, no closed loop to run
+        res = compiled.step(x0)
+        return TrajectoryCheck(x0=tuple(map(float, x0)), steps=0,
+                               python_status=first.status.value, c_status=_name(res.status),
+                               input_error=0.0, value_error=0.0, iterations=res.iterations)
     run = simulate(controller, x0, steps)
     plant = controller.problem.dynamics
     K = run.inputs.shape[0]
