@@ -14,6 +14,7 @@ nav:
   - Invariant sets: invariant-sets.md
   - "Horizon design: sweeps": sweep.md
   - python-control, pandas and figures: interop.md
+  - Deploying (C export): deploying.md
   - Trust and faults: trust-and-faults.md
   - Reference:
       - Configuration: configuration.md
