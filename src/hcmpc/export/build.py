@@ -100,22 +100,40 @@ class CompiledController:
         The shared library (:func:`compile_library`).
     nx, nu : int
         Its dimensions (``HCMPC_NX``, ``HCMPC_NU``).
+    nz : int
+        Its QP's variables (``HCMPC_NZ``; only :meth:`raw_solve_z` needs them).
     """
 
-    def __init__(self, path: str | Path, nx: int, nu: int) -> None:
+    def __init__(self, path: str | Path, nx: int, nu: int, nz: int = 0) -> None:
         self.path = Path(path)
-        self.nx, self.nu = nx, nu
+        self.nx, self.nu, self.nz = nx, nu, nz
         self._lib = ctypes.CDLL(str(self.path))
-        self._step = self._lib.hcmpc_step
         pointer = ctypes.POINTER(ctypes.c_double)
-        self._step.argtypes = [pointer, pointer, ctypes.POINTER(_Info)]
-        self._step.restype = ctypes.c_int
-        self._x = np.zeros(nx)
-        self._u = np.zeros(nu)
+        self._step, self._solve_z = self._lib.hcmpc_step, self._lib.hcmpc_solve_z
+        for fn in (self._step, self._solve_z):
+            fn.argtypes = [pointer, pointer, ctypes.POINTER(_Info)]
+            fn.restype = ctypes.c_int
+        self._x, self._u, self._z = np.zeros(nx), np.zeros(nu), np.zeros(max(nz, 1))
         self._info = _Info()
         self._xp = self._x.ctypes.data_as(pointer)
         self._up = self._u.ctypes.data_as(pointer)
+        self._zp = self._z.ctypes.data_as(pointer)
         self._infop = ctypes.byref(self._info)
+
+    def raw_solve_z(self, x: np.ndarray) -> int:
+        """Call ``hcmpc_solve_z`` at ``x``; the solution is left in :attr:`last_z`."""
+        self._x[:] = x
+        return int(self._solve_z(self._xp, self._zp, self._infop))
+
+    @property
+    def last_z(self) -> np.ndarray:
+        """The buffer ``hcmpc_solve_z`` writes (``nz`` entries)."""
+        return self._z[: self.nz]
+
+    @property
+    def last_info(self) -> tuple[int, float]:
+        """Iterations and value of the last call."""
+        return int(self._info.iterations), float(self._info.value)
 
     def raw_step(self, x: np.ndarray) -> int:
         """Call ``hcmpc_step`` at ``x``; the input is left in :attr:`last_input` (no copies)."""

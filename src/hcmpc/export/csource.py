@@ -47,6 +47,7 @@ def header(data: ExportData, stamp: str) -> str:
 
 #define HCMPC_NX {data.nx}  /* states */
 #define HCMPC_NU {data.nu}  /* inputs */
+#define HCMPC_NZ {data.nz}  /* variables of the QP (hcmpc_solve_z) */
 
 typedef enum {{
 {chr(10).join(codes)}
@@ -63,6 +64,10 @@ typedef struct {{
    (also in info->status; info may be NULL). u is written only when the status is
    HCMPC_OPTIMAL. Not reentrant: the solver's workspace is static. */
 int hcmpc_step(const double *x, double *u, hcmpc_info *info);
+
+/* The QP's solution z (HCMPC_NZ entries) at x, in the least-distance form the export uses
+   (z = R v + R^-T F x, see hcmpc.export.data); for tools that need the whole prediction. */
+int hcmpc_solve_z(const double *x, double *z_out, hcmpc_info *info);
 
 /* The status's name as the Python controller reports it ("optimal", "infeasible", ...). */
 const char *hcmpc_status_name(int status);
@@ -121,7 +126,7 @@ static int finish(int status, int iterations, double value, hcmpc_info *info)
     return status;
 }}
 
-int hcmpc_step(const double *x, double *u, hcmpc_info *info)
+static int solve(const double *x, hcmpc_info *info)
 {{
     for (int i = 0; i < {nx}; ++i)
         if (!isfinite(x[i])) return finish(HCMPC_INVALID_STATE, 0, NAN, info);
@@ -143,13 +148,28 @@ int hcmpc_step(const double *x, double *u, hcmpc_info *info)
     for (int i = 0; i < {nz}; ++i) value += 0.5 * z[i] * z[i];
     for (int i = 0; i < {nx}; ++i)
         for (int j = 0; j < {nx}; ++j) value += x[i] * VX[i * {nx} + j] * x[j];
+    return finish(status, iterations, value, info);
+}}
+
+int hcmpc_solve_z(const double *x, double *z_out, hcmpc_info *info)
+{{
+    int status = solve(x, info);
+    if (status == HCMPC_OPTIMAL)
+        for (int i = 0; i < {nz}; ++i) z_out[i] = z[i];
+    return status;
+}}
+
+int hcmpc_step(const double *x, double *u, hcmpc_info *info)
+{{
+    int status = solve(x, info);
+    if (status != HCMPC_OPTIMAL) return status;
     for (int r = 0; r < {nu}; ++r) {{
         double s = 0.0;
         for (int j = 0; j < {nx}; ++j) s += KX[r * {nx} + j] * x[j];
         for (int j = 0; j < {nz}; ++j) s += KZ[r * {nz} + j] * z[j];
         u[r] = s;
     }}
-    return finish(status, iterations, value, info);
+    return status;
 }}
 """
 

@@ -146,7 +146,11 @@ def exportable_qp(controller: HCMPC | MPC) -> CondensedQP:
 
 def export_data(controller: HCMPC | MPC, settings: SolverSettings | None = None) -> ExportData:
     """The :class:`ExportData` of ``controller``'s condensed QP (see the module docstring)."""
-    qp = exportable_qp(controller)
+    return qp_data(exportable_qp(controller), controller.solver.problem.name, settings)
+
+
+def qp_data(qp: CondensedQP, name: str, settings: SolverSettings | None = None) -> ExportData:
+    """The :class:`ExportData` of the condensed QP ``qp`` of the problem called ``name``."""
     n, nx = qp.n_var, qp.F.shape[1]
     upper = sla.cholesky(qp.H, lower=False)  # H = R' R
     R_inv = sla.solve_triangular(upper, np.eye(n), lower=False)
@@ -167,5 +171,5 @@ def export_data(controller: HCMPC | MPC, settings: SolverSettings | None = None)
     return ExportData(
         M=M[keep] / scale[:, None], d0=b0[keep] / scale, Dx=D[keep] / scale[:, None],
         fixed_d0=b0[fixed], fixed_Dx=D[fixed], Kx=Kx, Kz=qp.Theta[0] @ R_inv,
-        Vx=0.5 * (Vx + Vx.T), problem=controller.solver.problem.name,
+        Vx=0.5 * (Vx + Vx.T), problem=name,
         prestabilised=qp.prestabilised, settings=settings or SolverSettings())

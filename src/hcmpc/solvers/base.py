@@ -297,6 +297,7 @@ _REGISTRY: dict[str, _Entry] = {
     "rti": _Entry("hcmpc.solvers.rti", "RTIBackend", "pip install casadi"),
     "daqp-fast": _Entry("hcmpc.solvers.daqp_fast", "DaqpFastBackend", "pip install daqp"),
     "sqp": _Entry("hcmpc.solvers.sqp", "SQPBackend", "pip install casadi"),
+    "export-c": _Entry("hcmpc.export.backend", "ExportedBackend", "a C compiler on PATH"),
 }
 
 
