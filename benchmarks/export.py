@@ -11,6 +11,8 @@ timed at the states of the Python closed loop from ``x0``:
   start (``shift + solve``, the ``hcmpc-daqp`` row of ``hcmpc bench``);
 * ``daqp solve``: one ``daqp.solve`` call on the same condensed QP at that state
   (``F x`` and ``w + S x`` prepared outside the timed call): the raw solver;
+* ``python step (export-c)``: the same Python step with the opt-in ``export-c`` backend
+  (the exported library through ``ctypes`` in place of DAQP, the solution check kept);
 * ``C step (ctypes)``: ``hcmpc_step`` of the exported library through ``ctypes``;
 * ``C step (in C)``: ``hcmpc_step`` timed inside C with ``clock_gettime`` by a
   small harness compiled with the export's sources (no Python at all).
@@ -102,22 +104,26 @@ def _case(name, family, x0, steps: int, repeat: int, folder: Path) -> dict:
     solver = mpc.solver
     qp = solver.qp
     plant = family.dynamics
-    times: dict[str, list[float]] = {"python step": [], "daqp solve": [], "C step (ctypes)": []}
+    exported = hcmpc.HCMPC(family, backend="export-c").solver
+    times: dict[str, list[float]] = {"python step": [], "daqp solve": [], "C step (ctypes)": [],
+                                     "python step (export-c)": []}
     states: list[np.ndarray] = []
     for r in range(repeat):
-        order = [(r + i) % 3 for i in range(3)]
+        order = [(r + i) % 4 for i in range(4)]
         for which in order:
             gc.disable()
             try:
-                if which == 0:
+                if which in (0, 3):
+                    built = solver if which == 0 else exported
+                    key = "python step" if which == 0 else "python step (export-c)"
                     x, prev = x0.copy(), None
                     seen = []
                     for k in range(steps):
                         start = time.perf_counter()
                         warm = None if prev is None else shift(prev, plant.step)
-                        prev = solver.solve(x, warm_start=warm)
+                        prev = built.solve(x, warm_start=warm)
                         if k:
-                            times["python step"].append(time.perf_counter() - start)
+                            times[key].append(time.perf_counter() - start)
                         seen.append(x)
                         x = plant.step(x, prev.first_input)
                     states = states or seen
@@ -148,6 +154,7 @@ def _case(name, family, x0, steps: int, repeat: int, folder: Path) -> dict:
             "ratio_c_to_daqp": med["C step (in C)"] / med["daqp solve"],
             "ratio_ctypes_to_daqp": med["C step (ctypes)"] / med["daqp solve"],
             "ratio_python_to_daqp": med["python step"] / med["daqp solve"],
+            "ratio_python_export_c_to_daqp": med["python step (export-c)"] / med["daqp solve"],
             "verification_input_error": result.verification.input_error,
             "verified": result.passed}
 
@@ -165,7 +172,8 @@ def main() -> None:
             r = rows[-1]
             print(f"{name}: " + ", ".join(f"{k} {v:.1f} us" for k, v in r["median_us"].items())
                   + f"; C/daqp {r['ratio_c_to_daqp']:.2f}, python/daqp "
-                  f"{r['ratio_python_to_daqp']:.2f}", flush=True)
+                  f"{r['ratio_python_to_daqp']:.2f}, python (export-c)/daqp "
+                  f"{r['ratio_python_export_c_to_daqp']:.2f}", flush=True)
     payload = {"machine": {"cpu": platform.processor() or platform.machine(),
                            "python": platform.python_version(),
                            "load_before": load_before,
