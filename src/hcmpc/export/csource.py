@@ -94,11 +94,9 @@ def _names() -> str:
 
 
 def controller(data: ExportData, stamp: str) -> str:
-    """``hcmpc_controller.c``: the constant arrays and ``hcmpc_step``."""
+    """``hcmpc_controller.c``: the constant arrays, ``hcmpc_step`` and ``hcmpc_solve_z``."""
     arrays = "".join(_array(name, values) for name, values in data.arrays().items())
     ldp_codes = ", ".join(c_name(LDP_STATUS[k]) for k in sorted(LDP_STATUS))
-    nx, nu, nz, m, k = data.nx, data.nu, data.nz, data.m, data.fixed_d0.size
-    tol = data.settings.primal_tol
     return f"""/* {stamp} */
 #include <math.h>
 #include "hcmpc_controller.h"
@@ -115,7 +113,14 @@ const char *hcmpc_status_name(int status)
     default: return "unknown";
     }}
 }}
+{_functions(data)}"""
 
+
+def _functions(data: ExportData) -> str:
+    """The C functions: the right-hand side ``d0 + Dx x``, the solve and the affine outputs."""
+    nx, nu, nz, m, k = data.nx, data.nu, data.nz, data.m, data.fixed_d0.size
+    tol = data.settings.primal_tol
+    return f"""
 static int finish(int status, int iterations, double value, hcmpc_info *info)
 {{
     if (info) {{
