@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 from hcmpc import HCMPC, MPC, export
 from hcmpc.examples import double_integrator, scalar
 from hcmpc.export.build import CompiledController
+from hcmpc.export.csource import CFLAGS
 from hcmpc.export.verify import INPUT_TOL, check_trajectory, refused_state
 from hcmpc.solution import Status
 from hcmpc.solvers._compile import find_compiler
@@ -98,3 +100,29 @@ def test_loaded_library_steps_like_python(di_export):
     sol = mpc.solve(DI_X0)
     assert step.success and np.allclose(step.u, sol.first_input, atol=1e-10)
     assert step.value == pytest.approx(sol.value, rel=1e-10)
+
+
+def _run_check(folder: Path) -> subprocess.CompletedProcess:
+    exe = folder / "check"
+    subprocess.run([find_compiler(), *CFLAGS, "-o", str(exe), *(str(folder / f) for f in (
+        "hcmpc_check.c", "hcmpc_controller.c", "hcmpc_ldp.c")), "-lm"], check=True,
+        capture_output=True)
+    return subprocess.run([str(exe)], capture_output=True, text=True, check=False)
+
+
+def test_self_check_replays_the_reference_in_c(di_export, tmp_path):
+    _, result = di_export
+    proc = _run_check(result.folder)
+    assert proc.returncode == 0 and "passed" in proc.stdout
+    total = sum(len(c.reference_statuses) for c in result.verification.checks)
+    assert f"{total} states" in proc.stdout
+    # a wrong reference input makes it fail
+    for name in ("hcmpc_controller.c", "hcmpc_controller.h", "hcmpc_ldp.c", "hcmpc_ldp.h"):
+        (tmp_path / name).write_text((result.folder / name).read_text())
+    text = (result.folder / "hcmpc_check.c").read_text()
+    start = text.index("REF_U[")
+    head, tail = text[:start], text[start:]
+    first = tail.index("{") + 1
+    (tmp_path / "hcmpc_check.c").write_text(head + tail[:first] + "\n    1e3 +" + tail[first:])
+    bad = _run_check(tmp_path)
+    assert bad.returncode == 1 and "FAILED" in bad.stdout

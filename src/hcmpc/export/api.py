@@ -15,6 +15,7 @@ from hcmpc.export.build import CompiledController, compile_library
 from hcmpc.export.csource import write_sources
 from hcmpc.export.data import ExportData, SolverSettings, export_data
 from hcmpc.export.readme import readme
+from hcmpc.export.selfcheck import CHECK_FILE, check_program
 from hcmpc.export.verify import Verification, refused_state, sample_states, verify
 
 #: initial states the verification draws from X1 by default
@@ -127,6 +128,9 @@ def export(controller: HCMPC | MPC, folder: str | Path, *, report: Any = None,
         refused = refused_state(controller, chosen[0] if chosen else np.ones(data.nx))
         result = verify(controller, compiled, chosen + ([refused] if refused is not None else []),
                         steps)
+        check = folder / CHECK_FILE
+        check.write_text(check_program(result, data.nx, data.nu, stamp), encoding="utf-8")
+        files.append(check)
     X1 = controller.problem.X1 if isinstance(controller, HCMPC) else \
         controller.problem.schedule.segments[0].constraint
     text = readme(data, title=f"Exported HC-MPC controller: {data.problem}", hashes=hashes,

@@ -199,10 +199,17 @@ lib{LIB_NAME}.a: $(OBJS)
 lib{LIB_NAME}.so: $(OBJS)
 \t$(CC) -shared -o $@ $^ -lm
 
-clean:
-\trm -f $(OBJS) lib{LIB_NAME}.a lib{LIB_NAME}.so
+# the verification's reference replayed on this machine (written when the export was verified)
+check: hcmpc_check
+\t./hcmpc_check
 
-.PHONY: all clean
+hcmpc_check: hcmpc_check.c lib{LIB_NAME}.a
+\t$(CC) $(CFLAGS) -o $@ hcmpc_check.c lib{LIB_NAME}.a -lm
+
+clean:
+\trm -f $(OBJS) lib{LIB_NAME}.a lib{LIB_NAME}.so hcmpc_check
+
+.PHONY: all check clean
 """
 
 

@@ -107,7 +107,9 @@ def readme(data: ExportData, *, title: str, hashes: dict[str, str], X1: Any,
         f"{'pre-stabilised u = Kx + v' if data.prestabilised else 'v = u'}), solved by the "
         "dual active-set method of `hcmpc_ldp.c` (exact KKT point of its final working set)"),
         *hash_lines, "", "## Build and call", "",
-        "```sh\nmake            # libhcmpc_controller.a and libhcmpc_controller.so\n```", "",
+        ("```sh\nmake            # libhcmpc_controller.a and libhcmpc_controller.so\n"
+         "make check      # replays the verification's reference states on this machine\n```"),
+        "",
         ("```c\n#include \"hcmpc_controller.h\"\n\ndouble x[HCMPC_NX] = {0}, u[HCMPC_NU];\n"
         "hcmpc_info info;\nif (hcmpc_step(x, u, &info) != HCMPC_OPTIMAL) {\n"
         "    /* refused: hcmpc_status_name(info.status); u was not written */\n}\n```"), "",

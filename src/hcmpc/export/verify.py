@@ -13,7 +13,7 @@ one infeasible state (:func:`refused_state`) checks the refusal.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -55,6 +55,13 @@ class TrajectoryCheck:
     input_error: float
     value_error: float
     iterations: int
+    #: the Python controller's states, first inputs (NaN where it refused) and statuses,
+    #: step for step: the reference the export's self-check (``hcmpc_check.c``) replays
+    reference_states: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False,
+                                         compare=False)
+    reference_inputs: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False,
+                                         compare=False)
+    reference_statuses: tuple[str, ...] = field(default=(), repr=False, compare=False)
 
     @property
     def passed(self) -> bool:
@@ -100,7 +107,10 @@ def check_trajectory(controller: HCMPC | MPC, compiled: CompiledController, x0: 
         res = compiled.step(x0)
         return TrajectoryCheck(x0=tuple(map(float, x0)), steps=0,
                                python_status=first.status.value, c_status=_name(res.status),
-                               input_error=0.0, value_error=0.0, iterations=res.iterations)
+                               input_error=0.0, value_error=0.0, iterations=res.iterations,
+                               reference_states=x0[None, :],
+                               reference_inputs=np.full((1, compiled.nu), np.nan),
+                               reference_statuses=(first.status.value,))
     run = simulate(controller, x0, steps)
     plant = controller.problem.dynamics
     K = run.inputs.shape[0]
@@ -119,9 +129,15 @@ def check_trajectory(controller: HCMPC | MPC, compiled: CompiledController, x0: 
         v_py = float(run.values[k])
         v_err = max(v_err, abs(res.value - v_py) / max(1.0, abs(v_py)))
         x = plant.step(x, res.u)
+    failed = run.status != COMPLETED
+    inputs = run.inputs if not failed else np.vstack([run.inputs, np.full((1, compiled.nu),
+                                                                          np.nan)])
     return TrajectoryCheck(x0=tuple(map(float, x0)), steps=K, python_status=run.status,
                            c_status=c_status, input_error=u_err, value_error=v_err,
-                           iterations=iters)
+                           iterations=iters, reference_states=run.states[: K + failed],
+                           reference_inputs=inputs,
+                           reference_statuses=(Status.OPTIMAL.value,) * K
+                           + ((run.status,) if failed else ()))
 
 
 def _near_term_set(controller: HCMPC | MPC):
