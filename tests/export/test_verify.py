@@ -126,3 +126,13 @@ def test_self_check_replays_the_reference_in_c(di_export, tmp_path):
     (tmp_path / "hcmpc_check.c").write_text(head + tail[:first] + "\n    1e3 +" + tail[first:])
     bad = _run_check(tmp_path)
     assert bad.returncode == 1 and "FAILED" in bad.stdout
+
+
+def test_refusals_alone_do_not_pass():
+    from hcmpc.export.verify import TrajectoryCheck, Verification
+
+    refused = TrajectoryCheck(x0=(9.0,), steps=0, python_status="infeasible",
+                              c_status="infeasible", input_error=0.0, value_error=0.0,
+                              iterations=1)
+    assert not Verification(checks=(refused,), backend="daqp").passed
+    assert not Verification(checks=(), backend="daqp").passed

@@ -29,7 +29,7 @@ def _set_text(constraint: Any) -> str:
     """A readable description of ``X1`` (its affine rows when it has them)."""
     if constraint is None:
         return "unconstrained"
-    lines = [f"`{constraint!r}`"]
+    lines = [f"`{' '.join(repr(constraint).split())}`"]
     if getattr(constraint, "is_affine", False):
         rows = constraint.affine_rows()
         lines.append("")

@@ -78,7 +78,9 @@ class Verification:
 
     @property
     def passed(self) -> bool:
-        return bool(self.checks) and all(c.passed for c in self.checks)
+        """Every check passed, and at least one of them is a closed loop that completed."""
+        completed = any(c.python_status == COMPLETED and c.steps for c in self.checks)
+        return completed and all(c.passed for c in self.checks)
 
     @property
     def input_error(self) -> float:
