@@ -53,3 +53,13 @@ def test_config_hash_changes_with_the_overrides(tmp_path):
     path = ROOT / "examples/scalar.toml"
     assert config_hash(str(path), {"horizon": {"N": 6}}) != config_hash(str(path), {})
     assert config_hash(str(path), {"horizon": {"N": None}}) == config_hash(str(path), {})
+
+
+def test_no_verify_writes_the_sources_only(tmp_path, capsys):
+    out = tmp_path / "src-only"
+    assert main(["export", "scalar", "--out", str(out), "--no-verify", "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["verification"] is None and payload["certificates"] is None
+    assert not (out / "hcmpc_check.c").exists() and not list(out.glob("*.so"))
+    readme = (out / "README.md").read_text()
+    assert "Not verified" in readme and "Nothing here is certified" in readme

@@ -59,7 +59,7 @@ class ExportResult:
     def load(self) -> CompiledController:
         """The compiled controller, called through ``ctypes``."""
         if self.library is None:
-            raise ConfigError("verify", "the export was not compiled (verify=False)")
+            raise ConfigError("verify_export", "the export was not compiled (verify_export=False)")
         return CompiledController(self.library, self.data.nx, self.data.nu)
 
 

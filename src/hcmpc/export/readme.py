@@ -82,7 +82,7 @@ def _certificates(report: dict[str, Any] | None) -> list[str]:
 
 def _verification(result: Verification | None) -> list[str]:
     if result is None:
-        return ["Not verified at export time (`verify=False`)."]
+        return ["Not verified at export time (`--no-verify`, `verify_export=False`)."]
     verdict = "passed" if result.passed else "FAILED"
     lines = [(f"Verification {verdict}: the closed loop in C and in Python (backend "
              f"{result.backend}) from each x0; inputs equal to {result.to_dict()['tolerance']:g} "
