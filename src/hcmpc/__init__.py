@@ -15,6 +15,7 @@ from hcmpc.exceptions import (
     InfeasibleError,
     SolverError,
 )
+from hcmpc.export import export  # the function: import the rest from the hcmpc.export module
 from hcmpc.models import (
     ContinuousDynamics,
     GeneralCost,
@@ -77,6 +78,7 @@ __all__ = [
     "backend_names",
     "build_solver",
     "control_invariant_set",
+    "export",
     "hc_schedule",
     "simulate",
     "sweep",
