@@ -9,8 +9,8 @@ installed, and pytest runs :data:`SUBSET` (or the arguments given after ``--``) 
 repository root. A bound that fails here is raised in ``pyproject.toml`` to the lowest
 release that passes (``--pin`` tries one), never lowered untested.
 
-Run (about 5 minutes on a busy 2-core machine: 4 for downloads and the install, 1 for the
-tests)::
+Run (5 to 6 minutes on a busy 2-core machine: 4 to 4.5 for downloads and the install, 70 to
+100 s for the tests)::
 
     python tools/min_versions.py                  # fresh venv in /tmp/hcmpc-min-venv
     python tools/min_versions.py --venv DIR       # another folder (it is cleared)
@@ -36,7 +36,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_VENV = Path(tempfile.gettempdir()) / "hcmpc-min-venv"
 FAST = "tests/solvers/test_fast_backends.py::test_"
-# Fast subset (about 70 s on 2 cores): problem and config validation, the QP/NLP backends
+# Fast subset (70-100 s on a busy 2-core machine): problem and config validation, the QP/NLP backends
 # (fatrop, rti on HPIPM and daqp-fast among them), the paper's scalar certificates, the CLI's
 # closed loop, python-control/pandas interop, dask.
 SUBSET = (
