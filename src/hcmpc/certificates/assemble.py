@@ -8,6 +8,7 @@ bounds at ``x0``.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -24,7 +25,7 @@ from hcmpc.certificates.holdability import (
 from hcmpc.certificates.options import CertifyOptions
 from hcmpc.certificates.report import Certificate, NotApplicable, not_applicable
 from hcmpc.certificates.theorems import Constant
-from hcmpc.closed_loop import ClosedLoopResult, simulate
+from hcmpc.closed_loop import ClosedLoopResult
 from hcmpc.controller import HCMPC
 
 CONSTANT_NAMES = ("delta", "kappa", "C1", "C2", "C3", "C4", "sigma1", "sigma2", "sigma3",
@@ -52,6 +53,28 @@ def _auto_sigma(ev: Evidence, N: int, Nt: int,
     choice = decay.choose(extremes, N, Nt, 0.0 if delta_c is None else delta_c.value)
     chosen = tuple(round(s, 6) for s in choice.sigma)
     return choice.sigma, f"sigma = auto chose {chosen}: {choice.reason}"
+
+
+def _sigma_note(traj: Any, sigma12: tuple[float, float] | None, sigma: tuple | None,
+                auto: bool, auto_why: str) -> str:
+    """The one note on the decay rates a posteriori: which were estimated, which given."""
+    if sigma12 is not None:
+        first = (f"sigma1, sigma2 = ({sigma12[0]:.6g}, {sigma12[1]:.6g}), estimated along the "
+                 "trajectory (Section VI-B)")
+    elif traj.reasons:
+        first = (f"sigma1, sigma2 could not be estimated along the trajectory: sigma2 not found "
+                 f"at {len(traj.reasons)} states, e.g. {traj.reasons[0]}")
+    else:
+        first = "sigma1, sigma2 could not be estimated along the trajectory (no admissible C1)"
+    if sigma is None:
+        rest = (auto_why if auto else
+                "sigma3, sigma4 not given: Theorem 2 needs them (--sigma s1,s2,s3,s4 or auto)")
+    else:
+        how = "chosen by sigma = auto" if auto else "as given"
+        rest = f"sigma3, sigma4 = ({sigma[2]:.6g}, {sigma[3]:.6g}), {how}"
+        if not auto and sigma12 is not None and (sigma[0], sigma[1]) != sigma12:
+            rest += f" (the given sigma1, sigma2 = ({sigma[0]:g}, {sigma[1]:g}) are not used)"
+    return f"a posteriori decay rates: {first}; {rest}"
 
 
 def _holdability(mpc: HCMPC, opts: CertifyOptions, decs: list | None,
@@ -89,9 +112,11 @@ def assemble(mpc: HCMPC, ev: Evidence, opts: CertifyOptions, decs: list | None,
     delta_direct, delta_why = _try(lambda: theorems.delta(ev))
     kappa, kappa_why = _try(lambda: theorems.kappa(ev))
     sigma: tuple[float, float, float, float] | None
+    auto_why = ""
     if opts.sigma == "auto":
-        sigma, why = _auto_sigma(ev, N, Nt, delta_direct)
-        notes.append(why)
+        sigma, auto_why = _auto_sigma(ev, N, Nt, delta_direct)
+        if decs is None:
+            notes.append(auto_why)
     else:
         sigma = opts.sigma  # type: ignore[assignment]  # a tuple or None once validated
     C: dict[str, Constant] = {}
@@ -102,18 +127,11 @@ def assemble(mpc: HCMPC, ev: Evidence, opts: CertifyOptions, decs: list | None,
         constants["n_discarded_states"] = float(traj.n_discarded)
         if traj.delta is not None:
             delta_direct = Constant(traj.delta, traj.delta, True)
-        if traj.reasons:
-            notes.append(f"sigma2 not found at {len(traj.reasons)} states: {traj.reasons[0]}")
         if None not in (traj.C1, traj.sigma1, traj.sigma2) and not traj.reasons:
             C = {"C1": Constant(traj.C1, traj.C1, True), "C2": Constant(1.0, 1.0, True)}  # type: ignore[arg-type]
             sigma12 = (float(traj.sigma1), float(traj.sigma2))  # type: ignore[arg-type]
-            if sigma is not None and (sigma[0], sigma[1]) != sigma12:
-                notes.append(f"a posteriori, sigma1 and sigma2 are estimated along the trajectory "
-                             f"({sigma12[0]:.6g}, {sigma12[1]:.6g}); the given values "
-                             f"({sigma[0]:g}, {sigma[1]:g}) are used only where no estimate "
-                             "exists (sigma3, sigma4 are used as given)")
         else:
-            c_why = "sigma1/sigma2 could not be estimated along the trajectory"
+            c_why = "sigma1/sigma2 could not be estimated along the trajectory (see the sigma note)"
         if sigma is not None:
             lower, why = _try(lambda: theorems.decay_constants(ev, N, Nt, (0.5, 0.5, *sigma[2:])))
             if lower is not None:
@@ -121,6 +139,7 @@ def assemble(mpc: HCMPC, ev: Evidence, opts: CertifyOptions, decs: list | None,
                 sigma34 = (sigma[2], sigma[3])
             else:
                 c_why = c_why or why
+        notes.append(_sigma_note(traj, sigma12, sigma, opts.sigma == "auto", auto_why))
     elif sigma is not None:
         found, c_why = _try(lambda: theorems.decay_constants(ev, N, Nt, sigma))
         if found is not None:
@@ -200,8 +219,8 @@ def assemble(mpc: HCMPC, ev: Evidence, opts: CertifyOptions, decs: list | None,
 
 
 def bounds_at(mpc: HCMPC, certs: dict[str, Certificate], x0: np.ndarray | None,
-              run: ClosedLoopResult | None, opts: CertifyOptions) -> dict[str, Any]:
-    """``V(x0)``, the bounds of eq:clbd at ``x0`` and the simulated cost ``J``.
+              run: ClosedLoopResult | None) -> dict[str, Any]:
+    """``V(x0)``, the bounds of eq:clbd at ``x0`` and the simulated cost ``J`` of ``run``.
 
     ``upper``/``lower`` come from certified certificates only; the lower bound
     ``V/(1-omega)`` needs a certified ``alpha > 0`` for the same pair (Lemma 2).
@@ -229,10 +248,22 @@ def bounds_at(mpc: HCMPC, certs: dict[str, Certificate], x0: np.ndarray | None,
     if est_up or est_low:
         bounds.update(upper_estimate=min(est_up.values()) if est_up else None,
                       lower_estimate=max([V, *est_low.values()]))
-    if run is None and opts.simulate:
-        run = simulate(mpc, x0, opts.n_steps)
     if run is not None:
         bounds["closed_loop_cost"] = run.closed_loop_cost if run.success else None
         bounds["closed_loop_truncated"] = run.truncated
         bounds["closed_loop_status"] = run.status
+        bounds["closed_loop_steps"] = run.steps
     return bounds
+
+
+#: why a certified omega alone bounds nothing (Lemma 2)
+OMEGA_CAVEAT = ("the lower bound V/(1-omega) needs a certified alpha > 0 (Lemma 2) and none is "
+                "certified, so the lower bound stays V")
+
+
+def omega_caveats(certs: dict[str, Certificate]) -> dict[str, Certificate]:
+    """Certified omegas with :data:`OMEGA_CAVEAT` when no alpha is certified (as :func:`bounds_at`)."""
+    if any(c.status == "certified" for n, c in certs.items() if n.startswith("alpha")):
+        return certs
+    return {n: replace(c, caveat=OMEGA_CAVEAT) if n.startswith("omega") and c.status in
+            ("certified", "estimate") else c for n, c in certs.items()}

@@ -1,24 +1,40 @@
 """The assumptions certificates rest on, checked where the certificate is made.
 
-* converged solves: approximate (real-time iteration) backends are refused;
-* Assumption 2 (``X1`` control invariant under ``U``): decided exactly for
-  linear dynamics and polyhedral ``X1`` (:func:`hcmpc.checks.check_control_invariance`);
-  when it fails, every a priori certificate is not certified, naming the
-  witness state;
-* failed auxiliary solves make the certificates that read them unavailable
-  (:func:`hcmpc.certificates.theorems.side`);
-* a simulated closed-loop cost outside the certified bounds is an
-  error-level finding (``hcmpc certify`` exits 1).
+Every report carries one :class:`AssumptionCheck` per assumption, each
+``holds``, ``fails`` or ``not checked``, with its witness, what the status
+does to the certificates (``effect``) and what to do about a failure (``fix``):
+
+``invariance``
+    Assumption 2 (``X1`` control invariant under ``U``), decided exactly for
+    linear dynamics and polyhedral ``X1``
+    (:func:`hcmpc.checks.check_control_invariance`). A priori, a failure makes
+    every certificate not certified; a posteriori the certificates hold along
+    the closed loop they were read from (the paper's Section VI-B setting).
+``x0_feasible``
+    ``V_N^Ntilde(x0)`` exists: without it there is no bound at ``x0`` and no
+    closed loop (an error-level finding).
+``solver_success``
+    every auxiliary solve succeeded: a certificate that reads a failed one is
+    not applicable (:func:`hcmpc.certificates.theorems.side`).
+``J_complete``
+    the closed-loop cost ``J`` reached the equilibrium; a truncated ``J`` is a
+    lower estimate of the infinite-horizon cost, so only the upper bound can
+    be violated by it (:func:`bound_findings`).
+
+Approximate (real-time iteration) backends are refused before any of this.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from hcmpc.certificates.report import Certificate, Finding
-from hcmpc.checks import InvarianceCheck, check_control_invariance
+from hcmpc.certificates.render import MARKERS
+from hcmpc.certificates.report import NOT_APPLICABLE, Certificate, Finding
+from hcmpc.checks import check_control_invariance
+from hcmpc.closed_loop import ClosedLoopResult
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError
 from hcmpc.problem import HCMPCProblem
@@ -26,6 +42,105 @@ from hcmpc.solvers.base import get_backend
 
 #: relative tolerance of the closed-loop bound check
 BOUND_TOL = 1e-7
+
+#: the three outcomes of an assumption check
+HOLDS, FAILS, NOT_CHECKED = "holds", "fails", "not checked"
+
+#: what each assumption states, in report order
+STATEMENTS = {
+    "invariance": "Assumption 2: X1 is control invariant under U",
+    "x0_feasible": "x0 is feasible: V_N^Ntilde(x0) exists",
+    "solver_success": "every auxiliary solve succeeded",
+    "J_complete": "J is the infinite-horizon closed-loop cost (the closed loop reached the "
+                  "equilibrium)",
+}
+
+#: what a failed (or unchecked) assumption does to the certificates; docs/certificates.md
+#: states the same (tests/certificates/test_assumptions.py compares them)
+EFFECTS = {
+    ("invariance", FAILS, "a-priori"): "every a priori certificate is not certified",
+    ("invariance", FAILS, "a-posteriori"):
+        "the certificates keep their status: they hold along this closed loop, which stayed "
+        "feasible, for this x0 only; a priori (uniformly over X1) they would not be certified",
+    ("invariance", NOT_CHECKED, "a-priori"):
+        "the certificates rest on it unchecked: make sure X1 is control invariant",
+    ("invariance", NOT_CHECKED, "a-posteriori"):
+        "the certificates hold along this closed loop, for this x0 only",
+    ("x0_feasible", FAILS, "a-priori"):
+        "no bound at x0: the certificates (uniform over X1) are reported, but V(x0) and the "
+        "bounds are not; an error-level finding",
+    ("x0_feasible", FAILS, "a-posteriori"):
+        "there is no closed loop: every certificate is not applicable; an error-level finding",
+    ("solver_success", FAILS, "a-priori"):
+        "every certificate that reads a failed solve is not applicable",
+    ("solver_success", FAILS, "a-posteriori"):
+        "every certificate that reads a failed solve is not applicable",
+    ("J_complete", FAILS, "a-priori"):
+        "J is a truncated sum, a lower estimate of the infinite-horizon cost: it is checked "
+        "against the upper bound only (J below the lower bound is not a violation)",
+}
+EFFECTS["J_complete", FAILS, "a-posteriori"] = EFFECTS["J_complete", FAILS, "a-priori"]
+
+#: the two ways to replace a non-invariant X1 by its maximal control invariant subset
+INVARIANCE_FIX = (
+    "compute X1's maximal control invariant subset: hcmpc invariant CONFIG --within X1 "
+    "--out X1.toml (paste the printed [sets.X1] table); or in the config rename [sets.X1] to "
+    "[sets.X] and add\n"
+    '[sets.X1]\nkind = "invariant"\nwithin = "X"'
+)
+
+
+@dataclass(frozen=True)
+class AssumptionCheck:
+    """One assumption of a report: ``holds``, ``fails`` or ``not checked``.
+
+    Attributes
+    ----------
+    name : str
+        ``invariance``, ``x0_feasible``, ``solver_success`` or ``J_complete``.
+    status : str
+        :data:`HOLDS`, :data:`FAILS` or :data:`NOT_CHECKED`.
+    reason : str
+        What was found (a failure's witness in words), or why it was not checked.
+    witness : list of float or None
+        The state that breaks it.
+    effect : str
+        What this status does to the certificates (empty when it holds).
+    fix : str
+        What to do about a failure (empty when there is nothing to suggest).
+    details : dict
+        The check's own fields (for invariance: ``invariant``, ``method``,
+        ``margin``, ``vertices``).
+    """
+
+    name: str
+    status: str
+    reason: str
+    witness: list[float] | None = None
+    effect: str = ""
+    fix: str = ""
+    details: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def statement(self) -> str:
+        return STATEMENTS[self.name]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"statement": self.statement, "status": self.status, "reason": self.reason,
+                "witness": self.witness, "effect": self.effect or None, "fix": self.fix or None,
+                **self.details}
+
+    def __getitem__(self, key: str) -> Any:
+        """A field of the JSON form (``check["status"]``, ``check["invariant"]``)."""
+        return self.to_dict()[key]
+
+
+def _check(name: str, status: str, mode: str, reason: str, witness: Any = None,
+           fix: str = "", **details: Any) -> AssumptionCheck:
+    w = None if witness is None else np.round(np.asarray(witness, float), 12).tolist()
+    effect = EFFECTS.get((name, status, mode), "")
+    return AssumptionCheck(name, status, reason, w, effect, fix if status == FAILS else "",
+                           details)
 
 
 def refuse_approximate(mpc: HCMPC, auxiliary: bool = True) -> None:
@@ -46,23 +161,80 @@ def refuse_approximate(mpc: HCMPC, auxiliary: bool = True) -> None:
                               "ipopt-compiled for NLPs)")
 
 
-def invariance(problem: HCMPCProblem) -> InvarianceCheck:
-    """Assumption 2 for the a priori certificates."""
-    return check_control_invariance(problem)
+def invariance(problem: HCMPCProblem, mode: str = "a-priori") -> AssumptionCheck:
+    """Assumption 2, decided where it can be (linear dynamics, polyhedral ``X1``).
+
+    The fix names the config as ``CONFIG`` (the CLI puts in the path).
+    """
+    check = check_control_invariance(problem)
+    status = {True: HOLDS, False: FAILS, None: NOT_CHECKED}[check.invariant]
+    raw = check.to_dict()
+    return _check("invariance", status, mode, check.reason, check.witness, INVARIANCE_FIX,
+                  **{k: raw[k] for k in ("invariant", "method", "margin", "vertices")})
 
 
-def apply(certs: dict[str, Certificate], checks: dict[str, Any]) -> dict[str, Certificate]:
-    """Un-certify every certificate whose assumption check failed."""
-    check = checks.get("invariance")
-    if check is None or check.invariant is not False:
-        return certs
-    where = "" if check.witness is None else f" (witness x = {np.round(check.witness, 12).tolist()})"
-    reason = f"X1 is not control invariant under U (Assumption 2): {check.reason}{where}"
-    return {name: c.uncertified(reason) for name, c in certs.items()}
+def x0_feasible(x0: np.ndarray | None, mode: str, failure: str = "") -> AssumptionCheck:
+    """Feasibility of ``x0`` (``failure``: the infeasibility message, empty when it solved)."""
+    if x0 is None:
+        return _check("x0_feasible", NOT_CHECKED, mode, "no x0 given (bounds are uniform over X1)")
+    if failure:
+        return _check("x0_feasible", FAILS, mode, failure, x0,
+                      "choose an x0 from which the constraints can be met (inside the control "
+                      "invariant subset of X1: see the invariance fix)")
+    return _check("x0_feasible", HOLDS, mode, "V_N^Ntilde(x0) was solved")
+
+
+def solver_success(failures: list[str], mode: str, examined: int) -> AssumptionCheck:
+    """Whether every auxiliary solve of the evidence succeeded."""
+    if not failures and not examined:
+        return _check("solver_success", NOT_CHECKED, mode, "no auxiliary problem was solved")
+    if not failures:
+        return _check("solver_success", HOLDS, mode, f"no failed solve at the {examined} "
+                      f"{'cells' if mode == 'a-priori' else 'states'} examined")
+    return _check("solver_success", FAILS, mode,
+                  f"{len(failures)} solves failed, e.g. {failures[0]}",
+                  fix="an infeasible auxiliary problem usually means X1 is not control "
+                      "invariant (see invariance); otherwise try another aux_backend")
+
+
+def J_complete(run: ClosedLoopResult | None, mode: str) -> AssumptionCheck:
+    """Whether the closed-loop cost ``J`` is complete or a truncated (lower) estimate."""
+    if run is None:
+        return _check("J_complete", NOT_CHECKED, mode, "no closed loop was simulated")
+    if not run.success:
+        return _check("J_complete", NOT_CHECKED, mode,
+                      f"the closed loop stopped early ({run.status}): no J")
+    if run.truncated:
+        return _check("J_complete", FAILS, mode,
+                      f"the closed loop did not reach ||x|| <= {run.tol:g} within {run.steps} "
+                      f"steps (||x_K|| = {run.residual_norm:.3g}): J sums {run.steps} stage "
+                      "costs only", fix="simulate more steps (--steps, [simulation] steps)")
+    return _check("J_complete", HOLDS, mode,
+                  f"||x|| <= {run.tol:g} after {run.converged_step} steps")
+
+
+def apply(certs: dict[str, Certificate], checks: dict[str, AssumptionCheck],
+          mode: str) -> dict[str, Certificate]:
+    """Give each certificate the status its failed assumptions imply (:data:`EFFECTS`)."""
+    inv = checks.get("invariance")
+    if mode == "a-priori" and inv is not None and inv.status == FAILS:
+        where = "" if inv.witness is None else f" (witness x = {inv.witness})"
+        reason = MARKERS["invariance"] + where
+        certs = {name: c.uncertified(reason) for name, c in certs.items()}
+    return certs
+
+
+def unavailable(names: list[str], reason: str, method: str) -> dict[str, Certificate]:
+    """Certificates that could not be computed at all (e.g. no closed loop from x0)."""
+    return {n: Certificate(n, None, NOT_APPLICABLE, reason, method=method) for n in names}
 
 
 def bound_findings(bounds: dict[str, Any]) -> list[Finding]:
-    """``lower <= J <= upper`` for a simulated closed-loop cost ``J`` (certified bounds only)."""
+    """``lower <= J <= upper`` for a simulated closed-loop cost ``J`` (certified bounds only).
+
+    A truncated ``J`` is a lower estimate of the infinite-horizon cost: it is
+    compared with the upper bound only.
+    """
     J = bounds.get("closed_loop_cost")
     if J is None or not np.isfinite(J):
         return []

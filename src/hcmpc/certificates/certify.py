@@ -20,17 +20,18 @@ from typing import Any
 import numpy as np
 
 from hcmpc.certificates import assumptions
-from hcmpc.certificates.assemble import assemble, bounds_at
+from hcmpc.certificates.assemble import assemble, bounds_at, omega_caveats
 from hcmpc.certificates.estimate import estimate_extremes
 from hcmpc.certificates.evidence import Evidence, Progress, over_points
 from hcmpc.certificates.exact1d import exact_1d
 from hcmpc.certificates.global_ import GlobalBudget, global_extremes
 from hcmpc.certificates.options import CertifyOptions
 from hcmpc.certificates.ratios import ratio_set
-from hcmpc.certificates.report import CertificationReport
+from hcmpc.certificates.render import MARKERS
+from hcmpc.certificates.report import CertificationReport, Finding
 from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.controller import HCMPC
-from hcmpc.exceptions import ConfigError
+from hcmpc.exceptions import ConfigError, InfeasibleError
 from hcmpc.interrupts import interrupted
 from hcmpc.sets.polyhedral import Box
 
@@ -160,14 +161,19 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
                               f"{problem.X1.violation(x0_arr):.3g}); the certificates assume x0 "
                               "in X1 (Assumption 2)")
     ratios = ratio_set(mpc.N, mpc.Ntilde, opts.baseline)
-    run, decs, checks = None, None, {}
-    if opts.mode == "a-posteriori":
-        if x0_arr is None:
-            raise ConfigError("x0", "a posteriori certification needs x0 (the trajectory start)")
+    mode = opts.mode
+    if mode == "a-posteriori" and x0_arr is None:
+        raise ConfigError("x0", "a posteriori certification needs x0 (the trajectory start)")
+    solver = mpc.certifying() if mode == "a-posteriori" else mpc
+    checks = {"invariance": assumptions.invariance(problem, mode),
+              "x0_feasible": assumptions.x0_feasible(x0_arr, mode, _infeasibility(solver, x0_arr))}
+    if checks["x0_feasible"].status == assumptions.FAILS and mode == "a-posteriori":
+        return _without_closed_loop(mpc, opts, checks, x0_arr, start)
+    run, decs = None, None
+    if mode == "a-posteriori":
         # the fast certificate-grade backend when it was chosen automatically
-        run, ev, decs = _a_posteriori(mpc.certifying(), opts, ratios, x0_arr, reuse)
+        run, ev, decs = _a_posteriori(solver, opts, ratios, x0_arr, reuse, progress)
     else:
-        checks["invariance"] = assumptions.invariance(problem)
         ev = _a_priori(mpc, opts, ratios)
     certs, constants, notes = assemble(mpc, ev, opts, decs, bridge)
     if mpc.certifying() is not mpc and ev.method in ("trajectory", "estimate"):
@@ -175,16 +181,56 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
                      f"automatically as the fastest backend meeting the certificates' tolerance "
                      f"(same optima as {mpc.backend!r} to its tolerance); set aux_backend to "
                      "choose")
-    certs = assumptions.apply(certs, checks)
-    bounds = bounds_at(mpc.certifying() if ev.method in ("trajectory", "estimate") else mpc,
-                       certs, x0_arr, run, opts)
-    findings = assumptions.bound_findings(bounds)
-    notes += [f"{len(ev.failures)} auxiliary solves failed, e.g. {ev.failures[0]}"] \
-        if ev.failures else []
+    certs = assumptions.apply(certs, checks, mode)
+    at = None if checks["x0_feasible"].status == assumptions.FAILS else x0_arr
+    bounds_mpc = mpc.certifying() if ev.method in ("trajectory", "estimate") else mpc
+    loop = run
+    if loop is None and at is not None and opts.simulate:
+        loop = simulate(bounds_mpc, at, opts.n_steps)
+    bounds = bounds_at(bounds_mpc, certs, at, loop)
+    certs = omega_caveats(certs)
+    checks["solver_success"] = assumptions.solver_success(ev.failures, mode, ev.n_states)
+    checks["J_complete"] = assumptions.J_complete(loop, mode)
     return CertificationReport(
-        mpc.N, mpc.Ntilde, opts.mode, ev.method, certs, constants, bounds, ev.n_states,
-        x0=x0_arr, notes=notes, findings=findings,
-        assumptions={k: v.to_dict() for k, v in checks.items()},
+        mpc.N, mpc.Ntilde, mode, ev.method, certs, constants, bounds, ev.n_states,
+        x0=x0_arr, notes=notes, findings=_findings(checks, bounds),
+        assumptions=checks,
         evidence_details={"method": ev.method, "statement": ev.statement or None, **ev.details},
-        options=opts.to_dict(), elapsed=time.perf_counter() - start, closed_loop=run,
+        options=opts.to_dict(), elapsed=time.perf_counter() - start,
+        closed_loop=run,
         decompositions=decs or [], evidence=ev)
+
+
+def _infeasibility(solver: HCMPC, x0: np.ndarray | None) -> str:
+    """The message of ``V(x0)``'s infeasibility, empty when it solves (or no ``x0``)."""
+    if x0 is None:
+        return ""
+    try:
+        solver.solve(x0)
+    except InfeasibleError as err:
+        return str(err)
+    return ""
+
+
+def _findings(checks: dict, bounds: dict) -> list[Finding]:
+    out = assumptions.bound_findings(bounds)
+    x0 = checks["x0_feasible"]
+    if x0.status == assumptions.FAILS:
+        out.insert(0, Finding("error", f"x0 is infeasible, so there is no bound at x0 ({x0.reason})"))
+    return out
+
+
+def _without_closed_loop(mpc: HCMPC, opts: CertifyOptions, checks: dict, x0: np.ndarray,
+                         start: float) -> CertificationReport:
+    """The a posteriori report when ``x0`` is infeasible: no closed loop, no certificate."""
+    names = [n for n in CERTIFICATE_NAMES
+             if n not in ("alpha_theorem1_holdability",) and (opts.baseline or n != "alpha_lcss")]
+    certs = assumptions.unavailable(names, MARKERS["x0_feasible"] + ": there is no closed loop",
+                                    "trajectory")
+    checks["solver_success"] = assumptions.solver_success([], "a-posteriori", 0)
+    checks["J_complete"] = assumptions.J_complete(None, "a-posteriori")
+    return CertificationReport(
+        mpc.N, mpc.Ntilde, opts.mode, "trajectory", certs, {}, {}, 0, x0=x0,
+        findings=_findings(checks, {}), assumptions=checks,
+        evidence_details={"method": "trajectory", "statement": None},
+        options=opts.to_dict(), elapsed=time.perf_counter() - start)

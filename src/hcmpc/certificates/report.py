@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from hcmpc._json import json_float as _json_float
+from hcmpc.certificates import render
 from hcmpc.certificates.evidence import Evidence
 from hcmpc.closed_loop import ClosedLoopResult
 
@@ -76,6 +77,9 @@ class Certificate:
         The paper's ``\\label`` of the formula.
     statement : str
         For estimates: the probabilistic statement.
+    caveat : str
+        For a certified value that bounds nothing yet: why (an omega without a
+        certified alpha, Lemma 2).
     """
 
     name: str
@@ -91,6 +95,7 @@ class Certificate:
     n_discarded: int = 0
     equation: str = ""
     statement: str = ""
+    caveat: str = ""
 
     @property
     def admissible(self) -> bool:
@@ -107,10 +112,13 @@ class Certificate:
         return self.witness_state
 
     def uncertified(self, reason: str) -> Certificate:
-        """This certificate with a broken assumption: not certified, ``reason`` first."""
+        """This certificate with a broken assumption: not certified, ``reason`` first.
+
+        Also when it was not applicable anyway: the broken assumption is the
+        first thing to fix (docs/certificates.md, *Assumptions*).
+        """
         full = f"{reason}; {self.reason}" if self.reason else reason
-        status = NOT_APPLICABLE if self.status == NOT_APPLICABLE else NOT_CERTIFIED
-        return replace(self, status=status, reason=full)
+        return replace(self, status=NOT_CERTIFIED, reason=full, caveat="")
 
     def to_dict(self) -> dict[str, Any]:
         state = self.witness_state
@@ -129,6 +137,7 @@ class Certificate:
             "n_discarded": self.n_discarded,
             "equation": self.equation,
             "statement": self.statement or None,
+            "caveat": self.caveat or None,
             "constants": {k: _json_float(v) for k, v in self.constants.items()},
         }
 
@@ -207,7 +216,11 @@ class CertificationReport:
     ``bounds`` holds ``V(x0)`` and the bounds at ``x0``: ``upper``/``lower`` from
     certified certificates only (``upper_by``/``lower_by`` per certificate),
     ``upper_estimate``/``lower_estimate`` from estimates, and the simulated
-    closed-loop cost ``closed_loop_cost``.
+    closed-loop cost ``closed_loop_cost``. ``assumptions`` holds one
+    :class:`~hcmpc.certificates.assumptions.AssumptionCheck` per assumption.
+
+    ``print(report)`` prints :meth:`summary`; in a notebook the report is
+    shown as a table (:meth:`_repr_html_`).
     """
 
     N: int
@@ -234,6 +247,23 @@ class CertificationReport:
     def __getitem__(self, name: str) -> Certificate:
         return self.certificates[name]
 
+    def summary(self, verbose: bool = False) -> str:
+        """The readable multi-line summary (:func:`hcmpc.certificates.render.text`).
+
+        Parameters
+        ----------
+        verbose : bool
+            Keep solver internals (status codes, KKT residuals) in the reasons.
+        """
+        return render.text(self.to_dict(), verbose=verbose)
+
+    def __str__(self) -> str:
+        return self.summary()
+
+    def _repr_html_(self) -> str:
+        """Notebook display: a table of certificate, status, value, method and bound."""
+        return render.html_table(self.to_dict())
+
     @property
     def ok(self) -> bool:
         """No error-level finding (e.g. a simulated cost outside the certified bounds)."""
@@ -251,7 +281,7 @@ class CertificationReport:
             "constants": {k: _json_float(v) for k, v in self.constants.items()},
             "bounds": {k: (v if isinstance(v, (bool, dict, str)) else _json_float(v))
                        for k, v in self.bounds.items()},
-            "assumptions": self.assumptions,
+            "assumptions": {k: v.to_dict() for k, v in self.assumptions.items()},
             "evidence": self.evidence_details,
             "findings": [f.to_dict() for f in self.findings],
             "notes": self.notes,

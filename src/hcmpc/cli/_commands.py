@@ -66,51 +66,21 @@ def readable(value: Any, indent: int = 0) -> list[str]:
     return lines
 
 
-def _verdict(cert: dict[str, Any]) -> str:
-    status = cert.get("status") or ("certified" if cert.get("admissible") else "not certified")
-    if status == "estimate":
-        return "ESTIMATE (not a guarantee)"
-    if status == "certified":
-        gap = cert.get("gap")
-        return "certified" + (f" (attained {fmt(cert.get('witness_value'), 10)}, gap {gap:.2g})"
-                              if cert.get("method") == "global" and gap else "")
-    return status + (f": {cert['reason']}" if cert.get("reason") else "")
-
-
-def certify_summary(payload: dict[str, Any]) -> str:
-    """Readable certificate report: one line per certificate, then constants, bounds, findings."""
-    report = payload
-    if not isinstance(report.get("certificates"), dict):
+def certify_summary(payload: dict[str, Any], verbose: bool = False) -> str:
+    """Readable certificate report (:func:`hcmpc.certificates.render.text`)."""
+    if not isinstance(payload.get("certificates"), dict):
         return "\n".join(readable(payload))
-    certs: dict[str, Any] = report["certificates"]
-    head = (f"{payload['problem']}: mode {report.get('mode')}, method {report.get('method')}, "
-            f"{report.get('n_states')} {'cells' if report.get('method') == 'global' else 'states'}"
-            f", backend {payload['backend']}")
-    x0 = report.get("x0")
-    lines = [f"config  {payload['config']}", head,
-             f"x0      {x0 if x0 is not None else 'none (uniform over X1; no closed loop)'}"]
-    evidence = report.get("evidence") or {}
-    if evidence.get("statement"):
-        lines.append(f"evidence: {evidence['statement']}")
-    invariance = (report.get("assumptions") or {}).get("invariance")
-    if invariance:
-        verdict = {True: "holds", False: "FAILS", None: "not decided"}[invariance.get("invariant")]
-        lines.append(f"Assumption 2 (X1 control invariant): {verdict}: {invariance.get('reason')}")
-    lines.append("certificates:")
-    width = max((len(k) for k in certs), default=0)
-    for name, cert in certs.items():
-        extra = f"  ({cert['equation']})" if cert.get("equation") else ""
-        lines.append(f"  {name:<{width}}  {fmt(cert.get('value'), 10):<16} {_verdict(cert)}"
-                     f"{extra}")
-    rest = {k: v for k, v in report.items() if k in ("constants", "bounds") and v}
-    if report.get("x0") is not None:
-        lines.append(f"bounds at x0 = {report['x0']}:")
-    lines += readable(rest)
-    for finding in report.get("findings") or []:
-        lines.append(f"{finding['level']}: {finding['message']}")
-    for note in report.get("notes") or []:
-        lines.append(f"note: {note}")
-    return "\n".join(lines)
+    text = lazy("hcmpc.certificates.render", "text", "hcmpc certify")
+    return text(payload, title=payload.get("problem", ""), config=str(payload.get("config")),
+                backend=payload.get("backend", ""), verbose=verbose)
+
+
+def _with_config(payload: dict[str, Any]) -> dict[str, Any]:
+    """The report's fixes with the config's path in place of ``CONFIG``."""
+    for check in (payload.get("assumptions") or {}).values():
+        if isinstance(check, dict) and check.get("fix"):
+            check["fix"] = check["fix"].replace("CONFIG", str(payload["config"]))
+    return payload
 
 
 def cmd_certify(args: argparse.Namespace) -> int:
@@ -164,9 +134,11 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
         progress.close()
         return _certify_interrupted(args, cfg, mpc, interrupted(err))
     progress.close()
-    payload = finalize({"command": "certify", "config": cfg.source, "problem": cfg.ocp.name,
-                        "backend": mpc.backend, **report.to_dict()})
-    print(dumps(payload) if args.json else certify_summary(payload))
+    payload = _with_config(finalize({"command": "certify", "config": cfg.source,
+                                     "problem": cfg.ocp.name, "backend": mpc.backend,
+                                     **report.to_dict()}))
+    print(dumps(payload) if args.json else
+          certify_summary(payload, verbose=getattr(args, "verbose", False)))
     code = 0 if report.ok else 1
     if args.out:
         try:

@@ -163,6 +163,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "state; default: computed)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object instead of the summary")
+    p.add_argument("--verbose", action="store_true",
+                   help="keep solver internals (status codes, KKT residuals) in the summary's "
+                        "reasons (the JSON always has them; default: left out)")
     p.add_argument("--out", default=None, metavar="FILE",
                    help="also write the JSON object to FILE (default: not written)")
     p.add_argument("--plot", default=None, metavar="FILE",

@@ -174,7 +174,8 @@ class BuiltSolver(ABC):
                 f"{self.backend_name} reports infeasibility ({sol.raw_status}) but an LP finds "
                 "the constraints feasible: a numerical failure"))
         stage, labels = found
-        detail = (f"no input sequence in U keeps x_1..x_{stage} feasible; first infeasible "
+        kept = "x_1" if stage == 1 else f"x_1..x_{stage}"
+        detail = (f"no input sequence in U keeps {kept} feasible; first infeasible "
                   f"predicted state x_{stage} (constraint {', '.join(labels)})")
         if sol.status is not Status.INFEASIBLE:
             detail += f"; {self.backend_name} stopped with {sol.status.value} ({sol.raw_status})"
