@@ -25,18 +25,20 @@ from typing import Any
 
 import numpy as np
 
+from hcmpc._display import Displayed, closed_loop_rows, closed_loop_summary
 from hcmpc.controller import HCMPC, MPC
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, interrupted
 from hcmpc.limits import check_steps
 from hcmpc.models.dynamics import Dynamics
+from hcmpc.progress import progress_callback
 from hcmpc.solution import Solution, Status
 
 log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class ClosedLoopResult:
+class ClosedLoopResult(Displayed):
     """Closed-loop trajectory and its bookkeeping.
 
     Attributes
@@ -93,6 +95,13 @@ class ClosedLoopResult:
     raw_status: str = ""
     raw_status_counts: dict[str, int] = field(default_factory=dict)
     dt: float | None = None
+
+    def summary(self) -> str:
+        """The readable multi-line summary (``print(result)``): status, ``J``, times."""
+        return closed_loop_summary(self)
+
+    def _table(self) -> tuple[str, list[str], list[list[str]]]:
+        return "closed loop", ["quantity", "value"], closed_loop_rows(self)
 
     @property
     def times(self) -> np.ndarray:
@@ -244,7 +253,7 @@ def simulate(
     warm_start: bool = True,
     *,
     stop_at_convergence: bool = True,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[int, int], None] | bool | None = None,
 ) -> ClosedLoopResult:
     """Run the HC-MPC closed loop from ``x0`` for at most ``steps`` steps.
 
@@ -268,8 +277,9 @@ def simulate(
         Stop at the first step whose state satisfies ``||x_{k+1}|| <= tol``
         (default): ``J`` only sums stage costs before that state, so further
         steps change nothing but the run time. ``False`` runs all ``steps``.
-    progress : callable, optional
-        ``progress(done, steps)`` after every step (the CLI draws a bar with it).
+    progress : callable or bool, optional
+        ``progress(done, steps)`` after every step (the CLI draws a bar with it);
+        ``True`` draws a progress bar on stderr (:mod:`hcmpc.progress`).
 
     Returns
     -------
@@ -287,6 +297,10 @@ def simulate(
     """
     if not isinstance(steps, int) or isinstance(steps, bool) or steps < 1:
         raise ConfigError("steps", f"expected an integer >= 1, got {steps!r}")
+    if progress is not None and not callable(progress):  # progress=True: a bar (hcmpc.progress)
+        with progress_callback(progress, "simulate", "steps") as bar:
+            return simulate(controller, x0, steps, plant, tol, keep_solutions, warm_start,
+                            stop_at_convergence=stop_at_convergence, progress=bar)
     x = np.asarray(x0, dtype=float).reshape(-1)
     problem = controller.problem
     if x.size != problem.nx:

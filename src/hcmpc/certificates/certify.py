@@ -33,6 +33,7 @@ from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError, InfeasibleError
 from hcmpc.interrupts import interrupted
+from hcmpc.progress import progress_callback
 from hcmpc.sets.polyhedral import Box
 
 
@@ -75,15 +76,17 @@ def choose_method(mpc: HCMPC, requested: str) -> str:
     return requested
 
 
-def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict) -> Evidence:
+def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict,
+              progress: Progress | None = None) -> Evidence:
     method = choose_method(mpc, opts.method)
     if method == "exact":
-        return exact_1d(mpc, ratios)
+        return exact_1d(mpc, ratios, progress)
     if method == "global":
         budget = GlobalBudget(tolerance=opts.tolerance, time_limit=opts.time_limit)
-        return global_extremes(mpc.problem, ratios, budget)
+        return global_extremes(mpc.problem, ratios, budget, progress)
     return estimate_extremes(mpc.certifying(), ratios, samples=opts.samples,
-                             confidence=opts.confidence, threshold=opts.threshold, seed=opts.seed)
+                             confidence=opts.confidence, threshold=opts.threshold, seed=opts.seed,
+                             progress=progress)
 
 
 def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray,
@@ -117,7 +120,7 @@ def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray
 
 def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None,
             bridge: Callable | None = None, reuse: CertificationReport | None = None,
-            progress: Progress | None = None, **changes: Any) -> CertificationReport:
+            progress: Progress | bool | None = None, **changes: Any) -> CertificationReport:
     """Compute every certificate of the paper for ``mpc``'s ``(N, Ntilde)``.
 
     Parameters
@@ -136,9 +139,10 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     reuse : CertificationReport, optional
         An a posteriori report of the same controller and ``x0``: its closed loop
         and decompositions are reused (e.g. with another ``discard`` or ``sigma``).
-    progress : callable, optional
+    progress : callable or bool, optional
         ``progress(message, fraction)``, called as the evidence is computed (the
-        CLI draws it; library code prints nothing).
+        CLI draws it; library code prints nothing); ``True`` draws a progress bar
+        on stderr (:mod:`hcmpc.progress`).
     **changes
         Option fields given as keywords (``certify(mpc, sigma=(...), x0=...)``).
 
@@ -150,6 +154,9 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     opts = options or CertifyOptions()
     if changes:
         opts = opts.replace(**changes)
+    if progress is not None and not callable(progress):  # progress=True: a bar (hcmpc.progress)
+        with progress_callback(progress, "certify", "fraction") as bar:
+            return certify(mpc, opts, x0=x0, bridge=bridge, reuse=reuse, progress=bar)
     assumptions.refuse_approximate(mpc)
     problem = mpc.problem
     x0_arr = None if x0 is None else np.asarray(x0, dtype=float).reshape(-1)
@@ -174,7 +181,7 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         # the fast certificate-grade backend when it was chosen automatically
         run, ev, decs = _a_posteriori(solver, opts, ratios, x0_arr, reuse, progress)
     else:
-        ev = _a_priori(mpc, opts, ratios)
+        ev = _a_priori(mpc, opts, ratios, progress)
     certs, constants, notes = assemble(mpc, ev, opts, decs, bridge)
     if mpc.certifying() is not mpc and ev.method in ("trajectory", "estimate"):
         notes.append(f"closed loop and auxiliary problems solved by {mpc.aux_backend!r}, chosen "

@@ -13,8 +13,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from hcmpc._display import fmt
 from hcmpc._io import atomic_write_text
 from hcmpc._json import dumps, finalize, json_ready
 from hcmpc.exceptions import ConfigError, HCMPCError
@@ -86,17 +85,6 @@ def check_out_path(out: str | Path | None, inputs: dict[str, str | Path],
                                     "overwrite it; choose another output file")
         if target.is_dir():
             raise ConfigError(flag, f"{str(out)!r} is a directory; give a file name")
-
-
-def fmt(x: Any, digits: int = 10) -> str:
-    """Readable number for summaries."""
-    if x is None:
-        return "n/a"
-    if isinstance(x, (float, np.floating)):
-        if not math.isfinite(float(x)):
-            return "n/a"
-        return f"{float(x):.{digits}g}"
-    return str(x)
 
 
 class ProgressBar:

@@ -79,6 +79,7 @@ class Reporter:
                 SpinnerColumn,
                 TextColumn,
                 TimeElapsedColumn,
+                TimeRemainingColumn,
             )
 
             class Count(MofNCompleteColumn):
@@ -93,7 +94,7 @@ class Reporter:
             self.live = Progress(SpinnerColumn(), TextColumn(f"{self.command}: "
                                                              "{task.description}"),
                                  BarColumn(), Count(), TimeElapsedColumn(),
-                                 console=console, transient=True)
+                                 TimeRemainingColumn(), console=console, transient=True)
             self.live.start()
             self._task = self.live.add_task("starting", total=None)
         else:

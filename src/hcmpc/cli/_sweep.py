@@ -16,15 +16,13 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from hcmpc.certificates.options import METHODS, MODES
-from hcmpc.cli._output import check_out_path, dumps, finalize, fmt, save_json
+from hcmpc.cli._output import check_out_path, dumps, finalize, save_json
 from hcmpc.cli._simulate import config_inputs, invariance_of, parse_floats, warn
 from hcmpc.config import load_config
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, mark_partial
 from hcmpc.sweep import SweepProgress, SweepResult, plot_heatmaps, sweep, x0_grid
 
-#: certificate columns of the readable table, when any row has them
-TABLE_CERTIFICATES = ("alpha_implicit", "omega_implicit", "alpha_theorem1", "omega_theorem2")
 #: suffix of the row store beside a JSON document ``--out``
 STORE_SUFFIX = ".rows.jsonl"
 
@@ -277,31 +275,7 @@ def _plot(result: SweepResult, path: str) -> None:
 
 
 def _summary(result: SweepResult, with_certificates: bool) -> str:
-    """The readable table and the recommendation."""
-    table = result.pairs()
-    multi = len(result.x0s) > 1
-    head = ["N", "Ntilde", *(["x0"] if multi else []), "status", "V(x0)", "J", "steps", "mean ms"]
-    cols = [c for c in TABLE_CERTIFICATES if any(r.get(c) is not None for r in table)] \
-        if with_certificates else []
-    if with_certificates:
-        cols.append("alpha")
-    head += cols
-    lines = []
-    for r in table:
-        cells = [str(r["N"]), str(r["Ntilde"]),
-                 *([",".join(f"{v:g}" for v in r["x0"])] if multi else []), r["status"],
-                 fmt(r.get("value_initial"), 10), fmt(r.get("closed_loop_cost"), 10),
-                 fmt(r.get("steps")), fmt(r.get("mean_solve_ms"), 4)]
-        cells += [fmt(r.get(c), 6) for c in cols]
-        lines.append(cells)
-    widths = [max([len(h), *(len(c[i]) for c in lines)]) for i, h in enumerate(head)]
-    out = ["  ".join(h.rjust(w) for h, w in zip(head, widths))]
-    out += ["  ".join(c.rjust(w) for c, w in zip(cells, widths)) for cells in lines]
-    if with_certificates:
-        out.append("certificates: computed (alpha: the largest certified alpha of the pair)")
-    else:
-        out.append("certificates: skipped (--no-certify)")
-    rec = result.recommendation
-    pair = f"(N, Ntilde) = ({rec.N}, {rec.Ntilde})" if rec.N is not None else "none"
-    out.append(f"recommendation: {pair}: {rec.reason}")
-    return "\n".join(out)
+    """The readable table and the recommendation (:func:`hcmpc.sweep.display.summary`)."""
+    from hcmpc.sweep.display import summary
+
+    return summary(result, with_certificates, header=False)

@@ -23,6 +23,7 @@ from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import SIGNALS, interrupted
 from hcmpc.problem import HCMPCProblem
+from hcmpc.progress import progress_callback
 from hcmpc.sweep import grid, runner
 from hcmpc.sweep.options import SweepOptions
 from hcmpc.sweep.recommend import recommend
@@ -129,7 +130,7 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
           certify: bool = True, overrides: Mapping[str, Mapping[str, Any]] | None = None,
           code_dirs: Sequence[str | Path] = (), allow_modules: Sequence[str] = (),
           stop_at_convergence: bool = True, resume: bool = True,
-          progress: Progress | None = None) -> SweepResult:
+          progress: Progress | bool | None = None) -> SweepResult:
     """Simulate and certify every ``(N, Ntilde)`` of a grid, at every initial state.
 
     Each row is what ``hcmpc certify`` computes for the pair (same options,
@@ -178,8 +179,9 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
         Stop each closed loop once ``||x|| <= tol``.
     resume : bool
         Reuse the rows found in ``out``.
-    progress : callable, optional
-        Called with a :class:`SweepProgress` at the start and after each row.
+    progress : callable or bool, optional
+        Called with a :class:`SweepProgress` at the start and after each row;
+        ``True`` draws a progress bar on stderr (:mod:`hcmpc.progress`).
 
     Returns
     -------
@@ -193,6 +195,14 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
         SIGINT/SIGTERM arrived; ``partial`` is the :class:`SweepResult` so
         far (``partial=True``); the rows in ``out`` are kept.
     """
+    if progress is not None and not callable(progress):  # progress=True: a bar (hcmpc.progress)
+        with progress_callback(progress, "sweep", "sweep") as bar:
+            return sweep(problem_or_config, N=N, Ntilde=Ntilde, x0s=x0s, mode=mode,
+                         options=options, executor=executor, workers=workers,
+                         scheduler=scheduler, out=out, target_alpha=target_alpha,
+                         certify=certify, overrides=overrides, code_dirs=code_dirs,
+                         allow_modules=allow_modules, stop_at_convergence=stop_at_convergence,
+                         resume=resume, progress=bar)
     start = time.perf_counter()
     Ns, Nts = grid.parse_horizons("N", N), grid.parse_horizons("Ntilde", Ntilde)
     run = SweepOptions(executor=executor, workers=workers, scheduler=scheduler, out=out,

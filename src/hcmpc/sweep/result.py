@@ -15,6 +15,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+from hcmpc._display import Displayed
 from hcmpc.certificates.certify import CERTIFICATE_NAMES
 from hcmpc.exceptions import HCMPCError
 
@@ -277,7 +278,7 @@ def summarize_pairs(rows: tuple[SweepRow, ...] | list[SweepRow]) -> list[PairSum
 
 
 @dataclass(frozen=True, kw_only=True)
-class SweepResult:
+class SweepResult(Displayed):
     """Every row of a sweep (grid order: ``N``, then ``Ntilde``, then ``x0``) and the answer.
 
     Attributes
@@ -331,6 +332,18 @@ class SweepResult:
     def total(self) -> int:
         """Rows of the full grid (``len(N) * len(Ntilde) * len(x0s)``)."""
         return len(self.N) * len(self.Ntilde) * len(self.x0s)
+
+    def summary(self, with_certificates: bool | None = None) -> str:
+        """The readable table and the recommendation (``print(result)``; :mod:`.display`)."""
+        from hcmpc.sweep import display
+
+        return display.summary(self, with_certificates)
+
+    def _table(self) -> tuple[str, list[str], list[list[str]]]:
+        from hcmpc.sweep import display
+
+        head, rows = display.table(self, any(r.certificate for r in self.rows))
+        return display.recommendation_line(self), head, rows
 
     def pairs(self) -> list[dict[str, Any]]:
         """The tidy table: :meth:`SweepRow.summary` of every row."""
