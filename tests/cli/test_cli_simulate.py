@@ -237,7 +237,7 @@ def test_reproduce_and_bench_are_wired(monkeypatch: pytest.MonkeyPatch,
     assert calls[2][2] == {"steps": None, "backends": ["daqp", "do-mpc"]}
     table = capsys.readouterr().out.splitlines()
     assert table[3].split()[:2] == ["method", "median"]
-    assert repr(409.83773041738285) in table[4].split()  # full precision
+    assert "409.8377304" in table[4].split()  # ten significant digits (the JSON keeps all)
     assert table[5].endswith("error: not installed")
 
 

@@ -100,7 +100,7 @@ def test_bench_plot_out_and_every_variant(tmp_path: Path,
     out = capsys.readouterr().out
     data = json.loads((tmp_path / "bench.json").read_text())
     J = data["result"]["results"]["hcmpc-daqp"]["closed_loop_cost"]
-    assert repr(J) in out and "[N=5,Ntilde=3] (primary)" in out
+    assert f"{J:.10g}" in out and repr(J) not in out and "[N=5,Ntilde=3] (primary)" in out
     assert (tmp_path / "bench.png").stat().st_size > 5_000
 
 

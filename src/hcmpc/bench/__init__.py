@@ -45,7 +45,7 @@ from hcmpc.bench._controllers import (
     DoMPCController,
     HcmpcController,
 )
-from hcmpc.bench._report import format_table, peer_hint
+from hcmpc.bench._report import absent_peers, format_table, peer_hint
 from hcmpc.exceptions import ConfigError
 
 __all__ = ["BENCHMARKS", "PAPER_TABLE1", "format_table", "run"]
@@ -264,10 +264,12 @@ def run(name: str, steps: int | None = 100, repeat: int = 3,
 
     Parameters
     ----------
-    name : {"quadrotor", "double-integrator", "scalar"}
-        Quadrotor: N = 17 with N - Ntilde in {3, 7, 11, 15} and the fully
-        constrained MPC (Table 1 of the paper), 100 steps from the paper's
-        ``x0``; double integrator N = 20, Ntilde = 10; scalar N = 5, Ntilde = 3.
+    name : str
+        A benchmark of :data:`BENCHMARKS` (quadrotor: N = 17 with N - Ntilde
+        in {3, 7, 11, 15} and the fully constrained MPC, Table 1 of the paper,
+        100 steps from the paper's ``x0``; double integrator N = 20, Ntilde =
+        10; scalar N = 5, Ntilde = 3), or any configuration (a TOML file or a
+        built-in config name): its HC-MPC problem from its ``[simulation] x0``.
     steps : int
         Closed-loop steps per run (``None``: 100).
     repeat : int
@@ -289,8 +291,6 @@ def run(name: str, steps: int | None = 100, repeat: int = 3,
         variant under ``variants``; ``machine`` describes the computer;
         ``peak_rss_mb`` is the process's peak resident memory.
     """
-    if name not in BENCHMARKS:
-        raise ConfigError("bench.name", f"unknown benchmark {name!r}; choose one of {list(BENCHMARKS)}")
     steps = 100 if steps is None else steps
     if not isinstance(steps, int) or isinstance(steps, bool) or steps < 2:
         raise ConfigError("bench.steps", f"expected an integer >= 2, got {steps!r}")
@@ -302,8 +302,9 @@ def run(name: str, steps: int | None = 100, repeat: int = 3,
     machine = machine_info()
     by_variant: dict[str, dict[str, dict[str, Any]]] = {}
     report = progress or (lambda message, fraction: None)
+    absent = absent_peers(backends)  # said once in the output, not a row of every variant
     for v_index, variant in enumerate(case.variants):
-        rows = _methods(case, variant, backends)
+        rows = [r for r in _methods(case, variant, backends) if r[0] not in absent]
         share = 1.0 / len(case.variants)
         units = max(len(rows) * (1 + repeat), 1)
         done = 0
@@ -368,6 +369,7 @@ def run(name: str, steps: int | None = 100, repeat: int = 3,
                      "timing": "wall time of shift + solve per step, step 0 excluded, "
                                "repeats pooled; gc paused during closed loops"},
         "results": top,
+        "absent_peers": absent,
         "machine": machine,
         "peak_rss_mb": round(_peak_rss_mb(), 1),
         "wall_s": round(time.perf_counter() - started, 1),

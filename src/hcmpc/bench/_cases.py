@@ -80,4 +80,32 @@ def make_case(name: str) -> Case:
         v = Variant("N=5,Ntilde=3", fam, fam.hc(), scalar.X0.copy(),
                     "scalar x+ = 1.5x + u, N=5, Ntilde=3")
         return Case(name, (v,), v.label, lq=True)
-    raise ConfigError("bench.name", f"unknown benchmark {name!r}; choose one of {list(BENCHMARKS)}")
+    return config_case(name)
+
+
+def config_case(source: str) -> Case:
+    """The benchmark of any configuration: its HC-MPC problem from its ``[simulation] x0``.
+
+    Raises
+    ------
+    ConfigError
+        ``source`` is neither a benchmark, a config file nor a built-in config,
+        uses a K-segment schedule, or gives no ``x0``.
+    """
+    from hcmpc.config import load_config
+
+    try:
+        cfg = load_config(source)
+    except ConfigError as err:
+        raise ConfigError("bench.name", f"{source!r} is not a benchmark ({', '.join(BENCHMARKS)})"
+                                        f" nor a readable config: {err}") from err
+    if cfg.problem is None:
+        raise ConfigError("schedule", "hcmpc bench times the two-horizon HC-MPC problem "
+                                      "([horizon] N, Ntilde); this config uses a [[schedule]]")
+    if cfg.simulation.x0 is None:
+        raise ConfigError("simulation.x0", "hcmpc bench needs the closed loop's start state")
+    fam = cfg.problem
+    label = f"N={fam.N},Ntilde={fam.Ntilde}"
+    v = Variant(label, fam, fam.hc(), np.asarray(cfg.simulation.x0, float).copy(),
+                f"{cfg.ocp.name} of {source}")
+    return Case(source, (v,), label, lq=fam.hc().is_linear_quadratic)

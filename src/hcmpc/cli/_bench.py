@@ -1,13 +1,20 @@
-"""``hcmpc bench``: every variant, full-precision costs, progress, ``--out`` and ``--plot``."""
+"""``hcmpc bench``: every variant, progress, results always written (``--out`` or a default
+file it names) and ``--plot``."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
 from hcmpc.cli._output import check_out_path, dumps, finalize, fmt, save_json
 from hcmpc.cli._progress import Reporter
+
+
+def default_out(name: str) -> Path:
+    """Where results go without ``--out``: ``hcmpc-results/bench-NAME.json``."""
+    return Path("hcmpc-results") / f"bench-{Path(name).stem}.json"
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -15,7 +22,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     run = lazy("hcmpc.bench", "run", "hcmpc bench")
     table = lazy("hcmpc.bench", "format_table", "hcmpc bench")
-    out = getattr(args, "out", None)
+    out = getattr(args, "out", None) or default_out(args.name)
     plot = getattr(args, "plot", None)
     check_out_path(out, {})
     kwargs: dict[str, Any] = {"steps": args.steps}
@@ -34,10 +41,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
     else:
         print(fmt(payload["result"]))
     code = 0
-    if out:
-        _, note = save_json(out, payload, "benchmark")
-        if note:
-            print(f"hcmpc: warning: {note}", file=sys.stderr)
+    where, note = save_json(out, payload, "benchmark")
+    if note:
+        print(f"hcmpc: warning: {note}", file=sys.stderr)
+    elif where is not None:
+        print(f"hcmpc: bench results written to {where}", file=sys.stderr)
     if plot and isinstance(payload["result"], dict):
         from hcmpc.cli._figures import plot_bench
 

@@ -24,6 +24,7 @@ from collections.abc import Sequence
 
 from hcmpc import __version__
 from hcmpc._io import CurrentStderrHandler
+from hcmpc.bench._cases import BENCHMARKS
 from hcmpc.certificates.options import DELTA_METHODS, DISCARD_RULES, METHODS, MODES
 from hcmpc.cli._bench import cmd_bench
 from hcmpc.cli._commands import cmd_certify, cmd_reproduce
@@ -186,8 +187,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("bench", help="time the solvers on an example")
-    p.add_argument("name", choices=("quadrotor", "double-integrator", "scalar"),
-                   help="the example to time (docs/benchmarks.md)")
+    p.add_argument("name", help=f"a benchmark ({', '.join(BENCHMARKS)}; docs/benchmarks.md) or "
+                   "any config (a TOML file or a built-in config name), timed from its x0")
     p.add_argument("--steps", type=int, default=None,
                    help="closed-loop steps per run (default: 100)")
     p.add_argument("--repeat", type=int, default=None,
@@ -197,7 +198,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "do-mpc; default: every one that applies)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", default=None, metavar="FILE",
-                   help="also write the JSON object to FILE (default: not written)")
+                   help="write the JSON object to FILE (default: hcmpc-results/bench-NAME.json, "
+                        "named on stderr)")
     p.add_argument("--plot", default=None, metavar="FILE",
                    help="draw median and max step time per method and variant (default: no "
                         "figure)")
