@@ -19,7 +19,7 @@ from hcmpc._io import atomic_path
 from hcmpc.exceptions import ConfigError
 
 __all__ = ["bench_figure", "bounds_of", "certificate_ratio_figure", "closed_loop_figure",
-           "save_figure"]
+           "polygon_of", "save_figure"]
 
 
 def _figure(rows: int, cols: int = 1, height: float = 2.4, width: float = 7.0) -> Any:
@@ -81,6 +81,40 @@ def bounds_of(constraint: Any, dim: int) -> tuple[np.ndarray, np.ndarray] | None
     return lo, hi
 
 
+def polygon_of(constraint: Any) -> np.ndarray | None:
+    """The vertices of a bounded 2-D polyhedral set in boundary order (None: no polygon)."""
+    from hcmpc.sets import _polyhedra as poly
+
+    rows = poly.polyhedral_rows(constraint) if constraint is not None else None
+    if rows is None or rows[0].shape[1] != 2 or not poly.is_bounded(*rows):
+        return None
+    verts = poly.vertices(*rows)
+    if verts.shape[0] < 3:
+        return None
+    centre = verts.mean(axis=0)
+    return verts[np.argsort(np.arctan2(verts[:, 1] - centre[1], verts[:, 0] - centre[0]))]
+
+
+def _names(names: Any, n: int, symbol: str) -> list[str]:
+    """``names`` (e.g. ``[model] states``), else ``x[0]``, ``x[1]``, ..."""
+    return list(names) if names is not None and len(names) == n else \
+        [f"{symbol}[{i}]" for i in range(n)]
+
+
+def _phase(ax: Any, result: Any, problem: Any, names: list[str]) -> None:
+    """The 2-D state trajectory over the polygons of ``X2`` and ``X1``."""
+    for key, label, alpha in (("X2", "X2 (tail)", 0.10), ("X1", "X1 (near term)", 0.25)):
+        poly = polygon_of(getattr(problem, key, None))
+        if poly is not None:
+            ax.fill(poly[:, 0], poly[:, 1], color="tab:green", alpha=alpha, lw=1,
+                    label=f"{label}, polygon")
+    ax.plot(result.states[:, 0], result.states[:, 1], color="tab:blue", lw=1.6,
+            label="closed loop")
+    ax.plot(result.states[:1, 0], result.states[:1, 1], "o", color="tab:blue", label="x0")
+    ax.set_xlabel(names[0])
+    ax.set_ylabel(names[1])
+
+
 def _band(ax: Any, bounds: tuple[np.ndarray, np.ndarray] | None, i: int, label: str,
           alpha: float) -> None:
     if bounds is None:
@@ -96,7 +130,8 @@ def _band(ax: Any, bounds: tuple[np.ndarray, np.ndarray] | None, i: int, label: 
 
 
 def closed_loop_figure(result: Any, problem: Any = None, prediction: Any = None,
-                       title: str = "", max_states: int = 6) -> Any:
+                       title: str = "", max_states: int = 6, state_names: Any = None,
+                       input_names: Any = None) -> Any:
     """States and inputs of a closed loop, with the ``X1``/``X2`` bands and the tail.
 
     Parameters
@@ -112,35 +147,53 @@ def closed_loop_figure(result: Any, problem: Any = None, prediction: Any = None,
     title : str
     max_states : int
         At most this many state panels (the first ones).
+    state_names, input_names : sequence of str, optional
+        Axis labels (a config's ``[model] states`` and ``inputs``; default
+        ``x[i]``, ``u[j]``).
+
+    For two states a phase-plane panel shows the trajectory over the polygons
+    of ``X1`` and ``X2``; the input panel draws the limits of ``U``.
     """
     states, inputs = result.states, result.inputs
     times = result.times
     nx = min(states.shape[1], max_states)
-    fig, axes = _figure(nx + 1)
+    xs = _names(state_names, states.shape[1], "x")
+    us = _names(input_names, inputs.shape[1], "u")
+    phase = problem is not None and states.shape[1] == 2
+    fig, axes = _figure(nx + 1 + phase)
     dt = result.dt if result.dt is not None else 1.0
     X1 = bounds_of(getattr(problem, "X1", None), states.shape[1]) if problem is not None else None
     X2 = bounds_of(getattr(problem, "X2", None), states.shape[1]) if problem is not None else None
+    boxy = {k: type(getattr(problem, k, None)).__name__ == "Box" for k in ("X1", "X2")}
     for i in range(nx):
         ax = axes[i, 0]
-        _band(ax, X2, i, "X2 (tail)", 0.08)
-        _band(ax, X1, i, "X1 (near term)", 0.18)
+        _band(ax, X2, i, "X2 (tail)" + ("" if boxy["X2"] else " bounding box"), 0.08)
+        _band(ax, X1, i, "X1 (near term)" + ("" if boxy["X1"] else " bounding box"), 0.18)
         ax.plot(times, states[:, i], color="tab:blue", lw=1.6, label="closed loop")
         if prediction is not None:
             k = np.arange(prediction.states.shape[0]) * dt
             ax.plot(k, prediction.states[:, i], "--", color="tab:orange", lw=1.2,
                     label="prediction at x0")
-        ax.set_ylabel(f"x[{i}]")
+        ax.set_ylabel(xs[i])
     if problem is not None and getattr(problem, "Ntilde", None) is not None:
         start = (problem.N - problem.Ntilde + 2) * dt
         for i in range(nx):
             axes[i, 0].axvline(start, color="0.4", ls=":", lw=1.2,
                                label=f"tail starts (x_{problem.N - problem.Ntilde + 2})")
     ax = axes[nx, 0]
+    U = bounds_of(getattr(problem, "inputs", None), inputs.shape[1]) if problem is not None \
+        else None
     for j in range(inputs.shape[1]):
         ax.step(times[:-1], inputs[:, j], where="post", lw=1.4, color=f"C{(j + 3) % 10}",
-                label=f"u[{j}]")
+                label=us[j])
+        for limit in ([] if U is None else (U[0][j], U[1][j])):
+            if np.isfinite(limit):
+                ax.axhline(limit, color=f"C{(j + 3) % 10}", ls="--", lw=1,
+                           label="input limits (U)")
     ax.set_ylabel("input")
     ax.set_xlabel("time [s]" if result.dt is not None else "step")
+    if phase:
+        _phase(axes[nx + 1, 0], result, problem, xs)
     handles: dict[str, Any] = {}
     for row in axes[:, 0]:
         for handle, label in zip(*row.get_legend_handles_labels()):
@@ -153,7 +206,8 @@ def closed_loop_figure(result: Any, problem: Any = None, prediction: Any = None,
 
 
 def certificate_ratio_figure(mpc: Any, report: Any = None, name: str = "alpha_implicit",
-                             points: int | None = None, threshold: float = 1e-5) -> Any:
+                             points: int | None = None, threshold: float = 1e-5,
+                             state_names: Any = None) -> Any:
     """The pointwise certificate over ``X1`` (1-D or 2-D), the worst state marked.
 
     Evaluates ``alpha(x) = 1 - num(x)/den(x)`` of Lemma 3 (``implicit_alpha``)
@@ -219,11 +273,16 @@ def certificate_ratio_figure(mpc: Any, report: Any = None, name: str = "alpha_im
         Z = values.reshape(points, points).T
         mesh = ax.pcolormesh(axes_pts[0], axes_pts[1], Z, shading="auto", cmap="viridis")
         fig.colorbar(mesh, ax=ax, label=symbol)
+        outline = polygon_of(problem.X1)
+        if outline is not None:
+            ax.fill(outline[:, 0], outline[:, 1], fill=False, edgecolor="k", lw=1.2,
+                    label="X1 (polygon)")
         if worst is not None:
             ax.plot([worst[0]], [worst[1]], "r*", ms=12,
                     label=f"worst state ({worst[0]:.3g}, {worst[1]:.3g})")
-        ax.set_xlabel("x[0]")
-        ax.set_ylabel("x[1]")
+        names = _names(state_names, 2, "x")
+        ax.set_xlabel(names[0])
+        ax.set_ylabel(names[1])
     value = getattr(cert, "value", None)
     ax.set_title(f"{name} over X1 (N = {problem.N}, Ntilde = {problem.Ntilde})"
                  + (f": {value:.6g}" if value is not None else ""), fontsize=10)
@@ -246,12 +305,14 @@ def bench_figure(result: Mapping[str, Any]) -> Any:
             med.append(m["median_ms"])
             top.append(m.get("max_ms") or m["median_ms"])
         y = np.arange(len(names))
-        ax.barh(y, med, color="tab:blue", alpha=0.8, label="median")
+        ax.barh(y, med, color="tab:blue", alpha=0.8, label="median (bar)")
         ax.errorbar(med, y, xerr=[np.zeros(len(med)), np.subtract(top, med)], fmt="none",
-                    ecolor="0.3", capsize=3, label="max")
+                    ecolor="0.3", capsize=3, label="max (whisker)")
         ax.set_yticks(y, names, fontsize=8)
         ax.set_xscale("log")
         ax.set_xlabel("step time [ms]")
         ax.set_title(f"{result.get('benchmark', '')} {label}".strip(), fontsize=10)
         ax.invert_yaxis()
+        if names:
+            ax.legend(fontsize=8, loc="lower right")
     return fig

@@ -152,7 +152,7 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
     if getattr(args, "plot", None):
         from hcmpc.cli._figures import plot_certificate
 
-        code = plot_certificate(args.plot, mpc, report) or code
+        code = plot_certificate(args.plot, mpc, report, cfg.state_names) or code
     return code
 
 
@@ -188,6 +188,8 @@ _REPRODUCE_KEYS = ("name", "out_dir", "fast", "runtime_s", "matched", "compared"
 def _shown(summary: dict[str, Any]) -> dict[str, Any]:
     """The summary keys shown; ``matched``/``compared`` are n/a when nothing was compared."""
     shown = {k: summary[k] for k in _REPRODUCE_KEYS if k in summary}
+    if isinstance(shown.get("files"), list):  # the names, not "[7 values]"
+        shown["files"] = ", ".join(Path(str(f)).name for f in shown["files"])
     if shown.get("compared") == 0:
         # only the double integrator and the quadrotor, whose parameters the paper omits
         why = ("n/a (no number of the paper compared: the paper does not give this example's "

@@ -44,16 +44,17 @@ def plot_closed_loop(path: str | Path, cfg: Any, controller: Any, result: Any) -
         except HCMPCError:
             prediction = None
         return closed_loop_figure(result, cfg.problem, prediction,
-                                  title=f"{cfg.ocp.name}, backend {controller.backend}")
+                                  title=f"{cfg.ocp.name}, backend {controller.backend}",
+                                  state_names=cfg.state_names, input_names=cfg.input_names)
 
     return _write(path, make)
 
 
-def plot_certificate(path: str | Path, mpc: Any, report: Any) -> int:
+def plot_certificate(path: str | Path, mpc: Any, report: Any, state_names: Any = None) -> int:
     """The implicit alpha of Lemma 3 over ``X1`` (1-D/2-D) with the worst state marked."""
     from hcmpc.plots import certificate_ratio_figure
 
-    return _write(path, lambda: certificate_ratio_figure(mpc, report))
+    return _write(path, lambda: certificate_ratio_figure(mpc, report, state_names=state_names))
 
 
 def plot_bench(path: str | Path, result: dict[str, Any]) -> int:

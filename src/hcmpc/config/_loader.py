@@ -54,6 +54,8 @@ class Config:
     source : str
         Where the configuration came from (a path or ``"<dict>"``).
     description : str
+    state_names, input_names : tuple of str or None
+        ``[model] states`` and ``inputs`` (figure labels; None: ``x[i]``, ``u[j]``).
     """
 
     problem: HCMPCProblem | None
@@ -64,6 +66,8 @@ class Config:
     certify: CertifyOptions
     source: str = "<dict>"
     description: str = ""
+    state_names: tuple[str, ...] | None = None
+    input_names: tuple[str, ...] | None = None
 
     @property
     def is_hc(self) -> bool:
@@ -284,6 +288,8 @@ def _parse_config(data: Mapping[str, Any], source: str, base_dir: Path | None) -
         certify=parse_certify(root.table("certify")),
         source=source,
         description=description,
+        state_names=part.state_names,
+        input_names=part.input_names,
     )
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -50,12 +51,35 @@ class ModelPart:
         ``[inputs]``, ``[sets]`` and ``[horizon]`` override its parts.
     x0 : ndarray or None
         The built-in model's initial state.
+    state_names, input_names : tuple of str or None
+        ``states`` and ``inputs`` (figure labels).
     """
 
     kind: str
     dynamics: Dynamics
     base: HCMPCProblem | None = None
     x0: np.ndarray | None = None
+    state_names: tuple[str, ...] | None = None
+    input_names: tuple[str, ...] | None = None
+
+
+def _names(t: Table, key: str, n: int) -> tuple[str, ...] | None:
+    """``states``/``inputs``: ``n`` distinct strings, or None when not given."""
+    if key not in t.data:
+        return None
+    raw = t.raw(key)
+    if not (isinstance(raw, list) and all(isinstance(v, str) and v for v in raw)):
+        raise ConfigError(t.field(key), f"expected an array of non-empty strings, got "
+                                        f"{describe(raw)}")
+    if len(raw) != n or len(set(raw)) != n:
+        raise ConfigError(t.field(key), f"expected {n} distinct names (one per "
+                                        f"{key[:-1]}), got {raw}")
+    return tuple(raw)
+
+
+def _named(t: Table, part: ModelPart) -> ModelPart:
+    return dataclasses.replace(part, state_names=_names(t, "states", part.dynamics.nx),
+                               input_names=_names(t, "inputs", part.dynamics.nu))
 
 
 def parse_model(t: Table, base_dir: Path | None) -> ModelPart:
@@ -81,7 +105,7 @@ def parse_model(t: Table, base_dir: Path | None) -> ModelPart:
         B = t.matrix("B", rows=n, what=f" (one row per state: A is {n}x{n})")
         dt = t.number("dt", default=None, gt=0.0)
         with fields_as(_MODEL_FIELDS):
-            return ModelPart(kind, LinearDynamics(A, B, dt=dt))
+            return _named(t, ModelPart(kind, LinearDynamics(A, B, dt=dt)))
     if kind in ("nonlinear", "continuous"):
         f = import_callable(t.field("f"), t.raw("f"), base_dir)
         nx = t.integer("nx", minimum=1)
@@ -89,11 +113,11 @@ def parse_model(t: Table, base_dir: Path | None) -> ModelPart:
         if kind == "nonlinear":
             dt = t.number("dt", default=None, gt=0.0)
             with fields_as(_MODEL_FIELDS):
-                return ModelPart(kind, NonlinearDynamics(f, nx, nu, dt=dt))
+                return _named(t, ModelPart(kind, NonlinearDynamics(f, nx, nu, dt=dt)))
         dt = t.number("dt", gt=0.0)
         substeps = t.integer("substeps", default=1, minimum=1)
         with fields_as(_MODEL_FIELDS):
-            return ModelPart(kind, ContinuousDynamics(f, nx, nu, dt, substeps))
+            return _named(t, ModelPart(kind, ContinuousDynamics(f, nx, nu, dt, substeps)))
     return _builtin_model(t, kind)
 
 

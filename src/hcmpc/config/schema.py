@@ -27,6 +27,7 @@ VECTOR = "array of numbers"
 NUMBER = "number"
 INTEGER = "integer"
 STRING = "string"
+STRINGS = "array of strings"
 BOOLEAN = "boolean"
 REFERENCE = '"module:function"'
 TABLE = "table"
@@ -92,6 +93,10 @@ class TableSpec:
 _INVARIANT_DEFAULTS = {f.name: f.default for f in dataclasses.fields(InvariantSetOptions)}
 _DT = _opt("dt", NUMBER, "Sample time in seconds (time axes of results and figures; the model "
            "itself is in steps).")
+_NAMES = (_opt("states", STRINGS, "Names of the states, one per state, for figures "
+                "(default: `x[0]`, `x[1]`, ...)."),
+          _opt("inputs", STRINGS, "Names of the inputs, one per input, for figures "
+                "(default: `u[0]`, ...)."))
 _NX = Key("nx", INTEGER, "Number of states (>= 1).")
 _NU = Key("nu", INTEGER, "Number of inputs (>= 1).")
 _KIND_MODEL = Key("kind", STRING, "Which model: `\"linear\"`, `\"nonlinear\"`, `\"continuous\"`, "
@@ -126,7 +131,7 @@ TABLES: tuple[TableSpec, ...] = (
         _KIND_MODEL,
         Key("A", MATRIX, "State matrix, nx x nx (a number for nx = 1)."),
         Key("B", MATRIX, "Input matrix, nx x nu (a number for nx = nu = 1)."),
-        _DT,
+        _DT, *_NAMES,
     )),
     TableSpec("model:nonlinear", '[model] kind = "nonlinear"',
               "Discrete-time `x+ = f(x, u)`. `f` is called once with CasADi symbols "
@@ -136,7 +141,7 @@ TABLES: tuple[TableSpec, ...] = (
                   _KIND_MODEL,
                   Key("f", REFERENCE, "The function, in a module file beside the config "
                       "(see *Trust and faults*)."),
-                  _NX, _NU, _DT,
+                  _NX, _NU, _DT, *_NAMES,
               )),
     TableSpec("model:continuous", '[model] kind = "continuous"',
               "Continuous-time `dx/dt = f(x, u)`, the input held over each sample and "
@@ -146,7 +151,7 @@ TABLES: tuple[TableSpec, ...] = (
                   Key("f", REFERENCE, "The right-hand side, in a module file beside the config."),
                   _NX, _NU,
                   Key("dt", NUMBER, "Sample time in seconds (> 0)."),
-                  _opt("substeps", INTEGER, "RK4 steps per sample (>= 1).", "1"),
+                  _opt("substeps", INTEGER, "RK4 steps per sample (>= 1).", "1"), *_NAMES,
               )),
     *(TableSpec(f"model:{kind}", f'[model] kind = "{kind}"',
                 f"The paper's {kind} example (`hcmpc.examples`): dynamics, cost, inputs, `X1`, "

@@ -1,7 +1,8 @@
 """Heat maps of a sweep over ``(N, Ntilde)``: certified alpha, omega, mean and max solve time.
 
 Cells without a value (pairs outside the HC-MPC family, failed rows, no
-certified alpha) are left blank; the recommended pair is framed in red. Solve
+certified alpha) are light grey; the recommended pair is framed in red; a legend
+says both. In-cell numbers grow with the cells (at least :data:`MIN_FONT` pt). Solve
 times are those of the warm closed loop (:attr:`~hcmpc.sweep.result.SweepRow.solve_time_ms_steady`). The PNG is
 written atomically (:func:`hcmpc._io.atomic_path`): whole or not at all.
 """
@@ -23,6 +24,10 @@ PANELS = (("alpha", "certified alpha (larger is better)"),
           ("max_solve_ms", "max solve time, warm [ms]"))
 #: cells annotated with their value up to this grid size
 ANNOTATE_UP_TO = 200
+#: font size of the in-cell numbers: at least this, larger for small grids
+MIN_FONT = 9
+#: colour of cells without a value
+NO_VALUE = "#d9d9d9"
 
 
 def heatmap_arrays(result: SweepResult) -> dict[str, np.ndarray]:
@@ -57,7 +62,7 @@ def plot_heatmaps(result: SweepResult, path: str | Path, title: str | None = Non
     Path
     """
     from matplotlib.figure import Figure
-    from matplotlib.patches import Rectangle
+    from matplotlib.patches import Patch, Rectangle
 
     arrays = heatmap_arrays(result)
     nN, nT = len(result.N), len(result.Ntilde)
@@ -76,7 +81,7 @@ def plot_heatmaps(result: SweepResult, path: str | Path, title: str | None = Non
         ax.set_xticks(range(nT), [str(v) for v in result.Ntilde])
         ax.set_yticks(range(nN), [str(v) for v in result.N])
         if nN * nT <= ANNOTATE_UP_TO:
-            _annotate(ax, arrays[name])
+            _annotate(ax, arrays[name], max(MIN_FONT, min(14, 90 // max(nN, nT))))
         if rec.N is not None and rec.N in result.N and rec.Ntilde in result.Ntilde:
             ax.add_patch(Rectangle((result.Ntilde.index(rec.Ntilde) - 0.5,
                                     result.N.index(rec.N) - 0.5), 1, 1, fill=False,
@@ -85,6 +90,12 @@ def plot_heatmaps(result: SweepResult, path: str | Path, title: str | None = Non
     chosen = (f"recommended (N, Ntilde) = ({rec.N}, {rec.Ntilde}) (red frame)" if rec.N is not None
               else "no pair recommended")
     fig.suptitle(title or f"{result.source}: {result.mode}{target}; {chosen}")
+    fig.legend(handles=[Patch(facecolor=NO_VALUE, edgecolor="0.5",
+                              label="no value (outside the HC-MPC family, failed, or no "
+                                    "certified alpha / omega)"),
+                        Patch(facecolor="none", edgecolor="red", linewidth=2.5,
+                              label="recommended pair")],
+               loc="outside lower center", ncols=2)
     path = Path(path)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=100)
@@ -95,11 +106,11 @@ def _cmap(name: str) -> Any:
     import matplotlib
 
     cmap = matplotlib.colormaps["viridis" if name.startswith(("alpha", "omega")) else "magma_r"]
-    return cmap.with_extremes(bad="#eeeeee")
+    return cmap.with_extremes(bad=NO_VALUE)
 
 
-def _annotate(ax: Any, values: np.ndarray) -> None:
+def _annotate(ax: Any, values: np.ndarray, fontsize: int = MIN_FONT) -> None:
     for (i, j), v in np.ndenumerate(values):
         if np.isfinite(v):
-            ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7, color="black",
+            ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=fontsize, color="black",
                     bbox={"facecolor": "white", "alpha": 0.6, "linewidth": 0, "pad": 0.5})
