@@ -63,3 +63,15 @@ def test_bench_figure_has_a_legend_for_bar_and_whisker():
     ax = bench_figure(result).axes[0]
     assert {t.get_text() for t in ax.get_legend().get_texts()} == {"median (bar)",
                                                                    "max (whisker)"}
+
+
+def test_certificate_map_outlines_a_polytope_X1_and_uses_the_names():
+    from hcmpc.plots import certificate_ratio_figure
+
+    cfg = load_config("mass-spring-damper")
+    fig = certificate_ratio_figure(HCMPC(cfg.problem), points=7, state_names=cfg.state_names)
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "position [m]" and ax.get_ylabel() == "velocity [m/s]"
+    assert "X1 (polygon)" in {t.get_text() for t in ax.get_legend().get_texts()}
+    outline = ax.patches[0].get_xy()
+    assert len(outline) >= 9  # the 8 facets of X1 (closed), not its bounding box

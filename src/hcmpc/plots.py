@@ -270,24 +270,29 @@ def certificate_ratio_figure(mpc: Any, report: Any = None, name: str = "alpha_im
         ax.set_xlabel("x")
         ax.set_ylabel(symbol)
     else:
-        Z = values.reshape(points, points).T
-        mesh = ax.pcolormesh(axes_pts[0], axes_pts[1], Z, shading="auto", cmap="viridis")
-        fig.colorbar(mesh, ax=ax, label=symbol)
-        outline = polygon_of(problem.X1)
-        if outline is not None:
-            ax.fill(outline[:, 0], outline[:, 1], fill=False, edgecolor="k", lw=1.2,
-                    label="X1 (polygon)")
-        if worst is not None:
-            ax.plot([worst[0]], [worst[1]], "r*", ms=12,
-                    label=f"worst state ({worst[0]:.3g}, {worst[1]:.3g})")
-        names = _names(state_names, 2, "x")
-        ax.set_xlabel(names[0])
-        ax.set_ylabel(names[1])
+        _ratio_map(fig, ax, problem, axes_pts, values.reshape(points, points).T, worst, symbol,
+                   _names(state_names, 2, "x"))
     value = getattr(cert, "value", None)
     ax.set_title(f"{name} over X1 (N = {problem.N}, Ntilde = {problem.Ntilde})"
                  + (f": {value:.6g}" if value is not None else ""), fontsize=10)
     ax.legend(fontsize=8)
     return fig
+
+
+def _ratio_map(fig: Any, ax: Any, problem: Any, axes_pts: list, Z: np.ndarray,
+               worst: np.ndarray | None, symbol: str, names: list[str]) -> None:
+    """The 2-D certificate map: values, the ``X1`` polygon and the worst state."""
+    mesh = ax.pcolormesh(axes_pts[0], axes_pts[1], Z, shading="auto", cmap="viridis")
+    fig.colorbar(mesh, ax=ax, label=symbol)
+    outline = polygon_of(problem.X1)
+    if outline is not None:
+        ax.fill(outline[:, 0], outline[:, 1], fill=False, edgecolor="k", lw=1.2,
+                label="X1 (polygon)")
+    if worst is not None:
+        ax.plot([worst[0]], [worst[1]], "r*", ms=12,
+                label=f"worst state ({worst[0]:.3g}, {worst[1]:.3g})")
+    ax.set_xlabel(names[0])
+    ax.set_ylabel(names[1])
 
 
 def bench_figure(result: Mapping[str, Any]) -> Any:

@@ -159,18 +159,9 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
             return certify(mpc, opts, x0=x0, bridge=bridge, reuse=reuse, progress=bar)
     assumptions.refuse_approximate(mpc)
     problem = mpc.problem
-    x0_arr = None if x0 is None else np.asarray(x0, dtype=float).reshape(-1)
-    if x0_arr is not None:
-        if x0_arr.size != problem.nx or not np.all(np.isfinite(x0_arr)):
-            raise ConfigError("x0", f"expected {problem.nx} finite entries, got {x0_arr.tolist()}")
-        if not problem.X1.contains(x0_arr):
-            raise ConfigError("x0", f"x0 = {x0_arr.tolist()} lies outside X1 (violation "
-                              f"{problem.X1.violation(x0_arr):.3g}); the certificates assume x0 "
-                              "in X1 (Assumption 2)")
+    x0_arr = _checked_x0(mpc, x0, opts.mode)
     ratios = ratio_set(mpc.N, mpc.Ntilde, opts.baseline)
     mode = opts.mode
-    if mode == "a-posteriori" and x0_arr is None:
-        raise ConfigError("x0", "a posteriori certification needs x0 (the trajectory start)")
     solver = mpc.certifying() if mode == "a-posteriori" else mpc
     checks = {"invariance": assumptions.invariance(problem, mode),
               "x0_feasible": assumptions.x0_feasible(x0_arr, mode, _infeasibility(solver, x0_arr))}
@@ -206,6 +197,23 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         options=opts.to_dict(), elapsed=time.perf_counter() - start,
         closed_loop=run,
         decompositions=decs or [], evidence=ev)
+
+
+def _checked_x0(mpc: HCMPC, x0: Any, mode: str) -> np.ndarray | None:
+    """``x0`` as an array: finite, of the model's size, in ``X1`` (required a posteriori)."""
+    problem = mpc.problem
+    if x0 is None:
+        if mode == "a-posteriori":
+            raise ConfigError("x0", "a posteriori certification needs x0 (the trajectory start)")
+        return None
+    x0_arr = np.asarray(x0, dtype=float).reshape(-1)
+    if x0_arr.size != problem.nx or not np.all(np.isfinite(x0_arr)):
+        raise ConfigError("x0", f"expected {problem.nx} finite entries, got {x0_arr.tolist()}")
+    if not problem.X1.contains(x0_arr):
+        raise ConfigError("x0", f"x0 = {x0_arr.tolist()} lies outside X1 (violation "
+                          f"{problem.X1.violation(x0_arr):.3g}); the certificates assume x0 "
+                          "in X1 (Assumption 2)")
+    return x0_arr
 
 
 def _infeasibility(solver: HCMPC, x0: np.ndarray | None) -> str:
