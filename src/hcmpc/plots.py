@@ -134,6 +134,9 @@ def closed_loop_figure(result: Any, problem: Any = None, prediction: Any = None,
                        input_names: Any = None) -> Any:
     """States and inputs of a closed loop, with the ``X1``/``X2`` bands and the tail.
 
+    For two states a phase-plane panel shows the trajectory over the polygons
+    of ``X1`` and ``X2``; the input panel draws the limits of ``U``.
+
     Parameters
     ----------
     result : ClosedLoopResult
@@ -150,9 +153,6 @@ def closed_loop_figure(result: Any, problem: Any = None, prediction: Any = None,
     state_names, input_names : sequence of str, optional
         Axis labels (a config's ``[model] states`` and ``inputs``; default
         ``x[i]``, ``u[j]``).
-
-    For two states a phase-plane panel shows the trajectory over the polygons
-    of ``X1`` and ``X2``; the input panel draws the limits of ``U``.
     """
     states, inputs = result.states, result.inputs
     times = result.times
