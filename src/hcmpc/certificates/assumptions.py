@@ -184,13 +184,14 @@ def x0_feasible(x0: np.ndarray | None, mode: str, failure: str = "") -> Assumpti
     return _check("x0_feasible", HOLDS, mode, "V_N^Ntilde(x0) was solved")
 
 
-def solver_success(failures: list[str], mode: str, examined: int) -> AssumptionCheck:
-    """Whether every auxiliary solve of the evidence succeeded."""
+def solver_success(failures: list[str], mode: str, examined: int,
+                   unit: str = "states") -> AssumptionCheck:
+    """Whether every auxiliary solve of the evidence succeeded (``examined`` ``unit``)."""
     if not failures and not examined:
         return _check("solver_success", NOT_CHECKED, mode, "no auxiliary problem was solved")
     if not failures:
-        return _check("solver_success", HOLDS, mode, f"no failed solve at the {examined} "
-                      f"{'cells' if mode == 'a-priori' else 'states'} examined")
+        return _check("solver_success", HOLDS, mode,
+                      f"no failed solve at the {examined} {unit} examined")
     return _check("solver_success", FAILS, mode,
                   f"{len(failures)} solves failed, e.g. {failures[0]}",
                   fix="an infeasible auxiliary problem usually means X1 is not control "

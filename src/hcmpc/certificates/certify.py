@@ -187,7 +187,8 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         loop = simulate(bounds_mpc, at, opts.n_steps)
     bounds = bounds_at(bounds_mpc, certs, at, loop)
     certs = omega_caveats(certs)
-    checks["solver_success"] = assumptions.solver_success(ev.failures, mode, ev.n_states)
+    checks["solver_success"] = assumptions.solver_success(
+        ev.failures, mode, ev.n_states, "cells" if ev.method == "global" else "states")
     checks["J_complete"] = assumptions.J_complete(loop, mode)
     return CertificationReport(
         mpc.N, mpc.Ntilde, mode, ev.method, certs, constants, bounds, ev.n_states,
