@@ -1,17 +1,45 @@
 """MkDocs hooks: pages generated from code, so they cannot drift from it.
 
 ``<!-- hcmpc:config-reference -->`` becomes the configuration reference
-(:func:`hcmpc.config.reference.render_markdown`, from the schema code) and
-``<!-- hcmpc:cli-reference -->`` the ``--help`` of every ``hcmpc`` command.
+(:func:`hcmpc.config.reference.render_markdown`, from the schema code),
+``<!-- hcmpc:cli-reference -->`` the ``--help`` of every ``hcmpc`` command, and
+``<!-- hcmpc:result FILE AGG PATH FORMAT -->`` a number measured by a benchmark:
+``AGG`` (``max``, ``min``, ``value`` or ``count``) of the values at the dotted
+``PATH`` (``*`` for every entry) of ``benchmarks/results/FILE``, formatted with
+``FORMAT`` (e.g. ``.1f``). Timing and count statements in the docs are written so,
+never typed.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import re
+from pathlib import Path
 from typing import Any
 
 CONFIG_MARK = "<!-- hcmpc:config-reference -->"
 CLI_MARK = "<!-- hcmpc:cli-reference -->"
+RESULT_MARK = re.compile(r"<!-- hcmpc:result (\S+) (max|min|value|count) (\S+) (\S+) -->")
+RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+_AGGREGATE = {"max": max, "min": min, "count": len, "value": lambda v: v[0]}
+
+
+def _values(data: Any, path: list[str]) -> list[Any]:
+    if not path:
+        return [data]
+    head, rest = path[0], path[1:]
+    if head == "*":
+        items = data.values() if isinstance(data, dict) else data
+        return [v for item in items for v in _values(item, rest)]
+    return _values(data[head], rest)
+
+
+def result(file: str, aggregate: str, path: str, spec: str) -> str:
+    """The number a ``hcmpc:result`` marker stands for (KeyError: the path is not there)."""
+    data = json.loads((RESULTS / file).read_text())
+    values = [v for v in _values(data, path.split(".")) if v is not None]
+    return format(_AGGREGATE[aggregate](values), spec)
 
 
 def _cli_reference() -> str:
@@ -34,4 +62,4 @@ def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
         markdown = markdown.replace(CONFIG_MARK, render_markdown())
     if CLI_MARK in markdown:
         markdown = markdown.replace(CLI_MARK, _cli_reference())
-    return markdown
+    return RESULT_MARK.sub(lambda m: result(*m.groups()), markdown)

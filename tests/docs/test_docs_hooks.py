@@ -1,0 +1,30 @@
+"""``<!-- hcmpc:result ... -->`` markers: docs numbers come from benchmarks/results/*.json."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+spec = importlib.util.spec_from_file_location("docs_hooks", ROOT / "tools" / "docs_hooks.py")
+hooks = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(hooks)
+
+
+def test_a_marker_renders_the_measured_number():
+    data = json.loads((ROOT / "benchmarks" / "results" / "invariant.json").read_text())
+    slowest = max(case["max_s"] for case in data["results"].values())
+    page = "took <!-- hcmpc:result invariant.json max results.*.max_s .1f --> s"
+    assert hooks.on_page_markdown(page, None, None, None) == f"took {slowest:.1f} s"
+    with pytest.raises(KeyError):
+        hooks.result("invariant.json", "max", "results.*.no_such_key", ".1f")
+
+
+def test_the_invariant_sets_page_states_no_typed_timing():
+    text = (ROOT / "docs" / "invariant-sets.md").read_text()
+    performance = text.split("## Performance")[1].split("##")[0]
+    assert "hcmpc:result invariant.json max results.*.max_s" in performance
+    assert "10 s" not in performance
