@@ -114,3 +114,51 @@ def test_every_option_has_help_text() -> None:
                                                              for s in a.option_strings}
     for action in options + [a for a in sweep._actions if not a.option_strings]:
         assert action.help and action.help.strip(), action.option_strings or action.dest
+
+
+def test_sweep_takes_the_certify_flags_and_rows_carry_the_sigma_chosen(cli) -> None:
+    run = cli("sweep", "scalar", "--N", "6", "--Ntilde", "3", "--sigma", "auto",
+              "--tolerance", "1e-5", "--no-baseline", "--workers", "1", "--out", "s.json",
+              "--json")
+    assert run.code == 0, run.err
+    (pair,) = run.json["pairs"]
+    assert len(pair["sigma"]) == 4 and all(0.0 < s < 1.0 for s in pair["sigma"])
+    (row,) = json.loads(Path("s.json").read_text())["rows"]
+    options = row["certificate"]["options"]
+    assert (options["sigma"], options["tolerance"], options["baseline"]) == ("auto", 1e-5, False)
+    assert pair["sigma"] == [row["certificate"]["constants"][f"sigma{i}"] for i in range(1, 5)]
+    assert "alpha_lcss" not in row["certificate"]["certificates"]  # --no-baseline
+
+
+def test_a_bad_certify_flag_of_sweep_is_named(cli) -> None:
+    run = cli("sweep", "scalar", "--N", "6", "--Ntilde", "3", "--sigma", "0.5,2,0.5,0.5")
+    assert run.code == 2
+    assert run.err.strip().splitlines()[-1] == ("hcmpc: error: --sigma[1]: decay rates must lie "
+                                                "in (0, 1), got 2.0")
+
+
+#: row fields that differ between two runs of the same rows (timings, the worker)
+VOLATILE = {"elapsed_s", "worker", "solve_time_ms", "solve_time_ms_steady", "built"}
+
+
+def test_python_out_and_cli_out_leave_the_same_files(cli, tmp_path: Path) -> None:
+    from hcmpc.sweep import sweep
+
+    (tmp_path / "py").mkdir()
+    common = {"N": "5,6", "Ntilde": "3", "workers": 1}
+    sweep("scalar", **common, certify=False, out=tmp_path / "py" / "s.json")
+    run = cli("sweep", "scalar", "--N", "5,6", "--Ntilde", "3", "--workers", "1",
+              "--no-certify", "--out", str(tmp_path / "cli" / "s.json"))
+    assert run.code == 0, run.err
+    names = {d: sorted(p.name for p in (tmp_path / d).iterdir()) for d in ("py", "cli")}
+    assert names["py"] == names["cli"] == ["s.json", "s.json.rows.jsonl"]
+    py, cl = (json.loads((tmp_path / d / "s.json").read_text()) for d in ("py", "cli"))
+    assert set(py) == set(cl) and py["spec"] == cl["spec"] and py["certificates"] == \
+        cl["certificates"]
+    for a, b in zip(py["rows"], cl["rows"], strict=True):
+        assert {k: v for k, v in a.items() if k not in VOLATILE} == \
+            {k: v for k, v in b.items() if k not in VOLATILE}
+    stores = [lines(tmp_path / d / "s.json.rows.jsonl") for d in ("py", "cli")]
+    assert [len(s) for s in stores] == [2, 2]
+    again = sweep("scalar", **common, certify=False, out=tmp_path / "cli" / "s.json")
+    assert again.reused == 2 and again.computed == 0  # Python reuses the CLI's rows

@@ -24,6 +24,8 @@ METHODS = ("auto", "exact", "global", "estimate")
 DELTA_METHODS = ("direct", "holdability")
 #: readings of the a posteriori denominator rule (docs/reproduction.md)
 DISCARD_RULES = ("term", "estimate")
+#: the fields whose value is one of a fixed set of names, and those names
+CHOICES = {"mode": MODES, "method": METHODS, "delta": DELTA_METHODS, "discard": DISCARD_RULES}
 
 
 def _number(name: str, value: Any, *, allow_none: bool = False, **bounds: Any) -> float | None:
@@ -109,10 +111,8 @@ class CertifyOptions:
 
     def __post_init__(self) -> None:
         set_ = lambda name, value: object.__setattr__(self, name, value)
-        as_string("mode", self.mode, MODES)
-        as_string("method", self.method, METHODS)
-        as_string("delta", self.delta, DELTA_METHODS)
-        as_string("discard", self.discard, DISCARD_RULES)
+        for name, choices in CHOICES.items():
+            as_string(name, getattr(self, name), choices)
         if self.sigma == "auto":
             pass  # chosen from the sigma-free extremes (hcmpc.certificates.decay)
         elif self.sigma is not None:

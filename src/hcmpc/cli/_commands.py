@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from hcmpc.cli._bench import cmd_bench  # noqa: F401 - main imports it from here too
+from hcmpc.cli._certify_flags import TABLE, certify_overrides
 from hcmpc.cli._flags import check_backends, field_for, flags_named, load
 from hcmpc.cli._output import (
     check_out_path,
@@ -24,7 +25,7 @@ from hcmpc.cli._output import (
     write_json,
 )
 from hcmpc.cli._progress import Reporter
-from hcmpc.cli._simulate import certify_options, overrides_from, parse_floats, require_x0
+from hcmpc.cli._simulate import certify_options, overrides_from, require_x0
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, interrupted, mark_partial
 
@@ -115,14 +116,7 @@ def certify_summary(payload: dict[str, Any]) -> str:
 
 def cmd_certify(args: argparse.Namespace) -> int:
     overrides = overrides_from(args)
-    overrides["certify"] = {
-        "mode": args.mode, "method": args.method,
-        "sigma": (args.sigma if args.sigma in (None, "auto") else parse_floats("--sigma", args.sigma)),
-        "delta": args.delta, "holdability_c": args.holdability_c, "epsilon": args.epsilon,
-        "tolerance": args.tolerance, "time_limit": args.time_limit, "samples": args.samples,
-        "confidence": args.confidence, "threshold": args.threshold, "discard": args.discard,
-        "baseline": False if args.no_baseline else None,
-    }
+    overrides[TABLE] = certify_overrides(args)
     with Reporter("certify") as progress:
         progress.stage("loading the config")
         cfg = load(args, overrides)

@@ -14,12 +14,13 @@ from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from typing import Any
 
+from hcmpc.cli._certify_flags import special_flags
 from hcmpc.config import Config, load_config
 from hcmpc.config._fields import rename_field
 from hcmpc.exceptions import ConfigError
 
 #: ``(table, key)`` -> flag, where the flag is not ``--`` + the key with dashes
-SPECIAL_FLAGS = {("certify", "baseline"): "--no-baseline"}
+SPECIAL_FLAGS = special_flags()
 #: Python argument of the library -> ``(table, key)`` of the config it comes from
 PYTHON_FIELDS = {"x0": ("simulation", "x0"), "steps": ("simulation", "steps"),
                  "N": ("horizon", "N"), "Ntilde": ("horizon", "Ntilde")}

@@ -15,18 +15,17 @@ import sys
 from pathlib import Path
 from typing import Any, TextIO
 
-from hcmpc.certificates.options import METHODS, MODES
-from hcmpc.cli._output import check_out_path, dumps, finalize, fmt, save_json
+from hcmpc.cli._certify_flags import TABLE, add_certify_flags, certify_overrides
+from hcmpc.cli._flags import load
+from hcmpc.cli._output import check_out_path, dumps, fmt
 from hcmpc.cli._simulate import config_inputs, invariance_of, parse_floats, warn
-from hcmpc.config import load_config
 from hcmpc.exceptions import ConfigError, HCMPCError
-from hcmpc.interrupts import Interrupted, mark_partial
+from hcmpc.interrupts import Interrupted
 from hcmpc.sweep import SweepProgress, SweepResult, plot_heatmaps, sweep, x0_grid
+from hcmpc.sweep.document import document, outputs
 
 #: certificate columns of the readable table, when any row has them
 TABLE_CERTIFICATES = ("alpha_implicit", "omega_implicit", "alpha_theorem1", "omega_theorem2")
-#: suffix of the row store beside a JSON document ``--out``
-STORE_SUFFIX = ".rows.jsonl"
 
 
 def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
@@ -50,12 +49,6 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
     states.add_argument("--x0-grid", dest="x0_grid", type=int, default=None, metavar="K",
                         help="K states per coordinate over the bounding box of X1, those in X1 "
                              "(default: off)")
-    p.add_argument("--mode", choices=MODES, default=None,
-                   help="a-priori: certificates uniform over X1; a-posteriori: along each closed "
-                        "loop (default: the config's [certify] mode)")
-    p.add_argument("--method", choices=METHODS, default=None,
-                   help="a priori evidence, as for 'hcmpc certify' (default: the config's value, "
-                        "else auto)")
     p.add_argument("--target-alpha", dest="target_alpha", type=float, default=None, metavar="A",
                    help="certified alpha the recommended pair must reach, in (0, 1] (default: "
                         "any certified alpha)")
@@ -75,6 +68,7 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None, metavar="FILE",
                    help="heat maps (PNG) of alpha, omega, mean and max solve time over "
                         "(N, Ntilde) (default: none)")
+    add_certify_flags(p)
     p.add_argument("--steps", type=int, default=None,
                    help="closed-loop steps per row (default: the config's value)")
     p.add_argument("--backend", default=None,
@@ -173,16 +167,6 @@ def _clock(seconds: float) -> str:
     return f"{hours}:{rest // 60:02d}:{rest % 60:02d}" if hours else f"{rest // 60}:{rest % 60:02d}"
 
 
-def _outputs(out: str | None) -> tuple[Path | None, Path | None]:
-    """(JSON document, JSON-lines store) of ``--out``."""
-    if out is None:
-        return None, None
-    path = Path(out)
-    if path.suffix == ".jsonl":
-        return None, path
-    return path, path.with_name(path.name + STORE_SUFFIX)
-
-
 def _states(args: argparse.Namespace, cfg: Any) -> Any:
     if args.x0:
         return [parse_floats("--x0", text) for text in args.x0]
@@ -195,13 +179,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     overrides = {
         "simulation": {"steps": args.steps},
         "solver": {"backend": args.backend, "aux_backend": args.aux_backend},
-        "certify": {"mode": args.mode, "method": args.method},
+        TABLE: certify_overrides(args),
     }
-    cfg = load_config(args.config, overrides)
+    cfg = load(args, overrides)
     if cfg.problem is None:
         raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment "
                                       "[[schedule]]")
-    doc, store = _outputs(args.out)
+    doc, store = outputs(args.out)
     for path in (doc, store):
         check_out_path(path, config_inputs(cfg))
     invariance = invariance_of(cfg)
@@ -210,7 +194,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     stop: Interrupted | None = None
     try:
         result = sweep(args.config, N=args.N, Ntilde=args.Ntilde, x0s=x0s,
-                       workers=args.workers, scheduler=args.scheduler, out=store,
+                       workers=args.workers, scheduler=args.scheduler, out=args.out,
                        target_alpha=args.target_alpha, certify=not args.no_certify,
                        overrides=overrides, resume=args.resume,
                        stop_at_convergence=getattr(args, "stop_at_convergence", True),
@@ -223,22 +207,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         stop, result = err, err.partial
     finally:
         bar.close()
-    certificates = "skipped (--no-certify)" if args.no_certify else "computed"
-    backend = next((r.backend for r in result.rows if r.backend), cfg.solver.backend)
-    payload = finalize({"command": "sweep", "config": cfg.source, "backend": backend,
-                        "certificates": certificates, "invariance": invariance.to_dict(),
-                        **result.to_dict()})
+    payload = document(result, backend=cfg.solver.backend, certified=not args.no_certify,
+                       invariance=invariance.to_dict(), stop=stop, rows=False)
     done = sum(r.status != "skipped" for r in result.rows)
-    payload = mark_partial(payload, stop, f"{len(result.rows)} of {result.total} rows")
-    where, note = (None, "")
-    if doc is not None:
-        full = {**payload, "rows": finalize({"rows": [r.to_dict() for r in result.rows]})["rows"]}
-        where, note = save_json(doc, full, "sweep")
-    elif store is not None:
-        where = store
+    where = doc if doc is not None and doc.is_file() else store
     print(dumps(payload) if args.json else _summary(result, not args.no_certify))
-    if note:
-        print(f"hcmpc: warning: {note}", file=sys.stderr)
     if args.plot:
         _plot(result, args.plot)
     if stop is not None:

@@ -24,8 +24,8 @@ from collections.abc import Sequence
 
 from hcmpc import __version__
 from hcmpc._io import CurrentStderrHandler
-from hcmpc.certificates.options import DELTA_METHODS, DISCARD_RULES, METHODS, MODES
 from hcmpc.cli._bench import cmd_bench
+from hcmpc.cli._certify_flags import add_certify_flags
 from hcmpc.cli._commands import cmd_certify, cmd_reproduce
 from hcmpc.cli._invariant import add_invariant_parser
 from hcmpc.cli._simulate import cmd_simulate
@@ -116,39 +116,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("certify", help="closed-loop performance certificates (Theorems 1 and 2)")
     _add_common(p)
-    p.add_argument("--mode", choices=MODES, default=None,
-                   help="a-priori: uniform over X1; a-posteriori: along the closed loop "
-                        "from x0 (default: the config's [certify] mode, else a-priori)")
-    p.add_argument("--method", choices=METHODS, default=None,
-                   help="a priori evidence: exact (1-D LQ), global (LQ, polyhedral sets, any "
-                        "dimension; proven bounds), estimate (sampled, not a guarantee); auto "
-                        "picks the strongest that applies (default: auto)")
-    p.add_argument("--sigma", default=None, metavar="s1,s2,s3,s4|auto",
-                   help="decay rates of Assumptions 3-4, each in (0, 1), or 'auto' (chosen to "
-                        "maximise Theorem 1's alpha and Theorem 2's omega; default: none, "
-                        "Theorems 1-2 then report 'not applicable')")
-    p.add_argument("--delta", choices=DELTA_METHODS, default=None,
-                   help="delta of eq:VtildeVdiff1: direct evaluation or the holdability "
-                        "bound of Proposition 4 (default: direct)")
-    p.add_argument("--holdability-c", dest="holdability_c", type=float, default=None, metavar="C",
-                   help="a known local constant c >= 1 of eq:eps (default: computed)")
-    p.add_argument("--epsilon", type=float, default=None, metavar="E",
-                   help="radius of eq:eps, needed by --delta holdability (Proposition 4; default: "
-                        "none)")
-    p.add_argument("--tolerance", type=float, default=None, metavar="T",
-                   help="global method: largest gap between a proven bound and an attained "
-                        "value (default 1e-6)")
-    p.add_argument("--time-limit", dest="time_limit", type=float, default=None, metavar="S",
-                   help="global method: seconds for the whole computation (default 600)")
-    p.add_argument("--samples", type=int, default=None, metavar="M",
-                   help="estimate method: i.i.d. uniform samples of X1 (default 256)")
-    p.add_argument("--confidence", type=float, default=None, metavar="C",
-                   help="estimate method: confidence of its probabilistic statement (default "
-                        "0.99)")
-    p.add_argument("--threshold", type=float, default=None, metavar="T",
-                   help="trajectory/estimate: denominators below it are discarded (default 1e-5)")
-    p.add_argument("--discard", choices=DISCARD_RULES, default=None,
-                   help="reading of the a posteriori denominator rule (default term)")
+    add_certify_flags(p)
     p.add_argument("--steps", type=int, default=None,
                    help="closed-loop steps (a posteriori, and J at x0; default: the config's "
                         "value, else 200)")
@@ -158,9 +126,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--aux-backend", dest="aux_backend", default=None,
                    help="backend of the auxiliary problems, e.g. ipopt-compiled for nonlinear "
                         "models (default: the config's aux_backend, else --backend)")
-    p.add_argument("--no-baseline", dest="no_baseline", action="store_true",
-                   help="skip the baseline alpha (eq:alpha_LCSS; N - Ntilde + 1 extra solves per "
-                        "state; default: computed)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object instead of the summary")
     p.add_argument("--out", default=None, metavar="FILE",

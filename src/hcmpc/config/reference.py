@@ -10,7 +10,6 @@ loader accepts is in it.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import inspect
 import re
@@ -86,16 +85,10 @@ def _toml(value: Any) -> str:
 
 
 def _certify_flags() -> dict[str, str]:
-    """``[certify]`` key -> its ``hcmpc certify`` flag (``baseline`` -> ``--no-baseline``)."""
-    from hcmpc.cli.main import build_parser
+    """``[certify]`` key -> its ``hcmpc certify``/``hcmpc sweep`` flag (from their declaration)."""
+    from hcmpc.cli._certify_flags import CERTIFY_FLAGS
 
-    parser = build_parser()
-    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    out: dict[str, str] = {}
-    for action in sub.choices["certify"]._actions:
-        if action.option_strings:
-            out.setdefault(action.dest.removeprefix("no_"), action.option_strings[0])
-    return out
+    return {flag.field: flag.flag for flag in CERTIFY_FLAGS}
 
 
 def _is_literal(text: str) -> bool:
@@ -144,7 +137,7 @@ def render_markdown() -> str:
         out += _table(spec)
     out += ["## `[certify]`", "",
             ("The fields of `hcmpc.certificates.CertifyOptions`: the same names as the Python "
-             "keywords and the `hcmpc certify` flags."), "",
+             "keywords and the `hcmpc certify` and `hcmpc sweep` flags."), "",
             "| key | flag | type | default | meaning |", "|---|---|---|---|---|"]
     flags = _certify_flags()
     for name, kind, default, text in certify_fields():

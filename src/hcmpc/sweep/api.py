@@ -20,10 +20,10 @@ from hcmpc.certificates.options import MODES, CertifyOptions
 from hcmpc.config import Config, apply_overrides, load_config, read_toml, resolve_config_path
 from hcmpc.config._imports import CodePolicy, current_policy
 from hcmpc.controller import HCMPC
-from hcmpc.exceptions import ConfigError
-from hcmpc.interrupts import SIGNALS, interrupted
+from hcmpc.exceptions import ConfigError, HCMPCError
+from hcmpc.interrupts import SIGNALS, Interrupted, interrupted
 from hcmpc.problem import HCMPCProblem
-from hcmpc.sweep import grid, runner
+from hcmpc.sweep import document, grid, runner
 from hcmpc.sweep.options import SweepOptions
 from hcmpc.sweep.recommend import recommend
 from hcmpc.sweep.result import ERROR, SKIPPED, SweepResult, SweepRow
@@ -161,9 +161,13 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     scheduler : str, optional
         Address (``tcp://host:8786``) or scheduler file of a Dask cluster.
     out : str or Path, optional
-        JSON-lines store: rows are appended as they finish; rows already there
-        (same problem, settings and ``(N, Ntilde, x0, mode)``) are reused
-        unless ``resume=False``; error rows are computed again.
+        The same files as ``hcmpc sweep --out`` (:mod:`hcmpc.sweep.document`):
+        ``FILE.jsonl`` is the JSON-lines store, to which rows are appended as
+        they finish; any other name is one JSON document written at the end
+        (or on an interrupt, marked partial), its rows streaming to
+        ``FILE.rows.jsonl``. Rows already in the store (same problem, settings
+        and ``(N, Ntilde, x0, mode)``) are reused unless ``resume=False``;
+        error rows are computed again.
     target_alpha : float in (0, 1], optional
         Certified alpha the recommendation must reach (default: any).
     certify : bool
@@ -233,7 +237,8 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
                                           mode=spec.mode, status=SKIPPED, message=why)
             else:
                 tasks.append(task)
-    store = SweepStore(run.out, "out") if run.out is not None else None
+    doc, store_path = document.outputs(run.out)
+    store = SweepStore(store_path, "out") if store_path is not None else None
     found = store.load() if store is not None and run.resume else {}
     for task in tasks:
         old = found.get(task.key)
@@ -270,10 +275,28 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
             store.close()
     result = _result(state, spec, Ns, Nts, states, run.target_alpha, kind, used, start, store,
                      stop.signal_name if stop is not None else None)
+    if doc is not None:
+        _write(doc, result, spec, problem, stop)
     if stop is not None:
         raise interrupted(stop, partial=result) from None
     state.report("done")
     return result
+
+
+def _write(path: Path, result: SweepResult, spec: SweepSpec, problem: HCMPCProblem,
+           stop: Interrupted | None) -> None:
+    """The JSON document of ``out`` (an interrupted sweep's failure to write it is logged)."""
+    from hcmpc.checks import check_control_invariance
+
+    payload = document.document(result, backend=spec.backend, certified=spec.certify is not None,
+                                invariance=check_control_invariance(problem).to_dict(),
+                                stop=stop)
+    try:
+        document.write_document(path, payload)
+    except HCMPCError as err:
+        if stop is None:
+            raise
+        logging.getLogger(__name__).warning("%s", err)
 
 
 @contextlib.contextmanager

@@ -35,7 +35,9 @@ class SweepOptions:
     scheduler : str, optional
         ``tcp://host:port`` or a scheduler file of a Dask cluster.
     out : str or Path, optional
-        The JSON-lines row store (kept as a :class:`~pathlib.Path`).
+        ``FILE.jsonl``: the JSON-lines row store; another name: a JSON document
+        with its store beside it (:mod:`hcmpc.sweep.document`; kept as a
+        :class:`~pathlib.Path`).
     target_alpha : float in (0, 1], optional
         Certified alpha the recommendation must reach.
     certify : bool

@@ -88,7 +88,7 @@ def _proposition5(pair: PairSummary) -> tuple[bool | None, str]:
     held = pair.N - pair.Ntilde + 1
     if horizon is None or not math.isfinite(horizon):
         return None, ("Proposition 5 (eq:stabhoriz) not checked: its constants need the decay "
-                      "rates sigma (give [certify] sigma)")
+                      "rates sigma (give [certify] sigma or --sigma; 'auto' chooses them)")
     if held >= horizon:
         return True, (f"Proposition 5 (eq:stabhoriz) holds: N - Ntilde + 1 = {held} >= "
                       f"{horizon:g}")

@@ -190,6 +190,14 @@ class SweepRow:
         """Proposition 5's ``N - Ntilde + 1`` (eq:stabhoriz) when its constants are known."""
         return ((self.certificate or {}).get("constants") or {}).get("stabilizing_horizon")
 
+    @property
+    def sigma(self) -> tuple[float, ...] | None:
+        """The decay rates ``(sigma1, ..., sigma4)`` the certificates used (given or chosen by
+        ``sigma = "auto"``); ``None`` unless all four are known."""
+        constants = (self.certificate or {}).get("constants") or {}
+        rates = tuple(constants.get(f"sigma{i}") for i in range(1, 5))
+        return None if None in rates else rates  # type: ignore[return-value]
+
     def _steady(self, stat: str) -> float | None:
         return (self.solve_time_ms_steady or self.solve_time_ms).get(stat) \
             if self.evaluated else None
@@ -219,7 +227,7 @@ class SweepRow:
         out.update(
             alpha=self.alpha, alpha_by=self.alpha_by, omega=self.omega, omega_by=self.omega_by,
             stabilizing_horizon=self.stabilizing_horizon, method=(self.certificate or {}).get(
-                "method"),
+                "method"), sigma=None if self.sigma is None else list(self.sigma),
             value_initial=self.value_initial, closed_loop_cost=self.closed_loop_cost,
             steps=self.steps, raw_status=self.raw_status or None,
             mean_solve_ms=self.mean_solve_ms, median_solve_ms=self._steady("median"),
