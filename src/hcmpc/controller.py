@@ -15,7 +15,17 @@ import numpy as np
 
 from hcmpc.problem import HCMPCProblem, OptimalControlProblem
 from hcmpc.solution import Solution
-from hcmpc.solvers.base import BuiltSolver, build_solver, default_backend, validate_solver
+from hcmpc.solvers.base import BuiltSolver, build_solver, validate_solver
+from hcmpc.solvers.registry import AUX_NLP_BACKEND, converged_nlp_backends, default_backend
+
+
+def solver_key(backend: str, kind: str, *horizons: int) -> tuple:
+    """The :class:`SolverCache` key of a solver: its backend, its kind and its horizons.
+
+    ``kind`` is ``"hc"`` (eq:VN_Ntilde, horizons ``N, Ntilde``) or ``"uc"``
+    (``V_M`` of eq:VN, horizon ``M``); the one place this layout is written.
+    """
+    return (backend, kind, *horizons)
 
 
 class SolverCache:
@@ -87,7 +97,7 @@ class HCMPC:
         self.aux_backend = aux_backend or auto_aux_backend(hc, self.backend)
         self.cache = SolverCache() if cache is None else cache
         self._hc = hc
-        if (self.backend, "hc", problem.N, problem.Ntilde) not in self.cache:
+        if solver_key(self.backend, "hc", problem.N, problem.Ntilde) not in self.cache:
             validate_solver(hc, self.backend, **self.options)  # errors now, the build on use
 
     @property
@@ -108,7 +118,8 @@ class HCMPC:
         """Cached solver for ``key``; the problem is only built (and validated) on a miss."""
         chosen = backend == self.backend or not self.aux_backend_auto
         options = self.options if chosen else {}
-        return self.cache.get((backend, *key), lambda: build_solver(make(), backend, **options))
+        return self.cache.get(solver_key(backend, *key),
+                              lambda: build_solver(make(), backend, **options))
 
     def solve(self, x: np.ndarray, warm_start: Solution | None = None, check: bool = True) -> Solution:
         """Solve eq:VN_Ntilde at ``x``."""
@@ -158,16 +169,17 @@ def auto_aux_backend(problem: OptimalControlProblem, backend: str) -> str:
 
     ``sqp`` (compiled Gauss-Newton SQP, KKT tolerance 1e-10) for a nonlinear
     problem when a C compiler and CasADi's HPIPM are available and ``backend``
-    is a converged one; ``backend`` otherwise (the QP backends of
+    is a converged NLP backend (:func:`~hcmpc.solvers.base.converged_nlp_backends`, from
+    the backends' declared capabilities); ``backend`` otherwise (the QP backends of
     linear-quadratic problems are exact already, and an approximate backend
     such as ``rti`` is refused by certificates either way).
     """
-    if problem.is_linear_quadratic or backend not in ("ipopt", "ipopt-compiled", "fatrop"):
+    if problem.is_linear_quadratic or backend not in converged_nlp_backends():
         return backend
     from hcmpc.solvers._compile import find_compiler
     from hcmpc.transcription.sqp_kernels import hpipm_paths
 
-    return "sqp" if find_compiler() and hpipm_paths() is not None else backend
+    return AUX_NLP_BACKEND if find_compiler() and hpipm_paths() is not None else backend
 
 
 class MPC:

@@ -102,3 +102,72 @@ def test_unknown_codes_are_solver_errors() -> None:
     for name in backend_names():
         table = get_backend(name).status_map
         assert Status.from_code(dict(table), "no such code") is Status.SOLVER_ERROR
+
+
+def _solver_class(backend):
+    solver_cls = inspect.signature(type(backend).build).return_annotation
+    return getattr(importlib.import_module(type(backend).__module__), str(solver_cls), None)
+
+
+@pytest.mark.parametrize("name", backend_names())
+def test_capabilities_are_declared_once_and_hold(name: str, problems) -> None:
+    """What the registry declares is what the backend and its solvers do."""
+    import tomllib
+    from pathlib import Path
+
+    from hcmpc.solvers import Capabilities, capabilities
+
+    caps = capabilities(name)
+    backend = get_backend(name)
+    assert isinstance(caps, Capabilities) and backend.capabilities == caps
+    assert backend.install_hint == caps.install_hint and caps.install_hint
+    assert backend.approximate is (not caps.converged)
+    assert bool(backend.supports(problems["nlp"])) is caps.linear_only
+    assert backend.supports(problems["lq"]) == ""
+    assert ("flags" in backend.options) is caps.compiles  # a compiling backend takes its flags
+    cls = _solver_class(backend)
+    assert cls is not None and cls.backend_name == name
+    assert cls.is_approximate is (not caps.converged)
+    assert cls.uses_initial_guess is caps.initial_guess
+    if caps.extra is not None:
+        pyproject = tomllib.loads((Path(__file__).parents[2] / "pyproject.toml").read_text())
+        assert caps.extra in pyproject["project"]["optional-dependencies"]
+        assert f"hcmpc[{caps.extra}]" in caps.install_hint
+
+
+def test_every_backend_list_is_computed_from_the_declarations() -> None:
+    from hcmpc.bench import hcmpc_backends
+    from hcmpc.certificates import assumptions
+    from hcmpc.solvers import backends_with, capabilities
+    from hcmpc.solvers.base import converged_nlp_backends, fallback_backends
+    from hcmpc.solvers.rti import RTI_OPTIONS
+    from hcmpc.solvers.sqp import OPTIONS as SQP_OPTIONS
+
+    assert sorted(hcmpc_backends()) == backend_names() and "sqp" in hcmpc_backends()
+    nlp = converged_nlp_backends()
+    assert set(nlp) == {n for n in backend_names()
+                        if capabilities(n).converged and not capabilities(n).linear_only}
+    assert "rti" not in nlp and "sqp" in nlp and "daqp" not in nlp
+    assert RTI_OPTIONS["init_backend"].choices == SQP_OPTIONS["init_backend"].choices == \
+        fallback_backends()
+    assert backends_with(converged=False) == ["rti"]
+    with pytest.raises(ConfigError, match="not a backend capability"):
+        backends_with(fast=True)
+    from hcmpc.controller import HCMPC
+    from hcmpc.examples import scalar
+
+    with pytest.raises(ConfigError, match="returns approximate iterates") as err:
+        assumptions.refuse_approximate(HCMPC(scalar.problem(5, 3), backend="rti"))
+    assert f"({', '.join(backends_with(converged=True, linear_only=True))} for QPs; " \
+           f"{', '.join(nlp)} for NLPs)" in str(err.value)
+
+
+def test_the_cache_key_is_one_public_function(problems) -> None:
+    from hcmpc.controller import HCMPC, solver_key
+    from hcmpc.examples import scalar
+
+    mpc = HCMPC(scalar.problem(5, 3))
+    mpc.solver  # noqa: B018 - builds the main solver
+    mpc.uc(2)
+    assert solver_key("daqp", "hc", 5, 3) in mpc.cache
+    assert mpc.cache.peek(solver_key("daqp", "uc", 2)) is mpc.uc(2)

@@ -53,8 +53,14 @@ __all__ = ["BENCHMARKS", "PAPER_TABLE1", "format_table", "run"]
 log = logging.getLogger(__name__)
 
 PEERS = ("casadi-ipopt", "do-mpc")
-#: hcmpc backends tried, in row order (those that do not support a problem are skipped)
-HCMPC_BACKENDS = ("daqp", "daqp-fast", "osqp", "ipopt", "ipopt-compiled", "fatrop", "rti")
+
+
+def hcmpc_backends() -> list[str]:
+    """hcmpc backends tried, in row order: every registered one, as declared (those that do not
+    support a problem are skipped)."""
+    from hcmpc.solvers import backends_with
+
+    return backends_with()
 
 
 # ----------------------------------------------------------------------------- machine
@@ -124,11 +130,10 @@ class _quiet_warnings:
 # ----------------------------------------------------------------------------- methods
 def _methods(case: Case, variant: Variant,
              selected: list[str] | None) -> list[tuple[str, Callable[[], Any]]]:
-    from hcmpc.solvers.base import _REGISTRY, get_backend
+    from hcmpc.solvers import get_backend
 
     rows: list[tuple[str, Callable[[], Any]]] = []
-    names = list(HCMPC_BACKENDS) + [b for b in _REGISTRY if b not in HCMPC_BACKENDS]
-    for backend in names:
+    for backend in hcmpc_backends():
         if selected is not None and backend not in selected and f"hcmpc-{backend}" not in selected:
             continue
         try:
@@ -152,9 +157,7 @@ def _check_rows(selected: list[str] | None) -> None:
     """Every name in ``--backends`` must name a row (an empty table is no benchmark)."""
     if selected is None:
         return
-    from hcmpc.solvers.base import _REGISTRY
-
-    known = [*HCMPC_BACKENDS, *(b for b in _REGISTRY if b not in HCMPC_BACKENDS)]
+    known = hcmpc_backends()
     valid = {*known, *(f"hcmpc-{b}" for b in known), *PEERS}
     unknown = [b for b in selected if b not in valid]
     if unknown or not selected:

@@ -19,10 +19,10 @@ import numpy as np
 
 from hcmpc.certificates.report import Certificate, Finding
 from hcmpc.checks import InvarianceCheck, check_control_invariance
-from hcmpc.controller import HCMPC
+from hcmpc.controller import HCMPC, solver_key
 from hcmpc.exceptions import ConfigError
 from hcmpc.problem import HCMPCProblem
-from hcmpc.solvers.base import get_backend
+from hcmpc.solvers.registry import backends_with, capabilities
 
 #: relative tolerance of the closed-loop bound check
 BOUND_TOL = 1e-7
@@ -31,19 +31,22 @@ BOUND_TOL = 1e-7
 def refuse_approximate(mpc: HCMPC, auxiliary: bool = True) -> None:
     """Certificates take differences of converged value functions: refuse approximate solvers.
 
-    Decided from the backends' contracts (:attr:`~hcmpc.solvers.base.Backend.approximate`),
-    so a main solver the certificate never calls is not built for the check.
+    Decided from the backends' declared capabilities
+    (:func:`~hcmpc.solvers.base.capabilities`, nothing is imported), so a main solver the
+    certificate never calls is not built for the check.
     """
     names = [("backend", mpc.backend, mpc.N, mpc.Ntilde)]
     if auxiliary:
         names.append(("aux_backend", mpc.aux_backend, mpc.Ntilde, mpc.Ntilde))
     for label, name, N, Ntilde in names:
-        built = mpc.cache.peek((name, "hc", N, Ntilde))  # a solver given or built before
-        if get_backend(name).approximate or getattr(built, "is_approximate", False):
+        built = mpc.cache.peek(solver_key(name, "hc", N, Ntilde))  # given or built before
+        if not capabilities(name).converged or getattr(built, "is_approximate", False):
+            qp = ", ".join(backends_with(converged=True, linear_only=True))
+            nlp = ", ".join(backends_with(converged=True, linear_only=False))
             raise ConfigError(label, f"certificates take differences of converged value "
                               f"functions; backend {name!r} returns approximate "
-                              "iterates. Use a converged backend (daqp for QPs; ipopt, sqp or "
-                              "ipopt-compiled for NLPs)")
+                              f"iterates. Use a converged backend ({qp} for QPs; {nlp} for "
+                              "NLPs)")
 
 
 def invariance(problem: HCMPCProblem) -> InvarianceCheck:

@@ -17,6 +17,13 @@ from dataclasses import dataclass
 
 from hcmpc.exceptions import ConfigError
 from hcmpc.sets.invariant import OPTION_RULES, InvariantSetOptions
+from hcmpc.solvers.registry import AUX_BACKEND_DEFAULT, BACKEND_DEFAULT, backends_with
+
+
+def _names(**capabilities: bool) -> str:
+    """The backends with these declared capabilities, as Markdown code."""
+    return ", ".join(f"`{name}`" for name in backends_with(**capabilities))
+
 
 __all__ = ["MODEL_KINDS", "SET_KINDS", "TABLES", "TOP_LEVEL_KEYS", "Key", "TableSpec", "keys",
            "table"]
@@ -257,12 +264,11 @@ TABLES: tuple[TableSpec, ...] = (
                   _opt("warm_start", BOOLEAN, "Start each solve from the shifted previous "
                        "solution.", "true"),
               )),
-    TableSpec("solver", "[solver]", "Backends: `daqp`, `daqp-fast`, `osqp` (linear-quadratic), "
-              "`ipopt`, `ipopt-compiled`, `fatrop`, `rti` (any model).", (
-                  _opt("backend", STRING, "Backend of the closed loop.",
-                       "daqp for linear-quadratic problems, else ipopt"),
+    TableSpec("solver", "[solver]", f"Backends: {_names(linear_only=True)} (linear-quadratic), "
+              f"{_names(linear_only=False)} (any model).", (
+                  _opt("backend", STRING, "Backend of the closed loop.", BACKEND_DEFAULT),
                   _opt("aux_backend", STRING, "Backend of the auxiliary problems certificates "
-                       "solve.", "backend"),
+                       "solve.", AUX_BACKEND_DEFAULT),
                   _opt("options", TABLE, "`[solver.options]`: flat table passed to the backend, "
                        "which rejects settings it does not know.", "{}"),
               )),

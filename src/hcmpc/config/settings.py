@@ -43,7 +43,10 @@ class SolverSettings:
         Registered backend name; ``None`` picks ``daqp`` for linear-quadratic
         problems and ``ipopt`` otherwise.
     aux_backend : str or None
-        Backend of the auxiliary problems certificates solve (default: ``backend``).
+        Backend of the auxiliary problems certificates solve (default:
+        :func:`hcmpc.controller.auto_aux_backend`: ``sqp`` for nonlinear problems
+        where it can be built, else ``backend``;
+        :data:`hcmpc.solvers.base.AUX_BACKEND_DEFAULT`).
     options : dict
         ``[solver.options]``, passed unchanged to the backend, which rejects
         settings it does not know.

@@ -1,10 +1,11 @@
-"""Solver backends behind one protocol, registered by name."""
+"""Solver backends behind one protocol, registered by name with their capabilities."""
 
-from hcmpc.solvers.base import (
-    Backend,
-    BuiltSolver,
+from hcmpc.solvers.base import Backend, BuiltSolver, build_solver
+from hcmpc.solvers.registry import (
+    Capabilities,
     backend_names,
-    build_solver,
+    backends_with,
+    capabilities,
     default_backend,
     get_backend,
     register_backend,
@@ -13,8 +14,11 @@ from hcmpc.solvers.base import (
 __all__ = [
     "Backend",
     "BuiltSolver",
+    "Capabilities",
     "backend_names",
+    "backends_with",
     "build_solver",
+    "capabilities",
     "default_backend",
     "get_backend",
     "register_backend",

@@ -1,32 +1,66 @@
-"""Backend protocol and registry.
+"""Backend protocol (and the registry's names, from :mod:`hcmpc.solvers.registry`).
 
 A backend turns an :class:`~hcmpc.problem.OptimalControlProblem` into a
 :class:`BuiltSolver` once; the built solver is then called many times with
-warm starts. Backends are registered by name and imported lazily, so that a
+warm starts. Backends are registered by name with their declared
+capabilities and imported lazily (:mod:`hcmpc.solvers.registry`), so that a
 missing optional package only matters when that backend is asked for.
 """
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from hcmpc.exceptions import BackendUnavailableError, ConfigError, InfeasibleError, SolverError
+from hcmpc.exceptions import ConfigError, InfeasibleError, SolverError
 from hcmpc.interrupts import raise_pending
 from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import NonFiniteValueError, Solution, Status
 from hcmpc.solvers.options import Option, check_options
+from hcmpc.solvers.registry import (
+    AUX_BACKEND_DEFAULT,
+    AUX_NLP_BACKEND,
+    BACKEND_DEFAULT,
+    Capabilities,
+    backend_names,
+    backends_with,
+    capabilities,
+    converged_nlp_backends,
+    declared,
+    default_backend,
+    fallback_backends,
+    get_backend,
+    register_backend,
+)
 from hcmpc.solvers.verify import CheckTolerances, findings, trajectory_check
 from hcmpc.transcription.condensed import CondensedQP, condense
 from hcmpc.transcription.stage_lp import StageLP
+
+__all__ = [
+    "AUX_BACKEND_DEFAULT",
+    "AUX_NLP_BACKEND",
+    "BACKEND_DEFAULT",
+    "Backend",
+    "BuiltSolver",
+    "Capabilities",
+    "backend_names",
+    "backends_with",
+    "build_solver",
+    "capabilities",
+    "converged_nlp_backends",
+    "declared",
+    "default_backend",
+    "fallback_backends",
+    "get_backend",
+    "register_backend",
+    "validate_solver",
+]
 
 
 class BuiltSolver(ABC):
@@ -42,11 +76,20 @@ class BuiltSolver(ABC):
     problem: OptimalControlProblem
     backend_name: str
     #: True for solvers that return an iterate rather than a converged optimum
-    #: (real-time iteration); certificates refuse them
+    #: (real-time iteration); certificates refuse them. Set from the backend's
+    #: :class:`Capabilities` (``converged``) for a registered ``backend_name``
     is_approximate: bool = False
     #: True for solvers that start from a warm start's trajectories (NLP backends);
-    #: QP active-set solvers only read its active set
+    #: QP active-set solvers only read its active set. Set from the backend's
+    #: :class:`Capabilities` (``initial_guess``) for a registered ``backend_name``
     uses_initial_guess: bool = False
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        caps = declared(cls.__dict__.get("backend_name", ""))
+        if caps is not None:
+            cls.is_approximate = not caps.converged
+            cls.uses_initial_guess = caps.initial_guess
     #: relative tolerances of the solution check
     tolerances: CheckTolerances = CheckTolerances()
     #: check solutions with compiled stage functions (backends that compile anyway)
@@ -225,8 +268,10 @@ class Backend(ABC):
     Attributes
     ----------
     name : str
-    install_hint : str
-        ``pip install`` hint when the package is missing.
+    capabilities : Capabilities
+        What it can do (converged, linear-only, compiles, install hint, extra),
+        declared once where it is registered; :attr:`install_hint` and
+        :attr:`approximate` read it.
     options : mapping of str to Option
         The options :meth:`build` accepts, with their kinds (checked by
         :meth:`checked_options`).
@@ -238,9 +283,6 @@ class Backend(ABC):
     status_map : mapping
         The solver's own status codes and what they mean (:class:`~hcmpc.solution.Status`);
         unknown codes are solver errors (:meth:`Status.from_code`).
-    approximate : bool
-        Whether its solvers return approximate iterates (``is_approximate``), known
-        without building one.
 
     Together these are the backend's contract, declared once as data: every
     backend rejects an unknown or wrong-typed option the same way
@@ -249,13 +291,26 @@ class Backend(ABC):
     """
 
     name: str
-    install_hint: str = ""
-    approximate: bool = False
     options: Mapping[str, Option] = {}
     passthrough: str | None = None
     passthrough_options: Mapping[str, Option] = {}
     requires: tuple[str, ...] = ()
     status_map: Mapping[Any, Status] = {}
+
+    @property
+    def capabilities(self) -> Capabilities:
+        """What this backend can do, as declared where it is registered."""
+        return declared(self.name) or Capabilities()
+
+    @property
+    def install_hint(self) -> str:
+        """How to install what the backend needs (from :attr:`capabilities`)."""
+        return self.capabilities.install_hint
+
+    @property
+    def approximate(self) -> bool:
+        """Whether its solvers return approximate iterates (not :attr:`Capabilities.converged`)."""
+        return not self.capabilities.converged
 
     @abstractmethod
     def supports(self, problem: OptimalControlProblem) -> str:
@@ -278,71 +333,6 @@ class Backend(ABC):
             raise ConfigError("solver.backend",
                               f"backend {self.name!r} cannot solve {problem.name}: {reason}")
         self.checked_options(options)
-
-
-@dataclass(frozen=True)
-class _Entry:
-    module: str
-    cls: str
-    install_hint: str
-
-
-_REGISTRY: dict[str, _Entry] = {
-    "daqp": _Entry("hcmpc.solvers.daqp_", "DaqpBackend", "pip install daqp"),
-    "osqp": _Entry("hcmpc.solvers.osqp_", "OsqpBackend", 'pip install "hcmpc[osqp]"'),
-    "ipopt": _Entry("hcmpc.solvers.ipopt_", "IpoptBackend", "pip install casadi"),
-    "fatrop": _Entry("hcmpc.solvers.fatrop_", "FatropBackend", "pip install casadi"),
-    "ipopt-compiled": _Entry("hcmpc.solvers.ipopt_compiled", "IpoptCompiledBackend",
-                             "pip install casadi"),
-    "rti": _Entry("hcmpc.solvers.rti", "RTIBackend", "pip install casadi"),
-    "daqp-fast": _Entry("hcmpc.solvers.daqp_fast", "DaqpFastBackend", "pip install daqp"),
-    "sqp": _Entry("hcmpc.solvers.sqp", "SQPBackend", "pip install casadi"),
-}
-
-
-def register_backend(name: str, module: str, cls: str, install_hint: str = "") -> None:
-    """Register a backend class ``module:cls`` under ``name``."""
-    _REGISTRY[name] = _Entry(module, cls, install_hint)
-
-
-def backend_names() -> list[str]:
-    """Names of all registered backends (installed or not)."""
-    return sorted(_REGISTRY)
-
-
-def get_backend(name: str) -> Backend:
-    """Instantiate the backend registered as ``name``.
-
-    Raises
-    ------
-    BackendUnavailableError
-        Unknown name (the message lists the known ones) or missing package
-        (the message says what to install).
-    """
-    if name not in _REGISTRY:
-        raise BackendUnavailableError(
-            f"unknown backend {name!r}; available: {', '.join(backend_names())}"
-        )
-    entry = _REGISTRY[name]
-    try:
-        module = importlib.import_module(entry.module)
-    except ImportError as err:
-        raise BackendUnavailableError(
-            f"backend {name!r} needs a package that is not installed ({err}); "
-            f"install it with: {entry.install_hint}"
-        ) from err
-    backend = getattr(module, entry.cls)()
-    missing = [m for m in backend.requires if importlib.util.find_spec(m) is None]
-    if missing:
-        raise BackendUnavailableError(
-            f"backend {name!r} needs {', '.join(missing)}, which is not installed; install it "
-            f"with: {entry.install_hint}")
-    return backend
-
-
-def default_backend(problem: OptimalControlProblem) -> str:
-    """``daqp`` for linear-quadratic problems, ``ipopt`` otherwise."""
-    return "daqp" if problem.is_linear_quadratic else "ipopt"
 
 
 def validate_solver(problem: OptimalControlProblem, backend: str | None = None,

@@ -205,7 +205,6 @@ class DaqpSolver(BuiltSolver):
 
 class DaqpBackend(Backend):
     name = "daqp"
-    install_hint = "pip install daqp"
     options = OPTIONS
     requires = ("daqp",)
     status_map = _STATUS

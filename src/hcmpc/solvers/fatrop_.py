@@ -117,7 +117,6 @@ class _Buffered:
 class _StructuredNLPSolver(BuiltSolver):
     """Shared solve logic of the nlpsol-based structured backends."""
 
-    uses_initial_guess = True
 
     problem: OptimalControlProblem
     ocp: StructuredOCP
@@ -294,7 +293,6 @@ class FatropSolver(_StructuredNLPSolver):
 
 class FatropBackend(Backend):
     name = "fatrop"
-    install_hint = "pip install casadi (a build with the fatrop plugin, >= 3.6.4)"
     options = FATROP_BACKEND_OPTIONS
     requires = ("casadi",)
     status_map = _STATUS

@@ -124,7 +124,6 @@ class IpoptSolver(BuiltSolver):
     """
 
     backend_name = "ipopt"
-    uses_initial_guess = True
 
     def __init__(self, problem: OptimalControlProblem, objective_scale: float = 1.0,
                  **options: Any) -> None:
@@ -186,7 +185,6 @@ IPOPT_BACKEND_OPTIONS = {
 
 class IpoptBackend(Backend):
     name = "ipopt"
-    install_hint = "pip install casadi"
     options = IPOPT_BACKEND_OPTIONS
     requires = ("casadi",)
     status_map = _STATUS

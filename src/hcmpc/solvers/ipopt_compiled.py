@@ -100,7 +100,6 @@ class IpoptCompiledSolver(_StructuredNLPSolver):
 
 class IpoptCompiledBackend(Backend):
     name = "ipopt-compiled"
-    install_hint = "pip install casadi"
     options = IPOPT_COMPILED_OPTIONS
     requires = ("casadi",)
     status_map = IPOPT_STATUS

@@ -82,7 +82,6 @@ class OsqpSolver(BuiltSolver):
     """OSQP on the condensed QP (see the module docstring)."""
 
     backend_name = "osqp"
-    uses_initial_guess = True
     tolerances = CheckTolerances(dynamics=1e-9, constraints=1e-7, value=1e-8)
 
     def __init__(self, problem: OptimalControlProblem, prestabilise: bool | None = None,
@@ -144,7 +143,6 @@ class OsqpSolver(BuiltSolver):
 
 class OsqpBackend(Backend):
     name = "osqp"
-    install_hint = 'pip install "hcmpc[osqp]"'
     options = OPTIONS
     requires = ("osqp",)
     status_map = STATUS

@@ -47,6 +47,7 @@ from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.codegen import DEFAULT_FLAGS, CompiledLibrary
 from hcmpc.solvers.fatrop_ import _Buffered, build_library
 from hcmpc.solvers.options import Option
+from hcmpc.solvers.registry import fallback_backends
 from hcmpc.solvers.verify import CheckTolerances
 from hcmpc.transcription.structured import StructuredOCP
 
@@ -146,8 +147,6 @@ class RTISolver(CompiledRollout, BuiltSolver):
     """
 
     backend_name = "rti"
-    is_approximate = True
-    uses_initial_guess = True
     #: the rollout satisfies the dynamics exactly; the predicted states of one SQP step violate
     #: the constraints by the linearisation error (2e-4 relative on the quadrotor at N = 6, far
     #: out on the horizon); more than 1 % means the iterate is unusable
@@ -157,9 +156,10 @@ class RTISolver(CompiledRollout, BuiltSolver):
                  init_backend: str = "ipopt", init_options: dict | None = None,
                  fallback: bool = True, compile: bool = True,
                  flags: tuple[str, ...] = DEFAULT_FLAGS) -> None:
-        if init_backend not in ("ipopt", "fatrop", "ipopt-compiled"):
+        if init_backend not in fallback_backends():
             raise ConfigError("solver.init_backend",
-                              f"expected 'ipopt', 'ipopt-compiled' or 'fatrop', got {init_backend!r}")
+                              f"expected one of {', '.join(map(repr, fallback_backends()))}, "
+                              f"got {init_backend!r}")
         self.problem = problem
         start = time.perf_counter()
         ocp = self.ocp = StructuredOCP(problem)
@@ -293,7 +293,7 @@ class RTISolver(CompiledRollout, BuiltSolver):
 RTI_OPTIONS = {
     "hpipm": Option("dict", "HPIPM options (default DEFAULT_HPIPM)"),
     "init_backend": Option("str", "backend of the converged solves",
-                           choices=("ipopt", "ipopt-compiled", "fatrop"), default="ipopt"),
+                           choices=fallback_backends(), default="ipopt"),
     "init_options": Option("dict", "options of that backend"),
     "fallback": Option("bool", "converged solve when the QP fails (default true)", default=True),
     "compile": Option("bool", "compile the QP-data and rollout functions (default true)", default=True),
@@ -303,8 +303,6 @@ RTI_OPTIONS = {
 
 class RTIBackend(Backend):
     name = "rti"
-    install_hint = "pip install casadi (a build with the hpipm plugin)"
-    approximate = True
     options = RTI_OPTIONS
     requires = ("casadi",)
     status_map = _HPIPM_STATUS

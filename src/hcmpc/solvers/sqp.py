@@ -37,6 +37,7 @@ from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Multipliers, Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.options import Option
+from hcmpc.solvers.registry import fallback_backends
 from hcmpc.solvers.verify import CheckTolerances
 
 log = logging.getLogger(__name__)
@@ -59,7 +60,7 @@ OPTIONS = {
     "qp_tol": Option("float", "HPIPM's residual tolerances (default 1e-11)", positive=True, default=1e-11),
     "hpipm_mode": Option("str", "HPIPM's mode (default 'speed')", choices=HPIPM_MODES, default="speed"),
     "init_backend": Option("str", "backend of fallback solves (default 'ipopt')",
-                           choices=("ipopt", "ipopt-compiled", "fatrop"), default="ipopt"),
+                           choices=fallback_backends(), default="ipopt"),
     "init_options": Option("dict", "options of that backend"),
     "fallback": Option("bool", "converged solve with init_backend when the loop fails "
                        "(default true)", default=True),
@@ -94,7 +95,6 @@ class SQPSolver(BuiltSolver):
     """
 
     backend_name = "sqp"
-    uses_initial_guess = True
     compiled_check = True
 
     def __init__(self, problem: OptimalControlProblem, tol: float = 1e-10, max_iter: int = 100,
@@ -244,7 +244,6 @@ class SQPSolver(BuiltSolver):
 
 class SQPBackend(Backend):
     name = "sqp"
-    install_hint = "pip install casadi (with its HPIPM) and a C compiler (gcc or cc)"
     options = OPTIONS
     requires = ("casadi",)
     status_map = STATUS
