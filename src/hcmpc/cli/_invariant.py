@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from hcmpc._io import atomic_path, atomic_write_text
+from hcmpc.cli._help import add_command
 from hcmpc.cli._output import dumps, finalize
 from hcmpc.config._fields import Table
 from hcmpc.config._loader import read_toml, resolve_config_path
@@ -29,12 +30,13 @@ FLAGS = {"--max-iterations": "max_iterations", "--max-facets": "max_facets", "--
 
 def add_invariant_parser(sub: Any) -> argparse.ArgumentParser:
     """Register ``hcmpc invariant`` on the subparsers object ``sub``."""
-    p = sub.add_parser(
-        "invariant", help="maximal control invariant subset of a set (linear models)",
+    p = add_command(
+        sub, "invariant", summary="maximal control invariant subset of a set (linear models)",
         description="Compute the maximal control invariant subset of the set --within NAME of "
                     "CONFIG for its linear model and [inputs], and print it as a TOML table "
                     "(H, h). Nonlinear models are out of scope for this exact computation.",
-    )
+        examples=["hcmpc invariant double-integrator-invariant --within X --out X1.toml",
+                  "hcmpc invariant examples/mass_spring_damper.toml --within X2 --json"])
     p.add_argument("config", help="a TOML file or the name of a built-in config")
     p.add_argument("--within", required=True, metavar="NAME",
                    help="the candidate set: a set of the file's [sets] (box, polytope, parts)")

@@ -17,6 +17,7 @@ from typing import Any, TextIO
 
 from hcmpc.cli._certify_flags import TABLE, add_certify_flags, certify_overrides
 from hcmpc.cli._flags import load
+from hcmpc.cli._help import add_command, aux_backend_help, backend_help
 from hcmpc.cli._output import check_out_path, dumps, fmt
 from hcmpc.cli._simulate import config_inputs, invariance_of, parse_floats, warn
 from hcmpc.exceptions import ConfigError, HCMPCError
@@ -30,12 +31,16 @@ TABLE_CERTIFICATES = ("alpha_implicit", "omega_implicit", "alpha_theorem1", "ome
 
 def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
     """Register ``hcmpc sweep`` on the subparsers object ``sub`` (main adds the common flags)."""
-    p = sub.add_parser(
-        "sweep", help="simulate and certify a grid of (N, Ntilde); recommend a pair",
+    p = add_command(
+        sub, "sweep", summary="simulate and certify a grid of (N, Ntilde); recommend a pair",
         description="Evaluate every (N, Ntilde) of a grid (and every initial state): the "
-                    "certificates of 'hcmpc certify' and the closed loop's cost and solve times; "
-                    "on local worker processes by default or on a Dask cluster (--scheduler). "
-                    "Prints the cheapest pair whose certified alpha meets --target-alpha.")
+                    "certificates of 'hcmpc certify', with the same certify flags, and the closed "
+                    "loop's cost and solve times; on local worker processes by default or on a "
+                    "Dask cluster (--scheduler). Prints the cheapest pair whose certified alpha "
+                    "meets --target-alpha.",
+        examples=[("hcmpc sweep examples/mass_spring_damper.toml --N 6:8 --Ntilde 2:3 "
+                   "--sigma auto --json"),
+                  "hcmpc sweep scalar --N 5:12 --Ntilde 2:5 --target-alpha 0.9 --out sweep.json"])
     p.add_argument("config", help="a TOML file or the name of a built-in config")
     p.add_argument("--N", required=True, metavar="SPEC",
                    help="prediction horizons: a:b (both ends included), a:b:step, or a list "
@@ -71,11 +76,8 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
     add_certify_flags(p)
     p.add_argument("--steps", type=int, default=None,
                    help="closed-loop steps per row (default: the config's value)")
-    p.add_argument("--backend", default=None,
-                   help="solver backend (default: the config's value)")
-    p.add_argument("--aux-backend", dest="aux_backend", default=None,
-                   help="backend of the auxiliary problems, e.g. ipopt-compiled for NLPs "
-                        "(default: the config's value)")
+    p.add_argument("--backend", default=None, help=backend_help())
+    p.add_argument("--aux-backend", dest="aux_backend", default=None, help=aux_backend_help())
     p.add_argument("--no-certify", dest="no_certify", action="store_true",
                    help="closed loops only, no certificates")
     p.add_argument("--json", action="store_true",

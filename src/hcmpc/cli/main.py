@@ -16,23 +16,29 @@ docs/trust-and-faults.md); every command runs under
 from __future__ import annotations
 
 import argparse
+import importlib
+import importlib.util
 import logging
 import os
 import sys
+import textwrap
 import traceback
 from collections.abc import Sequence
+from typing import Any
 
 from hcmpc import __version__
 from hcmpc._io import CurrentStderrHandler
 from hcmpc.cli._bench import cmd_bench
 from hcmpc.cli._certify_flags import add_certify_flags
 from hcmpc.cli._commands import cmd_certify, cmd_reproduce
+from hcmpc.cli._help import WIDTH, add_command, aux_backend_help, backend_help
 from hcmpc.cli._invariant import add_invariant_parser
 from hcmpc.cli._simulate import cmd_simulate
 from hcmpc.cli._sweep import add_sweep_parser
 from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.exceptions import HCMPCError, InfeasibleError, SolverError, one_line
 from hcmpc.interrupts import signals_as_interrupts
+from hcmpc.solvers.registry import backends_with
 
 EXAMPLE_NAMES = ("scalar", "double-integrator", "quadrotor")
 _LOG_HANDLER: logging.Handler | None = None
@@ -43,8 +49,6 @@ NOTICE_LOGGERS = ("hcmpc.cache", "hcmpc.solvers.codegen", "hcmpc.config")
 
 #: the default of every flag that overrides a config value
 _FROM_FILE = "(default: the config's value)"
-#: backends, for help texts
-_BACKENDS = "daqp, daqp-fast, osqp, ipopt, ipopt-compiled, fatrop, rti"
 
 
 def _add_common(p: argparse.ArgumentParser, horizons: bool = True) -> None:
@@ -84,24 +88,57 @@ def _debug_flag(p: argparse.ArgumentParser, top: bool) -> None:
                         "per error)")
 
 
+def _bench_peers() -> tuple[str, ...]:
+    """The peers ``hcmpc bench`` times (none where this installation lacks :mod:`hcmpc.bench`)."""
+    module = sys.modules.get("hcmpc.bench")
+    if module is None and importlib.util.find_spec("hcmpc.bench") is not None:
+        module = importlib.import_module("hcmpc.bench")
+    return tuple(getattr(module, "PEERS", ()))
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``hcmpc`` with all subcommands."""
     parser = argparse.ArgumentParser(
-        prog="hcmpc", description="Heterogeneously constrained MPC: simulate, certify, reproduce.",
-    )
+        prog="hcmpc", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=textwrap.fill(
+            "Heterogeneously constrained MPC: simulate the closed loop of a configuration (a TOML "
+            "file or a built-in name), certify its closed-loop performance, sweep horizons, "
+            "compute invariant sets, reproduce the paper and time the solvers. Exit codes: 0 "
+            "success, 1 a run-time failure, 2 invalid configuration or usage, 130/143 "
+            "interrupted.", WIDTH),
+        epilog="examples:\n  hcmpc simulate scalar\n  hcmpc certify scalar --json\n"
+               "  hcmpc sweep scalar --N 5:8 --Ntilde 2:4")
     parser.add_argument("--version", action="version", version=f"hcmpc {__version__}",
                         help="print the version and exit")
     _debug_flag(parser, top=True)
     _trust_flags(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    _add_simulate(sub)
+    _add_certify(sub)
+    _add_reproduce(sub)
+    _add_bench(sub)
+    p = add_sweep_parser(sub)
+    _stop_flag(p)
+    _trust_flags(p, top=False)
+    _debug_flag(p, top=False)
 
-    p = sub.add_parser("simulate", help="run the closed loop of a configuration")
+    add_invariant_parser(sub)
+    return parser
+
+
+def _add_simulate(sub: Any) -> None:
+    p = add_command(
+        sub, "simulate", summary="run the closed loop of a configuration",
+        description="Run the HC-MPC closed loop of CONFIG from x0 and print its cost J, the "
+                    "value V(x0), the solve times and the trajectory (or a failure with the "
+                    "partial data). Flags replace the config's values for this run only.",
+        examples=["hcmpc simulate scalar --N 7 --Ntilde 3",
+                  ("hcmpc simulate examples/mass_spring_damper.toml --steps 50 --json "
+                   "--plot run.png")])
     _add_common(p)
     p.add_argument("--steps", type=int, default=None,
                    help="most closed-loop steps (default: the config's value, else 200)")
-    p.add_argument("--backend", default=None,
-                   help=f"solver backend: {_BACKENDS} (default: the config's [solver] backend, "
-                        "else daqp for linear-quadratic problems and ipopt otherwise)")
+    p.add_argument("--backend", default=None, help=backend_help())
     p.add_argument("--json", action="store_true",
                    help="print one JSON object instead of the summary")
     p.add_argument("--out", default=None, metavar="FILE",
@@ -114,18 +151,26 @@ def build_parser() -> argparse.ArgumentParser:
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_simulate)
 
-    p = sub.add_parser("certify", help="closed-loop performance certificates (Theorems 1 and 2)")
+
+def _add_certify(sub: Any) -> None:
+    p = add_command(
+        sub, "certify", summary="closed-loop performance certificates (Theorems 1 and 2)",
+        description="Compute every certificate of the paper for CONFIG's (N, Ntilde): the "
+                    "implicit alpha and omega (Lemma 3), Theorem 1's alpha and Theorem 2's omega "
+                    "(with --sigma), the baseline alpha, and the closed-loop bounds at x0. A "
+                    "priori (uniform over X1: exact, global or sampled evidence) or a posteriori "
+                    "(along the closed loop from x0). Only proven values are reported as "
+                    "certified; estimates say so. Exit 1 when a simulated cost breaks a bound.",
+        examples=["hcmpc certify scalar",
+                  "hcmpc certify examples/mass_spring_damper.toml --sigma auto --out report.json",
+                  "hcmpc certify scalar --mode a-posteriori --x0 5 --json"])
     _add_common(p)
     add_certify_flags(p)
     p.add_argument("--steps", type=int, default=None,
                    help="closed-loop steps (a posteriori, and J at x0; default: the config's "
                         "value, else 200)")
-    p.add_argument("--backend", default=None,
-                   help=f"solver backend: {_BACKENDS} (default: the config's, else daqp for "
-                        "linear-quadratic problems and ipopt otherwise)")
-    p.add_argument("--aux-backend", dest="aux_backend", default=None,
-                   help="backend of the auxiliary problems, e.g. ipopt-compiled for nonlinear "
-                        "models (default: the config's aux_backend, else --backend)")
+    p.add_argument("--backend", default=None, help=backend_help())
+    p.add_argument("--aux-backend", dest="aux_backend", default=None, help=aux_backend_help())
     p.add_argument("--json", action="store_true",
                    help="print one JSON object instead of the summary")
     p.add_argument("--out", default=None, metavar="FILE",
@@ -136,7 +181,15 @@ def build_parser() -> argparse.ArgumentParser:
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_certify)
 
-    p = sub.add_parser("reproduce", help="reproduce the paper's figures and tables")
+
+def _add_reproduce(sub: Any) -> None:
+    p = add_command(
+        sub, "reproduce", summary="reproduce the paper's figures and tables",
+        description="Recompute an example of the paper's Section VI (the scalar system, the "
+                    "double integrator, the quadrotor) and write its figures, a results.json and "
+                    "a report.md that compares every number with the paper's and checks the "
+                    "structural claims. Exit 1 when a structural check fails.",
+        examples=["hcmpc reproduce scalar --fast", "hcmpc reproduce all --out hcmpc-results"])
     p.add_argument("name", choices=(*EXAMPLE_NAMES, "all"),
                    help="which example of Section VI, or all three")
     p.add_argument("--out", default=None, metavar="DIR",
@@ -147,7 +200,16 @@ def build_parser() -> argparse.ArgumentParser:
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_reproduce)
 
-    p = sub.add_parser("bench", help="time the solvers on an example")
+
+def _add_bench(sub: Any) -> None:
+    p = add_command(
+        sub, "bench", summary="time the solvers on an example",
+        description="Time the closed loop of an example with every hcmpc backend that applies "
+                    "and with peer implementations (plain CasADi + IPOPT, do-mpc), interleaved "
+                    "and repeated, on the machine it runs on; prints the median and maximum step "
+                    "times and the costs (docs/benchmarks.md).",
+        examples=["hcmpc bench scalar --steps 20 --repeat 1",
+                  "hcmpc bench quadrotor --backends sqp,ipopt,casadi-ipopt --json"])
     p.add_argument("name", choices=("quadrotor", "double-integrator", "scalar"),
                    help="the example to time (docs/benchmarks.md)")
     p.add_argument("--steps", type=int, default=None,
@@ -155,8 +217,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repeat", type=int, default=None,
                    help="closed loops per method, interleaved (default: 3)")
     p.add_argument("--backends", default=None, metavar="A,B,...",
-                   help="restrict the rows to these hcmpc backends and peers (casadi-ipopt, "
-                        "do-mpc; default: every one that applies)")
+                   help=f"restrict the rows to these: hcmpc backends ({', '.join(backends_with())};"
+                        f" also written hcmpc-NAME) and peers ({', '.join(_bench_peers())}) "
+                        "(default: every one that applies)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", default=None, metavar="FILE",
                    help="also write the JSON object to FILE (default: not written)")
@@ -165,14 +228,6 @@ def build_parser() -> argparse.ArgumentParser:
                         "figure)")
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_bench)
-
-    p = add_sweep_parser(sub)
-    _stop_flag(p)
-    _trust_flags(p, top=False)
-    _debug_flag(p, top=False)
-
-    add_invariant_parser(sub)
-    return parser
 
 
 def _setup_logging(debug: bool) -> None:
