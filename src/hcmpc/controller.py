@@ -176,7 +176,7 @@ def auto_aux_backend(problem: OptimalControlProblem, backend: str) -> str:
     """
     if problem.is_linear_quadratic or backend not in converged_nlp_backends():
         return backend
-    from hcmpc.solvers._compile import find_compiler
+    from hcmpc.compilation import find_compiler
     from hcmpc.transcription.sqp_kernels import hpipm_paths
 
     return AUX_NLP_BACKEND if find_compiler() and hpipm_paths() is not None else backend

@@ -22,8 +22,8 @@ from pathlib import Path
 import casadi as ca
 import pytest
 
-from hcmpc import cache
-from hcmpc.solvers import _compile, codegen
+from hcmpc import cache, compilation
+from hcmpc.solvers import codegen
 
 from .conftest import assert_clean, run_child
 
@@ -190,7 +190,7 @@ def test_full_or_read_only_disk_falls_back(fault: int, private_cache: Path,
     def refuse(src, dst):
         raise OSError(fault, os.strerror(fault))
 
-    monkeypatch.setattr(_compile.os, "replace", refuse)
+    monkeypatch.setattr(compilation.os, "replace", refuse)
     with caplog.at_level(logging.WARNING, logger="hcmpc.solvers.codegen"):
         assert _build() is None
     warnings = _warnings(caplog)

@@ -9,8 +9,8 @@ from hcmpc import HCMPC, BackendUnavailableError, ConfigError, InfeasibleError
 from hcmpc.examples import double_integrator, scalar
 from hcmpc.solution import Status
 from hcmpc.solvers import backend_names, build_solver
-from hcmpc.solvers.condensed import condense
 from hcmpc.solvers.ipopt_ import map_status
+from hcmpc.transcription.condensed import condense
 
 X0_SET = scalar.X0_SET
 

@@ -21,7 +21,7 @@ from hcmpc.problem import HCMPCProblem
 from hcmpc.sets import Box
 from hcmpc.solution import Status
 from hcmpc.solvers import build_solver
-from hcmpc.solvers.condensed import condense, plain_condition_bound
+from hcmpc.transcription.condensed import condense, plain_condition_bound
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 

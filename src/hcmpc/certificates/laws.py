@@ -1,7 +1,7 @@
 """Affine laws of the auxiliary QPs on a cell of the partition (global a priori method).
 
 Every problem a certificate reads is a strictly convex parametric QP (the
-condensed QP of :mod:`hcmpc.solvers.condensed`, parametric in its initial
+condensed QP of :mod:`hcmpc.transcription.condensed`, parametric in its initial
 state ``theta``). On a critical region with active set ``A`` the KKT system
 
 .. math:: H v + F\\theta + A_{\\mathcal A}^\\top \\mu = 0, \\qquad
@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hcmpc.problem import OptimalControlProblem
-from hcmpc.solvers.condensed import condense
+from hcmpc.transcription.condensed import condense
 
 #: activity threshold on multipliers, relative to their scale
 ACTIVE_TOL = 1e-9

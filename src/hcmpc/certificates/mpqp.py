@@ -1,7 +1,7 @@
 """Exact critical-region partition of a condensed QP with a scalar parameter.
 
 For a one-dimensional state the condensed problem of
-:mod:`hcmpc.solvers.condensed` is a multiparametric QP in ``theta = x0``
+:mod:`hcmpc.transcription.condensed` is a multiparametric QP in ``theta = x0``
 (Bemporad et al., the paper's a priori example). On each critical region the
 active set ``A`` is fixed and the KKT system
 
@@ -24,7 +24,7 @@ import numpy as np
 from hcmpc.exceptions import SolverError
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import BuiltSolver
-from hcmpc.solvers.condensed import CondensedQP
+from hcmpc.transcription.condensed import CondensedQP
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,7 @@ def feasible_interval(qp: CondensedQP) -> tuple[float, float] | None:
 
     Two LPs: minimise and maximise ``theta`` subject to the QP's constraints,
     in the sparse stage-wise form of the condensed problem when the QP knows it
-    (:class:`~hcmpc.solvers.stage_lp.StageLP`, linear in ``N``), else over
+    (:class:`~hcmpc.transcription.stage_lp.StageLP`, linear in ``N``), else over
     ``(v, theta)`` with the dense condensed rows.
     """
     if qp.stage_lp is not None:

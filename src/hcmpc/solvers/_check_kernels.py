@@ -45,7 +45,7 @@ class NativeStages:
     def _load(stages: list, nx: int, nu: int, R: int) -> Any:
         import ctypes
 
-        from hcmpc.solvers._compile import DEFAULT_FLAGS, compile_library
+        from hcmpc.compilation import DEFAULT_FLAGS, compile_library
         from hcmpc.solvers.codegen import generate_source
 
         sz_iw = max(int(f.sz_iw()) for f in stages) + 1

@@ -3,7 +3,7 @@
 The stage-wise layout and the NLP/QP functions the compiled backends generate
 live in the transcription package (:mod:`hcmpc.transcription.structured`,
 :mod:`hcmpc.transcription.structured_qp`, :mod:`hcmpc.transcription.sqp_kernels`);
-the compile cache itself in :mod:`hcmpc.solvers._compile` (private, hash-verified,
+the compile cache itself in :mod:`hcmpc.compilation` (private, hash-verified,
 self-healing). This module keeps their shared entry points under one name.
 """
 
@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import casadi as ca
 
-from hcmpc.solvers._compile import (
+from hcmpc.compilation import (
     DEFAULT_FLAGS,
     CompiledLibrary,
     cache_dir,

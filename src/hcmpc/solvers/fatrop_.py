@@ -41,8 +41,8 @@ from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.codegen import DEFAULT_FLAGS, CompiledLibrary, compile_library, generate_source
 from hcmpc.solvers.options import FATROP_OPTIONS, Option
-from hcmpc.solvers.transcription import initial_guess
 from hcmpc.solvers.verify import CheckTolerances
+from hcmpc.transcription.multiple_shooting import initial_guess
 from hcmpc.transcription.structured import StructuredOCP
 
 log = logging.getLogger(__name__)
@@ -94,7 +94,7 @@ def build_library(ocp: StructuredOCP, kind: str, functions: dict[str, ca.Functio
     return compile_library(generate_source(list(functions.values()), name), name, flags)
 
 
-class _Buffered:
+class Buffered:
     """A CasADi function called through preallocated numpy buffers (no conversions)."""
 
     def __init__(self, fun: ca.Function, inputs: dict[str, np.ndarray],
@@ -114,9 +114,8 @@ class _Buffered:
         return self.buffer.stats()
 
 
-class _StructuredNLPSolver(BuiltSolver):
+class StructuredNLPSolver(BuiltSolver):
     """Shared solve logic of the nlpsol-based structured backends."""
-
 
     problem: OptimalControlProblem
     ocp: StructuredOCP
@@ -131,8 +130,8 @@ class _StructuredNLPSolver(BuiltSolver):
         self._f = np.zeros(1)
         self._g = np.zeros(ocp.lbg.size)
 
-    def _bind(self, solver: ca.Function) -> _Buffered:
-        return _Buffered(
+    def _bind(self, solver: ca.Function) -> Buffered:
+        return Buffered(
             solver,
             {"x0": self._w0, "p": self._p, "lbx": self._lbx, "ubx": self._ubx,
              "lbg": self._lbg, "ubg": self._ubg},
@@ -141,7 +140,7 @@ class _StructuredNLPSolver(BuiltSolver):
              "lam_g": np.zeros(self.ocp.lbg.size), "lam_p": np.zeros(self.ocp.nx)},
         )
 
-    def _pick(self, warm: bool) -> _Buffered:  # pragma: no cover - abstract
+    def _pick(self, warm: bool) -> Buffered:  # pragma: no cover - abstract
         raise NotImplementedError
 
     def _raw(self, stats: dict) -> tuple[Status, str, int]:  # pragma: no cover - abstract
@@ -202,7 +201,7 @@ FATROP_BACKEND_OPTIONS = {
 }
 
 
-class FatropSolver(_StructuredNLPSolver):
+class FatropSolver(StructuredNLPSolver):
     """fatrop on the stage-wise compiled NLP of one problem.
 
     Parameters
@@ -280,7 +279,7 @@ class FatropSolver(_StructuredNLPSolver):
         opts["expand"] = True
         return ca.nlpsol(f"hc_fatrop_{self.problem.N}", "fatrop", self.ocp.nlp_dict(), opts)
 
-    def _pick(self, warm: bool) -> _Buffered:
+    def _pick(self, warm: bool) -> Buffered:
         return self._warm_call if warm else self._cold_call
 
     def _raw(self, stats: dict) -> tuple[Status, str, int]:

@@ -27,10 +27,10 @@ from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.options import CASADI_NLP_OPTIONS, IPOPT_OPTIONS, Option, check_options
-from hcmpc.solvers.transcription import initial_guess, transcribe, worst_violation
 from hcmpc.solvers.verify import CheckTolerances
+from hcmpc.transcription.multiple_shooting import initial_guess, transcribe, worst_violation
 
-_STATUS = {
+IPOPT_STATUS = {
     "Solve_Succeeded": Status.OPTIMAL,
     "Solved_To_Acceptable_Level": Status.ACCEPTABLE,
     "Feasible_Point_Found": Status.NUMERICAL_ERROR,
@@ -63,7 +63,7 @@ DEFAULT_OPTIONS = {
 
 def map_status(raw: str) -> Status:
     """Map a CasADi/IPOPT return status to :class:`Status` (unknown: solver error)."""
-    return Status.from_code(_STATUS, raw)
+    return Status.from_code(IPOPT_STATUS, raw)
 
 
 def ipopt_options(backend: str, options: dict[str, Any],
@@ -111,7 +111,7 @@ def check_tolerances(opts: dict[str, Any]) -> CheckTolerances:
 
 
 class IpoptSolver(BuiltSolver):
-    """IPOPT on the multiple-shooting NLP of :func:`~hcmpc.solvers.transcription.transcribe`.
+    """IPOPT on the multiple-shooting NLP of :func:`~hcmpc.transcription.multiple_shooting.transcribe`.
 
     Parameters
     ----------
@@ -187,7 +187,7 @@ class IpoptBackend(Backend):
     name = "ipopt"
     options = IPOPT_BACKEND_OPTIONS
     requires = ("casadi",)
-    status_map = _STATUS
+    status_map = IPOPT_STATUS
     passthrough = "ipopt"
     passthrough_options = IPOPT_OPTIONS
 

@@ -17,11 +17,10 @@ from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Status
 from hcmpc.solvers.base import Backend
 from hcmpc.solvers.codegen import DEFAULT_FLAGS
-from hcmpc.solvers.fatrop_ import _Buffered, _StructuredNLPSolver, build_library
-from hcmpc.solvers.ipopt_ import _STATUS as IPOPT_STATUS
+from hcmpc.solvers.fatrop_ import Buffered, StructuredNLPSolver, build_library
 from hcmpc.solvers.ipopt_ import DEFAULT_OPTIONS as IPOPT_DEFAULTS
+from hcmpc.solvers.ipopt_ import IPOPT_STATUS, ipopt_options, probe_options
 from hcmpc.solvers.ipopt_ import check_tolerances as ipopt_tolerances
-from hcmpc.solvers.ipopt_ import ipopt_options, probe_options
 from hcmpc.solvers.ipopt_ import map_status as ipopt_status
 from hcmpc.solvers.ipopt_ import rejected as ipopt_rejected
 from hcmpc.solvers.options import IPOPT_OPTIONS, Option
@@ -41,7 +40,7 @@ _IPOPT_WARM: dict[str, Any] = {
 }
 
 
-class IpoptCompiledSolver(_StructuredNLPSolver):
+class IpoptCompiledSolver(StructuredNLPSolver):
     """IPOPT with the compiled stage-wise ``jac_g``, ``grad_f`` and ``hess_lag``.
 
     Same tolerances as the ``ipopt`` backend (1e-10). Warm starts reuse the
@@ -90,7 +89,7 @@ class IpoptCompiledSolver(_StructuredNLPSolver):
         self._warm_call = self._bind(self._warm)
         self.build_time = time.perf_counter() - start
 
-    def _pick(self, warm: bool) -> _Buffered:
+    def _pick(self, warm: bool) -> Buffered:
         return self._warm_call if warm else self._cold_call
 
     def _raw(self, stats: dict) -> tuple[Status, str, int]:

@@ -45,7 +45,7 @@ from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.codegen import DEFAULT_FLAGS, CompiledLibrary
-from hcmpc.solvers.fatrop_ import _Buffered, build_library
+from hcmpc.solvers.fatrop_ import Buffered, build_library
 from hcmpc.solvers.options import Option
 from hcmpc.solvers.registry import fallback_backends
 from hcmpc.solvers.verify import CheckTolerances
@@ -84,14 +84,14 @@ def hpipm_status_name(code: Any) -> str:
         return str(code)
 
 
-def rollout_buffer(ocp: StructuredOCP, lib: CompiledLibrary | None) -> tuple[_Buffered, dict]:
+def rollout_buffer(ocp: StructuredOCP, lib: CompiledLibrary | None) -> tuple[Buffered, dict]:
     """Compiled (or interpreted) ``rollout(x0, U)`` bound to arrays ``x0``, ``U``, ``X``, ``l``."""
     fun = lib.function("hc_rollout") if lib is not None else ocp.rollout_function()
     arrays = {"x0": np.zeros(ocp.nx), "U": np.zeros((ocp.N, ocp.nu)),
               "X": np.zeros((ocp.N + 1, ocp.nx)), "l": np.zeros(ocp.N)}
     # column-major (nu, N) / (nx, N+1) CasADi matrices are C-order (N, nu) / (N+1, nx) arrays
-    return _Buffered(fun, {"x0": arrays["x0"], "U": arrays["U"]},
-                     {"X": arrays["X"], "l": arrays["l"]}), arrays
+    return Buffered(fun, {"x0": arrays["x0"], "U": arrays["U"]},
+                    {"X": arrays["X"], "l": arrays["l"]}), arrays
 
 
 class CompiledRollout:
@@ -102,7 +102,7 @@ class CompiledRollout:
     """
 
     ocp: StructuredOCP
-    _rollout: _Buffered
+    _rollout: Buffered
     _roll: dict
 
     def rollout(self, x0: np.ndarray, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -190,9 +190,9 @@ class RTISolver(CompiledRollout, BuiltSolver):
         self._z = np.zeros(nw)
         self._x0 = np.zeros(ocp.nx)
         self._z_next = np.zeros(nw)
-        self._step = _Buffered(step, {"z": self._z, "x0": self._x0},
-                               {"z_next": self._z_next, "cost": np.zeros(1),
-                                "lam_a": np.zeros(na), "lam_x": np.zeros(nw)})
+        self._step = Buffered(step, {"z": self._z, "x0": self._x0},
+                              {"z_next": self._z_next, "cost": np.zeros(1),
+                               "lam_a": np.zeros(na), "lam_x": np.zeros(nw)})
         self._qp_mem = self._find_qp_memory()
         self._rollout, self._roll = rollout_buffer(ocp, self.library)
         self._u_lb = ocp.lbw[ocp.u_index]

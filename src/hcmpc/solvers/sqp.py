@@ -101,7 +101,7 @@ class SQPSolver(BuiltSolver):
                  active_set: bool = True, qp_tol: float = 1e-11, hpipm_mode: str = "speed",
                  init_backend: str = "ipopt", init_options: dict | None = None,
                  fallback: bool = True, flags: tuple[str, ...] | None = None) -> None:
-        from hcmpc.solvers._compile import DEFAULT_FLAGS
+        from hcmpc.compilation import DEFAULT_FLAGS
         from hcmpc.transcription import sqp_kernels as sk
         from hcmpc.transcription.layout import StageLayout
 

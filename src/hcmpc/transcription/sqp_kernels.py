@@ -9,7 +9,7 @@ all dense, compiled with the problem-independent loop of
 the bounds, are data passed when a solver is created, so every horizon of a
 problem family (``V_M`` for every ``M``, HC problems at any ``(N, Ntilde)``)
 with the same constraint leaves loads the same cached library: the C source is
-identical, and the compile cache (:func:`hcmpc.solvers._compile.compile_library`)
+identical, and the compile cache (:func:`hcmpc.compilation.compile_library`)
 is keyed by its SHA-256.
 """
 
@@ -24,9 +24,9 @@ from typing import Any
 
 import casadi as ca
 
+from hcmpc.compilation import DEFAULT_FLAGS, CompiledLibrary, compile_library
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.sets.polyhedral import Polytope
-from hcmpc.solvers._compile import DEFAULT_FLAGS, CompiledLibrary, compile_library
 from hcmpc.transcription._sqp_driver import source as driver_source
 from hcmpc.transcription.layout import StageLayout
 

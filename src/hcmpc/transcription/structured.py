@@ -17,7 +17,7 @@ the stage Lagrangian), mapped over each run of identical stages and
 assembled block-sparse in MX, so the generated C code grows linearly with
 ``N``. The RTI QP data and the rollout are in
 :mod:`hcmpc.transcription.structured_qp`; compiling goes through the one
-compile cache (:mod:`hcmpc.solvers._compile`).
+compile cache (:mod:`hcmpc.compilation`).
 """
 
 from __future__ import annotations

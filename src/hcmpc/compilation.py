@@ -1,5 +1,9 @@
 """Compiled CasADi kernels, cached privately on disk and verified before every load.
 
+A ground-floor module (it imports nothing of the solvers or transcriptions), so that
+both the backends (:mod:`hcmpc.solvers`) and the transcriptions that compile kernels
+(:mod:`hcmpc.transcription.sqp_kernels`) use it without importing upward.
+
 A library is ``<cache>/kernels/<name>_<key>.so`` (see :mod:`hcmpc.cache` for
 where ``<cache>`` is and its privacy checks) with ``key`` the first 16 hex
 digits of ``sha256(source | compiler | flags | casadi version [| CPU])``,
