@@ -11,6 +11,7 @@ flag, read back into the same keyword.
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import pytest
@@ -115,3 +116,37 @@ def test_every_sweep_option_has_its_flag() -> None:
         (3, "tcp://h:1", Path("s.json"), 0.5)
     assert (options.certify, options.resume, options.stop_at_convergence) == (False,) * 3
     assert set(read) | {"executor"} == {f.name for f in dataclasses.fields(SweepOptions)}
+
+
+def _toml_value(text: str) -> object:
+    import tomllib
+
+    return tomllib.loads(f"v = {text}")["v"]
+
+
+@pytest.mark.parametrize("name", [f.field for f in CERTIFY_FLAGS])
+def test_sweep_keyword_override_and_flag_give_the_same_rows(name: str, capsys) -> None:
+    """The Python keyword of :func:`hcmpc.sweep.sweep`, the ``[certify]`` override and the
+    ``hcmpc sweep`` flag select the same rows (the spec hash covers every setting); a skipped
+    pair (``Ntilde > N``) keeps it cheap."""
+    from hcmpc.cli.main import main
+    from hcmpc.sweep import sweep
+
+    text, toml, value = _sample(name)
+    grid = {"N": "2", "Ntilde": "3", "workers": 1}
+    by_keyword = sweep(SCALAR, **grid, **{name: value}).spec
+    by_override = sweep(SCALAR, **grid, overrides={"certify": {name: _toml_value(toml)}}).spec
+    assert main(["sweep", str(SCALAR), "--N", "2", "--Ntilde", "3", flag_of(name),
+                 *([text] if text else []), "--json"]) == 0
+    by_flag = json.loads(capsys.readouterr().out)["spec"]
+    assert by_keyword == by_override == by_flag != sweep(SCALAR, **grid).spec
+
+
+def test_sweep_refuses_certify_steps_and_unknown_keywords() -> None:
+    from hcmpc.exceptions import ConfigError
+    from hcmpc.sweep import sweep
+
+    with pytest.raises(ConfigError, match=r"^steps: a sweep's closed-loop steps are"):
+        sweep(SCALAR, N="2", Ntilde="3", steps=5)
+    with pytest.raises(ConfigError, match=r"^wokers: unknown certify option"):
+        sweep(SCALAR, N="2", Ntilde="3", wokers=2)

@@ -112,13 +112,18 @@ def _family(obj: Any, overrides: Mapping[str, Mapping[str, Any]] | None,
 
 
 def _certify_options(cfg: Config | None, options: CertifyOptions | None, mode: str | None,
-                     steps: int) -> CertifyOptions:
+                     steps: int, changes: Mapping[str, Any]) -> CertifyOptions:
     opts = options if options is not None else (cfg.certify if cfg is not None
                                                  else CertifyOptions())
     if not isinstance(opts, CertifyOptions):
         raise ConfigError("options", f"expected CertifyOptions, got {type(opts).__name__}")
     if mode is not None:
         opts = opts.replace(mode=as_string("mode", mode, MODES))
+    if "steps" in changes:
+        raise ConfigError("steps", "a sweep's closed-loop steps are the config's [simulation] "
+                                   "steps: overrides={'simulation': {'steps': K}} (hcmpc sweep "
+                                   "--steps K)")
+    opts = opts.replace(**changes) if changes else opts
     return opts if opts.steps is not None else opts.replace(steps=steps)
 
 
@@ -129,7 +134,7 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
           certify: bool = True, overrides: Mapping[str, Mapping[str, Any]] | None = None,
           code_dirs: Sequence[str | Path] = (), allow_modules: Sequence[str] = (),
           stop_at_convergence: bool = True, resume: bool = True,
-          progress: Progress | None = None) -> SweepResult:
+          progress: Progress | None = None, **changes: Any) -> SweepResult:
     """Simulate and certify every ``(N, Ntilde)`` of a grid, at every initial state.
 
     Each row is what ``hcmpc certify`` computes for the pair (same options,
@@ -184,6 +189,11 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
         Reuse the rows found in ``out``.
     progress : callable, optional
         Called with a :class:`SweepProgress` at the start and after each row.
+    **changes
+        Certificate option fields as keywords, as :func:`~hcmpc.certificates.certify`
+        takes them and with the names and values of the ``hcmpc sweep`` flags
+        (``sigma="auto"``, ``tolerance=1e-5``, ``baseline=False``); they replace
+        the options' (or the config's ``[certify]``) values.
 
     Returns
     -------
@@ -218,10 +228,11 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
             f"x0 = {outside[0].tolist()} lies outside X1 (violation "
             f"{problem.X1.violation(outside[0]):.3g}); the certificates assume x0 in X1 "
             "(Assumption 2); choose states inside X1"))
+    opts = _certify_options(cfg, options, mode, int(steps), changes)
     spec = SweepSpec(
         **fields, steps=int(steps), tol=float(tol), warm_start=bool(warm),  # type: ignore[arg-type]
         stop_at_convergence=run.stop_at_convergence,
-        certify=_certify_options(cfg, options, mode, int(steps)) if run.certify else None,
+        certify=opts if run.certify else None,
         limits=caller_limits(), env=caller_environment(),
         log_level=logging.getLogger("hcmpc").getEffectiveLevel())
     rows: dict[str, SweepRow] = {}
