@@ -150,3 +150,19 @@ def test_sweep_refuses_certify_steps_and_unknown_keywords() -> None:
         sweep(SCALAR, N="2", Ntilde="3", steps=5)
     with pytest.raises(ConfigError, match=r"^wokers: unknown certify option"):
         sweep(SCALAR, N="2", Ntilde="3", wokers=2)
+
+
+def test_documented_aux_backend_default_is_what_the_controller_picks() -> None:
+    """The reference, the help and ``Settings`` said "backend"; the controller picks sqp."""
+    from hcmpc.compilation import find_compiler
+    from hcmpc.controller import HCMPC
+    from hcmpc.examples import quadrotor, scalar
+    from hcmpc.solvers.registry import AUX_BACKEND_DEFAULT, AUX_NLP_BACKEND
+    from hcmpc.transcription.sqp_kernels import hpipm_paths
+
+    assert AUX_BACKEND_DEFAULT in " ".join(render_markdown().split())
+    assert AUX_BACKEND_DEFAULT.startswith(f"{AUX_NLP_BACKEND} for nonlinear problems")
+    nonlinear = HCMPC(quadrotor.problem(4, 2))
+    able = bool(find_compiler()) and hpipm_paths() is not None
+    assert nonlinear.aux_backend == (AUX_NLP_BACKEND if able else nonlinear.backend)
+    assert HCMPC(scalar.problem(5, 3)).aux_backend == "daqp"  # "else the backend"

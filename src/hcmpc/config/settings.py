@@ -46,7 +46,7 @@ class SolverSettings:
         Backend of the auxiliary problems certificates solve (default:
         :func:`hcmpc.controller.auto_aux_backend`: ``sqp`` for nonlinear problems
         where it can be built, else ``backend``;
-        :data:`hcmpc.solvers.base.AUX_BACKEND_DEFAULT`).
+        :data:`hcmpc.solvers.registry.AUX_BACKEND_DEFAULT`).
     options : dict
         ``[solver.options]``, passed unchanged to the backend, which rejects
         settings it does not know.
