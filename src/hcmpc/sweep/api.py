@@ -216,18 +216,7 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     fields, cfg, problem = _family(problem_or_config, overrides, policy)
     steps, tol, warm = ((cfg.simulation.steps, cfg.simulation.tol, cfg.simulation.warm_start)
                         if cfg is not None else (200, 1e-6, True))
-    if x0s is None:
-        if cfg is None or cfg.simulation.x0 is None:
-            raise ConfigError("x0s", "no initial state: give x0s=[...] (or [simulation] x0 in "
-                                     "the config)")
-        x0s = cfg.simulation.x0
-    states = grid.parse_states("x0s", x0s, problem.nx)
-    outside = [np.asarray(x) for x in states if not problem.X1.contains(np.asarray(x))]
-    if run.certify and outside:
-        raise ConfigError("x0s", (
-            f"x0 = {outside[0].tolist()} lies outside X1 (violation "
-            f"{problem.X1.violation(outside[0]):.3g}); the certificates assume x0 in X1 "
-            "(Assumption 2); choose states inside X1"))
+    states = _states(x0s, cfg, problem, run.certify)
     opts = _certify_options(cfg, options, mode, int(steps), changes)
     spec = SweepSpec(
         **fields, steps=int(steps), tol=float(tol), warm_start=bool(warm),  # type: ignore[arg-type]
@@ -235,19 +224,7 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
         certify=opts if run.certify else None,
         limits=caller_limits(), env=caller_environment(),
         log_level=logging.getLogger("hcmpc").getEffectiveLevel())
-    rows: dict[str, SweepRow] = {}
-    order: list[str] = []
-    tasks: list[Task] = []
-    for n, nt in grid.pairs(Ns, Nts):
-        for x0 in states:
-            task = spec.task(n, nt, x0)
-            order.append(task.key)
-            why = grid.skip_reason(n, nt)
-            if why:
-                rows[task.key] = SweepRow(key=task.key, spec=spec.key, N=n, Ntilde=nt, x0=x0,
-                                          mode=spec.mode, status=SKIPPED, message=why)
-            else:
-                tasks.append(task)
+    rows, order, tasks = _grid(spec, Ns, Nts, states)
     doc, store_path = document.outputs(run.out)
     store = SweepStore(store_path, "out") if store_path is not None else None
     found = store.load() if store is not None and run.resume else {}
@@ -292,6 +269,44 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
         raise interrupted(stop, partial=result) from None
     state.report("done")
     return result
+
+
+def _states(x0s: Any, cfg: Config | None, problem: HCMPCProblem,
+            certified: bool) -> tuple[tuple[float, ...], ...]:
+    """The initial states (``x0s``, else the config's), inside ``X1`` when certifying."""
+    if x0s is None:
+        if cfg is None or cfg.simulation.x0 is None:
+            raise ConfigError("x0s", "no initial state: give x0s=[...] (or [simulation] x0 in "
+                                     "the config)")
+        x0s = cfg.simulation.x0
+    states = grid.parse_states("x0s", x0s, problem.nx)
+    outside = [np.asarray(x) for x in states if not problem.X1.contains(np.asarray(x))]
+    if certified and outside:
+        raise ConfigError("x0s", (
+            f"x0 = {outside[0].tolist()} lies outside X1 (violation "
+            f"{problem.X1.violation(outside[0]):.3g}); the certificates assume x0 in X1 "
+            "(Assumption 2); choose states inside X1"))
+    return states
+
+
+def _grid(spec: SweepSpec, Ns: tuple[int, ...], Nts: tuple[int, ...],
+          states: tuple[tuple[float, ...], ...]) -> tuple[dict[str, SweepRow], list[str],
+                                                          list[Task]]:
+    """Every row key in grid order, the skipped rows, and the tasks of the others."""
+    rows: dict[str, SweepRow] = {}
+    order: list[str] = []
+    tasks: list[Task] = []
+    for n, nt in grid.pairs(Ns, Nts):
+        for x0 in states:
+            task = spec.task(n, nt, x0)
+            order.append(task.key)
+            why = grid.skip_reason(n, nt)
+            if why:
+                rows[task.key] = SweepRow(key=task.key, spec=spec.key, N=n, Ntilde=nt, x0=x0,
+                                          mode=spec.mode, status=SKIPPED, message=why)
+            else:
+                tasks.append(task)
+    return rows, order, tasks
 
 
 def _write(path: Path, result: SweepResult, spec: SweepSpec, problem: HCMPCProblem,
