@@ -15,26 +15,30 @@ import sys
 from pathlib import Path
 from typing import Any, TextIO
 
-from hcmpc.certificates.options import METHODS, MODES
-from hcmpc.cli._output import check_out_path, dumps, finalize, save_json
+from hcmpc.cli._certify_flags import TABLE, add_certify_flags, certify_overrides
+from hcmpc.cli._flags import load
+from hcmpc.cli._help import add_command, aux_backend_help, backend_help
+from hcmpc.cli._output import check_out_path, dumps
 from hcmpc.cli._simulate import config_inputs, invariance_of, parse_floats, warn
-from hcmpc.config import load_config
 from hcmpc.exceptions import ConfigError, HCMPCError
-from hcmpc.interrupts import Interrupted, mark_partial
+from hcmpc.interrupts import Interrupted
 from hcmpc.sweep import SweepProgress, SweepResult, plot_heatmaps, sweep, x0_grid
+from hcmpc.sweep.document import document, outputs
 
-#: suffix of the row store beside a JSON document ``--out``
-STORE_SUFFIX = ".rows.jsonl"
 
 
 def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
     """Register ``hcmpc sweep`` on the subparsers object ``sub`` (main adds the common flags)."""
-    p = sub.add_parser(
-        "sweep", help="simulate and certify a grid of (N, Ntilde); recommend a pair",
+    p = add_command(
+        sub, "sweep", summary="simulate and certify a grid of (N, Ntilde); recommend a pair",
         description="Evaluate every (N, Ntilde) of a grid (and every initial state): the "
-                    "certificates of 'hcmpc certify' and the closed loop's cost and solve times; "
-                    "on local worker processes by default or on a Dask cluster (--scheduler). "
-                    "Prints the cheapest pair whose certified alpha meets --target-alpha.")
+                    "certificates of 'hcmpc certify', with the same certify flags, and the closed "
+                    "loop's cost and solve times; on local worker processes by default or on a "
+                    "Dask cluster (--scheduler). Prints the cheapest pair whose certified alpha "
+                    "meets --target-alpha.",
+        examples=[("hcmpc sweep examples/mass_spring_damper.toml --N 6:8 --Ntilde 2:3 "
+                   "--sigma auto --json"),
+                  "hcmpc sweep scalar --N 5:12 --Ntilde 2:5 --target-alpha 0.9 --out sweep.json"])
     p.add_argument("config", help="a TOML file or the name of a built-in config")
     p.add_argument("--N", required=True, metavar="SPEC",
                    help="prediction horizons: a:b (both ends included), a:b:step, or a list "
@@ -48,12 +52,6 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
     states.add_argument("--x0-grid", dest="x0_grid", type=int, default=None, metavar="K",
                         help="K states per coordinate over the bounding box of X1, those in X1 "
                              "(default: off)")
-    p.add_argument("--mode", choices=MODES, default=None,
-                   help="a-priori: certificates uniform over X1; a-posteriori: along each closed "
-                        "loop (default: the config's [certify] mode)")
-    p.add_argument("--method", choices=METHODS, default=None,
-                   help="a priori evidence, as for 'hcmpc certify' (default: the config's value, "
-                        "else auto)")
     p.add_argument("--target-alpha", dest="target_alpha", type=float, default=None, metavar="A",
                    help="certified alpha the recommended pair must reach, in (0, 1] (default: "
                         "any certified alpha)")
@@ -73,13 +71,11 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None, metavar="FILE",
                    help="heat maps (PNG) of alpha, omega, mean and max solve time over "
                         "(N, Ntilde) (default: none)")
+    add_certify_flags(p)
     p.add_argument("--steps", type=int, default=None,
                    help="closed-loop steps per row (default: the config's value)")
-    p.add_argument("--backend", default=None,
-                   help="solver backend (default: the config's value)")
-    p.add_argument("--aux-backend", dest="aux_backend", default=None,
-                   help="backend of the auxiliary problems, e.g. ipopt-compiled for NLPs "
-                        "(default: the config's value)")
+    p.add_argument("--backend", default=None, help=backend_help())
+    p.add_argument("--aux-backend", dest="aux_backend", default=None, help=aux_backend_help())
     p.add_argument("--no-certify", dest="no_certify", action="store_true",
                    help="closed loops only, no certificates")
     p.add_argument("--json", action="store_true",
@@ -171,16 +167,6 @@ def _clock(seconds: float) -> str:
     return f"{hours}:{rest // 60:02d}:{rest % 60:02d}" if hours else f"{rest // 60}:{rest % 60:02d}"
 
 
-def _outputs(out: str | None) -> tuple[Path | None, Path | None]:
-    """(JSON document, JSON-lines store) of ``--out``."""
-    if out is None:
-        return None, None
-    path = Path(out)
-    if path.suffix == ".jsonl":
-        return None, path
-    return path, path.with_name(path.name + STORE_SUFFIX)
-
-
 def _states(args: argparse.Namespace, cfg: Any) -> Any:
     if args.x0:
         return [parse_floats("--x0", text) for text in args.x0]
@@ -193,13 +179,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     overrides = {
         "simulation": {"steps": args.steps},
         "solver": {"backend": args.backend, "aux_backend": args.aux_backend},
-        "certify": {"mode": args.mode, "method": args.method},
+        TABLE: certify_overrides(args),
     }
-    cfg = load_config(args.config, overrides)
+    cfg = load(args, overrides)
     if cfg.problem is None:
         raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment "
                                       "[[schedule]]")
-    doc, store = _outputs(args.out)
+    doc, store = outputs(args.out)
     for path in (doc, store):
         check_out_path(path, config_inputs(cfg))
     invariance = invariance_of(cfg)
@@ -208,7 +194,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     stop: Interrupted | None = None
     try:
         result = sweep(args.config, N=args.N, Ntilde=args.Ntilde, x0s=x0s,
-                       workers=args.workers, scheduler=args.scheduler, out=store,
+                       workers=args.workers, scheduler=args.scheduler, out=args.out,
                        target_alpha=args.target_alpha, certify=not args.no_certify,
                        overrides=overrides, resume=args.resume,
                        stop_at_convergence=getattr(args, "stop_at_convergence", True),
@@ -221,22 +207,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         stop, result = err, err.partial
     finally:
         bar.close()
-    certificates = "skipped (--no-certify)" if args.no_certify else "computed"
-    backend = next((r.backend for r in result.rows if r.backend), cfg.solver.backend)
-    payload = finalize({"command": "sweep", "config": cfg.source, "backend": backend,
-                        "certificates": certificates, "invariance": invariance.to_dict(),
-                        **result.to_dict()})
+    payload = document(result, backend=cfg.solver.backend, certified=not args.no_certify,
+                       invariance=invariance.to_dict(), stop=stop, rows=False)
     done = sum(r.status != "skipped" for r in result.rows)
-    payload = mark_partial(payload, stop, f"{len(result.rows)} of {result.total} rows")
-    where, note = (None, "")
-    if doc is not None:
-        full = {**payload, "rows": finalize({"rows": [r.to_dict() for r in result.rows]})["rows"]}
-        where, note = save_json(doc, full, "sweep")
-    elif store is not None:
-        where = store
+    where = doc if doc is not None and doc.is_file() else store
     print(dumps(payload) if args.json else _summary(result, not args.no_certify))
-    if note:
-        print(f"hcmpc: warning: {note}", file=sys.stderr)
     if args.plot:
         _plot(result, args.plot)
     if stop is not None:

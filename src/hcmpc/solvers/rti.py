@@ -45,8 +45,9 @@ from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.codegen import DEFAULT_FLAGS, CompiledLibrary
-from hcmpc.solvers.fatrop_ import _Buffered, build_library
+from hcmpc.solvers.fatrop_ import Buffered, build_library
 from hcmpc.solvers.options import Option
+from hcmpc.solvers.registry import fallback_backends
 from hcmpc.solvers.verify import CheckTolerances
 from hcmpc.transcription.structured import StructuredOCP
 
@@ -83,14 +84,14 @@ def hpipm_status_name(code: Any) -> str:
         return str(code)
 
 
-def rollout_buffer(ocp: StructuredOCP, lib: CompiledLibrary | None) -> tuple[_Buffered, dict]:
+def rollout_buffer(ocp: StructuredOCP, lib: CompiledLibrary | None) -> tuple[Buffered, dict]:
     """Compiled (or interpreted) ``rollout(x0, U)`` bound to arrays ``x0``, ``U``, ``X``, ``l``."""
     fun = lib.function("hc_rollout") if lib is not None else ocp.rollout_function()
     arrays = {"x0": np.zeros(ocp.nx), "U": np.zeros((ocp.N, ocp.nu)),
               "X": np.zeros((ocp.N + 1, ocp.nx)), "l": np.zeros(ocp.N)}
     # column-major (nu, N) / (nx, N+1) CasADi matrices are C-order (N, nu) / (N+1, nx) arrays
-    return _Buffered(fun, {"x0": arrays["x0"], "U": arrays["U"]},
-                     {"X": arrays["X"], "l": arrays["l"]}), arrays
+    return Buffered(fun, {"x0": arrays["x0"], "U": arrays["U"]},
+                    {"X": arrays["X"], "l": arrays["l"]}), arrays
 
 
 class CompiledRollout:
@@ -101,7 +102,7 @@ class CompiledRollout:
     """
 
     ocp: StructuredOCP
-    _rollout: _Buffered
+    _rollout: Buffered
     _roll: dict
 
     def rollout(self, x0: np.ndarray, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -146,8 +147,6 @@ class RTISolver(CompiledRollout, BuiltSolver):
     """
 
     backend_name = "rti"
-    is_approximate = True
-    uses_initial_guess = True
     #: the rollout satisfies the dynamics exactly; the predicted states of one SQP step violate
     #: the constraints by the linearisation error (2e-4 relative on the quadrotor at N = 6, far
     #: out on the horizon); more than 1 % means the iterate is unusable
@@ -157,9 +156,10 @@ class RTISolver(CompiledRollout, BuiltSolver):
                  init_backend: str = "ipopt", init_options: dict | None = None,
                  fallback: bool = True, compile: bool = True,
                  flags: tuple[str, ...] = DEFAULT_FLAGS) -> None:
-        if init_backend not in ("ipopt", "fatrop", "ipopt-compiled"):
+        if init_backend not in fallback_backends():
             raise ConfigError("solver.init_backend",
-                              f"expected 'ipopt', 'ipopt-compiled' or 'fatrop', got {init_backend!r}")
+                              f"expected one of {', '.join(map(repr, fallback_backends()))}, "
+                              f"got {init_backend!r}")
         self.problem = problem
         start = time.perf_counter()
         ocp = self.ocp = StructuredOCP(problem)
@@ -190,9 +190,9 @@ class RTISolver(CompiledRollout, BuiltSolver):
         self._z = np.zeros(nw)
         self._x0 = np.zeros(ocp.nx)
         self._z_next = np.zeros(nw)
-        self._step = _Buffered(step, {"z": self._z, "x0": self._x0},
-                               {"z_next": self._z_next, "cost": np.zeros(1),
-                                "lam_a": np.zeros(na), "lam_x": np.zeros(nw)})
+        self._step = Buffered(step, {"z": self._z, "x0": self._x0},
+                              {"z_next": self._z_next, "cost": np.zeros(1),
+                               "lam_a": np.zeros(na), "lam_x": np.zeros(nw)})
         self._qp_mem = self._find_qp_memory()
         self._rollout, self._roll = rollout_buffer(ocp, self.library)
         self._u_lb = ocp.lbw[ocp.u_index]
@@ -293,7 +293,7 @@ class RTISolver(CompiledRollout, BuiltSolver):
 RTI_OPTIONS = {
     "hpipm": Option("dict", "HPIPM options (default DEFAULT_HPIPM)"),
     "init_backend": Option("str", "backend of the converged solves",
-                           choices=("ipopt", "ipopt-compiled", "fatrop"), default="ipopt"),
+                           choices=fallback_backends(), default="ipopt"),
     "init_options": Option("dict", "options of that backend"),
     "fallback": Option("bool", "converged solve when the QP fails (default true)", default=True),
     "compile": Option("bool", "compile the QP-data and rollout functions (default true)", default=True),
@@ -303,8 +303,6 @@ RTI_OPTIONS = {
 
 class RTIBackend(Backend):
     name = "rti"
-    install_hint = "pip install casadi (a build with the hpipm plugin)"
-    approximate = True
     options = RTI_OPTIONS
     requires = ("casadi",)
     status_map = _HPIPM_STATUS

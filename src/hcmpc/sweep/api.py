@@ -20,11 +20,11 @@ from hcmpc.certificates.options import MODES, CertifyOptions
 from hcmpc.config import Config, apply_overrides, load_config, read_toml, resolve_config_path
 from hcmpc.config._imports import CodePolicy, current_policy
 from hcmpc.controller import HCMPC
-from hcmpc.exceptions import ConfigError
-from hcmpc.interrupts import SIGNALS, interrupted
+from hcmpc.exceptions import ConfigError, HCMPCError
+from hcmpc.interrupts import SIGNALS, Interrupted, interrupted
 from hcmpc.problem import HCMPCProblem
 from hcmpc.progress import progress_callback
-from hcmpc.sweep import grid, runner
+from hcmpc.sweep import document, grid, runner
 from hcmpc.sweep.options import SweepOptions
 from hcmpc.sweep.recommend import recommend
 from hcmpc.sweep.result import ERROR, SKIPPED, SweepResult, SweepRow
@@ -113,13 +113,18 @@ def _family(obj: Any, overrides: Mapping[str, Mapping[str, Any]] | None,
 
 
 def _certify_options(cfg: Config | None, options: CertifyOptions | None, mode: str | None,
-                     steps: int) -> CertifyOptions:
+                     steps: int, changes: Mapping[str, Any]) -> CertifyOptions:
     opts = options if options is not None else (cfg.certify if cfg is not None
                                                  else CertifyOptions())
     if not isinstance(opts, CertifyOptions):
         raise ConfigError("options", f"expected CertifyOptions, got {type(opts).__name__}")
     if mode is not None:
         opts = opts.replace(mode=as_string("mode", mode, MODES))
+    if "steps" in changes:
+        raise ConfigError("steps", "a sweep's closed-loop steps are the config's [simulation] "
+                                   "steps: overrides={'simulation': {'steps': K}} (hcmpc sweep "
+                                   "--steps K)")
+    opts = opts.replace(**changes) if changes else opts
     return opts if opts.steps is not None else opts.replace(steps=steps)
 
 
@@ -130,7 +135,7 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
           certify: bool = True, overrides: Mapping[str, Mapping[str, Any]] | None = None,
           code_dirs: Sequence[str | Path] = (), allow_modules: Sequence[str] = (),
           stop_at_convergence: bool = True, resume: bool = True,
-          progress: Progress | bool | None = None) -> SweepResult:
+          progress: Progress | bool | None = None, **changes: Any) -> SweepResult:
     """Simulate and certify every ``(N, Ntilde)`` of a grid, at every initial state.
 
     Each row is what ``hcmpc certify`` computes for the pair (same options,
@@ -162,9 +167,13 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     scheduler : str, optional
         Address (``tcp://host:8786``) or scheduler file of a Dask cluster.
     out : str or Path, optional
-        JSON-lines store: rows are appended as they finish; rows already there
-        (same problem, settings and ``(N, Ntilde, x0, mode)``) are reused
-        unless ``resume=False``; error rows are computed again.
+        The same files as ``hcmpc sweep --out`` (:mod:`hcmpc.sweep.document`):
+        ``FILE.jsonl`` is the JSON-lines store, to which rows are appended as
+        they finish; any other name is one JSON document written at the end
+        (or on an interrupt, marked partial), its rows streaming to
+        ``FILE.rows.jsonl``. Rows already in the store (same problem, settings
+        and ``(N, Ntilde, x0, mode)``) are reused unless ``resume=False``;
+        error rows are computed again.
     target_alpha : float in (0, 1], optional
         Certified alpha the recommendation must reach (default: any).
     certify : bool
@@ -182,6 +191,11 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     progress : callable or bool, optional
         Called with a :class:`SweepProgress` at the start and after each row;
         ``True`` draws a progress bar on stderr (:mod:`hcmpc.progress`).
+    **changes
+        Certificate option fields as keywords, as :func:`~hcmpc.certificates.certify`
+        takes them and with the names and values of the ``hcmpc sweep`` flags
+        (``sigma="auto"``, ``tolerance=1e-5``, ``baseline=False``); they replace
+        the options' (or the config's ``[certify]``) values.
 
     Returns
     -------
@@ -202,7 +216,7 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
                          scheduler=scheduler, out=out, target_alpha=target_alpha,
                          certify=certify, overrides=overrides, code_dirs=code_dirs,
                          allow_modules=allow_modules, stop_at_convergence=stop_at_convergence,
-                         resume=resume, progress=bar)
+                         resume=resume, progress=bar, **changes)
     start = time.perf_counter()
     Ns, Nts = grid.parse_horizons("N", N), grid.parse_horizons("Ntilde", Ntilde)
     run = SweepOptions(executor=executor, workers=workers, scheduler=scheduler, out=out,
@@ -212,38 +226,17 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     fields, cfg, problem = _family(problem_or_config, overrides, policy)
     steps, tol, warm = ((cfg.simulation.steps, cfg.simulation.tol, cfg.simulation.warm_start)
                         if cfg is not None else (200, 1e-6, True))
-    if x0s is None:
-        if cfg is None or cfg.simulation.x0 is None:
-            raise ConfigError("x0s", "no initial state: give x0s=[...] (or [simulation] x0 in "
-                                     "the config)")
-        x0s = cfg.simulation.x0
-    states = grid.parse_states("x0s", x0s, problem.nx)
-    outside = [np.asarray(x) for x in states if not problem.X1.contains(np.asarray(x))]
-    if run.certify and outside:
-        raise ConfigError("x0s", (
-            f"x0 = {outside[0].tolist()} lies outside X1 (violation "
-            f"{problem.X1.violation(outside[0]):.3g}); the certificates assume x0 in X1 "
-            "(Assumption 2); choose states inside X1"))
+    states = _states(x0s, cfg, problem, run.certify)
+    opts = _certify_options(cfg, options, mode, int(steps), changes)
     spec = SweepSpec(
         **fields, steps=int(steps), tol=float(tol), warm_start=bool(warm),  # type: ignore[arg-type]
         stop_at_convergence=run.stop_at_convergence,
-        certify=_certify_options(cfg, options, mode, int(steps)) if run.certify else None,
+        certify=opts if run.certify else None,
         limits=caller_limits(), env=caller_environment(),
         log_level=logging.getLogger("hcmpc").getEffectiveLevel())
-    rows: dict[str, SweepRow] = {}
-    order: list[str] = []
-    tasks: list[Task] = []
-    for n, nt in grid.pairs(Ns, Nts):
-        for x0 in states:
-            task = spec.task(n, nt, x0)
-            order.append(task.key)
-            why = grid.skip_reason(n, nt)
-            if why:
-                rows[task.key] = SweepRow(key=task.key, spec=spec.key, N=n, Ntilde=nt, x0=x0,
-                                          mode=spec.mode, status=SKIPPED, message=why)
-            else:
-                tasks.append(task)
-    store = SweepStore(run.out, "out") if run.out is not None else None
+    rows, order, tasks = _grid(spec, Ns, Nts, states)
+    doc, store_path = document.outputs(run.out)
+    store = SweepStore(store_path, "out") if store_path is not None else None
     found = store.load() if store is not None and run.resume else {}
     for task in tasks:
         old = found.get(task.key)
@@ -280,10 +273,66 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
             store.close()
     result = _result(state, spec, Ns, Nts, states, run.target_alpha, kind, used, start, store,
                      stop.signal_name if stop is not None else None)
+    if doc is not None:
+        _write(doc, result, spec, problem, stop)
     if stop is not None:
         raise interrupted(stop, partial=result) from None
     state.report("done")
     return result
+
+
+def _states(x0s: Any, cfg: Config | None, problem: HCMPCProblem,
+            certified: bool) -> tuple[tuple[float, ...], ...]:
+    """The initial states (``x0s``, else the config's), inside ``X1`` when certifying."""
+    if x0s is None:
+        if cfg is None or cfg.simulation.x0 is None:
+            raise ConfigError("x0s", "no initial state: give x0s=[...] (or [simulation] x0 in "
+                                     "the config)")
+        x0s = cfg.simulation.x0
+    states = grid.parse_states("x0s", x0s, problem.nx)
+    outside = [np.asarray(x) for x in states if not problem.X1.contains(np.asarray(x))]
+    if certified and outside:
+        raise ConfigError("x0s", (
+            f"x0 = {outside[0].tolist()} lies outside X1 (violation "
+            f"{problem.X1.violation(outside[0]):.3g}); the certificates assume x0 in X1 "
+            "(Assumption 2); choose states inside X1"))
+    return states
+
+
+def _grid(spec: SweepSpec, Ns: tuple[int, ...], Nts: tuple[int, ...],
+          states: tuple[tuple[float, ...], ...]) -> tuple[dict[str, SweepRow], list[str],
+                                                          list[Task]]:
+    """Every row key in grid order, the skipped rows, and the tasks of the others."""
+    rows: dict[str, SweepRow] = {}
+    order: list[str] = []
+    tasks: list[Task] = []
+    for n, nt in grid.pairs(Ns, Nts):
+        for x0 in states:
+            task = spec.task(n, nt, x0)
+            order.append(task.key)
+            why = grid.skip_reason(n, nt)
+            if why:
+                rows[task.key] = SweepRow(key=task.key, spec=spec.key, N=n, Ntilde=nt, x0=x0,
+                                          mode=spec.mode, status=SKIPPED, message=why)
+            else:
+                tasks.append(task)
+    return rows, order, tasks
+
+
+def _write(path: Path, result: SweepResult, spec: SweepSpec, problem: HCMPCProblem,
+           stop: Interrupted | None) -> None:
+    """The JSON document of ``out`` (an interrupted sweep's failure to write it is logged)."""
+    from hcmpc.checks import check_control_invariance
+
+    payload = document.document(result, backend=spec.backend, certified=spec.certify is not None,
+                                invariance=check_control_invariance(problem).to_dict(),
+                                stop=stop)
+    try:
+        document.write_document(path, payload)
+    except HCMPCError as err:
+        if stop is None:
+            raise
+        logging.getLogger(__name__).warning("%s", err)
 
 
 @contextlib.contextmanager
