@@ -74,7 +74,7 @@ def _cases():
 def _in_c(folder: Path, states: np.ndarray, repeat: int) -> list[float]:
     """Per-call nanoseconds of ``hcmpc_step`` timed in C over ``states``, ``repeat`` times."""
     from hcmpc.export.csource import CFLAGS
-    from hcmpc.solvers._compile import find_compiler
+    from hcmpc.compilation import find_compiler
 
     rows = ",\n".join("{" + ", ".join(f"{v:.17g}" for v in x) + "}" for x in states)
     (folder / "states.h").write_text(

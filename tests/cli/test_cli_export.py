@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from hcmpc.cli.main import main
-from hcmpc.solvers._compile import find_compiler
+from hcmpc.compilation import find_compiler
 
 ROOT = Path(__file__).resolve().parents[2]
 

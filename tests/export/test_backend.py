@@ -10,7 +10,7 @@ from hcmpc.examples import double_integrator, scalar
 from hcmpc.exceptions import InfeasibleError
 from hcmpc.solution import Status
 from hcmpc.solvers import build_solver, get_backend
-from hcmpc.solvers._compile import find_compiler
+from hcmpc.compilation import find_compiler
 
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")
 

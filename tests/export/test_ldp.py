@@ -18,7 +18,7 @@ import pytest
 from hcmpc.export.csource import CFLAGS
 from hcmpc.export.status import LDP_STATUS
 from hcmpc.solution import Status
-from hcmpc.solvers._compile import find_compiler
+from hcmpc.compilation import find_compiler
 
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")
 _D = ctypes.POINTER(ctypes.c_double)

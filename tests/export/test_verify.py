@@ -14,7 +14,7 @@ from hcmpc.export.build import CompiledController
 from hcmpc.export.csource import CFLAGS
 from hcmpc.export.verify import INPUT_TOL, check_trajectory, refused_state
 from hcmpc.solution import Status
-from hcmpc.solvers._compile import find_compiler
+from hcmpc.compilation import find_compiler
 
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")
 

@@ -124,7 +124,9 @@ def test_capabilities_are_declared_once_and_hold(name: str, problems) -> None:
     assert backend.approximate is (not caps.converged)
     assert bool(backend.supports(problems["nlp"])) is caps.linear_only
     assert backend.supports(problems["lq"]) == ""
-    assert ("flags" in backend.options) is caps.compiles  # a compiling backend takes its flags
+    # compiler flags are an option of compiling backends only; export-c compiles the exported
+    # library with the flags its verification used, so it takes none
+    assert ("flags" in backend.options) is (caps.compiles and name != "export-c")
     cls = _solver_class(backend)
     assert cls is not None and cls.backend_name == name
     assert cls.is_approximate is (not caps.converged)

@@ -19,18 +19,21 @@ from pathlib import Path
 from typing import Any
 
 from hcmpc.cli._flags import flags_named, load
+from hcmpc.cli._help import add_command
 from hcmpc.cli._output import dumps, finalize
 from hcmpc.cli._simulate import build_controller, certify_options, overrides_from
 
 
 def add_export_parser(sub: Any) -> argparse.ArgumentParser:
     """Register ``hcmpc export`` on the subparsers object ``sub``."""
-    p = sub.add_parser(
-        "export", help="write the controller as a dependency-free C library, verified",
+    p = add_command(
+        sub, "export", summary="write the controller as a dependency-free C library, verified",
         description="Write the linear-quadratic controller of CONFIG as C99 sources "
                     "(hcmpc_controller.h/.c, the solver, a Makefile and a README with the "
                     "certificates) into --out, compile it with the system's cc and run the same "
-                    "closed loops in C and Python.")
+                    "closed loops in C and Python.",
+        examples=["hcmpc export examples/double_integrator.toml --out ctrl/",
+                  "hcmpc export scalar --N 7 --Ntilde 3 --out scalar-ctrl --json"])
     p.add_argument("config", help="a TOML file or the name of a built-in config")
     p.add_argument("--out", required=True, metavar="DIR", help="folder of the sources")
     p.add_argument("--N", type=int, default=None, help="prediction horizon (default: the config's)")

@@ -25,7 +25,7 @@ from hcmpc.export.data import qp_data
 from hcmpc.export.status import C_CODES, decode
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
-from hcmpc.solvers._compile import find_compiler
+from hcmpc.compilation import find_compiler
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.daqp_ import OPTIONS as DAQP_OPTIONS
 from hcmpc.solvers.daqp_ import DaqpSolver
@@ -92,7 +92,6 @@ class ExportedSolver(BuiltSolver):
 
 class ExportedBackend(Backend):
     name = NAME
-    install_hint = "install a C compiler (cc, gcc or clang) on PATH"
     options = OPTIONS
     requires = ("ctypes",)
     status_map = STATUS_MAP

@@ -19,7 +19,7 @@ from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.export.csource import CFLAGS, CONTROLLER_FILES, LIB_NAME, SOLVER_FILES
 from hcmpc.export.status import decode
 from hcmpc.solution import Status
-from hcmpc.solvers._compile import find_compiler
+from hcmpc.compilation import find_compiler
 
 #: seconds the compiler may take
 COMPILE_TIMEOUT = 300.0

@@ -85,7 +85,7 @@ _REGISTRY: dict[str, _Entry] = {
         install_hint=f"{_CASADI} (a build with the hpipm plugin)")),
     "export-c": _Entry("hcmpc.export.backend", "ExportedBackend", Capabilities(
         linear_only=True, compiles=True, initial_guess=False,
-        install_hint="a C compiler (cc or gcc) on PATH")),
+        install_hint="install a C compiler (cc, gcc or clang) on PATH")),
 }
 
 
