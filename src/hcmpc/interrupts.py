@@ -136,6 +136,48 @@ def signals_as_interrupts(signals: tuple[signal.Signals, ...] = SIGNALS) -> Iter
             signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
 
 
+#: signals during :func:`deferred_signals` after which it gives up deferring (a stuck write)
+ESCAPE_AFTER = 3
+
+
+@contextlib.contextmanager
+def deferred_signals(raise_after: bool = True,
+                     signals: tuple[signal.Signals, ...] = SIGNALS) -> Iterator[list[int]]:
+    """Within the block, the given signals are recorded instead of raised.
+
+    For the code that writes and prints results already computed: a second
+    Ctrl-C while a partial result is being written must not lose it. The
+    block yields the list of signals received. When it ends without an
+    exception and a signal came, :class:`Interrupted` is raised for the first
+    one (unless ``raise_after`` is False: the run is already reported as
+    interrupted). The :data:`ESCAPE_AFTER`-th signal is raised at once, so a
+    write that hangs (a FIFO nobody reads) can still be stopped.
+    Outside the main thread this does nothing.
+    """
+    received: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield received
+        return
+
+    def record(signum: int, frame: FrameType | None) -> None:
+        received.append(signum)
+        if len(received) >= ESCAPE_AFTER:
+            raise Interrupted(received[0])
+
+    previous = {sig: signal.getsignal(sig) for sig in signals}
+    for sig, handler in previous.items():
+        if handler in (_raise, signal.SIG_DFL, signal.default_int_handler):
+            signal.signal(sig, record)
+    try:
+        yield received
+    finally:
+        for sig, handler in previous.items():
+            if signal.getsignal(sig) is record:
+                signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+    if received and raise_after:
+        raise Interrupted(received[0])
+
+
 def mark_partial(payload: Mapping[str, Any], err: Interrupted | None,
                  done: str = "") -> dict[str, Any]:
     """A copy of ``payload`` marked as partial: ``partial``, ``interrupted_by``, ``partial_note``.

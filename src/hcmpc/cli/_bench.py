@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from hcmpc.cli._output import check_out_path, dumps, finalize, fmt, save_json
+from hcmpc.cli._output import check_outputs, dumps, finalize, fmt, save_json
 from hcmpc.cli._progress import Reporter
 
 
@@ -17,7 +17,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     table = lazy("hcmpc.bench", "format_table", "hcmpc bench")
     out = getattr(args, "out", None)
     plot = getattr(args, "plot", None)
-    check_out_path(out, {})
+    check_outputs({"--out": out, "--plot": plot}, {})
     kwargs: dict[str, Any] = {"steps": args.steps}
     if args.repeat is not None:
         kwargs["repeat"] = args.repeat
@@ -35,11 +35,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
         print(fmt(payload["result"]))
     code = 0
     if out:
-        _, note = save_json(out, payload, "benchmark")
-        if note:
-            print(f"hcmpc: warning: {note}", file=sys.stderr)
+        saved = save_json(out, payload, "benchmark")
+        if saved.note:
+            print(f"hcmpc: {'error' if saved.failed else 'warning'}: {saved.note}",
+                  file=sys.stderr)
+        code = int(saved.failed)
     if plot and isinstance(payload["result"], dict):
         from hcmpc.cli._figures import plot_bench
 
-        code = plot_bench(plot, payload["result"])
+        code = plot_bench(plot, payload["result"]) or code
     return code

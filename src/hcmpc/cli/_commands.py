@@ -15,18 +15,17 @@ from typing import Any
 
 from hcmpc.cli._bench import cmd_bench  # noqa: F401 - main imports it from here too
 from hcmpc.cli._flags import check_backends, field_for, flags_named, load
-from hcmpc.cli._output import (
-    check_out_path,
-    dumps,
-    finalize,
-    fmt,
-    save_json,
-    write_json,
-)
+from hcmpc.cli._output import Saved, dumps, finalize, fmt, save_json
 from hcmpc.cli._progress import Reporter
-from hcmpc.cli._simulate import certify_options, overrides_from, parse_floats, require_x0
+from hcmpc.cli._simulate import (
+    certify_options,
+    check_run_outputs,
+    overrides_from,
+    parse_floats,
+    require_x0,
+)
 from hcmpc.exceptions import ConfigError, HCMPCError
-from hcmpc.interrupts import Interrupted, interrupted, mark_partial
+from hcmpc.interrupts import Interrupted, deferred_signals, interrupted, mark_partial
 
 
 def lazy(module: str, attr: str, feature: str) -> Callable[..., Any]:
@@ -147,8 +146,7 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
             "certificates assume x0 in X1 (Assumption 2); choose x0 inside X1",
         )
     certify = lazy("hcmpc.certificates", "certify", "hcmpc certify")
-    check_out_path(args.out, {"config file": cfg.source})
-    check_out_path(getattr(args, "plot", None), {"config file": cfg.source}, "--plot")
+    check_run_outputs(cfg, {"--out": args.out, "--plot": getattr(args, "plot", None)})
     if getattr(args, "plot", None) and cfg.problem.nx > 2:  # refused before the work, not after
         raise ConfigError("--plot", "the certificate figure is drawn for 1-D and 2-D models; "
                           f"this one has nx = {cfg.problem.nx}")
@@ -162,19 +160,23 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
             report = certify(mpc, options, x0=x0, progress=progress.fraction)
     except KeyboardInterrupt as err:
         progress.close()
-        return _certify_interrupted(args, cfg, mpc, interrupted(err))
+        with deferred_signals(raise_after=False):
+            return _certify_interrupted(args, cfg, mpc, interrupted(err))
     progress.close()
+    with deferred_signals():  # a signal while the report is written must not lose it
+        return _certify_report(args, cfg, mpc, report)
+
+
+def _certify_report(args: argparse.Namespace, cfg: Any, mpc: Any, report: Any) -> int:
+    """Print and write a finished certificate report; the exit code."""
     payload = finalize({"command": "certify", "config": cfg.source, "problem": cfg.ocp.name,
                         "backend": mpc.backend, **report.to_dict()})
+    saved = save_json(args.out, payload, "report") if args.out else Saved(None)
     print(dumps(payload) if args.json else certify_summary(payload))
     code = 0 if report.ok else 1
-    if args.out:
-        try:
-            write_json(args.out, payload)
-        except HCMPCError as err:
-            print(f"hcmpc: error: {' '.join(str(err).split())}; the report was printed above",
-                  file=sys.stderr)
-            code = code or 1
+    if saved.note:
+        print(f"hcmpc: {'error' if saved.failed else 'warning'}: {saved.note}", file=sys.stderr)
+        code = code or int(saved.failed)
     if not report.ok:
         print("hcmpc: error: the report has error-level findings (see above)", file=sys.stderr)
     if getattr(args, "plot", None):
@@ -198,11 +200,12 @@ def _certify_interrupted(args: argparse.Namespace, cfg: Any, mpc: Any, stop: Int
                                                 None)
     done = part.describe() if hasattr(part, "describe") else "nothing"
     payload = mark_partial(finalize(payload), stop, done)
-    where, note = save_json(args.out, payload, "certify") if args.out else (None, "")
+    saved = save_json(args.out, payload, "certify") if args.out else Saved(None)
+    where = saved.path
     print(dumps(payload) if args.json else
           f"certification interrupted by {stop.signal_name}; computed: {done}")
-    if note:
-        print(f"hcmpc: warning: {note}", file=sys.stderr)
+    if saved.note:
+        print(f"hcmpc: {'error' if saved.failed else 'warning'}: {saved.note}", file=sys.stderr)
     print(f"hcmpc: interrupted by {stop.signal_name}: partial data ({done})"
           + (f" written to {where}" if where is not None else ""), file=sys.stderr)
     return stop.exit_code

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from hcmpc._io import atomic_path, atomic_write_text
-from hcmpc.cli._output import dumps, finalize
+from hcmpc.cli._output import check_outputs, dumps, finalize
 from hcmpc.config._fields import Table
 from hcmpc.config._loader import read_toml, resolve_config_path
 from hcmpc.config._models import parse_inputs, parse_model
@@ -166,7 +166,11 @@ def plot(result: InvariantSetResult, path: str | Path, within: str) -> Path:
 
 def cmd_invariant(args: argparse.Namespace) -> int:
     from hcmpc.cli._progress import Reporter
+    from hcmpc.config._imports import current_policy
 
+    config = resolve_config_path(args.config)
+    check_outputs({"--out": args.out, "--plot": args.plot}, {"config file": config},
+                  [config.resolve().parent, *current_policy().code_dirs])
     with Reporter("invariant") as progress:
         progress.stage(f"control invariant subset of {args.within}")
         path, result = compute(args)

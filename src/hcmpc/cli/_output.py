@@ -7,23 +7,30 @@ where asked goes elsewhere (:func:`save_json`), never nowhere without saying so.
 
 from __future__ import annotations
 
+import errno
+import importlib.machinery
 import math
 import os
 import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from hcmpc._io import atomic_write_text
+from hcmpc._io import STREAM, atomic_write_text, output_kind
 from hcmpc._json import dumps, finalize, json_ready
 from hcmpc.exceptions import ConfigError, HCMPCError
 
-__all__ = ["check_out_path", "dumps", "finalize", "fmt", "json_ready", "save_json", "write_json"]
+#: names of files Python may import as modules (``.py``, ``.pyc``, extension modules)
+MODULE_SUFFIXES = tuple(importlib.machinery.all_suffixes())
+
+__all__ = ["Saved", "check_out_path", "check_outputs", "dumps", "finalize", "fmt", "json_ready", "save_json", "write_json"]
 
 
 def write_json(path: str | Path, payload: Any) -> Path:
-    """Write ``payload`` to ``path`` atomically (folders created); failures name the file."""
+    """Write ``payload`` to ``path`` (:func:`hcmpc._io.atomic_write`); failures name the file."""
     path = Path(path)
     try:
         atomic_write_text(path, dumps(payload) + "\n")
@@ -35,57 +42,128 @@ def write_json(path: str | Path, payload: Any) -> Path:
     return path
 
 
-def save_json(path: str | Path, payload: Any, what: str = "result") -> tuple[Path | None, str]:
-    """Write ``payload`` atomically without ever losing it; for results already computed.
+@dataclass(frozen=True)
+class Saved:
+    """Where :func:`save_json` put a result.
 
-    When ``path`` cannot be written (read-only folder, full disk, a folder in
-    the way) the payload goes to a fresh file in the system's temporary
-    folder instead. Nothing is raised.
+    Attributes
+    ----------
+    path : Path or None
+        The file written (the one asked for, or the fallback), None: nowhere.
+    note : str
+        One line for stderr; empty when the path asked for was written.
+    failed : bool
+        The output asked for is a device or a FIFO (``/dev/full``) that
+        refused the data; no fallback file is made (the result is printed
+        on stdout) and the command exits nonzero.
+    """
 
-    Returns
-    -------
-    (Path or None, str)
-        Where the payload was written (None: nowhere) and a one-line note
-        for stderr (empty when ``path`` itself was written).
+    path: Path | None
+    note: str = ""
+    failed: bool = False
+
+
+def save_json(path: str | Path, payload: Any, what: str = "result") -> Saved:
+    """Write ``payload`` without ever losing it; for results already computed.
+
+    When the regular file ``path`` cannot be written (read-only folder, full
+    disk, a folder in the way) the payload goes to a fresh file in the
+    system's temporary folder instead. A device or FIFO that fails
+    (``/dev/full``) gets no fallback: the command prints the result anyway.
+    Nothing is raised.
     """
     path = Path(path)
     try:
-        return write_json(path, payload), ""
+        return Saved(write_json(path, payload))
     except HCMPCError as err:
         first = str(err)
+    try:
+        stream = output_kind(path)[0] == STREAM
+    except OSError:
+        stream = False
+    if stream:
+        return Saved(None, f"{first}; the {what} is printed on stdout only", failed=True)
     try:
         fd, name = tempfile.mkstemp(prefix="hcmpc-", suffix=f"-{path.name}")
         os.close(fd)
         fallback = write_json(name, payload)
     except (HCMPCError, OSError) as err:
-        return None, (f"{first}; the {what} could not be saved elsewhere either ({err}); "
-                      "rerun with --json to print it")
-    return fallback, f"{first}; the {what} was written to {fallback} instead"
+        return Saved(None, f"{first}; the {what} could not be saved elsewhere either ({err}); "
+                           "rerun with --json to print it")
+    return Saved(fallback, f"{first}; the {what} was written to {fallback} instead")
 
 
-def check_out_path(out: str | Path | None, inputs: dict[str, str | Path],
-                   flag: str = "--out") -> None:
-    """Refuse an output path that is one of the command's inputs (it would be overwritten).
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        if a.exists() and b.exists() and os.path.samefile(a, b):
+            return True
+    except OSError:
+        pass
+    return a.resolve() == b.resolve()
+
+
+def _module_folder(target: Path, code_dirs: Sequence[Path]) -> Path | None:
+    """The folder of ``code_dirs`` that holds ``target``, when ``target`` is a module file."""
+    if not any(target.name.endswith(suffix) for suffix in MODULE_SUFFIXES):
+        return None
+    holders = [Path(d).resolve() for d in code_dirs if target.is_relative_to(Path(d).resolve())]
+    return max(holders, key=lambda d: len(d.parts)) if holders else None  # the innermost
+
+
+def check_outputs(outputs: Mapping[str, str | Path | None], inputs: Mapping[str, str | Path],
+                  code_dirs: Sequence[Path] = ()) -> None:
+    """Refuse output paths that would overwrite an input, code, or another output.
+
+    Parameters
+    ----------
+    outputs : mapping
+        Flag (``"--out"``, ``"--plot"``) -> the path given (None: not given).
+    inputs : mapping
+        What each input is (``"config file"``) -> its path.
+    code_dirs : sequence of Path
+        Folders the run's code references load modules from (the config's
+        own folder, ``--code-dir``): no module file (``.py``, ``.pyc``,
+        extension modules) may be written there, existing or new.
 
     Raises
     ------
     ConfigError
-        ``out`` names the same file as an input.
+        Naming the flag: the path is an input, a module file in a code
+        folder, the path of an earlier flag, a folder, or cannot be written
+        to at all (a block device, a socket).
     """
-    if out is None:
-        return
-    target = Path(out).expanduser()
-    for label, given in inputs.items():
-        source = Path(given).expanduser()
+    seen: dict[Path, str] = {}
+    for flag, out in outputs.items():
+        if out is None:
+            continue
+        given = Path(out).expanduser()
         try:
-            same = target.exists() and source.exists() and os.path.samefile(target, source)
-        except OSError:
-            same = False
-        if same or target.resolve() == source.resolve():
-            raise ConfigError(flag, f"{str(out)!r} is the {label} ({source}); writing there would "
-                                    "overwrite it; choose another output file")
-        if target.is_dir():
-            raise ConfigError(flag, f"{str(out)!r} is a directory; give a file name")
+            kind, target = output_kind(given)
+        except OSError as err:
+            if err.errno in (errno.EISDIR, errno.EINVAL):  # never writable: refused now
+                raise ConfigError(flag, f"{str(out)!r} {err.strerror}") from err
+            continue  # unreachable now (a file in the way): the result goes to a fallback
+        if kind == STREAM:
+            continue
+        for label, source in inputs.items():
+            if _same_file(target, Path(source).expanduser()):
+                raise ConfigError(flag, f"{str(out)!r} is the {label} ({source}); writing there "
+                                        "would overwrite it; choose another output file")
+        folder = _module_folder(target, code_dirs)
+        if folder is not None:
+            raise ConfigError(flag, f"{str(out)!r} is a Python module file in {folder}, where "
+                                    "this run's code references load code from; choose another "
+                                    "output file")
+        if target in seen:
+            raise ConfigError(flag, f"{str(out)!r} is also the {seen[target]} output; give each "
+                                    "output its own file")
+        seen[target] = flag
+
+
+def check_out_path(out: str | Path | None, inputs: dict[str, str | Path],
+                   flag: str = "--out") -> None:
+    """:func:`check_outputs` for one output path (no code folders)."""
+    check_outputs({flag: out}, inputs)
 
 
 def fmt(x: Any, digits: int = 10) -> str:

@@ -10,12 +10,12 @@ from typing import Any
 import numpy as np
 
 from hcmpc.checks import InvarianceCheck, check_control_invariance
-from hcmpc.cli._output import check_out_path, dumps, finalize, fmt, save_json
+from hcmpc.cli._output import Saved, check_outputs, dumps, finalize, fmt, save_json
 from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.config import Config
 from hcmpc.controller import HCMPC, MPC
 from hcmpc.exceptions import ConfigError
-from hcmpc.interrupts import Interrupted, interrupted, mark_partial
+from hcmpc.interrupts import Interrupted, deferred_signals, interrupted, mark_partial
 
 #: where partial results go when ``--out`` is not given
 DEFAULT_PARTIAL = Path("hcmpc-results") / "simulate-partial.json"
@@ -177,6 +177,20 @@ def config_inputs(cfg: Config) -> dict[str, str | Path]:
     return {"config file": cfg.source} if cfg.source != "<dict>" else {}
 
 
+def code_dirs(cfg: Config) -> list[Path]:
+    """Folders the config's code references may load modules from (no output goes there)."""
+    from hcmpc.config._imports import current_policy
+
+    own = [Path(cfg.source).resolve().parent] if cfg.source != "<dict>" else []
+    return own + list(current_policy().code_dirs)
+
+
+def check_run_outputs(cfg: Config, outputs: dict[str, Any],
+                      extra: dict[str, str | Path] | None = None) -> None:
+    """:func:`~hcmpc.cli._output.check_outputs` against the config, its code and ``extra``."""
+    check_outputs(outputs, {**config_inputs(cfg), **(extra or {})}, code_dirs(cfg))
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from hcmpc.cli._flags import check_backends, flags_named, load
     from hcmpc.cli._progress import Reporter
@@ -185,8 +199,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     with Reporter("simulate") as progress:
         progress.stage("loading the config")
         cfg = load(args, overrides)
-        check_out_path(args.out, config_inputs(cfg))
-        check_out_path(getattr(args, "plot", None), config_inputs(cfg), "--plot")
+        check_run_outputs(cfg, {"--out": args.out, "--plot": getattr(args, "plot", None)})
         with flags_named(overrides):
             require_x0(cfg)
         check_backends(cfg, overrides)
@@ -203,16 +216,27 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             if not isinstance(stop.partial, ClosedLoopResult):
                 raise stop from None
             res = stop.partial
+    # a second signal while the result is written and printed must not lose it
+    with deferred_signals(raise_after=stop is None):
+        return _finish(args, cfg, controller, res, stop, invariance)
+
+
+def _finish(args: argparse.Namespace, cfg: Config, controller: HCMPC | MPC,
+            res: ClosedLoopResult, stop: Interrupted | None,
+            invariance: InvarianceCheck | None) -> int:
+    """Write, print and report the closed loop of ``hcmpc simulate``; the exit code."""
     payload = result_payload(cfg, res, controller.backend, cfg.simulation.steps, invariance)
     payload = mark_partial(payload, stop, f"{res.steps} of {cfg.simulation.steps} steps")
     out = Path(args.out) if args.out else None
     fallback = (not res.success) and out is None
     if fallback:
         out = DEFAULT_PARTIAL
-    where, note = save_json(out, payload) if out is not None else (None, "")
+    saved_to = save_json(out, payload) if out is not None else Saved(None)
+    where = saved_to.path
     print(dumps(payload) if args.json else summary(payload))
-    if note:
-        print(f"hcmpc: warning: {note}", file=sys.stderr)
+    if saved_to.note:
+        print(f"hcmpc: {'error' if saved_to.failed else 'warning'}: {saved_to.note}",
+              file=sys.stderr)
     saved = f"written to {where}" if where is not None else "not saved"
     if fallback and where is not None:
         saved += " (no --out given: a failed run always keeps its data; --out FILE chooses where)"
@@ -232,7 +256,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 1
-    return plot_code
+    return plot_code or (1 if saved_to.failed else 0)
 
 
 def certify_options(cfg: Config) -> Any:

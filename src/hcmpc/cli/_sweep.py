@@ -16,11 +16,11 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from hcmpc.certificates.options import METHODS, MODES
-from hcmpc.cli._output import check_out_path, dumps, finalize, fmt, save_json
-from hcmpc.cli._simulate import config_inputs, invariance_of, parse_floats, warn
+from hcmpc.cli._output import Saved, dumps, finalize, fmt, save_json
+from hcmpc.cli._simulate import check_run_outputs, invariance_of, parse_floats, warn
 from hcmpc.config import load_config
 from hcmpc.exceptions import ConfigError, HCMPCError
-from hcmpc.interrupts import Interrupted, mark_partial
+from hcmpc.interrupts import Interrupted, deferred_signals, mark_partial
 from hcmpc.sweep import SweepProgress, SweepResult, plot_heatmaps, sweep, x0_grid
 
 #: certificate columns of the readable table, when any row has them
@@ -202,8 +202,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment "
                                       "[[schedule]]")
     doc, store = _outputs(args.out)
-    for path in (doc, store):
-        check_out_path(path, config_inputs(cfg))
+    check_run_outputs(cfg, {"--out": doc, "--out (row store)": store, "--plot": args.plot})
     invariance = invariance_of(cfg)
     x0s = _states(args, cfg)
     bar = SweepBar(store)
@@ -223,6 +222,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         stop, result = err, err.partial
     finally:
         bar.close()
+    with deferred_signals(raise_after=stop is None):  # a second signal loses nothing
+        return _finish(args, cfg, result, stop, invariance, doc, store)
+
+
+def _finish(args: argparse.Namespace, cfg: Any, result: SweepResult, stop: Interrupted | None,
+            invariance: Any, doc: Path | None, store: Path | None) -> int:
+    """Write the JSON document, print the table, report; the exit code."""
     certificates = "skipped (--no-certify)" if args.no_certify else "computed"
     backend = next((r.backend for r in result.rows if r.backend), cfg.solver.backend)
     payload = finalize({"command": "sweep", "config": cfg.source, "backend": backend,
@@ -230,15 +236,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                         **result.to_dict()})
     done = sum(r.status != "skipped" for r in result.rows)
     payload = mark_partial(payload, stop, f"{len(result.rows)} of {result.total} rows")
-    where, note = (None, "")
+    saved = Saved(Path(result.store) if result.store is not None else None)
     if doc is not None:
         full = {**payload, "rows": finalize({"rows": [r.to_dict() for r in result.rows]})["rows"]}
-        where, note = save_json(doc, full, "sweep")
-    elif store is not None:
-        where = store
+        saved = save_json(doc, full, "sweep")
+    elif store is not None and result.store is None:
+        saved = Saved(None, f"cannot write {str(store)!r}; the rows are printed only")
     print(dumps(payload) if args.json else _summary(result, not args.no_certify))
-    if note:
-        print(f"hcmpc: warning: {note}", file=sys.stderr)
+    where = saved.path
+    if saved.note:
+        print(f"hcmpc: {'error' if saved.failed else 'warning'}: {saved.note}", file=sys.stderr)
     if args.plot:
         _plot(result, args.plot)
     if stop is not None:
@@ -252,7 +259,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
               f"(first: N = {first.N}, Ntilde = {first.Ntilde}: "
               f"{' '.join(str(first.message).split())})", file=sys.stderr)
         return 1
-    return 0
+    return int(saved.failed)
 
 
 def _renamed(err: ConfigError, args: argparse.Namespace) -> ConfigError:

@@ -38,7 +38,7 @@ EXAMPLE_NAMES = ("scalar", "double-integrator", "quadrotor")
 _LOG_HANDLER: logging.Handler | None = None
 _NOTICE_HANDLER: logging.Handler | None = None
 #: loggers whose warnings (and records marked ``notice``) the CLI prints without --debug
-NOTICE_LOGGERS = ("hcmpc.cache", "hcmpc.solvers.codegen", "hcmpc.config")
+NOTICE_LOGGERS = ("hcmpc.cache", "hcmpc.solvers.codegen", "hcmpc.config", "hcmpc.sweep.store")
 
 
 #: the default of every flag that overrides a config value
@@ -292,7 +292,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt as err:
         code = getattr(err, "exit_code", 130)
         note = getattr(err, "note", "")
-        print(f"hcmpc: {err or 'interrupted'}{f'; {note}' if note else ''}", file=sys.stderr)
+        print(f"hcmpc: {str(err) or 'interrupted'}{f'; {note}' if note else ''}", file=sys.stderr)
         return int(code)
     except BrokenPipeError:  # output piped into e.g. `head`: stop quietly
         devnull = os.open(os.devnull, os.O_WRONLY)

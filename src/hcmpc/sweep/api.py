@@ -28,7 +28,7 @@ from hcmpc.sweep.options import SweepOptions
 from hcmpc.sweep.recommend import recommend
 from hcmpc.sweep.result import ERROR, SKIPPED, SweepResult, SweepRow
 from hcmpc.sweep.spec import SweepSpec, Task, caller_environment, caller_limits
-from hcmpc.sweep.store import SweepStore
+from hcmpc.sweep.store import RowSink, SweepStore
 
 
 @dataclass(frozen=True)
@@ -246,10 +246,11 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
                      1 if kind == "serial" else min(n_workers, max(1, len(todo))))
     state.report("start")
 
+    sink = RowSink(store)
+
     def on_row(data: dict[str, Any]) -> None:
         with _signals_deferred():  # the store and the result never disagree on a row
-            if store is not None:
-                store.append(data)
+            sink.append(data)
             state.add(SweepRow.from_dict(data))
 
     used = n_workers
@@ -266,9 +267,9 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     except KeyboardInterrupt as err:
         stop = interrupted(err)
     finally:
-        if store is not None:
-            store.close()
-    result = _result(state, spec, Ns, Nts, states, run.target_alpha, kind, used, start, store,
+        sink.close()
+    result = _result(state, spec, Ns, Nts, states, run.target_alpha, kind, used, start,
+                     sink.store if store is not None else None,
                      stop.signal_name if stop is not None else None)
     if stop is not None:
         raise interrupted(stop, partial=result) from None

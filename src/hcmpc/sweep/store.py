@@ -11,9 +11,12 @@ sweep with the same store reads it and computes only the rows it lacks
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
+import stat
+import tempfile
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Self
@@ -53,6 +56,8 @@ class SweepStore:
         """
         if self.path.is_dir():
             raise ConfigError(self.field, f"{str(self.path)!r} is a directory; give a file name")
+        if self.path.exists() and not self.path.is_file():  # /dev/null, a FIFO: nothing to reuse
+            return {}
         try:
             text = self.path.read_text(encoding="utf-8")
         except FileNotFoundError:
@@ -91,16 +96,22 @@ class SweepStore:
             The file cannot be written (the message names it).
         """
         line = json.dumps(row, allow_nan=False, separators=(",", ":")) + "\n"
+        size: int | None = None
         try:
             fd = self._open()
-            size = os.fstat(fd).st_size
+            regular = stat.S_ISREG(os.fstat(fd).st_mode)
+            size = os.fstat(fd).st_size if regular else None
             if size and os.pread(fd, 1, size - 1) != b"\n":
                 line = "\n" + line  # a torn last line stays alone on its line
             data = line.encode("utf-8")
             while data:
                 data = data[os.write(fd, data):]
-            os.fsync(fd)
+            if regular:
+                os.fsync(fd)
         except OSError as err:
+            if size is not None and self._fd is not None:  # a line cut short (full disk): undone
+                with contextlib.suppress(OSError):
+                    os.ftruncate(self._fd, size)
             raise HCMPCError(f"cannot write {str(self.path)!r}: {err.strerror or err}") from err
 
     def _open(self) -> int:
@@ -131,3 +142,42 @@ def _parse(line: str) -> dict[str, Any] | None:
     if not isinstance(row, dict) or not isinstance(row.get("key"), str) or "N" not in row:
         return None
     return row
+
+
+class RowSink:
+    """Where a running sweep appends its rows: ``store``, or a fallback when it cannot be written.
+
+    When a row cannot be appended to ``store`` (read-only folder, full disk)
+    it and every later row go to a new JSON-lines file in the system's
+    temporary folder, and one warning names both files; when that fails too,
+    the rows are kept in memory only (the sweep's result still has them all).
+    A failed append never leaves a cut line (:meth:`SweepStore.append`).
+    """
+
+    def __init__(self, store: SweepStore | None) -> None:
+        self.store = store
+
+    def append(self, row: dict[str, Any]) -> None:
+        if self.store is None:
+            return
+        try:
+            self.store.append(row)
+            return
+        except HCMPCError as err:
+            first = str(err)
+        failed, self.store = self.store, None
+        failed.close()
+        try:
+            fd, name = tempfile.mkstemp(prefix="hcmpc-sweep-", suffix=".jsonl")
+            os.close(fd)
+            fallback = SweepStore(name, failed.field)
+            fallback.append(row)
+        except (HCMPCError, OSError) as err:
+            log.warning("%s; the rows of this sweep are kept in memory only (%s)", first, err)
+            return
+        self.store = fallback
+        log.warning("%s; this and the later rows of this sweep go to %s instead", first, name)
+
+    def close(self) -> None:
+        if self.store is not None:
+            self.store.close()
