@@ -100,10 +100,27 @@ def sigma_constants(extremes: dict[str, float], N: int, Ntilde: int,
     """
     s1, s2, s3, s4 = sigmas
     out: dict[str, float] = {}
-    out["C1"] = max(extremes[f"c1[{n}]"] / s1**n for n in range(N - Ntilde + 1))
+    out["C1"] = max(_over(extremes[f"c1[{n}]"], s1**n, 0, s1) for n in range(N - Ntilde + 1))
     out["C2"] = max(
-        extremes[f"c2[{n}]"] / geometric(s2, n + 1, Ntilde) for n in range(Ntilde)
+        _over(extremes[f"c2[{n}]"], geometric(s2, n + 1, Ntilde), 1, s2) for n in range(Ntilde)
     )
-    out["C3"] = min(extremes[f"c3[{n}]"] / s3**n for n in range(N - Ntilde + 1))
-    out["C4"] = min(extremes[f"c4[{n}]"] / s4 ** (n + 1) for n in range(Ntilde))
+    out["C3"] = min(_over(extremes[f"c3[{n}]"], s3**n, 2, s3) for n in range(N - Ntilde + 1))
+    out["C4"] = min(_over(extremes[f"c4[{n}]"], s4 ** (n + 1), 3, s4) for n in range(Ntilde))
     return out
+
+
+def _over(value: float, power: float, index: int, rate: float) -> float:
+    """``value / power`` of a decay-rate power; a power that underflows is a ConfigError.
+
+    A rate such as ``1e-300`` makes ``sigma^n`` underflow to 0 (or the
+    quotient overflow) in double precision: the constants would be
+    infinite and Theorems 1-2 NaN.
+    """
+    quotient = value / power if power > 0.0 else math.inf
+    if value != 0.0 and not math.isfinite(quotient):
+        from hcmpc.exceptions import ConfigError
+
+        raise ConfigError(f"sigma[{index}]", f"decay rate {rate:g} is too small: its powers "
+                                             "underflow in double precision (the constants "
+                                             "C1-C4 would be infinite); choose a larger rate")
+    return quotient

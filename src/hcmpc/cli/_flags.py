@@ -22,7 +22,8 @@ from hcmpc.exceptions import ConfigError
 SPECIAL_FLAGS = {("certify", "baseline"): "--no-baseline"}
 #: Python argument of the library -> ``(table, key)`` of the config it comes from
 PYTHON_FIELDS = {"x0": ("simulation", "x0"), "steps": ("simulation", "steps"),
-                 "N": ("horizon", "N"), "Ntilde": ("horizon", "Ntilde")}
+                 "N": ("horizon", "N"), "Ntilde": ("horizon", "Ntilde"),
+                 "sigma": ("certify", "sigma")}
 
 
 def flag_name(table: str, key: str) -> str:

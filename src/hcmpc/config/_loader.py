@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import logging
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -20,6 +19,7 @@ from hcmpc.config._fields import Table, as_string, describe, did_you_mean, field
 from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.config._models import options_table, parse_cost, parse_inputs, parse_model
 from hcmpc.config._sets import DOMAIN, SetBuilder
+from hcmpc.config._toml import read_toml
 from hcmpc.config.settings import SimulationSettings, SolverSettings
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import BackendUnavailableError, ConfigError
@@ -143,23 +143,6 @@ def resolve_config_path(spec: str | Path) -> Path:
         f"no file {str(spec)!r} and no built-in config of that name"
         f"{did_you_mean(str(spec).replace('_', '-'), shown)}; built-in configs: {', '.join(shown)}",
     )
-
-
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """Parse a TOML file; every failure is a :class:`ConfigError` naming the file."""
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as err:
-        raise ConfigError("config", f"cannot read {str(path)!r}: {err.strerror or err}") from err
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise ConfigError("config", f"{path} is not UTF-8 text ({err.reason} at byte {err.start})") from err
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError("config", f"{path}: malformed TOML: {err}") from err
 
 
 def apply_overrides(data: Mapping[str, Any],

@@ -158,8 +158,10 @@ def polytope_contains(inner: Box | Polytope, outer: Box | Polytope, tol: float =
         Whether the inclusion holds, and which row of ``outer`` fails if not.
     """
     from scipy.optimize import linprog
-    inner_rows = inner.affine_rows()
     outer_rows = outer.affine_rows()
+    if isinstance(inner, Box):  # closed form: the sup of a row over a box, no LP
+        return _rows_fail(outer_rows, _box_sup(inner, outer_rows.E), tol)
+    inner_rows = inner.affine_rows()
     for i in range(outer_rows.count):
         c = -outer_rows.E[i]
         res = linprog(c, A_ub=inner_rows.E, b_ub=inner_rows.e, bounds=(None, None))
@@ -167,9 +169,29 @@ def polytope_contains(inner: Box | Polytope, outer: Box | Polytope, tol: float =
             return False, f"inner set is unbounded along row {i} of the outer set"
         if res.status != 0:
             return False, f"LP for row {i} failed: {res.message}"
-        if -res.fun > outer_rows.e[i] + tol:
-            return False, (
-                f"row {i} of the outer set ({outer_rows.E[i].tolist()} x <= "
-                f"{outer_rows.e[i]}) reaches {-res.fun:.6g} on the inner set"
-            )
+        sup = np.full(outer_rows.count, -np.inf)
+        sup[i] = -res.fun
+        verdict = _rows_fail(outer_rows, sup, tol)
+        if not verdict[0]:
+            return verdict
+    return True, ""
+
+
+def _box_sup(box: Box, E: np.ndarray) -> np.ndarray:
+    """``max_{lower <= x <= upper} E_i x`` for every row ``i`` (``inf`` where unbounded)."""
+    up_inf, lo_inf = box.upper == np.inf, box.lower == -np.inf
+    pos, neg = np.maximum(E, 0.0), np.minimum(E, 0.0)
+    sup = pos @ np.where(up_inf, 0.0, box.upper) + neg @ np.where(lo_inf, 0.0, box.lower)
+    unbounded = (pos @ up_inf.astype(float) > 0) | (neg @ lo_inf.astype(float) < 0)
+    return np.where(unbounded, np.inf, sup)
+
+
+def _rows_fail(rows: AffineRows, sup: np.ndarray, tol: float) -> tuple[bool, str]:
+    """The first row ``i`` whose supremum ``sup[i]`` over the inner set exceeds ``e_i + tol``."""
+    for i in range(rows.count):
+        if sup[i] == np.inf:
+            return False, f"inner set is unbounded along row {i} of the outer set"
+        if sup[i] > rows.e[i] + tol:
+            return False, (f"row {i} of the outer set ({rows.E[i].tolist()} x <= {rows.e[i]}) "
+                           f"reaches {sup[i]:.6g} on the inner set")
     return True, ""

@@ -241,6 +241,8 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
             rows[task.key] = SweepRow.from_dict(old, reused=True)
     todo = [t for t in tasks if t.key not in rows]
     kind, n_workers = run.resolve(len(todo), runner.cpu_count())
+    if kind == "dask" and run.client is None and run.scheduler is not None and todo:
+        runner.check_scheduler(run.scheduler)  # before the first progress line
     state = _Tracker(order, rows, [t.key for t in tasks], len(states), progress,
                      len(tasks) - len(todo), kind,
                      1 if kind == "serial" else min(n_workers, max(1, len(todo))))

@@ -29,8 +29,10 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import json
 import multiprocessing as mp
 import os
+import socket
 import uuid
 from collections import Counter
 from collections.abc import Callable, Sequence
@@ -48,6 +50,8 @@ from hcmpc.sweep.spec import SweepSpec, Task
 MAX_ATTEMPTS = 3
 #: seconds to reach a Dask scheduler, and to wait for its first worker
 CONNECT_TIMEOUT_S = 30
+#: most bytes read of a scheduler file (it holds a few hundred)
+MAX_SCHEDULER_FILE = 2**20
 #: modules the forkserver imports once, so that each worker starts without importing them
 PRELOAD = ["hcmpc.sweep._worker", "hcmpc.certificates", "hcmpc.config", "hcmpc.solvers.daqp_"]
 
@@ -162,13 +166,85 @@ def run_process_pool(spec: SweepSpec, tasks: Sequence[Task], workers: int,
     return size
 
 
+def _scheduler_address(text: str) -> str:
+    """The address of ``--scheduler``: itself, or the ``address`` of a scheduler file."""
+    if not Path(text).is_file():
+        return text
+    try:
+        with open(text, "rb") as handle:
+            data = json.loads(handle.read(MAX_SCHEDULER_FILE))
+        address = data["address"]
+        if not isinstance(address, str) or not address:
+            raise TypeError("address is not a string")
+    except (OSError, ValueError, TypeError, KeyError) as err:
+        raise ConfigError("scheduler", f"{text!r} is not a Dask scheduler file (JSON with an "
+                                       f"'address', as 'dask scheduler --scheduler-file' "
+                                       f"writes): {one_line(err)}") from err
+    return address
+
+
+def probe_scheduler(address: str, timeout: float | None = None) -> None:
+    """Check within ``timeout`` s that ``tcp://host:port`` answers as a Dask scheduler.
+
+    A Dask comm sends its handshake (a framed msgpack message naming its
+    ``python`` and ``compression``) as soon as it accepts a connection; a
+    server that sends nothing (an HTTP server waits for a request), garbage
+    or refuses is reported here, where ``distributed.Client`` may hang or
+    fail with an unrelated error. Other schemes (``tls://``) are not probed.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``scheduler``.
+    """
+    timeout = CONNECT_TIMEOUT_S if timeout is None else timeout
+    scheme, sep, rest = address.rpartition("://")
+    if sep and scheme != "tcp":
+        return
+    host, _, port = rest.rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]") or "127.0.0.1", int(port)),
+                                      timeout=timeout) as sock:
+            sock.settimeout(timeout)
+            head = b""
+            while len(head) < 64:
+                chunk = sock.recv(64 - len(head))
+                if not chunk:
+                    break
+                head += chunk
+    except (OSError, ValueError) as err:  # refused, unroutable, timed out, no port
+        why = (f"no answer within {timeout:g} s" if isinstance(err, TimeoutError)
+               else one_line(err))
+        raise ConfigError("scheduler", f"cannot reach a Dask scheduler at {address!r}: {why}; "
+                                       "give the tcp://host:port (or --scheduler-file) of a "
+                                       "running 'dask scheduler'") from err
+    size = int.from_bytes(head[:8], "little") if len(head) >= 8 else 0
+    if not (0 < size < 2**20 and b"python" in head):
+        raise ConfigError("scheduler", f"{address!r} does not answer as a Dask scheduler (its "
+                                       f"first bytes: {head[:16]!r}); give the address of a "
+                                       "running 'dask scheduler'")
+
+
+def check_scheduler(scheduler: str) -> str:
+    """The address of ``scheduler`` (an address or a scheduler file), once it answers as Dask.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``scheduler``: a file that is no scheduler file, or an address
+        that does not answer as a Dask scheduler within :data:`CONNECT_TIMEOUT_S`.
+    """
+    address = _scheduler_address(str(scheduler))
+    probe_scheduler(address)
+    return address
+
+
 def _client(distributed: Any, scheduler: str) -> Any:
     text = str(scheduler)
-    kwargs: dict[str, Any] = ({"scheduler_file": text} if Path(text).is_file()
-                              else {"address": text})
+    address = check_scheduler(text)
     try:
-        client = distributed.Client(timeout=CONNECT_TIMEOUT_S, **kwargs)
-    except (OSError, TimeoutError, ValueError) as err:
+        client = distributed.Client(address, timeout=CONNECT_TIMEOUT_S)
+    except Exception as err:  # whatever a wrong server makes it raise
         raise ConfigError("scheduler", (
             f"cannot connect to the Dask scheduler at {text!r}: {one_line(err)}; start one with "
             "'dask scheduler' (and workers with 'dask worker ADDRESS'), then give its address "
