@@ -19,7 +19,8 @@ From Python, :func:`using` raises them for a block::
     with hcmpc.limits.using(max_steps=10**8):
         simulate(mpc, x0, 10**8)
 
-The memory estimates are deliberately rough upper bounds: a
+The memory estimates are deliberately rough upper bounds, and include the
+JSON a command writes of a closed loop (:func:`output_mb`): a
 linear-quadratic problem is condensed into dense matrices of size about
 ``(N nu) x (N (nx + nu))`` (DAQP, OSQP); other problems keep sparse
 stage-wise data that grows linearly in ``N``.
@@ -40,6 +41,8 @@ from hcmpc.exceptions import ConfigError
 ENV = {"max_horizon": "HCMPC_MAX_HORIZON", "max_steps": "HCMPC_MAX_STEPS",
        "max_memory_mb": "HCMPC_MAX_MEMORY_MB"}
 _FLOAT = 8  # bytes per float64
+#: bytes per number of a JSON result while it is built and written (measured: about 160)
+_JSON_BYTES = 200
 #: estimates below this many MB are not compared with the available memory (saves a read)
 _SMALL_MB = 256.0
 
@@ -180,9 +183,21 @@ def trajectory_mb(steps: int, nx: int, nu: int, solutions_N: int = 0) -> float:
     return 2 * steps * per_step * _FLOAT / 2**20  # x2: the final trimmed copy
 
 
-def check_steps(steps: int, nx: int, nu: int, *, solutions_N: int = 0,
+def output_mb(steps: int, nx: int, nu: int) -> float:
+    """Memory of writing a closed loop of ``steps`` steps as JSON (``hcmpc simulate --out``).
+
+    About :data:`_JSON_BYTES` per number (state, input, stage cost, value,
+    iterations, violation, time of each step): the text and the Python
+    floats and lists it is built from, all alive while it is written.
+    """
+    return steps * (nx + nu + 6) * _JSON_BYTES / 2**20
+
+
+def check_steps(steps: int, nx: int, nu: int, *, solutions_N: int = 0, output: bool = False,
                 field: str = "simulation.steps") -> None:
     """Refuse more closed-loop steps than ``max_steps`` or than the memory limit can store.
+
+    ``output``: the run is also written as JSON (:func:`output_mb` is added).
 
     Raises
     ------
@@ -194,11 +209,13 @@ def check_steps(steps: int, nx: int, nu: int, *, solutions_N: int = 0,
         raise ConfigError(field, f"{steps} closed-loop steps exceed the limit of "
                                  f"{limits.max_steps}; raise it with {ENV['max_steps']}={steps} "
                                  "if this is intended (a run stops at convergence by default)")
-    need = trajectory_mb(steps, nx, nu, solutions_N)
+    need = trajectory_mb(steps, nx, nu, solutions_N) + (output_mb(steps, nx, nu) if output
+                                                        else 0.0)
     if need < _SMALL_MB and limits.max_memory_mb is None:
         return
     budget, how = memory_budget_mb(limits)
     if budget is not None and need > budget:
-        raise ConfigError(field, f"{steps} closed-loop steps need up to {_size(need)} to store, "
+        what = "to store and write as JSON" if output else "to store"
+        raise ConfigError(field, f"{steps} closed-loop steps need up to {_size(need)} {what}, "
                                  f"more than the memory limit of {_size(budget)} ({how}); use "
                                  f"fewer steps or raise it with {ENV['max_memory_mb']}=...")

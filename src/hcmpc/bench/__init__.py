@@ -27,9 +27,6 @@ from __future__ import annotations
 import gc
 import logging
 import os
-import platform
-import resource
-import sys
 import time
 from collections.abc import Callable
 from datetime import UTC, datetime
@@ -45,8 +42,11 @@ from hcmpc.bench._controllers import (
     DoMPCController,
     HcmpcController,
 )
+from hcmpc.bench._machine import _peak_rss_mb, _rss_mb, machine_info
 from hcmpc.bench._report import format_table, peer_hint
 from hcmpc.exceptions import ConfigError
+from hcmpc.interrupts import Interrupted, interrupted
+from hcmpc.limits import check_steps
 
 __all__ = ["BENCHMARKS", "PAPER_TABLE1", "format_table", "run"]
 
@@ -55,58 +55,6 @@ log = logging.getLogger(__name__)
 PEERS = ("casadi-ipopt", "do-mpc")
 #: hcmpc backends tried, in row order (those that do not support a problem are skipped)
 HCMPC_BACKENDS = ("daqp", "daqp-fast", "osqp", "ipopt", "ipopt-compiled", "fatrop", "rti")
-
-
-# ----------------------------------------------------------------------------- machine
-def _rss_mb() -> float:
-    """Current resident set size in MB (Linux ``/proc``; 0 where unavailable)."""
-    try:
-        with open("/proc/self/statm") as fh:
-            pages = int(fh.read().split()[1])
-        return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
-    except (OSError, ValueError, IndexError):
-        return 0.0
-
-
-def _peak_rss_mb() -> float:
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return peak / 1024 if sys.platform != "darwin" else peak / 2**20
-
-
-def machine_info() -> dict[str, Any]:
-    """CPU, cores, affinity, load and the versions of the packages involved."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    from importlib import metadata
-
-    versions: dict[str, str] = {}
-    for mod, dist in (("casadi", "casadi"), ("numpy", "numpy"), ("scipy", "scipy"),
-                      ("daqp", "daqp"), ("osqp", "osqp"), ("do_mpc", "do-mpc")):
-        try:
-            versions[mod] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            versions[mod] = "not installed"
-    from hcmpc.solvers.codegen import find_compiler
-
-    affinity = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
-    return {
-        "cpu": cpu,
-        "cores": os.cpu_count(),
-        "affinity": affinity,
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "c_compiler": find_compiler(),
-        "versions": versions,
-        "load_average": [round(v, 2) for v in os.getloadavg()] if hasattr(os, "getloadavg")
-        else None,
-    }
 
 
 class _quiet_warnings:
@@ -299,33 +247,51 @@ def run(name: str, steps: int | None = 100, repeat: int = 3,
     _check_rows(backends)
     started = time.perf_counter()
     case = make_case(name)
+    for variant in case.variants:  # HCMPC_MAX_STEPS and the memory limit (hcmpc.limits)
+        check_steps(steps, variant.ocp.nx, variant.ocp.nu, field="bench.steps")
     machine = machine_info()
     by_variant: dict[str, dict[str, dict[str, Any]]] = {}
     report = progress or (lambda message, fraction: None)
+    stop: Interrupted | None = None
     for v_index, variant in enumerate(case.variants):
-        rows = _methods(case, variant, backends)
-        share = 1.0 / len(case.variants)
-        units = max(len(rows) * (1 + repeat), 1)
-        done = 0
-        built: dict[str, Any] = {}
-        meta: dict[str, dict[str, Any]] = {}
+        try:
+            by_variant[variant.label] = _run_variant(name, case, v_index, backends, steps,
+                                                     repeat, report)
+        except KeyboardInterrupt as err:  # keep every closed loop completed so far
+            stop = interrupted(err)
+            if isinstance(stop.partial, dict):
+                by_variant[variant.label] = stop.partial
+            break
+    out = _output(name, case, by_variant, steps, repeat, backends, machine, started)
+    if stop is not None:
+        stop.note = stop.note or "partial benchmark: the closed loops completed before it"
+        raise interrupted(stop, partial=out) from None
+    return out
+
+
+def _run_variant(name: str, case: Case, v_index: int, backends: list[str] | None, steps: int,
+                 repeat: int, report: Callable[[str, float], None]) -> dict[str, dict[str, Any]]:
+    """Build every method for one variant and run its interleaved closed loops.
+
+    Raises
+    ------
+    Interrupted
+        With ``partial`` the results of the closed loops completed before the signal.
+    """
+    variant = case.variants[v_index]
+    rows = _methods(case, variant, backends)
+    share = 1.0 / len(case.variants)
+    units = max(len(rows) * (1 + repeat), 1)
+    done = 0
+    built: dict[str, Any] = {}
+    meta: dict[str, dict[str, Any]] = {}
+    runs: dict[str, list[dict[str, Any]]] = {}
+    try:
         for row, make in rows:
             report(f"{variant.label}: building {row}", share * (v_index + done / units))
             done += 1
-            rss0 = _rss_mb()
-            t0 = time.perf_counter()
-            try:
-                with _quiet_warnings():
-                    built[row] = make()
-                meta[row] = {"build_s": time.perf_counter() - t0, **built[row].info()}
-            except Exception as err:  # noqa: BLE001 - a peer that cannot run keeps an error row
-                meta[row] = {"error": f"build failed: {type(err).__name__}: {err}"
-                                      f"{peer_hint(err)}"}
-                log.warning("%s / %s: %s", name, row, meta[row]["error"])
-            meta[row]["build_rss_mb"] = round(_rss_mb() - rss0, 1)
-            log.info("%s %s: built %s in %.1f s", name, variant.label, row,
-                     time.perf_counter() - t0)
-        runs: dict[str, list[dict[str, Any]]] = {row: [] for row in built}
+            meta[row] = _build(name, variant, row, make, built)
+        runs = {row: [] for row in built}
         order = list(built)
         for r in range(repeat):
             shift_by = r % max(len(order), 1)
@@ -335,23 +301,60 @@ def run(name: str, steps: int | None = 100, repeat: int = 3,
                 done += 1
                 if runs[row] and runs[row][-1]["error"]:
                     continue
-                try:
-                    with _quiet_warnings():
-                        runs[row].append(_closed_loop(built[row], variant, steps))
-                except Exception as err:  # noqa: BLE001 - keep the row, record why it stopped
-                    runs[row].append({"times": [], "iterations": [], "J": 0.0, "violation": 0.0,
-                                      "error": f"{type(err).__name__}: {err}",
-                                      "final_state_norm": float("nan")})
+                runs[row].append(_one_run(built[row], variant, steps))
             log.info("%s %s: repeat %d/%d done", name, variant.label, r + 1, repeat)
-        results: dict[str, dict[str, Any]] = {}
-        for row, _ in rows:
-            results[row] = dict(_summary(runs[row], steps), **meta[row]) if row in runs \
-                else dict(meta[row])
-        _ratios(results)
-        by_variant[variant.label] = results
+    except KeyboardInterrupt as err:
+        raise interrupted(err, partial=_variant_results(rows, runs, meta, steps)) from None
+    finally:
         built.clear()
         gc.collect()
-    primary = by_variant[case.primary]
+    return _variant_results(rows, runs, meta, steps)
+
+
+def _build(name: str, variant: Variant, row: str, make: Callable[[], Any],
+           built: dict[str, Any]) -> dict[str, Any]:
+    """Build one method into ``built[row]``; its metadata (or the error that stopped it)."""
+    rss0 = _rss_mb()
+    t0 = time.perf_counter()
+    try:
+        with _quiet_warnings():
+            built[row] = make()
+        meta = {"build_s": time.perf_counter() - t0, **built[row].info()}
+    except Exception as err:  # noqa: BLE001 - a peer that cannot run keeps an error row
+        meta = {"error": f"build failed: {type(err).__name__}: {err}{peer_hint(err)}"}
+        log.warning("%s / %s: %s", name, row, meta["error"])
+    meta["build_rss_mb"] = round(_rss_mb() - rss0, 1)
+    log.info("%s %s: built %s in %.1f s", name, variant.label, row, time.perf_counter() - t0)
+    return meta
+
+
+def _one_run(ctrl: Any, variant: Variant, steps: int) -> dict[str, Any]:
+    try:
+        with _quiet_warnings():
+            return _closed_loop(ctrl, variant, steps)
+    except Exception as err:  # noqa: BLE001 - keep the row, record why it stopped
+        return {"times": [], "iterations": [], "J": 0.0, "violation": 0.0,
+                "error": f"{type(err).__name__}: {err}", "final_state_norm": float("nan")}
+
+
+def _variant_results(rows: list[tuple[str, Any]], runs: dict[str, list[dict[str, Any]]],
+                     meta: dict[str, dict[str, Any]], steps: int) -> dict[str, dict[str, Any]]:
+    """Rows of one variant from the closed loops run (rows not built or run keep their meta)."""
+    results: dict[str, dict[str, Any]] = {}
+    for row, _ in rows:
+        if row not in meta:
+            continue
+        results[row] = dict(_summary(runs[row], steps), **meta[row]) if runs.get(row) \
+            else dict(meta[row])
+    _ratios(results)
+    return results
+
+
+def _output(name: str, case: Case, by_variant: dict[str, dict[str, dict[str, Any]]],
+            steps: int, repeat: int, backends: list[str] | None, machine: dict[str, Any],
+            started: float) -> dict[str, Any]:
+    """The JSON-ready result of :func:`run` from the variants run."""
+    primary = by_variant.get(case.primary, {})
     top: dict[str, dict[str, Any]] = {}
     for row, metrics in primary.items():
         top[row] = dict(metrics)

@@ -8,13 +8,13 @@ from typing import Any
 
 from hcmpc.cli._output import check_outputs, dumps, finalize, fmt, save_json
 from hcmpc.cli._progress import Reporter
+from hcmpc.interrupts import Interrupted, deferred_signals, interrupted, mark_partial
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from hcmpc.cli._commands import lazy
 
     run = lazy("hcmpc.bench", "run", "hcmpc bench")
-    table = lazy("hcmpc.bench", "format_table", "hcmpc bench")
     out = getattr(args, "out", None)
     plot = getattr(args, "plot", None)
     check_outputs({"--out": out, "--plot": plot}, {})
@@ -23,10 +23,29 @@ def cmd_bench(args: argparse.Namespace) -> int:
         kwargs["repeat"] = args.repeat
     if args.backends is not None:
         kwargs["backends"] = [b.strip() for b in args.backends.split(",") if b.strip()]
+    stop: Interrupted | None = None
     with Reporter(f"bench {args.name}") as progress:
         progress.stage("building the methods")
-        result = run(args.name, progress=progress.fraction, **kwargs)
-    payload = finalize({"command": "bench", "name": args.name, "result": result})
+        try:
+            result = run(args.name, progress=progress.fraction, **kwargs)
+        except KeyboardInterrupt as err:  # the closed loops completed so far are kept
+            stop = interrupted(err)
+            if not isinstance(stop.partial, dict):
+                raise stop from None
+            result = stop.partial
+    with deferred_signals(raise_after=stop is None):  # a second signal loses nothing
+        return _finish(args, result, stop)
+
+
+def _finish(args: argparse.Namespace, result: Any, stop: Interrupted | None) -> int:
+    """Print, write and draw a benchmark result; the exit code."""
+    from hcmpc.cli._commands import lazy
+
+    table = lazy("hcmpc.bench", "format_table", "hcmpc bench")
+    out = getattr(args, "out", None)
+    plot = getattr(args, "plot", None)
+    payload = mark_partial(finalize({"command": "bench", "name": args.name, "result": result}),
+                           stop, "the closed loops completed before it")
     if args.json:
         print(dumps(payload))
     elif isinstance(payload["result"], dict):
@@ -34,8 +53,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
     else:
         print(fmt(payload["result"]))
     code = 0
+    where = None
     if out:
         saved = save_json(out, payload, "benchmark")
+        where = saved.path
         if saved.note:
             print(f"hcmpc: {'error' if saved.failed else 'warning'}: {saved.note}",
                   file=sys.stderr)
@@ -44,4 +65,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from hcmpc.cli._figures import plot_bench
 
         code = plot_bench(plot, payload["result"]) or code
+    if stop is not None:
+        print(f"hcmpc: interrupted by {stop.signal_name}: partial benchmark"
+              + (f" written to {where}" if where is not None else " printed above"),
+              file=sys.stderr)
+        return stop.exit_code
     return code

@@ -16,6 +16,7 @@ from hcmpc.config import Config
 from hcmpc.controller import HCMPC, MPC
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import Interrupted, deferred_signals, interrupted, mark_partial
+from hcmpc.limits import check_steps
 
 #: where partial results go when ``--out`` is not given
 DEFAULT_PARTIAL = Path("hcmpc-results") / "simulate-partial.json"
@@ -144,7 +145,7 @@ def summary(payload: dict[str, Any]) -> str:
     else:
         conv = f"truncated: ||x_K|| = {fmt(payload['residual_norm'], 4)} > {payload['tol']:g}"
     status = payload["status"]
-    if payload["success"]:
+    if payload["success"] or payload["failed_step"] is None:  # e.g. interrupted between steps
         status += f" after {payload['steps']} steps"
     else:
         status += f" at step {payload['failed_step']} (after {payload['steps']} steps)"
@@ -202,6 +203,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         check_run_outputs(cfg, {"--out": args.out, "--plot": getattr(args, "plot", None)})
         with flags_named(overrides):
             require_x0(cfg)
+            if not getattr(args, "stop_at_convergence", True):  # every step runs and is written
+                check_steps(cfg.simulation.steps, cfg.ocp.nx, cfg.ocp.nu,  # type: ignore[arg-type]
+                            output=True, field="steps")
         check_backends(cfg, overrides)
         invariance = invariance_of(cfg)
         progress.stage("building the solver")
