@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import logging
 import os
 import shutil
 import stat
@@ -36,6 +37,7 @@ from hcmpc.exceptions import HCMPCError
 #: permission bits of the cache directory and of its files
 DIR_MODE = 0o700
 FILE_MODE = 0o600
+log = logging.getLogger(__name__)
 
 
 class CacheUnavailable(HCMPCError):
@@ -107,12 +109,14 @@ def load_json(kind: str, key: str) -> Any | None:
     """
     path = cache_dir(kind) / f"{key}.json"
     try:
-        info = path.lstat()
+        path.lstat()
     except FileNotFoundError:
         return None
     except OSError as err:
         raise CacheUnavailable(f"cache entry {path} cannot be read: {err.strerror or err}") from err
-    if not stat.S_ISREG(info.st_mode) or (hasattr(os, "getuid") and info.st_uid != os.getuid()):
+    problem = file_problem(path)  # refused like a kernel library: a link, another owner, mode
+    if problem is not None:
+        log.warning("cache entry %s %s; not used (computed again)", path, problem)
         return None
     try:
         record = json.loads(path.read_text(encoding="utf-8"))

@@ -303,15 +303,16 @@ def _cached_or_built(source: str, name: str, flags: tuple[str, ...], compiler: s
         problem, digest = f"cannot be read ({err.strerror or err})", ""
     if problem is None:
         return CompiledLibrary(target, 0.0, True, len(source), digest)
-    if problem != "missing":
-        log.warning("cached library %s %s; rebuilding it", target, problem)
     for stale in (target, _record_path(target)):  # whatever sits there now (file, link, folder)
         try:
             _discard(stale)
-        except OSError as err:
-            log.warning("cannot remove %s (%s); %s uses interpreted CasADi functions (slower)",
-                        stale, err.strerror or err, describe_build(name))
+        except OSError as err:  # one warning: the library is neither used nor rebuilt
+            bad = f"cached library {target} {problem} and " if problem != "missing" else ""
+            log.warning("%scannot remove %s (%s); %s uses interpreted CasADi functions (slower)",
+                        bad, stale, err.strerror or err, describe_build(name))
             return None
+    if problem != "missing":
+        log.warning("cached library %s %s; rebuilding it", target, problem)
     remove_stale(directory)
     if announce:
         why = "first use, cached afterwards" if problem == "missing" else "replacing the cached one"
