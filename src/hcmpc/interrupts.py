@@ -145,7 +145,10 @@ def deferred_signals(raise_after: bool = True,
                      signals: tuple[signal.Signals, ...] = SIGNALS) -> Iterator[list[int]]:
     """Within the block, the given signals are recorded instead of raised.
 
-    For the code that writes and prints results already computed: a second
+    Only handlers that raise (:func:`signals_as_interrupts`' and Python's
+    own SIGINT handler) are deferred. For the code that writes and prints
+    results already computed (and a sweep's store and result, which must
+    never disagree on a row): a second
     Ctrl-C while a partial result is being written must not lose it. The
     block yields the list of signals received. When it ends without an
     exception and a signal came, :class:`Interrupted` is raised for the first
@@ -166,7 +169,7 @@ def deferred_signals(raise_after: bool = True,
 
     previous = {sig: signal.getsignal(sig) for sig in signals}
     for sig, handler in previous.items():
-        if handler in (_raise, signal.SIG_DFL, signal.default_int_handler):
+        if handler in (_raise, signal.default_int_handler):  # others' handlers are left alone
             signal.signal(sig, record)
     try:
         yield received

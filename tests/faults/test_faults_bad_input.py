@@ -134,7 +134,7 @@ def _sweep(cli, tmp_path: Path, scheduler: str):
 
 def test_http_server_as_scheduler(cli, tmp_path: Path, short_connect, http_server) -> None:
     run, took = _sweep(cli, tmp_path, http_server)
-    _one_error(run, "--scheduler: cannot reach a Dask scheduler")
+    _one_error(run, "--scheduler: cannot connect to the Dask scheduler")
     assert "no answer within 1 s" in run.err and took < 20
 
 

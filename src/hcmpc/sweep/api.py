@@ -2,15 +2,11 @@
 
 from __future__ import annotations
 
-import contextlib
 import logging
-import signal
-import threading
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -21,7 +17,7 @@ from hcmpc.config import Config, apply_overrides, load_config, read_toml, resolv
 from hcmpc.config._imports import CodePolicy, current_policy
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError
-from hcmpc.interrupts import SIGNALS, interrupted
+from hcmpc.interrupts import deferred_signals, interrupted
 from hcmpc.problem import HCMPCProblem
 from hcmpc.sweep import grid, runner
 from hcmpc.sweep.options import SweepOptions
@@ -251,7 +247,7 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     sink = RowSink(store)
 
     def on_row(data: dict[str, Any]) -> None:
-        with _signals_deferred():  # the store and the result never disagree on a row
+        with deferred_signals():  # the store and the result never disagree on a row
             sink.append(data)
             state.add(SweepRow.from_dict(data))
 
@@ -277,28 +273,6 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
         raise interrupted(stop, partial=result) from None
     state.report("done")
     return result
-
-
-@contextlib.contextmanager
-def _signals_deferred() -> Iterator[None]:
-    """SIGINT/SIGTERM handlers that raise (see :mod:`hcmpc.interrupts`) run after the block."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-    previous: dict[int, Callable[[int, FrameType | None], Any]] = {}
-    for sig in SIGNALS:
-        handler = signal.getsignal(sig)
-        if callable(handler):
-            previous[sig] = handler
-            signal.signal(sig, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        for number, handler in previous.items():
-            signal.signal(number, handler)
-        if caught:
-            previous[caught[0]](caught[0], None)
 
 
 class _Tracker:

@@ -215,7 +215,8 @@ def probe_scheduler(address: str, timeout: float | None = None) -> None:
     except (OSError, ValueError) as err:  # refused, unroutable, timed out, no port
         why = (f"no answer within {timeout:g} s" if isinstance(err, TimeoutError)
                else one_line(err))
-        raise ConfigError("scheduler", f"cannot reach a Dask scheduler at {address!r}: {why}; "
+        raise ConfigError("scheduler", f"cannot connect to the Dask scheduler at {address!r}: "
+                                       f"{why}; "
                                        "give the tcp://host:port (or --scheduler-file) of a "
                                        "running 'dask scheduler'") from err
     size = int.from_bytes(head[:8], "little") if len(head) >= 8 else 0
