@@ -24,7 +24,7 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from types import FrameType
 from typing import Any
 
@@ -134,6 +134,36 @@ def signals_as_interrupts(signals: tuple[signal.Signals, ...] = SIGNALS) -> Iter
         _pending.clear()
         for sig, handler in previous.items():
             signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+
+
+def interruptible(call: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+    """``call(*args, **kwargs)`` in a worker thread, so that a signal is acted on at once.
+
+    A compiled solver that releases the GIL (DAQP does) runs for as long as
+    it needs, but Python runs a signal handler only between bytecodes of the
+    main thread: SIGTERM during one long solve was acted on when the solve
+    ended (75 s at N = 5000). Here the main thread waits on the worker,
+    which a signal interrupts, so :class:`Interrupted` is raised within
+    milliseconds; the abandoned solve finishes in its daemon thread and its
+    result is dropped. Outside the main thread ``call`` runs directly.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return call(*args, **kwargs)
+    box: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            box["value"] = call(*args, **kwargs)
+        except BaseException as err:  # noqa: BLE001 - handed to the caller below
+            box["error"] = err
+
+    worker = threading.Thread(target=run, name="hcmpc-solve", daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(0.2)  # a signal runs its handler here (it may raise Interrupted)
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
 
 
 #: signals during :func:`deferred_signals` after which it gives up deferring (a stuck write)

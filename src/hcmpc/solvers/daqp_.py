@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from hcmpc.interrupts import interruptible
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
@@ -67,6 +68,10 @@ OPTIONS = {
                      default=True),
 }
 _INF = 1e30  # DAQP's infinity
+#: QPs with more entries than this (n_var * (n_var + rows)) are solved in a worker thread, so
+#: that a signal is acted on at once (:func:`hcmpc.interrupts.interruptible`); below it the
+#: solves are short and the thread would only cost time
+INTERRUPTIBLE_SIZE = 10**6
 
 
 class DaqpSolver(BuiltSolver):
@@ -114,6 +119,8 @@ class DaqpSolver(BuiltSolver):
         self._ub_idx = np.flatnonzero(np.isfinite(qp.ub))
         self._lb_idx = np.flatnonzero(np.isfinite(qp.lb))
         self.n_rows_all = self._ub_idx.size + self._lb_idx.size + self._n_rows
+        #: solved in a worker thread: a solve may take long enough that a signal must not wait
+        self._large = n * (n + self.n_rows_all) > INTERRUPTIBLE_SIZE
 
     @property
     def recall(self) -> ActiveSetRecall:
@@ -124,10 +131,17 @@ class DaqpSolver(BuiltSolver):
 
     def _call(self, f: np.ndarray, sense: np.ndarray,
               settings: dict | None = None) -> tuple[np.ndarray, float, int, dict]:
-        """One DAQP solve with the current right-hand side (a fresh workspace each call)."""
-        v, fval, exitflag, info = self._daqp.solve(
-            self.qp.H, f, self._A, self._bupper, self._blower, sense,
-            **(settings or self.settings))
+        """One DAQP solve with the current right-hand side (a fresh workspace each call).
+
+        A large QP is solved in a worker thread (:func:`~hcmpc.interrupts.interruptible`),
+        so that SIGINT/SIGTERM stop the run at once, not when the solve ends.
+        """
+        solve_args = (self.qp.H, f, self._A, self._bupper, self._blower, sense)
+        if self._large:
+            v, fval, exitflag, info = interruptible(self._daqp.solve, *solve_args,
+                                                    **(settings or self.settings))
+        else:
+            v, fval, exitflag, info = self._daqp.solve(*solve_args, **(settings or self.settings))
         return v, fval, exitflag, info
 
     def _guess(self, warm_start: Solution | None) -> np.ndarray | None:

@@ -1,0 +1,63 @@
+"""Issue 20, item 5: a signal is acted on at once even inside a long compiled solve."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from hcmpc.interrupts import Interrupted, interruptible, signals_as_interrupts
+
+libc = ctypes.CDLL(None)
+
+
+def _compiled_call(seconds: int) -> str:
+    """A C call that releases the GIL and does not see signals (as a solver's inner loop)."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    libc.sleep(seconds)
+    return "done"
+
+
+def _signal_after(delay: float, sig: int) -> None:
+    threading.Timer(delay, os.kill, (os.getpid(), sig)).start()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_inside_a_long_compiled_call_is_acted_on_at_once(sig: int) -> None:
+    with signals_as_interrupts():
+        _signal_after(0.3, sig)
+        start = time.monotonic()
+        with pytest.raises(Interrupted) as info:
+            interruptible(_compiled_call, 5)
+        took = time.monotonic() - start
+    assert info.value.signum == sig
+    assert took < 1.5  # the call itself takes 5 s
+
+
+def test_results_and_errors_come_back() -> None:
+    assert interruptible(lambda a, b=0: a + b, 2, b=3) == 5
+    with pytest.raises(ZeroDivisionError):
+        interruptible(lambda: 1 / 0)
+
+
+def test_daqp_solves_large_qps_interruptibly(monkeypatch: pytest.MonkeyPatch) -> None:
+    from hcmpc.examples import scalar
+    from hcmpc.solvers import daqp_
+
+    calls: list[str] = []
+    real = daqp_.interruptible
+    monkeypatch.setattr(daqp_, "interruptible",
+                        lambda *a, **k: calls.append("thread") or real(*a, **k))
+    small = daqp_.DaqpSolver(scalar.problem(5, 3).hc())
+    small.solve(np.array([1.0]))
+    assert calls == []
+    monkeypatch.setattr(daqp_, "INTERRUPTIBLE_SIZE", 1)
+    large = daqp_.DaqpSolver(scalar.problem(5, 3).hc())
+    sol = large.solve(np.array([1.0]))
+    assert calls == ["thread"] and sol.success
+    assert sol.value == pytest.approx(small.solve(np.array([1.0])).value, rel=1e-12)
