@@ -45,19 +45,23 @@ def test_results_and_errors_come_back() -> None:
         interruptible(lambda: 1 / 0)
 
 
-def test_daqp_solves_large_qps_interruptibly(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("backend", ["daqp", "daqp-fast"])
+def test_daqp_solves_large_qps_interruptibly(backend: str, monkeypatch: pytest.MonkeyPatch) -> None:
     from hcmpc.examples import scalar
-    from hcmpc.solvers import daqp_
+    from hcmpc.solvers import daqp_, daqp_fast
 
+    solver = daqp_.DaqpSolver if backend == "daqp" else daqp_fast.DaqpFastSolver
     calls: list[str] = []
     real = daqp_.interruptible
     monkeypatch.setattr(daqp_, "interruptible",
                         lambda *a, **k: calls.append("thread") or real(*a, **k))
-    small = daqp_.DaqpSolver(scalar.problem(5, 3).hc())
-    small.solve(np.array([1.0]))
-    assert calls == []
+    x0 = np.array([4.0])
+    small = solver(scalar.problem(5, 3).hc(), recall=False)
+    reference = small.solve(x0)
+    assert calls == [] and reference.success
     monkeypatch.setattr(daqp_, "INTERRUPTIBLE_SIZE", 1)
-    large = daqp_.DaqpSolver(scalar.problem(5, 3).hc())
-    sol = large.solve(np.array([1.0]))
-    assert calls == ["thread"] and sol.success
-    assert sol.value == pytest.approx(small.solve(np.array([1.0])).value, rel=1e-12)
+    large = solver(scalar.problem(5, 3).hc(), recall=False)
+    first, again = large.solve(x0), large.solve(x0, warm_start=reference)
+    assert calls == ["thread", "thread"] and first.success and again.success
+    assert first.value == pytest.approx(reference.value, rel=1e-12)
+    assert again.value == pytest.approx(reference.value, rel=1e-12)

@@ -22,6 +22,7 @@ numerical error (:meth:`~hcmpc.solvers.base.BuiltSolver.solve`).
 
 from __future__ import annotations
 
+import threading
 import time
 from typing import Any
 
@@ -121,6 +122,7 @@ class DaqpSolver(BuiltSolver):
         self.n_rows_all = self._ub_idx.size + self._lb_idx.size + self._n_rows
         #: solved in a worker thread: a solve may take long enough that a signal must not wait
         self._large = n * (n + self.n_rows_all) > INTERRUPTIBLE_SIZE
+        self._busy = threading.Lock()
 
     @property
     def recall(self) -> ActiveSetRecall:
@@ -131,17 +133,28 @@ class DaqpSolver(BuiltSolver):
 
     def _call(self, f: np.ndarray, sense: np.ndarray,
               settings: dict | None = None) -> tuple[np.ndarray, float, int, dict]:
-        """One DAQP solve with the current right-hand side (a fresh workspace each call).
+        """One DAQP solve with the current right-hand side.
 
         A large QP is solved in a worker thread (:func:`~hcmpc.interrupts.interruptible`),
-        so that SIGINT/SIGTERM stop the run at once, not when the solve ends.
+        so that SIGINT/SIGTERM stop the run at once, not when the solve ends; a solve
+        abandoned that way holds ``_busy`` until it ends, so the next one waits for it
+        instead of sharing the workspace.
         """
-        solve_args = (self.qp.H, f, self._A, self._bupper, self._blower, sense)
-        if self._large:
-            v, fval, exitflag, info = interruptible(self._daqp.solve, *solve_args,
-                                                    **(settings or self.settings))
-        else:
-            v, fval, exitflag, info = self._daqp.solve(*solve_args, **(settings or self.settings))
+        if not self._large:
+            return self._daqp_call(f, sense, settings)
+        return interruptible(self._locked_call, f, sense, settings)
+
+    def _locked_call(self, f: np.ndarray, sense: np.ndarray,
+                     settings: dict | None) -> tuple[np.ndarray, float, int, dict]:
+        with self._busy:
+            return self._daqp_call(f, sense, settings)
+
+    def _daqp_call(self, f: np.ndarray, sense: np.ndarray,
+                   settings: dict | None) -> tuple[np.ndarray, float, int, dict]:
+        """The DAQP solve itself (a fresh workspace each call)."""
+        v, fval, exitflag, info = self._daqp.solve(
+            self.qp.H, f, self._A, self._bupper, self._blower, sense,
+            **(settings or self.settings))
         return v, fval, exitflag, info
 
     def _guess(self, warm_start: Solution | None) -> np.ndarray | None:

@@ -34,8 +34,9 @@ class DaqpFastSolver(DaqpSolver):
                               f"(exitflag {flag}); the Hessian must be positive definite")
         self._model.settings = dict(self.settings)
 
-    def _call(self, f: np.ndarray, sense: np.ndarray,
-              settings: dict | None = None) -> tuple[np.ndarray, float, int, dict]:
+    def _daqp_call(self, f: np.ndarray, sense: np.ndarray,
+                   settings: dict | None) -> tuple[np.ndarray, float, int, dict]:
+        """Update the persistent workspace and solve (in a worker thread for large QPs)."""
         if settings is not None:
             self._model.settings = dict(settings)
         try:
