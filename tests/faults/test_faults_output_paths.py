@@ -153,3 +153,18 @@ def test_two_outputs_onto_one_file_are_refused(cli, tmp_path: Path) -> None:
     _refused(cli("sweep", str(cfg), "--N", "5", "--Ntilde", "3", "--out", store, "--plot", store),
              "--plot", "is also the --out (row store) output")
     assert not Path(same).exists() and not Path(store).exists()
+
+
+def test_sweep_onto_a_device_keeps_no_store_beside_it(cli, tmp_path: Path) -> None:
+    null = _link(tmp_path, "null", "/dev/null")
+    run = cli("sweep", "scalar", "--N", "5", "--Ntilde", "3", "--no-certify", "--steps", "3",
+              "--workers", "1", "--out", str(null))
+    assert_clean(run, [0])
+    assert "recommendation:" in run.out
+    assert not (tmp_path / "null.rows.jsonl").exists() and null.is_symlink()
+
+
+def test_a_new_file_in_dev_is_refused(cli, tmp_path: Path) -> None:
+    link = _link(tmp_path, "out.json", "/dev/hcmpc-no-such-device")
+    _refused(cli("simulate", "scalar", "--out", str(link)), "--out", "no such device or file")
+    assert link.is_symlink() and not Path("/dev/hcmpc-no-such-device").exists()

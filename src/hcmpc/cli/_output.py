@@ -140,7 +140,7 @@ def check_outputs(outputs: Mapping[str, str | Path | None], inputs: Mapping[str,
         try:
             kind, target = output_kind(given)
         except OSError as err:
-            if err.errno in (errno.EISDIR, errno.EINVAL):  # never writable: refused now
+            if err.errno in (errno.EISDIR, errno.EINVAL, errno.ENOENT):  # never writable
                 raise ConfigError(flag, f"{str(out)!r} {err.strerror}") from err
             continue  # unreachable now (a file in the way): the result goes to a fallback
         if kind == STREAM:

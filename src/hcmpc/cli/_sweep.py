@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any, TextIO
 
+from hcmpc._io import STREAM, output_kind
 from hcmpc.certificates.options import METHODS, MODES
 from hcmpc.cli._output import Saved, dumps, finalize, fmt, save_json
 from hcmpc.cli._simulate import check_run_outputs, invariance_of, parse_floats, warn
@@ -180,6 +181,12 @@ def _outputs(out: str | None) -> tuple[Path | None, Path | None]:
     path = Path(out)
     if path.suffix == ".jsonl":
         return None, path
+    try:
+        stream = output_kind(path)[0] == STREAM
+    except OSError:
+        stream = False
+    if stream:  # /dev/null, /dev/stdout, a FIFO: no row store beside it (none in /dev)
+        return path, None
     return path, path.with_name(path.name + STORE_SUFFIX)
 
 
