@@ -168,3 +168,13 @@ def test_a_new_file_in_dev_is_refused(cli, tmp_path: Path) -> None:
     link = _link(tmp_path, "out.json", "/dev/hcmpc-no-such-device")
     _refused(cli("simulate", "scalar", "--out", str(link)), "--out", "no such device or file")
     assert link.is_symlink() and not Path("/dev/hcmpc-no-such-device").exists()
+
+
+def test_invariant_out_onto_dev_full_prints_the_result_first(cli, tmp_path: Path) -> None:
+    cfg = scalar_config(tmp_path)
+    full = _link(tmp_path, "full.toml", "/dev/full")
+    run = cli("invariant", str(cfg), "--within", "X2", "--out", str(full))
+    assert_clean(run, [1])
+    assert "[sets.X1]" in run.out
+    assert run.err_lines == [(f"hcmpc: error: cannot write {str(full)!r}: No space left on "
+                              "device; the result was printed above")]

@@ -8,6 +8,7 @@ paste the printed table (or point ``[sets.X1] kind = "invariant"`` at the set).
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -177,13 +178,16 @@ def cmd_invariant(args: argparse.Namespace) -> int:
     payload = finalize({"command": "invariant", "config": str(path), "within": args.within,
                         **result.to_dict()})
     text = toml_text(result, args.name, args.within)
-    if args.out is not None:
+    print(dumps(payload) if args.json else text, end="\n" if args.json else "", flush=True)
+    code = 0
+    if args.out is not None:  # after the result is printed: a failed write loses nothing
         body = dumps(payload) + "\n" if str(args.out).endswith(".json") else text
         try:
             atomic_write_text(args.out, body)
         except OSError as err:
-            raise HCMPCError(f"cannot write {str(args.out)!r}: {err.strerror or err}") from err
+            print(f"hcmpc: error: cannot write {str(args.out)!r}: {err.strerror or err}; the "
+                  "result was printed above", file=sys.stderr)
+            code = 1
     if args.plot is not None:
         plot(result, args.plot, args.within)
-    print(dumps(payload) if args.json else text, end="\n" if args.json else "")
-    return 0
+    return code
