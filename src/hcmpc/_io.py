@@ -113,8 +113,8 @@ def atomic_path(path: str | Path, mode: int | None = None) -> Iterator[Path]:
     path : str or Path
         The final file.
     mode : int, optional
-        Permission bits of a new or replaced file (default: ``0o666`` minus
-        the umask, as for a plain ``open``).
+        Permission bits of the result (default: those of the file replaced,
+        else ``0o666`` minus the umask, as for a plain ``open``).
     """
     kind, target = output_kind(path)
     if kind == STREAM:
@@ -126,6 +126,8 @@ def atomic_path(path: str | Path, mode: int | None = None) -> Iterator[Path]:
     tmp = Path(tmp_name)
     try:
         yield tmp
+        if mode is None and target.exists():  # a replaced file keeps its permissions
+            mode = stat.S_IMODE(os.stat(target).st_mode)
         if mode is None:
             umask = os.umask(0)
             os.umask(umask)

@@ -178,3 +178,12 @@ def test_invariant_out_onto_dev_full_prints_the_result_first(cli, tmp_path: Path
     assert "[sets.X1]" in run.out
     assert run.err_lines == [(f"hcmpc: error: cannot write {str(full)!r}: No space left on "
                               "device; the result was printed above")]
+
+
+def test_a_replaced_file_keeps_its_permissions(tmp_path: Path) -> None:
+    target = tmp_path / "private.json"
+    target.write_text("old")
+    os.chmod(target, 0o600)
+    link = _link(tmp_path, "link.json", target)
+    _io.atomic_write_text(link, "new")
+    assert target.read_text() == "new" and stat.S_IMODE(target.stat().st_mode) == 0o600
