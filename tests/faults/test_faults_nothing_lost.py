@@ -161,3 +161,27 @@ def test_certify_out_read_only_writes_the_fallback_file(
     saved = Path(line.split("was written to ")[1].split(" instead")[0])
     assert json.loads(saved.read_text())["command"] == "certify"
     saved.unlink()
+
+
+def test_second_sigint_while_reproduce_marks_its_folder(cli, tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    from hcmpc import reproduce
+
+    def runner(out_dir: Path, fast: bool, progress) -> dict:
+        raise KeyboardInterrupt  # the first Ctrl-C
+
+    real_write = reproduce.write_json
+
+    def write_json(path, payload):
+        os.kill(os.getpid(), signal.SIGINT)  # the second one, while results.json is written
+        time.sleep(0.1)
+        return real_write(path, payload)
+
+    monkeypatch.setattr(reproduce, "_runner", lambda name: runner)
+    monkeypatch.setattr(reproduce, "write_json", write_json)
+    out = tmp_path / "rep"
+    run = cli("reproduce", "scalar", "--out", str(out))
+    assert_clean(run, [130])
+    assert json.loads((out / "results.json").read_text())["partial"] is True
+    assert "interrupted" in (out / "report.md").read_text()
+    assert run.err_lines[-1] == f"hcmpc: interrupted by SIGINT; partial results in {out}"

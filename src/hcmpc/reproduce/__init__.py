@@ -22,7 +22,7 @@ from typing import Any
 
 from hcmpc._io import atomic_write_text
 from hcmpc.exceptions import ConfigError, HCMPCError
-from hcmpc.interrupts import Interrupted, interrupted, mark_partial
+from hcmpc.interrupts import Interrupted, deferred_signals, interrupted, mark_partial
 from hcmpc.reproduce._common import (
     Progress,
     ProgressCallback,
@@ -129,7 +129,8 @@ def _run_all(out: Path, fast: bool, top: Progress) -> dict[str, Any]:
         index = mark_partial({"name": "all", "out_dir": str(out), "fast": fast,
                               "runtime_s": timer.elapsed, "parts": parts},
                              stopped, f"{', '.join(parts) or 'no example'}")
-        write_json(out / "results.json", index)
+        with deferred_signals(raise_after=False):  # a second signal does not cut the write
+            write_json(out / "results.json", index)
         stopped.partial = index
         stopped.note = f"complete examples and partial results in {out}"
         raise stopped from None
@@ -172,7 +173,9 @@ def _run_one(name: str, out: Path, fast: bool, progress: Progress) -> dict[str, 
     try:
         summary = _runner(name)(out, fast, progress)
     except KeyboardInterrupt as err:
-        raise _partial(name, out, fast, started, interrupted(err)) from None
+        with deferred_signals(raise_after=False):  # a second signal does not cut the writes
+            stopped = _partial(name, out, fast, started, interrupted(err))
+        raise stopped from None
     files = sorted(p.name for p in out.iterdir() if p.is_file() and not p.name.startswith("."))
     return {"name": name, "out_dir": str(out), "fast": fast, "files": files, **summary}
 
