@@ -136,6 +136,12 @@ def signals_as_interrupts(signals: tuple[signal.Signals, ...] = SIGNALS) -> Iter
             signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
 
 
+#: compiled solves of problems with more entries than this (e.g. ``n_var * (n_var + rows)``)
+#: run in a worker thread (:func:`interruptible`); smaller ones are short, and the thread
+#: would only cost time
+INTERRUPTIBLE_SIZE = 10**6
+
+
 def interruptible(call: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
     """``call(*args, **kwargs)`` in a worker thread, so that a signal is acted on at once.
 

@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 
+from hcmpc import interrupts
 from hcmpc.interrupts import Interrupted, interruptible, signals_as_interrupts
 
 libc = ctypes.CDLL(None)
@@ -59,9 +60,27 @@ def test_daqp_solves_large_qps_interruptibly(backend: str, monkeypatch: pytest.M
     small = solver(scalar.problem(5, 3).hc(), recall=False)
     reference = small.solve(x0)
     assert calls == [] and reference.success
-    monkeypatch.setattr(daqp_, "INTERRUPTIBLE_SIZE", 1)
+    monkeypatch.setattr(interrupts, "INTERRUPTIBLE_SIZE", 1)
     large = solver(scalar.problem(5, 3).hc(), recall=False)
     first, again = large.solve(x0), large.solve(x0, warm_start=reference)
     assert calls == ["thread", "thread"] and first.success and again.success
     assert first.value == pytest.approx(reference.value, rel=1e-12)
     assert again.value == pytest.approx(reference.value, rel=1e-12)
+
+
+def test_osqp_solves_large_qps_interruptibly(monkeypatch: pytest.MonkeyPatch) -> None:
+    from hcmpc.examples import scalar
+    from hcmpc.solvers import osqp_
+
+    calls: list[str] = []
+    real = osqp_.interruptible
+    monkeypatch.setattr(osqp_, "interruptible",
+                        lambda *a, **k: calls.append("thread") or real(*a, **k))
+    x0 = np.array([4.0])
+    reference = osqp_.OsqpSolver(scalar.problem(5, 3).hc()).solve(x0)
+    assert calls == [] and reference.success
+    monkeypatch.setattr(interrupts, "INTERRUPTIBLE_SIZE", 1)
+    large = osqp_.OsqpSolver(scalar.problem(5, 3).hc())
+    first, again = large.solve(x0), large.solve(x0, warm_start=reference)
+    assert calls == ["thread", "thread"] and first.success and again.success
+    assert first.value == pytest.approx(reference.value, rel=1e-6)

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from hcmpc import interrupts
 from hcmpc.interrupts import interruptible
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
@@ -69,10 +70,6 @@ OPTIONS = {
                      default=True),
 }
 _INF = 1e30  # DAQP's infinity
-#: QPs with more entries than this (n_var * (n_var + rows)) are solved in a worker thread, so
-#: that a signal is acted on at once (:func:`hcmpc.interrupts.interruptible`); below it the
-#: solves are short and the thread would only cost time
-INTERRUPTIBLE_SIZE = 10**6
 
 
 class DaqpSolver(BuiltSolver):
@@ -121,7 +118,7 @@ class DaqpSolver(BuiltSolver):
         self._lb_idx = np.flatnonzero(np.isfinite(qp.lb))
         self.n_rows_all = self._ub_idx.size + self._lb_idx.size + self._n_rows
         #: solved in a worker thread: a solve may take long enough that a signal must not wait
-        self._large = n * (n + self.n_rows_all) > INTERRUPTIBLE_SIZE
+        self._large = n * (n + self.n_rows_all) > interrupts.INTERRUPTIBLE_SIZE
         self._busy = threading.Lock()
 
     @property

@@ -8,13 +8,16 @@ states and inputs come from the QP's prediction maps.
 
 from __future__ import annotations
 
+import threading
 import time
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
+from hcmpc import interrupts
 from hcmpc.exceptions import ConfigError
+from hcmpc.interrupts import interruptible
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
@@ -97,6 +100,8 @@ class OsqpSolver(BuiltSolver):
         self._u = np.concatenate([qp.ub, np.zeros(qp.G.shape[0])])
         data = {"P": sp.csc_matrix(np.triu(qp.H)), "q": np.zeros(qp.n_var), "A": self._A,
                 "l": self._l, "u": self._u}
+        self._large = self._A.nnz + data["P"].nnz > interrupts.INTERRUPTIBLE_SIZE
+        self._busy = threading.Lock()
         self._solver = osqp.OSQP()
         try:
             self._solver.setup(**data, **opts)
@@ -110,21 +115,30 @@ class OsqpSolver(BuiltSolver):
             except (TypeError, ValueError) as err2:
                 raise ConfigError("solver.options", f"OSQP rejected the settings: {err2}") from err
 
+    def _osqp_solve(self, x0: np.ndarray, warm_start: Solution | None) -> Any:
+        """Update the workspace and solve; under ``_busy``, so an abandoned solve is waited for."""
+        qp = self.qp
+        with self._busy:
+            self._u[qp.n_var :] = qp.w + qp.S @ x0
+            self._solver.update(q=qp.F @ x0, u=self._u)
+            if warm_start is not None and warm_start.success \
+                    and warm_start.inputs.shape == (qp.N, self.problem.nu):
+                v0 = warm_start.inputs
+                if qp.gain is not None:  # v_j = u_j - K x_j
+                    v0 = v0 - warm_start.states[:-1] @ qp.gain.T
+                self._solver.warm_start(x=v0.reshape(-1))
+            try:
+                return self._solver.solve(raise_error=False)
+            except TypeError:  # OSQP < 1.0 has no raise_error
+                return self._solver.solve()
+
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
         qp = self.qp
-        self._u[qp.n_var :] = qp.w + qp.S @ x0
-        self._solver.update(q=qp.F @ x0, u=self._u)
-        if warm_start is not None and warm_start.success \
-                and warm_start.inputs.shape == (qp.N, self.problem.nu):
-            v0 = warm_start.inputs
-            if qp.gain is not None:  # v_j = u_j - K x_j
-                v0 = v0 - warm_start.states[:-1] @ qp.gain.T
-            self._solver.warm_start(x=v0.reshape(-1))
         start = time.perf_counter()
-        try:
-            res = self._solver.solve(raise_error=False)
-        except TypeError:  # OSQP < 1.0 has no raise_error
-            res = self._solver.solve()
+        if self._large:  # in a worker thread: a signal is acted on at once (hcmpc.interrupts)
+            res = interruptible(self._osqp_solve, x0, warm_start)
+        else:
+            res = self._osqp_solve(x0, warm_start)
         elapsed = time.perf_counter() - start
         raw = str(res.info.status)
         status = map_status(raw)
