@@ -151,7 +151,10 @@ def test_two_outputs_onto_one_file_are_refused(cli, tmp_path: Path) -> None:
              "is also the --out output")
     store = str(tmp_path / "rows.jsonl")
     _refused(cli("sweep", str(cfg), "--N", "5", "--Ntilde", "3", "--out", store, "--plot", store),
-             "--plot", "is also the --out (row store) output")
+             "--plot", "is also the --out output")
+    doc = str(tmp_path / "sweep.json")
+    _refused(cli("sweep", str(cfg), "--N", "5", "--Ntilde", "3", "--out", doc, "--plot",
+                 doc + ".rows.jsonl"), "--plot", "is also the --out (row store) output")
     assert not Path(same).exists() and not Path(store).exists()
 
 

@@ -209,7 +209,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment "
                                       "[[schedule]]")
     doc, store = _outputs(args.out)
-    check_run_outputs(cfg, {"--out": doc, "--out (row store)": store, "--plot": args.plot})
+    store_flag = "--out" if doc is None else "--out (row store)"  # FILE.jsonl is the store
+    check_run_outputs(cfg, {"--out": doc, store_flag: store, "--plot": args.plot})
     invariance = invariance_of(cfg)
     x0s = _states(args, cfg)
     bar = SweepBar(store)
