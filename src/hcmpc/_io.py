@@ -53,7 +53,9 @@ def output_kind(path: str | Path) -> tuple[str, Path]:
     ------
     OSError
         ``path`` is a folder, a block device, a socket or another kind of
-        file that is not written to (``errno.EISDIR`` / ``errno.EINVAL``).
+        file that is not written to (``errno.EISDIR`` / ``errno.EINVAL``),
+        or a new name in ``/dev`` or ``/proc`` (``errno.ENOENT``: no file is
+        ever created there).
     """
     given = Path(path).expanduser()
     try:
@@ -70,8 +72,8 @@ def output_kind(path: str | Path) -> tuple[str, Path]:
                                     "writes only to those", str(given))
     if info is not None and not stat.S_ISREG(info.st_mode):
         return STREAM, given
-    if any(hop == root or hop.is_relative_to(root) for hop in _hops(given)
-           for root in STREAM_ROOTS):
+    hops = [*_hops(given), Path(os.path.realpath(given))]  # links of the name, of its folders
+    if any(hop == root or hop.is_relative_to(root) for hop in hops for root in STREAM_ROOTS):
         if info is None:  # never create files in /dev or /proc
             raise OSError(errno.ENOENT, "no such device or file", str(given))
         return STREAM, given  # e.g. /dev/stdout redirected to a file: appended to

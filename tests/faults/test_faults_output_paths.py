@@ -190,3 +190,10 @@ def test_a_replaced_file_keeps_its_permissions(tmp_path: Path) -> None:
     link = _link(tmp_path, "link.json", target)
     _io.atomic_write_text(link, "new")
     assert target.read_text() == "new" and stat.S_IMODE(target.stat().st_mode) == 0o600
+
+
+def test_a_folder_link_into_dev_is_seen(tmp_path: Path) -> None:
+    dev = _link(tmp_path, "devdir", "/dev")
+    assert _io.output_kind(dev / "null") == (_io.STREAM, dev / "null")
+    with pytest.raises(FileNotFoundError):
+        _io.output_kind(dev / "hcmpc-no-such-device")
