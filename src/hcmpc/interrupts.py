@@ -24,7 +24,7 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from types import FrameType
 from typing import Any
 
@@ -134,6 +134,87 @@ def signals_as_interrupts(signals: tuple[signal.Signals, ...] = SIGNALS) -> Iter
         _pending.clear()
         for sig, handler in previous.items():
             signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+
+
+#: compiled solves of problems with more entries than this (e.g. ``n_var * (n_var + rows)``)
+#: run in a worker thread (:func:`interruptible`); smaller ones are short, and the thread
+#: would only cost time
+INTERRUPTIBLE_SIZE = 10**6
+
+
+def interruptible(call: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+    """``call(*args, **kwargs)`` in a worker thread, so that a signal is acted on at once.
+
+    A compiled solver that releases the GIL (DAQP does) runs for as long as
+    it needs, but Python runs a signal handler only between bytecodes of the
+    main thread: SIGTERM during one long solve was acted on when the solve
+    ended (75 s at N = 5000). Here the main thread waits on the worker,
+    which a signal interrupts, so :class:`Interrupted` is raised within
+    milliseconds; the abandoned solve finishes in its daemon thread and its
+    result is dropped. Outside the main thread ``call`` runs directly.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return call(*args, **kwargs)
+    box: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            box["value"] = call(*args, **kwargs)
+        except BaseException as err:  # noqa: BLE001 - handed to the caller below
+            box["error"] = err
+
+    worker = threading.Thread(target=run, name="hcmpc-solve", daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(0.2)  # a signal runs its handler here (it may raise Interrupted)
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
+
+
+#: signals during :func:`deferred_signals` after which it gives up deferring (a stuck write)
+ESCAPE_AFTER = 3
+
+
+@contextlib.contextmanager
+def deferred_signals(raise_after: bool = True,
+                     signals: tuple[signal.Signals, ...] = SIGNALS) -> Iterator[list[int]]:
+    """Within the block, the given signals are recorded instead of raised.
+
+    Only handlers that raise (:func:`signals_as_interrupts`' and Python's
+    own SIGINT handler) are deferred. For the code that writes and prints
+    results already computed (and a sweep's store and result, which must
+    never disagree on a row): a second
+    Ctrl-C while a partial result is being written must not lose it. The
+    block yields the list of signals received. When it ends without an
+    exception and a signal came, :class:`Interrupted` is raised for the first
+    one (unless ``raise_after`` is False: the run is already reported as
+    interrupted). The :data:`ESCAPE_AFTER`-th signal is raised at once, so a
+    write that hangs (a FIFO nobody reads) can still be stopped.
+    Outside the main thread this does nothing.
+    """
+    received: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield received
+        return
+
+    def record(signum: int, frame: FrameType | None) -> None:
+        received.append(signum)
+        if len(received) >= ESCAPE_AFTER:
+            raise Interrupted(received[0])
+
+    previous = {sig: signal.getsignal(sig) for sig in signals}
+    for sig, handler in previous.items():
+        if handler in (_raise, signal.default_int_handler):  # others' handlers are left alone
+            signal.signal(sig, record)
+    try:
+        yield received
+    finally:
+        for sig, handler in previous.items():
+            if signal.getsignal(sig) is record:
+                signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+    if received and raise_after:
+        raise Interrupted(received[0])
 
 
 def mark_partial(payload: Mapping[str, Any], err: Interrupted | None,

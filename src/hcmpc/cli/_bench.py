@@ -8,8 +8,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from hcmpc.cli._output import check_out_path, dumps, finalize, fmt, save_json
+from hcmpc.cli._output import check_outputs, dumps, finalize, fmt, save_json
 from hcmpc.cli._progress import Reporter
+from hcmpc.interrupts import Interrupted, deferred_signals, interrupted, mark_partial
 
 
 def default_out(name: str) -> Path:
@@ -21,19 +22,37 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from hcmpc.cli._commands import lazy
 
     run = lazy("hcmpc.bench", "run", "hcmpc bench")
-    table = lazy("hcmpc.bench", "format_table", "hcmpc bench")
     out = getattr(args, "out", None) or default_out(args.name)
     plot = getattr(args, "plot", None)
-    check_out_path(out, {})
+    check_outputs({"--out": out, "--plot": plot}, {})
     kwargs: dict[str, Any] = {"steps": args.steps}
     if args.repeat is not None:
         kwargs["repeat"] = args.repeat
     if args.backends is not None:
         kwargs["backends"] = [b.strip() for b in args.backends.split(",") if b.strip()]
+    stop: Interrupted | None = None
     with Reporter(f"bench {args.name}") as progress:
         progress.stage("building the methods")
-        result = run(args.name, progress=progress.fraction, **kwargs)
-    payload = finalize({"command": "bench", "name": args.name, "result": result})
+        try:
+            result = run(args.name, progress=progress.fraction, **kwargs)
+        except KeyboardInterrupt as err:  # the closed loops completed so far are kept
+            stop = interrupted(err)
+            if not isinstance(stop.partial, dict):
+                raise stop from None
+            result = stop.partial
+    with deferred_signals(raise_after=stop is None):  # a second signal loses nothing
+        return _finish(args, result, stop)
+
+
+def _finish(args: argparse.Namespace, result: Any, stop: Interrupted | None) -> int:
+    """Print, write and draw a benchmark result; the exit code."""
+    from hcmpc.cli._commands import lazy
+
+    table = lazy("hcmpc.bench", "format_table", "hcmpc bench")
+    out = getattr(args, "out", None) or default_out(args.name)
+    plot = getattr(args, "plot", None)
+    payload = mark_partial(finalize({"command": "bench", "name": args.name, "result": result}),
+                           stop, "the closed loops completed before it")
     if args.json:
         print(dumps(payload))
     elif isinstance(payload["result"], dict):
@@ -41,13 +60,20 @@ def cmd_bench(args: argparse.Namespace) -> int:
     else:
         print(fmt(payload["result"]))
     code = 0
-    where, note = save_json(out, payload, "benchmark")
-    if note:
-        print(f"hcmpc: warning: {note}", file=sys.stderr)
+    saved = save_json(out, payload, "benchmark")
+    where = saved.path
+    if saved.note:
+        print(f"hcmpc: {'error' if saved.failed else 'warning'}: {saved.note}", file=sys.stderr)
     elif where is not None:
         print(f"hcmpc: bench results written to {where}", file=sys.stderr)
+    code = int(saved.failed)
     if plot and isinstance(payload["result"], dict):
         from hcmpc.cli._figures import plot_bench
 
-        code = plot_bench(plot, payload["result"])
+        code = plot_bench(plot, payload["result"]) or code
+    if stop is not None:
+        print(f"hcmpc: interrupted by {stop.signal_name}: partial benchmark"
+              + (f" written to {where}" if where is not None else " printed above"),
+              file=sys.stderr)
+        return stop.exit_code
     return code

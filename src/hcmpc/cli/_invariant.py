@@ -8,6 +8,7 @@ paste the printed table (or point ``[sets.X1] kind = "invariant"`` at the set).
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +16,7 @@ import numpy as np
 
 from hcmpc._io import atomic_path, atomic_write_text
 from hcmpc.cli._help import add_command
-from hcmpc.cli._output import dumps, finalize
+from hcmpc.cli._output import check_outputs, dumps, finalize
 from hcmpc.config._fields import Table
 from hcmpc.config._loader import read_toml, resolve_config_path
 from hcmpc.config._models import parse_inputs, parse_model
@@ -168,20 +169,27 @@ def plot(result: InvariantSetResult, path: str | Path, within: str) -> Path:
 
 def cmd_invariant(args: argparse.Namespace) -> int:
     from hcmpc.cli._progress import Reporter
+    from hcmpc.config._imports import current_policy
 
+    config = resolve_config_path(args.config)
+    check_outputs({"--out": args.out, "--plot": args.plot}, {"config file": config},
+                  [config.resolve().parent, *current_policy().code_dirs])
     with Reporter("invariant") as progress:
         progress.stage(f"control invariant subset of {args.within}")
         path, result = compute(args)
     payload = finalize({"command": "invariant", "config": str(path), "within": args.within,
                         **result.to_dict()})
     text = toml_text(result, args.name, args.within)
-    if args.out is not None:
+    print(dumps(payload) if args.json else text, end="\n" if args.json else "", flush=True)
+    code = 0
+    if args.out is not None:  # after the result is printed: a failed write loses nothing
         body = dumps(payload) + "\n" if str(args.out).endswith(".json") else text
         try:
             atomic_write_text(args.out, body)
         except OSError as err:
-            raise HCMPCError(f"cannot write {str(args.out)!r}: {err.strerror or err}") from err
+            print(f"hcmpc: error: cannot write {str(args.out)!r}: {err.strerror or err}; the "
+                  "result was printed above", file=sys.stderr)
+            code = 1
     if args.plot is not None:
         plot(result, args.plot, args.within)
-    print(dumps(payload) if args.json else text, end="\n" if args.json else "")
-    return 0
+    return code

@@ -18,13 +18,12 @@ from typing import Any, TextIO
 from hcmpc.cli._certify_flags import TABLE, add_certify_flags, certify_overrides
 from hcmpc.cli._flags import load
 from hcmpc.cli._help import add_command, aux_backend_help, backend_help
-from hcmpc.cli._output import check_out_path, dumps
-from hcmpc.cli._simulate import config_inputs, invariance_of, parse_floats, warn
+from hcmpc.cli._output import Saved, dumps, save_json
+from hcmpc.cli._simulate import check_run_outputs, invariance_of, parse_floats, warn
 from hcmpc.exceptions import ConfigError, HCMPCError
-from hcmpc.interrupts import Interrupted
+from hcmpc.interrupts import Interrupted, deferred_signals
 from hcmpc.sweep import SweepProgress, SweepResult, plot_heatmaps, sweep, x0_grid
 from hcmpc.sweep.document import document, outputs
-
 
 
 def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
@@ -186,15 +185,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment "
                                       "[[schedule]]")
     doc, store = outputs(args.out)
-    for path in (doc, store):
-        check_out_path(path, config_inputs(cfg))
+    store_flag = "--out" if doc is None else "--out (row store)"  # FILE.jsonl is the store
+    check_run_outputs(cfg, {"--out": doc, store_flag: store, "--plot": args.plot})
     invariance = invariance_of(cfg)
     x0s = _states(args, cfg)
     bar = SweepBar(store)
     stop: Interrupted | None = None
     try:
         result = sweep(args.config, N=args.N, Ntilde=args.Ntilde, x0s=x0s,
-                       workers=args.workers, scheduler=args.scheduler, out=args.out,
+                       workers=args.workers, scheduler=args.scheduler, out=store,
                        target_alpha=args.target_alpha, certify=not args.no_certify,
                        overrides=overrides, resume=args.resume,
                        stop_at_convergence=getattr(args, "stop_at_convergence", True),
@@ -207,11 +206,32 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         stop, result = err, err.partial
     finally:
         bar.close()
-    payload = document(result, backend=cfg.solver.backend, certified=not args.no_certify,
-                       invariance=invariance.to_dict(), stop=stop, rows=False)
+    with deferred_signals(raise_after=stop is None):  # a second signal loses nothing
+        return _finish(args, cfg, result, stop, invariance, doc, store)
+
+
+def _finish(args: argparse.Namespace, cfg: Any, result: SweepResult, stop: Interrupted | None,
+            invariance: Any, doc: Path | None, store: Path | None) -> int:
+    """Write the JSON document, print the table, report; the exit code.
+
+    The CLI writes the document itself (:func:`hcmpc.sweep.document.document`, the same object
+    the library writes for ``out="FILE.json"``) so that a document that cannot be written
+    falls back to a file it names, after the table is printed.
+    """
+    def payload(rows: bool) -> dict[str, Any]:
+        return document(result, backend=cfg.solver.backend, certified=not args.no_certify,
+                        invariance=invariance.to_dict(), stop=stop, rows=rows)
+
     done = sum(r.status != "skipped" for r in result.rows)
-    where = doc if doc is not None and doc.is_file() else store
-    print(dumps(payload) if args.json else _summary(result, not args.no_certify))
+    saved = Saved(Path(result.store) if result.store is not None else None)
+    if doc is not None:
+        saved = save_json(doc, payload(rows=True), "sweep")
+    elif store is not None and result.store is None:
+        saved = Saved(None, f"cannot write {str(store)!r}; the rows are printed only")
+    print(dumps(payload(rows=False)) if args.json else _summary(result, not args.no_certify))
+    where = saved.path
+    if saved.note:
+        print(f"hcmpc: {'error' if saved.failed else 'warning'}: {saved.note}", file=sys.stderr)
     if args.plot:
         _plot(result, args.plot)
     if stop is not None:
@@ -225,7 +245,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
               f"(first: N = {first.N}, Ntilde = {first.Ntilde}: "
               f"{' '.join(str(first.message).split())})", file=sys.stderr)
         return 1
-    return 0
+    return int(saved.failed)
 
 
 def _renamed(err: ConfigError, args: argparse.Namespace) -> ConfigError:

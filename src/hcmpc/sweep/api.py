@@ -2,15 +2,11 @@
 
 from __future__ import annotations
 
-import contextlib
 import logging
-import signal
-import threading
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -21,7 +17,7 @@ from hcmpc.config import Config, apply_overrides, load_config, read_toml, resolv
 from hcmpc.config._imports import CodePolicy, current_policy
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError, HCMPCError
-from hcmpc.interrupts import SIGNALS, Interrupted, interrupted
+from hcmpc.interrupts import Interrupted, deferred_signals, interrupted
 from hcmpc.problem import HCMPCProblem
 from hcmpc.progress import progress_callback
 from hcmpc.sweep import document, grid, runner
@@ -29,7 +25,7 @@ from hcmpc.sweep.options import SweepOptions
 from hcmpc.sweep.recommend import recommend
 from hcmpc.sweep.result import ERROR, SKIPPED, SweepResult, SweepRow
 from hcmpc.sweep.spec import SweepSpec, Task, caller_environment, caller_limits
-from hcmpc.sweep.store import SweepStore
+from hcmpc.sweep.store import RowSink, SweepStore
 
 
 @dataclass(frozen=True)
@@ -244,15 +240,18 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
             rows[task.key] = SweepRow.from_dict(old, reused=True)
     todo = [t for t in tasks if t.key not in rows]
     kind, n_workers = run.resolve(len(todo), runner.cpu_count())
+    if kind == "dask" and run.client is None and run.scheduler is not None and todo:
+        runner.check_scheduler(run.scheduler)  # before the first progress line
     state = _Tracker(order, rows, [t.key for t in tasks], len(states), progress,
                      len(tasks) - len(todo), kind,
                      1 if kind == "serial" else min(n_workers, max(1, len(todo))))
     state.report("start")
 
+    sink = RowSink(store)
+
     def on_row(data: dict[str, Any]) -> None:
-        with _signals_deferred():  # the store and the result never disagree on a row
-            if store is not None:
-                store.append(data)
+        with deferred_signals():  # the store and the result never disagree on a row
+            sink.append(data)
             state.add(SweepRow.from_dict(data))
 
     used = n_workers
@@ -269,9 +268,9 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     except KeyboardInterrupt as err:
         stop = interrupted(err)
     finally:
-        if store is not None:
-            store.close()
-    result = _result(state, spec, Ns, Nts, states, run.target_alpha, kind, used, start, store,
+        sink.close()
+    result = _result(state, spec, Ns, Nts, states, run.target_alpha, kind, used, start,
+                     sink.store if store is not None else None,
                      stop.signal_name if stop is not None else None)
     if doc is not None:
         _write(doc, result, spec, problem, stop)
@@ -333,28 +332,6 @@ def _write(path: Path, result: SweepResult, spec: SweepSpec, problem: HCMPCProbl
         if stop is None:
             raise
         logging.getLogger(__name__).warning("%s", err)
-
-
-@contextlib.contextmanager
-def _signals_deferred() -> Iterator[None]:
-    """SIGINT/SIGTERM handlers that raise (see :mod:`hcmpc.interrupts`) run after the block."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-    previous: dict[int, Callable[[int, FrameType | None], Any]] = {}
-    for sig in SIGNALS:
-        handler = signal.getsignal(sig)
-        if callable(handler):
-            previous[sig] = handler
-            signal.signal(sig, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        for number, handler in previous.items():
-            signal.signal(number, handler)
-        if caught:
-            previous[caught[0]](caught[0], None)
 
 
 class _Tracker:

@@ -4,7 +4,7 @@
 line, appended as rows finish). Any other name (``sweep.json``) is one JSON
 document, written atomically when the sweep ends or is interrupted (then
 marked ``"partial": true``), while its rows stream to the store beside it,
-``FILE`` + :data:`STORE_SUFFIX`. Rerunning the same sweep reuses the rows
+``FILE`` + :data:`STORE_SUFFIX` (none beside a device or FIFO). Rerunning the same sweep reuses the rows
 of that store.
 """
 
@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from hcmpc._io import atomic_write_text
+from hcmpc._io import STREAM, atomic_write_text, output_kind
 from hcmpc._json import dumps, finalize
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, mark_partial
@@ -41,6 +41,12 @@ def outputs(out: str | Path | None, field: str = "out") -> tuple[Path | None, Pa
         raise ConfigError(field, f"{str(out)!r} is a directory; give a file name")
     if path.suffix == ".jsonl":
         return None, path
+    try:
+        stream = output_kind(path)[0] == STREAM
+    except OSError:
+        stream = False
+    if stream:  # /dev/null, /dev/stdout, a FIFO: no row store beside it (none in /dev)
+        return path, None
     return path, path.with_name(path.name + STORE_SUFFIX)
 
 

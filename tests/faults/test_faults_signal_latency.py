@@ -1,0 +1,86 @@
+"""Issue 20, item 5: a signal is acted on at once even inside a long compiled solve."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from hcmpc import interrupts
+from hcmpc.interrupts import Interrupted, interruptible, signals_as_interrupts
+
+libc = ctypes.CDLL(None)
+
+
+def _compiled_call(seconds: int) -> str:
+    """A C call that releases the GIL and does not see signals (as a solver's inner loop)."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    libc.sleep(seconds)
+    return "done"
+
+
+def _signal_after(delay: float, sig: int) -> None:
+    threading.Timer(delay, os.kill, (os.getpid(), sig)).start()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_inside_a_long_compiled_call_is_acted_on_at_once(sig: int) -> None:
+    with signals_as_interrupts():
+        _signal_after(0.3, sig)
+        start = time.monotonic()
+        with pytest.raises(Interrupted) as info:
+            interruptible(_compiled_call, 5)
+        took = time.monotonic() - start
+    assert info.value.signum == sig
+    assert took < 1.5  # the call itself takes 5 s
+
+
+def test_results_and_errors_come_back() -> None:
+    assert interruptible(lambda a, b=0: a + b, 2, b=3) == 5
+    with pytest.raises(ZeroDivisionError):
+        interruptible(lambda: 1 / 0)
+
+
+@pytest.mark.parametrize("backend", ["daqp", "daqp-fast"])
+def test_daqp_solves_large_qps_interruptibly(backend: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    from hcmpc.examples import scalar
+    from hcmpc.solvers import daqp_, daqp_fast
+
+    solver = daqp_.DaqpSolver if backend == "daqp" else daqp_fast.DaqpFastSolver
+    calls: list[str] = []
+    real = daqp_.interruptible
+    monkeypatch.setattr(daqp_, "interruptible",
+                        lambda *a, **k: calls.append("thread") or real(*a, **k))
+    x0 = np.array([4.0])
+    small = solver(scalar.problem(5, 3).hc(), recall=False)
+    reference = small.solve(x0)
+    assert calls == [] and reference.success
+    monkeypatch.setattr(interrupts, "INTERRUPTIBLE_SIZE", 1)
+    large = solver(scalar.problem(5, 3).hc(), recall=False)
+    first, again = large.solve(x0), large.solve(x0, warm_start=reference)
+    assert calls == ["thread", "thread"] and first.success and again.success
+    assert first.value == pytest.approx(reference.value, rel=1e-12)
+    assert again.value == pytest.approx(reference.value, rel=1e-12)
+
+
+def test_osqp_solves_large_qps_interruptibly(monkeypatch: pytest.MonkeyPatch) -> None:
+    from hcmpc.examples import scalar
+    from hcmpc.solvers import osqp_
+
+    calls: list[str] = []
+    real = osqp_.interruptible
+    monkeypatch.setattr(osqp_, "interruptible",
+                        lambda *a, **k: calls.append("thread") or real(*a, **k))
+    x0 = np.array([4.0])
+    reference = osqp_.OsqpSolver(scalar.problem(5, 3).hc()).solve(x0)
+    assert calls == [] and reference.success
+    monkeypatch.setattr(interrupts, "INTERRUPTIBLE_SIZE", 1)
+    large = osqp_.OsqpSolver(scalar.problem(5, 3).hc())
+    first, again = large.solve(x0), large.solve(x0, warm_start=reference)
+    assert calls == ["thread", "thread"] and first.success and again.success
+    assert first.value == pytest.approx(reference.value, rel=1e-6)
