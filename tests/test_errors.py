@@ -250,9 +250,11 @@ def test_cli_unknown_backend_flag(capsys: pytest.CaptureFixture[str]) -> None:
 def test_backend_unavailable_is_reported(monkeypatch: pytest.MonkeyPatch,
                                          capsys: pytest.CaptureFixture[str]) -> None:
     """A registered backend whose package is missing: exit 2 with the install hint."""
-    from hcmpc.solvers import base
+    from hcmpc.solvers import registry
 
-    monkeypatch.setitem(base._REGISTRY, "ghost", base._Entry("hcmpc_no_such_module", "X", "pip install ghost"))
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))  # undone after the test
+    registry.register_backend("ghost", "hcmpc_no_such_module", "X",
+                              registry.Capabilities(install_hint="pip install ghost"))
     code = main(["simulate", "scalar", "--backend", "ghost"])
     err = capsys.readouterr().err
     assert code == 2
