@@ -65,7 +65,8 @@ def test_read_only_cache_with_a_bad_library_gives_one_warning(
 
     import casadi as ca
 
-    from hcmpc.solvers import _compile, codegen
+    from hcmpc import compilation as _compile
+    from hcmpc.solvers import codegen
 
     x = ca.SX.sym("x")
     source = codegen.generate_source([ca.Function("hc_probe", [x], [2 * x])], "hcmpc_probe")

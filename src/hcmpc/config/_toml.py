@@ -18,7 +18,8 @@ from hcmpc.exceptions import ConfigError
 MAX_CONFIG_BYTES = 256 * 2**20
 #: deepest nesting of tables and arrays in a config (the schema itself needs about 4)
 MAX_NESTING = 64
-
+#: bytes read at a time (``read(MAX_CONFIG_BYTES)`` would allocate the whole bound at once)
+CHUNK_BYTES = 2**20
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
@@ -31,7 +32,7 @@ def read_toml(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     try:
         with open(path, "rb") as handle:
-            raw = handle.read(MAX_CONFIG_BYTES + 1)
+            raw = _read_bounded(handle, MAX_CONFIG_BYTES + 1)
     except OSError as err:
         raise ConfigError("config", f"cannot read {str(path)!r}: {err.strerror or err}") from err
     if len(raw) > MAX_CONFIG_BYTES:
@@ -50,6 +51,19 @@ def read_toml(path: str | Path) -> dict[str, Any]:
                                     f"{MAX_NESTING} levels)") from err
     check_nesting(data, str(path))
     return data
+
+
+def _read_bounded(handle: Any, limit: int) -> bytes:
+    """At most ``limit`` bytes of ``handle``, in chunks (memory grows with what is read)."""
+    parts: list[bytes] = []
+    size = 0
+    while size < limit:
+        chunk = handle.read(min(CHUNK_BYTES, limit - size))
+        if not chunk:
+            break
+        parts.append(chunk)
+        size += len(chunk)
+    return b"".join(parts)
 
 
 def check_nesting(data: Any, where: str = "config") -> None:
