@@ -8,7 +8,7 @@ once per horizon and reused.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
@@ -16,6 +16,7 @@ import numpy as np
 from hcmpc.problem import HCMPCProblem, OptimalControlProblem
 from hcmpc.solution import Solution
 from hcmpc.solvers.base import BuiltSolver, build_solver, default_backend, validate_solver
+from hcmpc.solvers.options import allowed_names
 
 
 class SolverCache:
@@ -67,6 +68,12 @@ class HCMPC:
     cache : SolverCache, optional
         Built solvers shared with other controllers of the same family (see
         :meth:`with_horizons`); a new cache by default.
+    allow_solver_options : sequence of str
+        Names of options in ``options`` that are not data (they could load a
+        library, name a file or redirect output, e.g. ``"ipopt.linear_solver"``
+        with ``"ma27"``) and are used anyway; by default such options are a
+        :class:`~hcmpc.exceptions.ConfigError` (see
+        :mod:`hcmpc.solvers.options`).
 
     Examples
     --------
@@ -77,9 +84,12 @@ class HCMPC:
 
     def __init__(self, problem: HCMPCProblem, backend: str | None = None,
                  options: dict[str, Any] | None = None, aux_backend: str | None = None, *,
-                 cache: SolverCache | None = None) -> None:
+                 cache: SolverCache | None = None,
+                 allow_solver_options: Iterable[str] = ()) -> None:
         self.problem = problem
         self.options = dict(options or {})
+        #: option names allowed beyond the data options (``allow_solver_options``)
+        self.allow_solver_options = allowed_names(allow_solver_options)
         hc = problem.hc()
         self.backend = backend or default_backend(hc)
         #: whether the auxiliary backend was chosen automatically (:func:`auto_aux_backend`)
@@ -88,7 +98,8 @@ class HCMPC:
         self.cache = SolverCache() if cache is None else cache
         self._hc = hc
         if (self.backend, "hc", problem.N, problem.Ntilde) not in self.cache:
-            validate_solver(hc, self.backend, **self.options)  # errors now, the build on use
+            validate_solver(hc, self.backend, allow_solver_options=self.allow_solver_options,
+                            **self.options)  # errors now, the build on use
 
     @property
     def solver(self) -> BuiltSolver:
@@ -108,7 +119,8 @@ class HCMPC:
         """Cached solver for ``key``; the problem is only built (and validated) on a miss."""
         chosen = backend == self.backend or not self.aux_backend_auto
         options = self.options if chosen else {}
-        return self.cache.get((backend, *key), lambda: build_solver(make(), backend, **options))
+        return self.cache.get((backend, *key), lambda: build_solver(
+            make(), backend, allow_solver_options=self.allow_solver_options, **options))
 
     def solve(self, x: np.ndarray, warm_start: Solution | None = None, check: bool = True) -> Solution:
         """Solve eq:VN_Ntilde at ``x``."""
@@ -141,7 +153,8 @@ class HCMPC:
     def with_horizons(self, N: int, Ntilde: int) -> HCMPC:
         """A controller for other horizons that shares this one's solver cache."""
         return HCMPC(self.problem.with_horizons(N, Ntilde), self.backend, self.options,
-                     None if self.aux_backend_auto else self.aux_backend, cache=self.cache)
+                     None if self.aux_backend_auto else self.aux_backend, cache=self.cache,
+                     allow_solver_options=self.allow_solver_options)
 
     def certifying(self) -> HCMPC:
         """The controller certification runs: this one, or, when the auxiliary backend was
@@ -179,10 +192,13 @@ class MPC:
     """
 
     def __init__(self, problem: OptimalControlProblem, backend: str | None = None,
-                 options: dict[str, Any] | None = None) -> None:
+                 options: dict[str, Any] | None = None, *,
+                 allow_solver_options: Iterable[str] = ()) -> None:
         self.problem = problem
         self.backend = backend or default_backend(problem)
-        self.solver = build_solver(problem, self.backend, **dict(options or {}))
+        self.solver = build_solver(problem, self.backend,
+                                   allow_solver_options=allow_solver_options,
+                                   **dict(options or {}))
 
     @property
     def N(self) -> int:

@@ -51,6 +51,9 @@ def _trust_and_faults(run: PageRun) -> None:
             assert "['completed', 'error']" in proc.stdout
         if "--steps 100000000" in block.code:
             assert "converged" in proc.stdout
+    refused = [c for c in run.commands if "demo/ipopt_log.toml" in c.argv and c.code == 2]
+    assert refused and "solver.options.ipopt.output_file: refused" in refused[0].err
+    assert (run.folder / "ipopt.log").is_file()  # IPOPT opened it once allowed
 
 
 def _getting_started(run: PageRun) -> None:

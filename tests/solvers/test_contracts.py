@@ -19,7 +19,7 @@ from hcmpc.exceptions import ConfigError
 from hcmpc.solution import Status
 from hcmpc.solvers import backend_names, build_solver, get_backend
 from hcmpc.solvers.base import validate_solver
-from hcmpc.solvers.options import KINDS
+from hcmpc.solvers.options import KINDS, trusting_solver_options
 
 #: a value of the wrong type for each option kind
 WRONG = {"float": "1e-3", "int": 2.5, "bool": 1, "str": 3, "flags": "-O2", "dict": [1],
@@ -102,3 +102,22 @@ def test_unknown_codes_are_solver_errors() -> None:
     for name in backend_names():
         table = get_backend(name).status_map
         assert Status.from_code(dict(table), "no such code") is Status.SOLVER_ERROR
+
+
+@pytest.mark.parametrize("name", backend_names())
+def test_options_that_are_not_data_are_refused(name: str, problems) -> None:
+    """Pass-through names outside the declared table and unsafe values need an allowance."""
+    backend = get_backend(name)
+    given = {}
+    if backend.passthrough:
+        given[f"{backend.passthrough}.output_file"] = "/tmp/hcmpc-never-written.txt"
+    if "flags" in backend.options:
+        given["flags"] = ["-fplugin=/tmp/evil.so"]
+    if not given:
+        pytest.skip(f"{name}: every declared option is data")
+    for key, value in given.items():
+        with pytest.raises(ConfigError, match=rf"solver\.options\.{key}: refused"):
+            backend.checked_options({key: value})
+        with trusting_solver_options([key]):
+            assert backend.checked_options({key: value})[key] == \
+                (tuple(value) if isinstance(value, list) else value)

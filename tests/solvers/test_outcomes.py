@@ -133,7 +133,9 @@ def _problem_for(backend: str):
 
 @pytest.mark.parametrize("backend", backend_names())
 def test_every_backend_rejects_unknown_options(backend: str) -> None:
-    with pytest.raises(ConfigError, match=f"unknown {backend} backend options .*no_such"):
+    # IPOPT's pass-through names outside hcmpc's table are refused as not data (issue 20)
+    with pytest.raises(ConfigError, match=f"unknown {backend} backend options .*no_such|"
+                                          f"no_such_option: refused: not one of the {backend}"):
         build_solver(_problem_for(backend), backend, no_such_option=1)
 
 

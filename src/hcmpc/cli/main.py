@@ -9,7 +9,8 @@ partial).
 
 Trust: ``--code-dir DIR`` and ``--allow-module NAME`` say which code the
 configs of one command may run (see :mod:`hcmpc.config._imports` and
-docs/trust-and-faults.md); every command runs under
+docs/trust-and-faults.md), ``--allow-solver-option NAME`` which solver options
+beyond plain data (:mod:`hcmpc.solvers.options`); every command runs under
 :func:`~hcmpc.interrupts.signals_as_interrupts`.
 """
 
@@ -33,6 +34,7 @@ from hcmpc.cli._sweep import add_sweep_parser
 from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.exceptions import HCMPCError, InfeasibleError, SolverError, one_line
 from hcmpc.interrupts import signals_as_interrupts
+from hcmpc.solvers.options import trusting_solver_options
 
 EXAMPLE_NAMES = ("scalar", "double-integrator", "quadrotor")
 _LOG_HANDLER: logging.Handler | None = None
@@ -61,7 +63,8 @@ def _add_common(p: argparse.ArgumentParser, horizons: bool = True) -> None:
 
 
 def _trust_flags(p: argparse.ArgumentParser, top: bool) -> None:
-    """``--code-dir`` / ``--allow-module``: the code a config may run (repeatable)."""
+    """``--code-dir`` / ``--allow-module`` / ``--allow-solver-option``: the code a config may
+    run and the solver options beyond data it may set (repeatable)."""
     default: object = [] if top else argparse.SUPPRESS
     p.add_argument("--code-dir", dest="code_dir", action="append", default=default,
                    metavar="DIR", help="a folder whose module files the config's "
@@ -70,6 +73,11 @@ def _trust_flags(p: argparse.ArgumentParser, top: bool) -> None:
     p.add_argument("--allow-module", dest="allow_module", action="append", default=default,
                    metavar="NAME", help="an installed module the config's references may import "
                    "(repeatable; default: none)")
+    p.add_argument("--allow-solver-option", dest="allow_solver_option", action="append",
+                   default=default, metavar="NAME",
+                   help="a [solver.options] entry that is not plain data (it could load a "
+                   "library, name a file or redirect output), e.g. ipopt.linear_solver for an "
+                   "HSL solver, to pass anyway (repeatable; default: none)")
 
 
 def _stop_flag(p: argparse.ArgumentParser) -> None:
@@ -277,7 +285,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         policy = CodePolicy.make(getattr(args, "code_dir", None) or (),
                                  getattr(args, "allow_module", None) or ())
-        with signals_as_interrupts(), code_policy(policy):
+        trusted = getattr(args, "allow_solver_option", None) or ()
+        with signals_as_interrupts(), code_policy(policy), trusting_solver_options(trusted):
             return int(args.func(args))
     except (InfeasibleError, SolverError) as err:
         if debug:

@@ -6,7 +6,7 @@ import copy
 import logging
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -27,6 +27,7 @@ from hcmpc.problem import HCMPCProblem, OptimalControlProblem
 from hcmpc.sets import ConstraintSchedule, Segment
 from hcmpc.sets.schedule import check_hc_horizons
 from hcmpc.solvers import backend_names, get_backend
+from hcmpc.solvers.options import allowed_names
 
 log = logging.getLogger(__name__)
 
@@ -54,6 +55,9 @@ class Config:
     source : str
         Where the configuration came from (a path or ``"<dict>"``).
     description : str
+    allow_solver_options : tuple of str
+        Solver options that are not data, allowed by the caller of
+        :func:`load_config` (not by the file); passed to :meth:`controller`.
     """
 
     problem: HCMPCProblem | None
@@ -64,6 +68,7 @@ class Config:
     certify: CertifyOptions
     source: str = "<dict>"
     description: str = ""
+    allow_solver_options: tuple[str, ...] = ()
 
     @property
     def is_hc(self) -> bool:
@@ -90,6 +95,7 @@ class Config:
             backend=backend or self.solver.backend,
             options=self.solver.options or None,
             aux_backend=self.solver.aux_backend,
+            allow_solver_options=self.allow_solver_options,
         )
 
 
@@ -185,7 +191,8 @@ def apply_overrides(data: Mapping[str, Any],
 def load_config(spec: str | Path,
                 overrides: Mapping[str, Mapping[str, Any]] | None = None, *,
                 code_dirs: Sequence[str | Path] = (),
-                allow_modules: Sequence[str] = ()) -> Config:
+                allow_modules: Sequence[str] = (),
+                allow_solver_options: Sequence[str] = ()) -> Config:
     """Read, validate and build a configuration file (or built-in config name).
 
     Parameters
@@ -203,33 +210,41 @@ def load_config(spec: str | Path,
         Importable modules references may name (the CLI's ``--allow-module``);
         by default none: a config cannot reach the standard library or an
         installed package (see :mod:`hcmpc.config._imports`).
+    allow_solver_options : sequence of str
+        ``[solver.options]`` names that are not data (``"ipopt.linear_solver"``
+        with an HSL solver, ``"ipopt.output_file"``) the controller may use
+        anyway (the CLI's ``--allow-solver-option``; see
+        :mod:`hcmpc.solvers.options`); by default they are refused.
     """
     path = resolve_config_path(spec)
     data = read_toml(path)
     if overrides:
         data = apply_overrides(data, overrides)
     return parse_config(data, source=str(path), base_dir=path.resolve().parent,
-                        code_dirs=code_dirs, allow_modules=allow_modules)
+                        code_dirs=code_dirs, allow_modules=allow_modules,
+                        allow_solver_options=allow_solver_options)
 
 
 # -- assembly -----------------------------------------------------------------
 def parse_config(data: Mapping[str, Any], *, source: str = "<dict>",
                  base_dir: Path | None = None, code_dirs: Sequence[str | Path] = (),
-                 allow_modules: Sequence[str] = ()) -> Config:
+                 allow_modules: Sequence[str] = (),
+                 allow_solver_options: Sequence[str] = ()) -> Config:
     """Validate a configuration given as nested dicts (the parsed TOML).
 
     ``base_dir`` (the config file's folder), ``code_dirs`` and
     ``allow_modules`` say where ``"module:function"`` references may resolve
     (:class:`~hcmpc.config._imports.CodePolicy`); with none of them a
-    reference is an error.
+    reference is an error. ``allow_solver_options`` as in :func:`load_config`.
 
     Raises
     ------
     ConfigError
         For every invalid entry, naming its dotted field.
     """
+    trusted = tuple(sorted(allowed_names(allow_solver_options)))
     with code_policy(CodePolicy.make(code_dirs, allow_modules)):
-        return _parse_config(data, source, base_dir)
+        return replace(_parse_config(data, source, base_dir), allow_solver_options=trusted)
 
 
 def _parse_config(data: Mapping[str, Any], source: str, base_dir: Path | None) -> Config:

@@ -12,7 +12,7 @@ import importlib
 import importlib.util
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -23,7 +23,7 @@ from hcmpc.interrupts import raise_pending
 from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import NonFiniteValueError, Solution, Status
-from hcmpc.solvers.options import Option, check_options
+from hcmpc.solvers.options import Option, check_options, trusting_solver_options
 from hcmpc.solvers.verify import CheckTolerances, findings, trajectory_check
 from hcmpc.transcription.condensed import CondensedQP, condense
 from hcmpc.transcription.stage_lp import StageLP
@@ -266,9 +266,15 @@ class Backend(ABC):
         """Build a solver for ``problem``."""
 
     def checked_options(self, options: Mapping[str, Any]) -> dict[str, Any]:
-        """``options`` checked against :attr:`options` (unknown names, wrong types)."""
-        return check_options(self.name, options, self.options, self.passthrough,
-                             self.passthrough_options)
+        """``options`` checked against :attr:`options` (unknown names, wrong types, options
+        that are not data); ``init_options`` of a backend that builds another (``sqp``,
+        ``rti``) are checked as that backend's own."""
+        out = check_options(self.name, options, self.options, self.passthrough,
+                            self.passthrough_options)
+        if "init_options" in out:
+            nested = out.get("init_backend", self.options["init_backend"].default)
+            get_backend(nested).checked_options(out["init_options"])
+        return out
 
     def validate(self, problem: OptimalControlProblem, options: Mapping[str, Any]) -> None:
         """Raise the :class:`ConfigError` that :meth:`build` would raise for ``problem`` and
@@ -345,17 +351,26 @@ def default_backend(problem: OptimalControlProblem) -> str:
     return "daqp" if problem.is_linear_quadratic else "ipopt"
 
 
-def validate_solver(problem: OptimalControlProblem, backend: str | None = None,
-                    **options: Any) -> None:
+def validate_solver(problem: OptimalControlProblem, backend: str | None = None, *,
+                    allow_solver_options: Iterable[str] = (), **options: Any) -> None:
     """Check that :func:`build_solver` would accept these arguments, without building."""
-    get_backend(backend or default_backend(problem)).validate(problem, options)
+    with trusting_solver_options(allow_solver_options):
+        get_backend(backend or default_backend(problem)).validate(problem, options)
 
 
-def build_solver(problem: OptimalControlProblem, backend: str | None = None, **options) -> BuiltSolver:
-    """Build a solver for ``problem`` with the named (or default) backend."""
+def build_solver(problem: OptimalControlProblem, backend: str | None = None, *,
+                 allow_solver_options: Iterable[str] = (), **options: Any) -> BuiltSolver:
+    """Build a solver for ``problem`` with the named (or default) backend.
+
+    ``options`` are the backend's options; those that are not data (they could
+    load a library, name a file or redirect output) are refused unless named in
+    ``allow_solver_options`` (or allowed by an enclosing
+    :func:`~hcmpc.solvers.options.trusting_solver_options`).
+    """
     name = backend or default_backend(problem)
     impl = get_backend(name)
     reason = impl.supports(problem)
     if reason:
         raise ConfigError("solver.backend", f"backend {name!r} cannot solve {problem.name}: {reason}")
-    return impl.build(problem, **options)
+    with trusting_solver_options(allow_solver_options):
+        return impl.build(problem, **options)

@@ -40,7 +40,7 @@ from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.codegen import DEFAULT_FLAGS, CompiledLibrary, compile_library, generate_source
-from hcmpc.solvers.options import FATROP_OPTIONS, Option
+from hcmpc.solvers.options import COMPILER_FLAGS, FATROP_OPTIONS, Option
 from hcmpc.solvers.transcription import initial_guess
 from hcmpc.solvers.verify import CheckTolerances
 from hcmpc.transcription.structured import StructuredOCP
@@ -199,7 +199,7 @@ FATROP_BACKEND_OPTIONS = {
                            "(default 1e-4)", positive=True, default=1e-4),
     "max_iter": Option("int", "iteration limit (default 500)", positive=True, default=500),
     "compile": Option("bool", "compile the NLP oracle to C (default true)", default=True),
-    "flags": Option("flags", "C compiler flags (default ['-O2', '-march=native'])"),
+    "flags": COMPILER_FLAGS,
 }
 
 

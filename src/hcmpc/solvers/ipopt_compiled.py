@@ -24,13 +24,13 @@ from hcmpc.solvers.ipopt_ import check_tolerances as ipopt_tolerances
 from hcmpc.solvers.ipopt_ import ipopt_options, probe_options
 from hcmpc.solvers.ipopt_ import map_status as ipopt_status
 from hcmpc.solvers.ipopt_ import rejected as ipopt_rejected
-from hcmpc.solvers.options import IPOPT_OPTIONS, Option
+from hcmpc.solvers.options import COMPILER_FLAGS, IPOPT_OPTIONS, Option
 from hcmpc.transcription.structured import StructuredOCP
 
 #: the ipopt-compiled backend's own options (IPOPT options as in the ipopt backend)
 IPOPT_COMPILED_OPTIONS = {
     "compile": Option("bool", "compile the derivatives to C (default true)", default=True),
-    "flags": Option("flags", "C compiler flags (default ['-O2', '-march=native'])"),
+    "flags": COMPILER_FLAGS,
 }
 
 _IPOPT_WARM: dict[str, Any] = {

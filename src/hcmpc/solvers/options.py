@@ -7,12 +7,24 @@ instead of letting a backend coerce (``int(2.5)``), iterate (a string where a
 tuple of flags is expected) or silently fall back. Pass-through families
 (``"ipopt.<name>"``, ``"fatrop.<name>"``) are checked against a table of known
 names where there is one, and otherwise must be a number or a string.
+
+Solver options are data too (docs/trust-and-faults.md): only options declared
+in a backend's tables, with values their ``safe`` pattern accepts (``flags``:
+plain optimisation flags; IPOPT's ``linear_solver``: the bundled ``mumps``),
+pass without asking. Anything else (``"ipopt.hsllib"``, ``"ipopt.output_file"``,
+``"ipopt.linear_solver" = "ma27"``, ``flags = ["-fplugin=..."]``) can name a
+file or a library or redirect output, and is refused with a
+:class:`~hcmpc.exceptions.ConfigError` naming it unless the caller allows it
+by name (:func:`trusting_solver_options`; the CLI's ``--allow-solver-option``).
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
-from collections.abc import Mapping
+import re
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,6 +53,11 @@ class Option:
     default : object
         The value used when the option is not given (``None``: decided by the
         backend or the solver package, as ``doc`` says).
+    safe : str, optional
+        A regular expression the value (each string of a ``"flags"`` value)
+        must match in full to be data; a value it does not match needs the
+        caller's explicit allowance (:func:`trusting_solver_options`).
+        ``None``: every value of the kind is data.
     """
 
     kind: str
@@ -48,6 +65,7 @@ class Option:
     positive: bool = False
     choices: tuple[str, ...] = ()
     default: Any = None
+    safe: str | None = None
 
 
 def _type_error(name: str, expected: str, value: Any) -> ConfigError:
@@ -94,6 +112,83 @@ def check_value(name: str, spec: Option, value: Any) -> Any:
     raise ValueError(f"unknown option kind {kind!r}")  # pragma: no cover - table error
 
 
+#: C compiler flags that only tune code generation (no file, plugin, spec or linker input)
+SAFE_FLAGS = (r"-O[0-3sgz]?|-g[0-3]?|-w|-DNDEBUG|-(march|mtune)=[A-Za-z0-9_.+-]+"
+              r"|-m(no-)?[a-z0-9]+(-[a-z0-9]+)*|-ffp-contract=(off|on|fast)"
+              r"|-f(no-)?(fast-math|math-errno|trapping-math|finite-math-only|signed-zeros"
+              r"|associative-math|reciprocal-math|unroll-loops|omit-frame-pointer"
+              r"|strict-aliasing|tree-vectorize|vectorize|PIC|pic)")
+#: the ``flags`` option of the backends that compile C code
+COMPILER_FLAGS = Option("flags", "C compiler flags (default ['-O2', '-march=native']); flags "
+                        "outside SAFE_FLAGS need --allow-solver-option flags", safe=SAFE_FLAGS)
+#: an option name the caller may allow (``ipopt.hsllib``, ``flags``)
+_OPTION_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")
+_TRUSTED: contextvars.ContextVar[frozenset[str]] = contextvars.ContextVar(
+    "hcmpc_trusted_solver_options", default=frozenset())
+
+
+def allowed_names(names: Iterable[str]) -> frozenset[str]:
+    """``names`` checked as option names (``"ipopt.hsllib"``), as a set.
+
+    Raises
+    ------
+    ConfigError
+        ``names`` is a string, or holds something that is not an option name.
+    """
+    if isinstance(names, str):
+        raise ConfigError("allow_solver_options", "expected a list of option names, not a string")
+    out = set()
+    for name in names:
+        if not isinstance(name, str) or not _OPTION_NAME.match(name):
+            raise ConfigError("--allow-solver-option", f"expected an option name such as "
+                                                       f"'ipopt.output_file', got {name!r}")
+        out.add(name)
+    return frozenset(out)
+
+
+def trusted_solver_options() -> frozenset[str]:
+    """The option names allowed beyond the declared data options (in this context)."""
+    return _TRUSTED.get()
+
+
+@contextlib.contextmanager
+def trusting_solver_options(names: Iterable[str]) -> Iterator[frozenset[str]]:
+    """Allow the options ``names`` (joined with any enclosing allowance) while inside.
+
+    The CLI wraps each command in one built from ``--allow-solver-option``;
+    :class:`~hcmpc.controller.HCMPC` enters its ``allow_solver_options`` around
+    every solver it builds.
+    """
+    token = _TRUSTED.set(_TRUSTED.get() | allowed_names(names))
+    try:
+        yield _TRUSTED.get()
+    finally:
+        _TRUSTED.reset(token)
+
+
+def _refuse_unless_trusted(backend: str, name: str, value: Any, spec: Option | None,
+                           known: Mapping[str, Option]) -> None:
+    """Raise unless option ``name`` with ``value`` is data or allowed by the caller."""
+    if spec is not None and spec.safe is None:
+        return
+    if spec is not None:
+        values = value if isinstance(value, tuple) else (value,)
+        bad = [v for v in values if not re.fullmatch(spec.safe, str(v))]
+        if not bad:
+            return
+        why = f"the value {bad[0]!r} is not one hcmpc passes as data"
+    else:
+        why = (f"not one of the {backend} pass-through options hcmpc passes as data "
+               f"({', '.join(sorted(known))})")
+    short = name.split(".", 1)[1] if "." in name else name
+    if {name, short} & trusted_solver_options():
+        return
+    raise ConfigError(f"solver.options.{name}", (
+        f"refused: {why}; solver options are data, and this one could load a library, name a "
+        f"file or redirect output. Allow it explicitly with --allow-solver-option {name} "
+        f"(Python: allow_solver_options=[{name!r}]); see docs/trust-and-faults.md"))
+
+
 def check_options(backend: str, given: Mapping[str, Any], table: Mapping[str, Option],
                   passthrough: str | None = None,
                   passthrough_table: Mapping[str, Option] | None = None) -> dict[str, Any]:
@@ -114,17 +209,20 @@ def check_options(backend: str, given: Mapping[str, Any], table: Mapping[str, Op
     Raises
     ------
     ConfigError
-        Unknown name (the message lists the known ones) or wrong type.
+        Unknown name (the message lists the known ones), wrong type, or an
+        option that is not data and not allowed (:func:`trusting_solver_options`).
     """
     out: dict[str, Any] = {}
     unknown = []
     for name, value in given.items():
         if name in table:
             out[name] = check_value(name, table[name], value)
+            _refuse_unless_trusted(backend, name, out[name], table[name], table)
         elif passthrough and isinstance(name, str) and name.startswith(passthrough + "."):
             key = name.split(".", 1)[1]
-            spec = (passthrough_table or {}).get(key, Option("number-or-str"))
-            out[name] = check_value(name, spec, value)
+            known = (passthrough_table or {}).get(key)
+            out[name] = check_value(name, known or Option("number-or-str"), value)
+            _refuse_unless_trusted(backend, name, out[name], known, passthrough_table or {})
         else:
             unknown.append(name)
     if unknown:
@@ -151,7 +249,8 @@ IPOPT_OPTIONS = {
     "warm_start_init_point": Option("str", "warm start", choices=("yes", "no")),
     "warm_start_bound_push": Option("float", "warm-start bound push", positive=True),
     "warm_start_mult_bound_push": Option("float", "warm-start multiplier push", positive=True),
-    "linear_solver": Option("str", "sparse linear solver (mumps, ma27, ...)"),
+    "linear_solver": Option("str", "sparse linear solver (mumps; the HSL and Pardiso solvers load "
+                            "a library and need --allow-solver-option)", safe="mumps"),
     "hessian_approximation": Option("str", "exact or limited-memory",
                                     choices=("exact", "limited-memory")),
     "sb": Option("str", "suppress the banner", choices=("yes", "no")),

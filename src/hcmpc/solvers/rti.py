@@ -46,7 +46,7 @@ from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.codegen import DEFAULT_FLAGS, CompiledLibrary
 from hcmpc.solvers.fatrop_ import _Buffered, build_library
-from hcmpc.solvers.options import Option
+from hcmpc.solvers.options import COMPILER_FLAGS, Option
 from hcmpc.solvers.verify import CheckTolerances
 from hcmpc.transcription.structured import StructuredOCP
 
@@ -297,7 +297,7 @@ RTI_OPTIONS = {
     "init_options": Option("dict", "options of that backend"),
     "fallback": Option("bool", "converged solve when the QP fails (default true)", default=True),
     "compile": Option("bool", "compile the QP-data and rollout functions (default true)", default=True),
-    "flags": Option("flags", "C compiler flags"),
+    "flags": COMPILER_FLAGS,
 }
 
 

@@ -36,7 +36,12 @@ import numpy as np
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Multipliers, Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
-from hcmpc.solvers.options import Option
+from hcmpc.solvers.options import (
+    COMPILER_FLAGS,
+    Option,
+    trusted_solver_options,
+    trusting_solver_options,
+)
 from hcmpc.solvers.verify import CheckTolerances
 
 log = logging.getLogger(__name__)
@@ -63,7 +68,7 @@ OPTIONS = {
     "init_options": Option("dict", "options of that backend"),
     "fallback": Option("bool", "converged solve with init_backend when the loop fails "
                        "(default true)", default=True),
-    "flags": Option("flags", "C compiler flags (default ['-O2', '-march=native'])"),
+    "flags": COMPILER_FLAGS,
 }
 
 
@@ -116,6 +121,7 @@ class SQPSolver(BuiltSolver):
 
         # checked now (an unknown option fails at build), built on the first fallback
         self._init_options = get_backend(init_backend).checked_options(dict(init_options or {}))
+        self._trusted = trusted_solver_options()  # what the caller allowed, for that build
         self._init_solver: BuiltSolver | None = None
         self.layout = layout = StageLayout(problem)
         self.kernels = kset = sk.kernel_set(layout)
@@ -204,8 +210,9 @@ class SQPSolver(BuiltSolver):
         if self._init_solver is None:
             from hcmpc.solvers.base import build_solver
 
-            self._init_solver = build_solver(self.problem, self._init_backend,
-                                             **self._init_options)
+            with trusting_solver_options(self._trusted):
+                self._init_solver = build_solver(self.problem, self._init_backend,
+                                                 **self._init_options)
         sol = self._init_solver.solve(x0, warm_start=warm, check=False)
         message = f"{why}; {sol.message}" if sol.message else why
         return Solution(

@@ -75,7 +75,7 @@ class WorkerContext:
         spec = self.spec
         return HCMPC(self.problem.with_horizons(N, Ntilde), backend=spec.backend,
                      options=dict(spec.backend_options) or None, aux_backend=spec.aux_backend,
-                     cache=self.cache)
+                     cache=self.cache, allow_solver_options=spec.allow_solver_options)
 
 
 def _problem(spec: SweepSpec) -> HCMPCProblem:
@@ -97,7 +97,8 @@ def _problem(spec: SweepSpec) -> HCMPCProblem:
 
 def context(spec: SweepSpec) -> WorkerContext:
     """This process's (and thread's) context of ``spec``, built on first use."""
-    key = (spec.key, threading.get_ident())
+    # the allowance is not part of a row's key (same results) but of what may be built
+    key = (spec.key, spec.allow_solver_options, threading.get_ident())
     with _LOCK:
         ctx = _CONTEXTS.get(key)
         if ctx is not None:

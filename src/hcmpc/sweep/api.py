@@ -23,6 +23,7 @@ from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import SIGNALS, interrupted
 from hcmpc.problem import HCMPCProblem
+from hcmpc.solvers.options import allowed_names, trusted_solver_options
 from hcmpc.sweep import grid, runner
 from hcmpc.sweep.options import SweepOptions
 from hcmpc.sweep.recommend import recommend
@@ -128,6 +129,7 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
           out: str | Path | None = None, target_alpha: float | None = None,
           certify: bool = True, overrides: Mapping[str, Mapping[str, Any]] | None = None,
           code_dirs: Sequence[str | Path] = (), allow_modules: Sequence[str] = (),
+          allow_solver_options: Sequence[str] = (),
           stop_at_convergence: bool = True, resume: bool = True,
           progress: Progress | None = None) -> SweepResult:
     """Simulate and certify every ``(N, Ntilde)`` of a grid, at every initial state.
@@ -174,6 +176,10 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
         Trust policy of the config's code references (joined with any
         enclosing :func:`~hcmpc.config._imports.code_policy`), passed to
         every worker.
+    allow_solver_options : sequence of str
+        Solver options that are not data to use anyway (joined with any
+        enclosing :func:`~hcmpc.solvers.options.trusting_solver_options`, a
+        config's or a controller's own), passed to every worker.
     stop_at_convergence : bool
         Stop each closed loop once ``||x|| <= tol``.
     resume : bool
@@ -214,8 +220,10 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
             f"x0 = {outside[0].tolist()} lies outside X1 (violation "
             f"{problem.X1.violation(outside[0]):.3g}); the certificates assume x0 in X1 "
             "(Assumption 2); choose states inside X1"))
+    trusted = trusted_solver_options() | allowed_names(allow_solver_options) | frozenset(
+        getattr(problem_or_config, "allow_solver_options", ()))
     spec = SweepSpec(
-        **fields, steps=int(steps), tol=float(tol), warm_start=bool(warm),  # type: ignore[arg-type]
+        **fields, allow_solver_options=tuple(sorted(trusted)), steps=int(steps), tol=float(tol), warm_start=bool(warm),  # type: ignore[arg-type]
         stop_at_convergence=run.stop_at_convergence,
         certify=_certify_options(cfg, options, mode, int(steps)) if run.certify else None,
         limits=caller_limits(), env=caller_environment(),

@@ -51,6 +51,9 @@ class SweepSpec:
     code_dirs, allow_modules : tuple of str
         The trust policy of :func:`~hcmpc.config.load_config`, passed on
         explicitly to every worker.
+    allow_solver_options : tuple of str
+        Solver options that are not data, allowed by the caller (every
+        worker's controller gets them).
     problem : HCMPCProblem or None
         The family, when no configuration data is given.
     backend, aux_backend : str or None
@@ -82,6 +85,7 @@ class SweepSpec:
     base_dir: str | None = None
     code_dirs: tuple[str, ...] = ()
     allow_modules: tuple[str, ...] = ()
+    allow_solver_options: tuple[str, ...] = ()
     problem: HCMPCProblem | None = None
     backend: str | None = None
     aux_backend: str | None = None
