@@ -6,8 +6,13 @@ The trust model: a configuration file is data. The only code it may name is
   and the folders the user names (``--code-dir DIR``, ``code_dirs=``). The
   file is loaded from that folder only (``model.py`` or ``model/__init__.py``,
   submodules ``pkg/sub.py``), never looked up on ``sys.path``, so a config
-  cannot reach the standard library or an installed package this way; a
-  symbolic link that leads out of the folder is refused;
+  cannot reach the standard library or an installed package this way. What is
+  imported is exactly the file that was checked (:mod:`hcmpc.config._codefiles`):
+  it and every package on its import path, and every module it imports
+  relatively, must resolve inside the folder (a symbolic link out of it is
+  refused) and be the user's own, not writable by others; the source is
+  compiled from the checked file, never from a ``__pycache__``, and extension
+  modules are never loaded from a code directory;
 * a module the user allows by name (``--allow-module NAME``,
   ``allow_modules=``), imported normally; allowing ``pkg`` allows ``pkg.sub``.
 
@@ -39,6 +44,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from hcmpc.config._codefiles import UntrustedCodeError, module_exists, register_root
 from hcmpc.exceptions import ConfigError, HCMPCError
 
 _REFERENCE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*:[A-Za-z_][A-Za-z0-9_]*$")
@@ -152,18 +158,9 @@ def _alias_root(directory: Path) -> str:
         root.__spec__ = spec
         root.__path__ = [str(directory)]
         root.__package__ = name
+        register_root(name, directory)
         sys.modules[name] = root
     return name
-
-
-def _module_file(directory: Path, module_name: str) -> Path | None:
-    """The file that ``module_name`` names inside ``directory``, if there is one."""
-    parts = module_name.split(".")
-    base = directory.joinpath(*parts)
-    for candidate in (base.with_suffix(".py"), base / "__init__.py"):
-        if candidate.is_file():
-            return candidate
-    return None
 
 
 def _guard(field: str, prefix: str, call: Callable[[], Any]) -> Any:
@@ -172,6 +169,8 @@ def _guard(field: str, prefix: str, call: Callable[[], Any]) -> Any:
         return call()
     except (HCMPCError, KeyboardInterrupt):
         raise
+    except UntrustedCodeError as err:  # a module file failed the checks: none of it ran
+        raise ConfigError(field, f"{prefix}: refused: {err}") from None
     except Exception as err:  # user code: report whatever it raised
         raise ConfigError(field, f"{prefix}: {type(err).__name__}: {err}") from err
     except BaseException as err:  # SystemExit, GeneratorExit: user code must not end the run
@@ -190,14 +189,8 @@ def _load(field: str, spec: str, module_name: str, dirs: Sequence[Path],
         return _guard(field, f"could not import module {module_name!r} of {spec!r}",
                       functools.partial(importlib.import_module, module_name))
     for directory in dirs:
-        found = _module_file(directory, module_name)
-        if found is None:
+        if not module_exists(directory, module_name):
             continue
-        real = found.resolve()
-        if not real.is_relative_to(directory.resolve()):
-            raise ConfigError(field, f"module file {found} of {spec!r} is a link to {real}, "
-                                     f"outside {directory}; copy the file there or pass "
-                                     f"--code-dir {real.parent}")
         alias = f"{_alias_root(directory.resolve())}.{module_name}"
         return _guard(field, f"could not import module {module_name!r} of {spec!r}",
                       functools.partial(importlib.import_module, alias))
