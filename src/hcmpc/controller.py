@@ -44,6 +44,11 @@ class SolverCache:
     def __len__(self) -> int:
         return len(self._solvers)
 
+    def solved_by(self) -> list[str]:
+        """The backends of the solvers built so far, with those they fell back to (sorted)."""
+        return sorted({name for solver in self._solvers.values()
+                       for name in solver.backends_used()})
+
     def __contains__(self, key: tuple) -> bool:
         return key in self._solvers
 

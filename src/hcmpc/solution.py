@@ -35,6 +35,9 @@ class Status(enum.Enum):
     INACCURATE = "inaccurate"
     INFEASIBLE = "infeasible"
     MAX_ITERATIONS = "max_iterations"
+    #: a CPU- or wall-time limit stopped the solver (IPOPT's ``Maximum_CpuTime_Exceeded``,
+    #: OSQP's ``run time limit reached``)
+    TIME_LIMIT = "time_limit"
     NUMERICAL_ERROR = "numerical_error"
     SOLVER_ERROR = "solver_error"
 

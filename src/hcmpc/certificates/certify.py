@@ -176,8 +176,8 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
                      f"(same optima as {mpc.backend!r} to its tolerance); set aux_backend to "
                      "choose")
     certs = assumptions.apply(certs, checks)
-    bounds = bounds_at(mpc.certifying() if ev.method in ("trajectory", "estimate") else mpc,
-                       certs, x0_arr, run, opts)
+    used = mpc.certifying() if ev.method in ("trajectory", "estimate") else mpc
+    bounds = bounds_at(used, certs, x0_arr, run, opts)
     findings = assumptions.bound_findings(bounds)
     notes += [f"{len(ev.failures)} auxiliary solves failed, e.g. {ev.failures[0]}"] \
         if ev.failures else []
@@ -187,4 +187,14 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         assumptions={k: v.to_dict() for k, v in checks.items()},
         evidence_details={"method": ev.method, "statement": ev.statement or None, **ev.details},
         options=opts.to_dict(), elapsed=time.perf_counter() - start, closed_loop=run,
-        decompositions=decs or [], evidence=ev)
+        decompositions=decs or [], evidence=ev, backends=_backends(mpc, used))
+
+
+def _backends(mpc: HCMPC, used: HCMPC) -> dict[str, Any]:
+    """What solved (``CertificationReport.backends``): the backends of ``used``, the controller
+    certification ran on, and every backend whose solvers produced solutions."""
+    out: dict[str, Any] = {"backend": used.backend, "aux_backend": used.aux_backend}
+    if used.backend != mpc.backend:
+        out["backend_requested"] = mpc.backend
+    out["solved_by"] = used.cache.solved_by()
+    return out

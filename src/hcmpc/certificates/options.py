@@ -113,6 +113,11 @@ class CertifyOptions:
         as_string("method", self.method, METHODS)
         as_string("delta", self.delta, DELTA_METHODS)
         as_string("discard", self.discard, DISCARD_RULES)
+        if self.mode == "a-posteriori" and self.method != METHODS[0]:
+            raise ConfigError("method", (
+                f"method {self.method!r} chooses a priori evidence, but mode 'a-posteriori' reads "
+                f"the certificates along the closed loop from x0 and would ignore it; use mode "
+                f"'a-priori' with it, or leave the method at {METHODS[0]!r}"))
         if self.sigma == "auto":
             pass  # chosen from the sigma-free extremes (hcmpc.certificates.decay)
         elif self.sigma is not None:

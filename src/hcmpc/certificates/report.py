@@ -230,6 +230,10 @@ class CertificationReport:
     #: pointwise decompositions along that closed loop
     decompositions: list = field(default_factory=list, repr=False)
     evidence: Evidence | None = field(default=None, repr=False)
+    #: what solved: ``backend`` (the closed loop's), ``aux_backend``, ``backend_requested``
+    #: (the controller's, when certification ran on another) and ``solved_by`` (every backend
+    #: whose solvers were used, fallbacks included)
+    backends: dict[str, Any] = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> Certificate:
         return self.certificates[name]
@@ -245,6 +249,7 @@ class CertificationReport:
             "Ntilde": self.Ntilde,
             "mode": self.mode,
             "method": self.method,
+            **self.backends,
             "n_states": self.n_states,
             "x0": None if self.x0 is None else np.asarray(self.x0).tolist(),
             "certificates": {k: v.to_dict() for k, v in self.certificates.items()},

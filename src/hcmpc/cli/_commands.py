@@ -164,8 +164,9 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
         progress.close()
         return _certify_interrupted(args, cfg, mpc, interrupted(err))
     progress.close()
+    # the report names the backends that solved (a posteriori possibly not mpc.backend)
     payload = finalize({"command": "certify", "config": cfg.source, "problem": cfg.ocp.name,
-                        "backend": mpc.backend, **report.to_dict()})
+                        **report.to_dict()})
     print(dumps(payload) if args.json else certify_summary(payload))
     code = 0 if report.ok else 1
     if args.out:

@@ -131,6 +131,11 @@ class BuiltSolver(ABC):
             active_set=sol.active_set, message=sol.message, multipliers=sol.multipliers,
         )
 
+    def backends_used(self) -> tuple[str, ...]:
+        """The backends that have produced this solver's solutions (its own, and any it
+        falls back to)."""
+        return (self.backend_name,)
+
     def condensed(self) -> CondensedQP | None:
         """The well-conditioned condensed QP of an affine problem (``None`` otherwise).
 
@@ -216,7 +221,8 @@ class BuiltSolver(ABC):
 
 
 #: failures whose infeasibility :meth:`BuiltSolver._confirmed` checks
-_UNCONFIRMED = (Status.INFEASIBLE, Status.MAX_ITERATIONS, Status.NUMERICAL_ERROR)
+_UNCONFIRMED = (Status.INFEASIBLE, Status.MAX_ITERATIONS, Status.TIME_LIMIT,
+                Status.NUMERICAL_ERROR)
 
 
 class Backend(ABC):

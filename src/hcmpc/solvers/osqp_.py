@@ -52,7 +52,7 @@ STATUS = {
     "primal infeasible": Status.INFEASIBLE, "primal infeasible inaccurate": Status.INFEASIBLE,
     "dual infeasible": Status.NUMERICAL_ERROR, "dual infeasible inaccurate":
         Status.NUMERICAL_ERROR, "maximum iterations reached": Status.MAX_ITERATIONS,
-    "run time limit reached": Status.MAX_ITERATIONS, "problem non convex": Status.NUMERICAL_ERROR,
+    "run time limit reached": Status.TIME_LIMIT, "problem non convex": Status.NUMERICAL_ERROR,
     "interrupted": Status.SOLVER_ERROR, "unsolved": Status.SOLVER_ERROR,
 }
 
@@ -71,8 +71,10 @@ def map_status(text: str) -> Status:
         return Status.ACCEPTABLE
     if "infeasible" in text and "dual" not in text:
         return Status.INFEASIBLE
-    if "maximum iterations" in text or "time limit" in text:
+    if "maximum iterations" in text:
         return Status.MAX_ITERATIONS
+    if "time limit" in text:
+        return Status.TIME_LIMIT
     if "dual infeasible" in text or "non convex" in text:
         return Status.NUMERICAL_ERROR  # H is positive definite: numerical trouble
     return Status.SOLVER_ERROR  # unsolved, interrupted, unknown

@@ -204,6 +204,12 @@ class SQPSolver(BuiltSolver):
         rows = tuple(self.LG[off[k]:off[k + 1]].copy() for k in range(self.problem.N + 1))
         return Multipliers(self.PI.copy(), rows, self.NX.copy(), self.NU.copy())
 
+    def backends_used(self) -> tuple[str, ...]:
+        """``sqp``, and ``init_backend`` once a solve has fallen back to it."""
+        if self._init_solver is None:
+            return (self.backend_name,)
+        return (self.backend_name, *self._init_solver.backends_used())
+
     # ------------------------------------------------------------------ solve
     def _fallback(self, x0: np.ndarray, warm: Solution | None, why: str,
                   elapsed: float) -> Solution:

@@ -78,6 +78,10 @@ class SweepOptions:
         elif self.kind == "dask" and self.client is None:
             raise ConfigError("scheduler", "the dask executor needs scheduler='tcp://host:port' "
                                            "(or a scheduler file) or executor=Client(...)")
+        if self.workers is not None and self.kind == "dask":
+            raise ConfigError("workers", "the Dask cluster's own workers run the rows; workers "
+                                         "sets the size of the local process pool only: give a "
+                                         "scheduler (or a Client) or workers, not both")
         if self.out is not None:
             if not isinstance(self.out, (str, Path)):
                 raise ConfigError("out", f"expected a file name, got {describe(self.out)}")
