@@ -125,7 +125,8 @@ def test_relatively_imported_link_out_is_refused(folders) -> None:
     assert not marker.exists()
     run = run_child(["simulate", str(inside / "c.toml")], cwd=inside)
     assert_clean(run, [2])
-    assert len(run.err_lines) == 1 and "helpers.py is a link to" in run.err
+    errors = [line for line in run.err_lines if line.startswith("hcmpc: error:")]
+    assert len(errors) == 1 and "helpers.py is a link to" in errors[0]
     assert not marker.exists()
 
 

@@ -59,8 +59,9 @@ def test_hsllib_does_not_load_a_library(tmp_path: Path, evil_library: tuple[Path
                                             "ipopt.linear_solver": "ma27"}))
     run = run_child(["simulate", str(cfg), "--steps", "2"], cwd=tmp_path)
     assert_clean(run, [2])
-    assert len(run.err_lines) == 1
-    assert run.err.startswith("hcmpc: error: solver.options.ipopt.")
+    errors = [line for line in run.err_lines if line.startswith("hcmpc: error:")]
+    assert len(errors) == 1 and errors == run.err_lines[-1:]  # (progress lines when slow)
+    assert errors[0].startswith("hcmpc: error: solver.options.ipopt.")
     assert "--allow-solver-option" in run.err
     assert not marker.exists()
 

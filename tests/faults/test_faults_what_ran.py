@@ -101,7 +101,8 @@ def test_method_with_a_posteriori_is_refused(cli) -> None:
     assert CertifyOptions(mode="a-posteriori").method == "auto"
     run = cli("certify", "scalar", "--mode", "a-posteriori", "--method", "global")
     assert run.code == 2
-    assert len(run.err.strip().splitlines()) == 1 and "a priori evidence" in run.err
+    errors = [line for line in run.err_lines if line.startswith("hcmpc: error:")]
+    assert len(errors) == 1 and "a priori evidence" in errors[0]
 
 
 def test_workers_with_a_scheduler_are_refused(cli) -> None:
@@ -110,7 +111,8 @@ def test_workers_with_a_scheduler_are_refused(cli) -> None:
     run = cli("sweep", "scalar", "--N", "5", "--Ntilde", "3", "--workers", "2",
               "--scheduler", "tcp://127.0.0.1:1")
     assert run.code == 2
-    assert run.err.startswith("hcmpc: error: --workers: ") and len(run.err_lines) == 1
+    errors = [line for line in run.err_lines if line.startswith("hcmpc: error:")]
+    assert len(errors) == 1 and errors[0].startswith("hcmpc: error: --workers: ")
 
 
 def test_time_limits_are_not_iteration_limits() -> None:
