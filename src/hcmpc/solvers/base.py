@@ -24,6 +24,7 @@ from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import NonFiniteValueError, Solution, Status
 from hcmpc.solvers.options import Option, check_options, trusting_solver_options
+from hcmpc.solvers.value_check import checked_value
 from hcmpc.solvers.verify import CheckTolerances, findings, trajectory_check
 from hcmpc.transcription.condensed import CondensedQP, condense
 from hcmpc.transcription.stage_lp import StageLP
@@ -51,6 +52,10 @@ class BuiltSolver(ABC):
     tolerances: CheckTolerances = CheckTolerances()
     #: check solutions with compiled stage functions (backends that compile anyway)
     compiled_check: bool = False
+    #: whether an optimal solution of a linear-quadratic problem is also checked against the
+    #: exact KKT point of its active set (:mod:`hcmpc.solvers.value_check`); the DAQP
+    #: backends compute that point themselves
+    checks_value: bool = True
 
     @abstractmethod
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
@@ -115,8 +120,9 @@ class BuiltSolver(ABC):
             return self.failed(x0, Status.SOLVER_ERROR, sol.raw_status, sol.solve_time,
                                sol.iterations, f"{self.backend_name} returned {err}")
         problems = findings(report, sol.value, tol)
+        by_value = self.problem.is_linear_quadratic and not self.is_approximate
         if problems:
-            return Solution(
+            inaccurate = Solution(
                 status=Status.INACCURATE, value=sol.value, inputs=sol.inputs, states=sol.states,
                 stage_costs=report.stage_costs, solve_time=sol.solve_time,
                 iterations=sol.iterations, raw_status=sol.raw_status, problem=sol.problem,
@@ -124,12 +130,14 @@ class BuiltSolver(ABC):
                 message=f"{self.backend_name} reported {sol.raw_status!r} but "
                         + "; ".join(problems),
             )
-        return Solution(
+            return checked_value(self, x0, inaccurate) if by_value else inaccurate
+        accepted = Solution(
             status=sol.status, value=report.total, inputs=sol.inputs,
             states=sol.states, stage_costs=report.stage_costs, solve_time=sol.solve_time,
             iterations=sol.iterations, raw_status=sol.raw_status, problem=sol.problem, x0=x0,
             active_set=sol.active_set, message=sol.message, multipliers=sol.multipliers,
         )
+        return checked_value(self, x0, accepted) if by_value and self.checks_value else accepted
 
     def backends_used(self) -> tuple[str, ...]:
         """The backends that have produced this solver's solutions (its own, and any it

@@ -85,6 +85,7 @@ class DaqpSolver(BuiltSolver):
     """
 
     backend_name = "daqp"
+    checks_value = False  # its optimum is the verified KKT point of the condensed QP itself
     tolerances = CheckTolerances(dynamics=1e-9, constraints=1e-8, value=1e-8)
 
     def __init__(self, problem: OptimalControlProblem, prestabilise: bool | None = None,
