@@ -127,6 +127,10 @@ class HCMPC:
         return self.cache.get((backend, *key), lambda: build_solver(
             make(), backend, allow_solver_options=self.allow_solver_options, **options))
 
+    def solved_by(self) -> list[str]:
+        """The backends whose solvers (built through :attr:`cache`) produced solutions."""
+        return self.cache.solved_by()
+
     def solve(self, x: np.ndarray, warm_start: Solution | None = None, check: bool = True) -> Solution:
         """Solve eq:VN_Ntilde at ``x``."""
         return self.solver.solve(x, warm_start=warm_start, check=check)
@@ -208,6 +212,10 @@ class MPC:
     @property
     def N(self) -> int:
         return self.problem.N
+
+    def solved_by(self) -> list[str]:
+        """The backends that produced this controller's solutions (fallbacks included)."""
+        return sorted(set(self.solver.backends_used()))
 
     def solve(self, x: np.ndarray, warm_start: Solution | None = None, check: bool = True) -> Solution:
         """Solve the problem at ``x``."""

@@ -124,3 +124,11 @@ def test_time_limits_are_not_iteration_limits() -> None:
     for name in ("ipopt", "ipopt-compiled", "osqp"):
         table = get_backend(name).status_map
         assert all(v is Status.TIME_LIMIT for k, v in table.items() if "time" in str(k).lower())
+
+
+def test_simulate_json_lists_what_solved(tmp_path: Path, cli) -> None:
+    out = tmp_path / "run.json"
+    run = cli("simulate", "scalar", "--backend", "osqp", "--steps", "3", "--out", str(out))
+    assert run.code == 0, run.err
+    payload = json.loads(out.read_text())
+    assert payload["backend"] == "osqp" and payload["solved_by"] == ["osqp"]

@@ -196,5 +196,5 @@ def _backends(mpc: HCMPC, used: HCMPC) -> dict[str, Any]:
     out: dict[str, Any] = {"backend": used.backend, "aux_backend": used.aux_backend}
     if used.backend != mpc.backend:
         out["backend_requested"] = mpc.backend
-    out["solved_by"] = used.cache.solved_by()
+    out["solved_by"] = used.solved_by()
     return out

@@ -204,6 +204,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                 raise stop from None
             res = stop.partial
     payload = result_payload(cfg, res, controller.backend, cfg.simulation.steps, invariance)
+    payload["solved_by"] = controller.solved_by()  # with any backend a solver fell back to
     payload = mark_partial(payload, stop, f"{res.steps} of {cfg.simulation.steps} steps")
     out = Path(args.out) if args.out else None
     fallback = (not res.success) and out is None
