@@ -24,7 +24,7 @@ from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import NonFiniteValueError, Solution, Status
 from hcmpc.solvers.options import Option, check_options, trusting_solver_options
-from hcmpc.solvers.value_check import checked_value
+from hcmpc.solvers.value_check import BARELY_FEASIBLE, checked_value
 from hcmpc.solvers.verify import CheckTolerances, findings, trajectory_check
 from hcmpc.transcription.condensed import CondensedQP, condense
 from hcmpc.transcription.stage_lp import StageLP
@@ -130,7 +130,9 @@ class BuiltSolver(ABC):
                 message=f"{self.backend_name} reported {sol.raw_status!r} but "
                         + "; ".join(problems),
             )
-            return checked_value(self, x0, inaccurate) if by_value else inaccurate
+            barely = report.dynamics <= tol.dynamics and report.violation <= BARELY_FEASIBLE \
+                and len(problems) == 1  # only the constraint finding: value right, maybe
+            return checked_value(self, x0, inaccurate) if by_value and barely else inaccurate
         accepted = Solution(
             status=sol.status, value=report.total, inputs=sol.inputs,
             states=sol.states, stage_costs=report.stage_costs, solve_time=sol.solve_time,

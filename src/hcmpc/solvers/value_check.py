@@ -23,9 +23,10 @@ KKT point and
 * reports it ``INACCURATE`` (with the numbers) when no guessed active set
   verifies and an independent DAQP solve of the same QP disagrees or fails.
 
-A barely feasible solution the residual check called inaccurate is accepted
-the same way when its active set verifies (its polished trajectory is
-feasible to round-off).
+A barely feasible solution (only its constraint violation, at most
+:data:`BARELY_FEASIBLE`, failed the residual check) is accepted when its value
+is right to tolerance: the solution becomes the verified point of its active
+set, feasible to round-off.
 """
 
 from __future__ import annotations
@@ -38,19 +39,31 @@ import numpy as np
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.recall import ActiveSetRecall
 from hcmpc.solvers.verify import findings, trajectory_check
+from hcmpc.transcription.condensed import CondensedQP, condense
 
 if TYPE_CHECKING:
     from hcmpc.solvers.base import BuiltSolver
 
+#: largest relative constraint violation of a solution still called barely feasible
+BARELY_FEASIBLE = 1e-6
 #: relative slack below which a row is guessed active (tried in order)
 ACTIVE_THRESHOLDS = (1e-9, 1e-7, 1e-5)
 
 
+def _condensed(solver: BuiltSolver) -> CondensedQP:
+    """The well-conditioned condensing of ``solver``'s problem (pre-stabilised where plain
+    condensing is ill-conditioned), whatever condensing the backend itself was asked for."""
+    if "_value_qp" not in solver.__dict__:
+        solver.__dict__["_value_qp"] = solver.__dict__.get("_diagnosis_qp") or condense(
+            solver.problem)
+    return solver.__dict__["_value_qp"]
+
+
 def _recall(solver: BuiltSolver) -> ActiveSetRecall | None:
-    """The recall data of ``solver``'s condensed QP (built once; ``None`` when too large)."""
+    """The recall data of :func:`_condensed` (built once; ``None`` when too large)."""
     if "_value_recall" not in solver.__dict__:
-        qp = solver.condensed()
-        usable = qp is not None and ActiveSetRecall.affordable(qp)
+        qp = _condensed(solver)
+        usable = ActiveSetRecall.affordable(qp)
         solver.__dict__["_value_recall"] = ActiveSetRecall(qp) if usable else None
     return solver.__dict__["_value_recall"]
 
@@ -58,8 +71,7 @@ def _recall(solver: BuiltSolver) -> ActiveSetRecall | None:
 def _slacks(solver: BuiltSolver, recall: ActiveSetRecall, x0: np.ndarray,
             sol: Solution) -> tuple[np.ndarray, float]:
     """Slacks ``b + S x0 - A v`` of the solution's ``v`` (all rows of the recall), and a scale."""
-    qp = solver.condensed()
-    assert qp is not None
+    qp = _condensed(solver)
     U = np.asarray(sol.inputs, dtype=float)
     if qp.gain is not None:
         U = U - np.asarray(sol.states[:-1], dtype=float) @ qp.gain.T
@@ -137,6 +149,8 @@ def checked_value(solver: BuiltSolver, x0: np.ndarray, sol: Solution) -> Solutio
     gap = abs(sol.value - exact.value) / max(1.0, abs(exact.value))
     if sol.status is Status.OPTIMAL and gap <= solver.tolerances.value:
         return sol
+    if sol.status is Status.INACCURATE and gap > solver.tolerances.value:
+        return sol  # a wrong value of an infeasible trajectory stays inaccurate
     note = (f"polished: {name} returned V = {sol.value!r} ({sol.status.value}), {how} gives "
             f"{exact.value!r} (relative {gap:.3g}); the solution is that point")
     if sol.status is Status.INACCURATE and gap <= solver.tolerances.value:
