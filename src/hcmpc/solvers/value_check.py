@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hcmpc.solution import Solution, Status
-from hcmpc.solvers.recall import ActiveSetRecall
+from hcmpc.solvers.recall import ActiveSetRecall, Recalled
 from hcmpc.solvers.verify import findings, trajectory_check
 from hcmpc.transcription.condensed import CondensedQP, condense
 
@@ -83,8 +83,8 @@ def _slacks(solver: BuiltSolver, recall: ActiveSetRecall, x0: np.ndarray,
     return rhs - Av, scale
 
 
-def _exact(solver: BuiltSolver, x0: np.ndarray, sol: Solution) -> Solution | None:
-    """The verified KKT point of the solution's active set, as a checked Solution."""
+def _exact(solver: BuiltSolver, x0: np.ndarray, sol: Solution) -> Recalled | None:
+    """The verified KKT point of the solution's active set (guessed at a few thresholds)."""
     recall = _recall(solver)
     if recall is None or sol.inputs.shape[0] != solver.problem.N:
         return None
@@ -92,12 +92,13 @@ def _exact(solver: BuiltSolver, x0: np.ndarray, sol: Solution) -> Solution | Non
     tried: set[bytes] = set()
     for threshold in ACTIVE_THRESHOLDS:
         active = slack <= threshold * scale
-        if active.tobytes() in tried:
+        key = active.tobytes()
+        if key in tried:
             continue
-        tried.add(active.tobytes())
+        tried.add(key)
         found = recall.solve(x0, active)
         if found is not None:
-            return _as_solution(solver, x0, sol, found.states, found.inputs)
+            return found
     return None
 
 
@@ -134,8 +135,14 @@ def checked_value(solver: BuiltSolver, x0: np.ndarray, sol: Solution) -> Solutio
     sol : Solution
         ``OPTIMAL`` (checked) or ``INACCURATE`` (failed the residual check).
     """
-    exact = _exact(solver, x0, sol)
+    found = _exact(solver, x0, sol)
     how = "the exact KKT point of its active set"
+    exact: Solution | None = None
+    if found is not None:
+        gap = abs(sol.value - found.value) / max(1.0, abs(found.value))
+        if sol.status is Status.OPTIMAL and gap <= solver.tolerances.value:
+            return sol  # the common case: right to tolerance, nothing more to build
+        exact = _as_solution(solver, x0, sol, found.states, found.inputs)
     if exact is None:
         exact = _independent(solver, x0, sol)
         how = "an independent DAQP solve"
