@@ -158,9 +158,8 @@ def test_sweep_workers_get_the_allowance(tmp_path: Path) -> None:
     from hcmpc.sweep import sweep
 
     cfg = scalar_config(tmp_path, _options({"ipopt.output_file": str(tmp_path / "ipopt.log")}))
-    refused = sweep(cfg, N=5, Ntilde=3, certify=False, executor="serial")
-    assert [r.status for r in refused.rows] == ["error"]
-    assert "ipopt.output_file: refused" in refused.rows[0].message
+    with pytest.raises(ConfigError, match=r"^solver\.options\.ipopt\.output_file: refused"):
+        sweep(cfg, N=5, Ntilde=3, certify=False, executor="serial")  # before any row
     assert not (tmp_path / "ipopt.log").exists()
     allowed = sweep(cfg, N=5, Ntilde=3, certify=False, executor="serial",
                     allow_solver_options=["ipopt.output_file"])

@@ -222,8 +222,12 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
             "(Assumption 2); choose states inside X1"))
     trusted = trusted_solver_options() | allowed_names(allow_solver_options) | frozenset(
         getattr(problem_or_config, "allow_solver_options", ()))
+    if fields.get("backend_options"):  # refused options: one error now, not one per row
+        HCMPC(problem, fields.get("backend"), dict(fields["backend_options"]),
+              fields.get("aux_backend"), allow_solver_options=trusted)
     spec = SweepSpec(
-        **fields, allow_solver_options=tuple(sorted(trusted)), steps=int(steps), tol=float(tol), warm_start=bool(warm),  # type: ignore[arg-type]
+        **fields, allow_solver_options=tuple(sorted(trusted)), steps=int(steps),  # type: ignore[arg-type]
+        tol=float(tol), warm_start=bool(warm),
         stop_at_convergence=run.stop_at_convergence,
         certify=_certify_options(cfg, options, mode, int(steps)) if run.certify else None,
         limits=caller_limits(), env=caller_environment(),
