@@ -191,11 +191,13 @@ def _certify_interrupted(args: argparse.Namespace, cfg: Any, mpc: Any, stop: Int
 
     part = stop.partial
     run = getattr(part, "closed_loop", None)
+    ran = mpc.certifying() if cfg.certify.mode == "a-posteriori" else mpc  # what solved
     payload: dict[str, Any] = {"command": "certify", "config": cfg.source,
-                               "problem": cfg.ocp.name, "backend": mpc.backend,
+                               "problem": cfg.ocp.name, "backend": ran.backend,
+                               "solved_by": ran.solved_by(),
                                "mode": cfg.certify.mode, "N": cfg.N, "Ntilde": cfg.Ntilde}
     if run is not None:
-        payload["closed_loop"] = result_payload(cfg, run, mpc.backend, cfg.simulation.steps,
+        payload["closed_loop"] = result_payload(cfg, run, ran.backend, cfg.simulation.steps,
                                                 None)
     done = part.describe() if hasattr(part, "describe") else "nothing"
     payload = mark_partial(finalize(payload), stop, done)
