@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-import hcmpc.certificates.evidence as evidence
+from hcmpc.certificates import evidence
 from hcmpc.cli.main import main
 from hcmpc.interrupts import Interrupted, raise_pending
 
@@ -32,7 +32,7 @@ def test_interrupt_during_the_decompositions(tmp_path, monkeypatch, capsys):
 
 
 def test_a_signal_swallowed_by_compiled_code_still_stops(monkeypatch):
-    import hcmpc.interrupts as interrupts
+    from hcmpc import interrupts
 
     monkeypatch.setattr(interrupts, "_pending", [15])
     with pytest.raises(Interrupted) as info:

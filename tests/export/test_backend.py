@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from hcmpc import HCMPC, simulate
+from hcmpc.compilation import find_compiler
 from hcmpc.examples import double_integrator, scalar
 from hcmpc.exceptions import InfeasibleError
 from hcmpc.solution import Status
 from hcmpc.solvers import build_solver, get_backend
-from hcmpc.compilation import find_compiler
 
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")
 

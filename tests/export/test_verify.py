@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from hcmpc import HCMPC, MPC, export
+from hcmpc.compilation import find_compiler
 from hcmpc.examples import double_integrator, scalar
 from hcmpc.export.build import CompiledController
 from hcmpc.export.csource import CFLAGS
 from hcmpc.export.verify import INPUT_TOL, check_trajectory, refused_state
 from hcmpc.solution import Status
-from hcmpc.compilation import find_compiler
 
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")
 

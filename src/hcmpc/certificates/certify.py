@@ -181,11 +181,11 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
                      "choose")
     certs = assumptions.apply(certs, checks, mode)
     at = None if checks["x0_feasible"].status == assumptions.FAILS else x0_arr
-    bounds_mpc = mpc.certifying() if ev.method in ("trajectory", "estimate") else mpc
+    used = mpc.certifying() if ev.method in ("trajectory", "estimate") else mpc
     loop = run
     if loop is None and at is not None and opts.simulate:
-        loop = simulate(bounds_mpc, at, opts.n_steps)
-    bounds = bounds_at(bounds_mpc, certs, at, loop)
+        loop = simulate(used, at, opts.n_steps)
+    bounds = bounds_at(used, certs, at, loop)
     certs = omega_caveats(certs)
     checks["solver_success"] = assumptions.solver_success(
         ev.failures, mode, ev.n_states, "cells" if ev.method == "global" else "states")
@@ -196,8 +196,7 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         assumptions=checks,
         evidence_details={"method": ev.method, "statement": ev.statement or None, **ev.details},
         options=opts.to_dict(), elapsed=time.perf_counter() - start,
-        closed_loop=run,
-        decompositions=decs or [], evidence=ev)
+        closed_loop=run, decompositions=decs or [], evidence=ev, backends=_backends(mpc, used))
 
 
 def _checked_x0(mpc: HCMPC, x0: Any, mode: str) -> np.ndarray | None:
@@ -250,3 +249,13 @@ def _without_closed_loop(mpc: HCMPC, opts: CertifyOptions, checks: dict, x0: np.
         findings=_findings(checks, {}), assumptions=checks,
         evidence_details={"method": "trajectory", "statement": None},
         options=opts.to_dict(), elapsed=time.perf_counter() - start)
+
+
+def _backends(mpc: HCMPC, used: HCMPC) -> dict[str, Any]:
+    """What solved (``CertificationReport.backends``): the backends of ``used``, the controller
+    certification ran on, and every backend whose solvers produced solutions."""
+    out: dict[str, Any] = {"backend": used.backend, "aux_backend": used.aux_backend}
+    if used.backend != mpc.backend:
+        out["backend_requested"] = mpc.backend
+    out["solved_by"] = used.solved_by()
+    return out

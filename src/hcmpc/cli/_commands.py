@@ -132,9 +132,9 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
 
 def _certify_report(args: argparse.Namespace, cfg: Any, mpc: Any, report: Any) -> int:
     """Print and write a finished certificate report; the exit code."""
+    # the report names the backends that solved (a posteriori possibly not mpc.backend)
     payload = _with_config(finalize({"command": "certify", "config": cfg.source,
-                                     "problem": cfg.ocp.name, "backend": mpc.backend,
-                                     **report.to_dict()}))
+                                     "problem": cfg.ocp.name, **report.to_dict()}))
     saved = save_json(args.out, payload, "report") if args.out else Saved(None)
     print(dumps(payload) if args.json else
           certify_summary(payload, verbose=getattr(args, "verbose", False)))
@@ -157,11 +157,13 @@ def _certify_interrupted(args: argparse.Namespace, cfg: Any, mpc: Any, stop: Int
 
     part = stop.partial
     run = getattr(part, "closed_loop", None)
+    ran = mpc.certifying() if cfg.certify.mode == "a-posteriori" else mpc  # what solved
     payload: dict[str, Any] = {"command": "certify", "config": cfg.source,
-                               "problem": cfg.ocp.name, "backend": mpc.backend,
+                               "problem": cfg.ocp.name, "backend": ran.backend,
+                               "solved_by": ran.solved_by(),
                                "mode": cfg.certify.mode, "N": cfg.N, "Ntilde": cfg.Ntilde}
     if run is not None:
-        payload["closed_loop"] = result_payload(cfg, run, mpc.backend, cfg.simulation.steps,
+        payload["closed_loop"] = result_payload(cfg, run, ran.backend, cfg.simulation.steps,
                                                 None)
     done = part.describe() if hasattr(part, "describe") else "nothing"
     payload = mark_partial(finalize(payload), stop, done)

@@ -230,6 +230,7 @@ def _finish(args: argparse.Namespace, cfg: Config, controller: HCMPC | MPC,
             invariance: InvarianceCheck | None) -> int:
     """Write, print and report the closed loop of ``hcmpc simulate``; the exit code."""
     payload = result_payload(cfg, res, controller.backend, cfg.simulation.steps, invariance)
+    payload["solved_by"] = controller.solved_by()  # with any backend a solver fell back to
     payload = mark_partial(payload, stop, f"{res.steps} of {cfg.simulation.steps} steps")
     out = Path(args.out) if args.out else None
     fallback = (not res.success) and out is None

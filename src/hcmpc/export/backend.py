@@ -19,13 +19,13 @@ import numpy as np
 import scipy.linalg as sla
 
 from hcmpc.cache import cache_dir
+from hcmpc.compilation import find_compiler
 from hcmpc.export.build import CompiledController, compile_library, library_path
 from hcmpc.export.csource import write_sources
 from hcmpc.export.data import qp_data
 from hcmpc.export.status import C_CODES, decode
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
-from hcmpc.compilation import find_compiler
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.daqp_ import OPTIONS as DAQP_OPTIONS
 from hcmpc.solvers.daqp_ import DaqpSolver

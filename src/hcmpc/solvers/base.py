@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import replace
 from typing import Any
 
@@ -22,7 +22,7 @@ from hcmpc.interrupts import raise_pending
 from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import NonFiniteValueError, Solution, Status
-from hcmpc.solvers.options import Option, check_options
+from hcmpc.solvers.options import Option, check_options, trusting_solver_options
 from hcmpc.solvers.registry import (
     AUX_BACKEND_DEFAULT,
     AUX_NLP_BACKEND,
@@ -38,6 +38,7 @@ from hcmpc.solvers.registry import (
     get_backend,
     register_backend,
 )
+from hcmpc.solvers.value_check import BARELY_FEASIBLE, checked_value
 from hcmpc.solvers.verify import CheckTolerances, findings, trajectory_check
 from hcmpc.transcription.condensed import CondensedQP, condense
 from hcmpc.transcription.stage_lp import StageLP
@@ -94,6 +95,10 @@ class BuiltSolver(ABC):
     tolerances: CheckTolerances = CheckTolerances()
     #: check solutions with compiled stage functions (backends that compile anyway)
     compiled_check: bool = False
+    #: whether an optimal solution of a linear-quadratic problem is also checked against the
+    #: exact KKT point of its active set (:mod:`hcmpc.solvers.value_check`); the DAQP
+    #: backends compute that point themselves
+    checks_value: bool = True
 
     @abstractmethod
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
@@ -158,8 +163,9 @@ class BuiltSolver(ABC):
             return self.failed(x0, Status.SOLVER_ERROR, sol.raw_status, sol.solve_time,
                                sol.iterations, f"{self.backend_name} returned {err}")
         problems = findings(report, sol.value, tol)
+        by_value = self.problem.is_linear_quadratic and not self.is_approximate
         if problems:
-            return Solution(
+            inaccurate = Solution(
                 status=Status.INACCURATE, value=sol.value, inputs=sol.inputs, states=sol.states,
                 stage_costs=report.stage_costs, solve_time=sol.solve_time,
                 iterations=sol.iterations, raw_status=sol.raw_status, problem=sol.problem,
@@ -167,12 +173,21 @@ class BuiltSolver(ABC):
                 message=f"{self.backend_name} reported {sol.raw_status!r} but "
                         + "; ".join(problems),
             )
-        return Solution(
+            barely = report.dynamics <= tol.dynamics and report.violation <= BARELY_FEASIBLE \
+                and len(problems) == 1  # only the constraint finding: value right, maybe
+            return checked_value(self, x0, inaccurate) if by_value and barely else inaccurate
+        accepted = Solution(
             status=sol.status, value=report.total, inputs=sol.inputs,
             states=sol.states, stage_costs=report.stage_costs, solve_time=sol.solve_time,
             iterations=sol.iterations, raw_status=sol.raw_status, problem=sol.problem, x0=x0,
             active_set=sol.active_set, message=sol.message, multipliers=sol.multipliers,
         )
+        return checked_value(self, x0, accepted) if by_value and self.checks_value else accepted
+
+    def backends_used(self) -> tuple[str, ...]:
+        """The backends that have produced this solver's solutions (its own, and any it
+        falls back to)."""
+        return (self.backend_name,)
 
     def condensed(self) -> CondensedQP | None:
         """The well-conditioned condensed QP of an affine problem (``None`` otherwise).
@@ -260,7 +275,8 @@ class BuiltSolver(ABC):
 
 
 #: failures whose infeasibility :meth:`BuiltSolver._confirmed` checks
-_UNCONFIRMED = (Status.INFEASIBLE, Status.MAX_ITERATIONS, Status.NUMERICAL_ERROR)
+_UNCONFIRMED = (Status.INFEASIBLE, Status.MAX_ITERATIONS, Status.TIME_LIMIT,
+                Status.NUMERICAL_ERROR)
 
 
 class Backend(ABC):
@@ -322,9 +338,15 @@ class Backend(ABC):
         """Build a solver for ``problem``."""
 
     def checked_options(self, options: Mapping[str, Any]) -> dict[str, Any]:
-        """``options`` checked against :attr:`options` (unknown names, wrong types)."""
-        return check_options(self.name, options, self.options, self.passthrough,
-                             self.passthrough_options)
+        """``options`` checked against :attr:`options` (unknown names, wrong types, options
+        that are not data); ``init_options`` of a backend that builds another (``sqp``,
+        ``rti``) are checked as that backend's own."""
+        out = check_options(self.name, options, self.options, self.passthrough,
+                            self.passthrough_options)
+        if "init_options" in out:
+            nested = out.get("init_backend", self.options["init_backend"].default)
+            get_backend(nested).checked_options(out["init_options"])
+        return out
 
     def validate(self, problem: OptimalControlProblem, options: Mapping[str, Any]) -> None:
         """Raise the :class:`ConfigError` that :meth:`build` would raise for ``problem`` and
@@ -336,17 +358,26 @@ class Backend(ABC):
         self.checked_options(options)
 
 
-def validate_solver(problem: OptimalControlProblem, backend: str | None = None,
-                    **options: Any) -> None:
+def validate_solver(problem: OptimalControlProblem, backend: str | None = None, *,
+                    allow_solver_options: Iterable[str] = (), **options: Any) -> None:
     """Check that :func:`build_solver` would accept these arguments, without building."""
-    get_backend(backend or default_backend(problem)).validate(problem, options)
+    with trusting_solver_options(allow_solver_options):
+        get_backend(backend or default_backend(problem)).validate(problem, options)
 
 
-def build_solver(problem: OptimalControlProblem, backend: str | None = None, **options) -> BuiltSolver:
-    """Build a solver for ``problem`` with the named (or default) backend."""
+def build_solver(problem: OptimalControlProblem, backend: str | None = None, *,
+                 allow_solver_options: Iterable[str] = (), **options: Any) -> BuiltSolver:
+    """Build a solver for ``problem`` with the named (or default) backend.
+
+    ``options`` are the backend's options; those that are not data (they could
+    load a library, name a file or redirect output) are refused unless named in
+    ``allow_solver_options`` (or allowed by an enclosing
+    :func:`~hcmpc.solvers.options.trusting_solver_options`).
+    """
     name = backend or default_backend(problem)
     impl = get_backend(name)
     reason = impl.supports(problem)
     if reason:
         raise ConfigError("solver.backend", f"backend {name!r} cannot solve {problem.name}: {reason}")
-    return impl.build(problem, **options)
+    with trusting_solver_options(allow_solver_options):
+        return impl.build(problem, **options)

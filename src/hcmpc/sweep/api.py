@@ -20,6 +20,7 @@ from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, deferred_signals, interrupted
 from hcmpc.problem import HCMPCProblem
 from hcmpc.progress import progress_callback
+from hcmpc.solvers.options import allowed_names, trusted_solver_options
 from hcmpc.sweep import document, grid, runner
 from hcmpc.sweep.options import SweepOptions
 from hcmpc.sweep.recommend import recommend
@@ -130,6 +131,7 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
           out: str | Path | None = None, target_alpha: float | None = None,
           certify: bool = True, overrides: Mapping[str, Mapping[str, Any]] | None = None,
           code_dirs: Sequence[str | Path] = (), allow_modules: Sequence[str] = (),
+          allow_solver_options: Sequence[str] = (),
           stop_at_convergence: bool = True, resume: bool = True,
           progress: Progress | bool | None = None, **changes: Any) -> SweepResult:
     """Simulate and certify every ``(N, Ntilde)`` of a grid, at every initial state.
@@ -180,6 +182,10 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
         Trust policy of the config's code references (joined with any
         enclosing :func:`~hcmpc.config._imports.code_policy`), passed to
         every worker.
+    allow_solver_options : sequence of str
+        Solver options that are not data to use anyway (joined with any
+        enclosing :func:`~hcmpc.solvers.options.trusting_solver_options`, a
+        config's or a controller's own), passed to every worker.
     stop_at_convergence : bool
         Stop each closed loop once ``||x|| <= tol``.
     resume : bool
@@ -211,8 +217,10 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
                          options=options, executor=executor, workers=workers,
                          scheduler=scheduler, out=out, target_alpha=target_alpha,
                          certify=certify, overrides=overrides, code_dirs=code_dirs,
-                         allow_modules=allow_modules, stop_at_convergence=stop_at_convergence,
-                         resume=resume, progress=bar, **changes)
+                         allow_modules=allow_modules,
+                         allow_solver_options=allow_solver_options,
+                         stop_at_convergence=stop_at_convergence, resume=resume, progress=bar,
+                         **changes)
     start = time.perf_counter()
     Ns, Nts = grid.parse_horizons("N", N), grid.parse_horizons("Ntilde", Ntilde)
     run = SweepOptions(executor=executor, workers=workers, scheduler=scheduler, out=out,
@@ -223,9 +231,15 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     steps, tol, warm = ((cfg.simulation.steps, cfg.simulation.tol, cfg.simulation.warm_start)
                         if cfg is not None else (200, 1e-6, True))
     states = _states(x0s, cfg, problem, run.certify)
+    trusted = trusted_solver_options() | allowed_names(allow_solver_options) | frozenset(
+        getattr(problem_or_config, "allow_solver_options", ()))
+    if fields.get("backend_options"):  # refused options: one error now, not one per row
+        HCMPC(problem, fields.get("backend"), dict(fields["backend_options"]),
+              fields.get("aux_backend"), allow_solver_options=trusted)
     opts = _certify_options(cfg, options, mode, int(steps), changes)
     spec = SweepSpec(
-        **fields, steps=int(steps), tol=float(tol), warm_start=bool(warm),  # type: ignore[arg-type]
+        **fields, allow_solver_options=tuple(sorted(trusted)), steps=int(steps),  # type: ignore[arg-type]
+        tol=float(tol), warm_start=bool(warm),
         stop_at_convergence=run.stop_at_convergence,
         certify=opts if run.certify else None,
         limits=caller_limits(), env=caller_environment(),
