@@ -23,6 +23,7 @@ from hcmpc.certificates.holdability import (
 )
 from hcmpc.certificates.options import CertifyOptions
 from hcmpc.certificates.report import Certificate, NotApplicable, not_applicable
+from hcmpc.certificates.structural import omega_floor
 from hcmpc.certificates.theorems import Constant
 from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.controller import HCMPC
@@ -84,8 +85,9 @@ def assemble(mpc: HCMPC, ev: Evidence, opts: CertifyOptions, decs: list | None,
     certs: dict[str, Certificate] = {}
     notes: list[str] = []
     constants: dict[str, float | None] = dict.fromkeys(CONSTANT_NAMES)
-    certs.update(theorems.rdp(ev))
-    certs.update(theorems.implicit(ev, N, Nt))
+    floor = omega_floor(mpc.problem)
+    certs.update(theorems.rdp(ev, floor))
+    certs.update(theorems.implicit(ev, N, Nt, floor))
     delta_direct, delta_why = _try(lambda: theorems.delta(ev))
     kappa, kappa_why = _try(lambda: theorems.kappa(ev))
     sigma: tuple[float, float, float, float] | None

@@ -10,7 +10,7 @@ attained sides into ``witness_value``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -88,8 +88,33 @@ def _guard(name: str, equation: str, method: str, make) -> Certificate:
         return not_applicable(name, str(why), equation, method)
 
 
-def rdp(ev: Evidence) -> dict[str, Certificate]:
-    """Relaxed dynamic programming checked directly: eq:dyn_prog (alpha) and eq:dyn_prog_2 (omega)."""
+def _floored(ev: Evidence, s: Side, value: float, witness: float, floor: str, name: str,
+             ratio: str, equation: str) -> Certificate:
+    """An omega certificate, raised to its structural bound 0 when the evidence's is below.
+
+    ``max(0, value)`` is proven when ``floor`` (the argument that ``omega >= 0`` for every
+    state) is given and the evidence's side is proven; an attained ``witness`` below 0 by
+    more than the evidence's resolution contradicts the argument, and nothing is raised.
+    """
+    common = _common(ev, s, ratio, equation)
+    proven = _proven(ev, s)
+    if not (floor and proven and value < 0.0 <= witness + resolution(ev)):
+        return omega_certificate(name, value, method=ev.method, proven=proven,
+                                 witness_value=witness, **common)
+    if ev.method == "global":
+        common["gap"] = abs(witness)
+    cert = omega_certificate(name, 0.0, method=ev.method, proven=True, witness_value=witness,
+                             **common)
+    return replace(cert, reason=f"omega >= 0 holds by construction: {floor}; the evidence alone "
+                                f"proves {value:.3g} (attained {witness:.3g})")
+
+
+def rdp(ev: Evidence, floor: str = "") -> dict[str, Certificate]:
+    """Relaxed dynamic programming checked directly: eq:dyn_prog (alpha) and eq:dyn_prog_2 (omega).
+
+    ``floor`` (:func:`~hcmpc.certificates.structural.omega_floor`) is the argument that
+    ``omega >= 0`` holds by construction, or ``""``.
+    """
     def alpha() -> Certificate:
         s = side(ev, "rdp", "inf")
         return alpha_certificate("alpha_rdp", s.value, method=ev.method, proven=_proven(ev, s),
@@ -98,16 +123,15 @@ def rdp(ev: Evidence) -> dict[str, Certificate]:
 
     def omega() -> Certificate:
         s = side(ev, "rdp", "sup")
-        return omega_certificate("omega_rdp", 1.0 - s.value, method=ev.method,
-                                 proven=_proven(ev, s), witness_value=1.0 - s.witness_value,
-                                 **_common(ev, s, "rdp", "eq:dyn_prog_2"))
+        return _floored(ev, s, 1.0 - s.value, 1.0 - s.witness_value, floor, "omega_rdp",
+                        "rdp", "eq:dyn_prog_2")
 
     return {"alpha_rdp": _guard("alpha_rdp", "eq:dyn_prog", ev.method, alpha),
             "omega_rdp": _guard("omega_rdp", "eq:dyn_prog_2", ev.method, omega)}
 
 
-def implicit(ev: Evidence, N: int, Nt: int) -> dict[str, Certificate]:
-    """Lemma 3 (opt_alpha) and Lemma 5 (opt_omega)."""
+def implicit(ev: Evidence, N: int, Nt: int, floor: str = "") -> dict[str, Certificate]:
+    """Lemma 3 (opt_alpha) and Lemma 5 (opt_omega); ``floor`` as in :func:`rdp`."""
     def alpha() -> Certificate:
         lemma_horizons(N, Nt)
         s = side(ev, "implicit_alpha", "sup")
@@ -119,9 +143,8 @@ def implicit(ev: Evidence, N: int, Nt: int) -> dict[str, Certificate]:
     def omega() -> Certificate:
         lemma_horizons(N, Nt)
         s = side(ev, "implicit_omega", "inf")
-        return omega_certificate("omega_implicit", s.value, method=ev.method,
-                                 proven=_proven(ev, s), witness_value=s.witness_value,
-                                 **_common(ev, s, "implicit_omega", "opt_omega"))
+        return _floored(ev, s, s.value, s.witness_value, floor, "omega_implicit",
+                        "implicit_omega", "opt_omega")
 
     return {"alpha_implicit": _guard("alpha_implicit", "opt_alpha", ev.method, alpha),
             "omega_implicit": _guard("omega_implicit", "opt_omega", ev.method, omega)}
