@@ -14,6 +14,7 @@ closed-form formulas (:mod:`~hcmpc.certificates.formulas`).
 from hcmpc.certificates.certify import CERTIFICATE_NAMES, certify, choose_method
 from hcmpc.certificates.decomposition import Decomposition, decompose
 from hcmpc.certificates.evidence import Evidence, Extreme, Side
+from hcmpc.certificates.execution import Execution
 from hcmpc.certificates.formulas import (
     lcss_alpha,
     lower_bound,
@@ -34,6 +35,7 @@ __all__ = [
     "CertifyOptions",
     "Decomposition",
     "Evidence",
+    "Execution",
     "Extreme",
     "Finding",
     "NotApplicable",

@@ -24,6 +24,7 @@ from hcmpc.certificates.assemble import assemble, bounds_at
 from hcmpc.certificates.estimate import estimate_extremes
 from hcmpc.certificates.evidence import Evidence, Progress, over_points
 from hcmpc.certificates.exact1d import exact_1d
+from hcmpc.certificates.execution import Execution
 from hcmpc.certificates.global_ import GlobalBudget, global_extremes
 from hcmpc.certificates.options import CertifyOptions
 from hcmpc.certificates.ratios import ratio_set
@@ -31,7 +32,7 @@ from hcmpc.certificates.report import CertificationReport
 from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError
-from hcmpc.interrupts import interrupted
+from hcmpc.interrupts import Interrupted, interrupted
 from hcmpc.sets.polyhedral import Box
 
 
@@ -74,13 +75,15 @@ def choose_method(mpc: HCMPC, requested: str) -> str:
     return requested
 
 
-def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict) -> Evidence:
+def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, execution: Execution | None,
+              progress: Progress | None) -> Evidence:
     method = choose_method(mpc, opts.method)
     if method == "exact":
         return exact_1d(mpc, ratios)
     if method == "global":
-        budget = GlobalBudget(tolerance=opts.tolerance, time_limit=opts.time_limit)
-        return global_extremes(mpc.problem, ratios, budget)
+        budget = GlobalBudget(tolerance=opts.tolerance, time_limit=opts.time_limit,
+                              split=opts.split)
+        return global_extremes(mpc.problem, ratios, budget, progress, execution)
     return estimate_extremes(mpc.certifying(), ratios, samples=opts.samples,
                              confidence=opts.confidence, threshold=opts.threshold, seed=opts.seed)
 
@@ -116,7 +119,8 @@ def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray
 
 def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None,
             bridge: Callable | None = None, reuse: CertificationReport | None = None,
-            progress: Progress | None = None, **changes: Any) -> CertificationReport:
+            progress: Progress | None = None, execution: Execution | None = None,
+            **changes: Any) -> CertificationReport:
     """Compute every certificate of the paper for ``mpc``'s ``(N, Ntilde)``.
 
     Parameters
@@ -138,12 +142,21 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     progress : callable, optional
         ``progress(message, fraction)``, called as the evidence is computed (the
         CLI draws it; library code prints nothing).
+    execution : Execution, optional
+        Where the global method's work units run (worker processes, a Dask
+        scheduler) and their checkpoint file; the certificates do not depend on it.
     **changes
         Option fields given as keywords (``certify(mpc, sigma=(...), x0=...)``).
 
     Returns
     -------
     CertificationReport
+
+    Raises
+    ------
+    hcmpc.interrupts.Interrupted
+        On SIGINT/SIGTERM; for the global method its ``partial`` is the report of
+        the work units finished (their bounds, not proven over ``X1``).
     """
     start = time.perf_counter()
     opts = options or CertifyOptions()
@@ -161,6 +174,7 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
                               "in X1 (Assumption 2)")
     ratios = ratio_set(mpc.N, mpc.Ntilde, opts.baseline)
     run, decs, checks = None, None, {}
+    stop: Interrupted | None = None
     if opts.mode == "a-posteriori":
         if x0_arr is None:
             raise ConfigError("x0", "a posteriori certification needs x0 (the trajectory start)")
@@ -168,7 +182,13 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         run, ev, decs = _a_posteriori(mpc.certifying(), opts, ratios, x0_arr, reuse)
     else:
         checks["invariance"] = assumptions.invariance(problem)
-        ev = _a_priori(mpc, opts, ratios)
+        try:
+            ev = _a_priori(mpc, opts, ratios, execution, progress)
+        except KeyboardInterrupt as err:
+            stop = interrupted(err)
+            if not isinstance(stop.partial, Evidence):
+                raise stop from None
+            ev = stop.partial  # the units finished: reported, then the interrupt goes on
     certs, constants, notes = assemble(mpc, ev, opts, decs, bridge)
     if mpc.certifying() is not mpc and ev.method in ("trajectory", "estimate"):
         notes.append(f"closed loop and auxiliary problems solved by {mpc.aux_backend!r}, chosen "
@@ -181,10 +201,13 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     findings = assumptions.bound_findings(bounds)
     notes += [f"{len(ev.failures)} auxiliary solves failed, e.g. {ev.failures[0]}"] \
         if ev.failures else []
-    return CertificationReport(
+    report = CertificationReport(
         mpc.N, mpc.Ntilde, opts.mode, ev.method, certs, constants, bounds, ev.n_states,
         x0=x0_arr, notes=notes, findings=findings,
         assumptions={k: v.to_dict() for k, v in checks.items()},
         evidence_details={"method": ev.method, "statement": ev.statement or None, **ev.details},
         options=opts.to_dict(), elapsed=time.perf_counter() - start, closed_loop=run,
         decompositions=decs or [], evidence=ev)
+    if stop is not None:
+        raise interrupted(stop, report) from None
+    return report

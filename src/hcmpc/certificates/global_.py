@@ -14,30 +14,47 @@ at every cell vertex, and the cells cover ``X1`` by construction.
 
 from __future__ import annotations
 
+import hashlib
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from hcmpc.certificates.bernstein import SideBound, bound_inf, bound_sup
+from hcmpc.certificates.bernstein import SideBound
 from hcmpc.certificates.evidence import Evidence, Progress, Side
-from hcmpc.certificates.partition import CellEvaluation, Partition, PartitionError, QPData, explore
+from hcmpc.certificates.execution import Execution, execute
+from hcmpc.certificates.options import CertifyOptions
+from hcmpc.certificates.partition import QPData
 from hcmpc.certificates.ratios import Ratio, closure, nodes, sides
+from hcmpc.certificates.units import (
+    DONE,
+    FAILED,
+    Unit,
+    UnitContext,
+    UnitResult,
+    merge_sides,
+    parts_of,
+    seed_cache,
+)
 from hcmpc.exceptions import ConfigError
+from hcmpc.interrupts import Interrupted, interrupted
 from hcmpc.problem import HCMPCProblem
 from hcmpc.sets.base import AffineRows, Constraint
 from hcmpc.sets.nonlinear import Intersection
 from hcmpc.sets.polyhedral import Box, Polytope
+
+_DEFAULTS = CertifyOptions()
 
 
 @dataclass(frozen=True)
 class GlobalBudget:
     """Limits of the global method; exceeding them leaves the affected ratios unproven."""
 
-    tolerance: float = 1e-6
+    tolerance: float = _DEFAULTS.tolerance
     max_pieces: int = 20000
     max_simplices: int = 200_000
-    time_limit: float = 600.0
+    time_limit: float = _DEFAULTS.time_limit
+    split: int = _DEFAULTS.split
 
 
 def domain_rows(X1: Constraint) -> tuple[np.ndarray, np.ndarray]:
@@ -65,7 +82,7 @@ def domain_rows(X1: Constraint) -> tuple[np.ndarray, np.ndarray]:
     return H, h
 
 
-def _groups(ratios: dict[str, Ratio], N: int, Nt: int) -> list[tuple[tuple[str, ...], list[str]]]:
+def groups(ratios: dict[str, Ratio], N: int, Nt: int) -> list[tuple[tuple[str, ...], list[str]]]:
     """Ratios grouped by the nodes they read; a group whose nodes another group also reads joins it."""
     spec = nodes(N, Nt)
     by_nodes: dict[tuple[str, ...], list[str]] = {}
@@ -91,97 +108,134 @@ def _side(bound: SideBound, direction: str, tol: float) -> Side:
                 proven=bound.proven, reason=reason)
 
 
-def global_extremes(problem: HCMPCProblem, ratios: dict[str, Ratio],
-                    budget: GlobalBudget | None = None,
-                    progress: Progress | None = None) -> Evidence:
-    """Proven extremes over ``X1`` of every ratio of an LQ problem with polyhedral sets."""
-    budget = budget or GlobalBudget()
-    start = time.perf_counter()
+def _context(problem: HCMPCProblem, ratios: dict[str, Ratio], budget: GlobalBudget,
+             deadline: float) -> UnitContext:
+    """The units' context, its fingerprint over every QP they read, and this process's cache."""
     H0, h0 = domain_rows(problem.X1)
     N, Nt = problem.N, problem.Ntilde
+    if budget.split > problem.nx:
+        raise ConfigError("split", f"X1 can be cut along at most nx = {problem.nx} coordinates, "
+                                   f"got split = {budget.split}")
     spec = nodes(N, Nt)
-    data: dict[tuple, QPData] = {}
+    grouped = tuple((g, tuple(names)) for g, names in groups(ratios, N, Nt))
+    data = {}
+    for group_nodes, _ in grouped:
+        for name in group_nodes:
+            key = spec[name][0]
+            if key not in data:
+                ocp = problem.hc(key[1], key[2]) if key[0] == "hc" else problem.uc(key[1])
+                data[key] = QPData.build(ocp)
+    parts = parts_of(H0, h0, budget.split)
+    digest = hashlib.sha256(repr((N, Nt, grouped, budget.tolerance, budget.max_pieces,
+                                  budget.max_simplices, budget.split)).encode())
+    for key in sorted(data, key=repr):
+        qp = data[key]
+        for arr in (qp.H, qp.F, qp.Y, qp.A, qp.b, qp.s, qp.Phi, qp.Gamma, qp.Q, qp.R):
+            digest.update(np.ascontiguousarray(arr, dtype=float).tobytes())
+    for H, h in parts:
+        digest.update(np.ascontiguousarray(np.column_stack([H, h]), dtype=float).tobytes())
+    ctx = UnitContext(digest.hexdigest()[:32], problem, grouped, parts, budget.tolerance,
+                      budget.max_pieces, budget.max_simplices, deadline)
+    seed_cache(ctx, ratios, data)
+    return ctx
 
-    def qp(key: tuple) -> QPData:
-        if key not in data:
-            ocp = problem.hc(key[1], key[2]) if key[0] == "hc" else problem.uc(key[1])
-            data[key] = QPData.build(ocp)
-        return data[key]
 
-    ev = Evidence("global", tolerance=budget.tolerance)
-    cells = pieces = slivers = 0
-    groups = _groups(ratios, N, Nt)
-    for g, (group_nodes, names) in enumerate(groups):
+def global_extremes(problem: HCMPCProblem, ratios: dict[str, Ratio],
+                    budget: GlobalBudget | None = None,
+                    progress: Progress | None = None,
+                    execution: Execution | None = None) -> Evidence:
+    """Proven extremes over ``X1`` of every ratio of an LQ problem with polyhedral sets.
+
+    The work runs as units (:mod:`~hcmpc.certificates.units`) where ``execution``
+    says (default: in this process). A SIGINT/SIGTERM raises
+    :class:`~hcmpc.interrupts.Interrupted` whose ``partial`` is the evidence of
+    the units finished (its sides not proven), like a run out of time.
+    """
+    budget = budget or GlobalBudget()
+    execution = execution or Execution()
+    start = time.perf_counter()
+    ctx = _context(problem, ratios, budget, time.time() + budget.time_limit)
+    units = ctx.units()
+    setup_s = time.perf_counter() - start
+
+    def on_result(result: UnitResult, results: dict[str, UnitResult]) -> None:
         if progress is not None:
-            progress(f"global: partition {g + 1} of {len(groups)} ({', '.join(group_nodes)}), "
-                     f"{cells} cells so far", g / len(groups))
-        chain = [(name, qp(spec[name][0]), spec[name][1], spec[name][2]) for name in group_nodes]
-        remaining = budget.time_limit - (time.perf_counter() - start)
-        try:
-            part = explore(H0, h0, chain, max_pieces=budget.max_pieces,
-                           time_limit=max(remaining, 1.0))
-        except PartitionError as err:
-            where = "" if err.state is None else f" (at x = {np.round(err.state, 9).tolist()})"
-            ev.failures.append(f"{', '.join(group_nodes)}: {err}{where}")
-            for name in names:
-                for direction in sides(name):
-                    side = ev[name].side(direction)
-                    side.reason = f"the partition of X1 failed: {err}{where}"
-                    side.witness_state = err.state
-            continue
-        cells += len(part.leaves)
-        pieces += part.pieces
-        slivers += part.slivers
-        _bound_group(ev, part, {n: ratios[n] for n in names}, N, Nt, budget)
+            done = [r for r in results.values() if r.status == DONE]
+            progress(f"global: {len(results)} of {len(units)} work units, "
+                     f"{sum(r.cells for r in done)} cells; {_best(done)}",
+                     len(results) / max(1, len(units)))
+
+    results, stop = execute(ctx, units, execution, on_result)
+    merge_start = time.perf_counter()
+    ev = Evidence("global", tolerance=budget.tolerance)
+    _merge(ev, ctx, units, results, stop)
     _check_witnesses(problem, ev, ratios, budget.tolerance)
-    ev.n_states = cells
-    ev.details = {"cells": cells, "pieces": pieces, "slivers": slivers,
-                  "tolerance": budget.tolerance,
+    done = [results[u.key] for u in units if u.key in results]
+    unit_s = [r.elapsed for r in done]
+    ev.n_states = sum(r.cells for r in done)
+    ev.details = {"cells": ev.n_states, "pieces": sum(r.pieces for r in done),
+                  "slivers": sum(r.slivers for r in done), "tolerance": budget.tolerance,
+                  "units": len(units), "units_done": sum(r.status == DONE for r in done),
+                  "split": budget.split, "executor": execution.kind,
+                  "workers": execution.workers if execution.kind == "process" else 1,
+                  "setup_s": setup_s, "merge_s": time.perf_counter() - merge_start,
+                  "unit_s_total": float(sum(unit_s)), "unit_s_max": max(unit_s, default=0.0),
                   "elapsed_s": time.perf_counter() - start}
+    if stop is not None:
+        ev.details["interrupted_by"] = stop.signal_name
+        raise interrupted(stop, ev)
     return ev
 
 
-def _bound_group(ev: Evidence, part: Partition, ratios: dict[str, Ratio], N: int, Nt: int,
-                 budget: GlobalBudget) -> None:
-    """Bernstein bounds of every ratio of one group over the leaves of its partition."""
-    groups: dict[int, list[tuple[np.ndarray, int]]] = {}
-    evals = []
-    for i, leaf in enumerate(part.leaves):
-        evals.append(CellEvaluation(N, Nt, leaf.laws))
-        for simplex in leaf.simplices():
-            Z = np.column_stack([simplex, np.ones(simplex.shape[0])])
-            groups.setdefault(Z.shape[0], []).append((Z, i))
-    for name, ratio in ratios.items():
-        forms = [ratio(e) for e in evals]
-        P1 = np.array([f[0].P for f in forms])
-        P2 = np.array([f[1].P for f in forms])
-        S1 = np.array([f[0].scale for f in forms])
-        S2 = np.array([f[1].scale for f in forms])
-        entry = ev[name]
-        entry.n_states = len(part.leaves)
-        for direction in sides(name):
-            bounds = []
-            for simplices in groups.values():
-                Z = np.array([s[0] for s in simplices])
-                idx = np.array([s[1] for s in simplices])
-                fn = bound_sup if direction == "sup" else bound_inf
-                bounds.append(fn(Z, P1[idx], P2[idx], budget.tolerance, budget.max_simplices,
-                                 S1[idx], S2[idx]))
-            if not bounds:
-                continue
-            if direction == "sup":
-                best = max(bounds, key=lambda b: b.value)
-                witness = max(bounds, key=lambda b: b.witness_value)
-            else:
-                best = min(bounds, key=lambda b: b.value)
-                witness = min(bounds, key=lambda b: b.witness_value)
-            combined = SideBound(best.value, witness.witness_value, witness.witness_state,
-                                 all(b.proven for b in bounds), sum(b.simplices for b in bounds))
-            side = _side(combined, direction, budget.tolerance)
-            if direction == "sup":
-                entry.sup = side
-            else:
-                entry.inf = side
+def _best(done: list[UnitResult]) -> str:
+    """The progress line's bound: implicit_alpha's sup over the units done, with its witness."""
+    bounds = [r.sides["implicit_alpha"]["sup"] for r in done if "implicit_alpha" in r.sides]
+    if not bounds:
+        return "no bound yet"
+    b = merge_sides(bounds, "sup")
+    return (f"implicit_alpha <= {b.value:.6g} so far (witness {b.witness_value:.6g}, gap "
+            f"{abs(b.value - b.witness_value):.2g})")
+
+
+def _merge(ev: Evidence, ctx: UnitContext, units: list[Unit], results: dict[str, UnitResult],
+           stop: Interrupted | None) -> None:
+    """Every side over ``X1`` from the units' sides (:func:`~.units.merge_sides`), in unit order."""
+    tol = ctx.tolerance
+    for g, (group_nodes, names) in enumerate(ctx.groups):
+        mine = [results.get(u.key) for u in units if u.group == g]
+        failed = [r for r in mine if r is not None and r.status == FAILED]
+        done = [r for r in mine if r is not None and r.status == DONE]
+        if failed:
+            err = failed[0]
+            where = "" if err.state is None else f" (at x = {np.round(err.state, 9).tolist()})"
+            ev.failures.append(f"{', '.join(group_nodes)}: {err.reason}{where}")
+        for name in names:
+            ev[name].n_states = sum(r.cells for r in done)
+            for direction in sides(name):
+                side = ev[name].side(direction)
+                if failed:
+                    side.reason = f"the partition of X1 failed: {failed[0].reason}{where}"
+                    side.witness_state = (None if failed[0].state is None
+                                          else np.asarray(failed[0].state, dtype=float))
+                    continue
+                bounds = [r.sides[name][direction] for r in done
+                          if direction in r.sides.get(name, {})]
+                if bounds:
+                    side = _side(merge_sides(bounds, direction), direction, tol)
+                    setattr(ev[name], direction, side)
+                if len(done) < len(mine):
+                    side.proven = False
+                    side.reason = _unfinished(side, len(done), len(mine), stop)
+
+
+def _unfinished(side: Side, done: int, total: int, stop: Interrupted | None) -> str:
+    why = "interrupted by " + stop.signal_name if stop is not None else "time or piece budget"
+    text = (f"not proven within the budget ({why}): {done} of {total} work units of its group "
+            "done, the rest of X1 not examined")
+    if side.available:
+        text += (f"; over the units done the bound is {side.value:.9g}, best witness "
+                 f"{side.witness_value:.9g}, gap {side.gap:.3g}")
+    return text
 
 
 def _check_witnesses(problem: HCMPCProblem, ev: Evidence, ratios: dict[str, Ratio],

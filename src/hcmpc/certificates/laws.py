@@ -39,6 +39,10 @@ class PartitionError(Exception):
         self.state = state
 
 
+class BudgetExhausted(PartitionError):
+    """The partition's piece or time budget ran out: the cover is incomplete, nothing failed."""
+
+
 @dataclass(frozen=True, eq=False)
 class QPData:
     """One condensed QP with every inequality as a row ``A v <= b + s theta``."""

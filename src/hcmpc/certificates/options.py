@@ -81,6 +81,11 @@ class CertifyOptions:
     time_limit : float > 0
         Global method: seconds for the whole computation; ratios not proven in
         time report the safe side reached so far (or none).
+    split : int >= 0
+        Global method: ``X1`` is cut by the hyperplanes ``x_i = 0`` of its first
+        ``split`` coordinates into up to ``2**split`` parts, each a work unit per
+        group of ratios (more units for more workers; the bounds stay proven,
+        the cells and witnesses may change). At most ``nx``.
     discard : {"term", "estimate"}
         Reading of the a posteriori denominator rule.
     baseline : bool
@@ -103,6 +108,7 @@ class CertifyOptions:
     seed: int = 0
     tolerance: float = 1e-6
     time_limit: float = 600.0
+    split: int = 0
     discard: str = "term"
     baseline: bool = True
     simulate: bool = True
@@ -140,6 +146,7 @@ class CertifyOptions:
         as_int("seed", self.seed)
         set_("tolerance", _number("tolerance", self.tolerance, gt=0.0))
         set_("time_limit", _number("time_limit", self.time_limit, gt=0.0))
+        set_("split", _integer("split", self.split, 0))
         for name in ("baseline", "simulate"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(name, f"expected true or false, got "

@@ -26,6 +26,7 @@ from hcmpc.certificates.geometry import chebyshev, facet_rows, pulling_simplices
 from hcmpc.certificates.laws import (
     FEASIBILITY_TOL,
     VERTEX_TOL,
+    BudgetExhausted,
     CellEvaluation,
     NodeLaw,
     PartitionError,
@@ -34,7 +35,8 @@ from hcmpc.certificates.laws import (
     validity_rows,
 )
 
-__all__ = ["CellEvaluation", "Leaf", "Partition", "PartitionError", "QPData", "explore"]
+__all__ = ["BudgetExhausted", "CellEvaluation", "Leaf", "Partition", "PartitionError", "QPData",
+           "explore"]
 
 
 @dataclass(frozen=True)
@@ -166,7 +168,7 @@ def explore(H0: np.ndarray, h0: np.ndarray, chain: list[tuple[str, QPData, str |
     thin = max(1e-8 * radius0, 4.0 * FEASIBILITY_TOL * scale)
     while stack:
         if pieces >= max_pieces or time.perf_counter() - start > time_limit:
-            raise PartitionError(f"partition budget exhausted after {pieces} pieces "
+            raise BudgetExhausted(f"partition budget exhausted after {pieces} pieces "
                                  f"({len(stack)} pieces left, {time.perf_counter() - start:.1f} s)")
         HP, hP = stack.pop()
         centre, radius = chebyshev(HP, hP)

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from hcmpc.cli._bench import cmd_bench  # noqa: F401 - main imports it from here too
-from hcmpc.cli._flags import check_backends, field_for, flags_named, load
+from hcmpc.cli._flags import check_backends, field_for, flag_name, flags_named, load
 from hcmpc.cli._output import (
     check_out_path,
     dumps,
@@ -25,6 +25,7 @@ from hcmpc.cli._output import (
 )
 from hcmpc.cli._progress import Reporter
 from hcmpc.cli._simulate import certify_options, overrides_from, parse_floats, require_x0
+from hcmpc.config._fields import fields_as
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, interrupted, mark_partial
 
@@ -119,7 +120,8 @@ def cmd_certify(args: argparse.Namespace) -> int:
         "mode": args.mode, "method": args.method,
         "sigma": (args.sigma if args.sigma in (None, "auto") else parse_floats("--sigma", args.sigma)),
         "delta": args.delta, "holdability_c": args.holdability_c, "epsilon": args.epsilon,
-        "tolerance": args.tolerance, "time_limit": args.time_limit, "samples": args.samples,
+        "tolerance": args.tolerance, "time_limit": args.time_limit, "split": args.split,
+        "samples": args.samples,
         "confidence": args.confidence, "threshold": args.threshold, "discard": args.discard,
         "baseline": False if args.no_baseline else None,
     }
@@ -157,9 +159,19 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
     mpc = cfg.controller()
     options = certify_options(cfg)
     progress.stage(f"certifying ({options.mode}, method {options.method})")
+    given = {k: v for k, v in (("workers", args.workers), ("scheduler", args.scheduler),
+                               ("checkpoint", args.checkpoint), ("resume", args.resume))
+             if v is not None}
+    # the execution settings are Python arguments of certify (not [certify] fields)
+    run_flags = {k: flag_name("certify", k) for k in (*given, "split")}
+    if args.split is None:
+        run_flags["split"] = "certify.split"
+    with fields_as(run_flags):
+        execution = lazy("hcmpc.certificates", "Execution", "hcmpc certify")(**given)
     try:
-        with flags_named(overrides):
-            report = certify(mpc, options, x0=x0, progress=progress.fraction)
+        with flags_named(overrides), fields_as(run_flags):
+            report = certify(mpc, options, x0=x0, progress=progress.fraction,
+                             execution=execution)
     except KeyboardInterrupt as err:
         progress.close()
         return _certify_interrupted(args, cfg, mpc, interrupted(err))
@@ -193,10 +205,17 @@ def _certify_interrupted(args: argparse.Namespace, cfg: Any, mpc: Any, stop: Int
     payload: dict[str, Any] = {"command": "certify", "config": cfg.source,
                                "problem": cfg.ocp.name, "backend": mpc.backend,
                                "mode": cfg.certify.mode, "N": cfg.N, "Ntilde": cfg.Ntilde}
-    if run is not None:
+    if hasattr(part, "certificates"):  # a global certification: the units finished
+        payload.update(part.to_dict())
+        details = part.evidence_details
+        done = (f"{details.get('units_done')} of {details.get('units')} work units (bounds "
+                "over X1 only where a group finished; --checkpoint and --resume continue)")
+        run = None
+    elif run is not None:
         payload["closed_loop"] = result_payload(cfg, run, mpc.backend, cfg.simulation.steps,
                                                 None)
-    done = part.describe() if hasattr(part, "describe") else "nothing"
+    if not hasattr(part, "certificates"):
+        done = part.describe() if hasattr(part, "describe") else "nothing"
     payload = mark_partial(finalize(payload), stop, done)
     where, note = save_json(args.out, payload, "certify") if args.out else (None, "")
     print(dumps(payload) if args.json else

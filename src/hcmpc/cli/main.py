@@ -140,6 +140,21 @@ def build_parser() -> argparse.ArgumentParser:
                         "value (default 1e-6)")
     p.add_argument("--time-limit", dest="time_limit", type=float, default=None, metavar="S",
                    help="global method: seconds for the whole computation (default 600)")
+    p.add_argument("--split", type=int, default=None, metavar="K",
+                   help="global method: cut X1 along its first K coordinates into up to 2**K "
+                        "parts, each a work unit per group of ratios (default 0)")
+    p.add_argument("--workers", type=int, default=None, metavar="K",
+                   help="global method: run the work units on K local processes (default 1: "
+                        "in this process); the report does not depend on it")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="global method: run the work units on a Dask cluster (tcp://host:port "
+                        "or a scheduler file; start one with 'dask scheduler' and 'dask worker'; "
+                        "default: none)")
+    p.add_argument("--checkpoint", default=None, metavar="FILE",
+                   help="global method: append every finished work unit to FILE (default: none)")
+    p.add_argument("--resume", action="store_true",
+                   help="global method: continue from the units in --checkpoint FILE (default: "
+                        "start afresh)")
     p.add_argument("--samples", type=int, default=None, metavar="M",
                    help="estimate method: i.i.d. uniform samples of X1 (default 256)")
     p.add_argument("--confidence", type=float, default=None, metavar="C",

@@ -3,7 +3,9 @@
 All three run :func:`hcmpc.sweep._worker.evaluate` on one
 :class:`~hcmpc.sweep.spec.Task` at a time and hand each finished row to
 ``on_row`` in the calling process (which streams it to the store), in
-completion order.
+completion order. The same executors run other independent work given as a
+:class:`Job` (the global certification's work units,
+:mod:`hcmpc.certificates.execution`).
 
 ``serial``
     In the calling process, one row after another.
@@ -36,6 +38,7 @@ from collections import Counter
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -68,10 +71,36 @@ def error_row(spec: SweepSpec, task: Task, message: str) -> dict[str, Any]:
             "x0": list(task.x0), "mode": spec.mode, "status": ERROR, "message": message}
 
 
-def run_serial(spec: SweepSpec, tasks: Sequence[Task], on_row: OnRow) -> int:
+@dataclass(frozen=True)
+class Job:
+    """What the executors run: module-level functions (a worker imports them by name).
+
+    Attributes
+    ----------
+    evaluate : callable
+        ``evaluate(spec, task) -> row``.
+    initialize : callable
+        ``initialize(spec)``, once per worker process.
+    error : callable
+        ``error(spec, task, message) -> row`` for a task whose worker raised or died.
+    prefix : str
+        Prefix of the Dask task keys. Tasks need a unique ``key`` string.
+    """
+
+    evaluate: Callable[[Any, Any], Any]
+    initialize: Callable[[Any], None]
+    error: Callable[[Any, Any, str], Any]
+    prefix: str
+
+
+#: the sweep's rows
+SWEEP_JOB = Job(evaluate, initialize, error_row, "hcmpc-sweep")
+
+
+def run_serial(spec: Any, tasks: Sequence[Any], on_row: OnRow, job: Job = SWEEP_JOB) -> int:
     """Every row in this process; returns 1 (the number of workers)."""
     for task in tasks:
-        on_row(evaluate(spec, task))
+        on_row(job.evaluate(spec, task))
     return 1
 
 
@@ -101,8 +130,8 @@ def _terminate(pool: ProcessPoolExecutor, before: set[Any]) -> None:
     pool.shutdown(wait=True, cancel_futures=True)
 
 
-def run_process_pool(spec: SweepSpec, tasks: Sequence[Task], workers: int,
-                     on_row: OnRow) -> int:
+def run_process_pool(spec: Any, tasks: Sequence[Any], workers: int,
+                     on_row: OnRow, job: Job = SWEEP_JOB) -> int:
     """Every row on a local pool of ``workers`` processes; returns the pool size."""
     ctx = _context()
     attempts: Counter[str] = Counter()
@@ -111,7 +140,7 @@ def run_process_pool(spec: SweepSpec, tasks: Sequence[Task], workers: int,
     while pending:
         before = set(mp.active_children())
         pool = ProcessPoolExecutor(max_workers=min(size, len(pending)), mp_context=ctx,
-                                   initializer=initialize, initargs=(spec,))
+                                   initializer=job.initialize, initargs=(spec,))
         retry: list[Task] = []
         failed: list[Task] = []
         queue = iter(pending)
@@ -120,7 +149,7 @@ def run_process_pool(spec: SweepSpec, tasks: Sequence[Task], workers: int,
         try:
             for task in itertools.islice(queue, size):  # one row per worker in flight
                 try:
-                    running[pool.submit(evaluate, spec, task)] = task
+                    running[pool.submit(job.evaluate, spec, task)] = task
                 except BrokenProcessPool:  # a worker died while the pool started
                     broken = True
                     attempts[task.key] += 1  # counted: a pool that never starts ends
@@ -138,16 +167,16 @@ def run_process_pool(spec: SweepSpec, tasks: Sequence[Task], workers: int,
                         if attempts[task.key] < MAX_ATTEMPTS:
                             retry.append(task)
                             continue
-                        row = error_row(spec, task, (
+                        row = job.error(spec, task, (
                             f"the worker process computing this row died {MAX_ATTEMPTS} "
                             f"times (a crash in a solver or an out-of-memory kill?): "
                             f"{one_line(err)}"))
                     except (Exception, SystemExit) as err:  # noqa: BLE001 - e.g. an unpicklable result
-                        row = error_row(spec, task, f"{type(err).__name__}: {one_line(err)}")
+                        row = job.error(spec, task, f"{type(err).__name__}: {one_line(err)}")
                     on_row(row)
                 for task in itertools.islice(queue, 0 if broken else len(finished)):
                     try:
-                        running[pool.submit(evaluate, spec, task)] = task
+                        running[pool.submit(job.evaluate, spec, task)] = task
                     except BrokenProcessPool:  # a worker died since the last result arrived
                         broken = True
                         retry.append(task)  # not started: no attempt counted
@@ -157,7 +186,7 @@ def run_process_pool(spec: SweepSpec, tasks: Sequence[Task], workers: int,
             raise
         pool.shutdown(wait=True)
         for task in failed:
-            on_row(error_row(spec, task, f"the worker pool failed to start {MAX_ATTEMPTS} times"))
+            on_row(job.error(spec, task, f"the worker pool failed to start {MAX_ATTEMPTS} times"))
         pending = retry + list(queue)
     return size
 
@@ -183,8 +212,8 @@ def _client(distributed: Any, scheduler: str) -> Any:
     return client
 
 
-def run_dask(spec: SweepSpec, tasks: Sequence[Task], on_row: OnRow, *,
-             client: Any = None, scheduler: str | None = None) -> int:
+def run_dask(spec: Any, tasks: Sequence[Any], on_row: OnRow, *,
+             client: Any = None, scheduler: str | None = None, job: Job = SWEEP_JOB) -> int:
     """Every row on a Dask cluster; returns the number of its workers.
 
     Parameters
@@ -207,7 +236,7 @@ def run_dask(spec: SweepSpec, tasks: Sequence[Task], on_row: OnRow, *,
         workers = max(1, len(client.scheduler_info().get("workers", {})))
         shared = client.scatter(spec, broadcast=True, hash=False)
         run = uuid.uuid4().hex[:8]
-        futures = [client.submit(evaluate, shared, task, key=f"hcmpc-sweep-{task.key}-{run}",
+        futures = [client.submit(job.evaluate, shared, task, key=f"{job.prefix}-{task.key}-{run}",
                                  pure=False) for task in tasks]
         by_key = {future.key: task for future, task in zip(futures, tasks)}
         for future in distributed.as_completed(futures):
@@ -215,7 +244,7 @@ def run_dask(spec: SweepSpec, tasks: Sequence[Task], on_row: OnRow, *,
             try:
                 row = future.result()
             except Exception as err:  # noqa: BLE001 - a lost task is an error row, not a lost sweep
-                row = error_row(spec, task, f"the Dask task failed: {type(err).__name__}: "
+                row = job.error(spec, task, f"the Dask task failed: {type(err).__name__}: "
                                             f"{one_line(err)}")
             on_row(row)
             future.release()

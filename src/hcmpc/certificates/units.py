@@ -1,0 +1,255 @@
+"""The global method's work as independent units with an exact merge (issue 22).
+
+A *unit* is one group of ratios (those reading the same nodes,
+:func:`~hcmpc.certificates.global_.groups`) over one *part* of ``X1``: the
+parts are ``X1`` cut by the hyperplanes ``x_i = 0`` of its first ``split``
+coordinates (``split = 0``: ``X1`` itself, one unit per group). A unit covers
+its part with cells (:func:`~hcmpc.certificates.partition.explore`) and bounds
+every ratio of its group over them (:mod:`~hcmpc.certificates.bernstein`).
+
+The parts cover ``X1``, so the extreme of a ratio over ``X1`` is the max (sup)
+or min (inf) of its extremes over the parts: :func:`merge_sides` takes the
+units' proven bounds and their best witness, in unit order, so the result does
+not depend on where or in which order the units ran. A unit is a pure function
+of its :class:`UnitContext` (the problem data, the ratio names, the budget) and
+its index; its :class:`UnitResult` is plain data (JSON for the checkpoint).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hcmpc.certificates.bernstein import SideBound, bound_inf, bound_sup
+from hcmpc.certificates.geometry import chebyshev
+from hcmpc.certificates.partition import (
+    BudgetExhausted,
+    CellEvaluation,
+    Partition,
+    PartitionError,
+    QPData,
+    explore,
+)
+from hcmpc.certificates.ratios import Ratio, nodes, ratio_set, sides
+from hcmpc.problem import HCMPCProblem
+
+#: unit outcomes: bounds computed, the partition failed (an assumption or degeneracy), or the
+#: budget ran out before the unit finished (it is run again on resume)
+DONE, FAILED, NOT_RUN = "done", "failed", "not run"
+
+
+@dataclass(frozen=True)
+class Unit:
+    """Group ``group`` of ratios over part ``part`` of ``X1``; ``key`` names it."""
+
+    key: str
+    group: int
+    part: int
+
+
+@dataclass(frozen=True, eq=False)
+class UnitContext:
+    """Everything a unit needs, picklable (ratios are rebuilt by name in a worker).
+
+    Attributes
+    ----------
+    key : str
+        Fingerprint of the data (one per certification; workers cache by it).
+    problem : HCMPCProblem
+    groups : tuple of (nodes, ratio names)
+    parts : tuple of (H, h)
+        The parts of ``X1`` (``H x <= h``), in order.
+    tolerance, max_pieces, max_simplices : budget of each unit
+    deadline : float
+        ``time.time()`` after which no unit starts and running partitions stop.
+    """
+
+    key: str
+    problem: HCMPCProblem
+    groups: tuple[tuple[tuple[str, ...], tuple[str, ...]], ...]
+    parts: tuple[tuple[np.ndarray, np.ndarray], ...]
+    tolerance: float
+    max_pieces: int
+    max_simplices: int
+    deadline: float
+
+    def units(self) -> list[Unit]:
+        """Every unit, group-major (the merge order)."""
+        return [Unit(f"g{g}p{p}", g, p) for g in range(len(self.groups))
+                for p in range(len(self.parts))]
+
+
+@dataclass(frozen=True)
+class UnitResult:
+    """What one unit established: per ratio and side a :class:`SideBound`, or why not.
+
+    ``status`` is :data:`DONE`, :data:`FAILED` (``reason``, ``state``: where the
+    partition failed) or :data:`NOT_RUN` (the budget ran out).
+    """
+
+    key: str
+    status: str
+    sides: dict[str, dict[str, SideBound]] = field(default_factory=dict)
+    cells: int = 0
+    pieces: int = 0
+    slivers: int = 0
+    simplices: int = 0
+    elapsed: float = 0.0
+    reason: str = ""
+    state: tuple[float, ...] | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        def side(b: SideBound) -> list[Any]:
+            w = None if b.witness_state is None else np.asarray(b.witness_state, float).tolist()
+            return [float(b.value), float(b.witness_value), w, bool(b.proven), int(b.simplices)]
+
+        return {"key": self.key, "status": self.status, "cells": self.cells,
+                "pieces": self.pieces, "slivers": self.slivers, "simplices": self.simplices,
+                "elapsed": self.elapsed, "reason": self.reason,
+                "state": None if self.state is None else list(self.state),
+                "sides": {n: {d: side(b) for d, b in by.items()} for n, by in self.sides.items()}}
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> UnitResult:
+        def side(v: list[Any]) -> SideBound:
+            w = None if v[2] is None else np.asarray(v[2], dtype=float)
+            return SideBound(float(v[0]), float(v[1]), w, bool(v[3]), int(v[4]))
+
+        sides_ = {n: {d: side(v) for d, v in by.items()} for n, by in data["sides"].items()}
+        state = None if data.get("state") is None else tuple(float(x) for x in data["state"])
+        return cls(str(data["key"]), str(data["status"]), sides_, int(data["cells"]),
+                   int(data["pieces"]), int(data["slivers"]), int(data["simplices"]),
+                   float(data["elapsed"]), str(data["reason"]), state)
+
+
+def parts_of(H0: np.ndarray, h0: np.ndarray, split: int) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """``X1 = {H0 x <= h0}`` cut by ``x_i = 0`` for ``i < split``, keeping full-dimensional parts.
+
+    Every cut passes through the origin, so a cell around it stays a cell
+    containing the origin (its ratios are constant along rays, :class:`~.partition.Leaf`).
+    """
+    nx = H0.shape[1]
+    out = []
+    for mask in range(2 ** split):
+        rows = [H0]
+        for i in range(split):
+            row = np.zeros((1, nx))
+            row[0, i] = 1.0 if (mask >> i) & 1 else -1.0  # x_i <= 0 or x_i >= 0
+            rows.append(row)
+        H = np.vstack(rows)
+        h = np.concatenate([h0, np.zeros(split)])
+        norms = np.linalg.norm(H, axis=1)
+        _, radius = chebyshev(H / norms[:, None], h / norms)
+        if radius > 1e-9 * (1.0 + float(np.max(np.abs(h0)))):
+            out.append((H, h))
+    return tuple(out)
+
+
+#: per process: the ratios and QP data of the contexts seen (a Dask worker keeps a few)
+_BUILT: dict[str, tuple[dict[str, Ratio], dict[tuple, QPData]]] = {}
+_LOCK = threading.Lock()
+
+
+def prepare(ctx: UnitContext) -> None:
+    """Build (once per process) what ``ctx``'s units read: the ratios, by name, and the QPs."""
+    with _LOCK:
+        if ctx.key not in _BUILT:
+            p = ctx.problem
+            seed_cache(ctx, ratio_set(p.N, p.Ntilde, baseline=True), {})
+
+
+def seed_cache(ctx: UnitContext, ratios: dict[str, Ratio], data: dict[tuple, QPData]) -> None:
+    """This process's cache of ``ctx`` from what the caller built (the ratios need no pickling)."""
+    while len(_BUILT) >= 4:
+        _BUILT.pop(next(iter(_BUILT)))
+    _BUILT[ctx.key] = (ratios, data)
+
+
+def _chain(ctx: UnitContext, group_nodes: tuple[str, ...]) -> list:
+    prepare(ctx)
+    _, data = _BUILT[ctx.key]
+    p = ctx.problem
+    spec = nodes(p.N, p.Ntilde)
+    out = []
+    for name in group_nodes:
+        key = spec[name][0]
+        if key not in data:
+            ocp = p.hc(key[1], key[2]) if key[0] == "hc" else p.uc(key[1])
+            data[key] = QPData.build(ocp)
+        out.append((name, data[key], spec[name][1], spec[name][2]))
+    return out
+
+
+def run_unit(ctx: UnitContext, unit: Unit) -> UnitResult:
+    """Partition the unit's part of ``X1`` and bound its group's ratios over the cells."""
+    start = time.perf_counter()
+    remaining = ctx.deadline - time.time()
+    if remaining <= 0.0:
+        return UnitResult(unit.key, NOT_RUN, reason="the time limit was reached before it started")
+    group_nodes, names = ctx.groups[unit.group]
+    chain = _chain(ctx, group_nodes)
+    H, h = ctx.parts[unit.part]
+    try:
+        part = explore(H, h, chain, max_pieces=ctx.max_pieces, time_limit=max(remaining, 1.0))
+    except BudgetExhausted as err:
+        return UnitResult(unit.key, NOT_RUN, reason=str(err),
+                          elapsed=time.perf_counter() - start)
+    except PartitionError as err:
+        state = None if err.state is None else tuple(float(x) for x in err.state)
+        return UnitResult(unit.key, FAILED, reason=str(err), state=state,
+                          elapsed=time.perf_counter() - start)
+    ratios = _BUILT[ctx.key][0]
+    p = ctx.problem
+    bounds = bound_leaves(part, {n: ratios[n] for n in names}, p.N, p.Ntilde, ctx.tolerance,
+                          ctx.max_simplices)
+    return UnitResult(unit.key, DONE, bounds, len(part.leaves), part.pieces, part.slivers,
+                      sum(b.simplices for by in bounds.values() for b in by.values()),
+                      time.perf_counter() - start)
+
+
+def unit_error(ctx: UnitContext, unit: Unit, message: str) -> UnitResult:
+    """The result of a unit whose worker raised or died (the executors' error row)."""
+    return UnitResult(unit.key, FAILED, reason=message)
+
+
+def bound_leaves(part: Partition, ratios: dict[str, Ratio], N: int, Nt: int, tol: float,
+                 max_simplices: int) -> dict[str, dict[str, SideBound]]:
+    """Bernstein bounds of every ratio over the leaves of one partition, per side."""
+    by_size: dict[int, list[tuple[np.ndarray, int]]] = {}
+    evals = []
+    for i, leaf in enumerate(part.leaves):
+        evals.append(CellEvaluation(N, Nt, leaf.laws))
+        for simplex in leaf.simplices():
+            Z = np.column_stack([simplex, np.ones(simplex.shape[0])])
+            by_size.setdefault(Z.shape[0], []).append((Z, i))
+    out: dict[str, dict[str, SideBound]] = {}
+    for name, ratio in ratios.items():
+        forms = [ratio(e) for e in evals]
+        P1 = np.array([f[0].P for f in forms])
+        P2 = np.array([f[1].P for f in forms])
+        S1 = np.array([f[0].scale for f in forms])
+        S2 = np.array([f[1].scale for f in forms])
+        out[name] = {}
+        for direction in sides(name):
+            fn = bound_sup if direction == "sup" else bound_inf
+            bounds = []
+            for simplices in by_size.values():
+                Z = np.array([s[0] for s in simplices])
+                idx = np.array([s[1] for s in simplices])
+                bounds.append(fn(Z, P1[idx], P2[idx], tol, max_simplices, S1[idx], S2[idx]))
+            if bounds:
+                out[name][direction] = merge_sides(bounds, direction)
+    return out
+
+
+def merge_sides(bounds: list[SideBound], direction: str) -> SideBound:
+    """The bound over a union: the extreme proven bound and the extreme witness (first on ties)."""
+    pick = max if direction == "sup" else min
+    best = pick(bounds, key=lambda b: b.value)
+    witness = pick(bounds, key=lambda b: b.witness_value)
+    return SideBound(best.value, witness.witness_value, witness.witness_state,
+                     all(b.proven for b in bounds), sum(b.simplices for b in bounds))
