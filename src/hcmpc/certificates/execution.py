@@ -31,7 +31,7 @@ from hcmpc.certificates.units import (
     unit_error,
 )
 from hcmpc.exceptions import ConfigError
-from hcmpc.interrupts import Interrupted, interrupted
+from hcmpc.interrupts import Interrupted, clear_pending, interrupted
 
 #: first line of a checkpoint file
 FORMAT = "hcmpc-certify-checkpoint/1"
@@ -163,5 +163,6 @@ def execute(ctx: UnitContext, units: Sequence[Unit], execution: Execution,
             runner.run_dask(ctx, todo, on_row, client=client,
                             scheduler=None if client is not None else sched, job=job)
     except KeyboardInterrupt as err:
+        clear_pending()  # handled here: the solves of the report must not raise it again
         return results, interrupted(err)
     return results, None
