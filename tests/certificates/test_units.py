@@ -141,3 +141,14 @@ def test_execution_settings_are_validated():
         Execution(resume=True)
     with pytest.raises(ConfigError, match="workers"):
         Execution(workers=0)
+
+
+def test_a_unit_that_raises_is_a_failed_unit_in_process_too(problem, monkeypatch):
+    def broken(*args, **kwargs):
+        raise ValueError("cddlib gave up")
+
+    monkeypatch.setattr(units, "explore", broken)
+    report = certify(HCMPC(problem), simulate=False)
+    alpha = report["alpha_implicit"]
+    assert alpha.status == "not applicable"
+    assert "the partition of X1 failed: ValueError: cddlib gave up" in alpha.reason

@@ -35,6 +35,7 @@ from hcmpc.certificates.partition import (
     explore,
 )
 from hcmpc.certificates.ratios import Ratio, nodes, ratio_set, sides
+from hcmpc.exceptions import one_line
 from hcmpc.problem import HCMPCProblem
 
 #: unit outcomes: bounds computed, the partition failed (an assumption or degeneracy), or the
@@ -201,6 +202,9 @@ def run_unit(ctx: UnitContext, unit: Unit) -> UnitResult:
     except PartitionError as err:
         state = None if err.state is None else tuple(float(x) for x in err.state)
         return UnitResult(unit.key, FAILED, reason=str(err), state=state,
+                          elapsed=time.perf_counter() - start)
+    except Exception as err:  # noqa: BLE001 - as a pool or Dask worker reports it (unit_error)
+        return UnitResult(unit.key, FAILED, reason=f"{type(err).__name__}: {one_line(err)}",
                           elapsed=time.perf_counter() - start)
     ratios = _BUILT[ctx.key][0]
     p = ctx.problem
