@@ -1,0 +1,173 @@
+"""Global certification of *hard* instances (issue 22 item 4): time, cells and units vs nx and N.
+
+Run: python benchmarks/certify_hard.py [--nx 2 3 4 5 6] [--N 5 10] [--time-limit 300]
+     [--seed 0] [--split 0] [--figure docs/figures/certify_hard.png] [--out FILE]
+
+An instance per ``nx`` (``nu = 1`` for ``nx <= 3``, else 2; seeded): ``A`` unstable (spectral
+radius 1.05-1.25), ``X1`` the maximal control invariant subset of a box under a box ``U``
+(``hcmpc.sets.invariant.control_invariant_set``; the box itself is not invariant, so the
+constraints are active near the boundary of ``X1``), verified by
+``check_control_invariance``; ``X2 = 2.5`` times ``X1``'s bounding box. Each ``(N, N // 2)`` is
+certified with ``certify(HCMPC(problem), simulate=False, time_limit=...)`` and default
+options otherwise, its units written to a checkpoint to read their times. Per row: seconds,
+cells, units done, the certificates proven, the serial fraction (set-up and merge over the
+global method's time), the largest unit's share of the unit work and the projected speed-up
+on 8, 32 and 128 workers (the serial part plus the longest-first makespan of the measured
+unit times). Writes ``benchmarks/results/certify_hard.json``, prints a markdown table, and
+draws the figure when asked.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from certify_units import _makespan
+
+from hcmpc import HCMPC, Box, HCMPCProblem, LinearDynamics, QuadraticCost
+from hcmpc.certificates import Execution, certify
+from hcmpc.checks import check_control_invariance
+from hcmpc.exceptions import HCMPCError
+from hcmpc.sets.invariant import InvariantSetOptions, control_invariant_set
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results" / "certify_hard.json"
+CERTS = ("alpha_rdp", "omega_rdp", "alpha_implicit", "omega_implicit", "alpha_lcss")
+
+
+def hard_instance(nx: int, seed: int, attempts: int = 40) -> HCMPCProblem:
+    """Unstable ``A``; ``X1`` the maximal control invariant subset of a box that is not invariant."""
+    rng = np.random.default_rng(seed)
+    nu = 1 if nx <= 3 else 2
+    for _ in range(attempts):
+        A = np.eye(nx) + 0.4 * rng.normal(size=(nx, nx))
+        A *= rng.uniform(1.05, 1.25) / max(abs(np.linalg.eigvals(A)))
+        B = rng.normal(size=(nx, nu))
+        w = rng.uniform(0.6, 2.0, size=nx)
+        U = Box(-rng.uniform(0.4, 1.5, nu), rng.uniform(0.4, 1.5, nu))
+        X = Box(-w, w)
+        if check_control_invariance(HCMPCProblem(LinearDynamics(A, B), QuadraticCost(
+                np.eye(nx), np.eye(nu)), U, X, Box(-3 * w, 3 * w), 3, 2)).invariant:
+            continue  # the box is invariant already: not a hard instance
+        try:
+            res = control_invariant_set(LinearDynamics(A, B), X, U,
+                                        InvariantSetOptions(max_iterations=30, max_facets=24))
+        except (HCMPCError, ValueError):  # ValueError: an unbounded iterate (6-D, seed 6)
+            continue
+        if not res.verified:
+            continue
+        X1 = res.polytope("X1")
+        from hcmpc.sets._polyhedra import vertices
+
+        outer = np.max(np.abs(vertices(res.H, res.h)), axis=0)
+        if np.min(outer) < 0.1 * np.min(w):
+            continue
+        M = rng.normal(size=(nx, nx))
+        try:
+            problem = HCMPCProblem(LinearDynamics(A, B), QuadraticCost(
+                np.eye(nx) + M @ M.T / nx, np.eye(nu)), U, X1,
+                Box(-2.5 * outer, 2.5 * outer, name="X2"), 4, 2)
+        except HCMPCError:
+            continue  # e.g. a truncated set without the origin
+        if check_control_invariance(problem).invariant is True:
+            return problem
+    raise RuntimeError(f"no hard instance for nx = {nx} (seed {seed})")
+
+
+def row(problem: HCMPCProblem, N: int, time_limit: float, split: int = 0) -> dict:
+    Nt = max(2, N // 2)
+    with tempfile.TemporaryDirectory() as tmp:
+        ckpt = Path(tmp) / "units.ckpt"
+        start = time.perf_counter()
+        report = certify(HCMPC(problem.with_horizons(N, Nt)), simulate=False,
+                         time_limit=time_limit, split=split,
+                         execution=Execution(checkpoint=ckpt))
+        seconds = time.perf_counter() - start
+        unit_s = [json.loads(line)["elapsed"] for line in ckpt.read_text().splitlines()[1:]]
+    ev = report.evidence_details
+    serial = ev["setup_s"] + ev["merge_s"]
+    total = serial + sum(unit_s)
+    out = {"nx": problem.nx, "nu": problem.nu, "N": N, "Ntilde": Nt, "split": split,
+           "seconds": seconds,
+           "cells": ev["cells"], "units": ev["units"], "units_done": ev["units_done"],
+           "facets_X1": int(problem.X1.affine_rows().count),
+           "certified": [n for n in CERTS if report[n].status == "certified"],
+           "why_not": {n: report[n].reason for n in CERTS if report[n].status != "certified"},
+           "alpha_implicit": report["alpha_implicit"].value,
+           "alpha_implicit_status": report["alpha_implicit"].status,
+           "serial_fraction": serial / total if total else None,
+           "largest_unit_share": max(unit_s) / sum(unit_s) if unit_s else None}
+    for p in (8, 32, 128):
+        out[f"speedup_{p}"] = total / (serial + _makespan(unit_s, p)) if unit_s else None
+    return out
+
+
+def table(rows: list[dict]) -> str:
+    lines = [("| nx | nu | (N, Ñ) | split | X1 facets | cells | units done | seconds | certified | "
+              "serial fraction | largest unit | speed-up 8 / 32 / 128 |"),
+             "|---:|---:|---|---:|---:|---:|---|---:|---|---:|---:|---|"]
+    for r in rows:
+        sp = " / ".join(f"{r[f'speedup_{p}']:.1f}" if r[f"speedup_{p}"] else "–"
+                        for p in (8, 32, 128))
+        frac = f"{r['serial_fraction']:.3f}" if r["serial_fraction"] is not None else "–"
+        big = f"{r['largest_unit_share']:.2f}" if r["largest_unit_share"] is not None else "–"
+        lines.append(f"| {r['nx']} | {r['nu']} | ({r['N']},{r['Ntilde']}) | {r.get('split', 0)} | "
+                     f"{r['facets_X1']} | "
+                     f"{r['cells']} | {r['units_done']} of {r['units']} | {r['seconds']:.1f} | "
+                     f"{', '.join(r['certified']) or 'none'} | {frac} | {big} | {sp} |")
+    return "\n".join(lines)
+
+
+def figure(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.5))
+    for nx in sorted({r["nx"] for r in rows}):
+        mine = [r for r in rows if r["nx"] == nx]
+        ax1.plot([r["N"] for r in mine], [r["seconds"] for r in mine], "o-", label=f"nx = {nx}")
+        ax2.plot([r["N"] for r in mine], [r["cells"] for r in mine], "o-", label=f"nx = {nx}")
+    ax1.set(xlabel="N", ylabel="seconds (2 shared cores)", yscale="log")
+    ax2.set(xlabel="N", ylabel="cells", yscale="log")
+    ax1.legend()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--nx", type=int, nargs="+", default=[2, 3, 4, 5, 6])
+    parser.add_argument("--N", type=int, nargs="+", default=[5, 10])
+    parser.add_argument("--time-limit", type=float, default=300.0)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--figure", type=Path, default=None)
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--split", type=int, default=0)
+    args = parser.parse_args()
+    rows = []
+    for nx in args.nx:
+        problem = hard_instance(nx, args.seed + nx)
+        for N in args.N:
+            rows.append(row(problem, N, args.time_limit, args.split))
+            print(json.dumps(rows[-1]), flush=True)
+            args.out.write_text(json.dumps({"rows": rows, "time_limit": args.time_limit,
+                                           "machine": {"cpus": os.cpu_count(),
+                                                       "processor": platform.processor(),
+                                                       "load_average": os.getloadavg()}},
+                                          indent=1) + "\n")
+    print(table(rows))
+    if args.figure is not None:
+        figure(rows, args.figure)
+
+
+if __name__ == "__main__":
+    main()
