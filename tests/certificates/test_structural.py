@@ -45,20 +45,24 @@ def test_omega_at_zero_is_certified_and_independently_nonnegative(case):
         assert worst <= 1e-5, (name, worst)  # and the true infimum is 0 within the tolerance
 
 
-def _evidence(value: float, witness: float) -> Evidence:
+def _evidence(value: float, witness: float, proven: bool = True) -> Evidence:
     ev = Evidence("global", tolerance=1e-6)
-    ev["implicit_omega"].inf = Side("inf", value, witness, np.zeros(2), proven=True)
-    ev["rdp"].sup = Side("sup", 1.0 - value, 1.0 - witness, np.zeros(2), proven=True)
+    ev["implicit_omega"].inf = Side("inf", value, witness, np.zeros(2), proven=proven)
+    ev["rdp"].sup = Side("sup", 1.0 - value, 1.0 - witness, np.zeros(2), proven=proven)
     return ev
 
 
-@pytest.mark.parametrize("floor, witness, status", [
-    ("the argument", 3e-8, "certified"),
-    ("", 3e-8, "not certified"),  # without the argument the evidence alone decides
-    ("the argument", -1e-3, "not certified"),  # an attained value < 0 contradicts it
+@pytest.mark.parametrize("floor, value, witness, proven, status", [
+    ("the argument", -5e-7, 3e-8, True, "certified"),
+    ("", -5e-7, 3e-8, True, "not certified"),  # without the argument the evidence decides
+    ("the argument", -5e-7, -1e-3, True, "not certified"),  # an attained value < 0 contradicts it
+    # a gap the evidence did not close (the 5-D hard instance: -0.0195, attained 1.6e-10)
+    ("the argument", -0.0195, 1.6e-10, False, "certified"),
+    ("", -0.0195, 1.6e-10, False, "not certified"),
 ])
-def test_floor_only_with_the_argument_and_a_consistent_witness(floor, witness, status):
-    ev = _evidence(-5e-7, witness)
+def test_floor_only_with_the_argument_and_a_consistent_witness(floor, value, witness, proven,
+                                                                status):
+    ev = _evidence(value, witness, proven)
     omega = theorems.implicit(ev, 5, 3, floor)["omega_implicit"]
     rdp = theorems.rdp(ev, floor)["omega_rdp"]
     for c in (omega, rdp):

@@ -108,8 +108,9 @@ def test_interrupted_then_resumed_gives_the_same_report(problem, serial, tmp_pat
     partial = info.value.partial
     details = partial.evidence_details
     assert details["interrupted_by"] == "SIGINT" and 0 < details["units_done"] < details["units"]
-    unfinished = [c for c in partial.certificates.values()
-                  if "not proven within the budget" in (c.reason or "")]
+    unfinished = [c for c in partial.certificates.values()  # (omega >= 0 needs no evidence)
+                  if "not proven within the budget" in (c.reason or "")
+                  and not c.reason.startswith("omega >= 0 holds by construction")]
     assert unfinished and all(c.status != "certified" for c in unfinished)
     # a group whose units all finished is proven over X1; the others are not
     sides = [s for e in partial.evidence.ratios.values() for s in (e.inf, e.sup)]

@@ -90,23 +90,29 @@ def _guard(name: str, equation: str, method: str, make) -> Certificate:
 
 def _floored(ev: Evidence, s: Side, value: float, witness: float, floor: str, name: str,
              ratio: str, equation: str) -> Certificate:
-    """An omega certificate, raised to its structural bound 0 when the evidence's is below.
+    """An omega certificate, raised to its structural bound 0 where the evidence proves less.
 
-    ``max(0, value)`` is proven when ``floor`` (the argument that ``omega >= 0`` for every
-    state) is given and the evidence's side is proven; an attained ``witness`` below 0 by
-    more than the evidence's resolution contradicts the argument, and nothing is raised.
+    ``floor`` is the argument that ``omega >= 0`` at every state (empty: none). With it, a
+    proven side below 0, or a side the evidence did not prove (a gap not closed, a budget
+    run out), is certified as 0: the bound rests on the problems' definitions and the
+    assumptions checked for every a priori certificate, not on the evidence. An attained
+    ``witness`` below 0 by more than the evidence's resolution contradicts the argument (a
+    broken assumption or a numerical error): then nothing is raised. Estimates stay estimates.
     """
     common = _common(ev, s, ratio, equation)
     proven = _proven(ev, s)
-    if not (floor and proven and value < 0.0 <= witness + resolution(ev)):
+    contradicted = witness < -resolution(ev)
+    if not floor or contradicted or ev.method == "estimate" or (proven and value >= 0.0):
         return omega_certificate(name, value, method=ev.method, proven=proven,
                                  witness_value=witness, **common)
     if ev.method == "global":
-        common["gap"] = abs(witness)
+        common["gap"] = abs(witness) if np.isfinite(witness) else None
     cert = omega_certificate(name, 0.0, method=ev.method, proven=True, witness_value=witness,
                              **common)
-    return replace(cert, reason=f"omega >= 0 holds by construction: {floor}; the evidence alone "
-                                f"proves {value:.3g} (attained {witness:.3g})")
+    evidence = (f"the evidence alone proves {value:.3g}" if proven else
+                f"the evidence's bound {value:.3g} is not proven ({s.reason or 'see the evidence'})")
+    return replace(cert, reason=f"omega >= 0 holds by construction: {floor}; {evidence} "
+                                f"(attained {witness:.3g})")
 
 
 def rdp(ev: Evidence, floor: str = "") -> dict[str, Certificate]:
