@@ -24,6 +24,7 @@ from hcmpc.certificates.assemble import assemble, bounds_at, omega_caveats
 from hcmpc.certificates.estimate import estimate_extremes
 from hcmpc.certificates.evidence import Evidence, Progress, over_points
 from hcmpc.certificates.exact1d import exact_1d
+from hcmpc.certificates.execution import Execution
 from hcmpc.certificates.global_ import GlobalBudget, global_extremes
 from hcmpc.certificates.options import CertifyOptions
 from hcmpc.certificates.ratios import ratio_set
@@ -32,7 +33,7 @@ from hcmpc.certificates.report import CertificationReport, Finding
 from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError, InfeasibleError
-from hcmpc.interrupts import interrupted
+from hcmpc.interrupts import Interrupted, interrupted
 from hcmpc.progress import progress_callback
 from hcmpc.sets.polyhedral import Box
 
@@ -76,14 +77,15 @@ def choose_method(mpc: HCMPC, requested: str) -> str:
     return requested
 
 
-def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict,
+def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, execution: Execution | None,
               progress: Progress | None = None) -> Evidence:
     method = choose_method(mpc, opts.method)
     if method == "exact":
         return exact_1d(mpc, ratios, progress)
     if method == "global":
-        budget = GlobalBudget(tolerance=opts.tolerance, time_limit=opts.time_limit)
-        return global_extremes(mpc.problem, ratios, budget, progress)
+        budget = GlobalBudget(tolerance=opts.tolerance, time_limit=opts.time_limit,
+                              split=opts.split)
+        return global_extremes(mpc.problem, ratios, budget, progress, execution)
     return estimate_extremes(mpc.certifying(), ratios, samples=opts.samples,
                              confidence=opts.confidence, threshold=opts.threshold, seed=opts.seed,
                              progress=progress)
@@ -120,7 +122,8 @@ def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray
 
 def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None,
             bridge: Callable | None = None, reuse: CertificationReport | None = None,
-            progress: Progress | bool | None = None, **changes: Any) -> CertificationReport:
+            progress: Progress | bool | None = None, execution: Execution | None = None,
+            **changes: Any) -> CertificationReport:
     """Compute every certificate of the paper for ``mpc``'s ``(N, Ntilde)``.
 
     Parameters
@@ -143,12 +146,21 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         ``progress(message, fraction)``, called as the evidence is computed (the
         CLI draws it; library code prints nothing); ``True`` draws a progress bar
         on stderr (:mod:`hcmpc.progress`).
+    execution : Execution, optional
+        Where the global method's work units run (worker processes, a Dask
+        scheduler) and their checkpoint file; the certificates do not depend on it.
     **changes
         Option fields given as keywords (``certify(mpc, sigma=(...), x0=...)``).
 
     Returns
     -------
     CertificationReport
+
+    Raises
+    ------
+    hcmpc.interrupts.Interrupted
+        On SIGINT/SIGTERM; for the global method its ``partial`` is the report of
+        the work units finished (their bounds, not proven over ``X1``).
     """
     start = time.perf_counter()
     opts = options or CertifyOptions()
@@ -156,7 +168,8 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         opts = opts.replace(**changes)
     if progress is not None and not callable(progress):  # progress=True: a bar (hcmpc.progress)
         with progress_callback(progress, "certify", "fraction") as bar:
-            return certify(mpc, opts, x0=x0, bridge=bridge, reuse=reuse, progress=bar)
+            return certify(mpc, opts, x0=x0, bridge=bridge, reuse=reuse, progress=bar,
+                           execution=execution)
     assumptions.refuse_approximate(mpc)
     problem = mpc.problem
     x0_arr = _checked_x0(mpc, x0, opts.mode)
@@ -168,11 +181,18 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     if checks["x0_feasible"].status == assumptions.FAILS and mode == "a-posteriori":
         return _without_closed_loop(mpc, opts, checks, x0_arr, start)
     run, decs = None, None
+    stop: Interrupted | None = None
     if mode == "a-posteriori":
         # the fast certificate-grade backend when it was chosen automatically
         run, ev, decs = _a_posteriori(solver, opts, ratios, x0_arr, reuse, progress)
     else:
-        ev = _a_priori(mpc, opts, ratios, progress)
+        try:
+            ev = _a_priori(mpc, opts, ratios, execution, progress)
+        except KeyboardInterrupt as err:
+            stop = interrupted(err)
+            if not isinstance(stop.partial, Evidence):
+                raise stop from None
+            ev = stop.partial  # the units finished: reported, then the interrupt goes on
     certs, constants, notes = assemble(mpc, ev, opts, decs, bridge)
     if mpc.certifying() is not mpc and ev.method in ("trajectory", "estimate"):
         notes.append(f"closed loop and auxiliary problems solved by {mpc.aux_backend!r}, chosen "
@@ -190,13 +210,16 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     checks["solver_success"] = assumptions.solver_success(
         ev.failures, mode, ev.n_states, "cells" if ev.method == "global" else "states")
     checks["J_complete"] = assumptions.J_complete(loop, mode)
-    return CertificationReport(
+    report = CertificationReport(
         mpc.N, mpc.Ntilde, mode, ev.method, certs, constants, bounds, ev.n_states,
         x0=x0_arr, notes=notes, findings=_findings(checks, bounds),
         assumptions=checks,
         evidence_details={"method": ev.method, "statement": ev.statement or None, **ev.details},
         options=opts.to_dict(), elapsed=time.perf_counter() - start,
         closed_loop=run, decompositions=decs or [], evidence=ev, backends=_backends(mpc, used))
+    if stop is not None:
+        raise interrupted(stop, report) from None
+    return report
 
 
 def _checked_x0(mpc: HCMPC, x0: Any, mode: str) -> np.ndarray | None:

@@ -88,6 +88,8 @@ CERTIFY_FLAGS = (
     CertifyFlag("tolerance", "global method: largest gap between a proven bound and an attained "
                              "value", metavar="T"),
     CertifyFlag("time_limit", "global method: seconds for the whole computation", metavar="S"),
+    CertifyFlag("split", "global method: cut X1 along its first K coordinates into up to 2**K "
+                         "parts, each a work unit per group of ratios", metavar="K"),
     CertifyFlag("samples", "estimate method: i.i.d. uniform samples of X1", metavar="M"),
     CertifyFlag("confidence", "estimate method: confidence of its probabilistic statement",
                 metavar="C"),

@@ -15,7 +15,7 @@ from typing import Any
 
 from hcmpc.cli._bench import cmd_bench  # noqa: F401 - main imports it from here too
 from hcmpc.cli._certify_flags import TABLE, certify_overrides
-from hcmpc.cli._flags import check_backends, field_for, flags_named, load
+from hcmpc.cli._flags import check_backends, field_for, flag_name, flags_named, load
 from hcmpc.cli._output import Saved, dumps, finalize, fmt, save_json
 from hcmpc.cli._progress import Reporter
 from hcmpc.cli._simulate import (
@@ -24,6 +24,7 @@ from hcmpc.cli._simulate import (
     overrides_from,
     require_x0,
 )
+from hcmpc.config._fields import fields_as
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, deferred_signals, interrupted, mark_partial
 
@@ -118,9 +119,19 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
     mpc = cfg.controller()
     options = certify_options(cfg)
     progress.stage(f"certifying ({options.mode}, method {options.method})")
+    given = {k: v for k, v in (("workers", args.workers), ("scheduler", args.scheduler),
+                               ("checkpoint", args.checkpoint), ("resume", args.resume))
+             if v is not None}
+    # the execution settings are Python arguments of certify (not [certify] fields)
+    run_flags = {k: flag_name("certify", k) for k in (*given, "split")}
+    if args.split is None:
+        run_flags["split"] = "certify.split"
+    with fields_as(run_flags):
+        execution = lazy("hcmpc.certificates", "Execution", "hcmpc certify")(**given)
     try:
-        with flags_named(overrides):
-            report = certify(mpc, options, x0=x0, progress=progress.fraction)
+        with flags_named(overrides), fields_as(run_flags):
+            report = certify(mpc, options, x0=x0, progress=progress.fraction,
+                             execution=execution)
     except KeyboardInterrupt as err:
         progress.close()
         with deferred_signals(raise_after=False):
@@ -162,10 +173,17 @@ def _certify_interrupted(args: argparse.Namespace, cfg: Any, mpc: Any, stop: Int
                                "problem": cfg.ocp.name, "backend": ran.backend,
                                "solved_by": ran.solved_by(),
                                "mode": cfg.certify.mode, "N": cfg.N, "Ntilde": cfg.Ntilde}
-    if run is not None:
+    if hasattr(part, "certificates"):  # a global certification: the units finished
+        payload.update(part.to_dict())
+        details = part.evidence_details
+        done = (f"{details.get('units_done')} of {details.get('units')} work units (bounds "
+                "over X1 only where a group finished; --checkpoint and --resume continue)")
+        run = None
+    elif run is not None:
         payload["closed_loop"] = result_payload(cfg, run, ran.backend, cfg.simulation.steps,
                                                 None)
-    done = part.describe() if hasattr(part, "describe") else "nothing"
+    if not hasattr(part, "certificates"):
+        done = part.describe() if hasattr(part, "describe") else "nothing"
     payload = mark_partial(finalize(payload), stop, done)
     saved = save_json(args.out, payload, "certify") if args.out else Saved(None)
     where = saved.path
