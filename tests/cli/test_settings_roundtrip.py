@@ -37,6 +37,7 @@ SAMPLES = {
     "seed": (None, "4", 4),
     "tolerance": ("1e-5", "1e-5", 1e-5),
     "time_limit": ("12.5", "12.5", 12.5),
+    "split": ("2", "2", 2),
     "baseline": ("", "false", False),
     "simulate": (None, "false", False),
 }
