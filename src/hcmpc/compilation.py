@@ -68,6 +68,7 @@ _WHAT = {"fatrop": "fatrop solver", "ipopt": "ipopt-compiled solver", "rti": "rt
 #: libraries without a horizon in their name (shared by every horizon)
 _SHARED_WHAT = {"hcmpc_sqp_kernels": "sqp solver kernels (shared by every horizon)",
                 "hcmpc_check_kernels": "solution-check kernels (shared by every horizon)"}
+_CHECK_PREFIX = "hcmpc_check_kernels_"
 
 
 def cache_dir() -> Path:
@@ -189,6 +190,9 @@ def describe_build(name: str) -> str:
     """What a library of that name is, for the one-line notice (``fatrop solver for N = 1000``)."""
     if name in _SHARED_WHAT:
         return _SHARED_WHAT[name]
+    if name.startswith(_CHECK_PREFIX):  # the schedule's sets follow (hcmpc_check_kernels_X1_X2)
+        sets = ", ".join(name[len(_CHECK_PREFIX):].split("_"))
+        return f"solution-check kernels of the {sets} schedule (shared by every horizon)"
     match = _NAME.match(name)
     if match is None:
         return name

@@ -55,6 +55,13 @@ def test_omega_admissibility(value, ok):
     assert c.admissible is ok and c.value == value
 
 
+def test_omega_below_zero_says_its_gap_not_a_tolerance():
+    """A proven side of -0.0195 against an attained 0 is a gap of 0.0195, not round-off."""
+    c = omega_certificate("omega", -0.0195, method="global", witness_value=0.0)
+    assert not c.admissible
+    assert "gap 0.0195" in c.reason and "tolerance" not in c.reason
+
+
 def test_non_invariant_tail_set_makes_theorem1_not_applicable():
     """V_1 at the end of the V_{Nt-1}(x_s) optimiser is infeasible when X2 is not invariant."""
     from hcmpc import HCMPC, Box, HCMPCProblem, LinearDynamics, QuadraticCost

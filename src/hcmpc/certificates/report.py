@@ -187,9 +187,9 @@ def omega_certificate(name: str, value: float, *, method: str, proven: bool = Tr
     reason = ""
     witness = kwargs.get("witness_value")
     if value < -RANGE_TOL and witness is not None and witness >= -RANGE_TOL:
-        reason = (f"omega's proven lower bound {value:.3g} is below 0 by less than the proof "
-                  f"tolerance (attained {witness:.3g}): omega = 0 is not proven, and it would add "
-                  "nothing over the lower bound V")
+        reason = (f"omega's proven lower bound {value:.3g} is below 0 while the worst state "
+                  f"found attains {witness:.3g} (gap {witness - value:.3g}): omega = 0 is not "
+                  "proven, and it would add nothing over the lower bound V")
     elif value < -RANGE_TOL:
         reason = f"omega = {value:.6g} < 0 (needs omega in [0, 1))"
     elif value >= 1.0:

@@ -8,6 +8,7 @@ depends on the stage functions only, so every horizon of a problem family shares
 
 from __future__ import annotations
 
+import re
 from typing import Any, ClassVar
 
 import numpy as np
@@ -31,18 +32,18 @@ class NativeStages:
 
     @classmethod
     def build(cls, stages: list, segments: list[tuple[int, int]], nx: int, nu: int,
-              R: int, parts: tuple = ()) -> NativeStages | None:
+              R: int, parts: tuple = (), sets: tuple[str, ...] = ()) -> NativeStages | None:
         key = (nx, nu, R, *map(id, parts))
         found = cls._LOADED.get(key) if parts else None
         if found is not None and all(a is b for a, b in zip(found[0], parts)):
             return cls(found[1], segments)
-        dll = cls._load(stages, nx, nu, R)
+        dll = cls._load(stages, nx, nu, R, sets)
         if dll is not None and parts:
             cls._LOADED[key] = (parts, dll)
         return None if dll is None else cls(dll, segments)
 
     @staticmethod
-    def _load(stages: list, nx: int, nu: int, R: int) -> Any:
+    def _load(stages: list, nx: int, nu: int, R: int, sets: tuple[str, ...] = ()) -> Any:
         import ctypes
 
         from hcmpc.compilation import DEFAULT_FLAGS, compile_library
@@ -66,7 +67,10 @@ CASADI_SYMBOL_EXPORT int hc_check_run(int seg, int a, int L, const double *X, co
   return 0;
 }}
 """
-        lib = compile_library(source, "hcmpc_check_kernels", DEFAULT_FLAGS)
+        # the schedule's sets in the name: the notices of two families' kernels differ
+        name = "_".join(["hcmpc_check_kernels", *(re.sub(r"[^A-Za-z0-9]", "", s) or "X"
+                                                   for s in sets)])
+        lib = compile_library(source, name, DEFAULT_FLAGS)
         if lib is None:
             return None
         lib.verify()

@@ -144,7 +144,8 @@ class _CasadiEvaluator:
             family = (problem.dynamics, problem.cost, problem.inputs,
                       *(seg.constraint for seg, _, _ in segs))
             self._native = NativeStages.build(stages, [(a, seg.length) for seg, a, _ in segs],
-                                              nx, nu, R, family)
+                                              nx, nu, R, family,
+                                              tuple(seg.label or "X" for seg, _, _ in segs))
             if self._native is not None:
                 self._dims = (N, nx, nu, R)
                 self.dyn, self.ineq = np.zeros((N + 1, nx)), np.zeros((N, R))
