@@ -380,3 +380,20 @@ def test_unusable_cache_warns_and_computes(tmp_path, monkeypatch, caplog) -> Non
 
 def test_errors_are_hcmpc_errors() -> None:
     assert issubclass(InvariantSetError, HCMPCError)
+
+
+# -- progress (issue 21, item 5) -------------------------------------------------------
+def test_progress_follows_the_recursion_and_changes_nothing(capsys) -> None:
+    A, B = random_system(2, 2, 1)  # its limit is found after 10 iterations
+    args = (LinearDynamics(A, B), Box(-np.ones(2), np.ones(2)), Box([-0.5], [0.5]))
+    seen: list[tuple[str, float]] = []
+    followed = control_invariant_set(*args, progress=lambda m, f: seen.append((m, f)))
+    plain = control_invariant_set(*args)
+    assert np.array_equal(followed.H, plain.H) and np.array_equal(followed.h, plain.h)
+    assert len(seen) >= 2 and seen[0][0].startswith("iteration 1: ")
+    fractions = [f for _, f in seen]
+    assert fractions == sorted(fractions) and 0.0 < fractions[-1] <= 1.0
+    shown = control_invariant_set(*args, progress=True)  # a rich bar on stderr, then gone
+    assert np.array_equal(shown.H, plain.H)
+    with pytest.raises(ConfigError, match=r"^progress: "):
+        control_invariant_set(*args, progress="yes")

@@ -81,8 +81,10 @@ def _options(args: argparse.Namespace) -> InvariantSetOptions:
         raise ConfigError(flag, str(err).removeprefix(f"{err.field}: ")) from err
 
 
-def compute(args: argparse.Namespace) -> tuple[Path, InvariantSetResult]:
-    """Read the config's model, inputs and sets and compute the set (errors name the field)."""
+def compute(args: argparse.Namespace,
+            progress: Any = None) -> tuple[Path, InvariantSetResult]:
+    """Read the config's model, inputs and sets and compute the set (errors name the field);
+    ``progress(message, fraction)`` follows the recursion."""
     path = resolve_config_path(args.config)
     root = Table(read_toml(path), "")
     base_dir = path.resolve().parent
@@ -99,7 +101,8 @@ def compute(args: argparse.Namespace) -> tuple[Path, InvariantSetResult]:
     if X is None:
         raise ConfigError("--within", "'domain' is unbounded; name a bounded polyhedral set")
     try:
-        result = control_invariant_set(part.dynamics, X, inputs, options, cache=not args.no_cache)
+        result = control_invariant_set(part.dynamics, X, inputs, options, cache=not args.no_cache,
+                                       progress=progress)
     except ConfigError as err:
         where = {"within": "--within"}.get(err.field, err.field)
         raise ConfigError(where, str(err).removeprefix(f"{err.field}: ")) from err
@@ -176,7 +179,7 @@ def cmd_invariant(args: argparse.Namespace) -> int:
                   [config.resolve().parent, *current_policy().code_dirs])
     with Reporter("invariant") as progress:
         progress.stage(f"control invariant subset of {args.within}")
-        path, result = compute(args)
+        path, result = compute(args, progress.fraction)
     payload = finalize({"command": "invariant", "config": str(path), "within": args.within,
                         **result.to_dict()})
     text = toml_text(result, args.name, args.within)

@@ -262,7 +262,7 @@ def _checked_rows(constraint: Constraint | None, field_name: str,
 # -- entry point --------------------------------------------------------------
 def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
                           options: InvariantSetOptions | None = None, *,
-                          cache: bool = False) -> InvariantSetResult:
+                          cache: bool = False, progress: Any = None) -> InvariantSetResult:
     """The maximal control invariant subset of ``X`` for ``x+ = A x + B u``, ``u in U``.
 
     .. math:: C_\\infty = \\{x_0 \\in X : \\exists u_0, u_1, \\ldots \\in U,\\
@@ -281,6 +281,11 @@ def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
         Look the result up in (and store it to) hcmpc's private cache, keyed
         by the content of ``A, B, X, U`` and the options. A cached set is
         verified again before it is returned.
+    progress : callable or bool, optional
+        ``progress(message, fraction)`` after each iteration of the pre-set
+        recursion (``fraction``: iterations over ``max_iterations``, a bound:
+        the recursion usually stops earlier); ``True`` draws a progress bar on
+        stderr (:mod:`hcmpc.progress`).
 
     Returns
     -------
@@ -294,6 +299,11 @@ def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
         ``X`` contains no control invariant set, the data is out of numerical
         range, or no verified set was found within the budgets.
     """
+    if progress is not None and not callable(progress):  # progress=True: a bar
+        from hcmpc.progress import progress_callback
+
+        with progress_callback(progress, "invariant", "fraction") as bar:
+            return control_invariant_set(dynamics, X, U, options, cache=cache, progress=bar)
     opts = options if options is not None else InvariantSetOptions()
     if not isinstance(opts, InvariantSetOptions):
         raise ConfigError("options", f"expected InvariantSetOptions, got {type(opts).__name__}")
@@ -313,7 +323,7 @@ def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
             if hit is not None:
                 return hit
             key = key if usable else None
-        result = _compute(problem, Hx, hx, opts)
+        result = _compute(problem, Hx, hx, opts, progress)
     except poly.NumericalRangeError as err:
         raise InvariantSetError(f"the data is out of numerical range: {err}") from err
     if key is not None:
@@ -321,8 +331,8 @@ def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
     return result
 
 
-def _compute(p: steps.Problem, Hx: np.ndarray, hx: np.ndarray,
-             opts: InvariantSetOptions) -> InvariantSetResult:
+def _compute(p: steps.Problem, Hx: np.ndarray, hx: np.ndarray, opts: InvariantSetOptions,
+             progress: Any = None) -> InvariantSetResult:
     start = time.perf_counter()
     omega = poly.remove_redundant(Hx, hx, p.tol * 1e-2)
     iterates = [omega]
@@ -356,6 +366,9 @@ def _compute(p: steps.Problem, Hx: np.ndarray, hx: np.ndarray,
                 return _result(p, cand, iterates, k, True, True, reason, 0.0, start)
         omega = nxt
         iterates.append(omega)
+        if progress is not None:
+            progress(f"iteration {k + 1}: {omega[0].shape[0]} facets",
+                     (k + 1) / opts.max_iterations)
         if omega[0].shape[0] > opts.max_facets:
             stop = (f"Omega_{k + 1} has {omega[0].shape[0]} facets, more than max_facets = "
                     f"{opts.max_facets}")
