@@ -71,15 +71,14 @@ EFFECTS = {
         "bounds are not; an error-level finding",
     ("x0_feasible", FAILS, "a-posteriori"):
         "there is no closed loop: every certificate is not applicable; an error-level finding",
-    ("solver_success", FAILS, "a-priori"):
-        "every certificate that reads a failed solve is not applicable",
-    ("solver_success", FAILS, "a-posteriori"):
-        "every certificate that reads a failed solve is not applicable",
-    ("J_complete", FAILS, "a-priori"):
-        "J is a truncated sum, a lower estimate of the infinite-horizon cost: it is checked "
-        "against the upper bound only (J below the lower bound is not a violation)",
 }
-EFFECTS["J_complete", FAILS, "a-posteriori"] = EFFECTS["J_complete", FAILS, "a-priori"]
+#: effects that are the same in both modes
+EFFECTS.update({(name, FAILS, mode): effect for name, effect in {
+    "solver_success": "every certificate that reads a failed solve is not applicable",
+    "J_complete": "J is a truncated sum, a lower estimate of the infinite-horizon cost: it is "
+                  "checked against the upper bound only (J below the lower bound is not a "
+                  "violation)",
+}.items() for mode in ("a-priori", "a-posteriori")})
 
 #: the two ways to replace a non-invariant X1 by its maximal control invariant subset
 INVARIANCE_FIX = (
@@ -147,7 +146,7 @@ def refuse_approximate(mpc: HCMPC, auxiliary: bool = True) -> None:
     """Certificates take differences of converged value functions: refuse approximate solvers.
 
     Decided from the backends' declared capabilities
-    (:func:`~hcmpc.solvers.base.capabilities`, nothing is imported), so a main solver the
+    (:func:`~hcmpc.solvers.registry.capabilities`, nothing is imported), so a main solver the
     certificate never calls is not built for the check.
     """
     names = [("backend", mpc.backend, mpc.N, mpc.Ntilde)]

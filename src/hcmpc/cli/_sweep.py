@@ -218,17 +218,16 @@ def _finish(args: argparse.Namespace, cfg: Any, result: SweepResult, stop: Inter
     the library writes for ``out="FILE.json"``) so that a document that cannot be written
     falls back to a file it names, after the table is printed.
     """
-    def payload(rows: bool) -> dict[str, Any]:
-        return document(result, backend=cfg.solver.backend, certified=not args.no_certify,
-                        invariance=invariance.to_dict(), stop=stop, rows=rows)
-
+    full = document(result, backend=cfg.solver.backend, certified=not args.no_certify,
+                    invariance=invariance.to_dict(), stop=stop, rows=doc is not None)
     done = sum(r.status != "skipped" for r in result.rows)
     saved = Saved(Path(result.store) if result.store is not None else None)
     if doc is not None:
-        saved = save_json(doc, payload(rows=True), "sweep")
+        saved = save_json(doc, full, "sweep")
     elif store is not None and result.store is None:
         saved = Saved(None, f"cannot write {str(store)!r}; the rows are printed only")
-    print(dumps(payload(rows=False)) if args.json else _summary(result, not args.no_certify))
+    printed = {key: value for key, value in full.items() if key != "rows"}
+    print(dumps(printed) if args.json else _summary(result, not args.no_certify))
     where = saved.path
     if saved.note:
         print(f"hcmpc: {'error' if saved.failed else 'warning'}: {saved.note}", file=sys.stderr)

@@ -23,45 +23,13 @@ from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import NonFiniteValueError, Solution, Status
 from hcmpc.solvers.options import Option, check_options, trusting_solver_options
-from hcmpc.solvers.registry import (
-    AUX_BACKEND_DEFAULT,
-    AUX_NLP_BACKEND,
-    BACKEND_DEFAULT,
-    Capabilities,
-    backend_names,
-    backends_with,
-    capabilities,
-    converged_nlp_backends,
-    declared,
-    default_backend,
-    fallback_backends,
-    get_backend,
-    register_backend,
-)
+from hcmpc.solvers.registry import Capabilities, declared, default_backend, get_backend
 from hcmpc.solvers.value_check import BARELY_FEASIBLE, checked_value
 from hcmpc.solvers.verify import CheckTolerances, findings, trajectory_check
 from hcmpc.transcription.condensed import CondensedQP, condense
 from hcmpc.transcription.stage_lp import StageLP
 
-__all__ = [
-    "AUX_BACKEND_DEFAULT",
-    "AUX_NLP_BACKEND",
-    "BACKEND_DEFAULT",
-    "Backend",
-    "BuiltSolver",
-    "Capabilities",
-    "backend_names",
-    "backends_with",
-    "build_solver",
-    "capabilities",
-    "converged_nlp_backends",
-    "declared",
-    "default_backend",
-    "fallback_backends",
-    "get_backend",
-    "register_backend",
-    "validate_solver",
-]
+__all__ = ["Backend", "BuiltSolver", "build_solver", "validate_solver"]
 
 
 class BuiltSolver(ABC):
