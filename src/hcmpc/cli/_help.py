@@ -3,7 +3,7 @@
 :func:`add_command` registers a subcommand with all three, so no command can
 be added without them (``tests/cli/test_cli_help.py`` parses every example).
 The backend lists of the help texts are computed from the backends' declared
-capabilities (:func:`hcmpc.solvers.base.backends_with`).
+capabilities (:func:`hcmpc.solvers.registry.backends_with`).
 """
 
 from __future__ import annotations
