@@ -24,7 +24,7 @@ from hcmpc.certificates.formulas import (
     theorem2_omega,
     upper_bound,
 )
-from hcmpc.certificates.options import CertifyOptions
+from hcmpc.settings.certify import CertifyOptions
 from hcmpc.certificates.ratios import Ratio, ratio_set
 from hcmpc.certificates.report import Certificate, CertificationReport, Finding, NotApplicable
 

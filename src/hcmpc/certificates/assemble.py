@@ -22,7 +22,7 @@ from hcmpc.certificates.holdability import (
     holdability_delta_along,
     quadratic_delta,
 )
-from hcmpc.certificates.options import CertifyOptions
+from hcmpc.settings.certify import CertifyOptions
 from hcmpc.certificates.report import Certificate, NotApplicable, not_applicable
 from hcmpc.certificates.structural import omega_floor
 from hcmpc.certificates.theorems import Constant

@@ -26,7 +26,7 @@ from hcmpc.certificates.evidence import Evidence, Progress, over_points
 from hcmpc.certificates.exact1d import exact_1d
 from hcmpc.certificates.execution import Execution
 from hcmpc.certificates.global_ import GlobalBudget, global_extremes
-from hcmpc.certificates.options import CertifyOptions
+from hcmpc.settings.certify import CertifyOptions
 from hcmpc.certificates.ratios import ratio_set
 from hcmpc.certificates.render import MARKERS
 from hcmpc.certificates.report import CertificationReport, Finding
@@ -133,7 +133,7 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         solvers, so any converged backend works; pointwise evidence
         (trajectory, estimate) uses the controller's (auxiliary) backend.
     options : CertifyOptions, optional
-        Every setting (see :class:`~hcmpc.certificates.options.CertifyOptions`).
+        Every setting (see :class:`~hcmpc.settings.certify.CertifyOptions`).
     x0 : array_like, optional
         Bounds are reported at ``x0``; required a posteriori (the trajectory starts there).
     bridge : callable, optional

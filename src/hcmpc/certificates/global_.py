@@ -23,7 +23,7 @@ import numpy as np
 from hcmpc.certificates.bernstein import SideBound
 from hcmpc.certificates.evidence import Evidence, Progress, Side
 from hcmpc.certificates.execution import Execution, execute
-from hcmpc.certificates.options import CertifyOptions
+from hcmpc.settings.certify import CertifyOptions
 from hcmpc.certificates.partition import QPData
 from hcmpc.certificates.ratios import Ratio, closure, nodes, sides
 from hcmpc.certificates.units import (

@@ -1,6 +1,6 @@
 """The certify flags, declared once: ``hcmpc certify`` and ``hcmpc sweep`` read the same table.
 
-Every :class:`~hcmpc.certificates.options.CertifyOptions` field that changes
+Every :class:`~hcmpc.settings.certify.CertifyOptions` field that changes
 what a certification computes has one :class:`CertifyFlag` here: its help
 sentence, metavar and, for a boolean that is on by default, the ``--no-``
 spelling. The flag's name (``--holdability-c`` for ``holdability_c``), its
@@ -20,7 +20,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from hcmpc.certificates.options import CHOICES, CertifyOptions
+from hcmpc.settings.certify import CHOICES, CertifyOptions
 
 #: the config table the flags override
 TABLE = "certify"
@@ -28,7 +28,7 @@ TABLE = "certify"
 
 @dataclass(frozen=True)
 class CertifyFlag:
-    """How one :class:`~hcmpc.certificates.options.CertifyOptions` field appears on the CLI.
+    """How one :class:`~hcmpc.settings.certify.CertifyOptions` field appears on the CLI.
 
     Attributes
     ----------

@@ -32,7 +32,7 @@ data, in :mod:`hcmpc.config.schema`; the loader checks keys against it and the
 documentation's configuration reference is rendered from it
 (:func:`hcmpc.config.reference.render_markdown`). Every table rejects unknown
 keys with a did-you-mean suggestion. The ``[certify]`` table is
-:class:`~hcmpc.certificates.options.CertifyOptions` (the same names as the
+:class:`~hcmpc.settings.certify.CertifyOptions` (the same names as the
 Python keywords and the ``hcmpc certify`` flags). Errors name the TOML field
 (``cost.Q``); the library itself names Python arguments (``Q``), and the CLI
 the flag the user typed (``--x0``).
@@ -49,7 +49,7 @@ from hcmpc.config._loader import (
     read_toml,
     resolve_config_path,
 )
-from hcmpc.config.settings import SimulationSettings, SolverSettings
+from hcmpc.settings.run import SimulationSettings, SolverSettings
 
 __all__ = [
     "TOP_LEVEL_KEYS",

@@ -12,15 +12,22 @@ from typing import Any
 
 import numpy as np
 
-from hcmpc.certificates.options import CertifyOptions
-from hcmpc.certificates.options import field_names as certify_field_names
+from hcmpc.settings.certify import CertifyOptions
 from hcmpc.config import schema
-from hcmpc.config._fields import Table, as_string, describe, did_you_mean, fields_as, join
+from hcmpc.config._fields import (
+    Table,
+    as_string,
+    as_vector,
+    describe,
+    did_you_mean,
+    fields_as,
+    join,
+)
 from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.config._models import options_table, parse_cost, parse_inputs, parse_model
 from hcmpc.config._sets import DOMAIN, SetBuilder
 from hcmpc.config._toml import read_toml
-from hcmpc.config.settings import SimulationSettings, SolverSettings
+from hcmpc.settings.run import SimulationSettings, SolverSettings
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import BackendUnavailableError, ConfigError
 from hcmpc.problem import HCMPCProblem, OptimalControlProblem
@@ -312,16 +319,11 @@ def parse_schedule(raw: Any, builder: SetBuilder) -> ConstraintSchedule:
 
 
 def parse_simulation(t: Table | None, nx: int, default_x0: np.ndarray | None) -> SimulationSettings:
-    if t is None:
-        return SimulationSettings(x0=default_x0)
-    t.check_keys(schema.keys("simulation"))
-    x0 = t.vector("x0", default=default_x0, size=nx, what=f" (one per state, nx = {nx})")
-    return SimulationSettings(
-        x0=x0,
-        steps=t.integer("steps", default=200, minimum=1),
-        tol=t.number("tol", default=1e-6, gt=0.0),
-        warm_start=t.boolean("warm_start", default=True),
-    )
+    """``[simulation]``: the fields of :class:`~hcmpc.settings.SimulationSettings`."""
+    data = {} if t is None else t.data
+    if "x0" in data:  # sized by the model: checked here, where nx is known
+        as_vector("simulation.x0", data["x0"], size=nx, what=f" (one per state, nx = {nx})")
+    return SimulationSettings.from_table(data, extra={"x0": default_x0})
 
 
 def _backend_hint(name: str) -> str:
@@ -348,24 +350,16 @@ def check_backend(field: str, name: Any) -> str:
 
 
 def parse_solver(t: Table | None) -> SolverSettings:
-    if t is None:
-        return SolverSettings()
-    t.check_keys(schema.keys("solver"))
-    backend = check_backend(t.field("backend"), t.raw("backend")) if "backend" in t else None
-    aux = check_backend(t.field("aux_backend"), t.raw("aux_backend")) if "aux_backend" in t else None
-    return SolverSettings(backend, aux, options_table(t.table("options")))
+    """``[solver]``: the fields of :class:`~hcmpc.settings.SolverSettings`, backends checked."""
+    data = {} if t is None else dict(t.data)
+    solver = SolverSettings.from_table({k: v for k, v in data.items() if k != "options"})
+    for key in ("backend", "aux_backend"):
+        if getattr(solver, key) is not None:
+            check_backend(f"solver.{key}", getattr(solver, key))
+    options = options_table(t.table("options")) if t is not None else {}
+    return solver.replace(options=options)
 
 
 def parse_certify(t: Table | None) -> CertifyOptions:
-    """``[certify]``: the fields of :class:`~hcmpc.certificates.options.CertifyOptions`."""
-    if t is None:
-        return CertifyOptions()
-    names = certify_field_names()
-    t.check_keys(names)
-    values = {name: t.raw(name) for name in names if name in t}
-    if "sigma" in values and isinstance(values["sigma"], list):
-        values["sigma"] = tuple(values["sigma"])
-    try:
-        return CertifyOptions(**values)
-    except ConfigError as err:
-        raise err.renamed(join("certify", err.field)) from None
+    """``[certify]``: the fields of :class:`~hcmpc.settings.CertifyOptions`."""
+    return CertifyOptions.from_table(None if t is None else t.data)

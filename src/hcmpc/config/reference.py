@@ -1,7 +1,7 @@
 """The configuration reference, rendered from the schema code (so the docs cannot drift).
 
 :func:`render_markdown` turns :data:`hcmpc.config.schema.TABLES` and the
-fields of :class:`~hcmpc.certificates.options.CertifyOptions` (names,
+fields of :class:`~hcmpc.settings.certify.CertifyOptions` (names,
 defaults, and the descriptions of its numpydoc ``Attributes`` section) into
 the Markdown of the documentation's *Configuration reference* page. The docs
 build calls it (``tools/docs_hooks.py``); a test checks that every key the
@@ -56,7 +56,7 @@ def _attributes(doc: str) -> dict[str, tuple[str, str]]:
 
 def certify_fields() -> list[tuple[str, str, str, str]]:
     """``(name, type, default, description)`` of every ``[certify]`` key, in field order."""
-    from hcmpc.certificates.options import CertifyOptions
+    from hcmpc.settings.certify import CertifyOptions
 
     docs = _attributes(CertifyOptions.__doc__ or "")
     rows = []

@@ -5,7 +5,7 @@ checks keys against it (:func:`keys`, :data:`MODEL_KINDS`, :data:`SET_KINDS`)
 and the documentation's configuration reference is rendered from it
 (:func:`hcmpc.config.reference.render_markdown`), so the two cannot drift.
 The ``[certify]`` table is not listed here: it is
-:class:`~hcmpc.certificates.options.CertifyOptions`, whose dataclass fields
+:class:`~hcmpc.settings.certify.CertifyOptions`, whose dataclass fields
 and docstring are read directly. The keys of ``kind = "invariant"`` sets are
 :data:`hcmpc.sets.invariant.OPTION_RULES` besides ``within``.
 """

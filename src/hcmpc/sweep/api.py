@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from hcmpc._validate import as_string
-from hcmpc.certificates.options import MODES, CertifyOptions
+from hcmpc.settings.certify import MODES, CertifyOptions
 from hcmpc.config import Config, apply_overrides, load_config, read_toml, resolve_config_path
 from hcmpc.config._imports import CodePolicy, current_policy
 from hcmpc.controller import HCMPC

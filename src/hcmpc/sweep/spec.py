@@ -21,7 +21,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from hcmpc.certificates.options import CertifyOptions
+from hcmpc.settings.certify import CertifyOptions
 from hcmpc.problem import HCMPCProblem
 
 #: environment variables a local worker process takes over from the caller

@@ -1,0 +1,18 @@
+"""Every settings class of hcmpc, declared once with :func:`hcmpc.fields.setting`.
+
+One class per concern (the closed loop, the solver, the horizons, the
+certificates, where work runs, a sweep's grid, the invariant-set recursion,
+the C export). Validation, the TOML keys, the CLI flags with their help and
+defaults, and the configuration reference are all computed from these
+declarations (:mod:`hcmpc.fields`); nothing else writes a setting's default.
+"""
+
+from hcmpc.settings.certify import CertifyOptions
+from hcmpc.settings.execution import ExecutionOptions
+from hcmpc.settings.run import HorizonSettings, SimulationSettings, SolverSettings
+
+#: every settings class, in the order the reference and ``hcmpc config`` list them
+ALL = (HorizonSettings, SimulationSettings, SolverSettings, CertifyOptions, ExecutionOptions)
+
+__all__ = ["ALL", "CertifyOptions", "ExecutionOptions", "HorizonSettings", "SimulationSettings",
+           "SolverSettings"]
