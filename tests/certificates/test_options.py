@@ -4,7 +4,7 @@ import pytest
 
 from hcmpc import ConfigError
 from hcmpc.certificates import CertifyOptions
-from hcmpc.certificates.options import field_names
+from hcmpc.settings.certify import field_names
 from hcmpc.cli.main import main
 from hcmpc.config import load_config
 

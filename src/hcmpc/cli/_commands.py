@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import Any
 
 from hcmpc.cli._bench import cmd_bench  # noqa: F401 - main imports it from here too
-from hcmpc.cli._certify_flags import TABLE, certify_overrides
 from hcmpc.cli._flags import check_backends, field_for, flag_name, flags_named, load
 from hcmpc.cli._output import Saved, dumps, finalize, fmt, save_json
 from hcmpc.cli._progress import Reporter
@@ -84,8 +83,7 @@ def _with_config(payload: dict[str, Any]) -> dict[str, Any]:
 
 
 def cmd_certify(args: argparse.Namespace) -> int:
-    overrides = overrides_from(args)
-    overrides[TABLE] = certify_overrides(args)
+    overrides = overrides_from(args, "certify")
     with Reporter("certify") as progress:
         progress.stage("loading the config")
         cfg = load(args, overrides)

@@ -18,6 +18,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from hcmpc.cli._fieldflags import add_flags
 from hcmpc.cli._flags import flags_named, load
 from hcmpc.cli._help import add_command
 from hcmpc.cli._output import dumps, finalize
@@ -36,17 +37,7 @@ def add_export_parser(sub: Any) -> argparse.ArgumentParser:
                   "hcmpc export scalar --N 7 --Ntilde 3 --out scalar-ctrl --json"])
     p.add_argument("config", help="a TOML file or the name of a built-in config")
     p.add_argument("--out", required=True, metavar="DIR", help="folder of the sources")
-    p.add_argument("--N", type=int, default=None, help="prediction horizon (default: the config's)")
-    p.add_argument("--Ntilde", type=int, default=None,
-                   help="tail horizon (default: the config's)")
-    p.add_argument("--x0", default=None, metavar="a,b,...",
-                   help="reference state of the certificates and of the verification's states "
-                        "(default: the config's)")
-    p.add_argument("--steps", type=int, default=None,
-                   help="closed-loop steps per verified state (default: the config's, else 200)")
-    p.add_argument("--backend", default=None,
-                   help="the Python controller's backend the C one is compared with (default: "
-                        "the config's)")
+    add_flags(p, "export")
     p.add_argument("--no-verify", dest="no_verify", action="store_true",
                    help="write the sources only: no compilation, verification or certificates")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -71,7 +62,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     from hcmpc.export.data import exportable_qp
     from hcmpc.export.verify import INPUT_TOL
 
-    overrides = overrides_from(args)
+    overrides = overrides_from(args, "export")
     cfg = load(args, overrides)
     with flags_named(overrides):
         mpc = build_controller(cfg)

@@ -19,7 +19,10 @@ from typing import Any
 
 from hcmpc.exceptions import ConfigError
 from hcmpc.fields import Declared, Settings
-from hcmpc.settings import ALL
+from hcmpc.settings import ALL, CertifyOptions, HorizonSettings, SimulationSettings, SolverSettings
+
+#: the settings of a run (what a config's tables and their flags set)
+RUN = (HorizonSettings, SimulationSettings, SolverSettings, CertifyOptions)
 
 
 def parse_floats(flag: str, text: str) -> list[float]:
@@ -67,7 +70,7 @@ def _kwargs(field: Declared) -> dict[str, Any]:
 
 
 def add_flags(parser: argparse.ArgumentParser, command: str,
-              classes: Iterable[type[Settings]] = ALL, skip: Iterable[str] = ()) -> None:
+              classes: Iterable[type[Settings]] = RUN, skip: Iterable[str] = ()) -> None:
     """Register on ``parser`` the flag of every field ``command`` takes (but those in ``skip``)."""
     skipped = set(skip)
     for field in flagged(command, classes):
@@ -98,11 +101,11 @@ def overrides(args: argparse.Namespace, command: str,
 
 
 def keywords(args: argparse.Namespace, command: str, cls: type[Settings]) -> dict[str, Any]:
-    """The Python keywords of the non-TOML fields of ``cls`` given on the command line."""
+    """The Python keywords of the fields of ``cls`` given on the command line."""
     out = {}
     for field in flagged(command, (cls,)):
         value = value_of(field, args) if hasattr(args, field.dest) else None
-        if not field.spec.toml and value is not None:
+        if value is not None:
             out[field.name] = value
     return out
 

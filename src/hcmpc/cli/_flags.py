@@ -14,13 +14,13 @@ from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from typing import Any
 
-from hcmpc.cli._certify_flags import special_flags
+from hcmpc.cli._fieldflags import flag_names
 from hcmpc.config import Config, load_config
 from hcmpc.config._fields import rename_field
 from hcmpc.exceptions import ConfigError
 
-#: ``(table, key)`` -> flag, where the flag is not ``--`` + the key with dashes
-SPECIAL_FLAGS = special_flags()
+#: dotted TOML field -> its flag (``certify.baseline`` -> ``--no-baseline``), from the declarations
+FLAGS = flag_names()
 #: Python argument of the library -> ``(table, key)`` of the config it comes from
 PYTHON_FIELDS = {"x0": ("simulation", "x0"), "steps": ("simulation", "steps"),
                  "N": ("horizon", "N"), "Ntilde": ("horizon", "Ntilde"),
@@ -29,7 +29,7 @@ PYTHON_FIELDS = {"x0": ("simulation", "x0"), "steps": ("simulation", "steps"),
 
 def flag_name(table: str, key: str) -> str:
     """The flag that overrides ``[table] key`` (``--aux-backend`` for ``solver.aux_backend``)."""
-    return SPECIAL_FLAGS.get((table, key), "--" + key.replace("_", "-"))
+    return FLAGS.get(f"{table}.{key}", "--" + key.replace("_", "-"))
 
 
 def flag_fields(overrides: Mapping[str, Mapping[str, Any]]) -> dict[str, str]:

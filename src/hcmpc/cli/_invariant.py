@@ -22,11 +22,10 @@ from hcmpc.config._loader import read_toml, resolve_config_path
 from hcmpc.config._models import parse_inputs, parse_model
 from hcmpc.config._sets import SetBuilder
 from hcmpc.exceptions import ConfigError, HCMPCError
-from hcmpc.sets.invariant import InvariantSetOptions, InvariantSetResult, control_invariant_set
+from hcmpc.cli._fieldflags import add_flags, keywords
+from hcmpc.sets.invariant import InvariantSetResult, control_invariant_set
+from hcmpc.sets.options import InvariantSetOptions
 
-#: command-line flag -> option of :class:`InvariantSetOptions`
-FLAGS = {"--max-iterations": "max_iterations", "--max-facets": "max_facets", "--tol": "tol",
-         "--inner-iterations": "inner_iterations"}
 
 
 def add_invariant_parser(sub: Any) -> argparse.ArgumentParser:
@@ -49,17 +48,7 @@ def add_invariant_parser(sub: Any) -> argparse.ArgumentParser:
                    help="2-D models: draw X, the iterates and the result (format from the suffix; "
                         "default: no figure)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--max-iterations", dest="max_iterations", type=int, default=None,
-                   metavar="K", help="pre-set iterations before the recursion counts as not "
-                   "converged (default: 100)")
-    p.add_argument("--max-facets", dest="max_facets", type=int, default=None, metavar="F",
-                   help="largest number of facets of an iterate; beyond it an inner "
-                        "approximation is returned (default: 200)")
-    p.add_argument("--inner-iterations", dest="inner_iterations", type=int, default=None,
-                   metavar="K", help="steps of the inner recursion used when the outer one does "
-                   "not finish; 0 disables it (default: 30)")
-    p.add_argument("--tol", type=float, default=None,
-                   help="feasibility tolerance, relative to 1 + max |h| of X (default: 1e-8)")
+    add_flags(p, "invariant", (InvariantSetOptions,))
     p.add_argument("--no-cache", dest="no_cache", action="store_true",
                    help="compute without hcmpc's cache (default: cached by content hash)")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
@@ -69,15 +58,11 @@ def add_invariant_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def _options(args: argparse.Namespace) -> InvariantSetOptions:
-    values = {}
-    for name in FLAGS.values():
-        value = getattr(args, name, None)
-        if value is not None:
-            values[name] = value
+    values = keywords(args, "invariant", InvariantSetOptions)
     try:
-        return InvariantSetOptions.from_mapping(values)
+        return InvariantSetOptions(**values)
     except ConfigError as err:
-        flag = next((f for f, n in FLAGS.items() if n == err.field), err.field)
+        flag = InvariantSetOptions.field(err.field).flag if err.field in values else err.field
         raise ConfigError(flag, str(err).removeprefix(f"{err.field}: ")) from err
 
 

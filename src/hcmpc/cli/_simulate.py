@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 
 from hcmpc.checks import InvarianceCheck, check_control_invariance
+from hcmpc.cli._fieldflags import overrides as flag_overrides
+from hcmpc.cli._fieldflags import parse_floats  # noqa: F401 - imported from here by other commands
 from hcmpc.cli._output import Saved, check_outputs, dumps, finalize, fmt, save_json
 from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.config import Config
@@ -22,30 +24,9 @@ from hcmpc.limits import check_steps
 DEFAULT_PARTIAL = Path("hcmpc-results") / "simulate-partial.json"
 
 
-def parse_floats(flag: str, text: str) -> list[float]:
-    """``"a,b,c"`` -> floats (the config layer then checks sizes and finiteness)."""
-    values = []
-    for i, part in enumerate(text.split(",")):
-        try:
-            values.append(float(part))
-        except ValueError as err:
-            raise ConfigError(
-                f"{flag}[{i}]", f"expected a comma-separated list of numbers, got {part.strip()!r} "
-                f"in {text!r}",
-            ) from err
-    return values
-
-
-def overrides_from(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
-    """Command-line values that replace the file's."""
-    x0 = getattr(args, "x0", None)
-    return {
-        "horizon": {"N": getattr(args, "N", None), "Ntilde": getattr(args, "Ntilde", None)},
-        "simulation": {"x0": parse_floats("--x0", x0) if x0 is not None else None,
-                       "steps": getattr(args, "steps", None)},
-        "solver": {"backend": getattr(args, "backend", None),
-                   "aux_backend": getattr(args, "aux_backend", None)},
-    }
+def overrides_from(args: argparse.Namespace, command: str = "simulate") -> dict[str, dict[str, Any]]:
+    """Command-line values that replace the file's (the declared flags of ``command``)."""
+    return flag_overrides(args, command)
 
 
 def warn(message: str) -> None:
@@ -203,7 +184,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         check_run_outputs(cfg, {"--out": args.out, "--plot": getattr(args, "plot", None)})
         with flags_named(overrides):
             require_x0(cfg)
-            if not getattr(args, "stop_at_convergence", True):  # every step runs and is written
+            if not cfg.simulation.stop_at_convergence:  # every step runs and is written
                 check_steps(cfg.simulation.steps, cfg.ocp.nx, cfg.ocp.nu,  # type: ignore[arg-type]
                             output=True, field="steps")
         check_backends(cfg, overrides)
@@ -213,7 +194,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         stop: Interrupted | None = None
         try:
             with flags_named(overrides):
-                res = run_closed_loop(cfg, controller, getattr(args, "stop_at_convergence", True),
+                res = run_closed_loop(cfg, controller, cfg.simulation.stop_at_convergence,
                                       progress.steps("closed loop", cfg.simulation.steps))
         except KeyboardInterrupt as err:
             stop = interrupted(err)

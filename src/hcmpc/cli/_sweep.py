@@ -15,9 +15,9 @@ import sys
 from pathlib import Path
 from typing import Any, TextIO
 
-from hcmpc.cli._certify_flags import TABLE, add_certify_flags, certify_overrides
+from hcmpc.cli._fieldflags import add_flags, overrides as flag_overrides
 from hcmpc.cli._flags import load
-from hcmpc.cli._help import add_command, aux_backend_help, backend_help
+from hcmpc.cli._help import add_command
 from hcmpc.cli._output import Saved, dumps, save_json
 from hcmpc.cli._simulate import check_run_outputs, invariance_of, parse_floats, warn
 from hcmpc.exceptions import ConfigError, HCMPCError
@@ -70,11 +70,7 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None, metavar="FILE",
                    help="heat maps (PNG) of alpha, omega, mean and max solve time over "
                         "(N, Ntilde) (default: none)")
-    add_certify_flags(p)
-    p.add_argument("--steps", type=int, default=None,
-                   help="closed-loop steps per row (default: the config's value)")
-    p.add_argument("--backend", default=None, help=backend_help())
-    p.add_argument("--aux-backend", dest="aux_backend", default=None, help=aux_backend_help())
+    add_flags(p, "sweep")
     p.add_argument("--no-certify", dest="no_certify", action="store_true",
                    help="closed loops only, no certificates")
     p.add_argument("--json", action="store_true",
@@ -175,11 +171,7 @@ def _states(args: argparse.Namespace, cfg: Any) -> Any:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    overrides = {
-        "simulation": {"steps": args.steps},
-        "solver": {"backend": args.backend, "aux_backend": args.aux_backend},
-        TABLE: certify_overrides(args),
-    }
+    overrides = flag_overrides(args, "sweep")
     cfg = load(args, overrides)
     if cfg.problem is None:
         raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment "
@@ -196,7 +188,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                        workers=args.workers, scheduler=args.scheduler, out=store,
                        target_alpha=args.target_alpha, certify=not args.no_certify,
                        overrides=overrides, resume=args.resume,
-                       stop_at_convergence=getattr(args, "stop_at_convergence", True),
+                       stop_at_convergence=cfg.simulation.stop_at_convergence,
                        progress=bar)
     except ConfigError as err:
         raise _renamed(err, args) from None

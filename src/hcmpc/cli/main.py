@@ -31,9 +31,10 @@ from hcmpc import __version__
 from hcmpc._io import CurrentStderrHandler
 from hcmpc.bench._cases import BENCHMARKS
 from hcmpc.cli._bench import cmd_bench
-from hcmpc.cli._certify_flags import add_certify_flags
 from hcmpc.cli._commands import cmd_certify, cmd_reproduce
+from hcmpc.cli._config import add_config_parser
 from hcmpc.cli._export import add_export_parser
+from hcmpc.cli._fieldflags import add_flags
 from hcmpc.cli._help import WIDTH, add_command, aux_backend_help, backend_help
 from hcmpc.cli._invariant import add_invariant_parser
 from hcmpc.cli._simulate import cmd_simulate
@@ -51,20 +52,10 @@ _NOTICE_HANDLER: logging.Handler | None = None
 NOTICE_LOGGERS = ("hcmpc.cache", "hcmpc.solvers.codegen", "hcmpc.config", "hcmpc.sweep.store")
 
 
-#: the default of every flag that overrides a config value
-_FROM_FILE = "(default: the config's value)"
-
-
-def _add_common(p: argparse.ArgumentParser, horizons: bool = True) -> None:
+def _add_common(p: argparse.ArgumentParser, command: str) -> None:
+    """The config argument, the declared setting flags of ``command`` and the trust flags."""
     p.add_argument("config", help="a TOML file or the name of a built-in config (e.g. 'scalar')")
-    if horizons:
-        p.add_argument("--N", type=int, default=None,
-                       help=f"prediction horizon N >= 2 {_FROM_FILE}")
-        p.add_argument("--Ntilde", type=int, default=None,
-                       help=f"tail horizon, 2 <= Ntilde <= N: X1 holds on x_1..x_{{N-Ntilde+1}}, X2 "
-                            f"on the rest {_FROM_FILE}")
-    p.add_argument("--x0", default=None, metavar="a,b,...",
-                   help=f"initial state, one number per state {_FROM_FILE}")
+    add_flags(p, command)
     _trust_flags(p, top=False)
 
 
@@ -84,12 +75,6 @@ def _trust_flags(p: argparse.ArgumentParser, top: bool) -> None:
                    help="a [solver.options] entry that is not plain data (it could load a "
                    "library, name a file or redirect output), e.g. ipopt.linear_solver for an "
                    "HSL solver, to pass anyway (repeatable; default: none)")
-
-
-def _stop_flag(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--no-stop-at-convergence", dest="stop_at_convergence", action="store_false",
-                   help="run every step even after ||x|| <= tol (by default the closed loop stops "
-                        "there; J is the same)")
 
 
 def _debug_flag(p: argparse.ArgumentParser, top: bool) -> None:
@@ -128,12 +113,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_reproduce(sub)
     _add_bench(sub)
     p = add_sweep_parser(sub)
-    _stop_flag(p)
     _trust_flags(p, top=False)
     _debug_flag(p, top=False)
 
     add_invariant_parser(sub)
     add_export_parser(sub)
+    p = add_config_parser(sub)
+    _trust_flags(p, top=False)
+    _debug_flag(p, top=False)
     return parser
 
 
@@ -146,10 +133,7 @@ def _add_simulate(sub: Any) -> None:
         examples=["hcmpc simulate scalar --N 7 --Ntilde 3",
                   ("hcmpc simulate examples/mass_spring_damper.toml --steps 50 --json "
                    "--plot run.png")])
-    _add_common(p)
-    p.add_argument("--steps", type=int, default=None,
-                   help="most closed-loop steps (default: the config's value, else 200)")
-    p.add_argument("--backend", default=None, help=backend_help())
+    _add_common(p, "simulate")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object instead of the summary")
     p.add_argument("--out", default=None, metavar="FILE",
@@ -158,7 +142,6 @@ def _add_simulate(sub: Any) -> None:
     p.add_argument("--plot", default=None, metavar="FILE",
                    help="draw states, inputs, the X1/X2 bands and where the prediction's tail "
                         "starts to FILE (.png, .pdf, .svg; default: no figure)")
-    _stop_flag(p)
     _debug_flag(p, top=False)
     p.set_defaults(func=cmd_simulate)
 
@@ -175,8 +158,7 @@ def _add_certify(sub: Any) -> None:
         examples=["hcmpc certify scalar",
                   "hcmpc certify examples/mass_spring_damper.toml --sigma auto --out report.json",
                   "hcmpc certify scalar --mode a-posteriori --x0 5 --json"])
-    _add_common(p)
-    add_certify_flags(p)
+    _add_common(p, "certify")
     p.add_argument("--workers", type=int, default=None, metavar="K",
                    help="global method: run the work units on K local processes (default 1: "
                         "in this process); the report does not depend on it")
@@ -189,11 +171,6 @@ def _add_certify(sub: Any) -> None:
     p.add_argument("--resume", action="store_true",
                    help="global method: continue from the units in --checkpoint FILE (default: "
                         "start afresh)")
-    p.add_argument("--steps", type=int, default=None,
-                   help="closed-loop steps (a posteriori, and J at x0; default: the config's "
-                        "value, else 200)")
-    p.add_argument("--backend", default=None, help=backend_help())
-    p.add_argument("--aux-backend", dest="aux_backend", default=None, help=aux_backend_help())
     p.add_argument("--json", action="store_true",
                    help="print one JSON object instead of the summary")
     p.add_argument("--verbose", action="store_true",

@@ -40,7 +40,6 @@ from hcmpc.sets import (
     Polytope,
 )
 from hcmpc.sets.invariant import (
-    OPTION_RULES,
     InvariantPolytope,
     InvariantSetOptions,
     control_invariant_set,
@@ -255,7 +254,7 @@ class SetBuilder:
         if self.dynamics is None or self.inputs is None:
             raise ConfigError(t.path, "kind = 'invariant' needs the model and [inputs] of the file")
         options = InvariantSetOptions.from_mapping(
-            {k: t.raw(k) for k in OPTION_RULES if k in t}, t.path)
+            {k: t.raw(k) for k in InvariantSetOptions.names() if k in t}, t.path)
         try:
             result = control_invariant_set(self.dynamics, X, self.inputs, options, cache=self.cache)
         except ConfigError as err:

@@ -6,17 +6,19 @@ and the documentation's configuration reference is rendered from it
 (:func:`hcmpc.config.reference.render_markdown`), so the two cannot drift.
 The ``[certify]`` table is not listed here: it is
 :class:`~hcmpc.settings.certify.CertifyOptions`, whose dataclass fields
-and docstring are read directly. The keys of ``kind = "invariant"`` sets are
-:data:`hcmpc.sets.invariant.OPTION_RULES` besides ``within``.
+and docstring are read directly. The keys of ``kind = "invariant"`` sets are the fields of
+:class:`hcmpc.sets.options.InvariantSetOptions` besides ``within``.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
+from hcmpc.config._docs import settings_rows
 from hcmpc.exceptions import ConfigError
-from hcmpc.sets.invariant import OPTION_RULES, InvariantSetOptions
+from hcmpc.fields import Settings
+from hcmpc.settings import HorizonSettings, SimulationSettings, SolverSettings
+from hcmpc.sets.options import InvariantSetOptions
 from hcmpc.solvers.registry import AUX_BACKEND_DEFAULT, BACKEND_DEFAULT, backends_with
 
 
@@ -71,6 +73,13 @@ def _opt(name: str, type_: str, help_: str, default: str = "none") -> Key:
     return Key(name, type_, help_, default)
 
 
+def _settings_spec(cls: type[Settings]) -> TableSpec:
+    """A settings class's TOML table, from its field declarations (:mod:`hcmpc.fields`)."""
+    keys = tuple(Key(name, kind, text, default) for name, _, kind, default, text in
+                 settings_rows(cls))
+    return TableSpec(cls.TABLE, f"[{cls.TABLE}]", (cls.__doc__ or "").strip().split("\n")[0], keys)
+
+
 @dataclass(frozen=True)
 class TableSpec:
     """A table (or one ``kind`` of a table) and its keys.
@@ -97,7 +106,6 @@ class TableSpec:
         return tuple(k.name for k in self.keys)
 
 
-_INVARIANT_DEFAULTS = {f.name: f.default for f in dataclasses.fields(InvariantSetOptions)}
 _DT = _opt("dt", NUMBER, "Sample time in seconds (time axes of results and figures; the model "
            "itself is in steps).")
 _NAMES = (_opt("states", STRINGS, "Names of the states, one per state, for figures "
@@ -243,40 +251,18 @@ TABLES: tuple[TableSpec, ...] = (
               "computed at load time and cached (see *Invariant sets*).", (
                   _KIND_SET,
                   Key("within", STRING, "Name of the candidate set (a box or polytope)."),
-                  *(_opt(name, "integer" if kind is int else NUMBER,
-                         f"{what[0].upper()}{what[1:]}.", repr(_INVARIANT_DEFAULTS[name]))
-                    for name, (kind, _, what) in OPTION_RULES.items()),
+                  *(Key(name, kind, text, default) for name, _, kind, default, text
+                    in settings_rows(InvariantSetOptions)),
               )),
     TableSpec("sets:domain", '[sets.NAME] kind = "domain"', "No constraint (the domain D). "
               "`X2 = \"domain\"` leaves the tail unconstrained.", (_KIND_SET,)),
-    TableSpec("horizon", "[horizon]", "The HC-MPC problem eq:VN_Ntilde: `X1` holds on "
-              "`x_1 .. x_{N-Ntilde+1}`, `X2` on the remaining `Ntilde - 1` predicted states.", (
-                  _opt("N", INTEGER, "Prediction horizon (>= 2).", "from the model"),
-                  _opt("Ntilde", INTEGER, "Tail horizon, 2 <= Ntilde <= N.", "from the model"),
-              )),
     TableSpec("schedule", "[[schedule]]", "Instead of `[horizon]`: the general "
               "multiple-constraint-horizon problem, segments in order over `x_1 .. x_N`.", (
                   Key("set", SET, "A set name, `\"domain\"` or an inline set table."),
                   Key("length", INTEGER, "Predicted states in this segment (>= 1)."),
                   _opt("label", STRING, "Name in messages.", "the set name"),
               )),
-    TableSpec("simulation", "[simulation]", "The closed loop of `hcmpc simulate` (and `J` of "
-              "`hcmpc certify`).", (
-                  _opt("x0", VECTOR, "Initial state, one entry per state.", "from the model"),
-                  _opt("steps", INTEGER, "Most closed-loop steps (>= 1).", "200"),
-                  _opt("tol", NUMBER, "`J` is summed until `||x_k|| <= tol`; the run stops "
-                       "there.", "1e-6"),
-                  _opt("warm_start", BOOLEAN, "Start each solve from the shifted previous "
-                       "solution.", "true"),
-              )),
-    TableSpec("solver", "[solver]", f"Backends: {_names(linear_only=True)} (linear-quadratic), "
-              f"{_names(linear_only=False)} (any model).", (
-                  _opt("backend", STRING, "Backend of the closed loop.", BACKEND_DEFAULT),
-                  _opt("aux_backend", STRING, "Backend of the auxiliary problems certificates "
-                       "solve.", AUX_BACKEND_DEFAULT),
-                  _opt("options", TABLE, "`[solver.options]`: flat table passed to the backend, "
-                       "which rejects settings it does not know.", "{}"),
-              )),
+    *(_settings_spec(cls) for cls in (HorizonSettings, SimulationSettings, SolverSettings)),
 )
 
 _BY_NAME = {spec.name: spec for spec in TABLES}

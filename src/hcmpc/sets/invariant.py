@@ -33,7 +33,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -45,6 +45,7 @@ from hcmpc.sets import _invariant_steps as steps
 from hcmpc.sets import _polyhedra as poly
 from hcmpc.sets.base import Constraint
 from hcmpc.sets.polyhedral import Polytope
+from hcmpc.sets.options import InvariantSetOptions
 
 logger = logging.getLogger(__name__)
 
@@ -58,76 +59,6 @@ NONLINEAR_MESSAGE = (
 
 class InvariantSetError(HCMPCError):
     """No control invariant set could be produced (the message says why and what to change)."""
-
-
-#: option -> (type, smallest allowed value, description)
-OPTION_RULES: dict[str, tuple[type, float, str]] = {
-    "max_iterations": (int, 1, "pre-set iterations before giving up on convergence"),
-    "max_facets": (int, 2, "largest number of facets an iterate may have"),
-    "tol": (float, 1e-14, "feasibility tolerance, relative to 1 + max |h| of X"),
-    "inner_iterations": (int, 0, "steps of the inner (fallback) recursion"),
-}
-
-
-def _check_option(name: str, value: Any, field_name: str) -> Any:
-    kind, low, what = OPTION_RULES[name]
-    if kind is int:
-        ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-        expected = "an integer"
-    else:
-        ok = isinstance(value, (int, float, np.number)) and not isinstance(value, bool)
-        expected = "a number"
-    if not ok:
-        raise ConfigError(field_name, f"{what}: expected {expected}, got {value!r}")
-    value = kind(value)
-    if not np.isfinite(value) or value < low or (name == "tol" and value >= 1e-2):
-        bound = "in [1e-14, 1e-2)" if name == "tol" else f">= {low:g}"
-        raise ConfigError(field_name, f"{what}: expected a value {bound}, got {value!r}")
-    return value
-
-
-@dataclass(frozen=True, kw_only=True)
-class InvariantSetOptions:
-    """Budgets and tolerance of :func:`control_invariant_set`.
-
-    The same names are the keys of ``[sets.NAME] kind = "invariant"`` and the
-    ``hcmpc invariant`` flags (``--max-iterations``, ``--max-facets``).
-
-    Attributes
-    ----------
-    max_iterations : int
-        Pre-set iterations before the recursion counts as not converged (default 100).
-    max_facets : int
-        Largest number of facets of an iterate (default 200); beyond it the
-        recursion stops and an inner approximation is returned.
-    tol : float
-        Feasibility tolerance of every check, relative to ``1 + max |h_X|``
-        (default 1e-8).
-    inner_iterations : int
-        Steps of the inner recursion from an equilibrium used when the outer
-        recursion does not finish (default 30; 0 disables it).
-    """
-
-    max_iterations: int = 100
-    max_facets: int = 200
-    tol: float = 1e-8
-    inner_iterations: int = 30
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            object.__setattr__(self, f.name, _check_option(f.name, getattr(self, f.name), f.name))
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any], path: str = "") -> InvariantSetOptions:
-        """Options from ``{name: value}``; errors name ``path.name``."""
-        checked = {}
-        for name, value in values.items():
-            where = f"{path}.{name}" if path else name
-            if name not in OPTION_RULES:
-                raise ConfigError(where, f"unknown option {name!r}; allowed: "
-                                  f"{', '.join(OPTION_RULES)}")
-            checked[name] = _check_option(name, value, where)
-        return cls(**checked)
 
 
 @dataclass(frozen=True, eq=False)

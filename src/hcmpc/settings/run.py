@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from hcmpc.fields import Settings, setting
+from hcmpc.solvers.registry import AUX_BACKEND_DEFAULT, BACKEND_DEFAULT, backends_with
 
 #: commands that run a closed loop from a config
 RUNS = ("simulate", "certify", "sweep", "export", "config")
@@ -81,7 +82,7 @@ class SimulationSettings(Settings):
 
 @dataclass(frozen=True, kw_only=True)
 class SolverSettings(Settings):
-    """The ``[solver]`` table.
+    """The ``[solver]`` table: the backends of the closed loop and of the certificates.
 
     Attributes
     ----------
@@ -98,11 +99,11 @@ class SolverSettings(Settings):
 
     TABLE = "solver"
 
-    backend: str | None = setting(None, "solver backend", kind="str",
-                                  unset="chosen for the problem", commands=RUNS)
+    backend: str | None = setting(None, f"solver backend: {', '.join(backends_with())}",
+                                  kind="str", unset=BACKEND_DEFAULT, commands=RUNS)
     aux_backend: str | None = setting(None, "backend of the auxiliary problems of the "
                                       "certificates (V_M, the tail, other horizons)", kind="str",
-                                      unset="chosen for the problem",
+                                      unset=AUX_BACKEND_DEFAULT,
                                       commands=("certify", "sweep", "config"))
     options: dict[str, Any] = setting(help="[solver.options]: flat table passed to the backend, "
                                       "which rejects settings it does not know", kind="table",

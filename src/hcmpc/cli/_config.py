@@ -1,0 +1,97 @@
+"""``hcmpc config``: the resolved run of a configuration, every setting and where it came from.
+
+Each declared setting (:mod:`hcmpc.settings`) is listed with the value in force
+and its source: ``default`` (the declaration's), ``file`` (a key of the TOML
+file), ``model`` (a built-in or user model supplied it) or the flag that set it.
+``--json`` prints the same as data.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from hcmpc.cli._fieldflags import RUN, add_flags, flag_names
+from hcmpc.cli._fieldflags import overrides as flag_overrides
+from hcmpc.cli._flags import load
+from hcmpc.cli._help import add_command
+from hcmpc.cli._output import dumps, finalize
+from hcmpc.config import read_toml, resolve_config_path
+from hcmpc.config._docs import _toml as toml_text
+
+COMMAND = "config"
+
+
+def add_config_parser(sub: Any) -> argparse.ArgumentParser:
+    """Register ``hcmpc config`` on the subparsers object ``sub`` (main adds the trust flags)."""
+    p = add_command(
+        sub, COMMAND, summary="print the resolved settings of a run and where each came from",
+        description="Load CONFIG with the flags given, as simulate, certify and sweep would, and "
+                    "print every setting: the value in force and whether it is the default, "
+                    "the file's, the model's or a flag's. Nothing is solved.",
+        examples=["hcmpc config examples/mass_spring_damper.toml --steps 37",
+                  "hcmpc config scalar --N 7 --sigma auto --json"])
+    p.add_argument("config", help="a TOML file or the name of a built-in config")
+    add_flags(p, COMMAND)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_config)
+    return p
+
+
+def _raw_value(cfg: Any, table: str, name: str) -> Any:
+    if table == "horizon":
+        return getattr(cfg, name)
+    return getattr(getattr(cfg, table), name)
+
+
+def resolved(cfg: Any, raw: dict[str, Any],
+             given: dict[str, dict[str, Any]]) -> dict[str, dict[str, dict[str, Any]]]:
+    """``{table: {key: {"value": ..., "source": ...}}}`` of every TOML setting of a run."""
+    flags = flag_names()
+    out: dict[str, dict[str, dict[str, Any]]] = {}
+    for cls in RUN:
+        rows: dict[str, dict[str, Any]] = {}
+        for field in cls.declared():
+            if not field.spec.toml:
+                continue
+            value = _raw_value(cfg, field.table, field.name)
+            if given.get(field.table, {}).get(field.name) is not None:
+                source = f"flag {flags[field.key]}"
+            elif field.name in (raw.get(field.table) or {}):
+                source = "file"
+            elif _differs(value, field.default):
+                source = "model"
+            else:
+                source = "default"
+            rows[field.name] = {"value": value, "source": source}
+        out[cls.TABLE] = rows
+    return out
+
+
+def _differs(value: Any, default: Any) -> bool:
+    try:
+        return bool(value != default) if not hasattr(value, "shape") else True
+    except ValueError:  # an array
+        return True
+
+
+def cmd_config(args: argparse.Namespace) -> int:
+    given = flag_overrides(args, COMMAND)
+    cfg = load(args, given)
+    raw = read_toml(resolve_config_path(args.config))
+    table = resolved(cfg, raw, given)
+    if args.json:
+        print(dumps(finalize({"command": COMMAND, "config": cfg.source, "settings": table})))
+        return 0
+    print(f"config  {cfg.source}")
+    unset = {(cls.TABLE, f.name): f.spec.unset for cls in RUN for f in cls.declared()}
+    for name, rows in table.items():
+        print(f"[{name}]")
+        for key, row in rows.items():
+            value = row["value"]
+            note = f": {unset[name, key]}" if value is None else ""
+            if hasattr(value, "tolist"):
+                value = value.tolist()
+            text = toml_text(tuple(value) if isinstance(value, list) else value, "not set")
+            print(f"  {key} = {text}".ljust(44) + f"# {row['source']}{note}")
+    return 0

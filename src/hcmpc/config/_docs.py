@@ -1,0 +1,76 @@
+"""The documented rows of a settings class: key, flag, type, default and meaning.
+
+Read by the TOML schema (:mod:`hcmpc.config.schema`, which checks keys) and the
+configuration reference (:mod:`hcmpc.config.reference`), from the field
+declarations (:mod:`hcmpc.fields`) and the class's numpydoc ``Attributes``.
+"""
+
+from __future__ import annotations
+
+import inspect
+import re
+from typing import Any
+
+from hcmpc.fields import Settings
+
+def attributes(doc: str) -> dict[str, tuple[str, str]]:
+    """``name -> (type, description)`` from a numpydoc ``Attributes`` section."""
+    lines = inspect.cleandoc(doc).splitlines()
+    out: dict[str, tuple[str, str]] = {}
+    try:
+        start = next(i for i, line in enumerate(lines) if line.strip() == "Attributes") + 2
+    except StopIteration:
+        return out
+    names: list[str] = []
+    kind = ""
+    body: list[str] = []
+    for line in [*lines[start:], ""]:
+        if line and not line.startswith(" "):
+            if re.fullmatch(r"-{3,}", line.strip()):  # the next section began
+                break
+            for name in names:
+                out[name] = (kind, " ".join(body))
+            head, _, kind = line.partition(" : ")
+            names, body = [n.strip() for n in head.split(",")], []
+        elif line.strip():
+            body.append(line.strip())
+    for name in names:
+        out[name] = (kind, " ".join(body))
+    return out
+
+
+#: how each field kind is written in TOML, for the reference
+_KIND_TYPES = {"int": "integer", "float": "number", "bool": "boolean", "str": "string",
+               "floats": "array of numbers", "path": "string", "strings": "array of strings",
+               "table": "table", "object": "string"}
+
+
+def settings_rows(cls: type[Settings]) -> list[tuple[str, str, str, str, str]]:
+    """``(key, flag, type, default, meaning)`` of every TOML field of a settings class.
+
+    The meaning is the class's numpydoc ``Attributes`` entry (else the field's help);
+    the type is the documented one where the docstring gives it.
+    """
+    docs = attributes(cls.__doc__ or "")
+    rows = []
+    for field in cls.declared():
+        if not field.spec.toml:
+            continue
+        kind, text = docs.get(field.name, ("", ""))
+        rows.append((field.name, field.flag or "", kind or _KIND_TYPES[field.spec.kind],
+                     _toml(field.default, field.spec.unset), text or field.spec.help))
+    return rows
+
+
+def _toml(value: Any, unset: str = "none") -> str:
+    if value is None:
+        return unset
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, tuple):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, dict) and not value:
+        return "{}"
+    return repr(value)
