@@ -44,7 +44,7 @@ from hcmpc.solution import Solution, Status
 from hcmpc.solvers import backend_names, build_solver
 from hcmpc.sweep import sweep  # the function: import the rest from the hcmpc.sweep module
 
-__version__ = "0.1.0"
+from hcmpc._version import __version__  # noqa: E402
 
 __all__ = [
     "HCMPC",

@@ -32,6 +32,7 @@ from hcmpc.interrupts import Interrupted, interrupted
 from hcmpc.limits import check_steps
 from hcmpc.models.dynamics import Dynamics
 from hcmpc.progress import progress_callback
+from hcmpc.settings import SimulationSettings
 from hcmpc.solution import Solution, Status
 
 log = logging.getLogger(__name__)
@@ -248,14 +249,17 @@ def simulate(
     x0: np.ndarray,
     steps: int,
     plant: Dynamics | Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
-    tol: float = 1e-6,
+    tol: float | None = None,
     keep_solutions: bool = False,
-    warm_start: bool = True,
+    warm_start: bool | None = None,
     *,
-    stop_at_convergence: bool = True,
+    stop_at_convergence: bool | None = None,
     progress: Callable[[int, int], None] | bool | None = None,
 ) -> ClosedLoopResult:
     """Run the HC-MPC closed loop from ``x0`` for at most ``steps`` steps.
+
+    ``tol``, ``warm_start`` and ``stop_at_convergence`` left at ``None`` take
+    the defaults declared in :class:`~hcmpc.settings.SimulationSettings`.
 
     Parameters
     ----------
@@ -266,17 +270,17 @@ def simulate(
         anything is allocated).
     plant : Dynamics or callable, optional
         The simulated system (default: the controller's model).
-    tol : float
+    tol : float, optional
         ``J`` is summed until ``||x_k|| <= tol``.
     keep_solutions : bool
         Store every open-loop :class:`Solution` (a posteriori certificates
         read them).
-    warm_start : bool
+    warm_start : bool, optional
         Start each solve from the shifted previous solution.
-    stop_at_convergence : bool
-        Stop at the first step whose state satisfies ``||x_{k+1}|| <= tol``
-        (default): ``J`` only sums stage costs before that state, so further
-        steps change nothing but the run time. ``False`` runs all ``steps``.
+    stop_at_convergence : bool, optional
+        Stop at the first step whose state satisfies ``||x_{k+1}|| <= tol``:
+        ``J`` only sums stage costs before that state, so further steps change
+        nothing but the run time. ``False`` runs all ``steps``.
     progress : callable or bool, optional
         ``progress(done, steps)`` after every step (the CLI draws a bar with it);
         ``True`` draws a progress bar on stderr (:mod:`hcmpc.progress`).
@@ -301,67 +305,91 @@ def simulate(
         with progress_callback(progress, "simulate", "steps") as bar:
             return simulate(controller, x0, steps, plant, tol, keep_solutions, warm_start,
                             stop_at_convergence=stop_at_convergence, progress=bar)
+    given = {"tol": tol, "warm_start": warm_start, "stop_at_convergence": stop_at_convergence}
+    run = SimulationSettings(steps=steps, **{k: v for k, v in given.items() if v is not None})
     x = np.asarray(x0, dtype=float).reshape(-1)
     problem = controller.problem
     if x.size != problem.nx:
         raise ConfigError("x0", f"expected {problem.nx} entries, got {x.size}")
     check_steps(steps, problem.nx, problem.nu, solutions_N=problem.N if keep_solutions else 0,
                 field="steps")
-    model_step = problem.dynamics.step
-    plant_step: Callable[[np.ndarray, np.ndarray], np.ndarray]
-    if plant is None:
-        plant_step = model_step
-    elif isinstance(plant, Dynamics):
-        plant_step = plant.step
-    else:
-        plant_step = plant
-    first = problem.first_constraint
-    traj = _Trajectory(x, problem.nu, steps)
-    sols: list[Solution] = []
-    raw: Counter[str] = Counter()
-    last_raw = ""
-    status, failed_step, failed_state, message = "completed", None, None, ""
-    stop: Interrupted | None = None
-    guess: Solution | None = None
-    try:
-        for k in range(steps):
-            sol = controller.solve(x, warm_start=guess, check=False)
-            last_raw = sol.raw_status
-            raw[last_raw] += 1
-            if not sol.success:
-                status, failed_step, failed_state = sol.status.value, k, x.copy()
-                message = f"step {k}: {sol.problem} {sol.status.value} at x = {x.tolist()}"
-                if sol.message:
-                    message += f" ({sol.message})"
-                log.warning(message)
-                break
-            u = sol.first_input
-            x_next = np.asarray(plant_step(x, u), dtype=float).reshape(-1)
-            if not np.all(np.isfinite(x_next)):
-                status, failed_step, failed_state = Status.NUMERICAL_ERROR.value, k, x.copy()
-                message = f"step {k}: the plant returned a non-finite state"
-                break
-            viol = 0.0 if first is None else first.violation(x_next, x)
-            traj.append(x_next, u, sol.stage_costs[0], sol.value, sol.solve_time, sol.iterations,
-                        viol)
-            if keep_solutions:
-                sols.append(sol)
-            x = x_next
-            if progress is not None:
-                progress(traj.n, steps)
-            if stop_at_convergence and float(np.linalg.norm(x)) <= tol:
-                break
-            guess = shift(sol, model_step) if warm_start else None
-    except KeyboardInterrupt as err:
-        stop = interrupted(err)
-        status = "interrupted"
-        message = f"interrupted by {stop.signal_name} after {traj.n} completed steps"
-    result = _result(traj, problem.nu, tol, status, failed_step, failed_state, message, sols,
-                     last_raw, dict(raw), getattr(problem.dynamics, "dt", None))
-    if stop is not None:
-        stop.partial = result
-        raise stop
+    loop = _Loop(controller, run, _plant_step(plant, problem.dynamics), keep_solutions, progress)
+    loop.run(x)
+    result = _result(loop.traj, problem.nu, run.tol, loop.status, loop.failed_step,
+                     loop.failed_state, loop.message, loop.sols, loop.last_raw, dict(loop.raw),
+                     getattr(problem.dynamics, "dt", None))
+    if loop.stop is not None:
+        loop.stop.partial = result
+        raise loop.stop
     return result
+
+
+def _plant_step(plant: Any, model: Dynamics) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """The function that advances the simulated system (the model's own by default)."""
+    if plant is None:
+        return model.step
+    return plant.step if isinstance(plant, Dynamics) else plant
+
+
+class _Loop:
+    """The state of one closed loop while it runs (what :func:`simulate` reports)."""
+
+    def __init__(self, controller: HCMPC | MPC, run: SimulationSettings,
+                 plant_step: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                 keep_solutions: bool, progress: Callable[[int, int], None] | None) -> None:
+        self.controller, self.settings, self.plant_step = controller, run, plant_step
+        self.keep_solutions, self.progress = keep_solutions, progress
+        self.traj: _Trajectory
+        self.sols: list[Solution] = []
+        self.raw: Counter[str] = Counter()
+        self.last_raw = ""
+        self.status, self.message = "completed", ""
+        self.failed_step: int | None = None
+        self.failed_state: np.ndarray | None = None
+        self.stop: Interrupted | None = None
+
+    def _fail(self, status: str, k: int, x: np.ndarray, message: str) -> None:
+        self.status, self.failed_step, self.failed_state = status, k, x.copy()
+        self.message = message
+
+    def run(self, x: np.ndarray) -> None:
+        problem = self.controller.problem
+        model_step, first, run = problem.dynamics.step, problem.first_constraint, self.settings
+        self.traj = _Trajectory(x, problem.nu, run.steps)
+        guess: Solution | None = None
+        try:
+            for k in range(run.steps):
+                sol = self.controller.solve(x, warm_start=guess, check=False)
+                self.last_raw = sol.raw_status
+                self.raw[self.last_raw] += 1
+                if not sol.success:
+                    text = f"step {k}: {sol.problem} {sol.status.value} at x = {x.tolist()}"
+                    self._fail(sol.status.value, k, x, text + (f" ({sol.message})"
+                                                               if sol.message else ""))
+                    log.warning(self.message)
+                    break
+                u = sol.first_input
+                x_next = np.asarray(self.plant_step(x, u), dtype=float).reshape(-1)
+                if not np.all(np.isfinite(x_next)):
+                    self._fail(Status.NUMERICAL_ERROR.value, k, x,
+                               f"step {k}: the plant returned a non-finite state")
+                    break
+                viol = 0.0 if first is None else first.violation(x_next, x)
+                self.traj.append(x_next, u, sol.stage_costs[0], sol.value, sol.solve_time,
+                                 sol.iterations, viol)
+                if self.keep_solutions:
+                    self.sols.append(sol)
+                x = x_next
+                if self.progress is not None:
+                    self.progress(self.traj.n, run.steps)
+                if run.stop_at_convergence and float(np.linalg.norm(x)) <= run.tol:
+                    break
+                guess = shift(sol, model_step) if run.warm_start else None
+        except KeyboardInterrupt as err:
+            self.stop = interrupted(err)
+            self.status = "interrupted"
+            self.message = f"interrupted by {self.stop.signal_name} after {self.traj.n} " \
+                           "completed steps"
 
 
 def _result(traj: _Trajectory, nu: int, tol: float, status: str, failed_step: int | None,

@@ -27,7 +27,7 @@ import traceback
 from collections.abc import Sequence
 from typing import Any
 
-from hcmpc import __version__
+from hcmpc._version import __version__
 from hcmpc._io import CurrentStderrHandler
 from hcmpc.bench._cases import BENCHMARKS
 from hcmpc.cli._bench import cmd_bench

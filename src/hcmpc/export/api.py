@@ -107,7 +107,7 @@ def export(controller: HCMPC | MPC, folder: str | Path, *, report: Any = None,
     -------
     ExportResult
     """
-    from hcmpc import __version__
+    from hcmpc._version import __version__
 
     data = export_data(controller, settings)
     folder = Path(folder)

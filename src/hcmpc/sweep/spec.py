@@ -121,7 +121,7 @@ class SweepSpec:
         """Hash of everything a row's result depends on besides ``(N, Ntilde, x0)``."""
         cached = self.__dict__.get("_key")
         if cached is None:
-            from hcmpc import __version__
+            from hcmpc._version import __version__
 
             cached = _digest({
                 "hcmpc": __version__, "problem": self.problem_digest(),
