@@ -96,7 +96,7 @@ def test_issue_block_parses_to_the_scalar_problem() -> None:
     assert p.inclusion_checked
     assert cfg.simulation.steps == 200 and cfg.simulation.x0.tolist() == [5.0]
     assert cfg.ocp.name == "HC(N=5, Ntilde=3)"
-    value = cfg.controller().solve(cfg.simulation.x0).value
+    value = cfg.run.controller().solve(cfg.simulation.x0).value
     assert value == pytest.approx(V_5_3_AT_5, rel=1e-10)
 
 
@@ -137,7 +137,7 @@ def test_double_integrator_toml_is_the_python_example() -> None:
     np.testing.assert_array_equal(cfg.simulation.x0, double_integrator.X0)
     assert cfg.certify.mode == "a-posteriori"
     x0 = double_integrator.X0
-    v_cfg = cfg.controller().solve(x0).value
+    v_cfg = cfg.run.controller().solve(x0).value
     v_ref = HCMPC(ref).solve(x0).value
     assert v_cfg == pytest.approx(v_ref, rel=1e-9)
 
@@ -160,7 +160,7 @@ def test_builtin_kind_supplies_everything() -> None:
     cfg = parse_config({"model": {"kind": "scalar"}})
     assert (cfg.problem.N, cfg.problem.Ntilde) == (5, 3)
     assert cfg.simulation.x0.tolist() == [5.0]
-    value = cfg.controller().solve([5.0]).value
+    value = cfg.run.controller().solve([5.0]).value
     assert value == pytest.approx(V_5_3_AT_5, rel=1e-10)
 
 
@@ -202,7 +202,7 @@ def test_polytope_and_input_polytope() -> None:
     )
     cfg = parse_config(data)
     assert isinstance(cfg.problem.X1, Polytope) and isinstance(cfg.problem.inputs, Polytope)
-    value = cfg.controller().solve([5.0]).value
+    value = cfg.run.controller().solve([5.0]).value
     assert value == pytest.approx(V_5_3_AT_5, rel=1e-9)
 
 
@@ -216,7 +216,7 @@ def test_intersection_as_array_of_tables() -> None:
     X1 = cfg.problem.X1
     assert isinstance(X1, Intersection) and [type(p) for p in X1.parts] == [Box, Polytope]
     assert X1.parts[0].name == "sets.X1.parts[0]"
-    assert cfg.controller().solve([5.0]).value == pytest.approx(V_5_3_AT_5, rel=1e-9)
+    assert cfg.run.controller().solve([5.0]).value == pytest.approx(V_5_3_AT_5, rel=1e-9)
 
 
 def test_nonlinear_sets(tmp_path: Path) -> None:
@@ -276,7 +276,7 @@ def test_schedule_builds_an_optimal_control_problem() -> None:
     assert [(s.label, s.length) for s in segs] == [("X1", 2), ("middle", 2), ("X2", 1)]
     assert cfg.ocp.N == 5
     with pytest.raises(ConfigError, match="K-segment"):
-        cfg.controller()
+        cfg.run.controller()
 
 
 def test_schedule_with_domain_and_inline_set() -> None:
@@ -336,7 +336,7 @@ def test_user_model_returning_dynamics(user_dir: Path) -> None:
     body = SCALAR_TEXT.replace('kind = "linear"\nA = [[1.5]]\nB = [[1.0]]',
                                'kind = "cfg_user_mod:dynamics"\nparams = { a = 1.5 }')
     cfg = load_config(_write(user_dir, body))
-    assert cfg.controller().solve([5.0]).value == pytest.approx(V_5_3_AT_5, rel=1e-10)
+    assert cfg.run.controller().solve([5.0]).value == pytest.approx(V_5_3_AT_5, rel=1e-10)
 
 
 def test_continuous_and_nonlinear_kinds(user_dir: Path) -> None:
@@ -368,7 +368,7 @@ def test_solver_and_certify_sections() -> None:
     assert (c.mode, c.sigma, c.delta, c.holdability_c, c.epsilon, c.threshold, c.steps) == (
         "a-posteriori", (0.4, 0.9, 0.6, 0.9), "holdability", 6.53, 5.0, 1e-6, 50
     )
-    mpc = cfg.controller()
+    mpc = cfg.run.controller()
     assert mpc.backend == "daqp" and mpc.options == {"primal_tol": 1e-9}
 
 
@@ -381,7 +381,7 @@ def test_overrides() -> None:
 
 def test_simulate_from_config() -> None:
     cfg = load_config("scalar")
-    res = simulate(cfg.controller(), cfg.simulation.x0, cfg.simulation.steps)
+    res = simulate(cfg.run.controller(), cfg.simulation.x0, cfg.simulation.steps)
     assert res.success and res.value_initial == pytest.approx(V_5_3_AT_5, rel=1e-10)
 
 

@@ -212,7 +212,7 @@ def test_error_table_library(case: Case, tmp_path: Path) -> None:
     path = write_case(case, tmp_path)
     with pytest.raises(case.error, match=case.match) as info:
         cfg = load_config(path)
-        cfg.controller()
+        cfg.run.controller()
     if isinstance(info.value, ConfigError):
         assert isinstance(info.value, ValueError)
         assert str(info.value).startswith(info.value.field + ": ")
@@ -261,7 +261,7 @@ def test_backend_unavailable_is_reported(monkeypatch: pytest.MonkeyPatch,
     assert "install it with: pip install ghost" in err
     assert "Traceback" not in err
     with pytest.raises(BackendUnavailableError):
-        load_config("scalar", {"solver": {"backend": "ghost"}}).controller()
+        load_config("scalar", {"solver": {"backend": "ghost"}}).run.controller()
 
 
 def test_cli_bad_x0_flag(capsys: pytest.CaptureFixture[str]) -> None:

@@ -42,7 +42,7 @@ def main() -> None:
     cfg = load_config(HERE / "pendulum.toml")   # the module file beside the config may run
     x0 = cfg.simulation.x0
     mpc = HCMPC(python_problem())              # IPOPT (the model is nonlinear)
-    assert np.isclose(mpc.solve(x0).value, cfg.controller().solve(x0).value, rtol=1e-6)
+    assert np.isclose(mpc.solve(x0).value, cfg.run.controller().solve(x0).value, rtol=1e-6)
 
     run = simulate(mpc, x0, args.steps)
     print(f"V(x0) = {run.value_initial:.6f}, J = {run.closed_loop_cost:.6f} over "

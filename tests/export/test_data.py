@@ -50,7 +50,7 @@ def test_nonlinear_model_is_refused_with_the_field():
     from hcmpc.config import load_config
 
     root = Path(__file__).resolve().parents[2]
-    mpc = load_config(root / "examples/pendulum/pendulum.toml").controller()
+    mpc = load_config(root / "examples/pendulum/pendulum.toml").run.controller()
     with pytest.raises(ConfigError, match="linear-quadratic problems only") as info:
         export_data(mpc)
     assert info.value.field == "model"

@@ -103,9 +103,9 @@ def test_allowed_explicitly(tmp_path: Path, cli) -> None:
     # Python: load_config(allow_solver_options=...) and the controller's keyword
     cfg_obj = load_config(cfg, allow_solver_options=["ipopt.output_file",
                                                      "ipopt.file_print_level"])
-    assert cfg_obj.controller().solve([1.0]).success
+    assert cfg_obj.run.controller().solve([1.0]).success
     with pytest.raises(ConfigError, match="ipopt.output_file: refused"):
-        load_config(cfg).controller()
+        load_config(cfg).run.controller()
     mpc = HCMPC(scalar.problem(5, 3), "ipopt", {"ipopt.linear_solver": "mumps"})
     assert mpc.solve([1.0]).success  # the bundled solver is data
 

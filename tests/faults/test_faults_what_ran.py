@@ -77,7 +77,7 @@ def test_a_posteriori_json_names_the_backend_that_solved(nonlinear_config: Path,
     payload = json.loads(out.read_text())
     from hcmpc.config import load_config
 
-    mpc = load_config(nonlinear_config).controller()
+    mpc = load_config(nonlinear_config).run.controller()
     ran = mpc.certifying()
     assert payload["backend"] == ran.backend and payload["aux_backend"] == ran.aux_backend
     assert ran.backend in payload["solved_by"]

@@ -116,7 +116,7 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
                           f"this one has nx = {cfg.problem.nx}")
     check_backends(cfg, overrides, aux=True)
     progress.stage("building the solvers")
-    mpc = cfg.controller()
+    mpc = cfg.run.controller()
     options = certify_options(cfg)
     progress.stage(f"certifying ({options.mode}, method {options.method})")
     given = {k: v for k, v in (("workers", args.workers), ("scheduler", args.scheduler),
@@ -145,7 +145,8 @@ def _certify_report(args: argparse.Namespace, cfg: Any, mpc: Any, report: Any) -
     """Print and write a finished certificate report; the exit code."""
     # the report names the backends that solved (a posteriori possibly not mpc.backend)
     payload = _with_config(finalize({"command": "certify", "config": cfg.source,
-                                     "problem": cfg.ocp.name, **report.to_dict()}))
+                                     "problem": cfg.ocp.name, **report.to_dict(),
+                                     "settings": cfg.run.settings_dict()}))
     saved = save_json(args.out, payload, "report") if args.out else Saved(None)
     print(dumps(payload) if args.json else
           certify_summary(payload, verbose=getattr(args, "verbose", False)))
@@ -184,6 +185,7 @@ def _certify_interrupted(args: argparse.Namespace, cfg: Any, mpc: Any, stop: Int
                                                 None)
     if not hasattr(part, "certificates"):
         done = part.describe() if hasattr(part, "describe") else "nothing"
+    payload["settings"] = cfg.run.settings_dict()
     payload = mark_partial(finalize(payload), stop, done)
     saved = save_json(args.out, payload, "certify") if args.out else Saved(None)
     where = saved.path

@@ -21,7 +21,7 @@ from typing import Any
 from hcmpc.cli._flags import flags_named, load
 from hcmpc.cli._help import add_command
 from hcmpc.cli._output import dumps, finalize
-from hcmpc.cli._simulate import build_controller, certify_options, overrides_from
+from hcmpc.cli._simulate import certify_options, overrides_from
 
 
 def add_export_parser(sub: Any) -> argparse.ArgumentParser:
@@ -43,7 +43,7 @@ def add_export_parser(sub: Any) -> argparse.ArgumentParser:
                    help="reference state of the certificates and of the verification's states "
                         "(default: the config's)")
     p.add_argument("--steps", type=int, default=None,
-                   help="closed-loop steps per verified state (default: the config's, else 200)")
+                   help="closed-loop steps per verified state (default: the config's [simulation] steps)")
     p.add_argument("--backend", default=None,
                    help="the Python controller's backend the C one is compared with (default: "
                         "the config's)")
@@ -67,14 +67,13 @@ def config_hash(path: str, overrides: dict[str, Any]) -> str:
 
 def cmd_export(args: argparse.Namespace) -> int:
     from hcmpc.export import export
-    from hcmpc.export.api import VERIFY_STEPS
     from hcmpc.export.data import exportable_qp
     from hcmpc.export.verify import INPUT_TOL
 
     overrides = overrides_from(args)
     cfg = load(args, overrides)
     with flags_named(overrides):
-        mpc = build_controller(cfg)
+        mpc = cfg.run.controller()
         exportable_qp(mpc)  # refuses a nonlinear model before any work
         report = None
         if cfg.problem is not None and not args.no_verify:
@@ -82,7 +81,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
             report = certify(mpc, certify_options(cfg), x0=cfg.simulation.x0)
         result = export(mpc, args.out, report=report, x0=cfg.simulation.x0,
-                        steps=cfg.simulation.steps or VERIFY_STEPS, verify_export=not args.no_verify,
+                        steps=cfg.simulation.steps, verify_export=not args.no_verify,
                         config_hash=config_hash(cfg.source, overrides))
     payload = finalize({
         "command": "export", "config": cfg.source, "problem": result.data.problem,

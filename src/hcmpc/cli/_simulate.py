@@ -63,12 +63,6 @@ def invariance_of(cfg: Config) -> InvarianceCheck:
     return check
 
 
-def build_controller(cfg: Config) -> HCMPC | MPC:
-    if cfg.problem is not None:
-        return cfg.controller()
-    return MPC(cfg.ocp, cfg.solver.backend, cfg.solver.options or None)
-
-
 def require_x0(cfg: Config) -> np.ndarray:
     if cfg.simulation.x0 is None:
         raise ConfigError(
@@ -125,6 +119,7 @@ def result_payload(cfg: Config, res: ClosedLoopResult, backend: str, steps_reque
         "iterations": res.iterations,
         "constraint_violation": res.constraint_violation,
         "invariance": invariance.to_dict() if invariance is not None else None,
+        "settings": cfg.run.settings_dict(),
     }
     if cfg.Ntilde is None:
         reasons["Ntilde"] = "not defined: the config uses a K-segment [[schedule]]"
@@ -209,7 +204,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         check_backends(cfg, overrides)
         invariance = invariance_of(cfg)
         progress.stage("building the solver")
-        controller = build_controller(cfg)
+        controller = cfg.run.controller()
         stop: Interrupted | None = None
         try:
             with flags_named(overrides):
@@ -266,5 +261,4 @@ def _finish(args: argparse.Namespace, cfg: Config, controller: HCMPC | MPC,
 
 def certify_options(cfg: Config) -> Any:
     """The config's ``[certify]`` options, with the closed-loop steps of ``[simulation]``."""
-    opts = cfg.certify
-    return opts if opts.steps is not None else opts.replace(steps=cfg.simulation.steps)
+    return cfg.run.certify_options

@@ -23,6 +23,7 @@ from hcmpc.cli._simulate import check_run_outputs, invariance_of, parse_floats, 
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, deferred_signals
 from hcmpc.sweep import SweepProgress, SweepResult, plot_heatmaps, sweep, x0_grid
+from hcmpc.sweep.api import sweep_run
 from hcmpc.sweep.document import document, outputs
 
 
@@ -191,13 +192,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     x0s = _states(args, cfg)
     bar = SweepBar(store)
     stop: Interrupted | None = None
+    run = None
     try:
-        result = sweep(args.config, N=args.N, Ntilde=args.Ntilde, x0s=x0s,
+        # the config is read and validated once, above: every row runs its RunSpec
+        run = sweep_run(cfg, certify=not args.no_certify,
+                        stop_at_convergence=getattr(args, "stop_at_convergence", True))
+        result = sweep(run, N=args.N, Ntilde=args.Ntilde, x0s=x0s,
                        workers=args.workers, scheduler=args.scheduler, out=store,
-                       target_alpha=args.target_alpha, certify=not args.no_certify,
-                       overrides=overrides, resume=args.resume,
-                       stop_at_convergence=getattr(args, "stop_at_convergence", True),
-                       progress=bar)
+                       target_alpha=args.target_alpha, resume=args.resume, progress=bar)
     except ConfigError as err:
         raise _renamed(err, args) from None
     except Interrupted as err:
@@ -207,11 +209,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     with deferred_signals(raise_after=stop is None):  # a second signal loses nothing
-        return _finish(args, cfg, result, stop, invariance, doc, store)
+        return _finish(args, cfg, result, stop, invariance, doc, store, run)
 
 
 def _finish(args: argparse.Namespace, cfg: Any, result: SweepResult, stop: Interrupted | None,
-            invariance: Any, doc: Path | None, store: Path | None) -> int:
+            invariance: Any, doc: Path | None, store: Path | None, run: Any = None) -> int:
     """Write the JSON document, print the table, report; the exit code.
 
     The CLI writes the document itself (:func:`hcmpc.sweep.document.document`, the same object
@@ -219,7 +221,8 @@ def _finish(args: argparse.Namespace, cfg: Any, result: SweepResult, stop: Inter
     falls back to a file it names, after the table is printed.
     """
     full = document(result, backend=cfg.solver.backend, certified=not args.no_certify,
-                    invariance=invariance.to_dict(), stop=stop, rows=doc is not None)
+                    invariance=invariance.to_dict(), stop=stop, rows=doc is not None,
+                    settings=(run or cfg.run).settings_dict())
     done = sum(r.status != "skipped" for r in result.rows)
     saved = Saved(Path(result.store) if result.store is not None else None)
     if doc is not None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import copy
 import logging
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -27,8 +27,8 @@ from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.config._models import options_table, parse_cost, parse_inputs, parse_model
 from hcmpc.config._sets import DOMAIN, SetBuilder
 from hcmpc.config._toml import read_toml
-from hcmpc.settings.run import SimulationSettings, SolverSettings
-from hcmpc.controller import HCMPC
+from hcmpc.runspec import RunSpec, sources_of
+from hcmpc.settings.run import HorizonSettings, SimulationSettings, SolverSettings
 from hcmpc.exceptions import BackendUnavailableError, ConfigError
 from hcmpc.problem import HCMPCProblem, OptimalControlProblem
 from hcmpc.sets import ConstraintSchedule, Segment
@@ -51,35 +51,55 @@ class Config:
 
     Attributes
     ----------
-    problem : HCMPCProblem or None
-        The HC-MPC family (``None`` for a K-segment ``[[schedule]]`` config).
+    run : RunSpec
+        The problem and every setting of the run the configuration describes
+        (:mod:`hcmpc.runspec`): its controller is ``run.controller()``, its
+        hash ``run.key``, where each setting came from ``run.sources``.
     ocp : OptimalControlProblem
         The problem solved at every closed-loop step: ``problem.hc()`` or the
         ``[[schedule]]`` problem.
     model_kind : str
         ``[model] kind``.
-    simulation, solver, certify : settings dataclasses
-    source : str
-        Where the configuration came from (a path or ``"<dict>"``).
     description : str
     state_names, input_names : tuple of str or None
         ``[model] states`` and ``inputs`` (figure labels; None: ``x[i]``, ``u[j]``).
-    allow_solver_options : tuple of str
-        Solver options that are not data, allowed by the caller of
-        :func:`load_config` (not by the file); passed to :meth:`controller`.
     """
 
-    problem: HCMPCProblem | None
+    run: RunSpec
     ocp: OptimalControlProblem
     model_kind: str
-    simulation: SimulationSettings
-    solver: SolverSettings
-    certify: CertifyOptions
-    source: str = "<dict>"
     description: str = ""
     state_names: tuple[str, ...] | None = None
     input_names: tuple[str, ...] | None = None
-    allow_solver_options: tuple[str, ...] = ()
+
+    @property
+    def problem(self) -> HCMPCProblem | None:
+        """The HC-MPC family (``None`` for a K-segment ``[[schedule]]`` config)."""
+        return self.run.hc_problem
+
+    @property
+    def simulation(self) -> SimulationSettings:
+        return self.run.simulation
+
+    @property
+    def solver(self) -> SolverSettings:
+        return self.run.solver
+
+    @property
+    def certify(self) -> CertifyOptions:
+        """The ``[certify]`` options as configured (``steps`` may be unset)."""
+        assert self.run.certify is not None
+        return self.run.certify
+
+    @property
+    def source(self) -> str:
+        """Where the configuration came from (a path or ``"<dict>"``)."""
+        return self.run.source
+
+    @property
+    def allow_solver_options(self) -> tuple[str, ...]:
+        """Solver options that are not data, allowed by the caller of :func:`load_config`."""
+        return self.run.allow_solver_options
 
     @property
     def is_hc(self) -> bool:
@@ -93,21 +113,6 @@ class Config:
     @property
     def Ntilde(self) -> int | None:
         return self.problem.Ntilde if self.problem is not None else None
-
-    def controller(self, backend: str | None = None) -> HCMPC:
-        """Build the :class:`~hcmpc.controller.HCMPC` controller (HC configs only)."""
-        if self.problem is None:
-            raise ConfigError(
-                "schedule", "an HCMPC controller needs the two-horizon form ([horizon] N, Ntilde); "
-                "this config uses a K-segment [[schedule]]",
-            )
-        return HCMPC(
-            self.problem,
-            backend=backend or self.solver.backend,
-            options=self.solver.options or None,
-            aux_backend=self.solver.aux_backend,
-            allow_solver_options=self.allow_solver_options,
-        )
 
 
 # -- files --------------------------------------------------------------------
@@ -211,25 +216,28 @@ def load_config(spec: str | Path,
         :mod:`hcmpc.solvers.options`); by default they are refused.
     """
     path = resolve_config_path(spec)
-    data = read_toml(path)
-    if overrides:
-        data = apply_overrides(data, overrides)
-    return parse_config(data, source=str(path), base_dir=path.resolve().parent,
-                        code_dirs=code_dirs, allow_modules=allow_modules,
-                        allow_solver_options=allow_solver_options)
+    return parse_config(read_toml(path), overrides, source=str(path),
+                        base_dir=path.resolve().parent, code_dirs=code_dirs,
+                        allow_modules=allow_modules, allow_solver_options=allow_solver_options)
 
 
 # -- assembly -----------------------------------------------------------------
-def parse_config(data: Mapping[str, Any], *, source: str = "<dict>",
-                 base_dir: Path | None = None, code_dirs: Sequence[str | Path] = (),
-                 allow_modules: Sequence[str] = (),
+def parse_config(data: Mapping[str, Any],
+                 overrides: Mapping[str, Mapping[str, Any]] | None = None, *,
+                 source: str = "<dict>", base_dir: Path | None = None,
+                 code_dirs: Sequence[str | Path] = (), allow_modules: Sequence[str] = (),
                  allow_solver_options: Sequence[str] = ()) -> Config:
     """Validate a configuration given as nested dicts (the parsed TOML).
 
-    ``base_dir`` (the config file's folder), ``code_dirs`` and
-    ``allow_modules`` say where ``"module:function"`` references may resolve
-    (:class:`~hcmpc.config._imports.CodePolicy`); with none of them a
-    reference is an error. ``allow_solver_options`` as in :func:`load_config`.
+    ``overrides`` replace values of ``data`` (:func:`apply_overrides`); the
+    config's :attr:`~hcmpc.runspec.RunSpec.sources` tell them from the values
+    written in ``data`` and from the defaults. ``base_dir`` (the config
+    file's folder), ``code_dirs`` and ``allow_modules`` say where
+    ``"module:function"`` references may resolve
+    (:class:`~hcmpc.config._imports.CodePolicy`, joined with any enclosing
+    :func:`~hcmpc.config._imports.code_policy`; the joined policy is the
+    run's); with none of them a reference is an error.
+    ``allow_solver_options`` as in :func:`load_config`.
 
     Raises
     ------
@@ -237,11 +245,19 @@ def parse_config(data: Mapping[str, Any], *, source: str = "<dict>",
         For every invalid entry, naming its dotted field.
     """
     trusted = tuple(sorted(allowed_names(allow_solver_options)))
-    with code_policy(CodePolicy.make(code_dirs, allow_modules)):
-        return replace(_parse_config(data, source, base_dir), allow_solver_options=trusted)
+    sources = sources_of(data, overrides)
+    data = apply_overrides(data, overrides or {})  # a copy: the run's data stays as it is
+    with code_policy(CodePolicy.make(code_dirs, allow_modules)) as policy:
+        run = {"config_data": data, "source": source,
+               "base_dir": None if base_dir is None else str(base_dir),
+               "code_dirs": tuple(str(d) for d in policy.code_dirs),
+               "allow_modules": tuple(policy.allow_modules),
+               "allow_solver_options": trusted, "sources": sources}
+        return _parse_config(data, run, base_dir)
 
 
-def _parse_config(data: Mapping[str, Any], source: str, base_dir: Path | None) -> Config:
+def _parse_config(data: Mapping[str, Any], run: dict[str, Any],
+                  base_dir: Path | None) -> Config:
     root = Table(data, "", TOP_LEVEL_KEYS)
     description = root.string("description", default="")
     model_t = root.table("model", required=True)
@@ -284,14 +300,16 @@ def _parse_config(data: Mapping[str, Any], source: str, base_dir: Path | None) -
     for name in builder.names():  # report errors in sets nothing refers to, too
         builder.named(name, join("sets", name))
 
+    horizons = (HorizonSettings() if problem is None else
+                HorizonSettings(N=problem.N, Ntilde=problem.Ntilde))
+    spec = RunSpec(problem=problem if problem is not None else ocp, horizon=horizons,
+                   simulation=parse_simulation(root.table("simulation"), nx, part.x0),
+                   solver=parse_solver(root.table("solver")),
+                   certify=parse_certify(root.table("certify")), **run)
     return Config(
-        problem=problem,
+        run=spec,
         ocp=ocp,
         model_kind=part.kind,
-        simulation=parse_simulation(root.table("simulation"), nx, part.x0),
-        solver=parse_solver(root.table("solver")),
-        certify=parse_certify(root.table("certify")),
-        source=source,
         description=description,
         state_names=part.state_names,
         input_names=part.input_names,

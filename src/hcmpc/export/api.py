@@ -16,12 +16,11 @@ from hcmpc.export.csource import write_sources
 from hcmpc.export.data import ExportData, SolverSettings, export_data
 from hcmpc.export.readme import readme
 from hcmpc.export.selfcheck import CHECK_FILE, check_program
+from hcmpc.settings.run import SimulationSettings
 from hcmpc.export.verify import Verification, refused_state, sample_states, verify
 
 #: initial states the verification draws from X1 by default
 VERIFY_STATES = 5
-#: closed-loop steps per verified initial state by default
-VERIFY_STEPS = 200
 
 
 @dataclass(frozen=True)
@@ -73,7 +72,7 @@ def data_hash(data: ExportData) -> str:
 
 
 def export(controller: HCMPC | MPC, folder: str | Path, *, report: Any = None,
-           states: list[Any] | None = None, x0: Any = None, steps: int = VERIFY_STEPS,
+           states: list[Any] | None = None, x0: Any = None, steps: int | None = None,
            verify_export: bool = True, config_hash: str | None = None,
            settings: SolverSettings | None = None) -> ExportResult:
     """Write ``controller`` as a C99 library into ``folder``, compile it and verify it.
@@ -94,8 +93,9 @@ def export(controller: HCMPC | MPC, folder: str | Path, *, report: Any = None,
         around ``x0``), plus one state the controller refuses.
     x0 : array_like, optional
         Reference state of the default verification states.
-    steps : int
-        Closed-loop steps per verified state.
+    steps : int, optional
+        Closed-loop steps per verified state (default: the default of
+        ``[simulation] steps``, :class:`~hcmpc.settings.run.SimulationSettings`).
     verify_export : bool
         Compile and verify (default); ``False`` only writes the sources.
     config_hash : str, optional
@@ -109,6 +109,8 @@ def export(controller: HCMPC | MPC, folder: str | Path, *, report: Any = None,
     """
     from hcmpc import __version__
 
+    if steps is None:
+        steps = SimulationSettings.field("steps").default
     data = export_data(controller, settings)
     folder = Path(folder)
     digest = data_hash(data)

@@ -19,7 +19,6 @@ import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -29,10 +28,11 @@ from hcmpc._io import CurrentStderrHandler
 from hcmpc._json import finalize
 from hcmpc.closed_loop import simulate
 from hcmpc.controller import HCMPC, SolverCache
-from hcmpc.exceptions import one_line
+from hcmpc.exceptions import ConfigError, one_line
 from hcmpc.problem import HCMPCProblem
+from hcmpc.runspec import RunSpec
 from hcmpc.solvers.base import BuiltSolver
-from hcmpc.sweep.spec import SweepSpec, Task
+from hcmpc.sweep.spec import Task
 from hcmpc.transcription.layout import StageLayout
 
 #: contexts kept per process (a long-lived Dask worker may see several sweeps)
@@ -61,11 +61,11 @@ class RecordingCache(SolverCache):
 
 
 class WorkerContext:
-    """The problem family of one spec and the solvers built for it in this worker."""
+    """The problem family of one run and the solvers built for it in this worker."""
 
-    def __init__(self, spec: SweepSpec) -> None:
+    def __init__(self, spec: RunSpec) -> None:
         self.spec = spec
-        self.problem = _problem(spec)
+        self.problem = _problem(spec)  # validated once here; spec.controller reuses it
         self.cache = RecordingCache()
         self.worker = f"{socket.gethostname()}:{os.getpid()}"
         if threading.current_thread() is not threading.main_thread():
@@ -73,30 +73,21 @@ class WorkerContext:
 
     def controller(self, N: int, Ntilde: int) -> HCMPC:
         """The controller of ``(N, Ntilde)``, sharing this worker's solver cache."""
-        spec = self.spec
-        return HCMPC(self.problem.with_horizons(N, Ntilde), backend=spec.backend,
-                     options=dict(spec.backend_options) or None, aux_backend=spec.aux_backend,
-                     cache=self.cache, allow_solver_options=spec.allow_solver_options)
+        mpc = self.spec.controller(N, Ntilde, cache=self.cache)
+        assert isinstance(mpc, HCMPC)
+        return mpc
 
 
-def _problem(spec: SweepSpec) -> HCMPCProblem:
-    if spec.config_data is None:
-        if spec.problem is None:
-            raise ValueError("a SweepSpec needs config_data or problem")
-        return spec.problem
-    from hcmpc.config import parse_config
-    from hcmpc.exceptions import ConfigError
-
-    base_dir = None if spec.base_dir is None else Path(spec.base_dir)
-    cfg = parse_config(spec.config_data, source=spec.config_source, base_dir=base_dir,
-                       code_dirs=spec.code_dirs, allow_modules=spec.allow_modules)
-    if cfg.problem is None:
+def _problem(spec: RunSpec) -> HCMPCProblem:
+    """The family of ``spec`` (its configuration data validated again after pickling)."""
+    problem = spec.hc_problem
+    if problem is None:
         raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment "
                                       "[[schedule]]")
-    return cfg.problem
+    return problem
 
 
-def context(spec: SweepSpec) -> WorkerContext:
+def context(spec: RunSpec) -> WorkerContext:
     """This process's (and thread's) context of ``spec``, built on first use."""
     # the allowance is not part of a row's key (same results) but of what may be built
     key = (spec.key, spec.allow_solver_options, threading.get_ident())
@@ -113,21 +104,22 @@ def context(spec: SweepSpec) -> WorkerContext:
     return ctx
 
 
-def initialize(spec: SweepSpec) -> None:
+def initialize(spec: RunSpec) -> None:
     """Initializer of a local worker process: the caller's environment, quiet SIGINT, the context.
 
     SIGINT is ignored (a Ctrl-C reaches the whole process group; the main
     process decides what happens and ends the workers); SIGTERM ends a worker.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    for name in [k for k in os.environ if k.startswith("HCMPC_") and k not in spec.env]:
+    env = spec.environment
+    for name in [k for k in os.environ if k.startswith("HCMPC_") and k not in env.env]:
         del os.environ[name]
-    os.environ.update(spec.env)
+    os.environ.update(env.env)
     logger = logging.getLogger("hcmpc")
-    logger.setLevel(spec.log_level)
+    logger.setLevel(env.log_level)
     if not logger.handlers:
         handler = CurrentStderrHandler()
-        handler.setLevel(max(spec.log_level, logging.WARNING))
+        handler.setLevel(max(env.log_level, logging.WARNING))
         handler.setFormatter(logging.Formatter(f"hcmpc: warning: worker {os.getpid()}: "
                                                "%(message)s"))
         logger.addHandler(handler)
@@ -137,7 +129,7 @@ def initialize(spec: SweepSpec) -> None:
         logging.getLogger(__name__).debug("worker context failed: %s", one_line(err))
 
 
-def evaluate(spec: SweepSpec, task: Task) -> dict[str, Any]:
+def evaluate(spec: RunSpec, task: Task) -> dict[str, Any]:
     """Simulate and certify one ``(N, Ntilde, x0)``; the row as a JSON-ready dict."""
     start = time.perf_counter()
     row: dict[str, Any] = {"key": task.key, "spec": spec.key, "N": task.N,
@@ -148,7 +140,7 @@ def evaluate(spec: SweepSpec, task: Task) -> dict[str, Any]:
     try:
         ctx = context(spec)
         built_before = len(ctx.cache.built)
-        with limits.using(**spec.limits):
+        with limits.using(**spec.environment.limits):
             _compute(ctx, task, row, reasons)
     except (Exception, SystemExit) as err:  # noqa: BLE001 - one failing pair must not lose the others
         row.update(status="error", message=f"{type(err).__name__}: {one_line(err)}")
@@ -160,16 +152,16 @@ def evaluate(spec: SweepSpec, task: Task) -> dict[str, Any]:
 
 
 def _compute(ctx: WorkerContext, task: Task, row: dict[str, Any], reasons: dict[str, str]) -> None:
-    spec = ctx.spec
+    sim = ctx.spec.simulation
     mpc = ctx.controller(task.N, task.Ntilde)
     x0 = np.asarray(task.x0)
-    res = simulate(mpc, x0, spec.steps, tol=spec.tol, warm_start=spec.warm_start,
-                   stop_at_convergence=spec.stop_at_convergence)
+    res = simulate(mpc, x0, sim.steps, tol=sim.tol, warm_start=sim.warm_start,
+                   stop_at_convergence=sim.stop_at_convergence)
     # The same closed loop again on the now warm solvers: its solve times are free of one-time
     # set-up costs (a fresh solver's first solves, e.g. DAQP building its active-set recall),
     # which depend on what the worker computed before, not on the pair.
-    steady = simulate(mpc, x0, spec.steps, tol=spec.tol, warm_start=spec.warm_start,
-                      stop_at_convergence=spec.stop_at_convergence) if res.success else None
+    steady = simulate(mpc, x0, sim.steps, tol=sim.tol, warm_start=sim.warm_start,
+                      stop_at_convergence=sim.stop_at_convergence) if res.success else None
     value = res.value_initial if res.values.size else None
     if value is None:
         reasons["value_initial"] = f"not computed: the solve at x0 failed ({res.status})"
@@ -183,12 +175,13 @@ def _compute(ctx: WorkerContext, task: Task, row: dict[str, Any], reasons: dict[
         problem_size=dict(zip(("variables", "constraints"), StageLayout(mpc.problem.hc()).size(),
                               strict=True)),
     )
-    if spec.certify is None:
+    options = ctx.spec.certify_options
+    if options is None:
         return
     from hcmpc.certificates import certify
 
     try:
-        report = certify(mpc, spec.certify, x0=np.asarray(task.x0))
+        report = certify(mpc, options, x0=np.asarray(task.x0))
     except Exception as err:  # noqa: BLE001 - keep the row, record why
         row["certificate"] = None
         reasons["certificate"] = (f"certification failed: {type(err).__name__}: "

@@ -13,19 +13,20 @@ import numpy as np
 
 from hcmpc._validate import as_string
 from hcmpc.settings.certify import MODES, CertifyOptions
-from hcmpc.config import Config, apply_overrides, load_config, read_toml, resolve_config_path
+from hcmpc.config import Config, load_config
 from hcmpc.config._imports import CodePolicy, current_policy
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, deferred_signals, interrupted
 from hcmpc.problem import HCMPCProblem
 from hcmpc.progress import progress_callback
+from hcmpc.runspec import RunSpec, WorkerEnvironment
 from hcmpc.solvers.options import allowed_names, trusted_solver_options
 from hcmpc.sweep import document, grid, runner
 from hcmpc.sweep.options import SweepOptions
 from hcmpc.sweep.recommend import recommend
 from hcmpc.sweep.result import ERROR, SKIPPED, SweepResult, SweepRow
-from hcmpc.sweep.spec import SweepSpec, Task, caller_environment, caller_limits
+from hcmpc.sweep.spec import Task
 from hcmpc.sweep.store import RowSink, SweepStore
 
 
@@ -74,45 +75,35 @@ Progress = Callable[[SweepProgress], None]
 
 
 def _family(obj: Any, overrides: Mapping[str, Mapping[str, Any]] | None,
-            policy: CodePolicy) -> tuple[dict[str, Any], Config | None, HCMPCProblem]:
-    """Spec fields that describe the family, the config (if any) and the problem."""
-    fields: dict[str, Any]
+            policy: CodePolicy) -> RunSpec:
+    """The run ``obj`` describes (a config file is read and validated here, once)."""
     if isinstance(obj, (str, Path)):
-        cfg = load_config(obj, overrides, code_dirs=policy.code_dirs,
-                          allow_modules=policy.allow_modules)
-        path = resolve_config_path(obj)
-        data = read_toml(path)
-        data = apply_overrides(data, overrides) if overrides else data
-        fields = {"config_data": data, "config_source": str(path),
-                  "base_dir": str(path.resolve().parent),
-                  "code_dirs": tuple(str(d) for d in policy.code_dirs),
-                  "allow_modules": tuple(policy.allow_modules)}
+        run = load_config(obj, overrides, code_dirs=policy.code_dirs,
+                          allow_modules=policy.allow_modules).run
     elif isinstance(obj, Config):
-        cfg, fields = obj, {"problem": obj.problem, "config_source": obj.source}
+        run = obj.run
     elif overrides:
         raise ConfigError("overrides", "overrides apply to a configuration file; pass a config "
                                        "path or name, or change the problem itself")
+    elif isinstance(obj, RunSpec):
+        run = obj
     elif isinstance(obj, HCMPC):
-        return ({"problem": obj.problem, "backend": obj.backend, "aux_backend": obj.aux_backend,
-                 "backend_options": dict(obj.options)}, None, obj.problem)
+        return RunSpec.of_controller(obj)
     elif isinstance(obj, HCMPCProblem):
-        return {"problem": obj}, None, obj
+        return RunSpec.of_problem(obj)
     else:
         raise ConfigError("problem_or_config", (
-            f"expected a config path or name, a Config, an HCMPCProblem or an HCMPC controller, "
-            f"got {type(obj).__name__}"))
-    if cfg.problem is None:
+            f"expected a config path or name, a Config, a RunSpec, an HCMPCProblem or an HCMPC "
+            f"controller, got {type(obj).__name__}"))
+    if run.hc_problem is None:
         raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment "
                                       "[[schedule]]")
-    fields.update(backend=cfg.solver.backend, aux_backend=cfg.solver.aux_backend,
-                  backend_options=dict(cfg.solver.options or {}))
-    return fields, cfg, cfg.problem
+    return run
 
 
-def _certify_options(cfg: Config | None, options: CertifyOptions | None, mode: str | None,
-                     steps: int, changes: Mapping[str, Any]) -> CertifyOptions:
-    opts = options if options is not None else (cfg.certify if cfg is not None
-                                                 else CertifyOptions())
+def _certify_options(base: CertifyOptions | None, options: CertifyOptions | None,
+                     mode: str | None, steps: int, changes: Mapping[str, Any]) -> CertifyOptions:
+    opts = options if options is not None else (base if base is not None else CertifyOptions())
     if not isinstance(opts, CertifyOptions):
         raise ConfigError("options", f"expected CertifyOptions, got {type(opts).__name__}")
     if mode is not None:
@@ -123,6 +114,48 @@ def _certify_options(cfg: Config | None, options: CertifyOptions | None, mode: s
                                    "--steps K)")
     opts = opts.replace(**changes) if changes else opts
     return opts if opts.steps is not None else opts.replace(steps=steps)
+
+
+def sweep_run(problem_or_config: Any, *, mode: str | None = None,
+              options: CertifyOptions | None = None, certify: bool = True,
+              overrides: Mapping[str, Mapping[str, Any]] | None = None,
+              code_dirs: Sequence[str | Path] = (), allow_modules: Sequence[str] = (),
+              allow_solver_options: Sequence[str] = (), stop_at_convergence: bool = True,
+              **changes: Any) -> RunSpec:
+    """The :class:`~hcmpc.runspec.RunSpec` every row of :func:`sweep` runs (same arguments).
+
+    A config file is read and validated once, here; the spec carries its data
+    (workers validate it again, under the same trust policy) and every
+    setting. For a ``RunSpec`` argument its own settings hold: ``certify=False``
+    drops its certificates, ``stop_at_convergence=False`` replaces its
+    ``[simulation]`` value, ``mode``, ``options`` and ``**changes`` replace its
+    certificate options. The caller's limits, ``HCMPC_*`` environment and log
+    level travel with it (not part of its key).
+    """
+    policy = current_policy().merged(CodePolicy.make(code_dirs, allow_modules))
+    given = problem_or_config
+    if isinstance(given, RunSpec) and (code_dirs or allow_modules):
+        raise ConfigError("code_dirs", "a RunSpec carries the trust policy it was validated "
+                                       "under; give code_dirs and allow_modules to load_config")
+    spec = _family(given, overrides, policy)
+    trusted = (trusted_solver_options() | allowed_names(allow_solver_options)
+               | frozenset(spec.allow_solver_options))
+    spec = spec.replace(allow_solver_options=tuple(sorted(trusted)))
+    if spec.solver.options:  # refused options: one error now, not one per row
+        spec.controller()
+    own = isinstance(given, RunSpec)
+    sim = spec.simulation
+    if not own or not stop_at_convergence:
+        sim = sim.replace(stop_at_convergence=bool(stop_at_convergence))
+    opts: CertifyOptions | None = _certify_options(spec.certify, options, mode, int(sim.steps),
+                                                   changes)
+    if not certify or (own and spec.certify is None and options is None and mode is None
+                       and not changes):
+        opts = None
+    sources = dict(spec.sources)
+    sources.update({f"certify.{k}": "override" for k in (*changes, *(["mode"] if mode else []))})
+    return spec.replace(simulation=sim, certify=opts,
+                        environment=WorkerEnvironment.of_caller(), sources=sources)
 
 
 def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
@@ -141,9 +174,11 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
 
     Parameters
     ----------
-    problem_or_config : str, Path, Config, HCMPCProblem or HCMPC
-        A TOML file or built-in config name (``"scalar"``), a loaded config,
-        a problem family, or a controller (its backends are used).
+    problem_or_config : str, Path, Config, RunSpec, HCMPCProblem or HCMPC
+        A TOML file or built-in config name (``"scalar"``; read once, here), a
+        loaded config, a run (:class:`~hcmpc.runspec.RunSpec`, e.g. from
+        :func:`sweep_run`: its settings hold), a problem family, or a
+        controller (its backends are used).
     N, Ntilde : int, sequence of int, range or str
         Horizons: ``"6:20"`` (ends included), ``"2:10:2"``, ``"5,6,7"``
         (:func:`hcmpc.sweep.grid.parse_horizons`). Pairs outside
@@ -226,24 +261,13 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     run = SweepOptions(executor=executor, workers=workers, scheduler=scheduler, out=out,
                        target_alpha=target_alpha, certify=certify, resume=resume,
                        stop_at_convergence=stop_at_convergence)
-    policy = current_policy().merged(CodePolicy.make(code_dirs, allow_modules))
-    fields, cfg, problem = _family(problem_or_config, overrides, policy)
-    steps, tol, warm = ((cfg.simulation.steps, cfg.simulation.tol, cfg.simulation.warm_start)
-                        if cfg is not None else (200, 1e-6, True))
-    states = _states(x0s, cfg, problem, run.certify)
-    trusted = trusted_solver_options() | allowed_names(allow_solver_options) | frozenset(
-        getattr(problem_or_config, "allow_solver_options", ()))
-    if fields.get("backend_options"):  # refused options: one error now, not one per row
-        HCMPC(problem, fields.get("backend"), dict(fields["backend_options"]),
-              fields.get("aux_backend"), allow_solver_options=trusted)
-    opts = _certify_options(cfg, options, mode, int(steps), changes)
-    spec = SweepSpec(
-        **fields, allow_solver_options=tuple(sorted(trusted)), steps=int(steps),  # type: ignore[arg-type]
-        tol=float(tol), warm_start=bool(warm),
-        stop_at_convergence=run.stop_at_convergence,
-        certify=opts if run.certify else None,
-        limits=caller_limits(), env=caller_environment(),
-        log_level=logging.getLogger("hcmpc").getEffectiveLevel())
+    spec = sweep_run(problem_or_config, mode=mode, options=options, certify=run.certify,
+                     overrides=overrides, code_dirs=code_dirs, allow_modules=allow_modules,
+                     allow_solver_options=allow_solver_options,
+                     stop_at_convergence=run.stop_at_convergence, **changes)
+    problem = spec.hc_problem
+    assert problem is not None
+    states = _states(x0s, spec, problem, spec.certify is not None)
     rows, order, tasks = _grid(spec, Ns, Nts, states)
     doc, store_path = document.outputs(run.out)
     store = SweepStore(store_path, "out") if store_path is not None else None
@@ -294,14 +318,14 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     return result
 
 
-def _states(x0s: Any, cfg: Config | None, problem: HCMPCProblem,
+def _states(x0s: Any, spec: RunSpec, problem: HCMPCProblem,
             certified: bool) -> tuple[tuple[float, ...], ...]:
     """The initial states (``x0s``, else the config's), inside ``X1`` when certifying."""
     if x0s is None:
-        if cfg is None or cfg.simulation.x0 is None:
+        if spec.simulation.x0 is None:
             raise ConfigError("x0s", "no initial state: give x0s=[...] (or [simulation] x0 in "
                                      "the config)")
-        x0s = cfg.simulation.x0
+        x0s = spec.simulation.x0
     states = grid.parse_states("x0s", x0s, problem.nx)
     outside = [np.asarray(x) for x in states if not problem.X1.contains(np.asarray(x))]
     if certified and outside:
@@ -312,7 +336,7 @@ def _states(x0s: Any, cfg: Config | None, problem: HCMPCProblem,
     return states
 
 
-def _grid(spec: SweepSpec, Ns: tuple[int, ...], Nts: tuple[int, ...],
+def _grid(spec: RunSpec, Ns: tuple[int, ...], Nts: tuple[int, ...],
           states: tuple[tuple[float, ...], ...]) -> tuple[dict[str, SweepRow], list[str],
                                                           list[Task]]:
     """Every row key in grid order, the skipped rows, and the tasks of the others."""
@@ -321,7 +345,7 @@ def _grid(spec: SweepSpec, Ns: tuple[int, ...], Nts: tuple[int, ...],
     tasks: list[Task] = []
     for n, nt in grid.pairs(Ns, Nts):
         for x0 in states:
-            task = spec.task(n, nt, x0)
+            task = Task.of(spec, n, nt, x0)
             order.append(task.key)
             why = grid.skip_reason(n, nt)
             if why:
@@ -332,14 +356,15 @@ def _grid(spec: SweepSpec, Ns: tuple[int, ...], Nts: tuple[int, ...],
     return rows, order, tasks
 
 
-def _write(path: Path, result: SweepResult, spec: SweepSpec, problem: HCMPCProblem,
+def _write(path: Path, result: SweepResult, spec: RunSpec, problem: HCMPCProblem,
            stop: Interrupted | None) -> None:
     """The JSON document of ``out`` (an interrupted sweep's failure to write it is logged)."""
     from hcmpc.checks import check_control_invariance
 
-    payload = document.document(result, backend=spec.backend, certified=spec.certify is not None,
+    payload = document.document(result, backend=spec.solver.backend,
+                                certified=spec.certify is not None,
                                 invariance=check_control_invariance(problem).to_dict(),
-                                stop=stop)
+                                stop=stop, settings=spec.settings_dict())
     try:
         document.write_document(path, payload)
     except HCMPCError as err:
@@ -384,13 +409,13 @@ class _Tracker:
                                     row))
 
 
-def _result(state: _Tracker, spec: SweepSpec, Ns: tuple[int, ...], Nts: tuple[int, ...],
+def _result(state: _Tracker, spec: RunSpec, Ns: tuple[int, ...], Nts: tuple[int, ...],
             states: tuple[tuple[float, ...], ...], target: float | None, kind: str, used: int,
             start: float, store: SweepStore | None, signal_name: str | None) -> SweepResult:
     rows = tuple(state.rows[k] for k in state.order if k in state.rows)
     return SweepResult(
         rows=rows, recommendation=recommend(rows, target), N=Ns, Ntilde=Nts, x0s=states,
-        mode=spec.mode, spec=spec.key, source=spec.config_source, computed=state.computed,
+        mode=spec.mode, spec=spec.key, source=spec.source, computed=state.computed,
         reused=state.reused, skipped=sum(r.status == SKIPPED for r in rows),
         failed=sum(r.status == ERROR for r in rows), executor=kind, workers=used,
         elapsed_s=time.perf_counter() - start, target_alpha=target,

@@ -52,7 +52,7 @@ def outputs(out: str | Path | None, field: str = "out") -> tuple[Path | None, Pa
 
 def document(result: SweepResult, *, backend: str | None, certified: bool,
              invariance: Mapping[str, Any] | None, stop: Interrupted | None = None,
-             rows: bool = True) -> dict[str, Any]:
+             rows: bool = True, settings: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The JSON object of a sweep (what ``hcmpc sweep --json`` prints, and ``rows`` with it).
 
     Parameters
@@ -68,11 +68,16 @@ def document(result: SweepResult, *, backend: str | None, certified: bool,
         The interruption that ended the sweep (the object is marked partial).
     rows : bool
         Include every row in full (``rows``), as the document file does.
+    settings : mapping, optional
+        The settings every row ran with (:meth:`hcmpc.runspec.RunSpec.settings_dict`),
+        under ``"settings"``.
     """
     used = next((r.backend for r in result.rows if r.backend), backend)
     payload = finalize({"command": "sweep", "config": result.source, "backend": used,
                         "certificates": CERTIFICATES[certified], "invariance": invariance,
                         **result.to_dict()})
+    if settings is not None:
+        payload["settings"] = dict(settings)
     payload = mark_partial(payload, stop, f"{len(result.rows)} of {result.total} rows")
     if rows:
         payload["rows"] = finalize({"rows": [r.to_dict() for r in result.rows]})["rows"]
