@@ -275,8 +275,10 @@ def test_schedule_builds_an_optimal_control_problem() -> None:
     segs = cfg.ocp.schedule.segments
     assert [(s.label, s.length) for s in segs] == [("X1", 2), ("middle", 2), ("X2", 1)]
     assert cfg.ocp.N == 5
+    mpc = cfg.run.controller()  # the schedule's MPC controller (its settings from the spec)
+    assert type(mpc).__name__ == "MPC" and mpc.problem is cfg.ocp
     with pytest.raises(ConfigError, match="K-segment"):
-        cfg.run.controller()
+        cfg.run.controller(6, 3)  # horizons need the two-horizon form
 
 
 def test_schedule_with_domain_and_inline_set() -> None:

@@ -16,7 +16,7 @@ import pytest
 
 from hcmpc import HCMPC
 from hcmpc.certificates import certify
-from hcmpc.certificates.options import CertifyOptions
+from hcmpc.settings.certify import CertifyOptions
 from hcmpc.exceptions import ConfigError
 from hcmpc.solution import Status
 from hcmpc.solvers import get_backend
