@@ -16,8 +16,8 @@ from hcmpc.export.csource import write_sources
 from hcmpc.export.data import ExportData, SolverSettings, export_data
 from hcmpc.export.readme import readme
 from hcmpc.export.selfcheck import CHECK_FILE, check_program
-from hcmpc.settings.run import SimulationSettings
 from hcmpc.export.verify import Verification, refused_state, sample_states, verify
+from hcmpc.settings.run import SimulationSettings
 
 #: initial states the verification draws from X1 by default
 VERIFY_STATES = 5
