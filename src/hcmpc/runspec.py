@@ -321,11 +321,13 @@ def sources_of(data: Mapping[str, Any],
     """
     out: dict[str, str] = {}
     given = overrides or {}
+    data = data if isinstance(data, Mapping) else {}  # not a table: the loader says so
     for cls in SETTINGS_CLASSES:
         table = data.get(cls.TABLE)
         table = table if isinstance(table, Mapping) else {}
         for f in cls.declared():
-            if (given.get(cls.TABLE) or {}).get(f.name) is not None:
+            values = given.get(cls.TABLE)
+            if isinstance(values, Mapping) and values.get(f.name) is not None:
                 out[f.key] = "override"
             elif f.name in table:
                 out[f.key] = "file"

@@ -246,7 +246,8 @@ def parse_config(data: Mapping[str, Any],
     """
     trusted = tuple(sorted(allowed_names(allow_solver_options)))
     sources = sources_of(data, overrides)
-    data = apply_overrides(data, overrides or {})  # a copy: the run's data stays as it is
+    if isinstance(data, Mapping):  # a copy: the run's data stays as it is (else: refused below)
+        data = apply_overrides(data, overrides or {})
     with code_policy(CodePolicy.make(code_dirs, allow_modules)) as policy:
         run = {"config_data": data, "source": source,
                "base_dir": None if base_dir is None else str(base_dir),
