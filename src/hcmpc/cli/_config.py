@@ -16,7 +16,6 @@ from hcmpc.cli._fieldflags import overrides as flag_overrides
 from hcmpc.cli._flags import load
 from hcmpc.cli._help import add_command
 from hcmpc.cli._output import dumps, finalize
-from hcmpc.config import read_toml, resolve_config_path
 from hcmpc.config._docs import _toml as toml_text
 
 COMMAND = "config"
@@ -44,9 +43,13 @@ def _raw_value(cfg: Any, table: str, name: str) -> Any:
     return getattr(getattr(cfg, table), name)
 
 
-def resolved(cfg: Any, raw: dict[str, Any],
-             given: dict[str, dict[str, Any]]) -> dict[str, dict[str, dict[str, Any]]]:
-    """``{table: {key: {"value": ..., "source": ...}}}`` of every TOML setting of a run."""
+def resolved(cfg: Any) -> dict[str, dict[str, dict[str, Any]]]:
+    """``{table: {key: {"value": ..., "source": ...}}}`` of every TOML setting of a run.
+
+    The source is the run's own record (:attr:`hcmpc.runspec.RunSpec.sources`), an
+    override named by its flag (the CLI fills the overrides from its flags), and a
+    default the model replaced (a built-in's ``x0``) called ``model``.
+    """
     flags = flag_names()
     out: dict[str, dict[str, dict[str, Any]]] = {}
     for cls in RUN:
@@ -55,14 +58,11 @@ def resolved(cfg: Any, raw: dict[str, Any],
             if not field.spec.toml:
                 continue
             value = _raw_value(cfg, field.table, field.name)
-            if given.get(field.table, {}).get(field.name) is not None:
+            source = cfg.run.sources.get(field.key, "default")
+            if source == "override":
                 source = f"flag {flags[field.key]}"
-            elif field.name in (raw.get(field.table) or {}):
-                source = "file"
-            elif _differs(value, field.default):
+            elif source == "default" and _differs(value, field.default):
                 source = "model"
-            else:
-                source = "default"
             rows[field.name] = {"value": value, "source": source}
         out[cls.TABLE] = rows
     return out
@@ -76,10 +76,8 @@ def _differs(value: Any, default: Any) -> bool:
 
 
 def cmd_config(args: argparse.Namespace) -> int:
-    given = flag_overrides(args, COMMAND)
-    cfg = load(args, given)
-    raw = read_toml(resolve_config_path(args.config))
-    table = resolved(cfg, raw, given)
+    cfg = load(args, flag_overrides(args, COMMAND))
+    table = resolved(cfg)
     if args.json:
         print(dumps(finalize({"command": COMMAND, "config": cfg.source, "settings": table})))
         return 0
