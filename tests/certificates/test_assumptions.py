@@ -15,9 +15,9 @@ import pytest
 
 from hcmpc import HCMPC, Box, HCMPCProblem, LinearDynamics, QuadraticCost
 from hcmpc.certificates import certify
-from hcmpc.certificates.assemble import OMEGA_CAVEAT
-from hcmpc.certificates.assumptions import EFFECTS, FAILS, HOLDS, STATEMENTS
-from hcmpc.certificates.render import plain
+from hcmpc.certificates.report.assemble import OMEGA_CAVEAT
+from hcmpc.certificates.report.assumptions import EFFECTS, FAILS, HOLDS, STATEMENTS
+from hcmpc.certificates.report.render import plain
 from hcmpc.examples import scalar
 
 DOCS = " ".join((Path(__file__).resolve().parents[2] / "docs" / "certificates.md")

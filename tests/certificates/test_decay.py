@@ -7,8 +7,8 @@ import pytest
 
 from hcmpc import HCMPC
 from hcmpc.certificates import certify
-from hcmpc.certificates.decay import choose
-from hcmpc.certificates.formulas import sigma_constants, theorem1_alpha, theorem2_omega
+from hcmpc.certificates.formulas.closed_form import sigma_constants, theorem1_alpha, theorem2_omega
+from hcmpc.certificates.formulas.decay import choose
 from hcmpc.examples import scalar
 
 

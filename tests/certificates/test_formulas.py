@@ -2,8 +2,8 @@ import math
 
 import pytest
 
-from hcmpc.certificates import formulas as F
-from hcmpc.certificates.report import alpha_certificate, omega_certificate
+from hcmpc.certificates.formulas import closed_form as F
+from hcmpc.certificates.report.report import alpha_certificate, omega_certificate
 
 
 def test_theorem1_matches_printed_form():

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from hcmpc.certificates import evidence
+from hcmpc.certificates.evidence import evidence
 from hcmpc.cli.main import main
 from hcmpc.interrupts import Interrupted, raise_pending
 

@@ -15,9 +15,9 @@ from hcmpc import (
     QuadraticCost,
 )
 from hcmpc.certificates import certify
-from hcmpc.certificates.assumptions import bound_findings
-from hcmpc.certificates.estimate import measure_epsilon
-from hcmpc.certificates.report import ALPHA_TOL, alpha_certificate
+from hcmpc.certificates.evidence.estimate import measure_epsilon
+from hcmpc.certificates.report.assumptions import bound_findings
+from hcmpc.certificates.report.report import ALPHA_TOL, alpha_certificate
 from hcmpc.cli.main import main
 
 

@@ -10,7 +10,7 @@ import pytest
 
 from hcmpc import HCMPC, simulate
 from hcmpc.certificates import certify
-from hcmpc.certificates.holdability import holdability_delta, quadratic_delta
+from hcmpc.certificates.evidence.holdability import holdability_delta, quadratic_delta
 from hcmpc.examples import scalar
 
 
@@ -99,7 +99,7 @@ def test_114_holdability_and_quadratic_delta(r114):
     c = r114.constants
     assert round(c["C3"], 2) == 0.04
     mpc = HCMPC(scalar.problem(11, 4))
-    from hcmpc.certificates.formulas import theorem1_alpha
+    from hcmpc.certificates.formulas.closed_form import theorem1_alpha
 
     alpha33 = theorem1_alpha(c["C1"], c["C2"], 0.407448, 0.99, c["delta_quadratic"], 11, 4)
     assert c["delta_quadratic"] == pytest.approx(33.0)

@@ -1,4 +1,4 @@
-"""``omega >= 0`` by construction (:mod:`hcmpc.certificates.structural`, issue 22 item 3).
+"""``omega >= 0`` by construction (:mod:`hcmpc.certificates.formulas.structural`, issue 22 item 3).
 
 On instances whose true infimum of the implicit omega is 0 (attained towards the origin) the
 global evidence proves only a bound slightly below 0; the structural argument certifies 0,
@@ -13,9 +13,9 @@ import pytest
 from independent import CLAIMS, Case, LQInstance, certified_case, dense_search
 
 from hcmpc import Box, HCMPCProblem, LinearDynamics, QuadraticCost
-from hcmpc.certificates import theorems
-from hcmpc.certificates.evidence import Evidence, Side
-from hcmpc.certificates.structural import omega_floor
+from hcmpc.certificates.evidence.evidence import Evidence, Side
+from hcmpc.certificates.formulas.structural import omega_floor
+from hcmpc.certificates.report import theorems
 
 #: solver accuracy of the independent ratios (they are O(1))
 TOL = 1e-8

@@ -13,8 +13,9 @@ import pytest
 from independent import Case, build_problem
 
 from hcmpc import HCMPC
-from hcmpc.certificates import Execution, certify, execution, units
-from hcmpc.certificates.bernstein import SideBound
+from hcmpc.certificates import Execution, certify, execution
+from hcmpc.certificates.bounds import units
+from hcmpc.certificates.bounds.bernstein import SideBound
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import Interrupted
 

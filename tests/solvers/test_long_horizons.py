@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from hcmpc import HCMPC
-from hcmpc.certificates.mpqp import ExplicitSolver, feasible_interval
+from hcmpc.certificates.bounds.mpqp import ExplicitSolver, feasible_interval
 from hcmpc.examples import double_integrator, scalar
 from hcmpc.models import LinearDynamics, QuadraticCost
 from hcmpc.problem import HCMPCProblem

@@ -2,20 +2,20 @@
 
 The entry point is :func:`certify` with one :class:`CertifyOptions`. The
 pieces are importable for custom studies: the pointwise ratios and the nodes
-they read (:mod:`~hcmpc.certificates.ratios`), the evidence strategies
-(:func:`~hcmpc.certificates.exact1d.exact_1d`,
-:func:`~hcmpc.certificates.global_.global_extremes`,
-:func:`~hcmpc.certificates.estimate.estimate_extremes`,
-:func:`~hcmpc.certificates.evidence.over_points`), the paper's results as
-functions of the extremes (:mod:`~hcmpc.certificates.theorems`) and the
-closed-form formulas (:mod:`~hcmpc.certificates.formulas`).
+they read (:mod:`~hcmpc.certificates.formulas.ratios`), the evidence strategies
+(:func:`~hcmpc.certificates.evidence.exact1d.exact_1d`,
+:func:`~hcmpc.certificates.evidence.global_.global_extremes`,
+:func:`~hcmpc.certificates.evidence.estimate.estimate_extremes`,
+:func:`~hcmpc.certificates.evidence.evidence.over_points`), the paper's results as
+functions of the extremes (:mod:`~hcmpc.certificates.report.theorems`) and the
+closed-form formulas (:mod:`~hcmpc.certificates.formulas.closed_form`).
 """
 
 from hcmpc.certificates.certify import CERTIFICATE_NAMES, certify, choose_method
-from hcmpc.certificates.decomposition import Decomposition, decompose
-from hcmpc.certificates.evidence import Evidence, Extreme, Side
+from hcmpc.certificates.evidence.decomposition import Decomposition, decompose
+from hcmpc.certificates.evidence.evidence import Evidence, Extreme, Side
 from hcmpc.certificates.execution import Execution
-from hcmpc.certificates.formulas import (
+from hcmpc.certificates.formulas.closed_form import (
     lcss_alpha,
     lower_bound,
     reduced_alpha,
@@ -24,9 +24,10 @@ from hcmpc.certificates.formulas import (
     theorem2_omega,
     upper_bound,
 )
+from hcmpc.certificates.formulas.conditions import NotApplicable
+from hcmpc.certificates.formulas.ratios import Ratio, ratio_set
 from hcmpc.certificates.options import CertifyOptions
-from hcmpc.certificates.ratios import Ratio, ratio_set
-from hcmpc.certificates.report import Certificate, CertificationReport, Finding, NotApplicable
+from hcmpc.certificates.report.report import Certificate, CertificationReport, Finding
 
 __all__ = [
     "CERTIFICATE_NAMES",

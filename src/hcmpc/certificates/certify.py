@@ -4,9 +4,9 @@
    sets, any dimension) or ``estimate`` (sampled, never certified); a
    posteriori ``trajectory`` (along the closed loop from ``x0``);
 2. check the assumptions the certificates rest on where they are made
-   (:mod:`~hcmpc.certificates.assumptions`);
+   (:mod:`~hcmpc.certificates.report.assumptions`);
 3. turn the extremes into certificates, one small function per paper result
-   (:mod:`~hcmpc.certificates.theorems`, :mod:`~hcmpc.certificates.assemble`);
+   (:mod:`~hcmpc.certificates.report.theorems`, :mod:`~hcmpc.certificates.report.assemble`);
 4. evaluate the bounds at ``x0`` and check them against the simulated cost.
 """
 
@@ -19,17 +19,17 @@ from typing import Any
 
 import numpy as np
 
-from hcmpc.certificates import assumptions
-from hcmpc.certificates.assemble import assemble, bounds_at, omega_caveats
-from hcmpc.certificates.estimate import estimate_extremes
-from hcmpc.certificates.evidence import Evidence, Progress, over_points
-from hcmpc.certificates.exact1d import exact_1d
+from hcmpc.certificates.evidence.estimate import estimate_extremes
+from hcmpc.certificates.evidence.evidence import Evidence, Progress, over_points
+from hcmpc.certificates.evidence.exact1d import exact_1d
+from hcmpc.certificates.evidence.global_ import GlobalBudget, global_extremes
 from hcmpc.certificates.execution import Execution
-from hcmpc.certificates.global_ import GlobalBudget, global_extremes
+from hcmpc.certificates.formulas.ratios import ratio_set
 from hcmpc.certificates.options import CertifyOptions
-from hcmpc.certificates.ratios import ratio_set
-from hcmpc.certificates.render import MARKERS
-from hcmpc.certificates.report import CertificationReport, Finding
+from hcmpc.certificates.report import assumptions
+from hcmpc.certificates.report.assemble import assemble, bounds_at, omega_caveats
+from hcmpc.certificates.report.render import MARKERS
+from hcmpc.certificates.report.report import CertificationReport, Finding
 from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError, InfeasibleError
@@ -138,7 +138,7 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         Bounds are reported at ``x0``; required a posteriori (the trajectory starts there).
     bridge : callable, optional
         Holding bridge for Proposition 4 (default
-        :func:`~hcmpc.certificates.holdability.default_bridge`).
+        :func:`~hcmpc.certificates.evidence.holdability.default_bridge`).
     reuse : CertificationReport, optional
         An a posteriori report of the same controller and ``x0``: its closed loop
         and decompositions are reused (e.g. with another ``discard`` or ``sigma``).

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from hcmpc._validate import as_int, describe
-from hcmpc.certificates.units import (
+from hcmpc.certificates.bounds.units import (
     DONE,
     Unit,
     UnitContext,

@@ -67,10 +67,10 @@ def readable(value: Any, indent: int = 0) -> list[str]:
 
 
 def certify_summary(payload: dict[str, Any], verbose: bool = False) -> str:
-    """Readable certificate report (:func:`hcmpc.certificates.render.text`)."""
+    """Readable certificate report (:func:`hcmpc.certificates.report.render.text`)."""
     if not isinstance(payload.get("certificates"), dict):
         return "\n".join(readable(payload))
-    text = lazy("hcmpc.certificates.render", "text", "hcmpc certify")
+    text = lazy("hcmpc.certificates.report.render", "text", "hcmpc certify")
     return text(payload, title=payload.get("problem", ""), config=str(payload.get("config")),
                 backend=payload.get("backend", ""), verbose=verbose)
 

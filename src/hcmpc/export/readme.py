@@ -1,7 +1,7 @@
 """The ``README.md`` of an export: what the controller is, what is certified, how to build it.
 
 The certificate numbers are copied from the
-:class:`~hcmpc.certificates.report.CertificationReport` the caller computed for
+:class:`~hcmpc.certificates.report.report.CertificationReport` the caller computed for
 the exported pair ``(N, Ntilde)`` (its ``to_dict()``), with each certificate's
 status and statement as the report gives them: a value reads as certified only
 when the report says ``certified``, and estimates are marked as estimates.

@@ -36,8 +36,9 @@ from typing import Any
 
 import numpy as np
 
-from hcmpc.certificates import certify, formulas
-from hcmpc.certificates.holdability import holdability_ratio, linear_two_step_bridge
+from hcmpc.certificates import certify
+from hcmpc.certificates.evidence.holdability import holdability_ratio, linear_two_step_bridge
+from hcmpc.certificates.formulas import closed_form as formulas
 from hcmpc.closed_loop import simulate
 from hcmpc.controller import HCMPC
 from hcmpc.examples import double_integrator as ex

@@ -20,10 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from hcmpc.certificates import Certificate, certify, formulas
-from hcmpc.certificates import decomposition as dec
-from hcmpc.certificates.exact1d import exact_1d
-from hcmpc.certificates.ratios import ratio_set
+from hcmpc.certificates import Certificate, certify
+from hcmpc.certificates.evidence import decomposition as dec
+from hcmpc.certificates.evidence.exact1d import exact_1d
+from hcmpc.certificates.formulas import closed_form as formulas
+from hcmpc.certificates.formulas.ratios import ratio_set
 from hcmpc.closed_loop import simulate
 from hcmpc.controller import HCMPC
 from hcmpc.examples import scalar as ex
@@ -88,7 +89,7 @@ def c2_readings(mpc: HCMPC, sigma2: float, n_grid: int) -> dict[str, Any]:
     """C2 under the two readings of ``x_d^*(n|x_s)`` in the C2 formula, on a grid of X1.
 
     (a) the optimiser of ``V_{Ntilde-1}(x_s)`` including its terminal state (the HC tail;
-    what :mod:`hcmpc.certificates.decomposition` implements); (b) the optimiser of
+    what :mod:`hcmpc.certificates.evidence.decomposition` implements); (b) the optimiser of
     ``V_Ntilde(x_s)``. In both, ``V_{Ntilde-n}`` is evaluated afresh at each state and
     divided by ``lambda_{N-Ntilde} sum_{j=n}^{Ntilde-1} sigma2^(j+1)``. The grid includes the
     ends of X1 (where the (6,3) extremum sits).

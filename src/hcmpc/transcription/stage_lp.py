@@ -13,7 +13,7 @@ horizon, where the dense condensed rows cost ``O(N^2)``. Used to confirm and
 locate infeasibility (:func:`~hcmpc.transcription.condensed.first_infeasible_stage`)
 and, by exact Fourier-Motzkin elimination along the chain instead of LPs, for
 the feasible interval of a scalar-state problem
-(:func:`~hcmpc.certificates.mpqp.feasible_interval`).
+(:func:`~hcmpc.certificates.bounds.mpqp.feasible_interval`).
 """
 
 from __future__ import annotations

@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 
 from hcmpc._json import json_float as _json_float
-from hcmpc.certificates import render
-from hcmpc.certificates.evidence import Evidence
+from hcmpc.certificates.evidence.evidence import Evidence
+from hcmpc.certificates.report import render
 from hcmpc.closed_loop import ClosedLoopResult
 
 #: alpha at or below this is zero within round-off: no closed-loop bound
@@ -38,10 +38,6 @@ RANGE_TOL = 1e-12
 
 CERTIFIED, ESTIMATE, NOT_CERTIFIED, NOT_APPLICABLE = (
     "certified", "estimate", "not certified", "not applicable")
-
-
-class NotApplicable(Exception):
-    """A paper result does not apply here; the message is the reason."""
 
 
 @dataclass(frozen=True)
@@ -217,7 +213,7 @@ class CertificationReport:
     certified certificates only (``upper_by``/``lower_by`` per certificate),
     ``upper_estimate``/``lower_estimate`` from estimates, and the simulated
     closed-loop cost ``closed_loop_cost``. ``assumptions`` holds one
-    :class:`~hcmpc.certificates.assumptions.AssumptionCheck` per assumption.
+    :class:`~hcmpc.certificates.report.assumptions.AssumptionCheck` per assumption.
 
     ``print(report)`` prints :meth:`summary`; in a notebook the report is
     shown as a table (:meth:`_repr_html_`).
@@ -252,7 +248,7 @@ class CertificationReport:
         return self.certificates[name]
 
     def summary(self, verbose: bool = False) -> str:
-        """The readable multi-line summary (:func:`hcmpc.certificates.render.text`).
+        """The readable multi-line summary (:func:`hcmpc.certificates.report.render.text`).
 
         Parameters
         ----------

@@ -1,9 +1,9 @@
 """Each paper result as a small function of already computed extremes and constants.
 
-The functions read :class:`~hcmpc.certificates.evidence.Evidence` (the
+The functions read :class:`~hcmpc.certificates.evidence.evidence.Evidence` (the
 extremes of the pointwise ratios) and return
-:class:`~hcmpc.certificates.report.Certificate` objects; a result that does
-not apply raises :class:`~hcmpc.certificates.report.NotApplicable`. Safe sides
+:class:`~hcmpc.certificates.report.report.Certificate` objects; a result that does
+not apply raises :class:`~hcmpc.certificates.formulas.conditions.NotApplicable`. Safe sides
 are combined into ``value`` (for global evidence a proven bound), the
 attained sides into ``witness_value``.
 """
@@ -15,24 +15,22 @@ from typing import Any
 
 import numpy as np
 
-from hcmpc.certificates import formulas
-from hcmpc.certificates.evidence import Evidence, Side
-from hcmpc.certificates.report import (
+from hcmpc.certificates.evidence.evidence import Evidence, Side
+from hcmpc.certificates.formulas.closed_form import (
+    lcss_alpha,
+    reduced_alpha,
+    sigma_constants,
+    theorem1_alpha,
+    theorem2_omega,
+)
+from hcmpc.certificates.formulas.conditions import NotApplicable, lemma_horizons
+from hcmpc.certificates.report.report import (
     ALPHA_TOL,
     Certificate,
-    NotApplicable,
     alpha_certificate,
     not_applicable,
     omega_certificate,
 )
-
-
-def lemma_horizons(N: int, Nt: int) -> None:
-    """Lemmas 4 and 7 (and everything built on them) need ``N >= 3``, ``2 <= Ntilde <= N-1``."""
-    if not (N >= 3 and 2 <= Nt <= N - 1):
-        raise NotApplicable(f"needs N >= 3 and 2 <= Ntilde <= N-1 (Lemmas 4 and 7); got (N, "
-                            f"Ntilde) = ({N}, {Nt}): for Ntilde = N the bound is an equality, use "
-                            "alpha_rdp")
 
 
 def side(ev: Evidence, ratio: str, direction: str) -> Side:
@@ -118,7 +116,7 @@ def _floored(ev: Evidence, s: Side, value: float, witness: float, floor: str, na
 def rdp(ev: Evidence, floor: str = "") -> dict[str, Certificate]:
     """Relaxed dynamic programming checked directly: eq:dyn_prog (alpha) and eq:dyn_prog_2 (omega).
 
-    ``floor`` (:func:`~hcmpc.certificates.structural.omega_floor`) is the argument that
+    ``floor`` (:func:`~hcmpc.certificates.formulas.structural.omega_floor`) is the argument that
     ``omega >= 0`` holds by construction, or ``""``.
     """
     def alpha() -> Certificate:
@@ -182,7 +180,7 @@ def decay_constants(ev: Evidence, N: int, Nt: int,
     """``C1..C4`` of Section VI-A for given decay rates (bctr, bunctr, lctr, blctr).
 
     The smallest ``C1, C2`` and the largest ``C3, C4`` satisfying the bounds over ``X1``
-    (:func:`~hcmpc.certificates.formulas.sigma_constants`), from the safe and the
+    (:func:`~hcmpc.certificates.formulas.closed_form.sigma_constants`), from the safe and the
     attained sides of the sigma-free ratios.
     """
     want = ([(f"c1[{n}]", "sup") for n in range(N - Nt + 1)]
@@ -190,8 +188,8 @@ def decay_constants(ev: Evidence, N: int, Nt: int,
             + [(f"c3[{n}]", "inf") for n in range(N - Nt + 1)]
             + [(f"c4[{n}]", "inf") for n in range(Nt)])
     sides_ = {name: side(ev, name, direction) for name, direction in want}
-    safe = formulas.sigma_constants({k: s.value for k, s in sides_.items()}, N, Nt, sigma)
-    seen = formulas.sigma_constants({k: s.witness_value for k, s in sides_.items()}, N, Nt, sigma)
+    safe = sigma_constants({k: s.value for k, s in sides_.items()}, N, Nt, sigma)
+    seen = sigma_constants({k: s.witness_value for k, s in sides_.items()}, N, Nt, sigma)
     proven = _proven(ev, *sides_.values())
     return {k: Constant(safe[k], seen[k], proven) for k in safe}
 
@@ -203,8 +201,8 @@ def theorem1(N: int, Nt: int, C: dict[str, Constant], sigma12: tuple[float, floa
     """Theorem 1, eq:thm_alpha (decreasing in ``C1, C2, delta``, so safe constants give a safe alpha)."""
     lemma_horizons(N, Nt)
     s1, s2 = sigma12
-    value = formulas.theorem1_alpha(C["C1"].value, C["C2"].value, s1, s2, delta_.value, N, Nt)
-    seen = formulas.theorem1_alpha(C["C1"].witness, C["C2"].witness, s1, s2, delta_.witness, N, Nt)
+    value = theorem1_alpha(C["C1"].value, C["C2"].value, s1, s2, delta_.value, N, Nt)
+    seen = theorem1_alpha(C["C1"].witness, C["C2"].witness, s1, s2, delta_.witness, N, Nt)
     used = {"C1": C["C1"].value, "C2": C["C2"].value, "sigma1": s1, "sigma2": s2,
             "delta": delta_.value}
     return alpha_certificate(name, value, method=method, resolution=resolution,
@@ -222,8 +220,8 @@ def reduced(N: int, Nt: int, C: dict[str, Constant], sigma12: tuple[float, float
         raise NotApplicable(f"V_Ntilde^Ntilde(x_s) > V_Ntilde(x_s) at some state (delta = "
                             f"{delta_.value:.6g}); eq:alp_red needs x_d^*(1|x_s) in X1")
     s1, s2 = sigma12
-    value = formulas.reduced_alpha(C["C1"].value, C["C2"].value, s1, s2, N, Nt)
-    seen = formulas.reduced_alpha(C["C1"].witness, C["C2"].witness, s1, s2, N, Nt)
+    value = reduced_alpha(C["C1"].value, C["C2"].value, s1, s2, N, Nt)
+    seen = reduced_alpha(C["C1"].witness, C["C2"].witness, s1, s2, N, Nt)
     return alpha_certificate("alpha_reduced", value, method=method, resolution=resolution,
                              proven=C["C1"].proven and C["C2"].proven and delta_.proven,
                              witness_value=seen, gap=abs(value - seen),
@@ -237,8 +235,8 @@ def theorem2(N: int, Nt: int, C: dict[str, Constant], sigma34: tuple[float, floa
     """Theorem 2, eq:thm2 (increasing in ``C3, C4, kappa``, so safe constants give a safe omega)."""
     lemma_horizons(N, Nt)
     s3, s4 = sigma34
-    value = formulas.theorem2_omega(C["C3"].value, C["C4"].value, kappa_.value, s3, s4, N, Nt)
-    seen = formulas.theorem2_omega(C["C3"].witness, C["C4"].witness, kappa_.witness, s3, s4, N, Nt)
+    value = theorem2_omega(C["C3"].value, C["C4"].value, kappa_.value, s3, s4, N, Nt)
+    seen = theorem2_omega(C["C3"].witness, C["C4"].witness, kappa_.witness, s3, s4, N, Nt)
     return omega_certificate("omega_theorem2", value, method=method,
                              proven=C["C3"].proven and C["C4"].proven and kappa_.proven,
                              witness_value=seen, gap=abs(value - seen),
@@ -260,8 +258,8 @@ def lcss(ev: Evidence, N: int, Nt: int) -> Certificate:
     if beta <= 0:
         raise NotApplicable(f"beta = {beta:.6g} <= 0 (eq:ass1eq1LCSS)")
     nt_lcss = Nt - 1
-    value = formulas.lcss_alpha(beta, N, nt_lcss)
-    seen = formulas.lcss_alpha(beta_seen, N, nt_lcss) if beta_seen > 0 else value
+    value = lcss_alpha(beta, N, nt_lcss)
+    seen = lcss_alpha(beta_seen, N, nt_lcss) if beta_seen > 0 else value
     worst = max(sides_, key=lambda s: s.value)
     return alpha_certificate("alpha_lcss", value, method=ev.method, proven=_proven(ev, *sides_),
                              resolution=resolution(ev),

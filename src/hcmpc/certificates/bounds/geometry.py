@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hcmpc.certificates.laws import PartitionError
+from hcmpc.certificates.bounds.laws import PartitionError
 
 
 def chebyshev(H: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, float]:

@@ -96,7 +96,7 @@ def sigma_constants(extremes: dict[str, float], N: int, Ntilde: int,
 
     ``extremes`` maps ``c1[n]``/``c2[n]`` to the sup and ``c3[n]``/``c4[n]``
     to the inf over the examined states of the corresponding ratio in
-    :mod:`hcmpc.certificates.decomposition`.
+    :mod:`hcmpc.certificates.evidence.decomposition`.
     """
     s1, s2, s3, s4 = sigmas
     out: dict[str, float] = {}

@@ -15,7 +15,7 @@ does to the certificates (``effect``) and what to do about a failure (``fix``):
     closed loop (an error-level finding).
 ``solver_success``
     every auxiliary solve succeeded: a certificate that reads a failed one is
-    not applicable (:func:`hcmpc.certificates.theorems.side`).
+    not applicable (:func:`hcmpc.certificates.report.theorems.side`).
 ``J_complete``
     the closed-loop cost ``J`` reached the equilibrium; a truncated ``J`` is a
     lower estimate of the infinite-horizon cost, so only the upper bound can
@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from hcmpc.certificates.render import MARKERS
-from hcmpc.certificates.report import NOT_APPLICABLE, Certificate, Finding
+from hcmpc.certificates.report.render import MARKERS
+from hcmpc.certificates.report.report import NOT_APPLICABLE, Certificate, Finding
 from hcmpc.checks import check_control_invariance
 from hcmpc.closed_loop import ClosedLoopResult
 from hcmpc.controller import HCMPC, solver_key

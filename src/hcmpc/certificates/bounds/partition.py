@@ -1,8 +1,8 @@
 """Explicit composite partition of ``X1`` for linear-quadratic problems (global a priori method).
 
-On a *cell* where every node of :mod:`hcmpc.certificates.ratios` keeps its
+On a *cell* where every node of :mod:`hcmpc.certificates.formulas.ratios` keeps its
 active set, all their optimisers are affine in ``x_k`` and every value and
-stage cost is a quadratic form in ``z = (x_k, 1)`` (:mod:`hcmpc.certificates.laws`).
+stage cost is a quadratic form in ``z = (x_k, 1)`` (:mod:`hcmpc.certificates.bounds.laws`).
 
 :func:`explore` covers ``X1`` with such cells by space splitting (the
 geometric mpQP algorithm): take a piece ``P`` of ``X1`` (initially all of it),
@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hcmpc.certificates.geometry import chebyshev, facet_rows, pulling_simplices
-from hcmpc.certificates.laws import (
+from hcmpc.certificates.bounds.geometry import chebyshev, facet_rows, pulling_simplices
+from hcmpc.certificates.bounds.laws import (
     FEASIBILITY_TOL,
     VERTEX_TOL,
     BudgetExhausted,

@@ -24,9 +24,9 @@ import itertools
 
 import numpy as np
 
-from hcmpc.certificates.decomposition import decompose
-from hcmpc.certificates.evidence import Evidence, Progress, over_points, record
-from hcmpc.certificates.ratios import Ratio, sides
+from hcmpc.certificates.evidence.decomposition import decompose
+from hcmpc.certificates.evidence.evidence import Evidence, Progress, over_points, record
+from hcmpc.certificates.formulas.ratios import Ratio, sides
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.sets.base import AffineRows, Constraint

@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hcmpc.certificates.decomposition import Decomposition
-from hcmpc.certificates.formulas import geometric
+from hcmpc.certificates.evidence.decomposition import Decomposition
+from hcmpc.certificates.formulas.closed_form import geometric
 
 
 @dataclass(frozen=True)

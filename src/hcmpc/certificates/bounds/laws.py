@@ -9,7 +9,7 @@ state ``theta``). On a critical region with active set ``A`` the KKT system
 
 makes ``v`` and ``mu`` affine in ``theta`` (Bemporad et al., the paper's a
 priori example); the region is where the inactive rows stay feasible and
-``mu >= 0``. Composed along the nodes of :mod:`hcmpc.certificates.ratios`, the
+``mu >= 0``. Composed along the nodes of :mod:`hcmpc.certificates.formulas.ratios`, the
 optimisers are affine in ``x_k`` on a cell, and values and stage costs are
 quadratic forms in ``z = (x_k, 1)`` (:class:`Form`).
 """

@@ -23,9 +23,9 @@ node        problem                    solved at
 
 A :class:`Ratio` names the nodes it reads (``needs``) and computes
 ``(numerator, denominator)`` from an *evaluation*: pointwise evaluations
-return numbers (:mod:`hcmpc.certificates.decomposition`); the global method
+return numbers (:mod:`hcmpc.certificates.evidence.decomposition`); the global method
 evaluates the same function on the affine laws of a cell of the explicit
-partition and gets quadratic forms (:mod:`hcmpc.certificates.partition`). Each
+partition and gets quadratic forms (:mod:`hcmpc.certificates.bounds.partition`). Each
 ratio is therefore written once.
 """
 
@@ -164,7 +164,8 @@ def ratio_set(N: int, Nt: int, baseline: bool = True) -> dict[str, Ratio]:
     """Every ratio the certificates of ``(N, Ntilde)`` extremise.
 
     ``c1[n]``..``c4[n]`` are the sigma-free parts of the Section VI-A constants
-    (divided by the decay-rate powers in :func:`hcmpc.certificates.formulas.sigma_constants`).
+    (divided by the decay-rate powers in
+    :func:`hcmpc.certificates.formulas.closed_form.sigma_constants`).
     ``c2[n]`` reads ``x_d^*(n|x_s)`` as the optimiser of ``V_{Nt-1}(x_s)`` including
     its terminal state (docs/reproduction.md). With ``baseline`` the ratios of the
     earlier constraint-horizon paper are included (``lcss_eq1``, ``lcss_eq2[i]``

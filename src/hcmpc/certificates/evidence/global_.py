@@ -1,11 +1,12 @@
 """Global a priori evidence for linear-quadratic problems in any dimension (``method="global"``).
 
-For each group of ratios that read the same nodes, :func:`~hcmpc.certificates.partition.explore`
-covers ``X1`` with cells on which every node's optimiser is affine, so every
-ratio is one quadratic form over another on each cell. Cells are split into
+For each group of ratios that read the same nodes,
+:func:`~hcmpc.certificates.bounds.partition.explore` covers ``X1`` with cells on which
+every node's optimiser is affine, so every ratio is one quadratic form over another on
+each cell. Cells are split into
 simplices (a cell containing the origin by its facets away from the origin:
 its laws are homogeneous, so its ratios are constant along rays) and
-:mod:`~hcmpc.certificates.bernstein` proves each side within the tolerance.
+:mod:`~hcmpc.certificates.bounds.bernstein` proves each side within the tolerance.
 
 The result is proven up to floating-point round-off: active sets are
 identified numerically, but the laws come from exact KKT solves, are checked
@@ -20,13 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hcmpc.certificates.bernstein import SideBound
-from hcmpc.certificates.evidence import Evidence, Progress, Side
-from hcmpc.certificates.execution import Execution, execute
-from hcmpc.certificates.options import CertifyOptions
-from hcmpc.certificates.partition import QPData
-from hcmpc.certificates.ratios import Ratio, closure, nodes, sides
-from hcmpc.certificates.units import (
+from hcmpc.certificates.bounds.bernstein import SideBound
+from hcmpc.certificates.bounds.partition import QPData
+from hcmpc.certificates.bounds.units import (
     DONE,
     FAILED,
     Unit,
@@ -36,6 +33,10 @@ from hcmpc.certificates.units import (
     parts_of,
     seed_cache,
 )
+from hcmpc.certificates.evidence.evidence import Evidence, Progress, Side
+from hcmpc.certificates.execution import Execution, execute
+from hcmpc.certificates.formulas.ratios import Ratio, closure, nodes, sides
+from hcmpc.certificates.options import CertifyOptions
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import Interrupted, interrupted
 from hcmpc.problem import HCMPCProblem
@@ -146,7 +147,7 @@ def global_extremes(problem: HCMPCProblem, ratios: dict[str, Ratio],
                     execution: Execution | None = None) -> Evidence:
     """Proven extremes over ``X1`` of every ratio of an LQ problem with polyhedral sets.
 
-    The work runs as units (:mod:`~hcmpc.certificates.units`) where ``execution``
+    The work runs as units (:mod:`~hcmpc.certificates.bounds.units`) where ``execution``
     says (default: in this process). A SIGINT/SIGTERM raises
     :class:`~hcmpc.interrupts.Interrupted` whose ``partial`` is the evidence of
     the units finished (its sides not proven), like a run out of time.
@@ -246,7 +247,7 @@ def _check_witnesses(problem: HCMPCProblem, ev: Evidence, ratios: dict[str, Rati
     witness beyond the proven bound (an error of the laws) makes the side unproven;
     so does a gap the re-evaluated witness leaves above the tolerance.
     """
-    from hcmpc.certificates.decomposition import Decomposition
+    from hcmpc.certificates.evidence.decomposition import Decomposition
     from hcmpc.controller import HCMPC
 
     mpc = HCMPC(problem)

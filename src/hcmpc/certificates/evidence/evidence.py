@@ -1,8 +1,8 @@
 """Evidence: the extremes of every ratio over a set of states, with what they rest on.
 
-Every evidence strategy (:mod:`~hcmpc.certificates.exact1d` for one-dimensional
-LQ problems, :mod:`~hcmpc.certificates.global_` for LQ problems in any
-dimension, :mod:`~hcmpc.certificates.estimate` for sampled estimates and
+Every evidence strategy (:mod:`~hcmpc.certificates.evidence.exact1d` for one-dimensional
+LQ problems, :mod:`~hcmpc.certificates.evidence.global_` for LQ problems in any
+dimension, :mod:`~hcmpc.certificates.evidence.estimate` for sampled estimates and
 :func:`over_points` along a trajectory) returns an :class:`Evidence`: for each
 ratio an :class:`Extreme` with an ``inf`` and a ``sup`` :class:`Side`.
 
@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hcmpc.certificates.decomposition import Decomposition, decompose
-from hcmpc.certificates.ratios import Ratio
+from hcmpc.certificates.evidence.decomposition import Decomposition, decompose
+from hcmpc.certificates.formulas.ratios import Ratio
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import HCMPCError
 from hcmpc.solution import Solution

@@ -1,7 +1,7 @@
 """Exact extremes over ``X1`` for one-dimensional linear-quadratic problems (``method="exact"``).
 
 Every problem a ratio reads has an explicit piecewise-affine solution in its
-scalar initial state (:mod:`hcmpc.certificates.mpqp`). Composing the region
+scalar initial state (:mod:`hcmpc.certificates.bounds.mpqp`). Composing the region
 laws along the nodes gives a partition of ``X1 = [lo, hi]`` into cells on which
 every ratio is one quadratic over another; its extrema lie at the cell ends
 or at the real roots of ``P'Q - PQ'``, which are found exactly. A grid would
@@ -16,11 +16,11 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
-from hcmpc.certificates.decomposition import Decomposition
-from hcmpc.certificates.evidence import Evidence, Extreme, Progress, failed_evidence
-from hcmpc.certificates.mpqp import ExplicitSolver, feasible_interval
-from hcmpc.certificates.partition import PartitionError
-from hcmpc.certificates.ratios import Ratio
+from hcmpc.certificates.bounds.mpqp import ExplicitSolver, feasible_interval
+from hcmpc.certificates.bounds.partition import PartitionError
+from hcmpc.certificates.evidence.decomposition import Decomposition
+from hcmpc.certificates.evidence.evidence import Evidence, Extreme, Progress, failed_evidence
+from hcmpc.certificates.formulas.ratios import Ratio
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError
 from hcmpc.problem import HCMPCProblem

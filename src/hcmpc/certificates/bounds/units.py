@@ -1,11 +1,11 @@
 """The global method's work as independent units with an exact merge (issue 22).
 
 A *unit* is one group of ratios (those reading the same nodes,
-:func:`~hcmpc.certificates.global_.groups`) over one *part* of ``X1``: the
+:func:`~hcmpc.certificates.evidence.global_.groups`) over one *part* of ``X1``: the
 parts are ``X1`` cut by the hyperplanes ``x_i = 0`` of its first ``split``
 coordinates (``split = 0``: ``X1`` itself, one unit per group). A unit covers
-its part with cells (:func:`~hcmpc.certificates.partition.explore`) and bounds
-every ratio of its group over them (:mod:`~hcmpc.certificates.bernstein`).
+its part with cells (:func:`~hcmpc.certificates.bounds.partition.explore`) and bounds
+every ratio of its group over them (:mod:`~hcmpc.certificates.bounds.bernstein`).
 
 The parts cover ``X1``, so the extreme of a ratio over ``X1`` is the max (sup)
 or min (inf) of its extremes over the parts: :func:`merge_sides` takes the
@@ -24,9 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from hcmpc.certificates.bernstein import SideBound, bound_inf, bound_sup
-from hcmpc.certificates.geometry import chebyshev
-from hcmpc.certificates.partition import (
+from hcmpc.certificates.bounds.bernstein import SideBound, bound_inf, bound_sup
+from hcmpc.certificates.bounds.geometry import chebyshev
+from hcmpc.certificates.bounds.partition import (
     BudgetExhausted,
     CellEvaluation,
     Partition,
@@ -34,7 +34,7 @@ from hcmpc.certificates.partition import (
     QPData,
     explore,
 )
-from hcmpc.certificates.ratios import Ratio, nodes, ratio_set, sides
+from hcmpc.certificates.formulas.ratios import Ratio, nodes, ratio_set, sides
 from hcmpc.exceptions import one_line
 from hcmpc.problem import HCMPCProblem
 

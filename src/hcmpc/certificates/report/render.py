@@ -245,7 +245,7 @@ def html_table(report: dict[str, Any]) -> str:
 
 
 #: how a certificate's reason names a failed assumption (set by
-#: :func:`hcmpc.certificates.assumptions.apply` and :func:`certify`)
+#: :func:`hcmpc.certificates.report.assumptions.apply` and :func:`certify`)
 MARKERS = {
     "invariance": "X1 is not control invariant under U (Assumption 2 fails)",
     "x0_feasible": "x0 is infeasible (x0_feasible fails)",

@@ -18,10 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hcmpc.certificates.estimate import sample_states
-from hcmpc.certificates.evidence import Extreme
-from hcmpc.certificates.exact1d import ExplicitSolvers, exact_ratio_1d, merge
-from hcmpc.certificates.report import NotApplicable
+from hcmpc.certificates.evidence.estimate import sample_states
+from hcmpc.certificates.evidence.evidence import Extreme
+from hcmpc.certificates.evidence.exact1d import ExplicitSolvers, exact_ratio_1d, merge
+from hcmpc.certificates.formulas.closed_form import holdability_quadratic_delta
+from hcmpc.certificates.formulas.conditions import NotApplicable
 from hcmpc.controller import HCMPC
 from hcmpc.models.costs import QuadraticCost
 from hcmpc.models.dynamics import LinearDynamics
@@ -254,8 +255,6 @@ def holdability_delta_along(mpc: HCMPC, switching_states: list[np.ndarray],
 
 def quadratic_delta(mpc: HCMPC, c: float, epsilon: float) -> float:
     """Quadratic specialisation of Proposition 4 (``z_s = x_s``, ``0 in U``)."""
-    from hcmpc.certificates.formulas import holdability_quadratic_delta
-
     cost = mpc.problem.cost
     if not isinstance(cost, QuadraticCost):
         raise TypeError("the quadratic specialisation needs l = x'Qx + u'Ru")

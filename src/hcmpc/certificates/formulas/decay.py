@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hcmpc.certificates.formulas import geometric
+from hcmpc.certificates.formulas.closed_form import geometric
 
 #: the largest decay rate used where the best one is the limit 1
 RATE_MAX = 1.0 - 1e-6
@@ -62,7 +62,7 @@ def choose(extremes: dict[str, float], N: int, Ntilde: int, delta: float) -> Dec
     """Decay rates maximising Theorem 1's alpha and Theorem 2's omega for these extremes.
 
     ``extremes`` maps ``c1[n]``, ``c2[n]`` to their (safe) sups and ``c3[n]``, ``c4[n]``
-    to their infs, as :func:`hcmpc.certificates.formulas.sigma_constants` reads them.
+    to their infs, as :func:`hcmpc.certificates.formulas.closed_form.sigma_constants` reads them.
     """
     from scipy.optimize import minimize_scalar
     m, Nt = N - Ntilde, Ntilde

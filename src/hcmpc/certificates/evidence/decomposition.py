@@ -1,4 +1,6 @@
-"""Pointwise decomposition: the nodes of :mod:`hcmpc.certificates.ratios` solved at one state.
+"""Pointwise decomposition: the nodes of the ratios solved at one state.
+
+The nodes are those of :mod:`hcmpc.certificates.formulas.ratios`.
 
 For ``x_k`` the HC optimiser gives the stage costs ``lambda_n`` (eq:brkdwn),
 the successor ``x_{k+1} = x_h^*(1|x_k)``, the switching state
@@ -15,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hcmpc.certificates.ratios import NodeSpec, Ratio, nodes
+from hcmpc.certificates.formulas.ratios import NodeSpec, Ratio, nodes
 from hcmpc.controller import HCMPC
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import BuiltSolver

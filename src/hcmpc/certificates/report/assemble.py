@@ -1,6 +1,6 @@
 """Certificates, constants and bounds of one ``(N, Ntilde)`` from its evidence.
 
-:func:`assemble` calls one function of :mod:`~hcmpc.certificates.theorems` per
+:func:`assemble` calls one function of :mod:`~hcmpc.certificates.report.theorems` per
 paper result; :func:`bounds_at` evaluates the certified (and the estimated)
 bounds at ``x0``.
 """
@@ -13,19 +13,21 @@ from typing import Any
 
 import numpy as np
 
-from hcmpc.certificates import decay, formulas, theorems
-from hcmpc.certificates.aposteriori import trajectory_constants
-from hcmpc.certificates.evidence import Evidence
-from hcmpc.certificates.holdability import (
+from hcmpc.certificates.evidence.aposteriori import trajectory_constants
+from hcmpc.certificates.evidence.evidence import Evidence
+from hcmpc.certificates.evidence.holdability import (
     HoldabilityResult,
     holdability_delta,
     holdability_delta_along,
     quadratic_delta,
 )
+from hcmpc.certificates.formulas import closed_form, decay
+from hcmpc.certificates.formulas.conditions import NotApplicable
+from hcmpc.certificates.formulas.structural import omega_floor
 from hcmpc.certificates.options import CertifyOptions
-from hcmpc.certificates.report import Certificate, NotApplicable, not_applicable
-from hcmpc.certificates.structural import omega_floor
-from hcmpc.certificates.theorems import Constant
+from hcmpc.certificates.report import theorems
+from hcmpc.certificates.report.report import Certificate, not_applicable
+from hcmpc.certificates.report.theorems import Constant
 from hcmpc.closed_loop import ClosedLoopResult
 from hcmpc.controller import HCMPC
 
@@ -201,7 +203,7 @@ def assemble(mpc: HCMPC, ev: Evidence, opts: CertifyOptions, decs: list | None,
     if "C1" in C and sigma12 is not None and used_delta is not None:
         s_max = max(sigma12)
         if 0 < s_max < 1 and C["C1"].value * C["C2"].value > 0:
-            constants["stabilizing_horizon"] = float(formulas.stabilizing_horizon(
+            constants["stabilizing_horizon"] = float(closed_form.stabilizing_horizon(
                 C["C1"].value, C["C2"].value, sigma12[0], sigma12[1], used_delta.value))
     if "C3" in C and sigma34 is not None and kappa is not None:
         certs["omega_theorem2"] = theorems._guard(
