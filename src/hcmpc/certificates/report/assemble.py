@@ -8,7 +8,7 @@ bounds at ``x0``.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -97,67 +97,90 @@ def _holdability(mpc: HCMPC, opts: CertifyOptions, decs: list | None,
         return None, f"Proposition 4 not applicable: {why}"
 
 
-def assemble(mpc: HCMPC, ev: Evidence, opts: CertifyOptions, decs: list | None,
-             bridge: Callable | None = None) -> tuple[dict[str, Certificate],
-                                                      dict[str, float | None], list[str]]:
-    """Every certificate and constant of ``(N, Ntilde)`` from the evidence.
+@dataclass
+class _Decay:
+    """The decay constants ``C1..C4`` the theorems read, their rates, and why any is missing."""
 
-    ``decs`` (a posteriori only) are the trajectory's decompositions, from
-    which the Section VI-B estimators read ``sigma1, C1, sigma2, delta``.
-    """
-    N, Nt, method = mpc.N, mpc.Ntilde, ev.method
-    res = theorems.resolution(ev)
-    certs: dict[str, Certificate] = {}
-    notes: list[str] = []
-    constants: dict[str, float | None] = dict.fromkeys(CONSTANT_NAMES)
-    floor = omega_floor(mpc.problem)
-    certs.update(theorems.rdp(ev, floor))
-    certs.update(theorems.implicit(ev, N, Nt, floor))
-    delta_direct, delta_why = _try(lambda: theorems.delta(ev))
-    kappa, kappa_why = _try(lambda: theorems.kappa(ev))
-    sigma: tuple[float, float, float, float] | None
-    auto_why = ""
+    C: dict[str, Constant] = field(default_factory=dict)
+    sigma12: tuple[float, float] | None = None
+    sigma34: tuple[float, float] | None = None
+    why: str = ""
+
+    @property
+    def upper(self) -> bool:
+        """``C1, C2`` and ``sigma1, sigma2`` are known (Theorem 1, eq:alp_red)."""
+        return "C1" in self.C and self.sigma12 is not None
+
+    @property
+    def lower(self) -> bool:
+        """``C3, C4`` and ``sigma3, sigma4`` are known (Theorem 2)."""
+        return "C3" in self.C and self.sigma34 is not None
+
+
+def _rates(ev: Evidence, opts: CertifyOptions, N: int, Nt: int,
+           delta_c: Constant | None) -> tuple[tuple[float, float, float, float] | None, str]:
+    """The decay rates: as given, or chosen by ``sigma = "auto"`` (with its note)."""
     if opts.sigma == "auto":
-        sigma, auto_why = _auto_sigma(ev, N, Nt, delta_direct)
-        if decs is None:
-            notes.append(auto_why)
+        return _auto_sigma(ev, N, Nt, delta_c)
+    return opts.sigma, ""  # type: ignore[return-value]  # a tuple or None once validated
+
+
+def _a_priori(ev: Evidence, N: int, Nt: int,
+              sigma: tuple[float, float, float, float] | None) -> _Decay:
+    """Section VI-A: ``C1..C4`` over ``X1`` for the given rates."""
+    if sigma is None:
+        return _Decay(why="needs decay rates sigma = (s1, s2, s3, s4), each in (0, 1)")
+    found, why = _try(lambda: theorems.decay_constants(ev, N, Nt, sigma))
+    if found is None:
+        return _Decay(why=why)
+    return _Decay(found, (sigma[0], sigma[1]), (sigma[2], sigma[3]))
+
+
+def _a_posteriori(ev: Evidence, N: int, Nt: int, decs: list, opts: CertifyOptions,
+                  sigma: tuple[float, float, float, float] | None, auto_why: str,
+                  constants: dict[str, float | None],
+                  notes: list[str]) -> tuple[_Decay, Constant | None]:
+    """Section VI-B: ``C1, sigma1, sigma2, delta`` along the trajectory; ``C3, C4`` from ``ev``.
+
+    Returns the constants and the trajectory's ``delta`` (None: not estimated); records the
+    number of discarded states and appends the note on the decay rates.
+    """
+    traj = trajectory_constants(decs, opts.threshold, opts.discard)
+    constants["n_discarded_states"] = float(traj.n_discarded)
+    delta = None if traj.delta is None else Constant(traj.delta, traj.delta, True)
+    decay = _Decay()
+    if None not in (traj.C1, traj.sigma1, traj.sigma2) and not traj.reasons:
+        decay.C = {"C1": Constant(traj.C1, traj.C1, True), "C2": Constant(1.0, 1.0, True)}  # type: ignore[arg-type]
+        decay.sigma12 = (float(traj.sigma1), float(traj.sigma2))  # type: ignore[arg-type]
     else:
-        sigma = opts.sigma  # type: ignore[assignment]  # a tuple or None once validated
-    C: dict[str, Constant] = {}
-    sigma12 = sigma34 = None
-    c_why = ""
-    if decs is not None:
-        traj = trajectory_constants(decs, opts.threshold, opts.discard)
-        constants["n_discarded_states"] = float(traj.n_discarded)
-        if traj.delta is not None:
-            delta_direct = Constant(traj.delta, traj.delta, True)
-        if None not in (traj.C1, traj.sigma1, traj.sigma2) and not traj.reasons:
-            C = {"C1": Constant(traj.C1, traj.C1, True), "C2": Constant(1.0, 1.0, True)}  # type: ignore[arg-type]
-            sigma12 = (float(traj.sigma1), float(traj.sigma2))  # type: ignore[arg-type]
+        decay.why = "sigma1/sigma2 could not be estimated along the trajectory (see the sigma note)"
+    if sigma is not None:
+        lower, why = _try(lambda: theorems.decay_constants(ev, N, Nt, (0.5, 0.5, *sigma[2:])))
+        if lower is not None:
+            decay.C.update(C3=lower["C3"], C4=lower["C4"])
+            decay.sigma34 = (sigma[2], sigma[3])
         else:
-            c_why = "sigma1/sigma2 could not be estimated along the trajectory (see the sigma note)"
-        if sigma is not None:
-            lower, why = _try(lambda: theorems.decay_constants(ev, N, Nt, (0.5, 0.5, *sigma[2:])))
-            if lower is not None:
-                C.update(C3=lower["C3"], C4=lower["C4"])
-                sigma34 = (sigma[2], sigma[3])
-            else:
-                c_why = c_why or why
-        notes.append(_sigma_note(traj, sigma12, sigma, opts.sigma == "auto", auto_why))
-    elif sigma is not None:
-        found, c_why = _try(lambda: theorems.decay_constants(ev, N, Nt, sigma))
-        if found is not None:
-            C, sigma12, sigma34 = found, (sigma[0], sigma[1]), (sigma[2], sigma[3])
-    else:
-        c_why = "needs decay rates sigma = (s1, s2, s3, s4), each in (0, 1)"
-    if sigma12 is not None:
-        constants.update(sigma1=sigma12[0], sigma2=sigma12[1])
-    if sigma34 is not None:
-        constants.update(sigma3=sigma34[0], sigma4=sigma34[1])
-    constants.update({k: v.value for k, v in C.items()})
-    constants["delta"] = None if delta_direct is None else delta_direct.value
+            decay.why = decay.why or why
+    notes.append(_sigma_note(traj, decay.sigma12, sigma, opts.sigma == "auto", auto_why))
+    return decay, delta
+
+
+def _record(constants: dict[str, float | None], decay: _Decay, delta: Constant | None,
+            kappa: Constant | None) -> None:
+    """The rates, ``C1..C4``, ``delta`` and ``kappa`` into the report's constants."""
+    if decay.sigma12 is not None:
+        constants.update(sigma1=decay.sigma12[0], sigma2=decay.sigma12[1])
+    if decay.sigma34 is not None:
+        constants.update(sigma3=decay.sigma34[0], sigma4=decay.sigma34[1])
+    constants.update({k: v.value for k, v in decay.C.items()})
+    constants["delta"] = None if delta is None else delta.value
     constants["kappa"] = None if kappa is None else kappa.value
 
+
+def _proposition4(mpc: HCMPC, opts: CertifyOptions, decs: list | None, bridge: Callable | None,
+                  constants: dict[str, float | None],
+                  notes: list[str]) -> tuple[HoldabilityResult | None, str]:
+    """Proposition 4's delta with its constants and notes, or the reason it is not computed."""
     hold, hold_why = _holdability(mpc, opts, decs, bridge)
     if hold_why:
         notes.append(hold_why)
@@ -167,57 +190,119 @@ def assemble(mpc: HCMPC, ev: Evidence, opts: CertifyOptions, decs: list | None,
             constants["delta_quadratic"] = quadratic_delta(mpc, hold.c, opts.epsilon)  # type: ignore[arg-type]
         except TypeError as err:
             notes.append(f"quadratic specialisation of Proposition 4 skipped: {err}")
+    return hold, hold_why
 
-    def t1(delta_c: Constant | None, delta_reason: str, name: str, equation: str,
-           how: str) -> Certificate:
-        if "C1" not in C or sigma12 is None:
-            return not_applicable(name, c_why, equation, method)
-        if delta_c is None:
-            return not_applicable(name, delta_reason or "delta unavailable", equation, method)
-        try:
-            return theorems.theorem1(N, Nt, C, sigma12, delta_c, how, name, equation,
-                                     ev.statement if how == "estimate" else "", res)
-        except NotApplicable as why:
-            return not_applicable(name, str(why), equation, method)
 
-    hold_c = None if hold is None else Constant(hold.delta, hold.delta, hold.method != "estimate")
-    hold_method = method if hold is None or hold.method != "estimate" else "estimate"
+def _theorem1(ev: Evidence, N: int, Nt: int, decay: _Decay, delta_c: Constant | None,
+              delta_reason: str, name: str, equation: str, how: str) -> Certificate:
+    """One Theorem 1 alpha for one delta (``how``: the method it is labelled with)."""
+    if not decay.upper:
+        return not_applicable(name, decay.why, equation, ev.method)
+    if delta_c is None:
+        return not_applicable(name, delta_reason or "delta unavailable", equation, ev.method)
+    try:
+        return theorems.theorem1(N, Nt, decay.C, decay.sigma12, delta_c, how, name,  # type: ignore[arg-type]
+                                 equation, ev.statement if how == "estimate" else "",
+                                 theorems.resolution(ev))
+    except NotApplicable as why:
+        return not_applicable(name, str(why), equation, ev.method)
+
+
+def _upper(ev: Evidence, N: int, Nt: int, opts: CertifyOptions, decay: _Decay,
+           direct: tuple[Constant | None, str], hold: tuple[Constant | None, str, str]
+           ) -> dict[str, Certificate]:
+    """Theorem 1's alphas (with the direct and/or Proposition 4's delta) and eq:alp_red.
+
+    ``direct`` is the direct delta and why it is missing; ``hold`` Proposition 4's, why it
+    is missing and the method it rests on.
+    """
+    (delta_direct, delta_why), (hold_c, hold_why, hold_method) = direct, hold
+    certs: dict[str, Certificate] = {}
     if opts.delta == "direct":
-        certs["alpha_theorem1"] = t1(delta_direct, delta_why, "alpha_theorem1", "eq:thm_alpha",
-                                     method)
-        if hold is not None:
-            certs["alpha_theorem1_holdability"] = t1(hold_c, hold_why,
-                                                     "alpha_theorem1_holdability",
-                                                     "eq:thm_alpha+eq:deltaeq", hold_method)
+        certs["alpha_theorem1"] = _theorem1(ev, N, Nt, decay, delta_direct, delta_why,
+                                            "alpha_theorem1", "eq:thm_alpha", ev.method)
+        if hold_c is not None:
+            certs["alpha_theorem1_holdability"] = _theorem1(
+                ev, N, Nt, decay, hold_c, hold_why, "alpha_theorem1_holdability",
+                "eq:thm_alpha+eq:deltaeq", hold_method)
     else:
-        certs["alpha_theorem1"] = t1(hold_c, hold_why or "Proposition 4 not computed",
-                                     "alpha_theorem1", "eq:thm_alpha", hold_method)
-    if "C1" in C and sigma12 is not None and delta_direct is not None:
+        certs["alpha_theorem1"] = _theorem1(ev, N, Nt, decay, hold_c,
+                                            hold_why or "Proposition 4 not computed",
+                                            "alpha_theorem1", "eq:thm_alpha", hold_method)
+    if decay.upper and delta_direct is not None:
         certs["alpha_reduced"] = theorems._guard(
-            "alpha_reduced", "eq:alp_red", method,
-            lambda: theorems.reduced(N, Nt, C, sigma12, delta_direct, method, ev.statement, res))
+            "alpha_reduced", "eq:alp_red", ev.method,
+            lambda: theorems.reduced(N, Nt, decay.C, decay.sigma12, delta_direct,  # type: ignore[arg-type]
+                                     ev.method, ev.statement, theorems.resolution(ev)))
     else:
-        certs["alpha_reduced"] = not_applicable("alpha_reduced", c_why or delta_why, "eq:alp_red",
-                                                method)
-    used_delta = delta_direct if opts.delta == "direct" else hold_c
-    if "C1" in C and sigma12 is not None and used_delta is not None:
-        s_max = max(sigma12)
-        if 0 < s_max < 1 and C["C1"].value * C["C2"].value > 0:
-            constants["stabilizing_horizon"] = float(closed_form.stabilizing_horizon(
-                C["C1"].value, C["C2"].value, sigma12[0], sigma12[1], used_delta.value))
-    if "C3" in C and sigma34 is not None and kappa is not None:
-        certs["omega_theorem2"] = theorems._guard(
-            "omega_theorem2", "eq:thm2", method,
-            lambda: theorems.theorem2(N, Nt, C, sigma34, kappa, method, ev.statement))
+        certs["alpha_reduced"] = not_applicable("alpha_reduced", decay.why or delta_why,
+                                                "eq:alp_red", ev.method)
+    return certs
+
+
+def _stabilizing_horizon(decay: _Decay, delta: Constant | None) -> float | None:
+    """Proposition 5's horizon for the delta Theorem 1 used (None: not computable)."""
+    if not decay.upper or delta is None:
+        return None
+    C1, C2 = decay.C["C1"].value, decay.C["C2"].value
+    s1, s2 = decay.sigma12  # type: ignore[misc]
+    if 0 < max(s1, s2) < 1 and C1 * C2 > 0:
+        return float(closed_form.stabilizing_horizon(C1, C2, s1, s2, delta.value))
+    return None
+
+
+def _theorem2(ev: Evidence, N: int, Nt: int, decay: _Decay, kappa: Constant | None,
+              kappa_why: str) -> Certificate:
+    """Theorem 2's omega, or why it does not apply."""
+    if decay.lower and kappa is not None:
+        return theorems._guard(
+            "omega_theorem2", "eq:thm2", ev.method,
+            lambda: theorems.theorem2(N, Nt, decay.C, decay.sigma34, kappa,  # type: ignore[arg-type]
+                                      ev.method, ev.statement))
+    return not_applicable("omega_theorem2",
+                          decay.why or kappa_why or "needs sigma3, sigma4 and kappa", "eq:thm2",
+                          ev.method)
+
+
+def assemble(mpc: HCMPC, ev: Evidence, opts: CertifyOptions, decs: list | None,
+             bridge: Callable | None = None) -> tuple[dict[str, Certificate],
+                                                      dict[str, float | None], list[str]]:
+    """Every certificate and constant of ``(N, Ntilde)`` from the evidence.
+
+    ``decs`` (a posteriori only) are the trajectory's decompositions, from
+    which the Section VI-B estimators read ``sigma1, C1, sigma2, delta``.
+    """
+    N, Nt = mpc.N, mpc.Ntilde
+    notes: list[str] = []
+    constants: dict[str, float | None] = dict.fromkeys(CONSTANT_NAMES)
+    floor = omega_floor(mpc.problem)
+    certs = {**theorems.rdp(ev, floor), **theorems.implicit(ev, N, Nt, floor)}
+    delta_direct, delta_why = _try(lambda: theorems.delta(ev))
+    kappa, kappa_why = _try(lambda: theorems.kappa(ev))
+    sigma, auto_why = _rates(ev, opts, N, Nt, delta_direct)
+    if decs is None:
+        if opts.sigma == "auto":
+            notes.append(auto_why)
+        decay = _a_priori(ev, N, Nt, sigma)
     else:
-        certs["omega_theorem2"] = not_applicable(
-            "omega_theorem2", c_why or kappa_why or "needs sigma3, sigma4 and kappa", "eq:thm2",
-            method)
+        decay, delta_traj = _a_posteriori(ev, N, Nt, decs, opts, sigma, auto_why, constants,
+                                          notes)
+        if delta_traj is not None:
+            delta_direct = delta_traj
+    _record(constants, decay, delta_direct, kappa)
+    hold, hold_why = _proposition4(mpc, opts, decs, bridge, constants, notes)
+    hold_c = None if hold is None else Constant(hold.delta, hold.delta, hold.method != "estimate")
+    hold_method = ev.method if hold is None or hold.method != "estimate" else "estimate"
+    certs.update(_upper(ev, N, Nt, opts, decay, (delta_direct, delta_why),
+                        (hold_c, hold_why, hold_method)))
+    horizon = _stabilizing_horizon(decay, delta_direct if opts.delta == "direct" else hold_c)
+    if horizon is not None:
+        constants["stabilizing_horizon"] = horizon
+    certs["omega_theorem2"] = _theorem2(ev, N, Nt, decay, kappa, kappa_why)
     if opts.baseline:
-        certs["alpha_lcss"] = theorems._guard("alpha_lcss", "eq:alpha_LCSS", method,
+        certs["alpha_lcss"] = theorems._guard("alpha_lcss", "eq:alpha_LCSS", ev.method,
                                               lambda: theorems.lcss(ev, N, Nt))
-        beta = certs["alpha_lcss"].constants.get("beta")
-        constants["beta_lcss"] = beta
+        constants["beta_lcss"] = certs["alpha_lcss"].constants.get("beta")
     notes += theorems.consistency(certs)
     return certs, constants, notes
 
