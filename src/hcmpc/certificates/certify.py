@@ -29,7 +29,7 @@ from hcmpc.certificates.options import CertifyOptions
 from hcmpc.certificates.report import assumptions
 from hcmpc.certificates.report.assemble import assemble, bounds_at, omega_caveats
 from hcmpc.certificates.report.render import MARKERS
-from hcmpc.certificates.report.report import CertificationReport, Finding
+from hcmpc.certificates.report.report import Certificate, CertificationReport, Finding
 from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError, InfeasibleError
@@ -180,33 +180,13 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
               "x0_feasible": assumptions.x0_feasible(x0_arr, mode, _infeasibility(solver, x0_arr))}
     if checks["x0_feasible"].status == assumptions.FAILS and mode == "a-posteriori":
         return _without_closed_loop(mpc, opts, checks, x0_arr, start)
-    run, decs = None, None
-    stop: Interrupted | None = None
-    if mode == "a-posteriori":
-        # the fast certificate-grade backend when it was chosen automatically
-        run, ev, decs = _a_posteriori(solver, opts, ratios, x0_arr, reuse, progress)
-    else:
-        try:
-            ev = _a_priori(mpc, opts, ratios, execution, progress)
-        except KeyboardInterrupt as err:
-            stop = interrupted(err)
-            if not isinstance(stop.partial, Evidence):
-                raise stop from None
-            ev = stop.partial  # the units finished: reported, then the interrupt goes on
+    run, ev, decs, stop = _evidence(mpc, solver, opts, ratios, x0_arr, reuse, execution,
+                                    progress)
     certs, constants, notes = assemble(mpc, ev, opts, decs, bridge)
-    if mpc.certifying() is not mpc and ev.method in ("trajectory", "estimate"):
-        notes.append(f"closed loop and auxiliary problems solved by {mpc.aux_backend!r}, chosen "
-                     f"automatically as the fastest backend meeting the certificates' tolerance "
-                     f"(same optima as {mpc.backend!r} to its tolerance); set aux_backend to "
-                     "choose")
-    certs = assumptions.apply(certs, checks, mode)
-    at = None if checks["x0_feasible"].status == assumptions.FAILS else x0_arr
     used = mpc.certifying() if ev.method in ("trajectory", "estimate") else mpc
-    loop = run
-    if loop is None and at is not None and opts.simulate:
-        loop = simulate(used, at, opts.n_steps)
-    bounds = bounds_at(used, certs, at, loop)
-    certs = omega_caveats(certs)
+    if used is not mpc:
+        notes.append(_AUTO_AUX_NOTE.format(aux=mpc.aux_backend, backend=mpc.backend))
+    certs, loop, bounds = _at_x0(used, certs, checks, x0_arr, run, opts)
     checks["solver_success"] = assumptions.solver_success(
         ev.failures, mode, ev.n_states, "cells" if ev.method == "global" else "states")
     checks["J_complete"] = assumptions.J_complete(loop, mode)
@@ -220,6 +200,50 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     if stop is not None:
         raise interrupted(stop, report) from None
     return report
+
+
+#: the note when the closed loop and the auxiliary problems ran on the automatic aux backend
+_AUTO_AUX_NOTE = ("closed loop and auxiliary problems solved by {aux!r}, chosen automatically as "
+                  "the fastest backend meeting the certificates' tolerance (same optima as "
+                  "{backend!r} to its tolerance); set aux_backend to choose")
+
+
+def _evidence(mpc: HCMPC, solver: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray | None,
+              reuse: CertificationReport | None, execution: Execution | None, progress: Any
+              ) -> tuple[ClosedLoopResult | None, Evidence, list | None, Interrupted | None]:
+    """The mode's evidence: ``(closed loop, evidence, decompositions, interrupt)``.
+
+    A posteriori the closed loop from ``x0`` is run on ``solver`` (the fast certificate-grade
+    backend when it was chosen automatically). An interrupted global method returns the
+    evidence of the units finished and the interrupt, raised once the report is made.
+    """
+    if opts.mode == "a-posteriori":
+        run, ev, decs = _a_posteriori(solver, opts, ratios, x0, reuse, progress)
+        return run, ev, decs, None
+    try:
+        return None, _a_priori(mpc, opts, ratios, execution, progress), None, None
+    except KeyboardInterrupt as err:
+        stop = interrupted(err)
+        if not isinstance(stop.partial, Evidence):
+            raise stop from None
+        return None, stop.partial, None, stop
+
+
+def _at_x0(used: HCMPC, certs: dict[str, Certificate], checks: dict, x0: np.ndarray | None,
+           run: ClosedLoopResult | None, opts: CertifyOptions
+           ) -> tuple[dict[str, Certificate], ClosedLoopResult | None, dict[str, Any]]:
+    """The certificates under the assumptions checked, the closed loop and the bounds at ``x0``.
+
+    A priori the closed loop from ``x0`` is simulated on ``used`` (with ``simulate``); the
+    bounds are checked against it. No bound at an infeasible ``x0``.
+    """
+    certs = assumptions.apply(certs, checks, opts.mode)
+    at = None if checks["x0_feasible"].status == assumptions.FAILS else x0
+    loop = run
+    if loop is None and at is not None and opts.simulate:
+        loop = simulate(used, at, opts.n_steps)
+    bounds = bounds_at(used, certs, at, loop)
+    return omega_caveats(certs), loop, bounds
 
 
 def _checked_x0(mpc: HCMPC, x0: Any, mode: str) -> np.ndarray | None:
