@@ -13,7 +13,7 @@ the initial-state row ``x_0 - p = 0`` at the head of ``c_0`` and ``c_k`` the
 path rows of stage ``k`` (``c_k <= 0``; the layout's own and linked rows and
 the rows of a polytopic input set). Bounds are the layout's. Derivatives are
 written per stage in SX (``jac f``, ``jac c``, ``grad l`` and the Hessian of
-the stage Lagrangian), mapped over each run of identical stages and
+the stage Lagrangian; :mod:`hcmpc.transcription.stage_kernels`), mapped over each run of identical stages and
 assembled block-sparse in MX, so the generated C code grows linearly with
 ``N``. The RTI QP data and the rollout are in
 :mod:`hcmpc.transcription.structured_qp`; compiling goes through the one
@@ -28,33 +28,16 @@ import casadi as ca
 import numpy as np
 
 from hcmpc.problem import OptimalControlProblem
-from hcmpc.sets.polyhedral import Polytope
-from hcmpc.transcription.layout import Stage, StageLayout
+from hcmpc.transcription.layout import StageLayout
+from hcmpc.transcription.stage_kernels import (
+    DynamicsFunctions,
+    StageFunctions,
+    dynamics_functions,
+    stage_functions,
+)
 
 #: stand-in for an infinite bound in QP data (HPIPM's own default)
 QP_INF = 1e8
-
-
-# ----------------------------------------------------------------------------- stage structure
-@dataclass(eq=False)
-class StageFunctions:
-    """Per-stage SX kernels of the path rows ``c_k`` of one kind of stage."""
-
-    rows: int
-    labels: list[tuple[int, str]]  # (0: own row on x_k / 1: linked row on x_{k+1}, label)
-    val: ca.Function  # (x, u) -> c                 terminal: (x) -> c
-    jac: ca.Function  # (x, u) -> dc/d(x, u)         terminal: (x) -> dc/dx
-    hess: ca.Function  # (x, u, mu) -> Hess(mu' c)   terminal: (x, mu) -> Hess(mu' c)
-
-
-@dataclass(eq=False)
-class DynamicsFunctions:
-    """SX kernels of the dynamics and stage cost, shared by every stage ``k < N``."""
-
-    val: ca.Function  # (x, u) -> (f, l)
-    jac: ca.Function  # (x, u) -> (df/d(x,u), grad l)
-    hess: ca.Function  # (x, u, s, lam) -> Hess(s l - lam' f)
-    gn: ca.Function  # (x, u) -> Hess(l)  (Gauss-Newton Hessian of the RTI QP)
 
 
 @dataclass(eq=False)
@@ -108,9 +91,9 @@ class StructuredOCP:
         for k0, k1 in layout.runs():
             key = layout.stage_key(k0)
             if key not in cache:
-                cache[key] = self._stage_functions(stages[k0], k0 == N, f, l)
+                cache[key] = stage_functions(stages[k0], k0 == N, f, nx, nu, p.inputs)
             self.groups.append((k0, k1, cache[key]))
-        self.dyn = self._dynamics_functions(f, l)
+        self.dyn = dynamics_functions(f, l, nx, nu)
         self.path_rows = [0] * (N + 1)
         for k0, k1, fun in self.groups:
             for k in range(k0, k1):
@@ -142,64 +125,6 @@ class StructuredOCP:
         self.equality = eq
         self.stage_of_row = np.array(stage_row, dtype=int)
         self.label_of_row = tuple(label_row)
-
-    # --------------------------------------------------------------------- kernels
-    def _dynamics_functions(self, f: ca.Function, l: ca.Function) -> DynamicsFunctions:
-        x = ca.SX.sym("x", self.nx)
-        u = ca.SX.sym("u", self.nu)
-        xu = ca.vertcat(x, u)
-        F = f(x, u)
-        cost = l(x, u)
-        s = ca.SX.sym("s")
-        lam = ca.SX.sym("lam", self.nx)
-        H = ca.hessian(s * cost - ca.dot(lam, F), xu)[0]
-        return DynamicsFunctions(
-            val=ca.Function("hc_dyn_val", [x, u], [F, cost]),
-            jac=ca.Function("hc_dyn_jac", [x, u], [ca.jacobian(F, xu), ca.gradient(cost, xu)]),
-            hess=ca.Function("hc_dyn_hess", [x, u, s, lam], [H]),
-            gn=ca.Function("hc_dyn_gn", [x, u], [ca.hessian(cost, xu)[0]]),
-        )
-
-    def _stage_functions(self, stage: Stage, terminal: bool, f: ca.Function,
-                         l: ca.Function) -> StageFunctions:
-        nx, nu = self.nx, self.nu
-        x = ca.SX.sym("x", nx)
-        rows: list[ca.SX] = []
-        labels: list[tuple[int, str]] = []
-        for part in stage.own:
-            expr = ca.SX(part.expressions(x, x))  # type: ignore[arg-type]
-            rows.append(expr)
-            labels += [(0, stage.own_label)] * expr.shape[0]
-        tag = f"hc_path{stage.k}"
-        if terminal:
-            c = ca.vertcat(*rows) if rows else ca.SX(0, 1)
-            mu = ca.SX.sym("mu", c.shape[0])
-            H = ca.hessian(ca.dot(mu, c), x)[0] if c.shape[0] else ca.SX(nx, nx)
-            return StageFunctions(
-                c.shape[0], labels, ca.Function(f"{tag}_val", [x], [c]),
-                ca.Function(f"{tag}_jac", [x], [ca.jacobian(c, x)]),
-                ca.Function(f"{tag}_hess", [x, mu], [H]),
-            )
-        u = ca.SX.sym("u", nu)
-        xu = ca.vertcat(x, u)
-        inputs = self.problem.inputs
-        if isinstance(inputs, Polytope):
-            rows.insert(0, ca.mtimes(ca.DM(inputs.H), u) - ca.DM(inputs.h))
-            labels = [(0, "U")] * inputs.H.shape[0] + labels
-        if stage.linked:
-            F = f(x, u)
-            for part in stage.linked:
-                expr = ca.SX(part.expressions(x, F))  # type: ignore[arg-type]
-                rows.append(expr)
-                labels += [(1, stage.linked_label)] * expr.shape[0]
-        c = ca.vertcat(*rows) if rows else ca.SX(0, 1)
-        mu = ca.SX.sym("mu", c.shape[0])
-        H = ca.hessian(ca.dot(mu, c), xu)[0] if c.shape[0] else ca.SX(nx + nu, nx + nu)
-        return StageFunctions(
-            c.shape[0], labels, ca.Function(f"{tag}_val", [x, u], [c]),
-            ca.Function(f"{tag}_jac", [x, u], [ca.jacobian(c, xu)]),
-            ca.Function(f"{tag}_hess", [x, u, mu], [H]),
-        )
 
     # --------------------------------------------------------------------- assembly helpers
     def split(self, w: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
