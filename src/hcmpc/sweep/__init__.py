@@ -14,17 +14,12 @@ import the other names from this module: ``from hcmpc.sweep import SweepResult``
 """
 
 from hcmpc.sweep.api import SweepProgress, sweep
+from hcmpc.sweep.dependencies import OptionalDependencyError
 from hcmpc.sweep.grid import parse_horizons, x0_grid
 from hcmpc.sweep.options import SweepOptions
 from hcmpc.sweep.plot import plot_heatmaps
 from hcmpc.sweep.recommend import Recommendation, recommend
-from hcmpc.sweep.result import (
-    CertificateValue,
-    OptionalDependencyError,
-    PairSummary,
-    SweepResult,
-    SweepRow,
-)
+from hcmpc.sweep.result import CertificateValue, PairSummary, SweepResult, SweepRow
 from hcmpc.sweep.store import SweepStore
 
 __all__ = [

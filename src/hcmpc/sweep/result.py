@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from hcmpc._display import Displayed
 from hcmpc.certificates.certify import CERTIFICATE_NAMES
-from hcmpc.exceptions import HCMPCError
+from hcmpc.sweep.dependencies import optional
 
 if TYPE_CHECKING:
     from hcmpc.sweep.recommend import Recommendation
@@ -30,24 +30,6 @@ ALPHA_NAMES = ("alpha_rdp", "alpha_implicit", "alpha_theorem1", "alpha_theorem1_
 OMEGA_NAMES = ("omega_rdp", "omega_implicit", "omega_theorem2")
 #: row statuses that are not a closed loop's own
 SKIPPED, ERROR = "skipped", "error"
-
-
-class OptionalDependencyError(HCMPCError, ImportError):
-    """An optional package (pandas, dask) is needed and not installed; the message names the extra."""
-
-
-def optional(module: str, extra: str, feature: str) -> Any:
-    """Import ``module`` or raise :class:`OptionalDependencyError` naming ``hcmpc[extra]``."""
-    import importlib
-
-    try:
-        return importlib.import_module(module)
-    except ModuleNotFoundError as err:
-        if err.name is None or not module.startswith(err.name):
-            raise
-        raise OptionalDependencyError(
-            f"{feature} needs the package {err.name!r}, which is not installed; install it with "
-            f"pip install 'hcmpc[{extra}]'") from err
 
 
 @dataclass(frozen=True)

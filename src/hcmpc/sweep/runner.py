@@ -46,7 +46,8 @@ from typing import Any
 
 from hcmpc.exceptions import ConfigError, one_line
 from hcmpc.sweep._worker import evaluate, initialize
-from hcmpc.sweep.result import ERROR, optional
+from hcmpc.sweep.dependencies import optional
+from hcmpc.sweep.result import ERROR
 from hcmpc.sweep.spec import SweepSpec, Task
 
 #: a row whose worker died this many times is recorded as an error
