@@ -139,7 +139,7 @@ def test_capabilities_are_declared_once_and_hold(name: str, problems) -> None:
 
 def test_every_backend_list_is_computed_from_the_declarations() -> None:
     from hcmpc.bench import hcmpc_backends
-    from hcmpc.certificates import assumptions
+    from hcmpc.certificates.report import assumptions
     from hcmpc.solvers import backends_with, capabilities
     from hcmpc.solvers.registry import converged_nlp_backends, fallback_backends
     from hcmpc.solvers.rti import RTI_OPTIONS
