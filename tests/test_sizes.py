@@ -19,8 +19,7 @@ MAX_FUNCTION = 80
 MAX_MODULE = 400
 
 #: globs, relative to src/hcmpc, of the modules checked
-CHECKED = ("certificates/**/*.py", "transcription/structured.py", "transcription/stage_kernels.py",
-           "sweep/result.py", "sweep/dependencies.py")
+CHECKED = ("**/*.py",)
 #: globs, relative to src/hcmpc, left out of CHECKED
 EXCLUDED = ("reproduce/**",)
 

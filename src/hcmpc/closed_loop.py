@@ -34,6 +34,7 @@ from hcmpc.models.dynamics import Dynamics
 from hcmpc.progress import progress_callback
 from hcmpc.settings import SimulationSettings
 from hcmpc.solution import Solution, Status
+from hcmpc.trajectory import Trajectory, shift
 
 log = logging.getLogger(__name__)
 
@@ -179,71 +180,6 @@ class ClosedLoopResult(Displayed):
         return {"mean": float(np.mean(ms)), "median": float(np.median(ms)), "max": float(np.max(ms))}
 
 
-def shift(solution: Solution, step: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> Solution:
-    """Shift an open-loop solution by one step (repeat the last input) for warm starts.
-
-    Multipliers, when the solution has them, move one stage on as well.
-    """
-    inputs = np.vstack([solution.inputs[1:], solution.inputs[-1:]])
-    last = step(solution.states[-1], solution.inputs[-1])
-    states = np.vstack([solution.states[1:], last[None, :]])
-    return Solution(
-        status=solution.status, value=solution.value, inputs=inputs, states=states,
-        stage_costs=solution.stage_costs, solve_time=0.0, iterations=0,
-        raw_status="shifted", problem=solution.problem, x0=states[0],
-        active_set=solution.active_set,
-        multipliers=None if solution.multipliers is None else solution.multipliers.shifted(),
-    )
-
-
-class _Trajectory:
-    """Closed-loop data in preallocated arrays that double when full (no per-step objects)."""
-
-    def __init__(self, x0: np.ndarray, nu: int, steps: int) -> None:
-        self.n = 0
-        self.limit = steps
-        self._alloc(min(steps, 1024), x0.size, nu)
-        self.states[0] = x0
-
-    def _alloc(self, cap: int, nx: int, nu: int) -> None:
-        self.cap = cap
-        self.states = np.empty((cap + 1, nx))
-        self.inputs = np.empty((cap, nu))
-        self.stage = np.empty(cap)
-        self.values = np.empty(cap)
-        self.times = np.empty(cap)
-        self.iters = np.empty(cap, dtype=int)
-        self.viol = np.empty(cap)
-
-    def _grow(self) -> None:
-        old = (self.states, self.inputs, self.stage, self.values, self.times, self.iters,
-               self.viol)
-        self._alloc(min(2 * self.cap, self.limit), self.states.shape[1], self.inputs.shape[1])
-        new = (self.states, self.inputs, self.stage, self.values, self.times, self.iters,
-               self.viol)
-        for a, b in zip(old, new):
-            b[: a.shape[0]] = a
-
-    def append(self, x_next: np.ndarray, u: np.ndarray, stage: float, value: float,
-               time: float, iters: int, viol: float) -> None:
-        """Store one step; the count moves last, so an interrupt never leaves half a row."""
-        if self.n == self.cap:
-            self._grow()
-        n = self.n
-        self.states[n + 1] = x_next
-        self.inputs[n] = u
-        self.stage[n], self.values[n], self.times[n] = stage, value, time
-        self.iters[n], self.viol[n] = iters, viol
-        self.n = n + 1
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        n = self.n
-        return {"states": self.states[: n + 1].copy(), "inputs": self.inputs[:n].copy(),
-                "stage_costs": self.stage[:n].copy(), "values": self.values[:n].copy(),
-                "solve_times": self.times[:n].copy(), "iterations": self.iters[:n].copy(),
-                "constraint_violation": self.viol[:n].copy()}
-
-
 def simulate(
     controller: HCMPC | MPC,
     x0: np.ndarray,
@@ -339,7 +275,7 @@ class _Loop:
                  keep_solutions: bool, progress: Callable[[int, int], None] | None) -> None:
         self.controller, self.settings, self.plant_step = controller, run, plant_step
         self.keep_solutions, self.progress = keep_solutions, progress
-        self.traj: _Trajectory
+        self.traj: Trajectory
         self.sols: list[Solution] = []
         self.raw: Counter[str] = Counter()
         self.last_raw = ""
@@ -355,7 +291,7 @@ class _Loop:
     def run(self, x: np.ndarray) -> None:
         problem = self.controller.problem
         model_step, first, run = problem.dynamics.step, problem.first_constraint, self.settings
-        self.traj = _Trajectory(x, problem.nu, run.steps)
+        self.traj = Trajectory(x, problem.nu, run.steps)
         guess: Solution | None = None
         try:
             for k in range(run.steps):
@@ -392,7 +328,7 @@ class _Loop:
                            "completed steps"
 
 
-def _result(traj: _Trajectory, nu: int, tol: float, status: str, failed_step: int | None,
+def _result(traj: Trajectory, nu: int, tol: float, status: str, failed_step: int | None,
             failed_state: np.ndarray | None, message: str, sols: list[Solution],
             raw_status: str, raw_counts: dict[str, int],
             dt: float | None = None) -> ClosedLoopResult:

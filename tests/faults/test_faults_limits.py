@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from hcmpc import HCMPC, limits, simulate
-from hcmpc.closed_loop import _Trajectory
+from hcmpc.trajectory import Trajectory as _Trajectory
 from hcmpc.examples import scalar
 from hcmpc.exceptions import ConfigError
 

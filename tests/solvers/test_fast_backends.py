@@ -146,7 +146,7 @@ def test_rti_falls_back_to_a_converged_solve_when_the_qp_fails(quad: HCMPCProble
     ocp = quad.hc()
     ref = build_solver(ocp, "ipopt").solve(quadrotor.X0)
     x1 = ocp.dynamics.step(quadrotor.X0, ref.first_input)
-    from hcmpc.closed_loop import shift
+    from hcmpc.trajectory import shift
 
     ws = shift(ref, ocp.dynamics.step)
     strict = build_solver(ocp, "rti", hpipm={"iter_max": 1}, fallback=False)

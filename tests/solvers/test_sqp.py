@@ -12,7 +12,7 @@ import pytest
 from solver_models import pendulum
 
 from hcmpc import HCMPC, simulate
-from hcmpc.closed_loop import shift
+from hcmpc.trajectory import shift
 from hcmpc.examples import double_integrator, quadrotor
 from hcmpc.problem import HCMPCProblem
 from hcmpc.solution import Status

@@ -14,7 +14,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from hcmpc.closed_loop import shift
+from hcmpc.trajectory import shift
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.sets.nonlinear import Intersection
 from hcmpc.sets.polyhedral import Box
