@@ -21,7 +21,7 @@ MAX_MODULE = 400
 #: globs, relative to src/hcmpc, of the modules checked
 CHECKED = ("**/*.py",)
 #: globs, relative to src/hcmpc, left out of CHECKED
-EXCLUDED = ("reproduce/**",)
+EXCLUDED = ("reproduce/**/*.py",)
 
 
 def checked_modules() -> list[Path]:
