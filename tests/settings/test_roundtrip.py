@@ -25,8 +25,8 @@ from hcmpc.cli.main import build_parser, main
 from hcmpc.config import load_config
 from hcmpc.config.reference import render_markdown
 from hcmpc.exceptions import ConfigError
-from hcmpc.fields import Declared
-from hcmpc.settings import ALL, HorizonSettings
+from hcmpc.fields import Declared, Settings
+from hcmpc.settings import HorizonSettings
 
 ROOT = Path(__file__).resolve().parents[2]
 SCALAR = ROOT / "examples" / "scalar.toml"
@@ -34,7 +34,21 @@ SCALAR = ROOT / "examples" / "scalar.toml"
 COMMANDS = {"simulate": ["simulate", str(SCALAR)], "certify": ["certify", str(SCALAR)],
             "export": ["export", str(SCALAR), "--out", "unused-dir"],
             "config": ["config", str(SCALAR)],
-            "sweep": ["sweep", str(SCALAR), "--N", "6", "--Ntilde", "3"]}
+            "sweep": ["sweep", str(SCALAR), "--N", "6", "--Ntilde", "3"],
+            "invariant": ["invariant", str(SCALAR), "--within", "X2"]}
+
+
+def every_settings_class() -> list[type[Settings]]:
+    """Every settings class of the package (``hcmpc.cli.main`` imports them all)."""
+    found, todo = [], list(Settings.__subclasses__())
+    while todo:
+        cls = todo.pop(0)
+        found.append(cls)
+        todo += cls.__subclasses__()
+    return sorted(found, key=lambda c: (c.__module__, c.__name__))
+
+
+ALL = every_settings_class()
 FIELDS = [f for cls in ALL for f in cls.declared()]
 IDS = [f"{f.table}.{f.name}" for f in FIELDS]
 
@@ -134,18 +148,32 @@ def test_every_field_has_a_sample_and_help() -> None:
         assert field.validate(sample(field)) is not None
 
 
+def build(owner: type[Settings], **values: Any) -> Settings:
+    """``owner(**values)`` with its required fields (no default) given samples."""
+    required = {f.name: sample(f) for f in owner.declared()
+                if f.default is None and not f.spec.nullable}
+    return owner(**{**required, **values})
+
+
 @pytest.mark.parametrize("field", FIELDS, ids=IDS)
 def test_keyword_reads_back_and_refuses_out_of_bounds(field: Declared) -> None:
     value = sample(field)
-    assert same(getattr(field.owner(**{field.name: value}), field.name), value)
+    assert same(getattr(build(field.owner, **{field.name: value}), field.name), value)
     bad = out_of_bounds(field)
     if bad is not None:
         with pytest.raises(ConfigError) as err:
-            field.owner(**{field.name: bad})
+            build(field.owner, **{field.name: bad})
         assert err.value.field.split("[")[0] == field.name
+    if field.default is None and not field.spec.nullable:
+        with pytest.raises(ConfigError, match="a value is required") as err:
+            field.owner()
+        assert err.value.field == field.name
 
 
-TOML_FIELDS = [f for f in FIELDS if f.spec.toml]
+#: fields of a config table (the invariant-set keys are read from a [sets.NAME] table:
+#: tests/sets/test_invariant_config.py)
+TOML_FIELDS = [f for f in FIELDS if f.spec.toml and f.table in ("horizon", "simulation", "solver",
+                                                                  "certify")]
 
 
 @pytest.mark.parametrize("field", TOML_FIELDS, ids=[f.key for f in TOML_FIELDS])
@@ -193,7 +221,7 @@ def test_flag_reads_back_the_same_in_every_command(field: Declared, command: str
     value = sample(field)
     argv = [*COMMANDS[command], field.flag] + ([] if field.spec.kind == "bool" else [typed(value)])
     args = build_parser().parse_args(argv)
-    if field.spec.toml:
+    if field in TOML_FIELDS:
         given = flag_overrides(args, command)
         assert [v for v in given[field.table].values() if v is not None]
         assert same(read_back(load_config(SCALAR, given), field), value)
@@ -201,7 +229,7 @@ def test_flag_reads_back_the_same_in_every_command(field: Declared, command: str
         assert all(v is None for t in untouched.values() for v in t.values())
     else:
         given = keywords(args, command, field.owner)
-        assert same(getattr(field.owner(**given), field.name), value)
+        assert same(getattr(build(field.owner, **given), field.name), value)
 
 
 BAD_FLAGS = [(f, c) for f, c in FLAG_CASES if out_of_bounds(f) is not None

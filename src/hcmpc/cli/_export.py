@@ -18,7 +18,9 @@ import json
 from pathlib import Path
 from typing import Any
 
-from hcmpc.cli._fieldflags import add_flags
+from hcmpc.cli._fieldflags import add_flags, keywords
+from hcmpc.config._fields import fields_as
+from hcmpc.export.options import ExportOptions
 from hcmpc.cli._flags import flags_named, load
 from hcmpc.cli._help import add_command
 from hcmpc.cli._output import dumps, finalize
@@ -36,10 +38,8 @@ def add_export_parser(sub: Any) -> argparse.ArgumentParser:
         examples=["hcmpc export examples/double_integrator.toml --out ctrl/",
                   "hcmpc export scalar --N 7 --Ntilde 3 --out scalar-ctrl --json"])
     p.add_argument("config", help="a TOML file or the name of a built-in config")
-    p.add_argument("--out", required=True, metavar="DIR", help="folder of the sources")
     add_flags(p, "export")
-    p.add_argument("--no-verify", dest="no_verify", action="store_true",
-                   help="write the sources only: no compilation, verification or certificates")
+    add_flags(p, "export", (ExportOptions,))
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                    help="show the traceback of errors (default: one line per error)")
@@ -62,17 +62,19 @@ def cmd_export(args: argparse.Namespace) -> int:
     from hcmpc.export.verify import INPUT_TOL
 
     overrides = overrides_from(args, "export")
+    with fields_as({f.name: f.flag for f in ExportOptions.declared() if f.flag}):
+        options = ExportOptions(**keywords(args, "export", ExportOptions))
     cfg = load(args, overrides)
     with flags_named(overrides):
         mpc = cfg.run.controller()
         exportable_qp(mpc)  # refuses a nonlinear model before any work
         report = None
-        if cfg.problem is not None and not args.no_verify:
+        if cfg.problem is not None and options.verify:
             from hcmpc.certificates import certify
 
             report = certify(mpc, certify_options(cfg), x0=cfg.simulation.x0)
-        result = export(mpc, args.out, report=report, x0=cfg.simulation.x0,
-                        steps=cfg.simulation.steps, verify_export=not args.no_verify,
+        result = export(mpc, options.out, report=report, x0=cfg.simulation.x0,
+                        steps=cfg.simulation.steps, verify_export=options.verify,
                         config_hash=config_hash(cfg.source, overrides))
     payload = finalize({
         "command": "export", "config": cfg.source, "problem": result.data.problem,

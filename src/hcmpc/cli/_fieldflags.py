@@ -47,6 +47,8 @@ def flagged(command: str, classes: Iterable[type[Settings]] = ALL) -> list[Decla
 
 def help_text(field: Declared) -> str:
     """The flag's help: the declared sentence and where its default comes from."""
+    if field.default is None and not field.spec.nullable:
+        return f"{field.spec.help} (required: no default)"
     shown = field.spec.unset if field.spec.negate else field.shown_default()
     if field.spec.toml:
         return f"{field.spec.help} (default: the config's [{field.table}] {field.name}, else " \
