@@ -48,7 +48,7 @@ def test_bench_obeys_the_step_limit(cli) -> None:
     run = cli("bench", "scalar", "--steps", "1000000000")
     assert_clean(run, [2])
     assert run.err_lines == [run.err_lines[0]] and "HCMPC_MAX_STEPS" in run.err
-    assert run.err.startswith("hcmpc: error: bench.steps: 1000000000 closed-loop steps exceed")
+    assert run.err.startswith("hcmpc: error: --steps: 1000000000 closed-loop steps exceed")
 
 
 def test_bench_obeys_the_memory_limit(cli, monkeypatch) -> None:

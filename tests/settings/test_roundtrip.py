@@ -35,7 +35,8 @@ COMMANDS = {"simulate": ["simulate", str(SCALAR)], "certify": ["certify", str(SC
             "export": ["export", str(SCALAR), "--out", "unused-dir"],
             "config": ["config", str(SCALAR)],
             "sweep": ["sweep", str(SCALAR), "--N", "6", "--Ntilde", "3"],
-            "invariant": ["invariant", str(SCALAR), "--within", "X2"]}
+            "invariant": ["invariant", str(SCALAR), "--within", "X2"],
+            "bench": ["bench", "scalar"]}
 
 
 def every_settings_class() -> list[type[Settings]]:

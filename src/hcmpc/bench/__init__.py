@@ -46,6 +46,7 @@ from hcmpc.bench._machine import _peak_rss_mb, _rss_mb, machine_info
 from hcmpc.bench._report import absent_peers, format_table, peer_hint
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import Interrupted, interrupted
+from hcmpc.bench.options import BenchOptions
 from hcmpc.limits import check_steps
 
 __all__ = ["BENCHMARKS", "PAPER_TABLE1", "format_table", "run"]
@@ -208,7 +209,7 @@ def _ratios(results: dict[str, dict[str, Any]]) -> None:
 
 
 # ----------------------------------------------------------------------------- public entry
-def run(name: str, steps: int | None = 100, repeat: int = 3,
+def run(name: str, steps: int | None = None, repeat: int | None = None,
         backends: list[str] | None = None,
         progress: Callable[[str, float], None] | None = None) -> dict:
     """Run the benchmark ``name`` and return a JSON-ready dict.
@@ -221,9 +222,10 @@ def run(name: str, steps: int | None = 100, repeat: int = 3,
         100 steps from the paper's ``x0``; double integrator N = 20, Ntilde =
         10; scalar N = 5, Ntilde = 3), or any configuration (a TOML file or a
         built-in config name): its HC-MPC problem from its ``[simulation] x0``.
-    steps : int
-        Closed-loop steps per run (``None``: 100).
-    repeat : int
+    steps : int, optional
+        Closed-loop steps per run (``None``: the :class:`~hcmpc.bench.options.BenchOptions`
+        default).
+    repeat : int, optional
         Closed loops per method (interleaved round-robin, see the module docstring).
     backends : list of str, optional
         Restrict the rows: hcmpc backend names (``"fatrop"`` or
@@ -242,11 +244,12 @@ def run(name: str, steps: int | None = 100, repeat: int = 3,
         variant under ``variants``; ``machine`` describes the computer;
         ``peak_rss_mb`` is the process's peak resident memory.
     """
-    steps = 100 if steps is None else steps
-    if not isinstance(steps, int) or isinstance(steps, bool) or steps < 2:
-        raise ConfigError("bench.steps", f"expected an integer >= 2, got {steps!r}")
-    if not isinstance(repeat, int) or isinstance(repeat, bool) or repeat < 1:
-        raise ConfigError("bench.repeat", f"expected an integer >= 1, got {repeat!r}")
+    given = {k: v for k, v in (("steps", steps), ("repeat", repeat)) if v is not None}
+    try:
+        options = BenchOptions(**given)
+    except ConfigError as err:
+        raise err.renamed(f"bench.{err.field}") from None
+    steps, repeat = options.steps, options.repeat
     _check_rows(backends)
     started = time.perf_counter()
     case = make_case(name)

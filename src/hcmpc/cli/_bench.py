@@ -8,6 +8,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from hcmpc.bench.options import BenchOptions
+from hcmpc.cli._fieldflags import keywords
+from hcmpc.config._fields import fields_as
 from hcmpc.cli._output import check_outputs, dumps, finalize, fmt, save_json
 from hcmpc.cli._progress import Reporter
 from hcmpc.interrupts import Interrupted, deferred_signals, interrupted, mark_partial
@@ -25,16 +28,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
     out = getattr(args, "out", None) or default_out(args.name)
     plot = getattr(args, "plot", None)
     check_outputs({"--out": out, "--plot": plot}, {})
-    kwargs: dict[str, Any] = {"steps": args.steps}
-    if args.repeat is not None:
-        kwargs["repeat"] = args.repeat
+    kwargs: dict[str, Any] = keywords(args, "bench", BenchOptions)
     if args.backends is not None:
         kwargs["backends"] = [b.strip() for b in args.backends.split(",") if b.strip()]
     stop: Interrupted | None = None
     with Reporter(f"bench {args.name}") as progress:
         progress.stage("building the methods")
         try:
-            result = run(args.name, progress=progress.fraction, **kwargs)
+            with fields_as({f"bench.{name}": BenchOptions.field(name).flag for name in kwargs
+                            if name in BenchOptions.names()}):  # errors name the flag typed
+                result = run(args.name, progress=progress.fraction, **kwargs)
         except KeyboardInterrupt as err:  # the closed loops completed so far are kept
             stop = interrupted(err)
             if not isinstance(stop.partial, dict):

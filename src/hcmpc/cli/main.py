@@ -30,6 +30,7 @@ from typing import Any
 from hcmpc._version import __version__
 from hcmpc._io import CurrentStderrHandler
 from hcmpc.bench._cases import BENCHMARKS
+from hcmpc.bench.options import BenchOptions
 from hcmpc.cli._bench import cmd_bench
 from hcmpc.cli._commands import cmd_certify, cmd_reproduce
 from hcmpc.cli._config import add_config_parser
@@ -215,10 +216,7 @@ def _add_bench(sub: Any) -> None:
                   "hcmpc bench quadrotor --backends sqp,ipopt,casadi-ipopt --json"])
     p.add_argument("name", help=f"a benchmark ({', '.join(BENCHMARKS)}; docs/benchmarks.md) or "
                    "any config (a TOML file or a built-in config name), timed from its x0")
-    p.add_argument("--steps", type=int, default=None,
-                   help="closed-loop steps per run (default: 100)")
-    p.add_argument("--repeat", type=int, default=None,
-                   help="closed loops per method, interleaved (default: 3)")
+    add_flags(p, "bench", (BenchOptions,))
     p.add_argument("--backends", default=None, metavar="A,B,...",
                    help=f"restrict the rows to these: hcmpc backends ({', '.join(backends_with())};"
                         f" also written hcmpc-NAME) and peers ({', '.join(_bench_peers())}) "
