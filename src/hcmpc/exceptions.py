@@ -42,6 +42,14 @@ class ConfigError(HCMPCError, ValueError):
         return ConfigError(field, self.message)
 
 
+class ExecutionError(HCMPCError, RuntimeError):
+    """Independent work could not run where it was asked to (a process pool that cannot start).
+
+    Raised once for the whole run, never per work unit; the message names the
+    cause and the fix.
+    """
+
+
 class BackendUnavailableError(HCMPCError, ImportError):
     """A solver backend is unknown or its package is not installed."""
 

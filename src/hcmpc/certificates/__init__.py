@@ -14,7 +14,6 @@ closed-form formulas (:mod:`~hcmpc.certificates.formulas`).
 from hcmpc.certificates.certify import CERTIFICATE_NAMES, certify, choose_method
 from hcmpc.certificates.decomposition import Decomposition, decompose
 from hcmpc.certificates.evidence import Evidence, Extreme, Side
-from hcmpc.certificates.execution import Execution
 from hcmpc.certificates.formulas import (
     lcss_alpha,
     lower_bound,
@@ -25,6 +24,7 @@ from hcmpc.certificates.formulas import (
     upper_bound,
 )
 from hcmpc.settings.certify import CertifyOptions
+from hcmpc.settings.execution import ExecutionOptions
 from hcmpc.certificates.ratios import Ratio, ratio_set
 from hcmpc.certificates.report import Certificate, CertificationReport, Finding, NotApplicable
 
@@ -35,7 +35,7 @@ __all__ = [
     "CertifyOptions",
     "Decomposition",
     "Evidence",
-    "Execution",
+    "ExecutionOptions",
     "Extreme",
     "Finding",
     "NotApplicable",

@@ -24,7 +24,7 @@ from hcmpc.certificates.assemble import assemble, bounds_at, omega_caveats
 from hcmpc.certificates.estimate import estimate_extremes
 from hcmpc.certificates.evidence import Evidence, Progress, over_points
 from hcmpc.certificates.exact1d import exact_1d
-from hcmpc.certificates.execution import Execution
+from hcmpc.settings.execution import ExecutionOptions
 from hcmpc.certificates.global_ import GlobalBudget, global_extremes
 from hcmpc.settings.certify import CertifyOptions
 from hcmpc.certificates.ratios import ratio_set
@@ -77,7 +77,7 @@ def choose_method(mpc: HCMPC, requested: str) -> str:
     return requested
 
 
-def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, execution: Execution | None,
+def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, execution: ExecutionOptions | None,
               progress: Progress | None = None) -> Evidence:
     method = choose_method(mpc, opts.method)
     if method == "exact":
@@ -122,7 +122,7 @@ def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray
 
 def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None,
             bridge: Callable | None = None, reuse: CertificationReport | None = None,
-            progress: Progress | bool | None = None, execution: Execution | None = None,
+            progress: Progress | bool | None = None, execution: ExecutionOptions | None = None,
             **changes: Any) -> CertificationReport:
     """Compute every certificate of the paper for ``mpc``'s ``(N, Ntilde)``.
 
@@ -146,9 +146,10 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         ``progress(message, fraction)``, called as the evidence is computed (the
         CLI draws it; library code prints nothing); ``True`` draws a progress bar
         on stderr (:mod:`hcmpc.progress`).
-    execution : Execution, optional
+    execution : hcmpc.settings.ExecutionOptions, optional
         Where the global method's work units run (worker processes, a Dask
-        scheduler) and their checkpoint file; the certificates do not depend on it.
+        scheduler) and their checkpoint (a resumable store; the units of other
+        certifications in it are kept); the certificates do not depend on it.
     **changes
         Option fields given as keywords (``certify(mpc, sigma=(...), x0=...)``).
 

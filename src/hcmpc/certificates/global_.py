@@ -15,6 +15,7 @@ at every cell vertex, and the cells cover ``X1`` by construction.
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 import time
 from dataclasses import dataclass
 
@@ -22,7 +23,7 @@ import numpy as np
 
 from hcmpc.certificates.bernstein import SideBound
 from hcmpc.certificates.evidence import Evidence, Progress, Side
-from hcmpc.certificates.execution import Execution, execute
+from hcmpc.certificates import units as unit_jobs
 from hcmpc.settings.certify import CertifyOptions
 from hcmpc.certificates.partition import QPData
 from hcmpc.certificates.ratios import Ratio, closure, nodes, sides
@@ -37,7 +38,9 @@ from hcmpc.certificates.units import (
     seed_cache,
 )
 from hcmpc.exceptions import ConfigError
-from hcmpc.interrupts import Interrupted, interrupted
+from hcmpc.execution import Job, Store, run
+from hcmpc.settings.execution import ExecutionOptions
+from hcmpc.interrupts import Interrupted, clear_pending, interrupted
 from hcmpc.problem import HCMPCProblem
 from hcmpc.sets.base import AffineRows, Constraint
 from hcmpc.sets.nonlinear import Intersection
@@ -143,7 +146,7 @@ def _context(problem: HCMPCProblem, ratios: dict[str, Ratio], budget: GlobalBudg
 def global_extremes(problem: HCMPCProblem, ratios: dict[str, Ratio],
                     budget: GlobalBudget | None = None,
                     progress: Progress | None = None,
-                    execution: Execution | None = None) -> Evidence:
+                    execution: ExecutionOptions | None = None) -> Evidence:
     """Proven extremes over ``X1`` of every ratio of an LQ problem with polyhedral sets.
 
     The work runs as units (:mod:`~hcmpc.certificates.units`) where ``execution``
@@ -152,7 +155,7 @@ def global_extremes(problem: HCMPCProblem, ratios: dict[str, Ratio],
     the units finished (its sides not proven), like a run out of time.
     """
     budget = budget or GlobalBudget()
-    execution = execution or Execution()
+    execution = execution or ExecutionOptions()
     start = time.perf_counter()
     ctx = _context(problem, ratios, budget, time.time() + budget.time_limit)
     units = ctx.units()
@@ -185,6 +188,53 @@ def global_extremes(problem: HCMPCProblem, ratios: dict[str, Ratio],
         ev.details["interrupted_by"] = stop.signal_name
         raise interrupted(stop, ev)
     return ev
+
+
+def execute(ctx: UnitContext, units: list[Unit], execution: ExecutionOptions,
+            on_result: Callable[[UnitResult, dict[str, UnitResult]], None] | None = None
+            ) -> tuple[dict[str, UnitResult], Interrupted | None]:
+    """Run the units not yet in the checkpoint; every result by key, and the interrupt, if any.
+
+    The checkpoint (``execution.checkpoint``) is the resumable store of
+    :mod:`hcmpc.execution.store`: this certification's units are appended
+    under a header naming its key (the problem data and options), the units
+    of other certifications in the file are kept, and with ``resume`` (the
+    default) the finished units of this one are reused.
+    """
+    store = None
+    results: dict[str, UnitResult] = {}
+    if execution.checkpoint is not None:
+        store = Store(execution.checkpoint, "checkpoint", run=ctx.key,
+                      header={"units": len(units)}, what="certification work units")
+        if execution.resume:
+            for record in store.load(run=ctx.key).values():
+                try:
+                    result = UnitResult.from_json(record)
+                except (ValueError, KeyError, TypeError) as err:
+                    raise ConfigError("checkpoint", f"{store.path} holds a unit of this "
+                                                    f"certification that does not read: "
+                                                    f"{err}") from err
+                if result.status == DONE:
+                    results[result.key] = result
+    todo = [u for u in units if u.key not in results]
+
+    def on_row(result: UnitResult) -> None:
+        results[result.key] = result
+        if store is not None and result.status == DONE:
+            store.append(result.to_json())
+        if on_result is not None:
+            on_result(result, results)
+
+    job = Job(unit_jobs.run_unit, unit_jobs.prepare, unit_jobs.unit_error, "hcmpc-certify")
+    try:
+        run(job, ctx, todo, on_row, execution)
+    except KeyboardInterrupt as err:
+        clear_pending()  # handled here: the solves of the report must not raise it again
+        return results, interrupted(err)
+    finally:
+        if store is not None:
+            store.close()
+    return results, None
 
 
 def _best(done: list[UnitResult]) -> str:

@@ -119,15 +119,16 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
     mpc = cfg.controller()
     options = certify_options(cfg)
     progress.stage(f"certifying ({options.mode}, method {options.method})")
-    given = {k: v for k, v in (("workers", args.workers), ("scheduler", args.scheduler),
-                               ("checkpoint", args.checkpoint), ("resume", args.resume))
-             if v is not None}
+    from hcmpc.cli._fieldflags import keywords
+    from hcmpc.settings.execution import ExecutionOptions
+
+    given = keywords(args, "certify", ExecutionOptions)
     # the execution settings are Python arguments of certify (not [certify] fields)
     run_flags = {k: flag_name("certify", k) for k in (*given, "split")}
     if args.split is None:
         run_flags["split"] = "certify.split"
     with fields_as(run_flags):
-        execution = lazy("hcmpc.certificates", "Execution", "hcmpc certify")(**given)
+        execution = ExecutionOptions.given(**given)
     try:
         with flags_named(overrides), fields_as(run_flags):
             report = certify(mpc, options, x0=x0, progress=progress.fraction,

@@ -16,12 +16,14 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from hcmpc.cli._certify_flags import TABLE, add_certify_flags, certify_overrides
+from hcmpc.cli._fieldflags import add_flags, keywords
 from hcmpc.cli._flags import load
 from hcmpc.cli._help import add_command, aux_backend_help, backend_help
 from hcmpc.cli._output import Saved, dumps, save_json
 from hcmpc.cli._simulate import check_run_outputs, invariance_of, parse_floats, warn
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, deferred_signals
+from hcmpc.settings.execution import ExecutionOptions
 from hcmpc.sweep import SweepProgress, SweepResult, plot_heatmaps, sweep, x0_grid
 from hcmpc.sweep.document import document, outputs
 
@@ -32,8 +34,8 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
         sub, "sweep", summary="simulate and certify a grid of (N, Ntilde); recommend a pair",
         description="Evaluate every (N, Ntilde) of a grid (and every initial state): the "
                     "certificates of 'hcmpc certify', with the same certify flags, and the closed "
-                    "loop's cost and solve times; on local worker processes by default or on a "
-                    "Dask cluster (--scheduler). Prints the cheapest pair whose certified alpha "
+                    "loop's cost and solve times; in this process by default, on local worker "
+                    "processes (--workers) or on a Dask cluster (--scheduler). Prints the cheapest pair whose certified alpha "
                     "meets --target-alpha.",
         examples=[("hcmpc sweep examples/mass_spring_damper.toml --N 6:8 --Ntilde 2:3 "
                    "--sigma auto --json"),
@@ -54,19 +56,11 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--target-alpha", dest="target_alpha", type=float, default=None, metavar="A",
                    help="certified alpha the recommended pair must reach, in (0, 1] (default: "
                         "any certified alpha)")
-    p.add_argument("--workers", type=int, default=None, metavar="K",
-                   help="local worker processes (default: the CPUs available; 1 computes in "
-                        "this process)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on an existing Dask cluster: tcp://host:port or the file of 'dask "
-                        "scheduler --scheduler-file' (needs pip install 'hcmpc[dask]'; default: "
-                        "none, local processes)")
+    add_flags(p, "sweep", (ExecutionOptions,))  # the same --workers ... flags as hcmpc certify
     p.add_argument("--out", default=None, metavar="FILE",
                    help="FILE.jsonl: stream the rows to it (JSON lines); other names: write one "
                         "JSON document at the end, streaming rows to FILE.rows.jsonl; rerunning "
                         "reuses the rows found there (default: no file)")
-    p.add_argument("--no-resume", dest="resume", action="store_false",
-                   help="compute every row again even when --out holds it")
     p.add_argument("--plot", default=None, metavar="FILE",
                    help="heat maps (PNG) of alpha, omega, mean and max solve time over "
                         "(N, Ntilde) (default: none)")
@@ -192,10 +186,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     bar = SweepBar(store)
     stop: Interrupted | None = None
     try:
+        execution = ExecutionOptions.given(**keywords(args, "sweep", ExecutionOptions))
         result = sweep(args.config, N=args.N, Ntilde=args.Ntilde, x0s=x0s,
-                       workers=args.workers, scheduler=args.scheduler, out=store,
+                       workers=execution.workers, scheduler=execution.scheduler, out=store,
                        target_alpha=args.target_alpha, certify=not args.no_certify,
-                       overrides=overrides, resume=args.resume,
+                       overrides=overrides, resume=execution.resume,
                        stop_at_convergence=getattr(args, "stop_at_convergence", True),
                        progress=bar)
     except ConfigError as err:

@@ -177,18 +177,10 @@ def _add_certify(sub: Any) -> None:
                   "hcmpc certify scalar --mode a-posteriori --x0 5 --json"])
     _add_common(p)
     add_certify_flags(p)
-    p.add_argument("--workers", type=int, default=None, metavar="K",
-                   help="global method: run the work units on K local processes (default 1: "
-                        "in this process); the report does not depend on it")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="global method: run the work units on a Dask cluster (tcp://host:port "
-                        "or a scheduler file; start one with 'dask scheduler' and 'dask worker'; "
-                        "default: none)")
-    p.add_argument("--checkpoint", default=None, metavar="FILE",
-                   help="global method: append every finished work unit to FILE (default: none)")
-    p.add_argument("--resume", action="store_true",
-                   help="global method: continue from the units in --checkpoint FILE (default: "
-                        "start afresh)")
+    from hcmpc.cli._fieldflags import add_flags
+    from hcmpc.settings.execution import ExecutionOptions
+
+    add_flags(p, "certify", (ExecutionOptions,))  # the same --workers ... flags as hcmpc sweep
     p.add_argument("--steps", type=int, default=None,
                    help="closed-loop steps (a posteriori, and J at x0; default: the config's "
                         "value, else 200)")

@@ -71,6 +71,20 @@ class ExecutionOptions(Settings):
                                          "sets the size of the local process pool only: give a "
                                          "scheduler (or a Client) or workers, not both")
 
+    @classmethod
+    def given(cls, **given: Any) -> ExecutionOptions:
+        """The options of the flags or keywords given (``None``: not given).
+
+        ``workers`` and ``scheduler`` both given is refused even with
+        ``workers=1``: the command names what it would ignore.
+        """
+        given = {k: v for k, v in given.items() if v is not None}
+        if "workers" in given and "scheduler" in given:
+            raise ConfigError("workers", "the Dask cluster's own workers run the work; workers "
+                                         "sets the size of the local process pool only: give a "
+                                         "scheduler or workers, not both")
+        return cls(**given)
+
     @property
     def kind(self) -> str:
         """``"dask"``, ``"process"`` or ``"serial"``."""

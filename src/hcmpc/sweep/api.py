@@ -16,6 +16,7 @@ from hcmpc.settings.certify import MODES, CertifyOptions
 from hcmpc.config import Config, apply_overrides, load_config, read_toml, resolve_config_path
 from hcmpc.config._imports import CodePolicy, current_policy
 from hcmpc.controller import HCMPC
+from hcmpc.execution.runner import check_scheduler, run as run_tasks
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, deferred_signals, interrupted
 from hcmpc.problem import HCMPCProblem
@@ -127,7 +128,7 @@ def _certify_options(cfg: Config | None, options: CertifyOptions | None, mode: s
 
 def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
           mode: str | None = None, options: CertifyOptions | None = None,
-          executor: Any = None, workers: int | None = None, scheduler: str | None = None,
+          workers: int | None = None, scheduler: Any = None,
           out: str | Path | None = None, target_alpha: float | None = None,
           certify: bool = True, overrides: Mapping[str, Mapping[str, Any]] | None = None,
           code_dirs: Sequence[str | Path] = (), allow_modules: Sequence[str] = (),
@@ -155,15 +156,14 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
         Replaces the options' mode.
     options : CertifyOptions, optional
         Certificate options (default: the config's ``[certify]``).
-    executor : {"auto", "serial", "process", "dask"} or dask.distributed.Client
-        ``auto`` (default): ``dask`` with a scheduler, else a local process
-        pool when ``workers > 1`` and more than one row is left, else serial.
-        This and the other execution keywords are validated by
-        :class:`~hcmpc.sweep.options.SweepOptions`.
     workers : int, optional
-        Local worker processes (default: the CPUs this process may use).
-    scheduler : str, optional
-        Address (``tcp://host:8786``) or scheduler file of a Dask cluster.
+        Local worker processes (default 1: in this process, no process pool, so
+        a script needs no ``if __name__ == "__main__":`` guard; with more, it
+        does). This, ``scheduler`` and ``resume`` are the shared
+        :class:`~hcmpc.settings.ExecutionOptions` (:mod:`hcmpc.execution`).
+    scheduler : str or dask.distributed.Client, optional
+        Address (``tcp://host:8786``) or scheduler file of a Dask cluster, or a
+        connected ``Client`` (left open); not with ``workers``.
     out : str or Path, optional
         The same files as ``hcmpc sweep --out`` (:mod:`hcmpc.sweep.document`):
         ``FILE.jsonl`` is the JSON-lines store, to which rows are appended as
@@ -214,7 +214,7 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     if progress is not None and not callable(progress):  # progress=True: a bar (hcmpc.progress)
         with progress_callback(progress, "sweep", "sweep") as bar:
             return sweep(problem_or_config, N=N, Ntilde=Ntilde, x0s=x0s, mode=mode,
-                         options=options, executor=executor, workers=workers,
+                         options=options, workers=workers,
                          scheduler=scheduler, out=out, target_alpha=target_alpha,
                          certify=certify, overrides=overrides, code_dirs=code_dirs,
                          allow_modules=allow_modules,
@@ -223,9 +223,12 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
                          **changes)
     start = time.perf_counter()
     Ns, Nts = grid.parse_horizons("N", N), grid.parse_horizons("Ntilde", Ntilde)
-    run = SweepOptions(executor=executor, workers=workers, scheduler=scheduler, out=out,
-                       target_alpha=target_alpha, certify=certify, resume=resume,
-                       stop_at_convergence=stop_at_convergence)
+    if "executor" in changes:
+        raise ConfigError("executor", "where the rows run is workers=K (local processes; 1: in "
+                                      "this process) or scheduler=ADDRESS or a Dask Client")
+    run = SweepOptions.of(workers=workers, scheduler=scheduler, out=out,
+                          target_alpha=target_alpha, certify=certify, resume=resume,
+                          stop_at_convergence=stop_at_convergence)
     policy = current_policy().merged(CodePolicy.make(code_dirs, allow_modules))
     fields, cfg, problem = _family(problem_or_config, overrides, policy)
     steps, tol, warm = ((cfg.simulation.steps, cfg.simulation.tol, cfg.simulation.warm_start)
@@ -247,15 +250,15 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     rows, order, tasks = _grid(spec, Ns, Nts, states)
     doc, store_path = document.outputs(run.out)
     store = SweepStore(store_path, "out") if store_path is not None else None
-    found = store.load() if store is not None and run.resume else {}
+    found = store.load() if store is not None and run.execution.resume else {}
     for task in tasks:
         old = found.get(task.key)
         if old is not None and old.get("status") != ERROR:
             rows[task.key] = SweepRow.from_dict(old, reused=True)
     todo = [t for t in tasks if t.key not in rows]
-    kind, n_workers = run.resolve(len(todo), runner.cpu_count())
-    if kind == "dask" and run.client is None and run.scheduler is not None and todo:
-        runner.check_scheduler(run.scheduler)  # before the first progress line
+    kind, n_workers = run.kind, run.execution.workers
+    if kind == "dask" and isinstance(run.execution.scheduler, str) and todo:
+        check_scheduler(run.execution.scheduler)  # before the first progress line
     state = _Tracker(order, rows, [t.key for t in tasks], len(states), progress,
                      len(tasks) - len(todo), kind,
                      1 if kind == "serial" else min(n_workers, max(1, len(todo))))
@@ -268,17 +271,10 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
             sink.append(data)
             state.add(SweepRow.from_dict(data))
 
-    used = n_workers
+    used = 0
     stop = None
     try:
-        if not todo:
-            used = 0
-        elif kind == "serial":
-            used = runner.run_serial(spec, todo, on_row)
-        elif kind == "process":
-            used = runner.run_process_pool(spec, todo, n_workers, on_row)
-        else:
-            used = runner.run_dask(spec, todo, on_row, client=run.client, scheduler=run.scheduler)
+        used = run_tasks(runner.SWEEP_JOB, spec, todo, on_row, run.execution)
     except KeyboardInterrupt as err:
         stop = interrupted(err)
     finally:

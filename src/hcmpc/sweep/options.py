@@ -1,39 +1,33 @@
 """How a sweep runs, declared once: :class:`SweepOptions` (frozen, keyword-only, validated).
 
 The fields are the keywords of :func:`hcmpc.sweep.sweep` that do not describe
-the grid or the problem; the CLI flags map onto them (``--workers`` ->
-``workers``, ``--target-alpha`` -> ``target_alpha``, ``--no-resume`` ->
-``resume=False``).
+the grid or the problem. Where the rows are computed is the shared
+:class:`~hcmpc.settings.ExecutionOptions` (``workers``, ``scheduler``,
+``resume``: the same declarations, defaults and flags as ``hcmpc certify``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hcmpc._validate import as_int, as_string, describe
 from hcmpc.exceptions import ConfigError
+from hcmpc.fields import Settings, setting
+from hcmpc.settings.execution import ExecutionOptions
 from hcmpc.sweep.recommend import check_target
 
-#: executors by name (a ``dask.distributed.Client`` may be given instead)
-EXECUTORS = ("auto", "serial", "process", "dask")
+
+def _target(name: str, value: Any) -> float | None:
+    return check_target(value, name)
 
 
 @dataclass(frozen=True, kw_only=True)
-class SweepOptions:
-    """Execution settings of one sweep.
+class SweepOptions(Settings):
+    """Settings of one sweep besides its grid and problem.
 
     Attributes
     ----------
-    executor : {"auto", "serial", "process", "dask"} or dask.distributed.Client
-        ``auto``: ``dask`` when a scheduler is given, else a local process pool
-        when more than one worker and more than one row are left, else serial.
-        A ``Client`` means ``dask`` on its cluster (it is left open).
-    workers : int >= 1, optional
-        Local worker processes (default: the CPUs this process may use).
-    scheduler : str, optional
-        ``tcp://host:port`` or a scheduler file of a Dask cluster.
     out : str or Path, optional
         ``FILE.jsonl``: the JSON-lines row store; another name: a JSON document
         with its store beside it (:mod:`hcmpc.sweep.document`; kept as a
@@ -42,75 +36,40 @@ class SweepOptions:
         Certified alpha the recommendation must reach.
     certify : bool
         Compute the certificates (``False``: closed loops only).
-    resume : bool
-        Reuse the rows found in ``out``.
     stop_at_convergence : bool
         Stop each closed loop once ``||x|| <= tol``.
+    execution : ExecutionOptions
+        Where the rows are computed and whether the rows in ``out`` are reused.
     """
 
-    executor: Any = "auto"
-    workers: int | None = None
-    scheduler: str | None = None
-    out: str | Path | None = None
-    target_alpha: float | None = None
-    certify: bool = True
-    resume: bool = True
-    stop_at_convergence: bool = True
+    TABLE = "sweep"
 
-    def __post_init__(self) -> None:
-        set_ = lambda name, value: object.__setattr__(self, name, value)
-        if self.executor is None:
-            set_("executor", "auto")
-        if isinstance(self.executor, str):
-            as_string("executor", self.executor, EXECUTORS)
-        elif not (hasattr(self.executor, "submit") and hasattr(self.executor, "scatter")):
-            raise ConfigError("executor", f"expected one of {', '.join(map(repr, EXECUTORS))} "
-                                          f"or a dask.distributed.Client, got "
-                                          f"{type(self.executor).__name__}")
-        if self.workers is not None:
-            set_("workers", as_int("workers", self.workers, 1))
-        if self.scheduler is not None:
-            if not isinstance(self.scheduler, (str, Path)) or not str(self.scheduler).strip():
-                raise ConfigError("scheduler", "expected an address such as tcp://host:8786 or "
-                                               f"a scheduler file, got {describe(self.scheduler)}")
-            set_("scheduler", str(self.scheduler))
-            if self.kind not in ("auto", "dask"):
-                raise ConfigError("scheduler", f"a scheduler is for the dask executor, not "
-                                               f"{self.kind!r}")
-        elif self.kind == "dask" and self.client is None:
-            raise ConfigError("scheduler", "the dask executor needs scheduler='tcp://host:port' "
-                                           "(or a scheduler file) or executor=Client(...)")
-        if self.workers is not None and self.kind == "dask":
-            raise ConfigError("workers", "the Dask cluster's own workers run the rows; workers "
-                                         "sets the size of the local process pool only: give a "
-                                         "scheduler (or a Client) or workers, not both")
-        if self.out is not None:
-            if not isinstance(self.out, (str, Path)):
-                raise ConfigError("out", f"expected a file name, got {describe(self.out)}")
-            set_("out", Path(self.out))
-        set_("target_alpha", check_target(self.target_alpha))
-        for name in ("certify", "resume", "stop_at_convergence"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(name, f"expected True or False, got "
-                                        f"{describe(getattr(self, name))}")
+    out: Path | None = setting(None, "FILE.jsonl: the row store; other names: a JSON document "
+                               "with its store FILE.rows.jsonl beside it", kind="path",
+                               toml=False)
+    target_alpha: float | None = setting(None, "certified alpha the recommended pair must "
+                                         "reach, in (0, 1]", kind="float", parse=_target,
+                                         unset="any certified alpha", toml=False)
+    certify: bool = setting(True, "compute the certificates (false: closed loops only)",
+                            toml=False)
+    stop_at_convergence: bool = setting(True, "stop each closed loop once ||x|| <= tol",
+                                        toml=False)
+    execution: ExecutionOptions = field(default_factory=ExecutionOptions)
 
-    @property
-    def client(self) -> Any:
-        """The given ``dask.distributed.Client``, or ``None``."""
-        return None if isinstance(self.executor, str) else self.executor
+    def validate(self) -> None:
+        if not isinstance(self.execution, ExecutionOptions):
+            raise ConfigError("execution", f"expected ExecutionOptions, got "
+                                           f"{type(self.execution).__name__}")
+
+    @classmethod
+    def of(cls, *, workers: int | None = None, scheduler: Any = None, resume: bool = True,
+           **fields: Any) -> SweepOptions:
+        """The options of :func:`~hcmpc.sweep.sweep`'s keywords (``workers=None``: 1)."""
+        execution = ExecutionOptions(workers=1 if workers is None else workers,
+                                     scheduler=scheduler, resume=resume)
+        return cls(execution=execution, **fields)
 
     @property
     def kind(self) -> str:
-        """The executor's name as given (``auto`` not yet resolved)."""
-        if self.client is not None or self.scheduler is not None:
-            return "dask" if self.executor in ("auto", "dask") or self.client is not None \
-                else str(self.executor)
-        return str(self.executor)
-
-    def resolve(self, todo: int, cpus: int) -> tuple[str, int]:
-        """The executor that runs ``todo`` rows, and the local worker count."""
-        n = cpus if self.workers is None else int(self.workers)
-        kind = self.kind
-        if kind == "auto":
-            kind = "process" if n > 1 and todo > 1 else "serial"
-        return kind, n
+        """``serial``, ``process`` or ``dask``."""
+        return self.execution.kind
