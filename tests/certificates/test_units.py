@@ -13,7 +13,8 @@ import pytest
 from independent import Case, build_problem
 
 from hcmpc import HCMPC
-from hcmpc.certificates import Execution, certify, execution, units
+from hcmpc.certificates import ExecutionOptions, certify, units
+from hcmpc.certificates import units as execution
 from hcmpc.certificates.bernstein import SideBound
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import Interrupted
@@ -44,7 +45,7 @@ def serial(problem):
 
 
 def test_a_process_pool_gives_the_same_report(problem, serial):
-    pooled = certify(HCMPC(problem), simulate=False, split=1, execution=Execution(workers=2))
+    pooled = certify(HCMPC(problem), simulate=False, split=1, execution=ExecutionOptions(workers=2))
     assert pooled.evidence_details["executor"] == "process"
     assert signature(pooled) == signature(serial)
 
@@ -57,7 +58,7 @@ def test_a_dask_cluster_gives_the_same_report(problem, serial):
                                   silence_logs=logging.ERROR) as cluster, \
             distributed.Client(cluster) as client:
         report = certify(HCMPC(problem), simulate=False, split=1,
-                         execution=Execution(scheduler=client))
+                         execution=ExecutionOptions(scheduler=client))
     assert report.evidence_details["executor"] == "dask"
     assert signature(report) == signature(serial)
 
@@ -104,7 +105,7 @@ def test_interrupted_then_resumed_gives_the_same_report(problem, serial, tmp_pat
 
     monkeypatch.setattr(execution, "run_unit", stop_halfway)
     with pytest.raises(Interrupted) as info:
-        certify(HCMPC(problem), simulate=False, split=1, execution=Execution(checkpoint=ckpt))
+        certify(HCMPC(problem), simulate=False, split=1, execution=ExecutionOptions(checkpoint=ckpt))
     partial = info.value.partial
     details = partial.evidence_details
     assert details["interrupted_by"] == "SIGINT" and 0 < details["units_done"] < details["units"]
@@ -117,16 +118,18 @@ def test_interrupted_then_resumed_gives_the_same_report(problem, serial, tmp_pat
     assert all(not s.proven for s in sides if "not proven within the budget" in s.reason)
     monkeypatch.setattr(execution, "run_unit", real)
     resumed = certify(HCMPC(problem), simulate=False, split=1,
-                      execution=Execution(checkpoint=ckpt, resume=True))
+                      execution=ExecutionOptions(checkpoint=ckpt, resume=True))
     assert signature(resumed) == signature(serial)
 
 
-def test_resume_refuses_the_checkpoint_of_other_data(problem, tmp_path):
+def test_a_checkpoint_of_other_data_is_kept_not_reused(problem, tmp_path):
     ckpt = tmp_path / "certify.ckpt"
-    certify(HCMPC(problem), simulate=False, execution=Execution(checkpoint=ckpt))
-    with pytest.raises(ConfigError, match="another certification"):
-        certify(HCMPC(problem), simulate=False, tolerance=1e-5,
-                execution=Execution(checkpoint=ckpt, resume=True))
+    certify(HCMPC(problem), simulate=False, execution=ExecutionOptions(checkpoint=ckpt))
+    before = ckpt.read_text()
+    other = certify(HCMPC(problem), simulate=False, tolerance=1e-5,
+                    execution=ExecutionOptions(checkpoint=ckpt, resume=True))
+    assert other.evidence_details["units_done"] == other.evidence_details["units"]
+    assert ckpt.read_text().startswith(before)  # appended to, never truncated
 
 
 def test_a_time_limit_reports_what_is_not_proven(problem):
@@ -139,9 +142,9 @@ def test_a_time_limit_reports_what_is_not_proven(problem):
 
 def test_execution_settings_are_validated():
     with pytest.raises(ConfigError, match="resume"):
-        Execution(resume=True)
+        ExecutionOptions(resume=1)
     with pytest.raises(ConfigError, match="workers"):
-        Execution(workers=0)
+        ExecutionOptions(workers=0)
 
 
 def test_a_unit_that_raises_is_a_failed_unit_in_process_too(problem, monkeypatch):

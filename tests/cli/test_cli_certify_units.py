@@ -1,4 +1,4 @@
-"""``hcmpc certify`` with work units: --checkpoint/--resume after a real SIGTERM.
+"""``hcmpc certify`` with work units: --checkpoint (resumed by default) after a real SIGTERM.
 
 (``--workers`` and a Dask cluster give the same report: tests/certificates/test_units.py in
 Python, benchmarks/certify_units.py on the command line with a real ``dask scheduler``.)
@@ -10,7 +10,7 @@ import json
 import os
 import signal
 
-from hcmpc.certificates import execution
+from hcmpc.certificates import units as execution
 from hcmpc.cli.main import main
 
 ARGS = ["certify", "mass_spring_damper", "--mode", "a-priori", "--N", "3", "--Ntilde", "2",
@@ -46,7 +46,7 @@ def test_sigterm_then_resume_gives_the_uninterrupted_report(tmp_path, monkeypatc
     assert "work units" in partial["partial_note"]
     monkeypatch.setattr(execution, "run_unit", real)
     resumed = tmp_path / "resumed.json"
-    assert main([*ARGS, "--checkpoint", str(ckpt), "--resume", "--out", str(resumed)]) == 0
+    assert main([*ARGS, "--checkpoint", str(ckpt), "--out", str(resumed)]) == 0
     assert _certs(resumed)[0] == reference
     capsys.readouterr()
 

@@ -180,9 +180,9 @@ def test_certify_calls_the_certificates_api(monkeypatch: pytest.MonkeyPatch,
         seen.update(options.to_dict(), x0=x0, N=mpc.N, Ntilde=mpc.Ntilde, execution=execution)
         return Report()
 
-    from hcmpc.certificates import Execution
+    from hcmpc.settings import ExecutionOptions
 
-    _fake_module(monkeypatch, "hcmpc.certificates", certify=certify, Execution=Execution)
+    _fake_module(monkeypatch, "hcmpc.certificates", certify=certify)
     code, data, _ = run_json(capsys, "certify", "scalar", "--sigma", "0.4,0.9,0.6,0.9",
                              "--delta", "holdability", "--holdability-c", "6.53", "--epsilon", "5",
                              "--json")
@@ -191,7 +191,7 @@ def test_certify_calls_the_certificates_api(monkeypatch: pytest.MonkeyPatch,
                 "delta": "holdability", "holdability_c": 6.53, "epsilon": 5.0,
                 "threshold": 1e-5, "steps": 200, "N": 5, "Ntilde": 3}
     assert {k: seen[k] for k in expected} == expected
-    assert seen["execution"] == Execution()  # in this process: no --workers/--scheduler
+    assert seen["execution"] == ExecutionOptions()  # in this process: no --workers/--scheduler
     assert data["alpha"] == 0.138
     assert data["omega"] is None and "omega" in data["null_reasons"]
 

@@ -111,15 +111,18 @@ def test_every_sweep_option_has_its_flag() -> None:
     args = build_parser().parse_args(argv)
     read = {"workers": args.workers, "scheduler": args.scheduler, "out": args.out,
             "target_alpha": args.target_alpha, "certify": not args.no_certify,
-            "resume": args.resume, "stop_at_convergence": args.stop_at_convergence}
-    options = SweepOptions(**read)
-    assert (options.workers, options.out, options.target_alpha) == (3, Path("s.json"), 0.5)
-    assert (options.certify, options.resume, options.stop_at_convergence) == (False,) * 3
-    assert set(read) | {"executor"} == {f.name for f in dataclasses.fields(SweepOptions)}
+            "resume": not args.no_resume, "stop_at_convergence": args.stop_at_convergence}
+    options = SweepOptions.of(**read)
+    assert (options.execution.workers, options.out, options.target_alpha) == (
+        3, Path("s.json"), 0.5)
+    assert (options.certify, options.execution.resume, options.stop_at_convergence) == (
+        False,) * 3
+    assert set(read) - {"workers", "scheduler", "resume"} | {"execution"} == {
+        f.name for f in dataclasses.fields(SweepOptions)}
     # a scheduler's own workers run the rows: --scheduler reads back alone (with --workers it
     # is refused, tests/faults/test_faults_what_ran.py)
     dask = build_parser().parse_args([*COMMANDS["sweep"], "--scheduler", "tcp://h:1"])
-    assert SweepOptions(scheduler=dask.scheduler).scheduler == "tcp://h:1"
+    assert SweepOptions.of(scheduler=dask.scheduler).execution.scheduler == "tcp://h:1"
 
 
 def _toml_value(text: str) -> object:

@@ -129,7 +129,7 @@ def test_disk_full_mid_sweep_never_leaves_a_cut_store_line(
                 raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         return real_write(fd, data)
 
-    monkeypatch.setattr(store_module.os, "write", write)
+    monkeypatch.setattr(os, "write", write)
     run = _sweep(cli, out)
     monkeypatch.undo()
     assert_clean(run, [0])

@@ -159,9 +159,9 @@ def test_sweep_workers_get_the_allowance(tmp_path: Path) -> None:
 
     cfg = scalar_config(tmp_path, _options({"ipopt.output_file": str(tmp_path / "ipopt.log")}))
     with pytest.raises(ConfigError, match=r"^solver\.options\.ipopt\.output_file: refused"):
-        sweep(cfg, N=5, Ntilde=3, certify=False, executor="serial")  # before any row
+        sweep(cfg, N=5, Ntilde=3, certify=False)  # before any row
     assert not (tmp_path / "ipopt.log").exists()
-    allowed = sweep(cfg, N=5, Ntilde=3, certify=False, executor="serial",
+    allowed = sweep(cfg, N=5, Ntilde=3, certify=False,
                     allow_solver_options=["ipopt.output_file"])
     assert [r.status for r in allowed.rows] == ["completed"]
     assert (tmp_path / "ipopt.log").exists()

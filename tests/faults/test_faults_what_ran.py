@@ -16,7 +16,7 @@ import pytest
 
 from hcmpc import HCMPC
 from hcmpc.certificates import certify
-from hcmpc.certificates.options import CertifyOptions
+from hcmpc.settings.certify import CertifyOptions
 from hcmpc.exceptions import ConfigError
 from hcmpc.solution import Status
 from hcmpc.solvers import get_backend
@@ -107,12 +107,14 @@ def test_method_with_a_posteriori_is_refused(cli) -> None:
 
 def test_workers_with_a_scheduler_are_refused(cli) -> None:
     with pytest.raises(ConfigError, match=r"^workers: the Dask cluster's own workers"):
-        SweepOptions(workers=4, scheduler="tcp://127.0.0.1:1")
-    run = cli("sweep", "scalar", "--N", "5", "--Ntilde", "3", "--workers", "2",
-              "--scheduler", "tcp://127.0.0.1:1")
-    assert run.code == 2
-    errors = [line for line in run.err_lines if line.startswith("hcmpc: error:")]
-    assert len(errors) == 1 and errors[0].startswith("hcmpc: error: --workers: ")
+        SweepOptions.of(workers=4, scheduler="tcp://127.0.0.1:1")
+    # refused the same way by certify and sweep, even --workers 1 (it would be ignored)
+    for args in (("sweep", "scalar", "--N", "5", "--Ntilde", "3"), ("certify", "scalar")):
+        for workers in ("2", "1"):
+            run = cli(*args, "--workers", workers, "--scheduler", "tcp://127.0.0.1:1")
+            assert run.code == 2, args
+            errors = [line for line in run.err_lines if line.startswith("hcmpc: error:")]
+            assert len(errors) == 1 and errors[0].startswith("hcmpc: error: --workers: "), args
 
 
 def test_time_limits_are_not_iteration_limits() -> None:

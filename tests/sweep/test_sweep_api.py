@@ -101,16 +101,14 @@ def test_problem_and_controller_inputs() -> None:
     ({"N": "9:3"}, r"^N: the range '9:3' is empty"),
     ({"Ntilde": [2, "x"]}, r"^Ntilde\[1\]: expected an integer"),
     ({"workers": 0}, r"^workers: expected an integer >= 1, got 0"),
-    ({"executor": "threads"}, r"^executor: expected one of 'auto', 'serial', 'process', 'dask'"),
-    ({"executor": "process", "scheduler": "tcp://127.0.0.1:8786"},
-     r"^scheduler: a scheduler is for the dask executor"),
-    ({"executor": "dask"}, r"^scheduler: the dask executor needs scheduler="),
-    ({"executor": object()}, r"^executor: expected one of"),
+    ({"executor": "process"}, r"^executor: where the rows run is workers=K"),
+    ({"workers": 2, "scheduler": "tcp://127.0.0.1:8786"}, r"^workers: the Dask cluster's own"),
+    ({"scheduler": 3}, r"^scheduler: expected an address"),
     ({"mode": "posterior"}, r"^mode: expected one of 'a-priori', 'a-posteriori'"),
     ({"x0s": [7.0]}, r"^x0s: x0 = \[7.0\] lies outside X1"),
     ({"x0s": [1.0, 2.0, 3.0]}, r"^x0s: expected one state or a list of states with 1"),
     ({"target_alpha": 2.0}, r"^target_alpha: a target alpha must lie in \(0, 1\]"),
-    ({"certify": "yes"}, r"^certify: expected True or False"),
+    ({"certify": "yes"}, r"^certify: expected true or false"),
     ({"out": "."}, r"^out: '.' is a directory"),
 ])
 def test_argument_errors_name_the_argument(kwargs: dict, match: str) -> None:
@@ -119,15 +117,13 @@ def test_argument_errors_name_the_argument(kwargs: dict, match: str) -> None:
         sweep(SCALAR, **args)
 
 
-def test_options_resolve_the_executor() -> None:
-    assert SweepOptions().resolve(todo=10, cpus=2) == ("process", 2)
-    assert SweepOptions().resolve(todo=1, cpus=2) == ("serial", 2)
-    assert SweepOptions(workers=1).resolve(todo=10, cpus=2) == ("serial", 1)
-    assert SweepOptions(executor="process", workers=1).resolve(todo=10, cpus=2) == ("process", 1)
-    assert SweepOptions(scheduler="tcp://127.0.0.1:8786").resolve(10, 2)[0] == "dask"
+def test_options_choose_where_the_rows_run() -> None:
+    assert SweepOptions().kind == "serial"  # the default never starts a process pool
+    assert SweepOptions.of(workers=2).kind == "process"
+    assert SweepOptions.of(scheduler="tcp://127.0.0.1:8786").kind == "dask"
     assert SweepOptions(out="rows.jsonl").out == Path("rows.jsonl")
-    with pytest.raises(ConfigError, match=r"^resume: expected True or False"):
-        SweepOptions(resume=1)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match=r"^resume: expected true or false"):
+        SweepOptions.of(resume=1)  # type: ignore[arg-type]
 
 
 def test_inputs_that_cannot_be_swept() -> None:

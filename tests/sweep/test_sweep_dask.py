@@ -30,7 +30,7 @@ def cluster():
 def test_dask_rows_equal_the_local_pool(cluster, tmp_path: Path) -> None:
     local = sweep(SCALAR, **GRID, workers=2)
     with distributed.Client(cluster) as client:
-        on_dask = sweep(SCALAR, **GRID, executor=client, out=tmp_path / "rows.jsonl")
+        on_dask = sweep(SCALAR, **GRID, scheduler=client, out=tmp_path / "rows.jsonl")
     assert on_dask.executor == "dask" and on_dask.workers == 2
     assert [r.key for r in on_dask.rows] == [r.key for r in local.rows]
     for a, b in zip(on_dask.rows, local.rows):
