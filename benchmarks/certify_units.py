@@ -6,7 +6,7 @@ Run: python benchmarks/certify_units.py [--config mass_spring_damper] [--N 6] [-
 1. ``hcmpc certify CONFIG --mode a-priori --split K`` with ``--workers 1``, ``--workers 2``
    and ``--scheduler tcp://127.0.0.1:PORT`` (a scheduler and two workers started with the
    ``dask`` command line); then a run stopped by SIGTERM once half its units are done, followed by
-   ``--resume`` from its ``--checkpoint``. Every report's certificates (status, value,
+   the same command, which resumes from its ``--checkpoint`` (the default). Every report's certificates (status, value,
    witness value and state, reason) and constants are compared with the first.
 2. Scaling, measured on this machine: from the serial run's evidence, the serial part
    (set-up and merge) over the total, the unit count and the largest unit's share of the
@@ -148,7 +148,7 @@ def run(config: str, N: int, Nt: int, split: int, cli: bool = True) -> dict:
     rows["sigterm_at_half"] = {"exit": code, "seconds": t, "partial": stopped.get("partial"),
                                "units_done": stopped.get("evidence", {}).get("units_done"),
                                "units": stopped.get("evidence", {}).get("units")}
-    code, t = _certify(base, tmp / "resumed.json", "--checkpoint", str(ck), "--resume")
+    code, t = _certify(base, tmp / "resumed.json", "--checkpoint", str(ck))  # resumes
     rows["resumed"] = {"exit": code, "seconds": t,
                        "same_report": _signature(tmp / "resumed.json") == reference}
     return result

@@ -178,7 +178,7 @@ def _certify_interrupted(args: argparse.Namespace, cfg: Any, mpc: Any, stop: Int
         payload.update(part.to_dict())
         details = part.evidence_details
         done = (f"{details.get('units_done')} of {details.get('units')} work units (bounds "
-                "over X1 only where a group finished; --checkpoint and --resume continue)")
+                "over X1 only where a group finished; the same --checkpoint continues)")
         run = None
     elif run is not None:
         payload["closed_loop"] = result_payload(cfg, run, ran.backend, cfg.simulation.steps,
