@@ -19,6 +19,7 @@ The result goes to ``benchmarks/results/execution_scaling.json`` (``--out`` to c
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
@@ -46,14 +47,34 @@ def _cpu() -> float:
 
 
 def _hcmpc(args: list[str]) -> tuple[float, float, dict]:
-    """Wall and CPU seconds of ``hcmpc ARGS`` (its worker processes included), its JSON."""
+    """Wall and CPU seconds of ``hcmpc ARGS`` (its worker processes included), its JSON.
+
+    The command's own CPU time is its ``RUSAGE_CHILDREN`` share; the worker processes are
+    children of the forkserver, which nobody waits for, so their CPU time is sampled from
+    ``/proc`` (psutil) every 0.1 s while they run (the last tenth of a second of each may be
+    missed).
+    """
+    import psutil
+
     cpu, start = _cpu(), time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "hcmpc.cli", *args], capture_output=True,
-                          text=True, check=False, env=_env())
-    wall, cpu = time.perf_counter() - start, _cpu() - cpu
+    proc = subprocess.Popen([sys.executable, "-m", "hcmpc.cli", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=_env())
+    seen: dict[int, float] = {}
+    parent = psutil.Process(proc.pid)
+    while proc.poll() is None:
+        try:
+            for child in parent.children(recursive=True):
+                with contextlib.suppress(psutil.Error):
+                    t = child.cpu_times()
+                    seen[child.pid] = max(seen.get(child.pid, 0.0), t.user + t.system)
+        except psutil.Error:
+            pass
+        time.sleep(0.1)
+    out, err = proc.communicate()
+    wall, cpu = time.perf_counter() - start, _cpu() - cpu + sum(seen.values())
     if proc.returncode != 0:
-        raise SystemExit(f"hcmpc {' '.join(args)} failed ({proc.returncode}):\n{proc.stderr}")
-    return wall, cpu, json.loads(proc.stdout)
+        raise SystemExit(f"hcmpc {' '.join(args)} failed ({proc.returncode}):\n{err}")
+    return wall, cpu, json.loads(out)
 
 
 def _certificates(data: dict) -> list:
