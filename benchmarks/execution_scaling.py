@@ -27,6 +27,7 @@ import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -57,8 +58,9 @@ def _hcmpc(args: list[str]) -> tuple[float, float, dict]:
     import psutil
 
     cpu, start = _cpu(), time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "hcmpc.cli", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=_env())
+    out_file, err_file = tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+")
+    proc = subprocess.Popen([sys.executable, "-m", "hcmpc.cli", *args], stdout=out_file,
+                            stderr=err_file, text=True, env=_env())  # files: no pipe fills up
     seen: dict[int, float] = {}
     parent = psutil.Process(proc.pid)
     while proc.poll() is None:
@@ -70,7 +72,9 @@ def _hcmpc(args: list[str]) -> tuple[float, float, dict]:
         except psutil.Error:
             pass
         time.sleep(0.1)
-    out, err = proc.communicate()
+    out_file.seek(0)
+    err_file.seek(0)
+    out, err = out_file.read(), err_file.read()
     wall, cpu = time.perf_counter() - start, _cpu() - cpu + sum(seen.values())
     if proc.returncode != 0:
         raise SystemExit(f"hcmpc {' '.join(args)} failed ({proc.returncode}):\n{err}")
