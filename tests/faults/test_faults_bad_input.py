@@ -14,7 +14,7 @@ import pytest
 
 from hcmpc.config import _toml
 from hcmpc.sets import Box, Polytope, polytope_contains
-from hcmpc.execution import runner
+from hcmpc.execution import scheduler as runner
 
 from .conftest import SCALAR, assert_clean, scalar_config
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from hcmpc.cli.main import build_parser
-from hcmpc.execution import runner
+from hcmpc.execution import scheduler as runner
 
 from .conftest import SCALAR, lines
 
