@@ -31,7 +31,7 @@ import numpy as np
 from certify_units import _makespan
 
 from hcmpc import HCMPC, Box, HCMPCProblem, LinearDynamics, QuadraticCost
-from hcmpc.certificates import Execution, certify
+from hcmpc.certificates import ExecutionOptions, certify
 from hcmpc.checks import check_control_invariance
 from hcmpc.exceptions import HCMPCError
 from hcmpc.sets.invariant import InvariantSetOptions, control_invariant_set
@@ -87,7 +87,7 @@ def row(problem: HCMPCProblem, N: int, time_limit: float, split: int = 0) -> dic
         start = time.perf_counter()
         report = certify(HCMPC(problem.with_horizons(N, Nt)), simulate=False,
                          time_limit=time_limit, split=split,
-                         execution=Execution(checkpoint=ckpt))
+                         execution=ExecutionOptions(checkpoint=ckpt))
         seconds = time.perf_counter() - start
         unit_s = [json.loads(line)["elapsed"] for line in ckpt.read_text().splitlines()[1:]]
     ev = report.evidence_details

@@ -36,9 +36,8 @@ import json
 import logging
 import os
 import pickle
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -137,6 +136,11 @@ class RunSpec:
         key is in the configuration) or ``"override"`` (given in ``overrides``,
         which the CLI fills from its flags), for every field of
         :data:`SETTINGS_CLASSES` (not part of :attr:`key`).
+    reparse : callable, optional
+        ``reparse(run) -> problem``: validates ``config_data`` again where the
+        problem object was left behind (a worker's pickled copy). The config
+        loader sets it to :func:`hcmpc.config.family_of` (referenced by name
+        when pickled, so this module needs no import of the loader).
     """
 
     config_data: Mapping[str, Any] | None = None
@@ -153,6 +157,7 @@ class RunSpec:
     execution: ExecutionOptions = field(default_factory=ExecutionOptions)
     environment: WorkerEnvironment = field(default_factory=WorkerEnvironment)
     sources: Mapping[str, str] = field(default_factory=dict)
+    reparse: Callable[[RunSpec], HCMPCProblem | OptimalControlProblem] | None = None
 
     def __post_init__(self) -> None:
         if self.config_data is None and self.problem is None:
@@ -200,12 +205,10 @@ class RunSpec:
             return self.problem
         resolved = self.__dict__.get("_family")
         if resolved is None:
-            from hcmpc.config import parse_config
-
-            base_dir = None if self.base_dir is None else Path(self.base_dir)
-            cfg = parse_config(self.config_data or {}, source=self.source, base_dir=base_dir,
-                               code_dirs=self.code_dirs, allow_modules=self.allow_modules)
-            resolved = self.__dict__["_family"] = cfg.run.family
+            if self.reparse is None:
+                raise ConfigError("problem", "a RunSpec needs its problem, or config data with "
+                                             "the loader that validates it (reparse)")
+            resolved = self.__dict__["_family"] = self.reparse(self)
         return resolved
 
     @property

@@ -20,9 +20,8 @@ ROOT = Path(hcmpc.certificates.__file__).parent
 #: the layers, lowest first
 LAYERS = ("formulas", "bounds", "evidence", "report")
 
-#: top-level modules on their way out of the package (to hcmpc.execution): any layer may
-#: import them, as it will import their new home
-TRANSITIONAL = ("execution",)
+#: top-level modules on their way out of the package: any layer may import them
+TRANSITIONAL: tuple[str, ...] = ()
 
 
 def imported_modules(path: Path) -> list[tuple[int, str]]:
@@ -84,4 +83,3 @@ def test_the_check_sees_nested_and_package_imports(tmp_path):
     assert "hcmpc.certificates.report.theorems" in modules
     assert layer_of("hcmpc.certificates.report.theorems") == LAYERS.index("report")
     assert layer_of("hcmpc.certificates") == len(LAYERS)
-    assert layer_of("hcmpc.certificates.execution") is None

@@ -61,6 +61,8 @@ def sample(field: Declared) -> Any:
         return (1.5,)  # the scalar example has one state
     if field.name == "scheduler":
         return "tcp://127.0.0.1:1"
+    if field.owner.__name__ == "SweepOptions" and field.name in ("N", "Ntilde"):
+        return "6:7"  # a grid spec (read back as the horizons it names)
     if spec.kind == "bool":
         return not default
     if spec.kind == "str":
@@ -145,7 +147,7 @@ def test_every_field_has_a_sample_and_help() -> None:
     for field in FIELDS:
         assert field.spec.help and not field.spec.help.endswith("."), field.key
         if field.spec.kind != "table":  # [solver.options]: what it holds is the backend's
-            assert not same(sample(field), field.default), field.key
+            assert not same(field.validate(sample(field)), field.default), field.key
         assert field.validate(sample(field)) is not None
 
 
@@ -159,15 +161,18 @@ def build(owner: type[Settings], **values: Any) -> Settings:
 @pytest.mark.parametrize("field", FIELDS, ids=IDS)
 def test_keyword_reads_back_and_refuses_out_of_bounds(field: Declared) -> None:
     value = sample(field)
-    assert same(getattr(build(field.owner, **{field.name: value}), field.name), value)
+    assert same(getattr(build(field.owner, **{field.name: value}), field.name),
+                field.validate(value))
     bad = out_of_bounds(field)
     if bad is not None:
         with pytest.raises(ConfigError) as err:
             build(field.owner, **{field.name: bad})
         assert err.value.field.split("[")[0] == field.name
     if field.default is None and not field.spec.nullable:
+        others = {f.name: sample(f) for f in field.owner.declared()
+                  if f.default is None and not f.spec.nullable and f.name != field.name}
         with pytest.raises(ConfigError, match="a value is required") as err:
-            field.owner()
+            field.owner(**others)
         assert err.value.field == field.name
 
 
@@ -230,7 +235,7 @@ def test_flag_reads_back_the_same_in_every_command(field: Declared, command: str
         assert all(v is None for t in untouched.values() for v in t.values())
     else:
         given = keywords(args, command, field.owner)
-        assert same(getattr(build(field.owner, **given), field.name), value)
+        assert same(getattr(build(field.owner, **given), field.name), field.validate(value))
 
 
 BAD_FLAGS = [(f, c) for f, c in FLAG_CASES if out_of_bounds(f) is not None

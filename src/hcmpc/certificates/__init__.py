@@ -14,7 +14,6 @@ closed-form formulas (:mod:`~hcmpc.certificates.formulas.closed_form`).
 from hcmpc.certificates.certify import CERTIFICATE_NAMES, certify, choose_method
 from hcmpc.certificates.evidence.decomposition import Decomposition, decompose
 from hcmpc.certificates.evidence.evidence import Evidence, Extreme, Side
-from hcmpc.certificates.execution import Execution
 from hcmpc.certificates.formulas.closed_form import (
     lcss_alpha,
     lower_bound,
@@ -28,6 +27,7 @@ from hcmpc.certificates.formulas.conditions import NotApplicable
 from hcmpc.certificates.formulas.ratios import Ratio, ratio_set
 from hcmpc.settings.certify import CertifyOptions
 from hcmpc.certificates.report.report import Certificate, CertificationReport, Finding
+from hcmpc.settings.execution import ExecutionOptions
 
 __all__ = [
     "CERTIFICATE_NAMES",
@@ -36,7 +36,7 @@ __all__ = [
     "CertifyOptions",
     "Decomposition",
     "Evidence",
-    "Execution",
+    "ExecutionOptions",
     "Extreme",
     "Finding",
     "NotApplicable",

@@ -23,7 +23,6 @@ from hcmpc.certificates.evidence.estimate import estimate_extremes
 from hcmpc.certificates.evidence.evidence import Evidence, Progress, over_points
 from hcmpc.certificates.evidence.exact1d import exact_1d
 from hcmpc.certificates.evidence.global_ import GlobalBudget, global_extremes
-from hcmpc.certificates.execution import Execution
 from hcmpc.certificates.formulas.ratios import ratio_set
 from hcmpc.settings.certify import CertifyOptions
 from hcmpc.certificates.report import assumptions
@@ -77,7 +76,7 @@ def choose_method(mpc: HCMPC, requested: str) -> str:
     return requested
 
 
-def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, execution: Execution | None,
+def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, execution: ExecutionOptions | None,
               progress: Progress | None = None) -> Evidence:
     method = choose_method(mpc, opts.method)
     if method == "exact":
@@ -122,7 +121,7 @@ def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray
 
 def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None,
             bridge: Callable | None = None, reuse: CertificationReport | None = None,
-            progress: Progress | bool | None = None, execution: Execution | None = None,
+            progress: Progress | bool | None = None, execution: ExecutionOptions | None = None,
             **changes: Any) -> CertificationReport:
     """Compute every certificate of the paper for ``mpc``'s ``(N, Ntilde)``.
 
@@ -146,9 +145,10 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         ``progress(message, fraction)``, called as the evidence is computed (the
         CLI draws it; library code prints nothing); ``True`` draws a progress bar
         on stderr (:mod:`hcmpc.progress`).
-    execution : Execution, optional
+    execution : hcmpc.settings.ExecutionOptions, optional
         Where the global method's work units run (worker processes, a Dask
-        scheduler) and their checkpoint file; the certificates do not depend on it.
+        scheduler) and their checkpoint (a resumable store; the units of other
+        certifications in it are kept); the certificates do not depend on it.
     **changes
         Option fields given as keywords (``certify(mpc, sigma=(...), x0=...)``).
 
@@ -163,9 +163,7 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         the work units finished (their bounds, not proven over ``X1``).
     """
     start = time.perf_counter()
-    opts = options or CertifyOptions()
-    if changes:
-        opts = opts.replace(**changes)
+    opts = (options or CertifyOptions()).replace(**changes)
     if progress is not None and not callable(progress):  # progress=True: a bar (hcmpc.progress)
         with progress_callback(progress, "certify", "fraction") as bar:
             return certify(mpc, opts, x0=x0, bridge=bridge, reuse=reuse, progress=bar,
@@ -209,7 +207,7 @@ _AUTO_AUX_NOTE = ("closed loop and auxiliary problems solved by {aux!r}, chosen 
 
 
 def _evidence(mpc: HCMPC, solver: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray | None,
-              reuse: CertificationReport | None, execution: Execution | None, progress: Any
+              reuse: CertificationReport | None, execution: ExecutionOptions | None, progress: Any
               ) -> tuple[ClosedLoopResult | None, Evidence, list | None, Interrupted | None]:
     """The mode's evidence: ``(closed loop, evidence, decompositions, interrupt)``.
 

@@ -117,15 +117,16 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
     mpc = cfg.run.controller()
     options = certify_options(cfg)
     progress.stage(f"certifying ({options.mode}, method {options.method})")
-    given = {k: v for k, v in (("workers", args.workers), ("scheduler", args.scheduler),
-                               ("checkpoint", args.checkpoint), ("resume", args.resume))
-             if v is not None}
+    from hcmpc.cli._fieldflags import keywords
+    from hcmpc.settings.execution import ExecutionOptions
+
+    given = keywords(args, "certify", ExecutionOptions)
     # the execution settings are Python arguments of certify (not [certify] fields)
     run_flags = {k: flag_name("certify", k) for k in (*given, "split")}
     if args.split is None:
         run_flags["split"] = "certify.split"
     with fields_as(run_flags):
-        execution = lazy("hcmpc.certificates", "Execution", "hcmpc certify")(**given)
+        execution = ExecutionOptions.given(**given)
     try:
         with flags_named(overrides), fields_as(run_flags):
             report = certify(mpc, options, x0=x0, progress=progress.fraction,
@@ -176,7 +177,7 @@ def _certify_interrupted(args: argparse.Namespace, cfg: Any, mpc: Any, stop: Int
         payload.update(part.to_dict())
         details = part.evidence_details
         done = (f"{details.get('units_done')} of {details.get('units')} work units (bounds "
-                "over X1 only where a group finished; --checkpoint and --resume continue)")
+                "over X1 only where a group finished; the same --checkpoint continues)")
         run = None
     elif run is not None:
         payload["closed_loop"] = result_payload(cfg, run, ran.backend, cfg.simulation.steps,

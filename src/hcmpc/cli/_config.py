@@ -11,12 +11,14 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from hcmpc.cli._fieldflags import RUN, add_flags, flag_names
+from hcmpc.cli._fieldflags import RUN, add_flags, flag_names, keywords
 from hcmpc.cli._fieldflags import overrides as flag_overrides
 from hcmpc.cli._flags import load
 from hcmpc.cli._help import add_command
 from hcmpc.cli._output import dumps, finalize
 from hcmpc.config._docs import _toml as toml_text
+from hcmpc.config._fields import fields_as
+from hcmpc.settings import ExecutionOptions
 
 COMMAND = "config"
 
@@ -75,14 +77,26 @@ def _differs(value: Any, default: Any) -> bool:
         return True
 
 
+def execution_rows(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
+    """The ``[execution]`` settings of the flags given (they are no TOML keys)."""
+    given = keywords(args, COMMAND, ExecutionOptions)
+    with fields_as({f.name: f.flag for f in ExecutionOptions.declared() if f.flag}):
+        options = ExecutionOptions.given(**given)
+    return {f.name: {"value": getattr(options, f.name),
+                     "source": f"flag {f.flag}" if f.name in given else "default"}
+            for f in ExecutionOptions.declared()}
+
+
 def cmd_config(args: argparse.Namespace) -> int:
+    execution = execution_rows(args)
     cfg = load(args, flag_overrides(args, COMMAND))
-    table = resolved(cfg)
+    table = {**resolved(cfg), ExecutionOptions.TABLE: execution}
     if args.json:
         print(dumps(finalize({"command": COMMAND, "config": cfg.source, "settings": table})))
         return 0
     print(f"config  {cfg.source}")
-    unset = {(cls.TABLE, f.name): f.spec.unset for cls in RUN for f in cls.declared()}
+    unset = {(cls.TABLE, f.name): f.spec.unset for cls in (*RUN, ExecutionOptions)
+             for f in cls.declared()}
     for name, rows in table.items():
         print(f"[{name}]")
         for key, row in rows.items():

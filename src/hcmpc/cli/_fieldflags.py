@@ -72,7 +72,7 @@ def _kwargs(field: Declared) -> dict[str, Any]:
 
 
 def add_flags(parser: argparse.ArgumentParser, command: str,
-              classes: Iterable[type[Settings]] = RUN, skip: Iterable[str] = ()) -> None:
+              classes: Iterable[type[Settings]] = ALL, skip: Iterable[str] = ()) -> None:
     """Register on ``parser`` the flag of every field ``command`` takes (but those in ``skip``)."""
     skipped = set(skip)
     for field in flagged(command, classes):

@@ -15,16 +15,19 @@ import sys
 from pathlib import Path
 from typing import Any, TextIO
 
-from hcmpc.cli._fieldflags import add_flags, overrides as flag_overrides
+from hcmpc.cli._fieldflags import add_flags, keywords
+from hcmpc.cli._fieldflags import overrides as flag_overrides
 from hcmpc.cli._flags import load
 from hcmpc.cli._help import add_command
 from hcmpc.cli._output import Saved, dumps, save_json
 from hcmpc.cli._simulate import check_run_outputs, invariance_of, parse_floats, warn
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, deferred_signals
+from hcmpc.settings.execution import ExecutionOptions
 from hcmpc.sweep import SweepProgress, SweepResult, plot_heatmaps, sweep, x0_grid
 from hcmpc.sweep.api import sweep_run
 from hcmpc.sweep.document import document, outputs
+from hcmpc.sweep.options import SweepOptions
 
 
 def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
@@ -33,18 +36,14 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
         sub, "sweep", summary="simulate and certify a grid of (N, Ntilde); recommend a pair",
         description="Evaluate every (N, Ntilde) of a grid (and every initial state): the "
                     "certificates of 'hcmpc certify', with the same certify flags, and the closed "
-                    "loop's cost and solve times; on local worker processes by default or on a "
-                    "Dask cluster (--scheduler). Prints the cheapest pair whose certified alpha "
+                    "loop's cost and solve times; in this process by default, on local worker "
+                    "processes (--workers) or on a Dask cluster (--scheduler). Prints the cheapest pair whose certified alpha "
                     "meets --target-alpha.",
         examples=[("hcmpc sweep examples/mass_spring_damper.toml --N 6:8 --Ntilde 2:3 "
                    "--sigma auto --json"),
                   "hcmpc sweep scalar --N 5:12 --Ntilde 2:5 --target-alpha 0.9 --out sweep.json"])
     p.add_argument("config", help="a TOML file or the name of a built-in config")
-    p.add_argument("--N", required=True, metavar="SPEC",
-                   help="prediction horizons: a:b (both ends included), a:b:step, or a list "
-                        "5,6,7 (items may be ranges)")
-    p.add_argument("--Ntilde", required=True, metavar="SPEC",
-                   help="Ntilde values, as --N; pairs outside 2 <= Ntilde <= N are skipped rows")
+    add_flags(p, "sweep", (SweepOptions,))
     states = p.add_mutually_exclusive_group()
     states.add_argument("--x0", action="append", default=None, metavar="a,b,...",
                         help="an initial state (repeat for several; default: the config's "
@@ -52,28 +51,10 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
     states.add_argument("--x0-grid", dest="x0_grid", type=int, default=None, metavar="K",
                         help="K states per coordinate over the bounding box of X1, those in X1 "
                              "(default: off)")
-    p.add_argument("--target-alpha", dest="target_alpha", type=float, default=None, metavar="A",
-                   help="certified alpha the recommended pair must reach, in (0, 1] (default: "
-                        "any certified alpha)")
-    p.add_argument("--workers", type=int, default=None, metavar="K",
-                   help="local worker processes (default: the CPUs available; 1 computes in "
-                        "this process)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on an existing Dask cluster: tcp://host:port or the file of 'dask "
-                        "scheduler --scheduler-file' (needs pip install 'hcmpc[dask]'; default: "
-                        "none, local processes)")
-    p.add_argument("--out", default=None, metavar="FILE",
-                   help="FILE.jsonl: stream the rows to it (JSON lines); other names: write one "
-                        "JSON document at the end, streaming rows to FILE.rows.jsonl; rerunning "
-                        "reuses the rows found there (default: no file)")
-    p.add_argument("--no-resume", dest="resume", action="store_false",
-                   help="compute every row again even when --out holds it")
     p.add_argument("--plot", default=None, metavar="FILE",
                    help="heat maps (PNG) of alpha, omega, mean and max solve time over "
                         "(N, Ntilde) (default: none)")
     add_flags(p, "sweep")
-    p.add_argument("--no-certify", dest="no_certify", action="store_true",
-                   help="closed loops only, no certificates")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object: {\"pairs\": [...], \"recommendation\": {...}}")
     p.set_defaults(func=cmd_sweep)
@@ -187,11 +168,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     run = None
     try:
         # the config is read and validated once, above: every row runs its RunSpec
-        run = sweep_run(cfg, certify=not args.no_certify,
-                        stop_at_convergence=cfg.simulation.stop_at_convergence)
-        result = sweep(run, N=args.N, Ntilde=args.Ntilde, x0s=x0s,
-                       workers=args.workers, scheduler=args.scheduler, out=store,
-                       target_alpha=args.target_alpha, resume=args.resume, progress=bar)
+        run = sweep_run(cfg, certify=not args.no_certify)
+        result = sweep(run, N=args.N, Ntilde=args.Ntilde, x0s=x0s, out=store,
+                       target_alpha=args.target_alpha, progress=bar,
+                       **keywords(args, "sweep", ExecutionOptions))
     except ConfigError as err:
         raise _renamed(err, args) from None
     except Interrupted as err:

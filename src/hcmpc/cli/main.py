@@ -160,18 +160,6 @@ def _add_certify(sub: Any) -> None:
                   "hcmpc certify examples/mass_spring_damper.toml --sigma auto --out report.json",
                   "hcmpc certify scalar --mode a-posteriori --x0 5 --json"])
     _add_common(p, "certify")
-    p.add_argument("--workers", type=int, default=None, metavar="K",
-                   help="global method: run the work units on K local processes (default 1: "
-                        "in this process); the report does not depend on it")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="global method: run the work units on a Dask cluster (tcp://host:port "
-                        "or a scheduler file; start one with 'dask scheduler' and 'dask worker'; "
-                        "default: none)")
-    p.add_argument("--checkpoint", default=None, metavar="FILE",
-                   help="global method: append every finished work unit to FILE (default: none)")
-    p.add_argument("--resume", action="store_true",
-                   help="global method: continue from the units in --checkpoint FILE (default: "
-                        "start afresh)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object instead of the summary")
     p.add_argument("--verbose", action="store_true",

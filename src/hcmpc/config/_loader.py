@@ -253,7 +253,7 @@ def parse_config(data: Mapping[str, Any],
                "base_dir": None if base_dir is None else str(base_dir),
                "code_dirs": tuple(str(d) for d in policy.code_dirs),
                "allow_modules": tuple(policy.allow_modules),
-               "allow_solver_options": trusted, "sources": sources}
+               "allow_solver_options": trusted, "sources": sources, "reparse": family_of}
         return _parse_config(data, run, base_dir)
 
 
@@ -315,6 +315,18 @@ def _parse_config(data: Mapping[str, Any], run: dict[str, Any],
         state_names=part.state_names,
         input_names=part.input_names,
     )
+
+
+def family_of(run: RunSpec) -> HCMPCProblem | OptimalControlProblem:
+    """The problem of a run's configuration data, validated again under the run's trust policy.
+
+    What a worker's copy of a :class:`~hcmpc.runspec.RunSpec` calls (its ``reparse``): the
+    problem object is not pickled, the data is.
+    """
+    base_dir = None if run.base_dir is None else Path(run.base_dir)
+    cfg = parse_config(run.config_data or {}, source=run.source, base_dir=base_dir,
+                       code_dirs=run.code_dirs, allow_modules=run.allow_modules)
+    return cfg.run.family
 
 
 def parse_schedule(raw: Any, builder: SetBuilder) -> ConstraintSchedule:

@@ -16,6 +16,7 @@ from hcmpc.settings.certify import MODES, CertifyOptions
 from hcmpc.config import Config, load_config
 from hcmpc.config._imports import CodePolicy, current_policy
 from hcmpc.controller import HCMPC
+from hcmpc.execution.runner import check_scheduler, run as run_tasks
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, deferred_signals, interrupted
 from hcmpc.problem import HCMPCProblem
@@ -120,18 +121,21 @@ def sweep_run(problem_or_config: Any, *, mode: str | None = None,
               options: CertifyOptions | None = None, certify: bool = True,
               overrides: Mapping[str, Mapping[str, Any]] | None = None,
               code_dirs: Sequence[str | Path] = (), allow_modules: Sequence[str] = (),
-              allow_solver_options: Sequence[str] = (), stop_at_convergence: bool = True,
-              **changes: Any) -> RunSpec:
+              allow_solver_options: Sequence[str] = (),
+              stop_at_convergence: bool | None = None, **changes: Any) -> RunSpec:
     """The :class:`~hcmpc.runspec.RunSpec` every row of :func:`sweep` runs (same arguments).
 
     A config file is read and validated once, here; the spec carries its data
     (workers validate it again, under the same trust policy) and every
     setting. For a ``RunSpec`` argument its own settings hold: ``certify=False``
-    drops its certificates, ``stop_at_convergence=False`` replaces its
+    drops its certificates, ``stop_at_convergence`` (not ``None``) replaces its
     ``[simulation]`` value, ``mode``, ``options`` and ``**changes`` replace its
     certificate options. The caller's limits, ``HCMPC_*`` environment and log
     level travel with it (not part of its key).
     """
+    if "executor" in changes:
+        raise ConfigError("executor", "where the rows run is workers=K (local processes; 1: in "
+                                      "this process) or scheduler=ADDRESS or a Dask Client")
     policy = current_policy().merged(CodePolicy.make(code_dirs, allow_modules))
     given = problem_or_config
     if isinstance(given, RunSpec) and (code_dirs or allow_modules):
@@ -145,8 +149,8 @@ def sweep_run(problem_or_config: Any, *, mode: str | None = None,
         spec.controller()
     own = isinstance(given, RunSpec)
     sim = spec.simulation
-    if not own or not stop_at_convergence:
-        sim = sim.replace(stop_at_convergence=bool(stop_at_convergence))
+    if stop_at_convergence is not None:
+        sim = sim.replace(stop_at_convergence=stop_at_convergence)
     opts: CertifyOptions | None = _certify_options(spec.certify, options, mode, int(sim.steps),
                                                    changes)
     if not certify or (own and spec.certify is None and options is None and mode is None
@@ -160,12 +164,12 @@ def sweep_run(problem_or_config: Any, *, mode: str | None = None,
 
 def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
           mode: str | None = None, options: CertifyOptions | None = None,
-          executor: Any = None, workers: int | None = None, scheduler: str | None = None,
+          workers: int | None = None, scheduler: Any = None,
           out: str | Path | None = None, target_alpha: float | None = None,
           certify: bool = True, overrides: Mapping[str, Mapping[str, Any]] | None = None,
           code_dirs: Sequence[str | Path] = (), allow_modules: Sequence[str] = (),
           allow_solver_options: Sequence[str] = (),
-          stop_at_convergence: bool = True, resume: bool = True,
+          stop_at_convergence: bool | None = None, resume: bool | None = None,
           progress: Progress | bool | None = None, **changes: Any) -> SweepResult:
     """Simulate and certify every ``(N, Ntilde)`` of a grid, at every initial state.
 
@@ -179,60 +183,29 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
         loaded config, a run (:class:`~hcmpc.runspec.RunSpec`, e.g. from
         :func:`sweep_run`: its settings hold), a problem family, or a
         controller (its backends are used).
-    N, Ntilde : int, sequence of int, range or str
-        Horizons: ``"6:20"`` (ends included), ``"2:10:2"``, ``"5,6,7"``
-        (:func:`hcmpc.sweep.grid.parse_horizons`). Pairs outside
-        ``N >= 2, 2 <= Ntilde <= N`` are skipped rows.
+    N, Ntilde, out, target_alpha, certify
+        The grid and the outputs: the fields of :class:`~hcmpc.sweep.options.SweepOptions`
+        (the same declarations as the ``hcmpc sweep`` flags). ``out`` names the same
+        files as ``hcmpc sweep --out`` (:mod:`hcmpc.sweep.document`); rows already in
+        its store (same run and ``(N, Ntilde, x0, mode)``) are reused unless
+        ``resume=False``; error rows are computed again.
+    workers, scheduler, resume
+        Where the rows are computed: :class:`~hcmpc.settings.ExecutionOptions`, shared
+        with ``hcmpc certify`` (``workers=1``, the default, computes in this process, so
+        a script needs no ``if __name__ == "__main__":`` guard; with more it does).
     x0s : array_like, optional
         One state or a list of states (default: the config's
         ``[simulation] x0``); see :func:`hcmpc.sweep.grid.x0_grid` for a grid.
-    mode : {"a-priori", "a-posteriori"}, optional
-        Replaces the options' mode.
-    options : CertifyOptions, optional
-        Certificate options (default: the config's ``[certify]``).
-    executor : {"auto", "serial", "process", "dask"} or dask.distributed.Client
-        ``auto`` (default): ``dask`` with a scheduler, else a local process
-        pool when ``workers > 1`` and more than one row is left, else serial.
-        This and the other execution keywords are validated by
-        :class:`~hcmpc.sweep.options.SweepOptions`.
-    workers : int, optional
-        Local worker processes (default: the CPUs this process may use).
-    scheduler : str, optional
-        Address (``tcp://host:8786``) or scheduler file of a Dask cluster.
-    out : str or Path, optional
-        The same files as ``hcmpc sweep --out`` (:mod:`hcmpc.sweep.document`):
-        ``FILE.jsonl`` is the JSON-lines store, to which rows are appended as
-        they finish; any other name is one JSON document written at the end
-        (or on an interrupt, marked partial), its rows streaming to
-        ``FILE.rows.jsonl``. Rows already in the store (same problem, settings
-        and ``(N, Ntilde, x0, mode)``) are reused unless ``resume=False``;
-        error rows are computed again.
-    target_alpha : float in (0, 1], optional
-        Certified alpha the recommendation must reach (default: any).
-    certify : bool
-        ``False``: closed loops only.
-    overrides : mapping, optional
-        Config table -> ``{key: value}`` (as :func:`hcmpc.config.load_config`).
-    code_dirs, allow_modules : sequence
-        Trust policy of the config's code references (joined with any
-        enclosing :func:`~hcmpc.config._imports.code_policy`), passed to
-        every worker.
-    allow_solver_options : sequence of str
-        Solver options that are not data to use anyway (joined with any
-        enclosing :func:`~hcmpc.solvers.options.trusting_solver_options`, a
-        config's or a controller's own), passed to every worker.
-    stop_at_convergence : bool
-        Stop each closed loop once ``||x|| <= tol``.
-    resume : bool
-        Reuse the rows found in ``out``.
+    mode, options, overrides, code_dirs, allow_modules, allow_solver_options, **changes
+        The run, as :func:`sweep_run` builds it: the certificate mode and options
+        (default: the config's ``[certify]``; ``**changes`` are its fields by name, as the
+        ``hcmpc sweep`` flags: ``sigma="auto"``, ``baseline=False``), config overrides and
+        the trust policy passed to every worker.
+    stop_at_convergence : bool, optional
+        Replaces the run's ``[simulation] stop_at_convergence``.
     progress : callable or bool, optional
-        Called with a :class:`SweepProgress` at the start and after each row;
-        ``True`` draws a progress bar on stderr (:mod:`hcmpc.progress`).
-    **changes
-        Certificate option fields as keywords, as :func:`~hcmpc.certificates.certify`
-        takes them and with the names and values of the ``hcmpc sweep`` flags
-        (``sigma="auto"``, ``tolerance=1e-5``, ``baseline=False``); they replace
-        the options' (or the config's ``[certify]``) values.
+        Called with a :class:`SweepProgress` at the start and after each row (``True``:
+        a progress bar on stderr, :mod:`hcmpc.progress`).
 
     Returns
     -------
@@ -242,6 +215,8 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     ------
     ConfigError
         An invalid argument (named) or configuration.
+    ExecutionError
+        A pool of worker processes could not start (the message says the fix).
     Interrupted
         SIGINT/SIGTERM arrived; ``partial`` is the :class:`SweepResult` so
         far (``partial=True``); the rows in ``out`` are kept.
@@ -249,42 +224,45 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
     if progress is not None and not callable(progress):  # progress=True: a bar (hcmpc.progress)
         with progress_callback(progress, "sweep", "sweep") as bar:
             return sweep(problem_or_config, N=N, Ntilde=Ntilde, x0s=x0s, mode=mode,
-                         options=options, executor=executor, workers=workers,
-                         scheduler=scheduler, out=out, target_alpha=target_alpha,
-                         certify=certify, overrides=overrides, code_dirs=code_dirs,
-                         allow_modules=allow_modules,
+                         options=options, workers=workers, scheduler=scheduler, out=out,
+                         target_alpha=target_alpha, certify=certify, overrides=overrides,
+                         code_dirs=code_dirs, allow_modules=allow_modules,
                          allow_solver_options=allow_solver_options,
                          stop_at_convergence=stop_at_convergence, resume=resume, progress=bar,
                          **changes)
     start = time.perf_counter()
-    Ns, Nts = grid.parse_horizons("N", N), grid.parse_horizons("Ntilde", Ntilde)
-    run = SweepOptions(executor=executor, workers=workers, scheduler=scheduler, out=out,
-                       target_alpha=target_alpha, certify=certify, resume=resume,
-                       stop_at_convergence=stop_at_convergence)
+    run = SweepOptions.of(N=N, Ntilde=Ntilde, workers=workers, scheduler=scheduler, out=out,
+                          target_alpha=target_alpha, certify=certify, resume=resume)
     spec = sweep_run(problem_or_config, mode=mode, options=options, certify=run.certify,
                      overrides=overrides, code_dirs=code_dirs, allow_modules=allow_modules,
                      allow_solver_options=allow_solver_options,
-                     stop_at_convergence=run.stop_at_convergence, **changes)
+                     stop_at_convergence=stop_at_convergence, **changes)
     problem = spec.hc_problem
     assert problem is not None
     states = _states(x0s, spec, problem, spec.certify is not None)
-    rows, order, tasks = _grid(spec, Ns, Nts, states)
+    return _evaluate(spec, run, problem, states, progress, start)
+
+
+def _evaluate(spec: RunSpec, run: SweepOptions, problem: HCMPCProblem,
+              states: tuple[tuple[float, ...], ...], progress: Progress | None,
+              start: float) -> SweepResult:
+    """Every row of the grid: reused from the store, or computed by the execution engine."""
+    rows, order, tasks = _grid(spec, run.N, run.Ntilde, states)
     doc, store_path = document.outputs(run.out)
     store = SweepStore(store_path, "out") if store_path is not None else None
-    found = store.load() if store is not None and run.resume else {}
+    found = store.load() if store is not None and run.execution.resume else {}
     for task in tasks:
         old = found.get(task.key)
         if old is not None and old.get("status") != ERROR:
             rows[task.key] = SweepRow.from_dict(old, reused=True)
     todo = [t for t in tasks if t.key not in rows]
-    kind, n_workers = run.resolve(len(todo), runner.cpu_count())
-    if kind == "dask" and run.client is None and run.scheduler is not None and todo:
-        runner.check_scheduler(run.scheduler)  # before the first progress line
+    kind, n_workers = run.kind, run.execution.workers
+    if kind == "dask" and isinstance(run.execution.scheduler, str) and todo:
+        check_scheduler(run.execution.scheduler)  # before the first progress line
     state = _Tracker(order, rows, [t.key for t in tasks], len(states), progress,
                      len(tasks) - len(todo), kind,
                      1 if kind == "serial" else min(n_workers, max(1, len(todo))))
     state.report("start")
-
     sink = RowSink(store)
 
     def on_row(data: dict[str, Any]) -> None:
@@ -292,23 +270,15 @@ def sweep(problem_or_config: Any, *, N: Any, Ntilde: Any, x0s: Any = None,
             sink.append(data)
             state.add(SweepRow.from_dict(data))
 
-    used = n_workers
-    stop = None
+    used, stop = 0, None
     try:
-        if not todo:
-            used = 0
-        elif kind == "serial":
-            used = runner.run_serial(spec, todo, on_row)
-        elif kind == "process":
-            used = runner.run_process_pool(spec, todo, n_workers, on_row)
-        else:
-            used = runner.run_dask(spec, todo, on_row, client=run.client, scheduler=run.scheduler)
+        used = run_tasks(runner.SWEEP_JOB, spec, todo, on_row, run.execution)
     except KeyboardInterrupt as err:
         stop = interrupted(err)
     finally:
         sink.close()
-    result = _result(state, spec, Ns, Nts, states, run.target_alpha, kind, used, start,
-                     sink.store if store is not None else None,
+    result = _result(state, spec, run.N, run.Ntilde, states, run.target_alpha, kind, used,
+                     start, sink.store if store is not None else None,
                      stop.signal_name if stop is not None else None)
     if doc is not None:
         _write(doc, result, spec, problem, stop)
