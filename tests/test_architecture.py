@@ -26,10 +26,21 @@ def _top_level() -> set[str]:
             if (p.suffix == ".py" and p.stem != "__init__") or (p / "__init__.py").exists()}
 
 
+def _nodes(tree: ast.AST):
+    """Every node of ``tree`` but those under ``if TYPE_CHECKING:`` (imports for type checkers
+    only, never run)."""
+    for node in ast.iter_child_nodes(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            yield from (n for child in node.orelse for n in [child, *_nodes(child)])
+            continue
+        yield node
+        yield from _nodes(node)
+
+
 def imports_of(path: Path) -> set[str]:
     """Every ``hcmpc`` module a file imports (``from hcmpc import x`` counts as ``hcmpc.x``)."""
     out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in _nodes(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
             out |= {a.name for a in node.names if a.name.startswith("hcmpc")}
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module \
@@ -104,5 +115,35 @@ def test_config_imports_no_controller() -> None:
                        for m in imports_of(path)), path
 
 
+def test_type_checking_imports_are_not_dependencies(tmp_path: Path) -> None:
+    probe = tmp_path / "probe.py"
+    probe.write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+                     "    from hcmpc.problem import X\nelse:\n    import hcmpc.sets\n"
+                     "def f():\n    from hcmpc.controller import HCMPC\n")
+    assert imports_of(probe) == {"hcmpc.sets", "hcmpc.controller"}
+
+
 def test_the_cycle_finder_finds_a_cycle() -> None:
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+#: the floors of the package, lowest first: a module imports only from its own floor (without
+#: a cycle, above) or from lower ones
+FLOORS = (
+    ("_version", "exceptions", "_io", "_json", "_display", "_validate", "interrupts", "limits",
+     "progress", "solution", "backends", "cache", "fields", "models", "trajectory"),
+    ("compilation", "settings", "execution", "sets"),
+    ("problem", "checks", "examples", "transcription"),
+    ("solvers", "controller", "closed_loop", "runspec"),
+    ("certificates", "config", "export"),
+    ("bench", "plots", "reproduce", "sweep"),
+    ("cli",),
+)
+
+
+def test_every_module_has_a_floor_and_imports_go_down() -> None:
+    floor = {name: i for i, names in enumerate(FLOORS) for name in names}
+    assert set(floor) == _top_level(), set(floor) ^ _top_level()
+    upward = sorted(f"{a} -> {b}" for a, targets in graph().items() for b in targets
+                    if floor[b] > floor[a])
+    assert upward == []

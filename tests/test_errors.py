@@ -250,7 +250,7 @@ def test_cli_unknown_backend_flag(capsys: pytest.CaptureFixture[str]) -> None:
 def test_backend_unavailable_is_reported(monkeypatch: pytest.MonkeyPatch,
                                          capsys: pytest.CaptureFixture[str]) -> None:
     """A registered backend whose package is missing: exit 2 with the install hint."""
-    from hcmpc.solvers import registry
+    from hcmpc import backends as registry
 
     monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))  # undone after the test
     registry.register_backend("ghost", "hcmpc_no_such_module", "X",

@@ -17,7 +17,7 @@ from hcmpc.problem import HCMPCProblem, OptimalControlProblem
 from hcmpc.solution import Solution
 from hcmpc.solvers.base import BuiltSolver, build_solver, validate_solver
 from hcmpc.solvers.options import allowed_names
-from hcmpc.solvers.registry import AUX_NLP_BACKEND, converged_nlp_backends, default_backend
+from hcmpc.backends import AUX_NLP_BACKEND, converged_nlp_backends, default_backend
 
 
 def solver_key(backend: str, kind: str, *horizons: int) -> tuple:

@@ -294,7 +294,7 @@ def test_documented_aux_backend_default_is_what_the_controller_picks() -> None:
     from hcmpc.compilation import find_compiler
     from hcmpc.controller import HCMPC
     from hcmpc.examples import quadrotor, scalar
-    from hcmpc.solvers.registry import AUX_BACKEND_DEFAULT, AUX_NLP_BACKEND
+    from hcmpc.backends import AUX_BACKEND_DEFAULT, AUX_NLP_BACKEND
     from hcmpc.transcription.sqp_kernels import hpipm_paths
 
     assert AUX_BACKEND_DEFAULT in " ".join(render_markdown().split())

@@ -141,7 +141,7 @@ def test_every_backend_list_is_computed_from_the_declarations() -> None:
     from hcmpc.bench import hcmpc_backends
     from hcmpc.certificates.report import assumptions
     from hcmpc.solvers import backends_with, capabilities
-    from hcmpc.solvers.registry import converged_nlp_backends, fallback_backends
+    from hcmpc.backends import converged_nlp_backends, fallback_backends
     from hcmpc.solvers.rti import RTI_OPTIONS
     from hcmpc.solvers.sqp import OPTIONS as SQP_OPTIONS
 

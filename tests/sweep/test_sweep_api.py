@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from collections import Counter
 from pathlib import Path
 
@@ -42,7 +43,11 @@ def test_the_public_entry_point(pooled: SweepResult) -> None:
         (6, 2, "completed"), (6, 3, "completed"), (6, 8, "skipped"), (7, 2, "completed"),
         (7, 3, "completed"), (7, 8, "skipped")]
     assert (pooled.computed, pooled.reused, pooled.skipped, pooled.failed) == (4, 0, 2, 0)
-    assert len({r.worker for r in pooled.rows if r.evaluated}) == 2
+    # computed in worker processes, not here (which of the two takes which row is up to the
+    # scheduler: a worker that starts first may take both first rows)
+    workers = {r.worker for r in pooled.rows if r.evaluated}
+    assert 1 <= len(workers) <= 2
+    assert all(not w.endswith(f":{os.getpid()}") for w in workers)
 
 
 @pytest.mark.parametrize(("N", "Nt"), [(6, 2), (7, 3)])

@@ -3,7 +3,7 @@
 :func:`add_command` registers a subcommand with all three, so no command can
 be added without them (``tests/cli/test_cli_help.py`` parses every example).
 The backend lists of the help texts are computed from the backends' declared
-capabilities (:func:`hcmpc.solvers.registry.backends_with`).
+capabilities (:func:`hcmpc.backends.backends_with`).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import textwrap
 from collections.abc import Sequence
 from typing import Any
 
-from hcmpc.solvers.registry import AUX_BACKEND_DEFAULT, BACKEND_DEFAULT, backends_with
+from hcmpc.backends import AUX_BACKEND_DEFAULT, BACKEND_DEFAULT, backends_with
 
 #: width of the description paragraph
 WIDTH = 79

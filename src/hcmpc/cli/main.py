@@ -44,7 +44,7 @@ from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.exceptions import HCMPCError, InfeasibleError, SolverError, one_line
 from hcmpc.interrupts import signals_as_interrupts
 from hcmpc.solvers.options import trusting_solver_options
-from hcmpc.solvers.registry import backends_with
+from hcmpc.backends import backends_with
 
 EXAMPLE_NAMES = ("scalar", "double-integrator", "quadrotor")
 _LOG_HANDLER: logging.Handler | None = None

@@ -19,7 +19,7 @@ from hcmpc.exceptions import ConfigError
 from hcmpc.fields import Settings
 from hcmpc.settings import HorizonSettings, SimulationSettings, SolverSettings
 from hcmpc.sets.options import InvariantSetOptions
-from hcmpc.solvers.registry import AUX_BACKEND_DEFAULT, BACKEND_DEFAULT, backends_with
+from hcmpc.backends import AUX_BACKEND_DEFAULT, BACKEND_DEFAULT, backends_with
 
 
 def _names(**capabilities: bool) -> str:

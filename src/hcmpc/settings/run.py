@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from hcmpc.fields import Settings, setting
-from hcmpc.solvers.registry import AUX_BACKEND_DEFAULT, BACKEND_DEFAULT, backends_with
+from hcmpc.backends import AUX_BACKEND_DEFAULT, BACKEND_DEFAULT, backends_with
 
 #: commands that run a closed loop from a config
 RUNS = ("simulate", "certify", "sweep", "export", "config")
@@ -88,10 +88,10 @@ class SolverSettings(Settings):
     ----------
     backend : str, optional
         Registered backend name; ``None`` picks ``daqp`` for linear-quadratic
-        problems and ``ipopt`` otherwise (:data:`hcmpc.solvers.registry.BACKEND_DEFAULT`).
+        problems and ``ipopt`` otherwise (:data:`hcmpc.backends.BACKEND_DEFAULT`).
     aux_backend : str, optional
         Backend of the auxiliary problems certificates solve
-        (:data:`hcmpc.solvers.registry.AUX_BACKEND_DEFAULT`).
+        (:data:`hcmpc.backends.AUX_BACKEND_DEFAULT`).
     options : dict
         ``[solver.options]``, checked by the backend (unknown options and
         options that are not plain data are refused, :mod:`hcmpc.solvers.options`).

@@ -1,7 +1,7 @@
 """Solver backends behind one protocol, registered by name with their capabilities."""
 
 from hcmpc.solvers.base import Backend, BuiltSolver, build_solver
-from hcmpc.solvers.registry import (
+from hcmpc.backends import (
     Capabilities,
     backend_names,
     backends_with,

@@ -1,9 +1,9 @@
-"""Backend protocol (and the registry's names, from :mod:`hcmpc.solvers.registry`).
+"""Backend protocol (and the registry's names, from :mod:`hcmpc.backends`).
 
 A backend turns an :class:`~hcmpc.problem.OptimalControlProblem` into a
 :class:`BuiltSolver` once; the built solver is then called many times with
 warm starts. Backends are registered by name with their declared
-capabilities and imported lazily (:mod:`hcmpc.solvers.registry`), so that a
+capabilities and imported lazily (:mod:`hcmpc.backends`), so that a
 missing optional package only matters when that backend is asked for.
 """
 
@@ -23,7 +23,7 @@ from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import NonFiniteValueError, Solution, Status
 from hcmpc.solvers.options import Option, check_options, trusting_solver_options
-from hcmpc.solvers.registry import Capabilities, declared, default_backend, get_backend
+from hcmpc.backends import Capabilities, declared, default_backend, get_backend
 from hcmpc.solvers.value_check import BARELY_FEASIBLE, checked_value
 from hcmpc.solvers.verify import CheckTolerances, findings, trajectory_check
 from hcmpc.transcription.condensed import CondensedQP, condense

@@ -47,7 +47,7 @@ from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.codegen import DEFAULT_FLAGS, CompiledLibrary
 from hcmpc.solvers.fatrop_ import Buffered, build_library
 from hcmpc.solvers.options import COMPILER_FLAGS, Option
-from hcmpc.solvers.registry import fallback_backends
+from hcmpc.backends import fallback_backends
 from hcmpc.solvers.verify import CheckTolerances
 from hcmpc.transcription.structured import StructuredOCP
 

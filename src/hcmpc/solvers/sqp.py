@@ -42,7 +42,7 @@ from hcmpc.solvers.options import (
     trusted_solver_options,
     trusting_solver_options,
 )
-from hcmpc.solvers.registry import fallback_backends
+from hcmpc.backends import fallback_backends
 from hcmpc.solvers.verify import CheckTolerances
 
 log = logging.getLogger(__name__)
@@ -117,7 +117,7 @@ class SQPSolver(BuiltSolver):
         self.tolerances = CheckTolerances(dynamics=viol, constraints=viol, value=1e-8)
         self.fallback = bool(fallback)
         self._init_backend = init_backend
-        from hcmpc.solvers.registry import get_backend
+        from hcmpc.backends import get_backend
 
         # checked now (an unknown option fails at build), built on the first fallback
         self._init_options = get_backend(init_backend).checked_options(dict(init_options or {}))

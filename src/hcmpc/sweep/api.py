@@ -257,6 +257,8 @@ def _evaluate(spec: RunSpec, run: SweepOptions, problem: HCMPCProblem,
             rows[task.key] = SweepRow.from_dict(old, reused=True)
     todo = [t for t in tasks if t.key not in rows]
     kind, n_workers = run.kind, run.execution.workers
+    if kind != "serial":  # the largest problems first, so that the last to finish are short
+        todo.sort(key=lambda t: (-t.N, -t.Ntilde))
     if kind == "dask" and isinstance(run.execution.scheduler, str) and todo:
         check_scheduler(run.execution.scheduler)  # before the first progress line
     state = _Tracker(order, rows, [t.key for t in tasks], len(states), progress,

@@ -38,7 +38,7 @@ from hcmpc.closed_loop import ClosedLoopResult
 from hcmpc.controller import HCMPC, solver_key
 from hcmpc.exceptions import ConfigError
 from hcmpc.problem import HCMPCProblem
-from hcmpc.solvers.registry import backends_with, capabilities
+from hcmpc.backends import backends_with, capabilities
 
 #: relative tolerance of the closed-loop bound check
 BOUND_TOL = 1e-7
@@ -146,7 +146,7 @@ def refuse_approximate(mpc: HCMPC, auxiliary: bool = True) -> None:
     """Certificates take differences of converged value functions: refuse approximate solvers.
 
     Decided from the backends' declared capabilities
-    (:func:`~hcmpc.solvers.registry.capabilities`, nothing is imported), so a main solver the
+    (:func:`~hcmpc.backends.capabilities`, nothing is imported), so a main solver the
     certificate never calls is not built for the check.
     """
     names = [("backend", mpc.backend, mpc.N, mpc.Ntilde)]
