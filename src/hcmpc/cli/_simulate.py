@@ -141,12 +141,12 @@ def summary(payload: dict[str, Any]) -> str:
 
 
 def run_closed_loop(cfg: Config, controller: HCMPC | MPC,
-                    stop_at_convergence: bool = True,
                     progress: Any = None) -> ClosedLoopResult:
+    """The closed loop of the config's ``[simulation]`` settings from its ``x0``."""
     x0 = require_x0(cfg)
     sim = cfg.simulation
     return simulate(controller, x0, sim.steps, tol=sim.tol, warm_start=sim.warm_start,  # type: ignore[arg-type]
-                    stop_at_convergence=stop_at_convergence, progress=progress)
+                    stop_at_convergence=sim.stop_at_convergence, progress=progress)
 
 
 def config_inputs(cfg: Config) -> dict[str, str | Path]:
@@ -189,7 +189,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         stop: Interrupted | None = None
         try:
             with flags_named(overrides):
-                res = run_closed_loop(cfg, controller, cfg.simulation.stop_at_convergence,
+                res = run_closed_loop(cfg, controller,
                                       progress.steps("closed loop", cfg.simulation.steps))
         except KeyboardInterrupt as err:
             stop = interrupted(err)

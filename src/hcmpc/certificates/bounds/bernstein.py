@@ -105,8 +105,8 @@ class _Simplices:
         return int(self.Z.shape[0])
 
 
-def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float = 1e-6,
-              max_simplices: int = 200_000, S1: np.ndarray | None = None,
+def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
+              max_simplices: int, S1: np.ndarray | None = None,
               S2: np.ndarray | None = None) -> SideBound:
     """Proven upper bound of ``sup z'P1z / z'P2z`` over the union of simplices.
 
@@ -192,8 +192,8 @@ def _fallback(work: _Simplices) -> float:
     return float(np.max(ratio))
 
 
-def bound_inf(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float = 1e-6,
-              max_simplices: int = 200_000, S1: np.ndarray | None = None,
+def bound_inf(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
+              max_simplices: int, S1: np.ndarray | None = None,
               S2: np.ndarray | None = None) -> SideBound:
     """Proven lower bound of ``inf z'P1z / z'P2z`` (as :func:`bound_sup` of the negated ratio).
 
