@@ -77,6 +77,7 @@ class SimulationSettings(Settings):
                                commands=())
     stop_at_convergence: bool = setting(True, "stop the closed loop once ||x_k|| <= tol (J is "
                                         "the same); the flag runs every step", negate=True,
+                                        unset="stop there",
                                         commands=("simulate", "sweep", "config"))
 
 
