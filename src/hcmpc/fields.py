@@ -165,18 +165,21 @@ class Declared:
         return check_value(self.spec, name or self.name, value)
 
 
-def show(value: Any, unset: str = "none") -> str:
-    """A value as help and docs show it."""
+def show(value: Any, unset: str = "none", *, toml: bool = False) -> str:
+    """A value as help shows it, or with ``toml`` as a TOML literal (strings quoted, floats
+    in full: ``600.0``, not ``600``)."""
     if value is None:
         return unset
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
-        return f"{value:g}"
+        return repr(value) if toml else f"{value:g}"
+    if isinstance(value, str):
+        return f'"{value}"' if toml else value
     if isinstance(value, dict):
         return "{}" if not value else repr(value)
     if isinstance(value, (tuple, list)):
-        return "[" + ", ".join(show(v) for v in value) + "]"
+        return "[" + ", ".join(show(v, toml=toml) for v in value) + "]"
     return str(value)
 
 

@@ -16,8 +16,8 @@ from hcmpc.cli._fieldflags import overrides as flag_overrides
 from hcmpc.cli._flags import load
 from hcmpc.cli._help import add_command
 from hcmpc.cli._output import dumps, finalize
-from hcmpc.config._docs import _toml as toml_text
 from hcmpc.config._fields import fields_as
+from hcmpc.fields import show
 from hcmpc.settings import ExecutionOptions
 
 COMMAND = "config"
@@ -104,6 +104,6 @@ def cmd_config(args: argparse.Namespace) -> int:
             note = f": {unset[name, key]}" if value is None else ""
             if hasattr(value, "tolist"):
                 value = value.tolist()
-            text = toml_text(tuple(value) if isinstance(value, list) else value, "not set")
+            text = show(value, "not set", toml=True)
             print(f"  {key} = {text}".ljust(44) + f"# {row['source']}{note}")
     return 0

@@ -11,7 +11,7 @@ import inspect
 import re
 from typing import Any
 
-from hcmpc.fields import Settings
+from hcmpc.fields import Settings, show
 
 def attributes(doc: str) -> dict[str, tuple[str, str]]:
     """``name -> (type, description)`` from a numpydoc ``Attributes`` section."""
@@ -58,19 +58,5 @@ def settings_rows(cls: type[Settings]) -> list[tuple[str, str, str, str, str]]:
             continue
         kind, text = docs.get(field.name, ("", ""))
         rows.append((field.name, field.flag or "", kind or _KIND_TYPES[field.spec.kind],
-                     _toml(field.default, field.spec.unset), text or field.spec.help))
+                     show(field.default, field.spec.unset, toml=True), text or field.spec.help))
     return rows
-
-
-def _toml(value: Any, unset: str = "none") -> str:
-    if value is None:
-        return unset
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return f'"{value}"'
-    if isinstance(value, tuple):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
-    if isinstance(value, dict) and not value:
-        return "{}"
-    return repr(value)
