@@ -45,14 +45,13 @@ import numpy as np
 from hcmpc.controller import HCMPC, MPC, SolverCache
 from hcmpc.exceptions import ConfigError
 from hcmpc.problem import HCMPCProblem, OptimalControlProblem
+from hcmpc.settings import RUN
 from hcmpc.settings.certify import CertifyOptions
 from hcmpc.settings.execution import ExecutionOptions
 from hcmpc.settings.run import HorizonSettings, SimulationSettings, SolverSettings
 
 #: config tables that hold settings, not the problem (hashed through their effective values)
 SETTINGS_TABLES = ("description", "simulation", "solver", "certify")
-#: the settings classes a run is described by, by their TOML table (the order of :meth:`RunSpec.sources`)
-SETTINGS_CLASSES = (HorizonSettings, SimulationSettings, SolverSettings, CertifyOptions)
 #: where a setting's value came from
 SOURCES = ("default", "file", "override")
 #: environment variables a local worker process takes over from the caller
@@ -135,11 +134,11 @@ class RunSpec:
         Dotted field (``"simulation.steps"``) -> ``"default"``, ``"file"`` (the
         key is in the configuration) or ``"override"`` (given in ``overrides``,
         which the CLI fills from its flags), for every field of
-        :data:`SETTINGS_CLASSES` (not part of :attr:`key`).
+        :data:`hcmpc.settings.RUN` (not part of :attr:`key`).
     reparse : callable, optional
         ``reparse(run) -> problem``: validates ``config_data`` again where the
         problem object was left behind (a worker's pickled copy). The config
-        loader sets it to :func:`hcmpc.config.family_of` (referenced by name
+        loader sets it to :func:`hcmpc.config._loader.family_of` (referenced by name
         when pickled, so this module needs no import of the loader).
     """
 
@@ -168,7 +167,7 @@ class RunSpec:
                                          f"got {type(self.problem).__name__}")
         if not self.sources:
             object.__setattr__(self, "sources", {
-                f.key: "default" for cls in SETTINGS_CLASSES for f in cls.declared()})
+                f.key: "default" for cls in RUN for f in cls.declared()})
 
     # -- construction ---------------------------------------------------------------------
     @classmethod
@@ -325,7 +324,7 @@ def sources_of(data: Mapping[str, Any],
     out: dict[str, str] = {}
     given = overrides or {}
     data = data if isinstance(data, Mapping) else {}  # not a table: the loader says so
-    for cls in SETTINGS_CLASSES:
+    for cls in RUN:
         table = data.get(cls.TABLE)
         table = table if isinstance(table, Mapping) else {}
         for f in cls.declared():

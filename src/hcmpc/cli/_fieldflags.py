@@ -19,10 +19,7 @@ from typing import Any
 
 from hcmpc.exceptions import ConfigError
 from hcmpc.fields import Declared, Settings
-from hcmpc.settings import ALL, CertifyOptions, HorizonSettings, SimulationSettings, SolverSettings
-
-#: the settings of a run (what a config's tables and their flags set)
-RUN = (HorizonSettings, SimulationSettings, SolverSettings, CertifyOptions)
+from hcmpc.settings import ALL, RUN
 
 
 def parse_floats(flag: str, text: str) -> list[float]:

@@ -11,8 +11,10 @@ from hcmpc.settings.certify import CertifyOptions
 from hcmpc.settings.execution import ExecutionOptions
 from hcmpc.settings.run import HorizonSettings, SimulationSettings, SolverSettings
 
-#: every settings class, in the order the reference and ``hcmpc config`` list them
-ALL = (HorizonSettings, SimulationSettings, SolverSettings, CertifyOptions, ExecutionOptions)
+#: the settings of a run that a configuration's tables hold (and their flags override)
+RUN = (HorizonSettings, SimulationSettings, SolverSettings, CertifyOptions)
+#: every settings class of a run, in the order the reference and ``hcmpc config`` list them
+ALL = (*RUN, ExecutionOptions)
 
-__all__ = ["ALL", "CertifyOptions", "ExecutionOptions", "HorizonSettings", "SimulationSettings",
+__all__ = ["ALL", "RUN", "CertifyOptions", "ExecutionOptions", "HorizonSettings", "SimulationSettings",
            "SolverSettings"]
