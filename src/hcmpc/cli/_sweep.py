@@ -28,6 +28,7 @@ from hcmpc.sweep import SweepProgress, SweepResult, plot_heatmaps, sweep, x0_gri
 from hcmpc.sweep.api import sweep_run
 from hcmpc.sweep.document import document, outputs
 from hcmpc.sweep.options import SweepOptions
+from hcmpc.sweep.spec import swept_family
 
 
 def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
@@ -155,9 +156,7 @@ def _states(args: argparse.Namespace, cfg: Any) -> Any:
 def cmd_sweep(args: argparse.Namespace) -> int:
     overrides = flag_overrides(args, "sweep")
     cfg = load(args, overrides)
-    if cfg.problem is None:
-        raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment "
-                                      "[[schedule]]")
+    swept_family(cfg.run)
     doc, store = outputs(args.out)
     store_flag = "--out" if doc is None else "--out (row store)"  # FILE.jsonl is the store
     check_run_outputs(cfg, {"--out": doc, store_flag: store, "--plot": args.plot})

@@ -28,11 +28,10 @@ from hcmpc._io import CurrentStderrHandler
 from hcmpc._json import finalize
 from hcmpc.closed_loop import simulate
 from hcmpc.controller import HCMPC, SolverCache
-from hcmpc.exceptions import ConfigError, one_line
-from hcmpc.problem import HCMPCProblem
+from hcmpc.exceptions import one_line
 from hcmpc.runspec import RunSpec
 from hcmpc.solvers.base import BuiltSolver
-from hcmpc.sweep.spec import Task
+from hcmpc.sweep.spec import Task, swept_family
 from hcmpc.transcription.layout import StageLayout
 
 #: contexts kept per process (a long-lived Dask worker may see several sweeps)
@@ -65,7 +64,7 @@ class WorkerContext:
 
     def __init__(self, spec: RunSpec) -> None:
         self.spec = spec
-        self.problem = _problem(spec)  # validated once here; spec.controller reuses it
+        self.problem = swept_family(spec)  # validated once here; spec.controller reuses it
         self.cache = RecordingCache()
         self.worker = f"{socket.gethostname()}:{os.getpid()}"
         if threading.current_thread() is not threading.main_thread():
@@ -76,15 +75,6 @@ class WorkerContext:
         mpc = self.spec.controller(N, Ntilde, cache=self.cache)
         assert isinstance(mpc, HCMPC)
         return mpc
-
-
-def _problem(spec: RunSpec) -> HCMPCProblem:
-    """The family of ``spec`` (its configuration data validated again after pickling)."""
-    problem = spec.hc_problem
-    if problem is None:
-        raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment "
-                                      "[[schedule]]")
-    return problem
 
 
 def context(spec: RunSpec) -> WorkerContext:
@@ -132,8 +122,7 @@ def initialize(spec: RunSpec) -> None:
 def evaluate(spec: RunSpec, task: Task) -> dict[str, Any]:
     """Simulate and certify one ``(N, Ntilde, x0)``; the row as a JSON-ready dict."""
     start = time.perf_counter()
-    row: dict[str, Any] = {"key": task.key, "spec": spec.key, "N": task.N,
-                           "Ntilde": task.Ntilde, "x0": list(task.x0), "mode": spec.mode}
+    row: dict[str, Any] = task.head(spec)
     reasons: dict[str, str] = {}
     ctx: WorkerContext | None = None
     built_before = 0

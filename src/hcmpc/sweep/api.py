@@ -27,7 +27,7 @@ from hcmpc.sweep import document, grid, runner
 from hcmpc.sweep.options import SweepOptions
 from hcmpc.sweep.recommend import recommend
 from hcmpc.sweep.result import ERROR, SKIPPED, SweepResult, SweepRow
-from hcmpc.sweep.spec import Task
+from hcmpc.sweep.spec import Task, swept_family
 from hcmpc.sweep.store import RowSink, SweepStore
 
 
@@ -96,9 +96,7 @@ def _family(obj: Any, overrides: Mapping[str, Mapping[str, Any]] | None,
         raise ConfigError("problem_or_config", (
             f"expected a config path or name, a Config, a RunSpec, an HCMPCProblem or an HCMPC "
             f"controller, got {type(obj).__name__}"))
-    if run.hc_problem is None:
-        raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment "
-                                      "[[schedule]]")
+    swept_family(run)
     return run
 
 

@@ -11,15 +11,15 @@ from __future__ import annotations
 from typing import Any
 
 from hcmpc.execution.runner import Job
+from hcmpc.runspec import RunSpec
 from hcmpc.sweep._worker import evaluate, initialize
 from hcmpc.sweep.result import ERROR
-from hcmpc.sweep.spec import SweepSpec, Task
+from hcmpc.sweep.spec import Task
 
 
-def error_row(spec: SweepSpec, task: Task, message: str) -> dict[str, Any]:
+def error_row(spec: RunSpec, task: Task, message: str) -> dict[str, Any]:
     """The row of a task that produced no result."""
-    return {"key": task.key, "spec": spec.key, "N": task.N, "Ntilde": task.Ntilde,
-            "x0": list(task.x0), "mode": spec.mode, "status": ERROR, "message": message}
+    return {**task.head(spec), "status": ERROR, "message": message}
 
 
 #: the sweep's rows

@@ -10,11 +10,20 @@ run are never reused.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
+from hcmpc.exceptions import ConfigError
+from hcmpc.problem import HCMPCProblem
 from hcmpc.runspec import RunSpec, digest
 
-#: the old name of what a worker receives (:mod:`hcmpc.sweep.runner`'s annotations)
-SweepSpec = RunSpec
+
+def swept_family(run: RunSpec) -> HCMPCProblem:
+    """The HC-MPC family a sweep varies ``(N, Ntilde)`` of; a schedule config is refused."""
+    problem = run.hc_problem
+    if problem is None:
+        raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment "
+                                      "[[schedule]]")
+    return problem
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -39,3 +48,8 @@ class Task:
         """The work unit of one row of ``run``."""
         key = digest([run.key, N, Ntilde, [repr(v) for v in x0], run.mode])[:24]
         return cls(N=N, Ntilde=Ntilde, x0=x0, key=key)
+
+    def head(self, run: RunSpec) -> dict[str, Any]:
+        """The first fields of this task's row (what identifies it), key first."""
+        return {"key": self.key, "spec": run.key, "N": self.N, "Ntilde": self.Ntilde,
+                "x0": list(self.x0), "mode": run.mode}
