@@ -50,8 +50,9 @@ from hcmpc.settings.certify import CertifyOptions
 from hcmpc.settings.execution import ExecutionOptions
 from hcmpc.settings.run import HorizonSettings, SimulationSettings, SolverSettings
 
-#: config tables that hold settings, not the problem (hashed through their effective values)
-SETTINGS_TABLES = ("description", "simulation", "solver", "certify")
+#: config tables that hold settings, not the problem (hashed through their effective values);
+#: ``[horizon]`` describes the problem itself
+SETTINGS_TABLES = ("description", *(cls.TABLE for cls in RUN if cls is not HorizonSettings))
 #: where a setting's value came from
 SOURCES = ("default", "file", "override")
 #: environment variables a local worker process takes over from the caller
@@ -259,13 +260,13 @@ class RunSpec:
         if cached is None:
             from hcmpc._version import __version__
 
-            sim, solver, opts = self.simulation, self.solver, self.certify_options
+            opts = self.certify_options
+            # every declared field of the closed loop and the solver, from the declarations
+            # (x0 is a row's own: it enters the row's key, not the run's)
             cached = digest({
                 "hcmpc": __version__, "problem": self.problem_digest(),
-                "backend": solver.backend, "aux_backend": solver.aux_backend,
-                "backend_options": dict(solver.options), "steps": sim.steps,
-                "tol": sim.tol, "warm_start": sim.warm_start,
-                "stop_at_convergence": sim.stop_at_convergence,
+                "simulation": {k: v for k, v in self.simulation.to_dict().items() if k != "x0"},
+                "solver": self.solver.to_dict(),
                 "certify": None if opts is None else opts.to_dict(),
             })[:32]
             self.__dict__["_key"] = cached
