@@ -26,7 +26,6 @@ from hcmpc.config import load_config
 from hcmpc.config.reference import render_markdown
 from hcmpc.exceptions import ConfigError
 from hcmpc.fields import Declared, Settings
-from hcmpc.settings import HorizonSettings
 
 ROOT = Path(__file__).resolve().parents[2]
 SCALAR = ROOT / "examples" / "scalar.toml"
@@ -138,9 +137,7 @@ def toml(value: Any) -> str:
 
 
 def read_back(cfg: Any, field: Declared) -> Any:
-    owner = HorizonSettings(N=cfg.N, Ntilde=cfg.Ntilde) if field.table == "horizon" \
-        else getattr(cfg, field.table)
-    return getattr(owner, field.name)
+    return getattr(getattr(cfg.run, field.table), field.name)
 
 
 def test_every_field_has_a_sample_and_help() -> None:

@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+import numpy as np
+
 from hcmpc.cli._fieldflags import RUN, add_flags, flag_names, keywords
 from hcmpc.cli._fieldflags import overrides as flag_overrides
 from hcmpc.cli._flags import load
@@ -39,12 +41,6 @@ def add_config_parser(sub: Any) -> argparse.ArgumentParser:
     return p
 
 
-def _raw_value(cfg: Any, table: str, name: str) -> Any:
-    if table == "horizon":
-        return getattr(cfg, name)
-    return getattr(getattr(cfg, table), name)
-
-
 def resolved(cfg: Any) -> dict[str, dict[str, dict[str, Any]]]:
     """``{table: {key: {"value": ..., "source": ...}}}`` of every TOML setting of a run.
 
@@ -59,7 +55,7 @@ def resolved(cfg: Any) -> dict[str, dict[str, dict[str, Any]]]:
         for field in cls.declared():
             if not field.spec.toml:
                 continue
-            value = _raw_value(cfg, field.table, field.name)
+            value = getattr(getattr(cfg.run, field.table), field.name)
             source = cfg.run.sources.get(field.key, "default")
             if source == "override":
                 source = f"flag {flags[field.key]}"
@@ -71,10 +67,8 @@ def resolved(cfg: Any) -> dict[str, dict[str, dict[str, Any]]]:
 
 
 def _differs(value: Any, default: Any) -> bool:
-    try:
-        return bool(value != default) if not hasattr(value, "shape") else True
-    except ValueError:  # an array
-        return True
+    """Whether a value is not its declared default (an array state never has one)."""
+    return isinstance(value, np.ndarray) or value != default
 
 
 def execution_rows(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
