@@ -22,7 +22,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from functools import partial
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Self
@@ -30,8 +30,9 @@ from typing import Any, ClassVar, Self
 from hcmpc._validate import as_float, as_int, as_string, describe, did_you_mean
 from hcmpc.exceptions import ConfigError
 
-#: the kinds of value a field may hold
-KINDS = ("int", "float", "bool", "str", "floats", "path", "strings", "table", "object")
+#: the kinds of value a field may hold, and how each is written in TOML (for the reference)
+KINDS = {"int": "integer", "float": "number", "bool": "boolean", "str": "string",
+         "floats": "array of numbers", "path": "string", "table": "table", "object": "string"}
 #: the largest integer any setting accepts (C ``int`` of the solvers, no wraparound)
 INT_MAX = 2**31 - 1
 #: metadata key of a declared field
@@ -242,12 +243,6 @@ def _path(spec: Spec, name: str, value: Any) -> Path:
     return Path(value)
 
 
-def _strings(spec: Spec, name: str, value: Any) -> tuple[str, ...]:
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
-        raise ConfigError(name, f"expected a list of strings, got {describe(value)}")
-    return tuple(as_string(f"{name}[{i}]", v, spec.choices) for i, v in enumerate(value))
-
-
 def _table(spec: Spec, name: str, value: Any) -> dict[str, Any]:
     if not isinstance(value, Mapping):
         raise ConfigError(name, f"expected a table, got {describe(value)}")
@@ -260,7 +255,7 @@ def _object(spec: Spec, name: str, value: Any) -> Any:
 
 _CHECKS: dict[str, Callable[[Spec, str, Any], Any]] = {
     "int": _int, "float": _float, "bool": _bool, "str": _str, "floats": _floats,
-    "path": _path, "strings": _strings, "table": _table, "object": _object,
+    "path": _path, "table": _table, "object": _object,
 }
 
 
@@ -313,7 +308,7 @@ class Settings:
         return tuple(f.name for f in cls.declared() if f.spec.toml)
 
     @classmethod
-    def check_names(cls, names: Iterator[str] | Mapping[str, Any], what: str = "option") -> None:
+    def check_names(cls, names: Iterable[str], what: str = "option") -> None:
         """Refuse names that are no field, with a did-you-mean suggestion."""
         known = cls.names()
         for name in names:
@@ -323,7 +318,7 @@ class Settings:
 
     def replace(self, **changes: Any) -> Self:
         """A validated copy with ``changes``; unknown names are a :class:`ConfigError`."""
-        self.check_names(iter(changes))
+        self.check_names(changes)
         return dataclasses.replace(self, **changes)  # type: ignore[type-var]
 
     @classmethod

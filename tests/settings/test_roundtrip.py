@@ -300,3 +300,10 @@ def test_documented_aux_backend_default_is_what_the_controller_picks() -> None:
     able = bool(find_compiler()) and hpipm_paths() is not None
     assert nonlinear.aux_backend == (AUX_NLP_BACKEND if able else nonlinear.backend)
     assert HCMPC(scalar.problem(5, 3)).aux_backend == "daqp"  # "else the backend"
+
+
+def test_every_kind_has_its_check_and_its_toml_type() -> None:
+    from hcmpc import fields
+
+    assert set(fields._CHECKS) == set(fields.KINDS)
+    assert all(fields.KINDS.values())

@@ -11,7 +11,7 @@ import inspect
 import re
 from typing import Any
 
-from hcmpc.fields import Settings, show
+from hcmpc.fields import KINDS, Settings, show
 
 def attributes(doc: str) -> dict[str, tuple[str, str]]:
     """``name -> (type, description)`` from a numpydoc ``Attributes`` section."""
@@ -39,12 +39,6 @@ def attributes(doc: str) -> dict[str, tuple[str, str]]:
     return out
 
 
-#: how each field kind is written in TOML, for the reference
-_KIND_TYPES = {"int": "integer", "float": "number", "bool": "boolean", "str": "string",
-               "floats": "array of numbers", "path": "string", "strings": "array of strings",
-               "table": "table", "object": "string"}
-
-
 def settings_rows(cls: type[Settings]) -> list[tuple[str, str, str, str, str]]:
     """``(key, flag, type, default, meaning)`` of every TOML field of a settings class.
 
@@ -57,6 +51,6 @@ def settings_rows(cls: type[Settings]) -> list[tuple[str, str, str, str, str]]:
         if not field.spec.toml:
             continue
         kind, text = docs.get(field.name, ("", ""))
-        rows.append((field.name, field.flag or "", kind or _KIND_TYPES[field.spec.kind],
+        rows.append((field.name, field.flag or "", kind or KINDS[field.spec.kind],
                      show(field.default, field.spec.unset, toml=True), text or field.spec.help))
     return rows
