@@ -223,10 +223,10 @@ def _finish(args: argparse.Namespace, cfg: Any, result: SweepResult, stop: Inter
 
 def _renamed(err: ConfigError, args: argparse.Namespace) -> ConfigError:
     """A library error under the flag the user typed."""
-    flags = {"N": "--N", "Ntilde": "--Ntilde", "workers": "--workers", "out": "--out",
-             "scheduler": "--scheduler", "target_alpha": "--target-alpha",
-             "x0s": "--x0-grid" if args.x0_grid is not None else "--x0" if args.x0 else
-             "simulation.x0"}
+    flags = {f.name: f.flag for cls in (SweepOptions, ExecutionOptions) for f in cls.declared()
+             if f.flag is not None}
+    flags["x0s"] = ("--x0-grid" if args.x0_grid is not None else "--x0" if args.x0 else
+                    "simulation.x0")
     head, _, rest = err.field.partition("[")
     if head in flags:
         return err.renamed(flags[head] + (f"[{rest}" if rest else ""))
