@@ -329,6 +329,7 @@ def _build(name: str, variant: Variant, row: str, make: Callable[[], Any],
             built[row] = make()
         meta = {"build_s": time.perf_counter() - t0, **built[row].info()}
     except Exception as err:  # noqa: BLE001 - a peer that cannot run keeps an error row
+        built.pop(row, None)  # never time a method whose build failed
         meta = {"error": f"build failed: {type(err).__name__}: {err}{peer_hint(err)}"}
         log.warning("%s / %s: %s", name, row, meta["error"])
     meta["build_rss_mb"] = round(_rss_mb() - rss0, 1)

@@ -8,6 +8,7 @@ A failed solve raises :class:`ControllerFailure`.
 
 from __future__ import annotations
 
+import time
 import warnings
 from typing import Any
 
@@ -31,21 +32,34 @@ class HcmpcController:
     def __init__(self, ocp: OptimalControlProblem, backend: str, **options: Any) -> None:
         from hcmpc.solvers.base import build_solver
 
+        start = time.perf_counter()
         self.solver = build_solver(ocp, backend, **options)
+        #: wall time of building the solver (code generation and compiling included)
+        self.build_s = time.perf_counter() - start
         self._model_step = ocp.dynamics.step
         self.prev: Solution | None = None
         #: RTI steps that fell back to a converged solve (since the last reset)
         self.fallbacks = 0
 
     def info(self) -> dict:
+        """What the build reports: ``compiled``, ``compile_s``, ``cache_hit``, ``c_source_kb``.
+
+        A library that does not time its own compilation (the ``export-c``
+        backend's :class:`~hcmpc.export.build.CompiledController`) reports the
+        wall time of the whole build as ``compile_s``; what a library does not
+        know (``cache_hit``, its source size) is left out, never guessed.
+        """
         out: dict[str, Any] = {}
         lib = getattr(self.solver, "library", None)
         if hasattr(self.solver, "compiled"):
             out["compiled"] = bool(self.solver.compiled)
         if lib is not None:
-            out["compile_s"] = round(lib.compile_time, 3)
-            out["cache_hit"] = lib.cache_hit
-            out["c_source_kb"] = lib.source_chars // 1000
+            compile_time = getattr(lib, "compile_time", None)
+            out["compile_s"] = round(self.build_s if compile_time is None else compile_time, 3)
+            if getattr(lib, "cache_hit", None) is not None:
+                out["cache_hit"] = lib.cache_hit
+            if getattr(lib, "source_chars", None) is not None:
+                out["c_source_kb"] = lib.source_chars // 1000
         if getattr(self.solver, "is_approximate", False):
             out["approximate"] = True
         return out
