@@ -38,8 +38,9 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
         description="Evaluate every (N, Ntilde) of a grid (and every initial state): the "
                     "certificates of 'hcmpc certify', with the same certify flags, and the closed "
                     "loop's cost and solve times; in this process by default, on local worker "
-                    "processes (--workers) or on a Dask cluster (--scheduler). Prints the cheapest pair whose certified alpha "
-                    "meets --target-alpha.",
+                    "processes (--workers) or on a Dask cluster (--scheduler). Recommends the pair "
+                    "with the smallest Ntilde, then the cheapest, whose certified alpha meets "
+                    "--target-alpha, with its bound J <= V(x0)/alpha.",
         examples=[("hcmpc sweep examples/mass_spring_damper.toml --N 6:8 --Ntilde 2:3 "
                    "--sigma auto --json"),
                   "hcmpc sweep scalar --N 5:12 --Ntilde 2:5 --target-alpha 0.9 --out sweep.json"])
@@ -202,6 +203,8 @@ def _finish(args: argparse.Namespace, cfg: Any, result: SweepResult, stop: Inter
         saved = Saved(None, f"cannot write {str(store)!r}; the rows are printed only")
     printed = {key: value for key, value in full.items() if key != "rows"}
     print(dumps(printed) if args.json else _summary(result, not args.no_certify))
+    if args.json and result.recommendation.warning:
+        warn(result.recommendation.warning)
     where = saved.path
     if saved.note:
         print(f"hcmpc: {'error' if saved.failed else 'warning'}: {saved.note}", file=sys.stderr)

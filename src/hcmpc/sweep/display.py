@@ -31,9 +31,12 @@ def table(result: Any, with_certificates: bool = True) -> tuple[list[str], list[
 
 
 def recommendation_line(result: Any) -> str:
+    """``recommendation: (N, Ntilde) = (a, b): J <= V(x0)/alpha = B (J = ...); why``, a warning."""
     rec = result.recommendation
     pair = f"(N, Ntilde) = ({rec.N}, {rec.Ntilde})" if rec.N is not None else "none"
-    return f"recommendation: {pair}: {rec.reason}"
+    bound = f": {rec.quoted}" if rec.quoted is not None else ""
+    line = f"recommendation: {pair}{bound}; {rec.reason}"
+    return line if rec.warning is None else f"{line}\nwarning: {rec.warning}"
 
 
 def summary(result: Any, with_certificates: bool | None = None, header: bool = True) -> str:

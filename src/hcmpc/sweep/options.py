@@ -41,8 +41,9 @@ class SweepOptions(Settings):
         ``FILE.jsonl``: the JSON-lines row store; another name: a JSON document
         with its store beside it (:mod:`hcmpc.sweep.document`; kept as a
         :class:`~pathlib.Path`).
-    target_alpha : float in (0, 1], optional
-        Certified alpha the recommendation must reach.
+    target_alpha : float in (0, 1]
+        Certified alpha the recommendation must reach (:mod:`hcmpc.sweep.recommend`);
+        default ``0.5``: the bound ``J <= V(x0) / alpha`` (eq:clbd) within a factor 2.
     certify : bool
         Compute the certificates (``False``: closed loops only).
     execution : ExecutionOptions
@@ -64,10 +65,13 @@ class SweepOptions(Settings):
                                "FILE.rows.jsonl; rerunning reuses the rows found there",
                                kind="path", toml=False, metavar="FILE", unset="no file",
                                commands=COMMANDS)
-    target_alpha: float | None = setting(None, "certified alpha the recommended pair must "
-                                         "reach, in (0, 1]", kind="float", gt=0.0, le=1.0,
-                                         parse=_target, unset="any certified alpha",
-                                         toml=False, metavar="A", commands=COMMANDS)
+    target_alpha: float = setting(0.5, "certified alpha the recommended pair must reach, in "
+                                  "(0, 1]: J <= V(x0)/alpha (eq:clbd) certifies the "
+                                  "closed-loop cost within 1/alpha times V(x0), so the default "
+                                  "0.5 quotes J within 2x V(x0); when no pair reaches it, the "
+                                  "pair with the largest alpha is shown with a warning",
+                                  kind="float", gt=0.0, le=1.0, parse=_target, toml=False,
+                                  metavar="A", commands=COMMANDS)
     certify: bool = setting(True, "closed loops only, no certificates", negate=True,
                             unset="certified", toml=False, commands=COMMANDS)
     execution: ExecutionOptions = field(default_factory=ExecutionOptions)
@@ -82,6 +86,8 @@ class SweepOptions(Settings):
            resume: bool | None = None, **fields: Any) -> SweepOptions:
         """The options of :func:`~hcmpc.sweep.sweep`'s keywords (``None``: the default)."""
         execution = ExecutionOptions.given(workers=workers, scheduler=scheduler, resume=resume)
+        if fields.get("target_alpha", 0.0) is None:  # None: the declared default
+            del fields["target_alpha"]
         return cls(execution=execution, **fields)
 
     @property
