@@ -16,6 +16,10 @@ def test_scalar_closed_loop_records_everything():
     assert run.constraint_violation_max <= 1e-9
     stats = run.solve_time_stats()
     assert stats["max"] >= stats["median"] > 0
+    # the whole step's wall time, measured around the solve: never below the solver's own
+    assert run.step_times.shape == run.solve_times.shape == (200,)
+    assert np.all(run.step_times >= run.solve_times) and run.step_time_stats()["max"] > 0
+    assert "step wall time [ms]" in run.summary() and "solver's own time [ms]" in run.summary()
     short = simulate(mpc, [5.0], 200)  # stops at convergence by default, same J
     assert short.steps == run.converged_step < 200 and short.converged_step == run.converged_step
     assert short.closed_loop_cost == pytest.approx(run.closed_loop_cost, rel=1e-12)

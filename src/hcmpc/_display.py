@@ -77,8 +77,9 @@ def closed_loop_rows(run: Any) -> list[list[str]]:
             ["x0", str(run.states[0].tolist())],
             ["||x_K|| (last state)", fmt(run.residual_norm, 4)],
             ["largest X1 violation", fmt(run.constraint_violation_max, 3)],
-            ["solve time [ms]", (f"mean {times['mean']:.3g}, median {times['median']:.3g}, "
-                                 f"max {times['max']:.3g}")]]
+            ["solver's own time [ms]", _stats_text(times)],
+            ["step wall time [ms]", _stats_text(run.step_time_stats())
+             + " (shift + solve call: size a real-time loop with its max)"]]
     if run.raw_status_counts:
         rows.append(["solver statuses", ", ".join(f"{k} x{v}"
                                                   for k, v in run.raw_status_counts.items())])
@@ -86,6 +87,10 @@ def closed_loop_rows(run: Any) -> list[list[str]]:
         state = None if run.failed_state is None else run.failed_state.tolist()
         rows.append(["failed", f"at step {run.failed_step}, x = {state}: {run.message}"])
     return rows
+
+
+def _stats_text(times: dict[str, float]) -> str:
+    return f"mean {times['mean']:.3g}, median {times['median']:.3g}, max {times['max']:.3g}"
 
 
 def closed_loop_summary(run: Any) -> str:

@@ -18,6 +18,7 @@ optional dependency).
 from __future__ import annotations
 
 import logging
+import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -51,7 +52,9 @@ class ClosedLoopResult(Displayed):
         value of the failed solve (``"infeasible"``, ``"solver_error"``, ...).
     states : ndarray, shape (K+1, nx)
     inputs, stage_costs, values, solve_times, iterations : ndarrays over the K steps
-        ``values[k] = V_N^Ntilde(x_k)``.
+        ``values[k] = V_N^Ntilde(x_k)``; ``solve_times`` (seconds) are the solver's own
+        (:attr:`Solution.solve_time <hcmpc.solution.Solution.solve_time>`: the backend's
+        inner solve, without setting up the problem for ``x_k`` or building the result).
     closed_loop_cost : float
         ``J`` summed until ``||x_k|| <= tol``.
     converged_step : int or None
@@ -75,6 +78,12 @@ class ClosedLoopResult(Displayed):
     dt : float or None
         Sample time of the model in seconds (``None``: not known; time axes
         then count steps).
+    step_times : ndarray over the K steps
+        Wall time of each whole controller step in seconds: the warm-start shift
+        plus the ``solve`` call (the problem set up for ``x_k``, the solve, the
+        :class:`~hcmpc.solution.Solution`), measured with ``time.perf_counter``;
+        what a real-time loop must fit in its sample time (the plant's simulation
+        is not included).
     """
 
     status: str
@@ -97,6 +106,7 @@ class ClosedLoopResult(Displayed):
     raw_status: str = ""
     raw_status_counts: dict[str, int] = field(default_factory=dict)
     dt: float | None = None
+    step_times: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
     def summary(self) -> str:
         """The readable multi-line summary (``print(result)``): status, ``J``, times."""
@@ -121,7 +131,8 @@ class ClosedLoopResult(Displayed):
 
         Columns: ``step``, ``time`` (seconds, or steps when ``dt`` is unknown),
         ``x[i]`` for each state, ``u[j]`` for each input, ``stage_cost``,
-        ``value`` (``V(x_k)``), ``solve_time_ms``, ``iterations`` and
+        ``value`` (``V(x_k)``), ``solve_time_ms`` (the solver's own), ``step_time_ms``
+        (the whole step's wall time), ``iterations`` and
         ``constraint_violation`` (of ``x_k``). The last row (the final state)
         has no input: its input columns are NaN, and so are the first row's
         ``constraint_violation``.
@@ -146,6 +157,8 @@ class ClosedLoopResult(Displayed):
         data["stage_cost"] = pad(self.stage_costs)
         data["value"] = pad(self.values)
         data["solve_time_ms"] = pad(1e3 * self.solve_times)
+        data["step_time_ms"] = pad(1e3 * self.step_times) if self.step_times.size == K \
+            else np.full(K + 1, np.nan)
         data["iterations"] = pad(self.iterations)
         data["constraint_violation"] = np.concatenate([[np.nan], self.constraint_violation])
         return pd.DataFrame(data)
@@ -172,12 +185,24 @@ class ClosedLoopResult(Displayed):
         return float(self.values[0]) if self.values.size else float("nan")
 
     def solve_time_stats(self, skip_first: bool = False) -> dict[str, float]:
-        """Mean, median and max solve time in milliseconds."""
-        times = self.solve_times[1:] if skip_first and self.solve_times.size > 1 else self.solve_times
-        if times.size == 0:
-            return {"mean": 0.0, "median": 0.0, "max": 0.0}
-        ms = 1e3 * times
-        return {"mean": float(np.mean(ms)), "median": float(np.median(ms)), "max": float(np.max(ms))}
+        """Mean, median and max of the solver's own solve time in milliseconds."""
+        return _stats(self.solve_times, skip_first)
+
+    def step_time_stats(self, skip_first: bool = False) -> dict[str, float]:
+        """Mean, median and max wall time of a whole step (``step_times``) in milliseconds.
+
+        Size a real-time loop with these (its ``max``), not with the solver's own time.
+        """
+        return _stats(self.step_times, skip_first)
+
+
+def _stats(seconds: np.ndarray, skip_first: bool) -> dict[str, float]:
+    times = seconds[1:] if skip_first and seconds.size > 1 else seconds
+    times = times[np.isfinite(times)]
+    if times.size == 0:
+        return {"mean": 0.0, "median": 0.0, "max": 0.0}
+    ms = 1e3 * times
+    return {"mean": float(np.mean(ms)), "median": float(np.median(ms)), "max": float(np.max(ms))}
 
 
 def simulate(
@@ -292,10 +317,13 @@ class _Loop:
         problem = self.controller.problem
         model_step, first, run = problem.dynamics.step, problem.first_constraint, self.settings
         self.traj = Trajectory(x, problem.nu, run.steps)
-        guess: Solution | None = None
+        previous: Solution | None = None
         try:
             for k in range(run.steps):
+                start = time.perf_counter()  # the step: the warm-start shift and the solve
+                guess = shift(previous, model_step) if previous is not None else None
                 sol = self.controller.solve(x, warm_start=guess, check=False)
+                wall = time.perf_counter() - start
                 self.last_raw = sol.raw_status
                 self.raw[self.last_raw] += 1
                 if not sol.success:
@@ -312,7 +340,7 @@ class _Loop:
                     break
                 viol = 0.0 if first is None else first.violation(x_next, x)
                 self.traj.append(x_next, u, sol.stage_costs[0], sol.value, sol.solve_time,
-                                 sol.iterations, viol)
+                                 sol.iterations, viol, wall)
                 if self.keep_solutions:
                     self.sols.append(sol)
                 x = x_next
@@ -320,7 +348,7 @@ class _Loop:
                     self.progress(self.traj.n, run.steps)
                 if run.stop_at_convergence and float(np.linalg.norm(x)) <= run.tol:
                     break
-                guess = shift(sol, model_step) if run.warm_start else None
+                previous = sol if run.warm_start else None
         except KeyboardInterrupt as err:
             self.stop = interrupted(err)
             self.status = "interrupted"
@@ -346,6 +374,7 @@ def _result(traj: Trajectory, nu: int, tol: float, status: str, failed_step: int
         stage_costs=stage_arr,
         values=data["values"],
         solve_times=data["solve_times"],
+        step_times=data["step_times"],
         iterations=data["iterations"],
         closed_loop_cost=J,
         converged_step=converged,

@@ -47,27 +47,31 @@ class Trajectory:
         self.stage = np.empty(cap)
         self.values = np.empty(cap)
         self.times = np.empty(cap)
+        self.walls = np.empty(cap)
         self.iters = np.empty(cap, dtype=int)
         self.viol = np.empty(cap)
 
     def _grow(self) -> None:
-        old = (self.states, self.inputs, self.stage, self.values, self.times, self.iters,
-               self.viol)
+        old = (self.states, self.inputs, self.stage, self.values, self.times, self.walls,
+               self.iters, self.viol)
         self._alloc(min(2 * self.cap, self.limit), self.states.shape[1], self.inputs.shape[1])
-        new = (self.states, self.inputs, self.stage, self.values, self.times, self.iters,
-               self.viol)
+        new = (self.states, self.inputs, self.stage, self.values, self.times, self.walls,
+               self.iters, self.viol)
         for a, b in zip(old, new):
             b[: a.shape[0]] = a
 
     def append(self, x_next: np.ndarray, u: np.ndarray, stage: float, value: float,
-               time: float, iters: int, viol: float) -> None:
-        """Store one step; the count moves last, so an interrupt never leaves half a row."""
+               time: float, iters: int, viol: float, wall: float = float("nan")) -> None:
+        """Store one step; the count moves last, so an interrupt never leaves half a row.
+
+        ``time`` is the solver's own solve time, ``wall`` the step's wall time (seconds).
+        """
         if self.n == self.cap:
             self._grow()
         n = self.n
         self.states[n + 1] = x_next
         self.inputs[n] = u
-        self.stage[n], self.values[n], self.times[n] = stage, value, time
+        self.stage[n], self.values[n], self.times[n], self.walls[n] = stage, value, time, wall
         self.iters[n], self.viol[n] = iters, viol
         self.n = n + 1
 
@@ -75,5 +79,6 @@ class Trajectory:
         n = self.n
         return {"states": self.states[: n + 1].copy(), "inputs": self.inputs[:n].copy(),
                 "stage_costs": self.stage[:n].copy(), "values": self.values[:n].copy(),
-                "solve_times": self.times[:n].copy(), "iterations": self.iters[:n].copy(),
+                "solve_times": self.times[:n].copy(), "step_times": self.walls[:n].copy(),
+                "iterations": self.iters[:n].copy(),
                 "constraint_violation": self.viol[:n].copy()}

@@ -16,7 +16,7 @@ SCALAR = ROOT / "examples" / "scalar.toml"
 REQUIRED_KEYS = {
     "status", "states", "inputs", "stage_costs", "value_initial", "closed_loop_cost", "steps",
     "solve_time_ms", "constraint_violation_max", "converged_step", "truncated", "residual_norm",
-    "failed_step", "failed_state", "message", "N", "Ntilde", "backend",
+    "failed_step", "failed_state", "message", "N", "Ntilde", "backend", "step_time_ms",
 }
 
 
@@ -63,6 +63,17 @@ def test_scalar_readable_summary_and_builtin_name(capsys: pytest.CaptureFixture[
     out = capsys.readouterr().out
     assert "V_5^3(x0)               409.8377281947" in out
     assert "completed after 20 steps" in out
+    assert "solver's own time [ms]" in out and "solve time [ms]" not in out
+    assert "step wall time [ms]" in out and "size a real-time loop with its max" in out
+
+
+def test_json_gives_the_solver_time_and_the_step_wall_time(capsys) -> None:
+    """Issue 29: the step's wall time besides the solver's own (which understates it)."""
+    code, data, err = run_json(capsys, "simulate", "scalar", "--json", "--steps", "20")
+    assert code == 0, err
+    solver, step = data["solve_time_ms"], data["step_time_ms"]
+    assert set(step) == {"mean", "median", "max"} and step["median"] > 0
+    assert step["mean"] >= solver["mean"] and step["max"] >= solver["max"]
 
 
 def test_flags_override_the_file(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:

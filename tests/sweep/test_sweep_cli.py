@@ -31,6 +31,8 @@ def test_json_shape(cli) -> None:
         assert pair["status"] == "completed" and pair["alpha_implicit_status"] == "certified"
         assert pair["alpha_theorem1"] is None and pair["alpha_theorem1_status"] == "not applicable"
         assert pair["mean_solve_ms"] > 0
+        assert pair["mean_step_ms"] >= pair["mean_solve_ms"]  # the whole step, solve included
+        assert pair["max_step_ms"] >= pair["max_solve_ms"]
     rec = data["recommendation"]
     assert {"N", "Ntilde", "reason"} <= set(rec) and rec["N"] == 7 and rec["alpha"] >= 0.9
     assert "certified alpha >= 0.9" in rec["reason"]
@@ -68,7 +70,7 @@ def test_several_states_and_a_grid_of_states(cli) -> None:
                "--workers", "1")
     assert grid.code == 0, grid.err
     assert grid.out.splitlines()[0].split()[:3] == ["N", "Ntilde", "x0"]
-    assert len(grid.out.splitlines()) == 1 + 3 + 2
+    assert len(grid.out.splitlines()) == 1 + 3 + 3  # head, rows, times, certificates, answer
 
 
 @pytest.mark.parametrize(("args", "message"), [
@@ -138,7 +140,8 @@ def test_a_bad_certify_flag_of_sweep_is_named(cli) -> None:
 
 
 #: row fields that differ between two runs of the same rows (timings, the worker)
-VOLATILE = {"elapsed_s", "worker", "solve_time_ms", "solve_time_ms_steady", "built"}
+VOLATILE = {"elapsed_s", "worker", "solve_time_ms", "solve_time_ms_steady", "step_time_ms",
+            "built"}
 
 
 def test_python_out_and_cli_out_leave_the_same_files(cli, tmp_path: Path) -> None:

@@ -87,6 +87,7 @@ def result_payload(cfg: Config, res: ClosedLoopResult, backend: str, steps_reque
         "residual_norm": res.residual_norm,
         "tol": res.tol,
         "solve_time_ms": res.solve_time_stats(),
+        "step_time_ms": res.step_time_stats(),
         "constraint_violation_max": res.constraint_violation_max,
         "raw_status": res.raw_status,
         "raw_status_counts": [{"raw_status": k, "count": v}
@@ -105,6 +106,10 @@ def result_payload(cfg: Config, res: ClosedLoopResult, backend: str, steps_reque
     if cfg.Ntilde is None:
         reasons["Ntilde"] = "not defined: the config uses a K-segment [[schedule]]"
     return finalize(payload, reasons)
+
+
+def _stats(t: dict[str, float]) -> str:
+    return f"mean {t['mean']:.4g}, median {t['median']:.4g}, max {t['max']:.4g}"
 
 
 def summary(payload: dict[str, Any]) -> str:
@@ -132,7 +137,9 @@ def summary(payload: dict[str, Any]) -> str:
         f"status                  {status}",
         f"{value_label:<24}{fmt(payload['value_initial'], 13)}",
         f"closed-loop cost J      {fmt(payload['closed_loop_cost'], 13)}   ({conv})",
-        f"solve time [ms]         mean {t['mean']:.4g}, median {t['median']:.4g}, max {t['max']:.4g}",
+        f"solver's own time [ms]  {_stats(t)} (the backend's solve)",
+        f"step wall time [ms]     {_stats(payload['step_time_ms'])} (shift + solve call: size "
+        "a real-time loop with its max)",
         f"max X1 violation        {fmt(payload['constraint_violation_max'], 4)}",
     ]
     if payload["message"]:

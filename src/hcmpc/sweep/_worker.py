@@ -160,6 +160,7 @@ def _compute(ctx: WorkerContext, task: Task, row: dict[str, Any], reasons: dict[
         converged_step=res.converged_step, truncated=res.truncated,
         solve_time_ms=res.solve_time_stats(),
         solve_time_ms_steady={} if steady is None else steady.solve_time_stats(),
+        step_time_ms=(res if steady is None else steady).step_time_stats(),
         constraint_violation_max=res.constraint_violation_max, raw_status=res.raw_status,
         problem_size=dict(zip(("variables", "constraints"), StageLayout(mpc.problem.hc()).size(),
                               strict=True)),

@@ -14,7 +14,8 @@ def table(result: Any, with_certificates: bool = True) -> tuple[list[str], list[
     """Header and cells: one row per ``(N, Ntilde, x0)`` of ``result`` (a SweepResult)."""
     pairs = result.pairs()
     multi = len(result.x0s) > 1
-    head = ["N", "Ntilde", *(["x0"] if multi else []), "status", "V(x0)", "J", "steps", "mean ms"]
+    head = ["N", "Ntilde", *(["x0"] if multi else []), "status", "V(x0)", "J", "steps", "solve ms",
+            "step ms"]
     cols = [c for c in TABLE_CERTIFICATES if any(r.get(c) is not None for r in pairs)] \
         if with_certificates else []
     if with_certificates:
@@ -25,7 +26,8 @@ def table(result: Any, with_certificates: bool = True) -> tuple[list[str], list[
         cells = [str(r["N"]), str(r["Ntilde"]),
                  *([",".join(f"{v:g}" for v in r["x0"])] if multi else []), r["status"],
                  fmt(r.get("value_initial"), 10), fmt(r.get("closed_loop_cost"), 10),
-                 fmt(r.get("steps")), fmt(r.get("mean_solve_ms"), 4)]
+                 fmt(r.get("steps")), fmt(r.get("mean_solve_ms"), 4),
+                 fmt(r.get("mean_step_ms"), 4)]
         rows.append(cells + [fmt(r.get(c), 6) for c in cols])
     return head, rows
 
@@ -34,8 +36,8 @@ def recommendation_line(result: Any) -> str:
     """``recommendation: (N, Ntilde) = (a, b): J <= V(x0)/alpha = B (J = ...); why``, a warning."""
     rec = result.recommendation
     pair = f"(N, Ntilde) = ({rec.N}, {rec.Ntilde})" if rec.N is not None else "none"
-    bound = f": {rec.quoted}" if rec.quoted is not None else ""
-    line = f"recommendation: {pair}{bound}; {rec.reason}"
+    bound = f"{rec.quoted}; " if rec.quoted is not None else ""
+    line = f"recommendation: {pair}: {bound}{rec.reason}"
     return line if rec.warning is None else f"{line}\nwarning: {rec.warning}"
 
 
@@ -53,6 +55,8 @@ def summary(result: Any, with_certificates: bool | None = None, header: bool = T
            f"{result.failed} failed) in {result.elapsed_s:.3g} s"
            + (f"; interrupted by {result.interrupted_by}" if result.partial else "")]
     out += text_table(head, rows)
+    out.append("times: mean per step; solve ms: the solver's own, step ms: the whole step's "
+               "wall time (size a real-time loop with it)")
     out.append("certificates: computed (alpha: the largest certified alpha of the pair)"
                if with_certificates else "certificates: skipped (--no-certify)")
     out.append(recommendation_line(result))

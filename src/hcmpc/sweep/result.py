@@ -70,6 +70,9 @@ class SweepRow:
         of one-time set-up costs (a fresh solver's first solves, which depend on
         what the worker computed before); the ``*_solve_ms`` columns, heat maps
         report these (the first loop's when it failed).
+    step_time_ms : mapping
+        ``mean``, ``median``, ``max`` wall time of a whole step (shift + solve call) of
+        the same loop: what a real-time loop must fit (``*_step_ms`` columns).
     certificate : mapping or None
         The certification report (``hcmpc certify --json``'s fields).
     null_reasons : mapping
@@ -100,6 +103,7 @@ class SweepRow:
     truncated: bool | None = None
     solve_time_ms: Mapping[str, float] = field(default_factory=dict)
     solve_time_ms_steady: Mapping[str, float] = field(default_factory=dict)
+    step_time_ms: Mapping[str, float] = field(default_factory=dict)
     problem_size: Mapping[str, int] = field(default_factory=dict)
     constraint_violation_max: float | None = None
     raw_status: str = ""
@@ -125,10 +129,9 @@ class SweepRow:
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "reused"}
         out["x0"] = list(self.x0)
         out["built"] = list(self.built)
-        out["solve_time_ms"] = dict(self.solve_time_ms)
-        out["solve_time_ms_steady"] = dict(self.solve_time_ms_steady)
-        out["problem_size"] = dict(self.problem_size)
-        out["null_reasons"] = dict(self.null_reasons)
+        for name in ("solve_time_ms", "solve_time_ms_steady", "step_time_ms", "problem_size",
+                     "null_reasons"):
+            out[name] = dict(getattr(self, name))
         return out
 
     @property
@@ -220,7 +223,8 @@ class SweepRow:
             value_initial=self.value_initial, closed_loop_cost=self.closed_loop_cost,
             steps=self.steps, raw_status=self.raw_status or None,
             mean_solve_ms=self.mean_solve_ms, median_solve_ms=self._steady("median"),
-            max_solve_ms=self.max_solve_ms,
+            max_solve_ms=self.max_solve_ms, mean_step_ms=self.step_time_ms.get("mean"),
+            max_step_ms=self.step_time_ms.get("max"),
             elapsed_s=self.elapsed_s, key=self.key, reused=self.reused,
         )
         if self.null_reasons:
