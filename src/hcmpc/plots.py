@@ -18,8 +18,8 @@ import numpy as np
 from hcmpc._io import atomic_path
 from hcmpc.exceptions import ConfigError
 
-__all__ = ["bench_figure", "bounds_of", "certificate_ratio_figure", "closed_loop_figure",
-           "polygon_of", "save_figure"]
+__all__ = ["bench_figure", "bounds_of", "certificate_ratio_figure",
+           "certificate_trajectory_figure", "closed_loop_figure", "polygon_of", "save_figure"]
 
 
 def _figure(rows: int, cols: int = 1, height: float = 2.4, width: float = 7.0) -> Any:
@@ -275,6 +275,64 @@ def certificate_ratio_figure(mpc: Any, report: Any = None, name: str = "alpha_im
     value = getattr(cert, "value", None)
     ax.set_title(f"{name} over X1 (N = {problem.N}, Ntilde = {problem.Ntilde})"
                  + (f": {value:.6g}" if value is not None else ""), fontsize=10)
+    ax.legend(fontsize=8)
+    return fig
+
+
+#: the a posteriori alphas drawn along the closed loop: certificate, ratio, its pointwise value
+TRAJECTORY_ALPHAS = (
+    ("alpha_rdp", "rdp", "eq:dyn_prog", lambda num, den: num / den),
+    ("alpha_implicit", "implicit_alpha", "opt_alpha", lambda num, den: 1.0 - num / den),
+)
+
+
+def certificate_trajectory_figure(report: Any, threshold: float | None = None) -> Any:
+    """An a posteriori report's pointwise alphas along its closed loop, and the certified ones.
+
+    At each closed-loop state ``x_k`` the certificate was read from: the RDP
+    ratio ``(V(x_k) - V(x_{k+1})) / l(x_k, u_k)`` (eq:dyn_prog) and Lemma 3's
+    ``1 - num(x_k)/den(x_k)`` (opt_alpha), from the report's own decompositions
+    (nothing is solved again); each certified alpha, the smallest over the
+    trajectory, is a dashed line (what ``J <= V(x0)/alpha`` uses). Denominators
+    below ``threshold`` (default: the report's) are left out, as the
+    certificate leaves them out.
+
+    Raises
+    ------
+    HCMPCError
+        The report holds no closed loop to draw (not an a posteriori report, or
+        one read back without its decompositions).
+    """
+    from hcmpc.certificates import ratio_set
+    from hcmpc.exceptions import HCMPCError
+
+    decs = list(getattr(report, "decompositions", None) or [])
+    if report.mode != "a-posteriori" or not decs:
+        raise HCMPCError("the trajectory figure needs an a posteriori report with its closed "
+                         "loop (hcmpc certify --mode a-posteriori)")
+    if threshold is None:
+        threshold = float((report.options or {}).get("threshold", 1e-5))
+    ratios = ratio_set(report.N, report.Ntilde, baseline=False)
+    fig, axes = _figure(1, height=4.0)
+    ax = axes[0, 0]
+    steps = np.arange(len(decs))
+    for (name, key, label, pointwise), colour in zip(TRAJECTORY_ALPHAS, ("tab:blue", "tab:green"),
+                                                     strict=True):
+        values = np.full(len(decs), np.nan)
+        for k, dec in enumerate(decs):
+            out = dec.ratio(ratios[key])
+            if out is not None and out[1] > threshold:
+                values[k] = pointwise(*out)
+        ax.plot(steps, values, ".-", color=colour, lw=1.2, ms=3,
+                label=f"{name}(x_k) ({label})")
+        cert = report.certificates.get(name)
+        if cert is not None and cert.value is not None and np.isfinite(cert.value):
+            ax.axhline(cert.value, color=colour, ls="--", lw=1.0,
+                       label=f"{name} = {cert.value:.6g} ({cert.status})")
+    ax.set_xlabel("closed-loop step k")
+    ax.set_ylabel("alpha(x_k)")
+    ax.set_title(f"a posteriori alpha along the closed loop (N = {report.N}, Ntilde = "
+                 f"{report.Ntilde}, {len(decs)} states); J <= V(x0)/alpha", fontsize=10)
     ax.legend(fontsize=8)
     return fig
 

@@ -86,8 +86,8 @@ def test_certify_plot_1d_and_refusal_in_3d(tmp_path: Path,
     assert main(["certify", "scalar", "--no-baseline", "--plot", "cert.svg"]) == 0
     assert (tmp_path / "cert.svg").read_text().lstrip().startswith("<?xml")
     capsys.readouterr()
-    assert main(["certify", "quadrotor", "--mode", "a-posteriori", "--steps", "3",
-                 "--no-baseline", "--plot", "q.png"]) == 2  # refused before certifying
+    assert main(["certify", "quadrotor", "--mode", "a-priori", "--no-baseline", "--plot",
+                 "q.png"]) == 2  # refused before certifying (a posteriori: any dimension)
     assert "--plot: the certificate figure is drawn for 1-D and 2-D models" in \
         capsys.readouterr().err
     assert not (tmp_path / "q.png").exists()

@@ -25,6 +25,11 @@ def _readme(run: PageRun) -> None:
     kinds = [b.kind for b in blocks(run.page)]
     assert kinds.count("bash") >= 2 and "python" in kinds and "console" in kinds
     assert (run.folder / "hcmpc-results" / "scalar" / "report.md").is_file()
+    # the figures go to the ignored hcmpc-results/, never loose in a checkout
+    assert (run.folder / "hcmpc-results" / "alpha.png").is_file()
+    assert not list(run.folder.glob("*.png")), sorted(run.folder.glob("*.png"))
+    ignored = (ROOT / ".gitignore").read_text().split()
+    assert "hcmpc-results/" in ignored
 
 
 def _certificates(run: PageRun) -> None:

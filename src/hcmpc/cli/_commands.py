@@ -111,9 +111,11 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
         )
     certify = lazy("hcmpc.certificates", "certify", "hcmpc certify")
     check_run_outputs(cfg, {"--out": args.out, "--plot": getattr(args, "plot", None)})
-    if getattr(args, "plot", None) and cfg.problem.nx > 2:  # refused before the work, not after
+    if getattr(args, "plot", None) and cfg.problem.nx > 2 and cfg.certify.mode != "a-posteriori":
+        # refused before the work, not after; the a posteriori figure has no such limit
         raise ConfigError("--plot", "the certificate figure is drawn for 1-D and 2-D models; "
-                          f"this one has nx = {cfg.problem.nx}")
+                          f"this one has nx = {cfg.problem.nx} (--mode a-posteriori draws the "
+                          "alphas along the closed loop in any dimension)")
     check_backends(cfg, overrides, aux=True)
     progress.stage("building the solvers")
     mpc = cfg.run.controller()

@@ -51,9 +51,17 @@ def plot_closed_loop(path: str | Path, cfg: Any, controller: Any, result: Any) -
 
 
 def plot_certificate(path: str | Path, mpc: Any, report: Any, state_names: Any = None) -> int:
-    """The implicit alpha of Lemma 3 over ``X1`` (1-D/2-D) with the worst state marked."""
-    from hcmpc.plots import certificate_ratio_figure
+    """The figure of the report's evidence.
 
+    A priori: the implicit alpha of Lemma 3 over ``X1`` (1-D/2-D) with the worst
+    state marked. A posteriori: the pointwise alphas along the closed loop the
+    certificate was read from, with the certified ones (any dimension; nothing is
+    solved outside that trajectory).
+    """
+    from hcmpc.plots import certificate_ratio_figure, certificate_trajectory_figure
+
+    if report.mode == "a-posteriori":
+        return _write(path, lambda: certificate_trajectory_figure(report))
     return _write(path, lambda: certificate_ratio_figure(mpc, report, state_names=state_names))
 
 
