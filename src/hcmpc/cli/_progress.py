@@ -5,8 +5,8 @@ spinner, the current stage, a bar when the amount of work is known, and the
 elapsed time; it disappears when the command ends. Otherwise (a pipe, a file,
 CI) one line per stage that runs for longer than :data:`QUIET_S` seconds,
 ``hcmpc: simulate: closed loop (200 steps)...``, and for long bars a line
-every quarter: short commands print nothing extra, so their output stays what
-scripts expect.
+every quarter and at least every :data:`hcmpc.progress.EVERY_S` seconds:
+short commands print nothing extra, so their output stays what scripts expect.
 
 Notices the CLI prints while a display is shown (compile announcements,
 warnings) go through :func:`write_line`, above the display.
@@ -20,6 +20,8 @@ import threading
 import time
 from collections.abc import Callable
 from typing import Any, Self, TextIO
+
+from hcmpc.progress import EVERY_S
 
 #: a stage shorter than this prints nothing when stderr is not a terminal
 QUIET_S = 2.0
@@ -46,17 +48,22 @@ class Reporter:
         Where to draw (default ``sys.stderr``).
     enabled : bool
         ``False`` (``--json`` output piped on, tests) draws nothing at all.
+    clock : callable, optional
+        Monotonic seconds (default ``time.monotonic``; tests pass their own and call
+        :meth:`tick` instead of waiting for the line printer's thread).
     """
 
-    def __init__(self, command: str, stream: TextIO | None = None, enabled: bool = True) -> None:
+    def __init__(self, command: str, stream: TextIO | None = None, enabled: bool = True,
+                 clock: Callable[[], float] | None = None) -> None:
         self.command = command
+        self._clock = clock or time.monotonic
         self.stream = stream or sys.stderr
         self.enabled = enabled
         self.tty = enabled and bool(getattr(self.stream, "isatty", lambda: False)())
         self.live: Any = None
         self._task: Any = None
         self._stage = ""
-        self._since = time.monotonic()
+        self._since = self._last_line = self._clock()
         self._announced = False
         self._quarter = -1
         self._done = 0
@@ -126,7 +133,7 @@ class Reporter:
             return
         with self._lock:
             self._stage, self._total, self._done = text, total, 0
-            self._since, self._announced, self._quarter = time.monotonic(), False, -1
+            self._since, self._announced, self._quarter = self._clock(), False, -1
         if self.live is not None:
             self.live.update(self._task, description=text, total=total, completed=0)
 
@@ -158,7 +165,7 @@ class Reporter:
                 self._stage = message
                 if self._announced:  # a new message after the first: a new line when shown
                     self._announced = False
-                    self._since = time.monotonic() - QUIET_S
+                    self._since = self._clock() - QUIET_S
         if self.live is not None:
             self.live.update(self._task, description=message, total=100,
                              completed=round(100 * frac))
@@ -168,24 +175,35 @@ class Reporter:
     # -- the line printer (not a terminal) --------------------------------------------------
     def _watch(self) -> None:
         while not self._stop.wait(0.2):
-            with self._lock:
-                elapsed = time.monotonic() - self._since
-                stage, done, total = self._stage, self._done, self._total
-                line = None
-                if stage and not self._announced and elapsed >= QUIET_S:
-                    self._announced = True
-                    count = (f" ({done}%)" if self._percent else f" ({done} of {total})") \
-                        if total else ""
-                    line = f"hcmpc: {self.command}: {stage}...{count}"
-                elif self._announced and total and not self._percent:
-                    quarter = int(4 * done / total)
-                    if quarter > self._quarter and 0 < quarter < 4:
-                        self._quarter = quarter
-                        line = f"hcmpc: {self.command}: {stage}: {done} of {total}"
-                if line is not None and self._quarter < 0 and total:
-                    self._quarter = int(4 * done / total)
+            line = self.tick()
             if line is not None:
                 try:
                     print(line, file=self.stream, flush=True)
                 except (OSError, ValueError):
                     return
+
+    def tick(self) -> str | None:
+        """The line to print now, if any: a stage's first after :data:`QUIET_S` seconds, then
+        one per quarter of a counted stage and one at least every :data:`EVERY_S` seconds."""
+        with self._lock:
+            now = self._clock()
+            elapsed = now - self._since
+            stage, done, total = self._stage, self._done, self._total
+            line = None
+            count = ((f" ({done}%)" if self._percent else f" ({done} of {total})") if total
+                     else "")
+            if stage and not self._announced and elapsed >= QUIET_S:
+                self._announced = True
+                line = f"hcmpc: {self.command}: {stage}...{count}"
+            elif self._announced and total and not self._percent:
+                quarter = int(4 * done / total)
+                if quarter > self._quarter and 0 < quarter < 4:
+                    self._quarter = quarter
+                    line = f"hcmpc: {self.command}: {stage}: {done} of {total}"
+            if line is None and self._announced and now - self._last_line >= EVERY_S:
+                line = f"hcmpc: {self.command}: {stage}{count}, {round(elapsed)} s so far"
+            if line is not None and self._quarter < 0 and total:
+                self._quarter = int(4 * done / total)
+            if line is not None:
+                self._last_line = now
+        return line

@@ -12,6 +12,9 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import threading
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -23,6 +26,7 @@ from hcmpc.cli._output import Saved, dumps, save_json
 from hcmpc.cli._simulate import check_run_outputs, invariance_of, parse_floats, warn
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, deferred_signals
+from hcmpc.progress import EVERY_S
 from hcmpc.settings.execution import ExecutionOptions
 from hcmpc.sweep import SweepProgress, SweepResult, plot_heatmaps, sweep, x0_grid
 from hcmpc.sweep.api import sweep_run
@@ -68,18 +72,31 @@ class SweepBar:
 
     On a terminal a `rich <https://rich.readthedocs.io>`_ display (bar, pairs,
     rows, elapsed time and time remaining) that disappears at the end;
-    otherwise one line when the sweep starts and one per tenth of the rows.
+    otherwise one line when the sweep starts, one per tenth of the rows, and one
+    at least every :data:`hcmpc.progress.EVERY_S` seconds (a watcher thread
+    calls :meth:`tick`, so a row that computes for minutes is not silence).
+    ``clock`` (default ``time.monotonic``) and ``watch=False`` let tests drive
+    the lines without waiting.
     """
 
-    def __init__(self, store: Path | None, stream: TextIO | None = None) -> None:
+    def __init__(self, store: Path | None, stream: TextIO | None = None,
+                 clock: Callable[[], float] | None = None, watch: bool = True) -> None:
         self.stream = stream or sys.stderr
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self.store = store
         self.live: Any = None
         self.task: Any = None
         self.tenth = 0
+        self.clock = clock or time.monotonic
+        self.watch = watch
+        self.last: SweepProgress | None = None
+        self.last_line = self.started = self.clock()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
 
     def __call__(self, p: SweepProgress) -> None:
+        self.last = p
         if p.stage == "start":
             self._start(p)
         elif p.stage == "row" and self.live is not None:
@@ -87,12 +104,24 @@ class SweepBar:
                              description=f"{p.rows_done}/{p.rows_total} rows")
         elif p.stage == "row":
             tenth = math.floor(10 * p.rows_done / max(1, p.rows_total))
-            if tenth > self.tenth or p.rows_done == p.rows_total:
-                self.tenth = tenth
-                eta = "" if p.eta_s is None or p.rows_done == p.rows_total else \
-                    f", ETA {_clock(p.eta_s)}"
-                self._line(f"{p.pairs_done}/{p.pairs_total} pairs done ({p.rows_done}/"
-                           f"{p.rows_total} rows), {_clock(p.elapsed_s)} elapsed{eta}")
+            due = self.clock() - self.last_line >= EVERY_S
+            if tenth > self.tenth or p.rows_done == p.rows_total or due:
+                self.tenth = max(tenth, self.tenth)
+                self._line(self._status(p, p.elapsed_s, p.eta_s))
+
+    def tick(self) -> None:
+        """Off a terminal: a line when none was printed for :data:`EVERY_S` seconds."""
+        p = self.last
+        if self.live is not None or p is None or p.rows_done >= p.rows_total:
+            return
+        if self.clock() - self.last_line >= EVERY_S:
+            self._line(self._status(p, self.clock() - self.started, None) + ", computing")
+
+    @staticmethod
+    def _status(p: SweepProgress, elapsed: float, eta: float | None) -> str:
+        eta_text = "" if eta is None or p.rows_done == p.rows_total else f", ETA {_clock(eta)}"
+        return (f"{p.pairs_done}/{p.pairs_total} pairs done ({p.rows_done}/{p.rows_total} "
+                f"rows), {_clock(elapsed)} elapsed{eta_text}")
 
     def _start(self, p: SweepProgress) -> None:
         where = ("in this process" if p.executor == "serial" else
@@ -104,33 +133,53 @@ class SweepBar:
         self._line(f"{_count(todo, 'row')} to compute ({_count(p.pairs_total, 'pair')}) "
                    f"{where}{reused}")
         if self.tty and todo:
-            from rich.console import Console
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
+            self._live(p)
+        elif todo and self.watch and self._thread is None:
+            self._thread = threading.Thread(target=self._watch, name="hcmpc-sweep-progress",
+                                            daemon=True)
+            self._thread.start()
 
-            console = Console(file=self.stream, stderr=self.stream is sys.stderr)
-            self.live = Progress(TextColumn("sweep: pairs"), BarColumn(), MofNCompleteColumn(),
-                                 TextColumn("{task.description}"), TimeElapsedColumn(),
-                                 TextColumn("ETA"), TimeRemainingColumn(), console=console,
-                                 transient=True)
-            self.live.start()
-            self.task = self.live.add_task(f"{p.rows_done}/{p.rows_total} rows",
-                                           total=p.pairs_total, completed=p.pairs_done)
+    def _watch(self) -> None:
+        while not self._stop.wait(1.0):
+            self.tick()
+
+    def _live(self, p: SweepProgress) -> None:
+        from rich.console import Console
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        console = Console(file=self.stream, stderr=self.stream is sys.stderr)
+        self.live = Progress(TextColumn("sweep: pairs"), BarColumn(), MofNCompleteColumn(),
+                             TextColumn("{task.description}"), TimeElapsedColumn(),
+                             TextColumn("ETA"), TimeRemainingColumn(), console=console,
+                             transient=True)
+        self.live.start()
+        self.task = self.live.add_task(f"{p.rows_done}/{p.rows_total} rows",
+                                       total=p.pairs_total, completed=p.pairs_done)
 
     def _line(self, text: str) -> None:
         line = f"hcmpc: sweep: {text}"
-        if self.live is not None:
-            self.live.console.print(line, markup=False, highlight=False, soft_wrap=True)
-        else:
-            print(line, file=self.stream, flush=True)
+        with self._lock:
+            self.last_line = self.clock()
+            if self.live is not None:
+                self.live.console.print(line, markup=False, highlight=False, soft_wrap=True)
+            else:
+                try:
+                    print(line, file=self.stream, flush=True)
+                except (OSError, ValueError):
+                    pass
 
     def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
         if self.live is not None:
             self.live.stop()
             self.live = None

@@ -239,13 +239,20 @@ def execute(ctx: UnitContext, units: list[Unit], execution: ExecutionOptions,
 
 
 def _best(done: list[UnitResult]) -> str:
-    """The progress line's bound: implicit_alpha's sup over the units done, with its witness."""
+    """The progress line's bound on ``alpha_implicit`` (Lemma 3, opt_alpha) over the units done.
+
+    The certificate is ``alpha_implicit = 1 - sup`` of the ``implicit_alpha`` ratio
+    ``num/den``: the ratio's proven sup over the cells done bounds ``alpha_implicit``
+    from below there, and the largest ratio attained bounds it from above for good
+    (more cells can only raise the sup). The line names the certificate and shows
+    its value, never the ratio's under the certificate's name.
+    """
     bounds = [r.sides["implicit_alpha"]["sup"] for r in done if "implicit_alpha" in r.sides]
     if not bounds:
         return "no bound yet"
     b = merge_sides(bounds, "sup")
-    return (f"implicit_alpha <= {b.value:.6g} so far (witness {b.witness_value:.6g}, gap "
-            f"{abs(b.value - b.witness_value):.2g})")
+    return (f"alpha_implicit >= {1.0 - b.value:.6g} over the cells done, <= "
+            f"{1.0 - b.witness_value:.6g} (attained; gap {abs(b.value - b.witness_value):.2g})")
 
 
 def _merge(ev: Evidence, ctx: UnitContext, units: list[Unit], results: dict[str, UnitResult],
