@@ -168,3 +168,18 @@ def test_print_report_is_a_multi_line_summary_and_html_a_table():
 ])
 def test_solver_internals_only_when_verbose(text, verbose, kept):
     assert plain(text, verbose) == kept
+
+
+def test_html_lists_a_failed_assumptions_effect_and_fix():
+    """Issue 29: the notebook table listed the finding of a failed assumption, not what to do."""
+    import html as html_lib
+
+    report = certify(HCMPC(scalar.problem(6, 3)), x0=[5.0], steps=3, baseline=False)
+    failed = [a for a in report.assumptions.values() if a.status == FAILS]
+    assert failed and any(a.fix for a in failed) and all(a.effect for a in failed)
+    table = report._repr_html_()
+    assert "<th>effect</th><th>fix</th>" in table
+    for a in failed:
+        assert html_lib.escape(a.effect) in table
+        for line in a.fix.splitlines():
+            assert html_lib.escape(line) in table

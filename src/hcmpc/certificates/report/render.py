@@ -223,11 +223,7 @@ def html_table(report: dict[str, Any]) -> str:
             _bound_of(report, name), note)) + "</tr>")
     head = "".join(f"<th>{h}</th>" for h in ("certificate", "status", "value", "method",
                                              "bound at x0", "reason"))
-    labels = _labels(report)
-    checks = "".join(
-        f"<tr><td>[{labels[k]}] {esc(a.get('statement', ''))}</td><td>{esc(a.get('status', ''))}"
-        f"</td><td>{esc(plain(a.get('reason') or ''))}</td></tr>"
-        for k, a in (report.get("assumptions") or {}).items())
+    checks = _assumption_rows(report, esc)
     caption = esc(f"HC(N={report.get('N')}, Ntilde={report.get('Ntilde')}): "
                   f"{report.get('mode')}, method {report.get('method')}")
     parts = [f"<table><caption>{caption}</caption><thead><tr>{head}</tr></thead><tbody>"
@@ -235,13 +231,28 @@ def html_table(report: dict[str, Any]) -> str:
     if foot:
         parts.append("<p>" + "<br>".join(esc(f.strip()) for f in foot) + "</p>")
     if checks:
-        parts.append("<table><thead><tr><th>assumption</th><th>status</th><th>found</th></tr>"
-                     f"</thead><tbody>{checks}</tbody></table>")
+        parts.append("<table><thead><tr><th>assumption</th><th>status</th><th>found</th>"
+                     f"<th>effect</th><th>fix</th></tr></thead><tbody>{checks}</tbody></table>")
     b = report.get("bounds") or {}
     if b:
         parts.append("<p>" + esc(" | ".join(line.strip() for line in _bound_lines(report)))
                      + "</p>")
     return "\n".join(parts)
+
+
+def _assumption_rows(report: dict[str, Any], esc: Any) -> str:
+    """The notebook rows of the assumptions: statement, status, finding, effect and fix (as the
+    text summary: the effect unless the assumption holds, the fix of a failed one)."""
+    labels = _labels(report)
+    rows = []
+    for k, a in (report.get("assumptions") or {}).items():
+        status = a.get("status", "")
+        effect = a.get("effect") or "" if status != "holds" else ""
+        fix = esc(a.get("fix") or "").replace("\n", "<br>")
+        rows.append(f"<tr><td>[{labels[k]}] {esc(a.get('statement', ''))}</td><td>{esc(status)}"
+                    f"</td><td>{esc(plain(a.get('reason') or ''))}</td><td>{esc(effect)}</td>"
+                    f"<td>{fix}</td></tr>")
+    return "".join(rows)
 
 
 #: how a certificate's reason names a failed assumption (set by
