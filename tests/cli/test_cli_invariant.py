@@ -124,3 +124,41 @@ def test_certify_runs_without_the_invariance_warning(config, capsys) -> None:
     captured = capsys.readouterr()
     assert "not control invariant" not in captured.err
     assert "certificates:" in captured.out
+
+
+def test_plot_axes_carry_the_model_state_names(tmp_path, monkeypatch, capsys) -> None:
+    """Issue 29: the axes read x[0], x[1] whatever ``[model] states`` said."""
+    from hcmpc.cli import _invariant
+
+    drawn: list = []
+    real = _invariant.invariant_figure
+
+    def spy(*args, **kwargs):
+        drawn.append(real(*args, **kwargs))
+        return drawn[-1]
+
+    monkeypatch.setattr(_invariant, "invariant_figure", spy)
+    named = tmp_path / "named.toml"
+    named.write_text(CONFIG.replace('kind = "linear"\n', 'kind = "linear"\n'
+                                    'states = ["position", "velocity"]\n', 1))
+    fig = tmp_path / "named.png"
+    assert main(["invariant", str(named), "--within", "X", "--plot", str(fig)]) == 0
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    ax = drawn[-1].axes[0]
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("position", "velocity")
+    plain = tmp_path / "di.toml"
+    plain.write_text(CONFIG)
+    assert main(["invariant", str(plain), "--within", "X", "--plot", str(fig)]) == 0
+    assert (drawn[-1].axes[0].get_xlabel(), drawn[-1].axes[0].get_ylabel()) == ("x[0]", "x[1]")
+
+
+@pytest.mark.parametrize("within, said", [
+    ("X3", "no set named 'X3' (did you mean 'X'?); --within takes one of the config's sets: "
+           "X, X1, X2"),
+    ("domain", "'domain' is unbounded; --within takes one of the config's sets: X, X1, X2"),
+])
+def test_within_suggests_the_valid_names_never_domain(config, capsys, within, said) -> None:
+    assert main(["invariant", str(config), "--within", within]) == 2
+    err = capsys.readouterr().err
+    assert err == f"hcmpc: error: --within: {said}\n"
+    assert within == "domain" or "domain" not in err  # not a valid candidate set

@@ -15,12 +15,13 @@ from typing import Any
 import numpy as np
 
 from hcmpc._io import atomic_path, atomic_write_text
+from hcmpc._validate import did_you_mean
 from hcmpc.cli._help import add_command
 from hcmpc.cli._output import check_outputs, dumps, finalize
 from hcmpc.config._fields import Table
 from hcmpc.config._loader import read_toml, resolve_config_path
 from hcmpc.config._models import parse_inputs, parse_model
-from hcmpc.config._sets import SetBuilder
+from hcmpc.config._sets import DOMAIN, SetBuilder
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.cli._fieldflags import add_flags, keywords
 from hcmpc.sets.invariant import InvariantSetResult, control_invariant_set
@@ -67,9 +68,10 @@ def _options(args: argparse.Namespace) -> InvariantSetOptions:
 
 
 def compute(args: argparse.Namespace,
-            progress: Any = None) -> tuple[Path, InvariantSetResult]:
+            progress: Any = None) -> tuple[Path, InvariantSetResult, tuple[str, ...] | None]:
     """Read the config's model, inputs and sets and compute the set (errors name the field);
-    ``progress(message, fraction)`` follows the recursion."""
+    ``progress(message, fraction)`` follows the recursion. Also returns the ``[model]
+    states`` names (``None`` when the config gives none)."""
     path = resolve_config_path(args.config)
     root = Table(read_toml(path), "")
     base_dir = path.resolve().parent
@@ -82,16 +84,28 @@ def compute(args: argparse.Namespace,
     options = _options(args)
     builder = SetBuilder(root.table("sets"), part.dynamics.nx, predefined, base_dir,
                          dynamics=part.dynamics, inputs=inputs, cache=not args.no_cache)
-    X = builder.named(args.within, "--within")
-    if X is None:
-        raise ConfigError("--within", "'domain' is unbounded; name a bounded polyhedral set")
+    X = _within(builder, args.within)
     try:
         result = control_invariant_set(part.dynamics, X, inputs, options, cache=not args.no_cache,
                                        progress=progress)
     except ConfigError as err:
         where = {"within": "--within"}.get(err.field, err.field)
         raise ConfigError(where, str(err).removeprefix(f"{err.field}: ")) from err
-    return path, result
+    return path, result, part.state_names
+
+
+def _within(builder: SetBuilder, name: str) -> Any:
+    """The candidate set ``--within NAME``: one of the config's sets (``domain`` is unbounded)."""
+    known = builder.names()
+    valid = f"--within takes one of the config's sets: {', '.join(known) or 'none defined'}"
+    if name not in known:
+        what = "'domain' is unbounded" if name == DOMAIN else \
+            f"no set named {name!r}{did_you_mean(name, known)}"
+        raise ConfigError("--within", f"{what}; {valid}")
+    X = builder.named(name, "--within")
+    if X is None:  # a set defined as the domain
+        raise ConfigError("--within", f"sets.{name} is unbounded; {valid}")
+    return X
 
 
 def toml_text(result: InvariantSetResult, name: str, within: str) -> str:
@@ -112,18 +126,33 @@ def _polygon(rows: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     return V[order]
 
 
-def plot(result: InvariantSetResult, path: str | Path, within: str) -> Path:
-    """Draw X, the outer iterates and the result of a 2-D computation into ``path`` (atomically)."""
+def plot(result: InvariantSetResult, path: str | Path, within: str,
+         state_names: Any = None) -> Path:
+    """Draw :func:`invariant_figure` into ``path`` (atomically)."""
+    fig = invariant_figure(result, within, state_names)
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format=fmt, dpi=120, bbox_inches="tight")
+    except (OSError, ValueError) as err:
+        raise HCMPCError(f"cannot write the figure {str(path)!r}: {err}") from err
+    return Path(path)
+
+
+def invariant_figure(result: InvariantSetResult, within: str, state_names: Any = None) -> Any:
+    """X, the outer iterates and the result of a 2-D computation; axes named by ``[model]
+    states`` (``state_names``) when the config gives them, else ``x[0]``, ``x[1]``."""
     if result.dim != 2:
         raise ConfigError("--plot", f"the figure is drawn for 2-D states only; this model has "
                           f"nx = {result.dim}")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib import colormaps
+    from matplotlib.figure import Figure
     from matplotlib.patches import Polygon
 
-    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    from hcmpc.plots import _names
+
+    fig = Figure(figsize=(5.5, 4.5))
+    ax = fig.subplots()
     X = _polygon((result.iterates[0].H, result.iterates[0].h))
     ax.add_patch(Polygon(X, closed=True, facecolor="0.92", edgecolor="0.3",
                          label=f"candidate X (sets.{within})"))
@@ -131,7 +160,7 @@ def plot(result: InvariantSetResult, path: str | Path, within: str) -> Path:
     for i, P in enumerate(inner):
         pts = _polygon((P.H, P.h))
         if pts.shape[0] >= 2:
-            shade = plt.cm.viridis(0.15 + 0.7 * i / max(len(inner) - 1, 1))
+            shade = colormaps["viridis"](0.15 + 0.7 * i / max(len(inner) - 1, 1))
             ax.add_patch(Polygon(pts, closed=True, fill=False, edgecolor=shade, linewidth=0.8,
                                  label="iterates Omega_k" if i == 0 else None))
     R = _polygon((result.H, result.h))
@@ -139,20 +168,13 @@ def plot(result: InvariantSetResult, path: str | Path, within: str) -> Path:
     ax.add_patch(Polygon(R, closed=True, facecolor="tab:blue", alpha=0.35, edgecolor="tab:blue",
                          linewidth=1.5, label=label))
     ax.autoscale_view()
-    ax.set_xlabel("x[0]")
-    ax.set_ylabel("x[1]")
+    names = _names(state_names, 2, "x")
+    ax.set_xlabel(names[0])
+    ax.set_ylabel(names[1])
     ax.set_title(f"{result.n_facets} facets, {result.iterations} iterations ({result.method})",
                  fontsize=9)
     ax.legend(loc="best", fontsize=8)
-    fmt = Path(path).suffix.lstrip(".").lower() or "png"
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format=fmt, dpi=120, bbox_inches="tight")
-    except (OSError, ValueError) as err:
-        raise HCMPCError(f"cannot write the figure {str(path)!r}: {err}") from err
-    finally:
-        plt.close(fig)
-    return Path(path)
+    return fig
 
 
 def cmd_invariant(args: argparse.Namespace) -> int:
@@ -164,7 +186,7 @@ def cmd_invariant(args: argparse.Namespace) -> int:
                   [config.resolve().parent, *current_policy().code_dirs])
     with Reporter("invariant") as progress:
         progress.stage(f"control invariant subset of {args.within}")
-        path, result = compute(args, progress.fraction)
+        path, result, state_names = compute(args, progress.fraction)
     payload = finalize({"command": "invariant", "config": str(path), "within": args.within,
                         **result.to_dict()})
     text = toml_text(result, args.name, args.within)
@@ -179,5 +201,5 @@ def cmd_invariant(args: argparse.Namespace) -> int:
                   "result was printed above", file=sys.stderr)
             code = 1
     if args.plot is not None:
-        plot(result, args.plot, args.within)
+        plot(result, args.plot, args.within, state_names)
     return code
