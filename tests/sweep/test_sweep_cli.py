@@ -95,6 +95,42 @@ def test_errors_name_the_flag(cli, args: list[str], message: str) -> None:
     assert line.startswith(message), line
 
 
+NON_INVARIANT = """
+[model]
+kind = "linear"
+A = [[1.0, 0.2], [0.0, 1.0]]
+B = [[0.02], [0.2]]
+[cost]
+Q = [10.0, 10.0]
+R = [1.0]
+[inputs]
+lower = [-2.0]
+upper = [2.0]
+[sets.X1]
+lower = [-1.0, -2.0]
+upper = [1.0, 2.0]
+[sets.X2]
+lower = [-3.0, -3.0]
+upper = [3.0, 3.0]
+[horizon]
+N = 4
+Ntilde = 2
+[simulation]
+x0 = [-0.8, 0.5]
+steps = 20
+"""
+
+
+def test_an_invalid_flag_is_the_only_line_before_the_X1_warning(cli) -> None:
+    """Issue 29: ``--workers 0`` printed the X1 invariance warning before its error."""
+    Path("box.toml").write_text(NON_INVARIANT)
+    run = cli("sweep", "box.toml", "--N", "5", "--Ntilde", "3", "--workers", "0")
+    assert run.code == 2
+    assert run.err == "hcmpc: error: --workers: expected an integer >= 1, got 0\n"
+    valid = cli("sweep", "box.toml", "--N", "5", "--Ntilde", "3", "--no-certify")
+    assert "X1 is not control invariant" in valid.err  # the warning itself is still printed
+
+
 def test_an_unreachable_scheduler_is_one_error_line(cli, monkeypatch: pytest.MonkeyPatch) -> None:
     pytest.importorskip("distributed")
     monkeypatch.setattr(runner, "CONNECT_TIMEOUT_S", 2)

@@ -210,6 +210,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     doc, store = outputs(args.out)
     store_flag = "--out" if doc is None else "--out (row store)"  # FILE.jsonl is the store
     check_run_outputs(cfg, {"--out": doc, store_flag: store, "--plot": args.plot})
+    try:  # every flag checked before the X1 check's warning: an invalid flag is one error line
+        ExecutionOptions.given(**keywords(args, "sweep", ExecutionOptions))
+    except ConfigError as err:
+        raise _renamed(err, args) from None
     invariance = invariance_of(cfg)
     x0s = _states(args, cfg)
     bar = SweepBar(store)
