@@ -25,6 +25,16 @@ def test_alpha_zero_within_round_off_is_not_certified():
     c = alpha_certificate("alpha_implicit", 6.7e-16, method="exact")
     assert not c.admissible and c.status == "not certified" and "zero within" in c.reason
     assert alpha_certificate("a", 10 * ALPHA_TOL, method="exact").admissible
+    within = alpha_certificate("a", -0.5 * ALPHA_TOL, method="exact")
+    assert not within.admissible and "zero within" in within.reason
+
+
+def test_a_clearly_negative_alpha_is_not_called_zero_within_the_accuracy():
+    """Issue 29: alpha = -0.148 was 'zero within 1e-06, the accuracy of its evidence'."""
+    c = alpha_certificate("alpha_rdp", -0.148, method="trajectory", resolution=1e-6)
+    assert not c.admissible and c.status == "not certified"
+    assert "zero within" not in c.reason and "accuracy" not in c.reason
+    assert c.reason.startswith("alpha = -0.148 < 0: no closed-loop bound")
 
 
 @pytest.mark.parametrize("J, ok", [(10.0, True), (12.5, False), (7.0, False)])

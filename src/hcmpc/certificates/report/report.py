@@ -165,9 +165,11 @@ def alpha_certificate(name: str, value: float, *, method: str, proven: bool = Tr
         return Certificate(name, None, NOT_CERTIFIED, "value is not finite", method=method,
                            **kwargs)
     reason = ""
-    if value <= resolution:
+    if abs(value) <= resolution:
         reason = (f"alpha = {value:.6g} is not > 0 (zero within {resolution:g}, the accuracy of "
                   "its evidence): no closed-loop bound (needs alpha in (0, 1])")
+    elif value < 0.0:  # clearly negative: no accuracy to mention
+        reason = f"alpha = {value:.6g} < 0: no closed-loop bound (needs alpha in (0, 1])"
     elif value > 1.0 + RANGE_TOL:
         reason = f"alpha = {value:.6g} > 1 (needs alpha in (0, 1])"
     status, reason = _status(method, not reason, proven, reason)
