@@ -28,7 +28,7 @@ from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.options import CASADI_NLP_OPTIONS, IPOPT_OPTIONS, Option, check_options
 from hcmpc.solvers.verify import CheckTolerances
-from hcmpc.transcription.multiple_shooting import initial_guess, transcribe, worst_violation
+from hcmpc.transcription.multiple_shooting import infeasibility_detail, initial_guess, transcribe
 
 IPOPT_STATUS = {
     "Solve_Succeeded": Status.OPTIMAL,
@@ -159,8 +159,7 @@ class IpoptSolver(BuiltSolver):
         if status is not Status.OPTIMAL or not finite:
             detail = f"IPOPT: {raw}"
             if finite and g.size:
-                stage, label, amount = worst_violation(tr, g)
-                detail += f"; largest violation {amount:.3g} of {label} at x_{stage}"
+                detail += "; " + infeasibility_detail(self.problem, tr, g, w, x0)
             if status is Status.INFEASIBLE:
                 detail += " (IPOPT converged to a point of local infeasibility)"
             if status is Status.OPTIMAL:

@@ -55,9 +55,7 @@ def transcribe(problem: OptimalControlProblem, objective_scale: float = 1.0) -> 
     u_index = np.zeros((N, nu), dtype=int)
     x_index = np.zeros((N, nx), dtype=int)
     offset = 0
-    labels = []
-    for seg in problem.schedule.segments:
-        labels += [seg.label or "X"] * seg.length
+    labels = _stage_labels(problem)
     constraints = problem.schedule.constraints()
     inputs = problem.inputs
     x_prev = x0
@@ -139,3 +137,47 @@ def worst_violation(tr: Transcription, g: np.ndarray) -> tuple[int, str, float]:
     viol = np.where(np.isfinite(viol), viol, 0.0)
     i = int(np.argmax(viol))
     return int(tr.stage_of_row[i]), tr.label_of_row[i], float(viol[i])
+
+
+#: a set violated by less than this at the dynamics' own state is not named as binding
+BINDING_TOL = 1e-6
+
+
+def infeasibility_detail(problem: OptimalControlProblem, tr: Transcription, g: np.ndarray,
+                         w: np.ndarray, x0: np.ndarray) -> str:
+    """Why a failed solve's point is infeasible, for the failure message.
+
+    The largest violated row at the solver's point (:func:`worst_violation`). When
+    that is a dynamics gap, an interior-point solver gave way in the dynamics to
+    keep the state rows: the state the dynamics themselves reach from the previous
+    predicted state with the solver's input is then checked against that stage's
+    set, and a set it violates is named as what makes ``x0`` infeasible (with the
+    inputs at their bounds when they are), instead of "a dynamics violation".
+    """
+    stage, label, amount = worst_violation(tr, g)
+    text = f"largest violation {amount:.3g} of {label} at x_{stage}"
+    if label != "dynamics" or not 1 <= stage <= problem.N:
+        return text
+    states, inputs = tr.unpack(w)
+    prev = np.asarray(x0, float) if stage == 1 else states[stage - 2]
+    u = inputs[stage - 1]
+    reached = np.asarray(problem.dynamics.step(prev, u), float).reshape(-1)
+    constraint = problem.schedule.constraints()[stage - 1]
+    viol = 0.0 if constraint is None else float(constraint.violation(reached, prev))
+    if not np.isfinite(viol) or viol <= BINDING_TOL:
+        return text
+    name = _stage_labels(problem)[stage - 1]
+    lo, hi = tr.lbw[tr.u_index[stage - 1]], tr.ubw[tr.u_index[stage - 1]]
+    saturated = bool(np.all(np.isclose(u, lo) | np.isclose(u, hi)))
+    held = f" with u_{stage - 1} = {np.round(u, 6).tolist()} at its bounds" if saturated else ""
+    return (f"the dynamics from x_{stage - 1} reach x_{stage} = {np.round(reached, 4).tolist()}"
+            f"{held}, outside {name} by {viol:.3g}: {name} at x_{stage} is likely what makes "
+            f"x0 infeasible (the solver's point trades it for a dynamics gap of {amount:.3g})")
+
+
+def _stage_labels(problem: OptimalControlProblem) -> list[str]:
+    """The set's label of each predicted state ``x_1 .. x_N`` (as :func:`transcribe`)."""
+    labels: list[str] = []
+    for seg in problem.schedule.segments:
+        labels += [seg.label or "X"] * seg.length
+    return labels
