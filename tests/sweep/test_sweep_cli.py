@@ -36,6 +36,10 @@ def test_json_shape(cli) -> None:
     rec = data["recommendation"]
     assert {"N", "Ntilde", "reason"} <= set(rec) and rec["N"] == 7 and rec["alpha"] >= 0.9
     assert "certified alpha >= 0.9" in rec["reason"]
+    chosen = next(p for p in data["pairs"] if (p["N"], p["Ntilde"]) == (rec["N"], rec["Ntilde"]))
+    assert rec["bound"] == pytest.approx(chosen["value_initial"] / chosen["alpha"])  # eq:clbd
+    assert rec["closed_loop_cost"] == chosen["closed_loop_cost"] <= rec["bound"]
+    assert rec["meets_target"] is True and rec["warning"] is None and rec["target_alpha"] == 0.9
     assert data["partial"] is False and data["computed"] == 4 and "rows" not in data
     assert "hcmpc: sweep: 4 rows to compute (4 pairs) on 2 worker processes" in run.err
 
