@@ -65,7 +65,8 @@ def test_dask_runs_through_the_client_executor() -> None:
 
 #: the modules of hcmpc the engine may import (a low floor: no package cycle)
 LOW = {"hcmpc.exceptions", "hcmpc._io", "hcmpc._json", "hcmpc._validate", "hcmpc.interrupts",
-       "hcmpc.limits", "hcmpc.fields", "hcmpc.settings", "hcmpc.progress", "hcmpc.execution"}
+       "hcmpc.limits", "hcmpc.fields", "hcmpc.settings", "hcmpc.progress", "hcmpc.execution",
+       "hcmpc.cache"}
 
 
 def test_the_engine_imports_only_low_modules() -> None:

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+import logging
 import os
 from pathlib import Path
 
 import pytest
 
 from hcmpc.exceptions import ConfigError
+from hcmpc.execution import digests
 from hcmpc.execution import store as store_module
 from hcmpc.execution.store import FORMAT, Store
 
@@ -48,15 +50,27 @@ def test_records_of_another_run_are_kept_and_not_reused(tmp_path: Path) -> None:
 
 def test_an_old_certify_checkpoint_reads_as_its_run(tmp_path: Path) -> None:
     path = tmp_path / "old.ckpt"
+    signed = {**_rec("u0"), "mac": digests.sign(_rec("u0"), "K")}
+    path.write_text(json.dumps({"format": "hcmpc-certify-checkpoint/1", "key": "K",
+                                "units": 1}) + "\n" + json.dumps(signed) + "\n")
+    assert set(Store(path).load(run="K")) == {"u0"} and Store(path).load(run="X") == {}
+
+
+def test_an_unsigned_record_of_an_old_version_is_not_trusted(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    path = tmp_path / "old.ckpt"
     path.write_text(json.dumps({"format": "hcmpc-certify-checkpoint/1", "key": "K",
                                 "units": 1}) + "\n" + json.dumps(_rec("u0")) + "\n")
-    assert set(Store(path).load(run="K")) == {"u0"} and Store(path).load(run="X") == {}
+    with caplog.at_level(logging.WARNING, logger="hcmpc.execution.store"):
+        assert Store(path).load(run="K") == {}
+    assert "'u0' (its keyed digest does not verify" in caplog.text
 
 
 def test_every_append_is_one_write_and_one_fsync(tmp_path: Path,
                                                  monkeypatch: pytest.MonkeyPatch) -> None:
     path = tmp_path / "s.jsonl"
     writes, syncs = [], []
+    digests.store_key()  # created before: its own write is not a record's
     real_write, real_fsync = os.write, os.fsync
     monkeypatch.setattr(store_module.os, "write",
                         lambda fd, data: writes.append(data) or real_write(fd, data))

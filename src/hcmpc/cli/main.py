@@ -50,7 +50,8 @@ EXAMPLE_NAMES = ("scalar", "double-integrator", "quadrotor")
 _LOG_HANDLER: logging.Handler | None = None
 _NOTICE_HANDLER: logging.Handler | None = None
 #: loggers whose warnings (and records marked ``notice``) the CLI prints without --debug
-NOTICE_LOGGERS = ("hcmpc.cache", "hcmpc.solvers.codegen", "hcmpc.config", "hcmpc.sweep.store")
+NOTICE_LOGGERS = ("hcmpc.cache", "hcmpc.solvers.codegen", "hcmpc.config", "hcmpc.sweep.store",
+                  "hcmpc.execution")
 
 
 def _add_common(p: argparse.ArgumentParser, command: str) -> None:

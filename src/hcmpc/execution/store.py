@@ -19,6 +19,11 @@ Sweep rows (``hcmpc sweep --out rows.jsonl``) and certification work units
   :meth:`Store.load` with ``run=KEY`` returns only the records of that run.
 - An output that is no regular file (``/dev/null``, a FIFO) is written
   through and never read back.
+- Every record carries a **keyed digest** (``"mac"``, :mod:`hcmpc.execution.digests`)
+  of its fields and its run. :meth:`Store.load` returns only the records whose
+  digest verifies and that pass the caller's ``check`` (its schema: types,
+  ranges, the grid or run they belong to); the others are named in one warning
+  and computed again, never merged.
 
 The certification checkpoints of earlier versions (a
 ``hcmpc-certify-checkpoint/1`` header, then unit lines) read the same way.
@@ -32,11 +37,13 @@ import logging
 import os
 import stat
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Self
 
 from hcmpc.exceptions import ConfigError, HCMPCError
+from hcmpc.execution import digests
 from hcmpc.interrupts import deferred_signals
 
 log = logging.getLogger(__name__)
@@ -79,11 +86,16 @@ class Store:
         self._fd: int | None = None
         self._headed = run is None
 
-    def load(self, run: str | None = None) -> dict[str, dict[str, Any]]:
-        """Records by key (the last line of a key wins); ``{}`` if there is no file.
+    def load(self, run: str | None = None,
+             check: Callable[[dict[str, Any]], str | None] | None = None
+             ) -> dict[str, dict[str, Any]]:
+        """The trusted records by key (the last line of a key wins); ``{}`` if there is no file.
 
         ``run`` given: only the records of that run (their own ``"run"``, else
-        the run of the header above them). A device or FIFO is not read.
+        the run of the header above them). A device or FIFO is not read. A
+        record whose keyed digest does not verify, or for which ``check``
+        returns a reason (its schema), is left out with a warning: it is
+        computed again.
 
         Raises
         ------
@@ -104,6 +116,7 @@ class Store:
         lines = text.split("\n")
         complete = lines[:-1]  # the last item follows the final newline (or is torn)
         records: dict[str, dict[str, Any]] = {}
+        owners: dict[str, str | None] = {}
         torn = 1 if lines[-1].strip() else 0
         current: str | None = None
         for i, line in enumerate(complete):
@@ -121,13 +134,41 @@ class Store:
             owner = item.get("run", current)
             if run is None or owner == run:
                 records[item["key"]] = item
+                owners[item["key"]] = owner
         if not complete and torn and not (lines[-1].startswith(RECORD_START)
                                           or lines[-1].startswith('{"format":')):
             raise self._foreign()
         if torn:
             self.log.warning("%s: %d incomplete line(s) skipped (a write cut short by a crash); "
                         "those %s are computed again", self.path, torn, self.what)
-        return records
+        return self._trusted(records, owners, check)
+
+    def _trusted(self, records: dict[str, dict[str, Any]], owners: dict[str, str | None],
+                 check: Callable[[dict[str, Any]], str | None] | None
+                 ) -> dict[str, dict[str, Any]]:
+        """``records`` whose digest verifies and that ``check`` accepts; one warning for the rest."""
+        out: dict[str, dict[str, Any]] = {}
+        refused: list[str] = []
+        for key, item in records.items():
+            if not digests.verify(item, owners[key]):
+                refused.append(f"{key!r} (its keyed digest does not verify: edited, or written "
+                               "with another key)")
+                continue
+            body = {k: v for k, v in item.items() if k != digests.MAC}
+            try:
+                why = check(body) if check is not None else None
+            except (TypeError, ValueError, KeyError, IndexError, AttributeError) as err:
+                why = f"does not read ({type(err).__name__}: {err})"
+            if why:
+                refused.append(f"{key!r} ({why})")
+                continue
+            out[key] = body
+        if refused:
+            more = f" and {len(refused) - 3} more" if len(refused) > 3 else ""
+            self.log.warning("%s: %d of the %s fail verification and are computed again, never "
+                             "reused: %s%s", self.path, len(refused), self.what,
+                             "; ".join(refused[:3]), more)
+        return out
 
     def _foreign(self) -> ConfigError:
         return ConfigError(self.field, f"{str(self.path)!r} is not a file of {self.what} (JSON "
@@ -144,7 +185,8 @@ class Store:
         HCMPCError
             The file cannot be written (the message names it).
         """
-        text = json.dumps(record, allow_nan=False, separators=(",", ":")) + "\n"
+        signed = {**record, digests.MAC: digests.sign(record, record.get("run", self.run))}
+        text = json.dumps(signed, allow_nan=False, separators=(",", ":")) + "\n"
         if not self._headed:
             head = {"format": FORMAT, "run": self.run, **self.header}
             text = json.dumps(head, allow_nan=False, separators=(",", ":")) + "\n" + text

@@ -35,6 +35,7 @@ from hcmpc.certificates.bounds.units import (
     parts_of,
     seed_cache,
 )
+from hcmpc.certificates.evidence.checkpoint import UnitRecordCheck
 from hcmpc.certificates.evidence.evidence import Evidence, Progress, Side
 from hcmpc.certificates.formulas.ratios import Ratio, closure, nodes, sides
 from hcmpc.settings.certify import CertifyOptions
@@ -169,7 +170,7 @@ def global_extremes(problem: HCMPCProblem, ratios: dict[str, Ratio],
                      f"{sum(r.cells for r in done)} cells; {_best(done)}",
                      len(results) / max(1, len(units)))
 
-    results, stop = execute(ctx, units, execution, on_result)
+    results, stop = execute(ctx, units, execution, on_result, ratios=ratios)
     merge_start = time.perf_counter()
     ev = Evidence("global", tolerance=budget.tolerance)
     _merge(ev, ctx, units, results, stop)
@@ -192,7 +193,8 @@ def global_extremes(problem: HCMPCProblem, ratios: dict[str, Ratio],
 
 
 def execute(ctx: UnitContext, units: list[Unit], execution: ExecutionOptions,
-            on_result: Callable[[UnitResult, dict[str, UnitResult]], None] | None = None
+            on_result: Callable[[UnitResult, dict[str, UnitResult]], None] | None = None,
+            ratios: dict[str, Ratio] | None = None
             ) -> tuple[dict[str, UnitResult], Interrupted | None]:
     """Run the units not yet in the checkpoint; every result by key, and the interrupt, if any.
 
@@ -200,7 +202,10 @@ def execute(ctx: UnitContext, units: list[Unit], execution: ExecutionOptions,
     :mod:`hcmpc.execution.store`: this certification's units are appended
     under a header naming its key (the problem data and options), the units
     of other certifications in the file are kept, and with ``resume`` (the
-    default) the finished units of this one are reused.
+    default) the finished units of this one are reused, those only whose keyed
+    digest verifies and that :class:`~.checkpoint.UnitRecordCheck` accepts
+    (schema, and every proven bound checked at its witness with ``ratios``);
+    the others are computed again.
     """
     store = None
     results: dict[str, UnitResult] = {}
@@ -208,15 +213,10 @@ def execute(ctx: UnitContext, units: list[Unit], execution: ExecutionOptions,
         store = Store(execution.checkpoint, "checkpoint", run=ctx.key,
                       header={"units": len(units)}, what="certification work units")
         if execution.resume:
-            for record in store.load(run=ctx.key).values():
-                try:
-                    result = UnitResult.from_json(record)
-                except (ValueError, KeyError, TypeError) as err:
-                    raise ConfigError("checkpoint", f"{store.path} holds a unit of this "
-                                                    f"certification that does not read: "
-                                                    f"{err}") from err
-                if result.status == DONE:
-                    results[result.key] = result
+            check = UnitRecordCheck(ctx, ratios)
+            for record in store.load(run=ctx.key, check=check).values():
+                result = UnitResult.from_json(record)
+                results[result.key] = result
     todo = [u for u in units if u.key not in results]
 
     def on_row(result: UnitResult) -> None:
