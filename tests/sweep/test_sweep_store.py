@@ -9,11 +9,17 @@ from pathlib import Path
 import pytest
 
 from hcmpc.exceptions import ConfigError, HCMPCError
+from hcmpc.execution import digests
 from hcmpc.sweep import SweepStore
 
 
 def _row(key: str, **extra: object) -> dict:
     return {"key": key, "N": 5, "Ntilde": 3, "status": "completed", **extra}
+
+
+def _signed(key: str) -> dict:
+    row = _row(key)
+    return {**row, "mac": digests.sign(row, None)}
 
 
 def test_append_and_load(tmp_path: Path) -> None:
@@ -32,7 +38,7 @@ def test_append_and_load(tmp_path: Path) -> None:
 def test_a_torn_last_line_is_skipped_and_the_next_row_starts_a_new_line(
         tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
     path = tmp_path / "rows.jsonl"
-    path.write_text(json.dumps(_row("a")) + "\n" + '{"key": "b", "N": 5, "Nti')  # crash mid-write
+    path.write_text(json.dumps(_signed("a")) + "\n" + '{"key": "b", "N": 5, "Nti')  # crash mid-write
     with caplog.at_level(logging.WARNING, logger="hcmpc.sweep.store"):
         assert set(SweepStore(path).load()) == {"a"}
     assert "1 incomplete line(s) skipped" in caplog.text

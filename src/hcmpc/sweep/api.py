@@ -28,7 +28,7 @@ from hcmpc.sweep.options import SweepOptions
 from hcmpc.sweep.recommend import recommend
 from hcmpc.sweep.result import ERROR, SKIPPED, SweepResult, SweepRow
 from hcmpc.sweep.spec import Task, swept_family
-from hcmpc.sweep.store import RowSink, SweepStore
+from hcmpc.sweep.store import RowCheck, RowSink, SweepStore
 
 
 @dataclass(frozen=True)
@@ -248,7 +248,8 @@ def _evaluate(spec: RunSpec, run: SweepOptions, problem: HCMPCProblem,
     rows, order, tasks = _grid(spec, run.N, run.Ntilde, states)
     doc, store_path = document.outputs(run.out)
     store = SweepStore(store_path, "out") if store_path is not None else None
-    found = store.load() if store is not None and run.execution.resume else {}
+    check = RowCheck(tasks, spec.key, spec.mode)
+    found = store.load(check=check) if store is not None and run.execution.resume else {}
     for task in tasks:
         old = found.get(task.key)
         if old is not None and old.get("status") != ERROR:
