@@ -18,15 +18,19 @@ Both follow from the definitions eq:VN_Ntilde and eq:VN alone (docs/certificates
    ratio is at most 1 and ``omega_rdp`` of eq:dyn_prog_2 is ``>= 0``.
 
 The argument needs ``l >= 0`` (a :class:`~hcmpc.models.QuadraticCost` is checked positive
-definite) and ``X1 ⊆ X2`` (verified by LPs for polyhedral sets); :func:`omega_floor`
-returns it only when both are established.
+definite), global optima of the problems it compares (linear dynamics and affine
+constraints: convex QPs, so the solvers' optima are the global ones) and ``X1 ⊆ X2`` for
+every row of ``X2``, its CBF rows included (:func:`hcmpc.sets.inclusion.pair_inclusion`:
+the first state of ``V_{Nt-1}`` must satisfy ``X2``'s CBF condition on the measured
+state, which ``X1`` alone need not imply); :func:`omega_floor` returns it only when all
+are established.
 """
 
 from __future__ import annotations
 
 from hcmpc.models.costs import QuadraticCost
-from hcmpc.problem import HCMPCProblem, _polyhedral_outer
-from hcmpc.sets.polyhedral import polytope_contains
+from hcmpc.problem import HCMPCProblem
+from hcmpc.sets.inclusion import pair_inclusion
 
 #: the argument as quoted in a certificate's reason
 ARGUMENT = ("V_Nt^Nt(y) >= V_{Nt-1}(y) for every y by eq:VN_Ntilde and eq:VN (the first Nt-1 "
@@ -46,21 +50,24 @@ def omega_floor(problem: HCMPCProblem) -> str:
     -------
     str
         :data:`ARGUMENT` with what it rests on, or ``""`` when the stage cost is not a
-        (positive definite) quadratic or ``X1 ⊆ X2`` cannot be verified.
+        (positive definite) quadratic, the problems are not convex QPs (nonlinear dynamics
+        or a non-affine constraint: their optima need not be global), or ``X1 ⊆ X2`` cannot
+        be verified for every row of ``X2``, CBF rows included.
     """
+    return omega_floor_why(problem)[0]
+
+
+def omega_floor_why(problem: HCMPCProblem) -> tuple[str, str]:
+    """``(argument, "")`` as :func:`omega_floor`, or ``("", why it is not established)``."""
     if not isinstance(problem.cost, QuadraticCost):
-        return ""
-    if problem.X2 is None:
-        inclusion = "X2 is the unconstrained domain"
-    elif problem.inclusion_checked:
-        inclusion = "X1 ⊆ X2 verified by LPs"
-    else:
-        inner, _ = _polyhedral_outer(problem.X1)
-        outer, outer_exact = _polyhedral_outer(problem.X2)
-        if inner is None or outer is None or not outer_exact:
-            return ""
-        ok, _ = polytope_contains(inner, outer)
-        if not ok:
-            return ""
-        inclusion = "X1 ⊆ X2 verified by LPs"
-    return f"{ARGUMENT} (Q, R positive definite; {inclusion})"
+        return "", "the stage cost is not a positive definite quadratic"
+    sets = [("U", problem.inputs), ("X1", problem.X1), ("X2", problem.X2)]
+    if not problem.dynamics.is_linear or not all(s is None or s.is_affine for _, s in sets):
+        return "", ("the problems are not convex QPs (nonlinear dynamics or constraints), so "
+                    "their solutions need not be global optima")
+    ok, why = pair_inclusion(problem.X1, problem.X2)
+    if not ok:
+        return "", f"X1 ⊆ X2 does not hold for every row of X2: {why}"
+    inclusion = ("X2 is the unconstrained domain" if problem.X2 is None else
+                 "X1 ⊆ X2 verified by LPs for every row of X2, CBF rows included")
+    return f"{ARGUMENT} (Q, R positive definite; convex QPs; {inclusion})", ""

@@ -312,7 +312,10 @@ def bounds_at(mpc: HCMPC, certs: dict[str, Certificate], x0: np.ndarray | None,
     """``V(x0)``, the bounds of eq:clbd at ``x0`` and the simulated cost ``J`` of ``run``.
 
     ``upper``/``lower`` come from certified certificates only; the lower bound
-    ``V/(1-omega)`` needs a certified ``alpha > 0`` for the same pair (Lemma 2).
+    ``V/(1-omega)`` needs a certified ``alpha > 0`` for the same pair (Lemma 2). ``V``
+    itself is a lower bound only where ``omega >= 0`` holds by construction
+    (:func:`~hcmpc.certificates.formulas.structural.omega_floor`); elsewhere ``lower`` is
+    None unless a certified omega gives one.
     ``upper_estimate``/``lower_estimate`` are the same bounds from estimates.
     """
     if x0 is None:
@@ -327,16 +330,18 @@ def bounds_at(mpc: HCMPC, certs: dict[str, Certificate], x0: np.ndarray | None,
         return {n: fn(c.value) for n in names
                 if (c := certs.get(n)) is not None and c.status == status and c.value is not None}
 
+    # V itself bounds J from below only where omega >= 0 holds by construction (the floor)
+    floor = [V] if omega_floor(mpc.problem) else []
     uppers = by(alphas, lambda a: V / a, "certified")
     lowers = by(omegas, lambda w: V / (1.0 - w), "certified") if uppers else {}
     bounds.update(upper_by=uppers, lower_by=lowers,
                   upper=min(uppers.values()) if uppers else None,
-                  lower=max([V, *lowers.values()]))
+                  lower=max([*floor, *lowers.values()], default=None))
     est_up = by(alphas, lambda a: V / a, "estimate")
     est_low = by(omegas, lambda w: V / (1.0 - w), "estimate") if (est_up or uppers) else {}
     if est_up or est_low:
         bounds.update(upper_estimate=min(est_up.values()) if est_up else None,
-                      lower_estimate=max([V, *est_low.values()]))
+                      lower_estimate=max([*floor, *est_low.values()], default=None))
     if run is not None:
         bounds["closed_loop_cost"] = run.closed_loop_cost if run.success else None
         bounds["closed_loop_truncated"] = run.truncated

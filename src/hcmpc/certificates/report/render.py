@@ -173,8 +173,11 @@ def _bound_lines(report: dict[str, Any]) -> list[str]:
     lines = [f"  V(x0)  {fmt(b.get('value'))}"]
     for key, label, by in (("upper", "upper", "upper_by"), ("lower", "lower", "lower_by")):
         who = ", ".join(f"{k} {fmt(v, 8)}" for k, v in (b.get(by) or {}).items())
-        source = f" (by {who})" if who else (" (= V: no certified omega with a certified alpha)"
-                                             if key == "lower" else " (no certified alpha)")
+        source = f" (by {who})" if who else (
+            " (no certified alpha)" if key == "upper" else
+            " (= V: no certified omega with a certified alpha)" if b.get(key) is not None else
+            " (no certified omega with a certified alpha, and V is no lower bound here: "
+            "omega >= 0 is not established by construction)")
         lines.append(f"  {label:<5}  {fmt(b.get(key))}{source}")
     for key in ("upper_estimate", "lower_estimate"):
         if key in b:
