@@ -12,6 +12,7 @@ from hcmpc.bench.options import BenchOptions
 from hcmpc.cli._fieldflags import keywords
 from hcmpc.config._fields import fields_as
 from hcmpc.cli._output import check_outputs, dumps, finalize, fmt, save_json
+from hcmpc.cli._simulate import outputs_of, source_inputs
 from hcmpc.cli._progress import Reporter
 from hcmpc.interrupts import Interrupted, deferred_signals, interrupted, mark_partial
 
@@ -26,8 +27,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     run = lazy("hcmpc.bench", "run", "hcmpc bench")
     out = getattr(args, "out", None) or default_out(args.name)
-    plot = getattr(args, "plot", None)
-    check_outputs({"--out": out, "--plot": plot}, {})
+    check_outputs(outputs_of(args, out=out), *source_inputs(args.name))
     kwargs: dict[str, Any] = keywords(args, "bench", BenchOptions)
     if args.backends is not None:
         kwargs["backends"] = [b.strip() for b in args.backends.split(",") if b.strip()]

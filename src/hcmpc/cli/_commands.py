@@ -21,6 +21,7 @@ from hcmpc.cli._progress import Reporter
 from hcmpc.cli._simulate import (
     certify_options,
     check_run_outputs,
+    outputs_of,
     overrides_from,
     require_x0,
 )
@@ -110,7 +111,7 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
             "certificates assume x0 in X1 (Assumption 2); choose x0 inside X1",
         )
     certify = lazy("hcmpc.certificates", "certify", "hcmpc certify")
-    check_run_outputs(cfg, {"--out": args.out, "--plot": getattr(args, "plot", None)})
+    check_run_outputs(cfg, outputs_of(args))  # --checkpoint included
     if getattr(args, "plot", None) and cfg.problem.nx > 2:  # refused before the work, not after
         raise ConfigError("--plot", "the certificate figure is drawn for 1-D and 2-D models; "
                           f"this one has nx = {cfg.problem.nx}")

@@ -168,6 +168,37 @@ def check_run_outputs(cfg: Config, outputs: dict[str, Any],
     check_outputs(outputs, {**config_inputs(cfg), **(extra or {})}, code_dirs(cfg))
 
 
+#: the arguments whose value is a file the command writes (``--out``, ``--plot``,
+#: ``--checkpoint``): each command checks all of them against its inputs, its code folders and
+#: one another, from this one list (:func:`outputs_of`)
+OUTPUT_DESTS = ("out", "plot", "checkpoint")
+
+
+def outputs_of(args: argparse.Namespace, **given: Any) -> dict[str, Any]:
+    """``{flag: path}`` of every output argument ``args`` has (:data:`OUTPUT_DESTS`).
+
+    ``given`` replaces the value of a destination (a default file the command writes
+    without the flag: ``out=default``).
+    """
+    values = {dest: getattr(args, dest, None) for dest in OUTPUT_DESTS}
+    values.update(given)
+    return {f"--{dest}": value for dest, value in values.items() if value is not None}
+
+
+def source_inputs(source: str) -> tuple[dict[str, str | Path], list[Path]]:
+    """The inputs and code folders of a command given a config by name or path (``bench``).
+
+    A built-in name is no file of the user's; a path is the config file, and its folder
+    and the ``--code-dir`` folders hold the modules its code references load.
+    """
+    from hcmpc.config._imports import current_policy
+
+    path = Path(source).expanduser()
+    if not path.is_file():
+        return {}, list(current_policy().code_dirs)
+    return {"config file": path}, [path.resolve().parent, *current_policy().code_dirs]
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from hcmpc.cli._flags import check_backends, flags_named, load
     from hcmpc.cli._progress import Reporter
@@ -176,7 +207,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     with Reporter("simulate") as progress:
         progress.stage("loading the config")
         cfg = load(args, overrides)
-        check_run_outputs(cfg, {"--out": args.out, "--plot": getattr(args, "plot", None)})
+        check_run_outputs(cfg, outputs_of(args))
         with flags_named(overrides):
             require_x0(cfg)
             if not cfg.simulation.stop_at_convergence:  # every step runs and is written
