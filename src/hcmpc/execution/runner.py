@@ -53,10 +53,13 @@ from threadpoolctl import threadpool_info, threadpool_limits
 from hcmpc.exceptions import ExecutionError, one_line
 from hcmpc.execution.scheduler import (  # noqa: F401 - the Dask connection, re-exported
     CONNECT_TIMEOUT_S,
+    WorkLost,
     check_scheduler,
     connect,
     distributed_module,
+    lost,
     probe_scheduler,
+    quiet_distributed,
 )
 from hcmpc.settings.execution import ExecutionOptions
 
@@ -328,6 +331,13 @@ def run_dask(job: Job, spec: Any, tasks: Sequence[Any], on_result: OnResult,
 
     ``scheduler`` is a connected ``Client`` (left open) or ``tcp://host:port`` or
     a scheduler file (the client made here is closed at the end).
+
+    Raises
+    ------
+    WorkLost
+        A worker or the scheduler was lost with tasks in flight (:func:`lost`): the
+        results handed to ``on_result`` before it are all there is; the rest is not
+        recorded as failed (a rerun computes it).
     """
     distributed = distributed_module()
     own = not hasattr(scheduler, "submit")
@@ -340,13 +350,18 @@ def run_dask(job: Job, spec: Any, tasks: Sequence[Any], on_result: OnResult,
         run_id = uuid.uuid4().hex[:8]
 
         def failed(task: Any, err: BaseException) -> Any:
+            if lost(err, client):  # the cluster's fault, not the task's: no result for it
+                raise WorkLost(f"the Dask cluster lost the work in flight ({type(err).__name__}"
+                               f"{': ' + one_line(err) if str(err) else ''}: a worker or the "
+                               "scheduler died or was stopped)") from err
             return job.error(spec, task, f"the Dask task failed: {type(err).__name__}: "
                                          f"{one_line(err)}")
 
-        _loop(executor, job, spec, tasks, on_result, len(tasks),
-              lambda executor, task: executor.submit(
-                  call, job.evaluate, shared, task, key=f"{job.prefix}-{task.key}-{run_id}"),
-              failed)
+        with quiet_distributed():
+            _loop(executor, job, spec, tasks, on_result, len(tasks),
+                  lambda executor, task: executor.submit(
+                      call, job.evaluate, shared, task, key=f"{job.prefix}-{task.key}-{run_id}"),
+                  failed)
     except BaseException:
         if executor is not None:
             with contextlib.suppress(Exception):

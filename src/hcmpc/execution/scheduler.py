@@ -8,18 +8,73 @@ naming ``scheduler`` within :data:`CONNECT_TIMEOUT_S`, not a hang.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import json
+import logging
 import socket
+import time
+from collections.abc import Iterator
+from concurrent.futures import CancelledError
 from pathlib import Path
 from typing import Any
 
-from hcmpc.exceptions import ConfigError, HCMPCError, one_line
+from hcmpc.exceptions import ConfigError, ExecutionError, HCMPCError, one_line
 
 #: seconds to reach a Dask scheduler, and to wait for its first worker
 CONNECT_TIMEOUT_S = 30
 #: most bytes read of a scheduler file (it holds a few hundred)
 MAX_SCHEDULER_FILE = 2**20
+#: the errors by which ``distributed`` reports lost work rather than a task's own failure
+LOST = ("KilledWorker", "CommClosedError", "FutureCancelledError", "FuturesCancelledError",
+        "CancelledError", "StreamClosedError")
+
+
+class WorkLost(ExecutionError):
+    """A Dask worker or scheduler was lost with work in flight.
+
+    The results finished before it were handed on (a checkpoint or sweep store holds
+    them); the lost work is no result (never a failed unit): a rerun computes it.
+    """
+
+
+def kept(store: Any, done: int, total: int) -> str:
+    """What a run lost to a :class:`WorkLost` keeps: ``done`` of ``total`` units, and where."""
+    if store is None:
+        return (f"{done} of {total} work units had finished (not kept: give a checkpoint file to "
+                "keep finished units across such faults); no certificate was computed")
+    return (f"{done} of {total} work units had finished and are kept in {store.path}; no "
+            "certificate was computed: rerun with the same checkpoint to compute only the rest")
+
+
+def lost(err: BaseException, client: Any = None) -> bool:
+    """Whether ``err`` of a Dask future is the cluster's fault (a lost worker or scheduler)."""
+    if isinstance(err, CancelledError) or type(err).__name__ in LOST:
+        return True
+    return client is not None and getattr(client, "status", "running") not in ("running",
+                                                                               "connecting")
+
+
+@contextlib.contextmanager
+def quiet_distributed() -> Iterator[None]:
+    """Hold back ``distributed``'s own log lines (tracebacks of a lost worker) while work runs.
+
+    hcmpc reports such a fault once (:class:`WorkLost`); with ``--debug`` (the ``hcmpc``
+    logger at DEBUG) they are shown.
+    """
+    if logging.getLogger("hcmpc").isEnabledFor(logging.DEBUG):
+        yield
+        return
+    names = ["distributed", *(n for n in logging.root.manager.loggerDict
+                              if n.startswith("distributed."))]
+    saved = {n: logging.getLogger(n).level for n in names}
+    for name in names:
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for name, level in saved.items():
+            logging.getLogger(name).setLevel(level)
 
 
 def _scheduler_address(text: str) -> str:
@@ -58,16 +113,22 @@ def probe_scheduler(address: str, timeout: float | None = None) -> None:
     if sep and scheme != "tcp":
         return
     host, _, port = rest.rpartition(":")
+    deadline = time.monotonic() + timeout  # for the whole probe: a slow sender cannot extend it
     try:
         with socket.create_connection((host.strip("[]") or "127.0.0.1", int(port)),
                                       timeout=timeout) as sock:
-            sock.settimeout(timeout)
             head = b""
             while len(head) < 64:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError("timed out")
+                sock.settimeout(left)
                 chunk = sock.recv(64 - len(head))
                 if not chunk:
                     break
                 head += chunk
+                if _complete(head):
+                    break
     except (OSError, ValueError) as err:  # refused, unroutable, timed out, no port
         why = (f"no answer within {timeout:g} s" if isinstance(err, TimeoutError)
                else one_line(err))
@@ -80,6 +141,11 @@ def probe_scheduler(address: str, timeout: float | None = None) -> None:
         raise ConfigError("scheduler", f"{address!r} does not answer as a Dask scheduler (its "
                                        f"first bytes: {head[:16]!r}); give the address of a "
                                        "running 'dask scheduler'")
+
+
+def _complete(head: bytes) -> bool:
+    """Whether ``head`` already shows a Dask handshake (its frame size and ``python``)."""
+    return len(head) >= 8 and b"python" in head
 
 
 def check_scheduler(scheduler: str) -> str:

@@ -41,6 +41,7 @@ from hcmpc.certificates.formulas.ratios import Ratio, closure, nodes, sides
 from hcmpc.settings.certify import CertifyOptions
 from hcmpc.exceptions import ConfigError
 from hcmpc.execution import Job, Store, run
+from hcmpc.execution.scheduler import WorkLost, kept
 from hcmpc.settings.execution import ExecutionOptions
 from hcmpc.interrupts import Interrupted, clear_pending, interrupted
 from hcmpc.problem import HCMPCProblem
@@ -232,6 +233,9 @@ def execute(ctx: UnitContext, units: list[Unit], execution: ExecutionOptions,
     except KeyboardInterrupt as err:
         clear_pending()  # handled here: the solves of the report must not raise it again
         return results, interrupted(err)
+    except WorkLost as err:  # no certificate from lost units: the finished ones are kept
+        done = sum(r.status == DONE for r in results.values())
+        raise WorkLost(f"{err}; {kept(store, done, len(units))}") from None
     finally:
         if store is not None:
             store.close()
