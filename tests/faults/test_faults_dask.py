@@ -129,3 +129,20 @@ def test_a_slow_sender_cannot_hold_the_connection_past_its_timeout(
     assert_clean(run, [2])
     assert elapsed < 8, elapsed  # 64 bytes at 0.25 s each would be 16 s
     assert "--scheduler" in run.err and "no answer within 2 s" in run.err, run.err
+
+
+def test_a_sweep_that_loses_its_scheduler_keeps_its_rows_and_resumes(
+        cli, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    sweep = ["sweep", "scalar", "--N", "6:7", "--Ntilde", "2:3", "--no-certify", "--steps", "20",
+             "--out", str(tmp_path / "rows.jsonl")]
+    with _cluster(processes=False) as cluster:
+        _lose_after(monkeypatch, 2, cluster.close)
+        run = cli(*sweep, "--scheduler", cluster.scheduler_address)
+    assert_clean(run, [1, 2])
+    assert "lost the work in flight" in run.err and "2 of 4 rows had finished" in run.err, run.err
+    rows = [json.loads(line) for line in (tmp_path / "rows.jsonl").read_text().splitlines()]
+    assert len(rows) == 2 and all(r["status"] != "error" for r in rows)
+    monkeypatch.setattr(store_module.Store, "append", REAL_APPEND)
+    again = cli(*sweep, "--json")
+    assert_clean(again, [0])
+    assert (json.loads(again.out)["computed"], json.loads(again.out)["reused"]) == (2, 2)

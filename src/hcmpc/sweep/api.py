@@ -16,7 +16,7 @@ from hcmpc.settings.certify import MODES, CertifyOptions
 from hcmpc.config import Config, load_config
 from hcmpc.config._imports import CodePolicy, current_policy
 from hcmpc.controller import HCMPC
-from hcmpc.execution.runner import check_scheduler, run as run_tasks
+from hcmpc.execution.runner import WorkLost, check_scheduler, run as run_tasks
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, deferred_signals, interrupted
 from hcmpc.problem import HCMPCProblem
@@ -276,6 +276,11 @@ def _evaluate(spec: RunSpec, run: SweepOptions, problem: HCMPCProblem,
         used = run_tasks(runner.SWEEP_JOB, spec, todo, on_row, run.execution)
     except KeyboardInterrupt as err:
         stop = interrupted(err)
+    except WorkLost as err:  # the lost rows are no error rows: a rerun computes them
+        where = (f"kept in {sink.store.path}" if sink.store is not None else
+                 "not kept (give --out FILE.jsonl to keep finished rows across such faults)")
+        raise WorkLost(f"{err}; {state.computed + state.reused} of {len(tasks)} rows had "
+                       f"finished, {where}: rerun to compute only the rest") from None
     finally:
         sink.close()
     result = _result(state, spec, run.N, run.Ntilde, states, run.target_alpha, kind, used,
