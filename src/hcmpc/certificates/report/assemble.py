@@ -352,7 +352,7 @@ def bounds_at(mpc: HCMPC, certs: dict[str, Certificate], x0: np.ndarray | None,
 
 #: why a certified omega alone bounds nothing (Lemma 2)
 OMEGA_CAVEAT = ("the lower bound V/(1-omega) needs a certified alpha > 0 (Lemma 2) and none is "
-                "certified, so the lower bound stays V")
+                "certified, so it adds nothing to the lower bound")
 
 
 def omega_caveats(certs: dict[str, Certificate]) -> dict[str, Certificate]:
