@@ -95,3 +95,19 @@ def test_files_that_are_not_stores_are_refused(tmp_path: Path) -> None:
     other.write_text("my notes\n")
     with pytest.raises(ConfigError, match=r"^--checkpoint: .*is not a file of units"):
         Store(other, "--checkpoint", what="units").load()
+
+
+def test_what_is_signed_is_what_is_read_back(tmp_path: Path) -> None:
+    path = tmp_path / "s.jsonl"
+    with Store(path, run="A") as store:  # tuples, integer keys out of string order
+        store.append(_rec("a", pair=(1, 2), table={9: 1.5, 10: 0.1}))
+    assert Store(path).load(run="A")["a"]["table"] == {"9": 1.5, "10": 0.1}
+
+
+def test_a_record_moved_to_another_run_does_not_verify(tmp_path: Path) -> None:
+    path = tmp_path / "s.jsonl"
+    with Store(path, run="A") as store:
+        store.append(_rec("a"))
+    head, record = path.read_text().splitlines()
+    path.write_text(head + "\n" + record + "\n" + head.replace('"A"', '"B"') + "\n" + record + "\n")
+    assert set(Store(path).load(run="A")) == {"a"} and Store(path).load(run="B") == {}

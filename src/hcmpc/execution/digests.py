@@ -131,7 +131,13 @@ def forget_keys() -> None:
 
 
 def _message(record: dict[str, Any], run: str | None) -> bytes:
-    body = {k: v for k, v in record.items() if k != MAC}
+    """The signed bytes: ``[run, record]`` as canonical JSON (what reading the line gives back).
+
+    The record goes through JSON once first, so that what is signed when writing (tuples,
+    numpy scalars, integer keys) is exactly what is verified after reading.
+    """
+    body = json.loads(json.dumps({k: v for k, v in record.items() if k != MAC},
+                                 allow_nan=False))
     return json.dumps([run, body], sort_keys=True, separators=(",", ":"),
                       allow_nan=False).encode("utf-8")
 

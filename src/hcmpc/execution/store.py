@@ -157,8 +157,8 @@ class Store:
             body = {k: v for k, v in item.items() if k != digests.MAC}
             try:
                 why = check(body) if check is not None else None
-            except (TypeError, ValueError, KeyError, IndexError, AttributeError) as err:
-                why = f"does not read ({type(err).__name__}: {err})"
+            except Exception as err:  # noqa: BLE001 - a record the check cannot read is refused
+                why = f"cannot be checked ({type(err).__name__}: {err})"
             if why:
                 refused.append(f"{key!r} ({why})")
                 continue
