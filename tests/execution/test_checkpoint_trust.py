@@ -123,14 +123,18 @@ def test_a_proven_bound_at_the_origin_is_computed_again(
     assert (code, again, sorted(ran)) == (0, certs, sorted(edited))
 
 
-@pytest.mark.parametrize("how", ["missing", "readable by others", "a directory", "garbage"])
+@pytest.mark.parametrize("how", ["missing", "readable by others", "a directory", "garbage",
+                                 "no usable cache folder"])
 def test_without_a_trusted_key_no_record_is_reused(
         how: str, fresh: tuple[Path, dict], capsys: pytest.CaptureFixture[str],
-        monkeypatch: pytest.MonkeyPatch) -> None:
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     ckpt, certs = fresh
     n_units = sum("key" in i for i in _lines(ckpt))
     path = digests.key_path()
-    if how == "missing":
+    if how == "no usable cache folder":
+        (tmp_path / "a-file").write_text("")
+        monkeypatch.setenv("HCMPC_CACHE_DIR", str(tmp_path / "a-file"))
+    elif how == "missing":
         path.unlink()
     elif how == "readable by others":
         path.chmod(0o644)
