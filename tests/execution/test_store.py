@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+import logging
 import os
 from pathlib import Path
 
 import pytest
 
 from hcmpc.exceptions import ConfigError
+from hcmpc.execution import digests
 from hcmpc.execution import store as store_module
 from hcmpc.execution.store import FORMAT, Store
 
@@ -48,15 +50,27 @@ def test_records_of_another_run_are_kept_and_not_reused(tmp_path: Path) -> None:
 
 def test_an_old_certify_checkpoint_reads_as_its_run(tmp_path: Path) -> None:
     path = tmp_path / "old.ckpt"
+    signed = {**_rec("u0"), "mac": digests.sign(_rec("u0"), "K")}
+    path.write_text(json.dumps({"format": "hcmpc-certify-checkpoint/1", "key": "K",
+                                "units": 1}) + "\n" + json.dumps(signed) + "\n")
+    assert set(Store(path).load(run="K")) == {"u0"} and Store(path).load(run="X") == {}
+
+
+def test_an_unsigned_record_of_an_old_version_is_not_trusted(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    path = tmp_path / "old.ckpt"
     path.write_text(json.dumps({"format": "hcmpc-certify-checkpoint/1", "key": "K",
                                 "units": 1}) + "\n" + json.dumps(_rec("u0")) + "\n")
-    assert set(Store(path).load(run="K")) == {"u0"} and Store(path).load(run="X") == {}
+    with caplog.at_level(logging.WARNING, logger="hcmpc.execution.store"):
+        assert Store(path).load(run="K") == {}
+    assert "'u0' (its keyed digest does not verify" in caplog.text
 
 
 def test_every_append_is_one_write_and_one_fsync(tmp_path: Path,
                                                  monkeypatch: pytest.MonkeyPatch) -> None:
     path = tmp_path / "s.jsonl"
     writes, syncs = [], []
+    digests.store_key()  # created before: its own write is not a record's
     real_write, real_fsync = os.write, os.fsync
     monkeypatch.setattr(store_module.os, "write",
                         lambda fd, data: writes.append(data) or real_write(fd, data))
@@ -81,3 +95,19 @@ def test_files_that_are_not_stores_are_refused(tmp_path: Path) -> None:
     other.write_text("my notes\n")
     with pytest.raises(ConfigError, match=r"^--checkpoint: .*is not a file of units"):
         Store(other, "--checkpoint", what="units").load()
+
+
+def test_what_is_signed_is_what_is_read_back(tmp_path: Path) -> None:
+    path = tmp_path / "s.jsonl"
+    with Store(path, run="A") as store:  # tuples, integer keys out of string order
+        store.append(_rec("a", pair=(1, 2), table={9: 1.5, 10: 0.1}))
+    assert Store(path).load(run="A")["a"]["table"] == {"9": 1.5, "10": 0.1}
+
+
+def test_a_record_moved_to_another_run_does_not_verify(tmp_path: Path) -> None:
+    path = tmp_path / "s.jsonl"
+    with Store(path, run="A") as store:
+        store.append(_rec("a"))
+    head, record = path.read_text().splitlines()
+    path.write_text(head + "\n" + record + "\n" + head.replace('"A"', '"B"') + "\n" + record + "\n")
+    assert set(Store(path).load(run="A")) == {"a"} and Store(path).load(run="B") == {}

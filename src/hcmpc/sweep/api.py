@@ -16,7 +16,7 @@ from hcmpc.settings.certify import MODES, CertifyOptions
 from hcmpc.config import Config, load_config
 from hcmpc.config._imports import CodePolicy, current_policy
 from hcmpc.controller import HCMPC
-from hcmpc.execution.runner import check_scheduler, run as run_tasks
+from hcmpc.execution.runner import WorkLost, check_scheduler, run as run_tasks
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, deferred_signals, interrupted
 from hcmpc.problem import HCMPCProblem
@@ -28,7 +28,7 @@ from hcmpc.sweep.options import SweepOptions
 from hcmpc.sweep.recommend import recommend
 from hcmpc.sweep.result import ERROR, SKIPPED, SweepResult, SweepRow
 from hcmpc.sweep.spec import Task, swept_family
-from hcmpc.sweep.store import RowSink, SweepStore
+from hcmpc.sweep.store import RowCheck, RowSink, SweepStore
 
 
 @dataclass(frozen=True)
@@ -248,7 +248,8 @@ def _evaluate(spec: RunSpec, run: SweepOptions, problem: HCMPCProblem,
     rows, order, tasks = _grid(spec, run.N, run.Ntilde, states)
     doc, store_path = document.outputs(run.out)
     store = SweepStore(store_path, "out") if store_path is not None else None
-    found = store.load() if store is not None and run.execution.resume else {}
+    check = RowCheck(tasks, spec.key, spec.mode)
+    found = store.load(check=check) if store is not None and run.execution.resume else {}
     for task in tasks:
         old = found.get(task.key)
         if old is not None and old.get("status") != ERROR:
@@ -275,6 +276,11 @@ def _evaluate(spec: RunSpec, run: SweepOptions, problem: HCMPCProblem,
         used = run_tasks(runner.SWEEP_JOB, spec, todo, on_row, run.execution)
     except KeyboardInterrupt as err:
         stop = interrupted(err)
+    except WorkLost as err:  # the lost rows are no error rows: a rerun computes them
+        where = (f"kept in {sink.store.path}" if sink.store is not None else
+                 "not kept (give --out FILE.jsonl to keep finished rows across such faults)")
+        raise WorkLost(f"{err}; {state.computed + state.reused} of {len(tasks)} rows had "
+                       f"finished, {where}: rerun to compute only the rest") from None
     finally:
         sink.close()
     result = _result(state, spec, run.N, run.Ntilde, states, run.target_alpha, kind, used,
