@@ -2,9 +2,12 @@
 
 The config's controller (``--N``/``--Ntilde`` override the horizons) is written
 to ``--out DIR`` by :func:`hcmpc.export.export`; the README gets the
-certificates of the config's ``[certify]`` settings (HC configs), the
-verification compiles the library and compares the closed loops of C and
-Python. Exit 0 when the verification passed, 1 when it did not, 2 for a
+certificates of the config's ``[certify]`` settings (HC configs; the certify
+flags ``--sigma``, ``--mode``, ``--aux-backend`` ... replace them, declared in
+:mod:`hcmpc.settings.certify`), the verification compiles the library and
+compares the closed loops of C and Python. Progress goes to stderr
+(:mod:`hcmpc.cli._progress`). No file of the export may be an input of the run
+(the config, a module its code references load). Exit 0 when the verification passed, 1 when it did not, 2 for a
 configuration the export refuses (a nonlinear model). A K-segment
 ``[[schedule]]`` config is exported and verified without certificates (they are
 stated for the two-horizon problem).
@@ -21,10 +24,10 @@ from typing import Any
 from hcmpc.cli._fieldflags import add_flags, keywords
 from hcmpc.config._fields import fields_as
 from hcmpc.export.options import ExportOptions
-from hcmpc.cli._flags import flags_named, load
+from hcmpc.cli._flags import check_backends, flags_named, load
 from hcmpc.cli._help import add_command
-from hcmpc.cli._output import dumps, finalize
-from hcmpc.cli._simulate import certify_options, overrides_from
+from hcmpc.cli._output import check_outputs, dumps, finalize
+from hcmpc.cli._simulate import certify_options, check_run_outputs, config_inputs, overrides_from
 
 
 def add_export_parser(sub: Any) -> argparse.ArgumentParser:
@@ -56,26 +59,69 @@ def config_hash(path: str, overrides: dict[str, Any]) -> str:
     return digest.hexdigest()
 
 
+def check_export_outputs(cfg: Any, out: str | Path) -> None:
+    """Refuse an ``--out`` where a file of the export would be an input of the run.
+
+    The sources, ``Makefile`` and ``README.md`` go through the check of every
+    command's outputs (not the config, not a module file where the config's
+    code references load from); the compiled library, which hcmpc builds from
+    those sources and which is not a Python module, only must not be an input.
+    """
+    from hcmpc.export.build import library_path
+    from hcmpc.export.csource import CONTROLLER_FILES, SOLVER_FILES
+    from hcmpc.export.selfcheck import CHECK_FILE
+
+    folder = Path(out).expanduser()
+    names = [*CONTROLLER_FILES, *SOLVER_FILES, "Makefile", CHECK_FILE, "README.md"]
+    check_run_outputs(cfg, {f"--out ({name})": folder / name for name in names})
+    check_outputs({"--out (library)": library_path(folder)}, config_inputs(cfg))
+
+
 def cmd_export(args: argparse.Namespace) -> int:
-    from hcmpc.export import export
-    from hcmpc.export.data import exportable_qp
-    from hcmpc.export.verify import INPUT_TOL
+    from hcmpc.cli._progress import Reporter
 
     overrides = overrides_from(args, "export")
     with fields_as({f.name: f.flag for f in ExportOptions.declared() if f.flag}):
         options = ExportOptions(**keywords(args, "export", ExportOptions))
-    cfg = load(args, overrides)
+    with Reporter("export") as progress:
+        progress.stage("loading the config")
+        cfg = load(args, overrides)
+        check_export_outputs(cfg, options.out)
+        result, report = _export_run(cfg, options, overrides, progress)
+    return _export_report(args, cfg, result, report)
+
+
+def _export_run(cfg: Any, options: ExportOptions, overrides: dict[str, Any],
+                progress: Any) -> tuple[Any, Any]:
+    """Build, certify (HC configs, verified exports) and export; the result and the report."""
+    from hcmpc.export import export
+    from hcmpc.export.data import exportable_qp
+
     with flags_named(overrides):
+        progress.stage("building the solver")
         mpc = cfg.run.controller()
-        exportable_qp(mpc)  # refuses a nonlinear model before any work
+        exportable_qp(mpc)  # refuses a nonlinear model or an oversized QP before any work
         report = None
         if cfg.problem is not None and options.verify:
             from hcmpc.certificates import certify
 
-            report = certify(mpc, certify_options(cfg), x0=cfg.simulation.x0)
+            check_backends(cfg, overrides, aux=True)
+            cert = certify_options(cfg)
+            progress.stage(f"certifying ({cert.mode}, method {cert.method})")
+            report = certify(mpc, cert, x0=cfg.simulation.x0, progress=progress.fraction)
+        progress.stage("exporting")
         result = export(mpc, options.out, report=report, x0=cfg.simulation.x0,
                         steps=cfg.simulation.steps, verify_export=options.verify,
-                        config_hash=config_hash(cfg.source, overrides))
+                        config_hash=config_hash(cfg.source, overrides),
+                        state_names=cfg.state_names, input_names=cfg.input_names,
+                        progress=progress.fraction)
+    return result, report
+
+
+def _export_report(args: argparse.Namespace, cfg: Any, result: Any, report: Any) -> int:
+    """Print what was exported; the exit code."""
+    from hcmpc.export.verify import INPUT_TOL
+
     payload = finalize({
         "command": "export", "config": cfg.source, "problem": result.data.problem,
         "out": str(result.folder), "files": [p.name for p in result.files],

@@ -5,7 +5,9 @@ The generated ``hcmpc_controller.c`` holds the arrays of
 significant digits, which reproduce every double exactly) and
 ``hcmpc_step``; the solver is ``hcmpc_ldp.c``, copied from this package
 (``hcmpc/export/c``). Nothing else is needed: ``<math.h>`` (``sqrt``,
-``isfinite``, ``NAN``) is the only library.
+``isfinite``, ``NAN``) is the only library. The only text from the
+configuration, the stamp naming the problem, passes :func:`~hcmpc.export.escape.c_comment`
+(:func:`~hcmpc.export.escape.make_comment` in the ``Makefile``).
 """
 
 from __future__ import annotations
@@ -15,8 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from hcmpc.export.data import ExportData
-from hcmpc.export.status import C_CODES, INVALID_STATE, INVALID_STATE_NAME, LDP_STATUS, c_name
+from hcmpc.export.data import ExportData, state_range
+from hcmpc.export.escape import c_comment, c_string, make_comment
+from hcmpc.export.files import write_new
+from hcmpc.export.status import (C_CODES, INVALID_STATE, LDP_STATUS, OUT_OF_RANGE, REFUSALS,
+                                 c_name)
 
 #: the solver's sources in this package, copied into every export
 SOLVER_FILES = ("hcmpc_ldp.c", "hcmpc_ldp.h")
@@ -39,15 +44,19 @@ def _array(name: str, values: np.ndarray) -> str:
 
 def header(data: ExportData, stamp: str) -> str:
     """``hcmpc_controller.h``: dimensions, status codes, ``hcmpc_info`` and ``hcmpc_step``."""
-    codes = [f"    {c_name(s)} = {code},  /* {s.value} */" for s, code in C_CODES.items()]
-    codes.insert(0, f"    HCMPC_INVALID_STATE = {INVALID_STATE},  /* x has a non-finite entry */")
-    return f"""/* {stamp} */
+    codes = [f"    {enum} = {code},  /* {c_comment(meaning)} */"
+             for code, (enum, _, meaning) in REFUSALS.items()]
+    codes += [f"    {c_name(s)} = {code},  /* {c_comment(s.value)} */" for s, code in C_CODES.items()]
+    return f"""/* {c_comment(stamp)} */
 #ifndef HCMPC_CONTROLLER_H
 #define HCMPC_CONTROLLER_H
 
 #define HCMPC_NX {data.nx}  /* states */
 #define HCMPC_NU {data.nu}  /* inputs */
 #define HCMPC_NZ {data.nz}  /* variables of the QP (hcmpc_solve_z) */
+/* the declared state range: a state with |x[i]| > HCMPC_X_MAX is refused with
+   HCMPC_STATE_OUT_OF_RANGE (beyond it the arithmetic could overflow) */
+#define HCMPC_X_MAX {state_range(data)!r}
 
 typedef enum {{
 {chr(10).join(codes)}
@@ -62,7 +71,9 @@ typedef struct {{
 /* The HC-MPC feedback u = mu(x) (eq:closed-loop-control): solves the QP at x (HCMPC_NX
    entries) and writes the first optimal input to u (HCMPC_NU entries). Returns the status
    (also in info->status; info may be NULL). u is written only when the status is
-   HCMPC_OPTIMAL. Not reentrant: the solver's workspace is static. */
+   HCMPC_OPTIMAL, and then every entry of u and info->value is finite. A state with a
+   non-finite entry returns HCMPC_INVALID_STATE, one beyond HCMPC_X_MAX
+   HCMPC_STATE_OUT_OF_RANGE. Not reentrant: the solver's workspace is static. */
 int hcmpc_step(const double *x, double *u, hcmpc_info *info);
 
 /* The QP's solution z (HCMPC_NZ entries) at x, in the least-distance form the export uses
@@ -89,15 +100,16 @@ static const hcmpc_ldp ldp = {{{data.nz}, {data.m}, M, {data.settings.max_iter},
 
 
 def _names() -> str:
-    cases = [f'    case {c_name(s)}: return "{s.value}";' for s in C_CODES]
-    return "\n".join([f'    case HCMPC_INVALID_STATE: return "{INVALID_STATE_NAME}";', *cases])
+    cases = [f"    case {enum}: return {c_string(name)};" for enum, name, _ in REFUSALS.values()]
+    cases += [f"    case {c_name(s)}: return {c_string(s.value)};" for s in C_CODES]
+    return "\n".join(cases)
 
 
 def controller(data: ExportData, stamp: str) -> str:
     """``hcmpc_controller.c``: the constant arrays, ``hcmpc_step`` and ``hcmpc_solve_z``."""
     arrays = "".join(_array(name, values) for name, values in data.arrays().items())
     ldp_codes = ", ".join(c_name(LDP_STATUS[k]) for k in sorted(LDP_STATUS))
-    return f"""/* {stamp} */
+    return f"""/* {c_comment(stamp)} */
 #include <math.h>
 #include "hcmpc_controller.h"
 #include "hcmpc_ldp.h"
@@ -134,7 +146,9 @@ static int finish(int status, int iterations, double value, hcmpc_info *info)
 static int solve(const double *x, hcmpc_info *info)
 {{
     for (int i = 0; i < {nx}; ++i)
-        if (!isfinite(x[i])) return finish(HCMPC_INVALID_STATE, 0, NAN, info);
+        if (!isfinite(x[i])) return finish({REFUSALS[INVALID_STATE][0]}, 0, NAN, info);
+    for (int i = 0; i < {nx}; ++i)
+        if (fabs(x[i]) > HCMPC_X_MAX) return finish({REFUSALS[OUT_OF_RANGE][0]}, 0, NAN, info);
     for (int i = 0; i < {k}; ++i) {{  /* rows that do not depend on the inputs */
         double r = FIXED_D0[i];
         for (int j = 0; j < {nx}; ++j) r += FIXED_DX[i * {nx} + j] * x[j];
@@ -153,37 +167,46 @@ static int solve(const double *x, hcmpc_info *info)
     for (int i = 0; i < {nz}; ++i) value += 0.5 * z[i] * z[i];
     for (int i = 0; i < {nx}; ++i)
         for (int j = 0; j < {nx}; ++j) value += x[i] * VX[i * {nx} + j] * x[j];
+    if (!isfinite(value)) return finish(HCMPC_NUMERICAL_ERROR, iterations, NAN, info);
     return finish(status, iterations, value, info);
 }}
 
 int hcmpc_solve_z(const double *x, double *z_out, hcmpc_info *info)
 {{
     int status = solve(x, info);
-    if (status == HCMPC_OPTIMAL)
-        for (int i = 0; i < {nz}; ++i) z_out[i] = z[i];
+    if (status != HCMPC_OPTIMAL) return status;
+    for (int i = 0; i < {nz}; ++i)
+        if (!isfinite(z[i])) return finish(HCMPC_NUMERICAL_ERROR, info ? info->iterations : 0,
+                                           NAN, info);
+    for (int i = 0; i < {nz}; ++i) z_out[i] = z[i];
     return status;
 }}
 
 int hcmpc_step(const double *x, double *u, hcmpc_info *info)
 {{
+    double out[{max(nu, 1)}];
     int status = solve(x, info);
     if (status != HCMPC_OPTIMAL) return status;
     for (int r = 0; r < {nu}; ++r) {{
         double s = 0.0;
         for (int j = 0; j < {nx}; ++j) s += KX[r * {nx} + j] * x[j];
         for (int j = 0; j < {nz}; ++j) s += KZ[r * {nz} + j] * z[j];
-        u[r] = s;
+        if (!isfinite(s)) return finish(HCMPC_NUMERICAL_ERROR, info ? info->iterations : 0,
+                                        NAN, info);
+        out[r] = s;
     }}
+    for (int r = 0; r < {nu}; ++r) u[r] = out[r];  /* written only when every entry is finite */
     return status;
 }}
 """
 
 
-def makefile() -> str:
+def makefile(stamp: str = "") -> str:
     """A ``Makefile`` building ``lib<LIB_NAME>.a`` and ``.so`` with :data:`CFLAGS`."""
     objs = " ".join(f.replace(".c", ".o") for f in (*CONTROLLER_FILES, *SOLVER_FILES)
                     if f.endswith(".c"))
     return f"""# Builds the exported HC-MPC controller (C99, needs only libm).
+# {make_comment(stamp)}
 CC ?= cc
 CFLAGS ?= {" ".join(CFLAGS)}
 OBJS = {objs}
@@ -214,16 +237,14 @@ clean:
 
 
 def write_sources(folder: Path, data: ExportData, stamp: str) -> list[Path]:
-    """Write the generated sources, the solver's and the Makefile into ``folder``."""
-    folder.mkdir(parents=True, exist_ok=True)
+    """Write the generated sources, the solver's and the Makefile as new files in ``folder``.
+
+    ``folder`` is a fresh folder (:func:`hcmpc.export.files.staging`): every file
+    is created there, never opened through an existing name or link.
+    """
     texts = {"hcmpc_controller.h": header(data, stamp),
-             "hcmpc_controller.c": controller(data, stamp), "Makefile": makefile()}
+             "hcmpc_controller.c": controller(data, stamp), "Makefile": makefile(stamp)}
     source = resources.files("hcmpc.export").joinpath("c")
     for name in SOLVER_FILES:
         texts[name] = source.joinpath(name).read_text(encoding="utf-8")
-    paths = []
-    for name, text in texts.items():
-        path = folder / name
-        path.write_text(text, encoding="utf-8")
-        paths.append(path)
-    return paths
+    return [write_new(folder / name, text) for name, text in texts.items()]

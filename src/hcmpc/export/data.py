@@ -40,6 +40,13 @@ from hcmpc.transcription.condensed import CondensedQP
 #: a row of ``A R^{-1}`` with a norm below this fraction of the largest one does not depend on
 #: the decision variables: it is a condition on ``x`` alone (checked before the solve)
 FIXED_ROW = 1e-13
+#: most QP variables (``N * nu``) an export takes: the C solver's dense workspace holds
+#: ``2 nz^2`` doubles and the source ``m nz`` constants (about 25 bytes each), so 1000
+#: variables are 16 MB of static memory and tens of MB of C text
+MAX_VARIABLES = 1000
+#: magnitude the C arithmetic stays below for states within :func:`state_range` (its square
+#: is still a finite double, so ``x' Vx x`` and ``|z|^2`` do not overflow there)
+RANGE_LIMIT = 1e150
 
 
 @dataclass(frozen=True)
@@ -123,6 +130,22 @@ class ExportData:
                 "FIXED_DX": self.fixed_Dx, "KX": self.Kx, "KZ": self.Kz, "VX": self.Vx}
 
 
+def state_range(data: ExportData) -> float:
+    """``HCMPC_X_MAX``: the largest ``|x_i|`` the exported ``hcmpc_step`` accepts.
+
+    ``RANGE_LIMIT / max(1, r, sqrt(v))`` with ``r`` the largest absolute row sum
+    of ``Dx``, ``fixed_Dx`` and ``Kx`` and ``v`` the absolute sum of ``Vx``: for
+    states within it every product the C code forms with ``x`` stays below
+    :data:`RANGE_LIMIT` in magnitude, so no right-hand side, input or value
+    overflows (a state beyond returns ``HCMPC_STATE_OUT_OF_RANGE``,
+    :mod:`hcmpc.export.status`).
+    """
+    rows = [np.abs(a).sum(axis=1) for a in (data.Dx, data.fixed_Dx, data.Kx) if a.size]
+    row = max((float(r.max()) for r in rows), default=0.0)
+    quad = float(np.sqrt(np.abs(data.Vx).sum())) if data.Vx.size else 0.0
+    return RANGE_LIMIT / max(1.0, row, quad)
+
+
 def exportable_qp(controller: HCMPC | MPC) -> CondensedQP:
     """The condensed QP ``controller`` solves, or a :class:`ConfigError` saying why there is none.
 
@@ -130,7 +153,8 @@ def exportable_qp(controller: HCMPC | MPC) -> CondensedQP:
     ------
     ConfigError
         (field ``model``) for a nonlinear model, a non-quadratic cost or a
-        non-affine constraint: the export writes C for QPs only.
+        non-affine constraint: the export writes C for QPs only; (field
+        ``horizon.N``) for more than :data:`MAX_VARIABLES` QP variables.
     """
     problem = controller.solver.problem
     if not problem.is_linear_quadratic:
@@ -138,6 +162,13 @@ def exportable_qp(controller: HCMPC | MPC) -> CondensedQP:
             "model", f"hcmpc export writes C for linear-quadratic problems only (linear "
             f"dynamics, quadratic cost, affine sets); {problem.name} is not one (nonlinear "
             "models are not exported: solve them in Python)")
+    nz = problem.N * problem.nu
+    if nz > MAX_VARIABLES:
+        raise ConfigError(
+            "horizon.N", f"N = {problem.N} gives the exported QP {nz} variables (N * nu = "
+            f"{problem.N} * {problem.nu}); hcmpc export writes a dense solver for at most "
+            f"{MAX_VARIABLES} (its workspace grows like the square, its C source like rows * "
+            "variables): use a shorter horizon")
     qp = controller.solver.condensed()
     if qp is None:  # pragma: no cover - every linear-quadratic problem condenses
         raise ConfigError("model", f"{problem.name} has no condensed QP")

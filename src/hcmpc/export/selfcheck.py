@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from hcmpc.export.csource import _array
+from hcmpc.export.escape import c_comment, c_string
 from hcmpc.export.status import c_name
 from hcmpc.export.verify import INPUT_TOL, Verification
 from hcmpc.solution import Status
@@ -32,7 +33,7 @@ def check_program(result: Verification, nx: int, nu: int, stamp: str) -> str:
     codes = ", ".join(c_name(Status(s)) for s in statuses) or "0"  # C has no empty arrays
     count = len(statuses)
     optimal = c_name(Status.OPTIMAL)
-    return f"""/* {stamp} */
+    return f"""/* {c_comment(stamp)} */
 /* Replays the verification's reference: hcmpc_step at each of the Python controller's
    states must return its status and, when optimal, its input within {INPUT_TOL:g}. */
 #include <math.h>
@@ -40,12 +41,14 @@ def check_program(result: Verification, nx: int, nu: int, stamp: str) -> str:
 #include "hcmpc_controller.h"
 
 #define NREF {count}
+static const char STAMP[] = {c_string(stamp)};
 {_array("REF_X", X)}{_array("REF_U", U)}static const int REF_STATUS[] = {{{codes}}};
 
 int main(void)
 {{
     int bad = 0;
     double worst = 0.0;
+    printf("hcmpc_check: %s\\n", STAMP);
     for (int k = 0; k < NREF; ++k) {{
         double u[HCMPC_NU];
         hcmpc_info info;

@@ -13,6 +13,7 @@ one infeasible state (:func:`refused_state`) checks the refusal.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -183,7 +184,11 @@ def refused_state(controller: HCMPC | MPC, reference: np.ndarray) -> np.ndarray 
 
 
 def verify(controller: HCMPC | MPC, compiled: CompiledController, states: list[np.ndarray],
-           steps: int) -> Verification:
-    """:func:`check_trajectory` from each of ``states``."""
-    checks = tuple(check_trajectory(controller, compiled, x, steps) for x in states)
-    return Verification(checks=checks, backend=controller.backend)
+           steps: int, progress: Callable[[int, int], None] | None = None) -> Verification:
+    """:func:`check_trajectory` from each of ``states``; ``progress(i, n)`` before the i-th."""
+    checks = []
+    for i, x in enumerate(states):
+        if progress is not None:
+            progress(i, len(states))
+        checks.append(check_trajectory(controller, compiled, x, steps))
+    return Verification(checks=tuple(checks), backend=controller.backend)

@@ -29,8 +29,8 @@ DELTA_METHODS = ("direct", "holdability")
 DISCARD_RULES = ("term", "estimate")
 #: the fields whose value is one of a fixed set of names, and those names
 CHOICES = {"mode": MODES, "method": METHODS, "delta": DELTA_METHODS, "discard": DISCARD_RULES}
-#: the commands that take the certify flags
-COMMANDS = ("certify", "sweep", "config")
+#: the commands that take the certify flags (``export`` certifies what it exports)
+COMMANDS = ("certify", "sweep", "export", "config")
 
 
 def _sigma(name: str, value: Any) -> tuple[float, ...] | str:

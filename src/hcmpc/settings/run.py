@@ -105,7 +105,7 @@ class SolverSettings(Settings):
     aux_backend: str | None = setting(None, "backend of the auxiliary problems of the "
                                       "certificates (V_M, the tail, other horizons)", kind="str",
                                       unset=AUX_BACKEND_DEFAULT,
-                                      commands=("certify", "sweep", "config"))
+                                      commands=("certify", "sweep", "export", "config"))
     options: dict[str, Any] = setting(help="[solver.options]: flat table passed to the backend, "
                                       "which rejects settings it does not know", kind="table",
                                       default_factory=dict, commands=())
