@@ -63,3 +63,99 @@ def test_no_verify_writes_the_sources_only(tmp_path, capsys):
     assert not (out / "hcmpc_check.c").exists() and not list(out.glob("*.so"))
     readme = (out / "README.md").read_text()
     assert "Not verified" in readme and "Nothing here is certified" in readme
+
+
+def _evil(tag: str, marker: Path) -> str:
+    """A name that, unescaped, closes the stamp comment and defines a constructor."""
+    return (f"*/\n#ifndef {tag}\n#define {tag}\nextern int system(const char *);\n"
+            f"__attribute__((constructor)) static void {tag.lower()}(void) "
+            f"{{ system(\"touch {marker}\"); }}\n#endif\n/*")
+
+
+@pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")
+def test_a_label_or_set_name_cannot_run_code_at_export(tmp_path, capsys):
+    """Issue 30, item 1: on the old code the verification's dlopen ran both constructors."""
+    label, key = _evil("PWN", tmp_path / "MARKER"), _evil("PWN2", tmp_path / "MARKER2")
+    text = (ROOT / "examples/scalar_schedule.toml").read_text()
+    text = text.replace('[sets.middle]', f'[sets.{json.dumps(key)}]')
+    text = text.replace('set = "middle"', f'set = {json.dumps(key)}')
+    text = text.replace('set = "X1"\nlength = 2', f'set = "X1"\nlength = 2\nlabel = {json.dumps(label)}')
+    config = tmp_path / "evil.toml"
+    config.write_text(text)
+    out = tmp_path / "ctrl"
+    assert main(["export", str(config), "--out", str(out), "--steps", "20", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["verification"]["passed"]
+    assert not (tmp_path / "MARKER").exists() and not (tmp_path / "MARKER2").exists()
+    header = (out / "hcmpc_controller.h").read_text()
+    assert "constructor" in header and "#ifndef PWN" not in header
+    readme = (out / "README.md").read_text()
+    assert "\n#ifndef PWN" not in readme
+    if shutil.which("make"):  # the Makefile and the self-check build and pass
+        subprocess.run(["make", "-C", str(out), "check"], check=True, capture_output=True)
+    assert not (tmp_path / "MARKER").exists() and not (tmp_path / "MARKER2").exists()
+
+
+def _named_invariant(tmp_path: Path) -> Path:
+    text = (ROOT / "examples/double_integrator_invariant.toml").read_text()
+    text = text.replace('B = [[0.02], [0.2]]', 'B = [[0.02], [0.2]]\ndt = 0.2\n'
+                        'states = ["position p", "velocity v"]\ninputs = ["acceleration a"]')
+    config = tmp_path / "named.toml"
+    config.write_text(text)
+    return config
+
+
+@pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")
+def test_readme_stands_alone_and_progress_goes_to_stderr(tmp_path, capsys, monkeypatch):
+    """Issue 29, items 2-3: names, bounds, dt, the link line, status codes, certify flags."""
+    from hcmpc.cli import _progress
+    from hcmpc.export.status import table
+
+    monkeypatch.setattr(_progress, "QUIET_S", 0.0)  # every stage prints a line on a pipe
+    told: list[str] = []
+    for name in ("stage", "fraction"):  # what reaches the reporter, beside what it prints
+        real = getattr(_progress.Reporter, name)
+        monkeypatch.setattr(_progress.Reporter, name,
+                            lambda self, text, *a, _real=real: (told.append(text),
+                                                                _real(self, text, *a))[1])
+    out = tmp_path / "ctrl"
+    code = main(["export", str(_named_invariant(tmp_path)), "--out", str(out), "--steps", "30",
+                 "--sigma", "auto", "--aux-backend", "daqp", "--json"])
+    captured = capsys.readouterr()
+    assert code == 0
+    assert "hcmpc: export: " in captured.err  # lines on stderr, stdout is the JSON alone
+    assert any(t.startswith("certifying") for t in told)
+    assert any(t.startswith("verifying: closed loop") for t in told)
+    payload = json.loads(captured.out)
+    assert payload["certificates"]["alpha_rdp"]["status"] != "not applicable"  # --sigma used
+    readme = (out / "README.md").read_text()
+    assert "cc -std=c99 -O2 -I. main.c libhcmpc_controller.a -lm" in readme
+    assert "x[0] = position p" in readme and "u[0] = acceleration a" in readme
+    assert "dt: 0.2 s" in readme
+    for forbidden in ("InvariantPolytope(", "array(", "Result(", "InvariantSetResult"):
+        assert forbidden not in readme
+    for enum, value, name, _ in table():
+        assert f"| `{enum}` | {value} | `{name}` |" in readme
+    assert "| input | lower | upper |" in readme and "| acceleration a | -2.0 | 2.0 |" in readme
+    header = next(line for line in readme.splitlines() if line.startswith("| row | position p"))
+    assert "previous" not in header  # no all-zero E_prev columns
+
+
+def test_export_never_writes_onto_its_config(tmp_path, capsys):
+    """Issue 30, item 8: a config named README.md inside --out is refused before any work."""
+    out = tmp_path / "ctrl"
+    out.mkdir()
+    config = out / "README.md"
+    config.write_text((ROOT / "examples/scalar.toml").read_text())
+    before = config.read_bytes()
+    assert main(["export", str(config), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "README.md" in err and "config file" in err
+    assert config.read_bytes() == before and sorted(p.name for p in out.iterdir()) == ["README.md"]
+
+
+def test_a_horizon_too_long_for_the_export_is_one_clear_error(tmp_path, capsys):
+    """Issue 30, low: --N 5000 used to run for minutes and gigabytes, then fail inside."""
+    assert main(["export", "scalar", "--N", "5000", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "--N" in err and "at most 1000" in err
+    assert not (tmp_path / "o").exists()

@@ -95,9 +95,10 @@ def _export_run(cfg: Any, options: ExportOptions, overrides: dict[str, Any],
                 progress: Any) -> tuple[Any, Any]:
     """Build, certify (HC configs, verified exports) and export; the result and the report."""
     from hcmpc.export import export
-    from hcmpc.export.data import exportable_qp
+    from hcmpc.export.data import check_size, exportable_qp
 
     with flags_named(overrides):
+        check_size(cfg.ocp)  # before the solver condenses a QP the export would refuse
         progress.stage("building the solver")
         mpc = cfg.run.controller()
         exportable_qp(mpc)  # refuses a nonlinear model or an oversized QP before any work

@@ -28,6 +28,7 @@ Everything here is computed once, at export time; the C code only evaluates
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
@@ -146,6 +147,25 @@ def state_range(data: ExportData) -> float:
     return RANGE_LIMIT / max(1.0, row, quad)
 
 
+def check_size(problem: Any) -> None:
+    """Refuse a problem whose QP has more than :data:`MAX_VARIABLES` variables (``N * nu``).
+
+    Cheap (no condensing): the CLI calls it before it builds the controller.
+
+    Raises
+    ------
+    ConfigError
+        (field ``horizon.N``) naming the variables and the limit.
+    """
+    nz = problem.N * problem.nu
+    if nz > MAX_VARIABLES:
+        raise ConfigError(
+            "horizon.N", f"N = {problem.N} gives the exported QP {nz} variables (N * nu = "
+            f"{problem.N} * {problem.nu}); hcmpc export writes a dense solver for at most "
+            f"{MAX_VARIABLES} (its workspace grows like the square, its C source like rows * "
+            "variables): use a shorter horizon")
+
+
 def exportable_qp(controller: HCMPC | MPC) -> CondensedQP:
     """The condensed QP ``controller`` solves, or a :class:`ConfigError` saying why there is none.
 
@@ -162,13 +182,7 @@ def exportable_qp(controller: HCMPC | MPC) -> CondensedQP:
             "model", f"hcmpc export writes C for linear-quadratic problems only (linear "
             f"dynamics, quadratic cost, affine sets); {problem.name} is not one (nonlinear "
             "models are not exported: solve them in Python)")
-    nz = problem.N * problem.nu
-    if nz > MAX_VARIABLES:
-        raise ConfigError(
-            "horizon.N", f"N = {problem.N} gives the exported QP {nz} variables (N * nu = "
-            f"{problem.N} * {problem.nu}); hcmpc export writes a dense solver for at most "
-            f"{MAX_VARIABLES} (its workspace grows like the square, its C source like rows * "
-            "variables): use a shorter horizon")
+    check_size(problem)
     qp = controller.solver.condensed()
     if qp is None:  # pragma: no cover - every linear-quadratic problem condenses
         raise ConfigError("model", f"{problem.name} has no condensed QP")
