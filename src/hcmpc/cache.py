@@ -11,9 +11,11 @@ Callers treat :class:`CacheUnavailable` as "no cache": they compute without
 it (and say so once), they never fail because of it.
 
 Layout: ``<root>/<kind>/<key>.json`` for JSON entries (:func:`load_json`,
-:func:`store_json`) and ``<root>/kernels/<name>_<key>.so`` with a content
-record ``<name>_<key>.json`` for compiled solver kernels
-(:func:`hcmpc.solvers.codegen.compile_library`). Temporary files and build
+:func:`store_json`) and ``<root>/<kind>/<name>_<key>.so`` with a content
+record ``<name>_<key>.json`` for compiled libraries (:func:`check_library`,
+:func:`install_library`): the solver kernels
+(:func:`hcmpc.compilation.compile_library`, ``kernels``) and the ``export-c``
+backend's libraries (:func:`hcmpc.compilation.verified_library`, ``export``). Temporary files and build
 folders start with a dot; those left by a killed process are removed by
 :func:`remove_stale`.
 """
@@ -37,6 +39,8 @@ from hcmpc.exceptions import HCMPCError
 #: permission bits of the cache directory and of its files
 DIR_MODE = 0o700
 FILE_MODE = 0o600
+#: version of the content record of a compiled library (:func:`check_library`)
+RECORD_VERSION = 1
 log = logging.getLogger(__name__)
 
 
@@ -230,3 +234,59 @@ def remove_stale(directory: Path, max_age_s: float = 86400.0) -> list[Path]:
         except OSError:
             continue
     return removed
+
+
+# -- compiled libraries: ``<name>_<key>.so`` beside its content record ``<name>_<key>.json``
+
+def record_path(target: Path) -> Path:
+    """The content record beside the library ``target``."""
+    return target.with_suffix(".json")
+
+
+def check_library(target: Path, key: str) -> tuple[str | None, str]:
+    """``(problem, sha256)``: why ``target`` must be rebuilt (None: it is good) and its hash.
+
+    Good means: a regular file (not a link) owned by this user, not writable by
+    others, with a trustworthy record of this ``key`` whose size and SHA-256 it has.
+    """
+    problem = file_problem(target)
+    if problem is not None:
+        return problem, ""
+    record_file = record_path(target)
+    record_problem = file_problem(record_file)
+    if record_problem is not None:
+        return f"has no trustworthy content record ({record_file.name} {record_problem})", ""
+    try:
+        record = json.loads(record_file.read_text(encoding="utf-8"))
+        size, digest = int(record["size"]), str(record["sha256"])
+        if record.get("key") != key or record.get("version") != RECORD_VERSION:
+            raise ValueError("record of another library")
+    except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError):
+        return f"has an unreadable content record ({record_file.name})", ""
+    actual = target.stat().st_size
+    if actual != size:
+        return f"is truncated or changed ({actual} bytes, {size} recorded)", ""
+    actual_hash = file_sha256(target)
+    if actual_hash != digest:
+        return "does not match its recorded SHA-256", ""
+    return None, actual_hash
+
+
+def discard(path: Path) -> None:
+    """Remove a file, link or folder at ``path`` (nothing if absent)."""
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    elif path.is_symlink() or path.exists():
+        path.unlink()
+
+
+def install_library(built: Path, target: Path, key: str, name: str,
+                    extra: dict[str, Any]) -> tuple[str, int]:
+    """Move the library ``built`` to ``target`` (``0600``) and write its content record."""
+    os.chmod(built, 0o600)
+    digest, size = file_sha256(built), built.stat().st_size
+    os.replace(built, target)
+    record = {"version": RECORD_VERSION, "key": key, "name": name, "size": size,
+              "sha256": digest, **extra}
+    atomic_write_text(record_path(target), json.dumps(record, indent=1), mode=0o600)
+    return digest, size

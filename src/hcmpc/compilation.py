@@ -31,7 +31,6 @@ with one log record marked ``notice`` ("compiling fatrop solver for N = 1000
 from __future__ import annotations
 
 import hashlib
-import json
 import logging
 import os
 import re
@@ -40,14 +39,18 @@ import signal
 import subprocess
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
-from hcmpc._io import atomic_write_text
 from hcmpc.cache import CacheUnavailable, file_problem, file_sha256, remove_stale
+from hcmpc.cache import check_library as _check
+from hcmpc.cache import discard as _discard
+from hcmpc.cache import install_library as _install
+from hcmpc.cache import record_path as _record_path
 from hcmpc.cache import cache_dir as _private_dir
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import signals_as_interrupts
@@ -60,8 +63,6 @@ log = logging.getLogger("hcmpc.solvers.codegen")
 DEFAULT_FLAGS: tuple[str, ...] = ("-O2", "-march=native")
 #: sub-folder of the cache holding compiled kernels
 KERNELS = "kernels"
-#: version of the content record format
-RECORD_VERSION = 1
 _BUILD_PREFIX = ".build-"
 _NAME = re.compile(r"^hcmpc_(?P<kind>[a-z]+)_N(?P<N>\d+)_")
 _WHAT = {"fatrop": "fatrop solver", "ipopt": "ipopt-compiled solver", "rti": "rti solver"}
@@ -147,43 +148,6 @@ class CompiledLibrary:
         """Load the compiled function ``name`` (after :meth:`verify`)."""
         self.verify()
         return ca.external(name, str(self.path))
-
-
-def _record_path(target: Path) -> Path:
-    return target.with_suffix(".json")
-
-
-def _check(target: Path, key: str) -> tuple[str | None, str]:
-    """``(problem, sha256)``: why ``target`` must be rebuilt (None: it is good) and its hash."""
-    problem = file_problem(target)
-    if problem is not None:
-        return problem, ""
-    record_file = _record_path(target)
-    record_problem = file_problem(record_file)
-    if record_problem is not None:
-        return f"has no trustworthy content record ({record_file.name} {record_problem})", ""
-    try:
-        record = json.loads(record_file.read_text(encoding="utf-8"))
-        size, digest = int(record["size"]), str(record["sha256"])
-        if record.get("key") != key or record.get("version") != RECORD_VERSION:
-            raise ValueError("record of another library")
-    except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError):
-        return f"has an unreadable content record ({record_file.name})", ""
-    actual = target.stat().st_size
-    if actual != size:
-        return f"is truncated or changed ({actual} bytes, {size} recorded)", ""
-    actual_hash = file_sha256(target)
-    if actual_hash != digest:
-        return "does not match its recorded SHA-256", ""
-    return None, actual_hash
-
-
-def _discard(path: Path) -> None:
-    """Remove a file, link or folder at ``path`` (nothing if absent)."""
-    if path.is_dir() and not path.is_symlink():
-        shutil.rmtree(path)
-    elif path.is_symlink() or path.exists():
-        path.unlink()
 
 
 def describe_build(name: str) -> str:
@@ -358,14 +322,49 @@ def _build(source: str, name: str, flags: tuple[str, ...], compiler: str, target
                         "(slower)", name, " ".join([os.path.basename(compiler), *flags]),
                         _one_line(err))
             return None
-        os.chmod(so_tmp, 0o600)
-        digest = file_sha256(so_tmp)
-        size = so_tmp.stat().st_size
-        os.replace(so_tmp, target)
-    record = {"version": RECORD_VERSION, "key": key, "name": name, "size": size,
-              "sha256": digest, "flags": list(flags), "casadi": ca.CasadiMeta.version()}
-    atomic_write_text(_record_path(target), json.dumps(record, indent=1), mode=0o600)
+        digest, size = _install(so_tmp, target, key, name,
+                                {"flags": list(flags), "casadi": ca.CasadiMeta.version()})
     elapsed = time.perf_counter() - start
     log.info("compiled %s in %.1f s (%d kB of C) -> %s", name, elapsed, len(source) // 1000,
              target)
     return CompiledLibrary(target, elapsed, False, len(source), digest)
+
+
+def verified_library(kind: str, name: str, key: str, build: Callable[[Path], Path],
+                     extra: dict[str, Any] | None = None) -> CompiledLibrary:
+    """``<cache>/<kind>/<name>_<key>.so`` under the kernel cache's checks, built on a miss.
+
+    The library a caller loads itself (the ``export-c`` backend's): the same
+    owner, mode, link and recorded-size and SHA-256 checks as the kernels
+    (a truncated, planted, replaced, group-writable or linked library is
+    removed and rebuilt, never returned), built by ``build(folder)`` into a
+    private build folder (it returns the built file's path), moved into place
+    and recorded. Call :meth:`CompiledLibrary.verify` again right before loading.
+
+    Raises
+    ------
+    CacheUnavailable
+        The cache folder is not private, or the stale entry cannot be removed.
+    """
+    directory = _private_dir(kind)
+    target = directory / f"{name}_{key}.so"
+    try:
+        problem, digest = _check(target, key)
+    except OSError as err:
+        problem, digest = f"cannot be read ({err.strerror or err})", ""
+    if problem is None:
+        return CompiledLibrary(target, 0.0, True, 0, digest)
+    if problem != "missing":
+        log.warning("cached library %s %s; rebuilding it", target, problem)
+    try:
+        for stale in (target, _record_path(target)):
+            _discard(stale)
+        remove_stale(directory)
+        start = time.perf_counter()
+        with tempfile.TemporaryDirectory(prefix=f"{_BUILD_PREFIX}{os.getpid()}-",
+                                         dir=directory) as tmp:
+            digest, _ = _install(build(Path(tmp)), target, key, name, extra or {})
+    except OSError as err:
+        raise CacheUnavailable(f"cannot write the library cache {directory} "
+                               f"({err.strerror or err})") from err
+    return CompiledLibrary(target, time.perf_counter() - start, False, 0, digest)
