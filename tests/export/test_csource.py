@@ -53,3 +53,20 @@ def test_controller_names_its_stamp_and_arrays(tmp_path):
 def test_makefile_uses_the_verification_flags():
     assert f"CFLAGS ?= {' '.join(CFLAGS)}" in makefile()
     assert Status.OPTIMAL in C_CODES and C_CODES[Status.OPTIMAL] == 0
+
+
+def test_status_codes_are_declared_once_for_header_names_readme_and_docs():
+    """The refusals of issue 30 item 4 beside the statuses, from hcmpc.export.status alone."""
+    from pathlib import Path
+
+    from hcmpc.export.status import OUT_OF_RANGE, REFUSALS, table
+
+    data = export_data(HCMPC(scalar.problem(5, 3)))
+    text, source = header(data, "stamp"), controller(data, "stamp")
+    for code, (enum, name, _) in REFUSALS.items():
+        assert f"{enum} = {code}," in text and f'case {enum}: return "{name}";' in source
+        assert decode(code) == name
+    assert "HCMPC_X_MAX" in text and f"{REFUSALS[OUT_OF_RANGE][0]}" in source
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "deploying.md").read_text()
+    for enum, code, name, meaning in table():
+        assert f"| `{enum}` | {code} | `{name}` | {meaning} |" in docs
