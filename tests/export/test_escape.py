@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hcmpc.compilation import find_compiler
-from hcmpc.export.escape import PLAIN, c_comment, c_string, make_comment, markdown
+from hcmpc.export.escape import PLAIN, c_comment, c_string, make_comment, markdown, terminal
 
 #: the characters that have broken generated text before, mixed into random text
 HOSTILE = ["*/", "/*", "\n", "\r", "\\", '"', "'", "$", "`", "\x00", "??/", "|", "#", "<", ">",
@@ -58,6 +58,15 @@ def test_markdown_is_one_line_with_the_active_characters_escaped(text):
     assert "\n" not in out and "\r" not in out and "\x00" not in out and "\u202e" not in out
     for ch in "`|<>[]":  # code spans, table cells, HTML, links: each preceded by a backslash
         assert out.count(ch) == out.count("\\" + ch)
+
+
+@given(st.one_of(TEXT, st.text().map(lambda t: t + "\x1b[2J\x07")))
+def test_terminal_text_has_no_control_or_format_character(text):
+    import unicodedata
+
+    out = terminal(text)
+    assert all(ch == " " or unicodedata.category(ch)[0] not in "CZ" for ch in out)
+    assert "\x1b" not in out and "\n" not in out
 
 
 def _program(texts: list[str]) -> str:

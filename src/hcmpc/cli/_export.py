@@ -121,6 +121,7 @@ def _export_run(cfg: Any, options: ExportOptions, overrides: dict[str, Any],
 
 def _export_report(args: argparse.Namespace, cfg: Any, result: Any, report: Any) -> int:
     """Print what was exported; the exit code."""
+    from hcmpc.export.escape import terminal
     from hcmpc.export.verify import INPUT_TOL
 
     payload = finalize({
@@ -134,7 +135,7 @@ def _export_report(args: argparse.Namespace, cfg: Any, result: Any, report: Any)
     if args.json:
         print(dumps(payload))
     else:
-        print(f"exported {result.data.problem} to {result.folder}/: "
+        print(f"exported {terminal(result.data.problem)} to {terminal(result.folder)}/: "
               + ", ".join(payload["files"]))
         ver = result.verification
         if ver is not None:

@@ -17,6 +17,7 @@ the generators themselves):
 - :func:`make_comment`: the text of one ``# ...`` Makefile comment line, with
   the same kept characters as :func:`c_comment` (no ``\\`` that would continue
   the comment onto the next line, no ``$``, no newline).
+- :func:`terminal`: one line the CLI prints (controls, ``ESC`` included, as ``U+XXXX``).
 - :func:`markdown`: inline Markdown text (a heading, a paragraph, a table
   cell): ASCII punctuation that Markdown or HTML reads is backslash-escaped
   (``_`` between two letters or digits is left, it never marks emphasis there),
@@ -70,8 +71,18 @@ def markdown(text: str) -> str:
             out.append(ch)  # inside a word (alpha_implicit) it never marks emphasis
         elif ch in MARKDOWN_SPECIAL:
             out.append("\\" + ch)
-        elif ch == " " or unicodedata.category(ch)[0] not in "CZ":
-            out.append(ch)
-        else:  # controls (newline, NUL), format characters (bidi overrides), separators
-            out.append(f"U+{ord(ch):04X}")
+        else:
+            out.append(_visible(ch))
     return "".join(out)
+
+
+def _visible(ch: str) -> str:
+    if ch == " " or unicodedata.category(ch)[0] not in "CZ":
+        return ch
+    return f"U+{ord(ch):04X}"  # controls (newline, NUL, ESC), format (bidi overrides), separators
+
+
+def terminal(text: str) -> str:
+    """``text`` for one line on a terminal: control, format and separator characters as
+    ``U+XXXX`` (no escape sequence, no line break reaches the terminal)."""
+    return "".join(_visible(ch) for ch in str(text))
