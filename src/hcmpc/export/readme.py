@@ -197,7 +197,7 @@ CALL = ("```c\n#include \"hcmpc_controller.h\"\n\ndouble x[HCMPC_NX] = {0}, u[HC
 def readme(data: ExportData, *, title: str, hashes: dict[str, str], problem: Problem,
            report: dict[str, Any] | None, verification: Verification | None) -> str:
     """The README text (see the module docstring)."""
-    hash_lines = [f"- {md(name)}: `{value}`" for name, value in hashes.items()]
+    hash_lines = [f"- {md(name)}: {md(value)}" for name, value in hashes.items()]
     body = [
         f"# {md(title)}", "",
         "A self-contained C99 HC-MPC controller written by `hcmpc export` (needs only libm).",
