@@ -159,3 +159,28 @@ def test_a_horizon_too_long_for_the_export_is_one_clear_error(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "--N" in err and "at most 1000" in err
     assert not (tmp_path / "o").exists()
+
+
+USER_MODULE = """
+from hcmpc import HCMPCProblem
+from hcmpc.models import LinearDynamics, QuadraticCost
+from hcmpc.sets import Box
+
+
+def build():
+    return HCMPCProblem(LinearDynamics([[1.5]], [[1.0]]), QuadraticCost([[1.0]], [[16.0]]),
+                        Box([-5.0], [5.0]), Box([-5.0], [5.0]), Box([-15.0], [15.0]), 5, 3)
+"""
+
+
+@pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")
+def test_out_holding_the_config_and_its_model_module_keeps_both(tmp_path, capsys):
+    """Issue 30, item 8: --out is the folder of the config and of the .py its model loads."""
+    (tmp_path / "mymodel.py").write_text(USER_MODULE)
+    config = tmp_path / "m.toml"
+    config.write_text('[model]\nkind = "mymodel:build"\n[simulation]\nx0 = [4.0]\nsteps = 20\n')
+    inputs = {p.name: p.read_bytes() for p in (config, tmp_path / "mymodel.py")}
+    assert main(["export", str(config), "--out", str(tmp_path), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["verification"]["passed"]
+    assert {n: (tmp_path / n).read_bytes() for n in inputs} == inputs
+    assert (tmp_path / "README.md").is_file() and not list(tmp_path.glob(".hcmpc-export-*"))
