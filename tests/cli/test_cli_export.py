@@ -184,3 +184,24 @@ def test_out_holding_the_config_and_its_model_module_keeps_both(tmp_path, capsys
     assert json.loads(capsys.readouterr().out)["verification"]["passed"]
     assert {n: (tmp_path / n).read_bytes() for n in inputs} == inputs
     assert (tmp_path / "README.md").is_file() and not list(tmp_path.glob(".hcmpc-export-*"))
+
+
+def test_export_takes_the_execution_flags_of_certify(tmp_path, capsys, monkeypatch):
+    """--workers/--scheduler reach the certify call of an export, checked as in certify."""
+    import hcmpc.certificates as certificates
+
+    seen = {}
+
+    def fake_certify(mpc, options, **kw):
+        seen["execution"] = kw["execution"]
+        raise SystemExit(0)  # the flags were delivered; no need to certify or compile
+
+    monkeypatch.setattr(certificates, "certify", fake_certify)
+    with pytest.raises(SystemExit):
+        main(["export", "scalar", "--workers", "2", "--out", str(tmp_path / "a")])
+    assert seen["execution"].workers == 2 and seen["execution"].kind == "process"
+    code = main(["export", "scalar", "--workers", "0", "--out", str(tmp_path / "b")])
+    assert code == 2 and "--workers" in capsys.readouterr().err
+    code = main(["export", "scalar", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1",
+                 "--out", str(tmp_path / "c")])
+    assert code == 2 and "--workers" in capsys.readouterr().err

@@ -14,8 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from hcmpc.cli._bench import cmd_bench  # noqa: F401 - main imports it from here too
-from hcmpc.cli._fieldflags import keywords
-from hcmpc.cli._flags import check_backends, field_for, flag_name, flags_named, load
+from hcmpc.cli._flags import check_backends, execution_of, field_for, flags_named, load
 from hcmpc.cli._output import Saved, dumps, finalize, fmt, save_json
 from hcmpc.cli._progress import Reporter
 from hcmpc.cli._simulate import (
@@ -25,10 +24,8 @@ from hcmpc.cli._simulate import (
     overrides_from,
     require_x0,
 )
-from hcmpc.config._fields import fields_as
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, deferred_signals, interrupted, mark_partial
-from hcmpc.settings.execution import ExecutionOptions
 
 
 def lazy(module: str, attr: str, feature: str) -> Callable[..., Any]:
@@ -122,16 +119,8 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
     mpc = cfg.run.controller()
     options = certify_options(cfg)
     progress.stage(f"certifying ({options.mode}, method {options.method})")
-    given = keywords(args, "certify", ExecutionOptions)
-    # the execution settings are Python arguments of certify (not [certify] fields); a unit
-    # error about split names the flag when it was typed
-    run_flags = {f.name: f.flag for f in ExecutionOptions.declared() if f.name in given}
-    run_flags["split"] = flag_name("certify", "split") if args.split is not None \
-        else "certify.split"
-    with fields_as(run_flags):
-        execution = ExecutionOptions.given(**given)
     try:
-        with flags_named(overrides), fields_as(run_flags):
+        with flags_named(overrides), execution_of(args, "certify") as execution:
             report = certify(mpc, options, x0=x0, progress=progress.fraction,
                              execution=execution)
     except KeyboardInterrupt as err:

@@ -24,7 +24,7 @@ from typing import Any
 from hcmpc.cli._fieldflags import add_flags, keywords
 from hcmpc.config._fields import fields_as
 from hcmpc.export.options import ExportOptions
-from hcmpc.cli._flags import check_backends, flags_named, load
+from hcmpc.cli._flags import check_backends, execution_of, flags_named, load
 from hcmpc.cli._help import add_command
 from hcmpc.cli._output import check_outputs, dumps, finalize
 from hcmpc.cli._simulate import certify_options, check_run_outputs, config_inputs, overrides_from
@@ -87,12 +87,12 @@ def cmd_export(args: argparse.Namespace) -> int:
         progress.stage("loading the config")
         cfg = load(args, overrides)
         check_export_outputs(cfg, options.out)
-        result, report = _export_run(cfg, options, overrides, progress)
+        result, report = _export_run(args, cfg, options, overrides, progress)
     return _export_report(args, cfg, result, report)
 
 
-def _export_run(cfg: Any, options: ExportOptions, overrides: dict[str, Any],
-                progress: Any) -> tuple[Any, Any]:
+def _export_run(args: argparse.Namespace, cfg: Any, options: ExportOptions,
+                overrides: dict[str, Any], progress: Any) -> tuple[Any, Any]:
     """Build, certify (HC configs, verified exports) and export; the result and the report."""
     from hcmpc.export import export
     from hcmpc.export.data import check_size, exportable_qp
@@ -109,7 +109,9 @@ def _export_run(cfg: Any, options: ExportOptions, overrides: dict[str, Any],
             check_backends(cfg, overrides, aux=True)
             cert = certify_options(cfg)
             progress.stage(f"certifying ({cert.mode}, method {cert.method})")
-            report = certify(mpc, cert, x0=cfg.simulation.x0, progress=progress.fraction)
+            with execution_of(args, "export") as execution:
+                report = certify(mpc, cert, x0=cfg.simulation.x0, progress=progress.fraction,
+                                 execution=execution)
         progress.stage("exporting")
         result = export(mpc, options.out, report=report, x0=cfg.simulation.x0,
                         steps=cfg.simulation.steps, verify_export=options.verify,

@@ -14,9 +14,9 @@ from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from typing import Any
 
-from hcmpc.cli._fieldflags import flag_names
+from hcmpc.cli._fieldflags import flag_names, keywords
 from hcmpc.config import Config, load_config
-from hcmpc.config._fields import rename_field
+from hcmpc.config._fields import fields_as, rename_field
 from hcmpc.exceptions import ConfigError
 
 #: dotted TOML field -> its flag (``certify.baseline`` -> ``--no-baseline``), from the declarations
@@ -116,3 +116,20 @@ def check_backends(cfg: Config, overrides: Mapping[str, Mapping[str, Any]],
         what = "the auxiliary problems of certificates" if key == "aux_backend" else "this problem"
         raise ConfigError(field, f"backend {name!r} cannot solve {what}: {reason.rstrip('.')}; "
                                  f"backends that can: {', '.join(able) or 'none installed'}")
+
+
+@contextmanager
+def execution_of(args: argparse.Namespace, command: str) -> Iterator[Any]:
+    """The :class:`~hcmpc.settings.execution.ExecutionOptions` of ``command``'s flags.
+
+    Inside the block an error about an execution setting (or ``split``, which
+    sizes the work units) names the flag the user typed, else its TOML key.
+    """
+    from hcmpc.settings.execution import ExecutionOptions
+
+    given = keywords(args, command, ExecutionOptions)
+    run_flags = {f.name: f.flag for f in ExecutionOptions.declared() if f.name in given}
+    run_flags["split"] = flag_name("certify", "split") \
+        if getattr(args, "split", None) is not None else "certify.split"
+    with fields_as(run_flags):
+        yield ExecutionOptions.given(**given)

@@ -17,6 +17,8 @@ from hcmpc.fields import Settings, setting
 
 #: the commands that take the execution flags
 COMMANDS = ("certify", "sweep", "config")
+#: the commands that run work units on workers without a store of their own
+PARALLEL = (*COMMANDS, "export")
 
 
 def _scheduler(name: str, value: Any) -> Any:
@@ -52,12 +54,12 @@ class ExecutionOptions(Settings):
     TABLE = "execution"
 
     workers: int = setting(1, "local worker processes (1: in this process); results do not "
-                           "depend on it", ge=1, toml=False, metavar="K", commands=COMMANDS)
+                           "depend on it", ge=1, toml=False, metavar="K", commands=PARALLEL)
     scheduler: Any = setting(None, "run on an existing Dask cluster: tcp://host:port or the "
                              "file of 'dask scheduler --scheduler-file' (needs pip install "
                              "'hcmpc[dask]')", kind="object", parse=_scheduler, toml=False,
                              metavar="ADDRESS", unset="none, local processes",
-                             commands=COMMANDS)
+                             commands=PARALLEL)
     checkpoint: Path | None = setting(None, "global method: append every finished work unit "
                                       "to FILE, a resumable store", kind="path", toml=False,
                                       metavar="FILE", commands=("certify",))
