@@ -159,8 +159,8 @@ def test_pass_through_and_named_values_are_typed(backend: str, name: str, value)
 
 
 def test_integers_are_accepted_for_real_options() -> None:
-    sol = build_solver(scalar.problem(5, 3).hc(), "ipopt", tol=1, acceptable_tol=1).solve(
-        scalar.X0, check=False)
+    sol = build_solver(scalar.problem(5, 3).hc(), "ipopt", max_cpu_time=100,
+                       acceptable_tol=1).solve(scalar.X0, check=False)
     assert sol.raw_status
 
 

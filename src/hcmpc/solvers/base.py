@@ -64,9 +64,12 @@ class BuiltSolver(ABC):
     #: check solutions with compiled stage functions (backends that compile anyway)
     compiled_check: bool = False
     #: whether an optimal solution of a linear-quadratic problem is also checked against the
-    #: exact KKT point of its active set (:mod:`hcmpc.solvers.value_check`); the DAQP
-    #: backends compute that point themselves
+    #: exact KKT point of its active set (:mod:`hcmpc.solvers.value_check`); every converged
+    #: backend is (DAQP included: its own tolerances are options)
     checks_value: bool = True
+    #: the independent solver of a value check (:func:`~hcmpc.solvers.value_check.reference_solver`):
+    #: its solutions get the residual check only, never the value check that asked for them
+    is_reference: bool = False
 
     @abstractmethod
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
@@ -131,7 +134,8 @@ class BuiltSolver(ABC):
             return self.failed(x0, Status.SOLVER_ERROR, sol.raw_status, sol.solve_time,
                                sol.iterations, f"{self.backend_name} returned {err}")
         problems = findings(report, sol.value, tol)
-        by_value = self.problem.is_linear_quadratic and not self.is_approximate
+        by_value = self.problem.is_linear_quadratic and not self.is_approximate \
+            and not self.is_reference
         if problems:
             inaccurate = Solution(
                 status=Status.INACCURATE, value=sol.value, inputs=sol.inputs, states=sol.states,
@@ -150,7 +154,18 @@ class BuiltSolver(ABC):
             iterations=sol.iterations, raw_status=sol.raw_status, problem=sol.problem, x0=x0,
             active_set=sol.active_set, message=sol.message, multipliers=sol.multipliers,
         )
-        return checked_value(self, x0, accepted) if by_value and self.checks_value else accepted
+        return checked_value(self, x0, accepted) if by_value and self.checks_value \
+            and self.value_unverified(accepted) else accepted
+
+    def value_unverified(self, sol: Solution) -> bool:
+        """Whether an accepted solution still needs the value check (a backend whose own
+        result is already hcmpc's verified KKT point says no)."""
+        return True
+
+    def same_as_reference(self) -> bool:
+        """Whether this solver computes what the value check's independent DAQP solve would
+        (then that solve is not repeated)."""
+        return False
 
     def backends_used(self) -> tuple[str, ...]:
         """The backends that have produced this solver's solutions (its own, and any it

@@ -33,7 +33,7 @@ from hcmpc.interrupts import interruptible
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
-from hcmpc.solvers.options import Option
+from hcmpc.solvers.options import Option, tol_option
 from hcmpc.solvers.recall import ActiveSetRecall
 from hcmpc.solvers.verify import CheckTolerances
 from hcmpc.transcription.condensed import CondensedQP, condense
@@ -57,14 +57,14 @@ RELAXED_TOLS = (1e-8, 1e-6)
 
 #: the daqp and daqp-fast backends' options
 OPTIONS = {
-    "primal_tol": Option("float", "DAQP primal feasibility tolerance (default 1e-12)",
-                         positive=True, default=DEFAULT_SETTINGS["primal_tol"]),
-    "dual_tol": Option("float", "DAQP dual feasibility tolerance (default 1e-12)", positive=True,
-                       default=DEFAULT_SETTINGS["dual_tol"]),
+    "primal_tol": tol_option("DAQP primal feasibility tolerance (default 1e-12)",
+                             default=DEFAULT_SETTINGS["primal_tol"]),
+    "dual_tol": tol_option("DAQP dual feasibility tolerance (default 1e-12)",
+                           default=DEFAULT_SETTINGS["dual_tol"]),
     "iter_limit": Option("int", "DAQP iteration limit (default 2000)", positive=True,
                          default=DEFAULT_SETTINGS["iter_limit"]),
-    "zero_tol": Option("float", "DAQP zero tolerance", positive=True),
-    "pivot_tol": Option("float", "DAQP pivot tolerance", positive=True),
+    "zero_tol": tol_option("DAQP zero tolerance"),
+    "pivot_tol": tol_option("DAQP pivot tolerance", 1e-2),
     "prestabilise": Option("bool", "condense with u = K x + v (default: by conditioning)"),
     "recall": Option("bool", "try the warm start's active set first (default true)",
                      default=True),
@@ -88,7 +88,6 @@ class DaqpSolver(BuiltSolver):
     """
 
     backend_name = "daqp"
-    checks_value = False  # its optimum is the verified KKT point of the condensed QP itself
     tolerances = CheckTolerances(dynamics=1e-9, constraints=1e-8, value=1e-8)
 
     def __init__(self, problem: OptimalControlProblem, prestabilise: bool | None = None,
@@ -99,6 +98,9 @@ class DaqpSolver(BuiltSolver):
         self.problem = problem
         self.qp: CondensedQP = condense(problem, prestabilise)
         self.settings = {**DEFAULT_SETTINGS, **settings}
+        self._default = prestabilise is None and self.settings == DEFAULT_SETTINGS
+        if prestabilise is None:  # the value check's QP (hcmpc.solvers.value_check) is this one
+            self.__dict__["_value_qp"] = self.qp
         self.use_recall = bool(recall) and ActiveSetRecall.affordable(self.qp)
         self._recall: ActiveSetRecall | None = None
         qp = self.qp
@@ -121,6 +123,14 @@ class DaqpSolver(BuiltSolver):
         #: solved in a worker thread: a solve may take long enough that a signal must not wait
         self._large = n * (n + self.n_rows_all) > interrupts.INTERRUPTIBLE_SIZE
         self._busy = threading.Lock()
+
+    def value_unverified(self, sol: Solution) -> bool:
+        """A recalled solution is hcmpc's own verified KKT point; DAQP's are checked."""
+        return sol.raw_status != "recall"
+
+    def same_as_reference(self) -> bool:
+        """With hcmpc's DAQP settings this solver is the value check's reference."""
+        return self._default
 
     @property
     def recall(self) -> ActiveSetRecall:

@@ -11,7 +11,7 @@ expression graph (same solutions, several times slower), with a logged notice.
 Warm starts use the given solution's states and inputs plus a small initial
 barrier parameter (``mu_init_warm``, default 1e-4): fatrop has no multiplier
 warm start, and a small ``mu_init`` is what makes a shifted primal guess pay off.
-The tolerance defaults to 1e-6: tighter tolerances make fatrop stall in
+The tolerance defaults to 1e-6 (``FATROP_TOL``): tighter tolerances make fatrop stall in
 inertia correction near the optimum on the quadrotor example (the optimal
 values then still agree with IPOPT at 1e-10 to about 1e-7 relative).
 
@@ -40,8 +40,8 @@ from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.codegen import DEFAULT_FLAGS, CompiledLibrary, compile_library, generate_source
-from hcmpc.solvers.options import COMPILER_FLAGS, FATROP_OPTIONS, Option
-from hcmpc.solvers.verify import CheckTolerances
+from hcmpc.solvers.options import COMPILER_FLAGS, FATROP_OPTIONS, FATROP_TOL, Option, tol_option
+from hcmpc.solvers.verify import LOOSEST
 from hcmpc.transcription.multiple_shooting import initial_guess
 from hcmpc.transcription.structured import StructuredOCP
 
@@ -69,8 +69,8 @@ _NAMES = {
     -1: "Exception",
 }
 
-#: floor of the solution check's dynamics and constraint tolerances (fatrop's tol is 1e-6)
-FEASIBILITY_TOL = 1e-6
+#: the last iterate's violation beyond which a fatrop failure says the problem may be infeasible
+FEASIBILITY_TOL = LOOSEST.constraints
 
 
 def map_status(code: Any) -> Status:
@@ -191,10 +191,12 @@ class StructuredNLPSolver(BuiltSolver):
 _FATROP_ORACLE = ("nlp", "nlp_f", "nlp_grad", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
 #: the fatrop backend's own options ("fatrop.<name>" options pass through to fatrop)
 FATROP_BACKEND_OPTIONS = {
-    "tol": Option("float", "fatrop's convergence tolerance (default 1e-6)", positive=True, default=1e-6),
-    "mu_init": Option("float", "initial barrier parameter of a cold solve", positive=True),
+    "tol": tol_option(f"fatrop's convergence tolerance (default {FATROP_TOL:g})",
+                      default=FATROP_TOL),
+    "mu_init": Option("float", "initial barrier parameter of a cold solve", positive=True,
+                      le=1e6),
     "mu_init_warm": Option("float", "initial barrier parameter of a warm-started solve "
-                           "(default 1e-4)", positive=True, default=1e-4),
+                           "(default 1e-4)", positive=True, le=1e6, default=1e-4),
     "max_iter": Option("int", "iteration limit (default 500)", positive=True, default=500),
     "compile": Option("bool", "compile the NLP oracle to C (default true)", default=True),
     "flags": COMPILER_FLAGS,
@@ -208,7 +210,7 @@ class FatropSolver(StructuredNLPSolver):
     ----------
     problem : OptimalControlProblem
     tol : float
-        fatrop's ``tol`` (default 1e-6, see the module docstring).
+        fatrop's ``tol`` (default ``FATROP_TOL``, see the module docstring).
     mu_init, mu_init_warm : float, optional
         Initial barrier parameter of a cold solve (fatrop's default) and of a
         warm-started one (default 1e-4).
@@ -224,8 +226,10 @@ class FatropSolver(StructuredNLPSolver):
     """
 
     backend_name = "fatrop"
+    #: hcmpc's own check (relative 1e-6 feasibility: fatrop's tolerance), whatever ``tol`` is
+    tolerances = LOOSEST
 
-    def __init__(self, problem: OptimalControlProblem, tol: float = 1e-6,
+    def __init__(self, problem: OptimalControlProblem, tol: float = FATROP_TOL,
                  mu_init: float | None = None, mu_init_warm: float = 1e-4, max_iter: int = 500,
                  compile: bool = True, flags: tuple[str, ...] = DEFAULT_FLAGS,
                  **options: Any) -> None:
@@ -239,8 +243,6 @@ class FatropSolver(StructuredNLPSolver):
         self.problem = problem
         start = time.perf_counter()
         self.ocp = StructuredOCP(problem)
-        viol = max(FEASIBILITY_TOL, float(tol))
-        self.tolerances = CheckTolerances(dynamics=viol, constraints=viol, value=1e-8)
         funs = {k: v for k, v in self.ocp.nlp_functions().items() if k in _FATROP_ORACLE}
         self.library = build_library(self.ocp, "fatrop", funs, compile, tuple(flags))
         self.compiled = self.library is not None

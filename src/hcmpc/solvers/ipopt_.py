@@ -27,7 +27,7 @@ from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.options import CASADI_NLP_OPTIONS, IPOPT_OPTIONS, Option, check_options
-from hcmpc.solvers.verify import CheckTolerances
+from hcmpc.solvers.verify import TIGHT
 from hcmpc.transcription.multiple_shooting import initial_guess, transcribe, worst_violation
 
 IPOPT_STATUS = {
@@ -104,12 +104,6 @@ def probe_options(backend: str, opts: dict[str, Any]) -> None:
         raise rejected(backend, err) from err
 
 
-def check_tolerances(opts: dict[str, Any]) -> CheckTolerances:
-    """Solution-check tolerances of an IPOPT solve: 10x its constraint tolerance, at least 1e-8."""
-    viol = max(1e-8, 10.0 * float(opts.get("ipopt.constr_viol_tol", 1e-10)))
-    return CheckTolerances(dynamics=viol, constraints=viol, value=1e-8)
-
-
 class IpoptSolver(BuiltSolver):
     """IPOPT on the multiple-shooting NLP of :func:`~hcmpc.transcription.multiple_shooting.transcribe`.
 
@@ -124,6 +118,8 @@ class IpoptSolver(BuiltSolver):
     """
 
     backend_name = "ipopt"
+    #: hcmpc's own check (relative 1e-8), whatever IPOPT's tolerances are set to
+    tolerances = TIGHT
 
     def __init__(self, problem: OptimalControlProblem, objective_scale: float = 1.0,
                  **options: Any) -> None:
@@ -132,7 +128,6 @@ class IpoptSolver(BuiltSolver):
         opts: dict[str, Any] = dict(DEFAULT_OPTIONS)
         opts.update(options)
         opts.setdefault("expand", True)
-        self.tolerances = check_tolerances(opts)
         try:
             self._solver = ca.nlpsol(f"hc_{problem.N}", "ipopt", self.tr.nlp, opts)
         except RuntimeError as err:

@@ -20,7 +20,6 @@ from hcmpc.solvers.codegen import DEFAULT_FLAGS
 from hcmpc.solvers.fatrop_ import Buffered, StructuredNLPSolver, build_library
 from hcmpc.solvers.ipopt_ import DEFAULT_OPTIONS as IPOPT_DEFAULTS
 from hcmpc.solvers.ipopt_ import IPOPT_STATUS, ipopt_options, probe_options
-from hcmpc.solvers.ipopt_ import check_tolerances as ipopt_tolerances
 from hcmpc.solvers.ipopt_ import map_status as ipopt_status
 from hcmpc.solvers.ipopt_ import rejected as ipopt_rejected
 from hcmpc.solvers.options import COMPILER_FLAGS, IPOPT_OPTIONS, Option
@@ -67,7 +66,6 @@ class IpoptCompiledSolver(StructuredNLPSolver):
         opts: dict[str, Any] = dict(IPOPT_DEFAULTS)  # the same tolerances as ipopt
         opts.update(options)
         probe_options(self.backend_name, opts)  # an unknown IPOPT option fails before compiling
-        self.tolerances = ipopt_tolerances(opts)
         self.ocp = StructuredOCP(problem)
         funs = self.ocp.nlp_functions()
         self.library = build_library(self.ocp, "ipopt", funs, compile, tuple(flags))

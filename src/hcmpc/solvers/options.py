@@ -29,9 +29,13 @@ from dataclasses import dataclass
 from typing import Any
 
 from hcmpc.exceptions import ConfigError
+from hcmpc.fields import INT_MAX, Spec
+from hcmpc.fields import check_value as check_field
 
 #: option kinds and the Python values they accept
 KINDS = ("float", "int", "bool", "str", "flags", "dict", "number-or-str")
+#: the kinds checked by :func:`hcmpc.fields.check_value` (the settings' own machinery)
+_FIELD_KINDS = ("float", "int", "bool", "str")
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,14 @@ class Option:
         must match in full to be data; a value it does not match needs the
         caller's explicit allowance (:func:`trusting_solver_options`).
         ``None``: every value of the kind is data.
+    ge, le : float, optional
+        Range of a number (an ``"int"`` is also at most
+        :data:`hcmpc.fields.INT_MAX`: the solvers' C ``int``, no wraparound).
+    tolerance : bool
+        A stopping tolerance of the solver: ``le`` is the loosest value hcmpc
+        passes. A looser one is refused (naming the option), whatever the
+        caller allows: hcmpc checks every solution at its own tolerances
+        (:mod:`hcmpc.solvers.verify`), which no solver option changes.
     """
 
     kind: str
@@ -66,6 +78,40 @@ class Option:
     choices: tuple[str, ...] = ()
     default: Any = None
     safe: str | None = None
+    ge: float | None = None
+    le: float | None = None
+    tolerance: bool = False
+
+    def __post_init__(self) -> None:
+        if self.tolerance and (self.kind != "float" or self.le is None):
+            raise ValueError("a tolerance option is a float with a declared bound le=")
+
+    @property
+    def spec(self) -> Spec:
+        """The option as a :class:`hcmpc.fields.Spec` (its kind, range and choices); an
+        integer without a declared minimum is at least ``-INT_MAX``."""
+        ge = self.ge
+        if ge is None and self.kind == "int" and not self.positive:
+            ge = -INT_MAX
+        return Spec(help=self.doc or "solver option", kind=self.kind, ge=ge,
+                    gt=0.0 if self.positive and ge is None else None, le=self.le,
+                    choices=self.choices or None)
+
+    def range_text(self) -> str:
+        """The accepted values as the docs show them (``"> 0, <= 1e-06"``, ``"1 .. 2147483647"``)."""
+        if self.kind == "int":
+            low = self.ge if self.ge is not None else (1 if self.positive else None)
+            high = min(INT_MAX, int(self.le)) if self.le is not None else INT_MAX
+            return f"{'' if low is None else f'{low:g}'} .. {high}".strip()
+        if self.kind == "float":
+            parts = [f">= {self.ge:g}" if self.ge is not None else
+                     ("> 0" if self.positive else "finite")]
+            if self.le is not None:
+                parts.append(f"<= {self.le:g}")
+            return ", ".join(parts)
+        if self.choices:
+            return " | ".join(self.choices)
+        return ""
 
 
 def _type_error(name: str, expected: str, value: Any) -> ConfigError:
@@ -73,33 +119,37 @@ def _type_error(name: str, expected: str, value: Any) -> ConfigError:
                        f"expected {expected}, got {value!r} ({type(value).__name__})")
 
 
+def _too_loose(name: str, spec: Option, value: float) -> ConfigError:
+    return ConfigError(f"solver.options.{name}", (
+        f"refused: {value!r} is looser than the loosest value hcmpc passes ({spec.le:g}); "
+        "hcmpc accepts a solution by its own checks (feasibility, value) at its own "
+        "tolerances, which no solver option changes, so a looser stopping test only gives "
+        "solutions that fail them (docs/solvers.md)"))
+
+
 def check_value(name: str, spec: Option, value: Any) -> Any:
-    """``value`` converted to the option's kind, or a :class:`ConfigError`."""
+    """``value`` converted to the option's kind, or a :class:`ConfigError`.
+
+    Numbers, booleans and strings are checked by the settings' machinery
+    (:func:`hcmpc.fields.check_value`: type, range, choices, integers at most
+    :data:`~hcmpc.fields.INT_MAX`); a tolerance beyond its bound is refused.
+    """
     kind = spec.kind
-    if kind in ("float", "int", "number-or-str"):
-        if kind == "number-or-str" and isinstance(value, str):
+    field = f"solver.options.{name}"
+    if kind in _FIELD_KINDS:
+        if kind == "float" and spec.tolerance and isinstance(value, (int, float)) \
+                and not isinstance(value, bool) and value > spec.le:  # type: ignore[operator]
+            raise _too_loose(name, spec, value)
+        out = check_field(spec.spec, field, value)
+        return float(out) if kind == "float" else out
+    if kind == "number-or-str":
+        if isinstance(value, str):
             return value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise _type_error(name, {"float": "a number", "int": "an integer"}.get(
-                kind, "a number or a string"), value)
-        if kind == "int" and not isinstance(value, int):
-            raise _type_error(name, "an integer", value)
-        if not math.isfinite(value):
-            raise _type_error(name, "a finite number", value)
-        if spec.positive and not value > 0:
-            raise ConfigError(f"solver.options.{name}", f"expected a value > 0, got {value!r}")
-        return float(value) if kind == "float" else value
-    if kind == "bool":
-        if not isinstance(value, bool):
-            raise _type_error(name, "true or false", value)
-        return value
-    if kind == "str":
-        if not isinstance(value, str):
-            raise _type_error(name, "a string", value)
-        if spec.choices and value not in spec.choices:
-            raise ConfigError(f"solver.options.{name}",
-                              f"expected one of {list(spec.choices)}, got {value!r}")
-        return value
+            raise _type_error(name, "a number or a string", value)
+        if isinstance(value, int):
+            return check_field(Spec(help="", kind="int", ge=-INT_MAX), field, value)
+        return check_field(Spec(help="", kind="float"), field, value)
     if kind == "flags":
         if isinstance(value, str) or not isinstance(value, (list, tuple)) \
                 or not all(isinstance(v, str) for v in value):
@@ -233,22 +283,37 @@ def check_options(backend: str, given: Mapping[str, Any], table: Mapping[str, Op
     return out
 
 
-#: IPOPT options whose type hcmpc checks before IPOPT sees them (others: number or string)
+#: the loosest solver tolerances hcmpc passes (``Option.le`` of the tolerance options): the
+#: solution check's own tolerances (:data:`hcmpc.solvers.verify.LOOSEST`) do not depend on them
+LOOSEST_TOL = 1e-6
+#: IPOPT's progress output levels (0: nothing; written to stderr, never to stdout)
+PRINT_LEVELS = {"ge": 0, "le": 12}
+
+
+def tol_option(doc: str, le: float = LOOSEST_TOL, **kw: Any) -> Option:
+    """A stopping tolerance of a solver, at most ``le`` (see :attr:`Option.tolerance`)."""
+    return Option("float", f"{doc} (at most {le:g})", positive=True, le=le, tolerance=True, **kw)
+
+
+#: IPOPT options whose type hcmpc checks before IPOPT sees them (others are refused)
 IPOPT_OPTIONS = {
-    "tol": Option("float", "convergence tolerance", positive=True),
-    "constr_viol_tol": Option("float", "constraint violation tolerance", positive=True),
-    "dual_inf_tol": Option("float", "dual infeasibility tolerance", positive=True),
-    "compl_inf_tol": Option("float", "complementarity tolerance", positive=True),
-    "acceptable_tol": Option("float", "acceptable-level tolerance", positive=True),
-    "acceptable_iter": Option("int", "iterations at the acceptable level before stopping"),
-    "max_iter": Option("int", "iteration limit"),
+    "tol": tol_option("convergence tolerance"),
+    "constr_viol_tol": tol_option("constraint violation tolerance", 1e-7),
+    "dual_inf_tol": tol_option("dual infeasibility tolerance", 1.0),
+    "compl_inf_tol": tol_option("complementarity tolerance", 1e-4),
+    "acceptable_tol": tol_option("acceptable-level tolerance (an acceptable point is never "
+                                 "optimal)", 1.0),
+    "acceptable_iter": Option("int", "iterations at the acceptable level before stopping",
+                              ge=0),
+    "max_iter": Option("int", "iteration limit", ge=0),
     "max_cpu_time": Option("float", "CPU time limit [s]", positive=True),
     "max_wall_time": Option("float", "wall time limit [s]", positive=True),
-    "mu_init": Option("float", "initial barrier parameter", positive=True),
-    "print_level": Option("int", "IPOPT's verbosity (0-12)"),
+    "mu_init": Option("float", "initial barrier parameter", positive=True, le=1e6),
+    "print_level": Option("int", "IPOPT's verbosity (0-12), written to stderr", **PRINT_LEVELS),
     "warm_start_init_point": Option("str", "warm start", choices=("yes", "no")),
-    "warm_start_bound_push": Option("float", "warm-start bound push", positive=True),
-    "warm_start_mult_bound_push": Option("float", "warm-start multiplier push", positive=True),
+    "warm_start_bound_push": Option("float", "warm-start bound push", positive=True, le=0.5),
+    "warm_start_mult_bound_push": Option("float", "warm-start multiplier push", positive=True,
+                                         le=0.5),
     "linear_solver": Option("str", "sparse linear solver (mumps; the HSL and Pardiso solvers load "
                             "a library and need --allow-solver-option)", safe="mumps"),
     "hessian_approximation": Option("str", "exact or limited-memory",
@@ -257,14 +322,16 @@ IPOPT_OPTIONS = {
 }
 #: CasADi nlpsol options (not IPOPT's) the ipopt backends accept at the top level
 CASADI_NLP_OPTIONS = {
-    "print_time": Option("bool", "print CasADi's timing summary"),
+    "print_time": Option("bool", "print CasADi's timing summary (to stderr)"),
     "expand": Option("bool", "expand the MX graph to SX (faster evaluation)"),
     "jit": Option("bool", "just-in-time compile the NLP functions"),
 }
-#: fatrop options whose type hcmpc checks (others: number or string)
+#: fatrop's convergence tolerance unless the user gives one (tighter ones stall: fatrop_.py)
+FATROP_TOL = 1e-6
+#: fatrop options whose type hcmpc checks (others are refused)
 FATROP_OPTIONS = {
-    "tol": Option("float", "convergence tolerance", positive=True),
-    "max_iter": Option("int", "iteration limit"),
-    "mu_init": Option("float", "initial barrier parameter", positive=True),
-    "print_level": Option("int", "verbosity"),
+    "tol": tol_option("convergence tolerance"),
+    "max_iter": Option("int", "iteration limit", positive=True),
+    "mu_init": Option("float", "initial barrier parameter", positive=True, le=1e6),
+    "print_level": Option("int", "verbosity, written to stderr", **PRINT_LEVELS),
 }

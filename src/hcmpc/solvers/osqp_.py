@@ -21,7 +21,7 @@ from hcmpc.interrupts import interruptible
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
-from hcmpc.solvers.options import Option
+from hcmpc.solvers.options import Option, tol_option
 from hcmpc.solvers.verify import CheckTolerances
 from hcmpc.transcription.condensed import condense
 
@@ -33,18 +33,30 @@ DEFAULT_SETTINGS: dict[str, Any] = {
     "verbose": False,
 }
 
-_F, _I, _B = "float", "int", "bool"
-#: OSQP's settings (OSQP >= 1.0 names) and the ``prestabilise`` choice of the condensing
+_F, _B = "float", "bool"
+#: OSQP's settings (OSQP >= 1.0 names) and the ``prestabilise`` choice of the condensing; the
+#: ranges are OSQP's own (validate_settings) with finite caps where OSQP has none (``scaling``
+#: is a count of equilibration passes made at setup: 1e9 of them never end)
 OPTIONS = {
-    **{name: Option(_F, f"OSQP setting {name}", positive=True) for name in (
-        "rho", "sigma", "delta", "eps_abs", "eps_rel", "eps_prim_inf", "eps_dual_inf",
-        "adaptive_rho_tolerance", "adaptive_rho_fraction", "time_limit")},
-    "alpha": Option(_F, "OSQP relaxation parameter in (0, 2)", positive=True),
-    **{name: Option(_I, f"OSQP setting {name}") for name in (
-        "max_iter", "scaling", "adaptive_rho_interval", "polish_refine_iter",
-        "check_termination")},
+    **{name: tol_option(f"OSQP setting {name}", 1e-3) for name in (
+        "eps_abs", "eps_rel", "eps_prim_inf", "eps_dual_inf")},
+    "rho": Option(_F, "OSQP step size rho", positive=True, le=1e6),
+    "sigma": Option(_F, "OSQP regularisation sigma", positive=True, le=1.0),
+    "delta": Option(_F, "OSQP polishing regularisation delta", positive=True, le=1.0),
+    "alpha": Option(_F, "OSQP relaxation parameter in (0, 2)", positive=True, le=1.99),
+    "adaptive_rho_tolerance": Option(_F, "OSQP setting adaptive_rho_tolerance", ge=1.0,
+                                     le=1e6),
+    "adaptive_rho_fraction": Option(_F, "OSQP setting adaptive_rho_fraction", positive=True,
+                                    le=1.0),
+    "time_limit": Option(_F, "OSQP time limit per solve [s]", positive=True),
+    "max_iter": Option("int", "OSQP iteration limit", positive=True),
+    "scaling": Option("int", "OSQP equilibration passes", ge=0, le=100),
+    "adaptive_rho_interval": Option("int", "OSQP setting adaptive_rho_interval", ge=0),
+    "polish_refine_iter": Option("int", "OSQP setting polish_refine_iter", ge=0, le=1000),
+    "check_termination": Option("int", "OSQP setting check_termination", ge=0),
     **{name: Option(_B, f"OSQP setting {name}") for name in (
-        "adaptive_rho", "polishing", "verbose", "warm_starting", "scaled_termination")},
+        "adaptive_rho", "polishing", "warm_starting", "scaled_termination")},
+    "verbose": Option(_B, "OSQP's progress output (written to stderr)"),
     "prestabilise": Option(_B, "condense with u = K x + v (default: by conditioning)"),
 }
 

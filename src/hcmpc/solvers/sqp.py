@@ -39,11 +39,12 @@ from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.options import (
     COMPILER_FLAGS,
     Option,
+    tol_option,
     trusted_solver_options,
     trusting_solver_options,
 )
 from hcmpc.backends import fallback_backends
-from hcmpc.solvers.verify import CheckTolerances
+from hcmpc.solvers.verify import TIGHT
 
 log = logging.getLogger(__name__)
 
@@ -57,12 +58,12 @@ HPIPM_MODES = ("speed_abs", "speed", "balance", "robust")
 
 #: the sqp backend's options
 OPTIONS = {
-    "tol": Option("float", "KKT tolerance (primal, scaled stationarity and complementarity; "
-                  "default 1e-10)", positive=True, default=1e-10),
+    "tol": tol_option("KKT tolerance (primal, scaled stationarity and complementarity; "
+                      "default 1e-10)", default=1e-10),
     "max_iter": Option("int", "SQP iteration limit (default 100)", positive=True, default=100),
     "active_set": Option("bool", "solve the QPs by the structured active set first "
                          "(default true; false: HPIPM only)", default=True),
-    "qp_tol": Option("float", "HPIPM's residual tolerances (default 1e-11)", positive=True, default=1e-11),
+    "qp_tol": tol_option("HPIPM's residual tolerances (default 1e-11)", default=1e-11),
     "hpipm_mode": Option("str", "HPIPM's mode (default 'speed')", choices=HPIPM_MODES, default="speed"),
     "init_backend": Option("str", "backend of fallback solves (default 'ipopt')",
                            choices=fallback_backends(), default="ipopt"),
@@ -101,6 +102,8 @@ class SQPSolver(BuiltSolver):
 
     backend_name = "sqp"
     compiled_check = True
+    #: hcmpc's own check (relative 1e-8), whatever ``tol`` is set to
+    tolerances = TIGHT
 
     def __init__(self, problem: OptimalControlProblem, tol: float = 1e-10, max_iter: int = 100,
                  active_set: bool = True, qp_tol: float = 1e-11, hpipm_mode: str = "speed",
@@ -113,8 +116,6 @@ class SQPSolver(BuiltSolver):
         start = time.perf_counter()
         self.problem = problem
         self.tol = float(tol)
-        viol = max(1e-8, 10.0 * self.tol)
-        self.tolerances = CheckTolerances(dynamics=viol, constraints=viol, value=1e-8)
         self.fallback = bool(fallback)
         self._init_backend = init_backend
         from hcmpc.backends import get_backend

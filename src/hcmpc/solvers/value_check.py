@@ -88,8 +88,15 @@ def _exact(solver: BuiltSolver, x0: np.ndarray, sol: Solution) -> Recalled | Non
     recall = _recall(solver)
     if recall is None or sol.inputs.shape[0] != solver.problem.N:
         return None
-    slack, scale = _slacks(solver, recall, x0, sol)
     tried: set[bytes] = set()
+    own = sol.active_set
+    if own is not None and own.shape == (recall.m,) and own.dtype == bool \
+            and solver.__dict__.get("_value_qp") is getattr(solver, "qp", None):
+        found = recall.solve(x0, own)  # the backend's own active set (DAQP's working set)
+        if found is not None:
+            return found
+        tried.add(own.tobytes())
+    slack, scale = _slacks(solver, recall, x0, sol)
     for threshold in ACTIVE_THRESHOLDS:
         active = slack <= threshold * scale
         key = active.tobytes()
@@ -102,13 +109,30 @@ def _exact(solver: BuiltSolver, x0: np.ndarray, sol: Solution) -> Recalled | Non
     return None
 
 
-def _independent(solver: BuiltSolver, x0: np.ndarray, sol: Solution) -> Solution | None:
-    """An independent DAQP solve of the same problem (built once), or ``None`` if it fails."""
+def reference_solver(solver: BuiltSolver) -> BuiltSolver:
+    """The independent DAQP solver of ``solver``'s problem (built once, default options).
+
+    It is a *reference*: its own solutions get the residual check but never this
+    module's value check (:attr:`~hcmpc.solvers.base.BuiltSolver.is_reference`),
+    so checking a value never re-enters itself (a barely infeasible point once
+    built a new reference solver per level until a RecursionError).
+    """
     if "_value_daqp" not in solver.__dict__:
         from hcmpc.solvers.base import build_solver
 
-        solver.__dict__["_value_daqp"] = build_solver(solver.problem, "daqp")
-    ref = solver.__dict__["_value_daqp"].solve(x0, check=False)
+        ref = build_solver(solver.problem, "daqp")
+        ref.is_reference = True
+        solver.__dict__["_value_daqp"] = ref
+    return solver.__dict__["_value_daqp"]
+
+
+def _independent(solver: BuiltSolver, x0: np.ndarray, sol: Solution) -> Solution | None:
+    """An independent DAQP solve of the same problem, or ``None`` if it fails."""
+    if solver.is_reference:  # pragma: no cover - _checked never calls in for a reference
+        return None
+    if solver.same_as_reference():
+        return sol if sol.status is Status.OPTIMAL else None  # the reference would repeat it
+    ref = reference_solver(solver).solve(x0, check=False)
     return ref if ref.status is Status.OPTIMAL else None
 
 

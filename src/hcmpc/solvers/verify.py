@@ -56,6 +56,15 @@ class CheckTolerances:
     value: float = 1e-8
 
 
+#: the loosest tolerances of any converged backend's solution check (fatrop's feasibility
+#: tolerance): constants of hcmpc, never derived from a solver option, so an option can make
+#: solutions fail the check but never pass it (docs/solvers.md); the approximate ``rti``,
+#: whose iterates no certificate uses, checks constraints at 1e-2
+LOOSEST = CheckTolerances(dynamics=1e-6, constraints=1e-6, value=1e-8)
+#: the check of the backends whose own tolerance is 1e-10 (ipopt, ipopt-compiled, sqp)
+TIGHT = CheckTolerances()
+
+
 @dataclass(frozen=True)
 class CheckReport:
     """Worst relative residuals of one trajectory and its stage costs."""
