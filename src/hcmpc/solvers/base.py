@@ -22,6 +22,7 @@ from hcmpc.interrupts import raise_pending
 from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import NonFiniteValueError, Solution, Status
+from hcmpc.solvers._output import solver_output_to_stderr
 from hcmpc.solvers.options import Option, check_options, trusting_solver_options
 from hcmpc.backends import Capabilities, declared, default_backend, get_backend
 from hcmpc.solvers.value_check import BARELY_FEASIBLE, checked_value
@@ -70,6 +71,9 @@ class BuiltSolver(ABC):
     #: the independent solver of a value check (:func:`~hcmpc.solvers.value_check.reference_solver`):
     #: its solutions get the residual check only, never the value check that asked for them
     is_reference: bool = False
+    #: the solver package may print from C (IPOPT, fatrop, OSQP): its solves run with file
+    #: descriptor 1 on stderr (:mod:`hcmpc.solvers._output`), so stdout stays the caller's
+    writes_output: bool = False
 
     @abstractmethod
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
@@ -107,7 +111,11 @@ class BuiltSolver(ABC):
         if not all(map(math.isfinite, x0.tolist())):
             raise ConfigError("x0", f"entries must be finite, got {x0.tolist()}")
         try:
-            sol = self._solve(x0, warm_start)
+            if self.writes_output:
+                with solver_output_to_stderr():
+                    sol = self._solve(x0, warm_start)
+            else:
+                sol = self._solve(x0, warm_start)
         except NonFiniteValueError as err:
             sol = self.failed(x0, Status.NUMERICAL_ERROR, "non-finite", 0.0, 0, str(err))
         raise_pending()  # a signal a compiled solver swallowed still stops the run
@@ -344,7 +352,7 @@ class Backend(ABC):
 def validate_solver(problem: OptimalControlProblem, backend: str | None = None, *,
                     allow_solver_options: Iterable[str] = (), **options: Any) -> None:
     """Check that :func:`build_solver` would accept these arguments, without building."""
-    with trusting_solver_options(allow_solver_options):
+    with trusting_solver_options(allow_solver_options), solver_output_to_stderr():
         get_backend(backend or default_backend(problem)).validate(problem, options)
 
 
@@ -362,5 +370,5 @@ def build_solver(problem: OptimalControlProblem, backend: str | None = None, *,
     reason = impl.supports(problem)
     if reason:
         raise ConfigError("solver.backend", f"backend {name!r} cannot solve {problem.name}: {reason}")
-    with trusting_solver_options(allow_solver_options):
+    with trusting_solver_options(allow_solver_options), solver_output_to_stderr():
         return impl.build(problem, **options)

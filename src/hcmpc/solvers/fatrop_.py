@@ -119,6 +119,7 @@ class StructuredNLPSolver(BuiltSolver):
 
     problem: OptimalControlProblem
     ocp: StructuredOCP
+    writes_output = True  # C-level logs: on stderr (hcmpc.solvers._output)
 
     def _setup_buffers(self) -> None:
         ocp = self.ocp

@@ -118,6 +118,7 @@ class IpoptSolver(BuiltSolver):
     """
 
     backend_name = "ipopt"
+    writes_output = True  # C-level logs: on stderr (hcmpc.solvers._output)
     #: hcmpc's own check (relative 1e-8), whatever IPOPT's tolerances are set to
     tolerances = TIGHT
 

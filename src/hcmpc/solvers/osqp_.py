@@ -99,6 +99,7 @@ class OsqpSolver(BuiltSolver):
     """OSQP on the condensed QP (see the module docstring)."""
 
     backend_name = "osqp"
+    writes_output = True  # C-level logs: on stderr (hcmpc.solvers._output)
     tolerances = CheckTolerances(dynamics=1e-9, constraints=1e-7, value=1e-8)
 
     def __init__(self, problem: OptimalControlProblem, prestabilise: bool | None = None,

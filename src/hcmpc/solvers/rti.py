@@ -147,6 +147,7 @@ class RTISolver(CompiledRollout, BuiltSolver):
     """
 
     backend_name = "rti"
+    writes_output = True  # C-level logs: on stderr (hcmpc.solvers._output)
     #: the rollout satisfies the dynamics exactly; the predicted states of one SQP step violate
     #: the constraints by the linearisation error (2e-4 relative on the quadrotor at N = 6, far
     #: out on the horizon); more than 1 % means the iterate is unusable

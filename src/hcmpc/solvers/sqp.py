@@ -101,6 +101,7 @@ class SQPSolver(BuiltSolver):
     """
 
     backend_name = "sqp"
+    writes_output = True  # C-level logs: on stderr (hcmpc.solvers._output)
     compiled_check = True
     #: hcmpc's own check (relative 1e-8), whatever ``tol`` is set to
     tolerances = TIGHT
