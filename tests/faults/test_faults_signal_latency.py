@@ -68,7 +68,8 @@ def test_daqp_solves_large_qps_interruptibly(backend: str, monkeypatch: pytest.M
     assert again.value == pytest.approx(reference.value, rel=1e-12)
 
 
-def test_osqp_solves_large_qps_interruptibly(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_every_osqp_setup_and_solve_is_interruptible(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 30, item 11: not only large QPs (a small one ran 44 s before SIGTERM counted)."""
     from hcmpc.examples import scalar
     from hcmpc.solvers import osqp_
 
@@ -77,10 +78,48 @@ def test_osqp_solves_large_qps_interruptibly(monkeypatch: pytest.MonkeyPatch) ->
     monkeypatch.setattr(osqp_, "interruptible",
                         lambda *a, **k: calls.append("thread") or real(*a, **k))
     x0 = np.array([4.0])
-    reference = osqp_.OsqpSolver(scalar.problem(5, 3).hc()).solve(x0)
-    assert calls == [] and reference.success
-    monkeypatch.setattr(interrupts, "INTERRUPTIBLE_SIZE", 1)
-    large = osqp_.OsqpSolver(scalar.problem(5, 3).hc())
-    first, again = large.solve(x0), large.solve(x0, warm_start=reference)
-    assert calls == ["thread", "thread"] and first.success and again.success
-    assert first.value == pytest.approx(reference.value, rel=1e-6)
+    solver = osqp_.OsqpSolver(scalar.problem(5, 3).hc())
+    first = solver.solve(x0)
+    again = solver.solve(x0, warm_start=first)
+    assert calls == ["thread"] * 3 and first.success and again.success  # setup, two solves
+    assert again.value == pytest.approx(first.value, rel=1e-6)
+
+
+#: a child that makes one long OSQP solve of a QP below INTERRUPTIBLE_SIZE (minutes of
+#: iterations at eps 1e-15), saying when it starts
+LONG_OSQP = """
+import sys, numpy as np
+from hcmpc.examples import double_integrator
+from hcmpc.interrupts import Interrupted, signals_as_interrupts
+from hcmpc.solvers import build_solver
+solver = build_solver(double_integrator.problem(150, 75).hc(), "osqp", max_iter=2000000,
+                      eps_abs=1e-15, eps_rel=1e-15)
+print("solving", flush=True)
+try:
+    with signals_as_interrupts():
+        solver.solve(np.asarray(double_integrator.X0, dtype=float), check=False)
+except Interrupted as err:
+    sys.exit(err.exit_code)
+sys.exit(3)
+"""
+
+
+def test_sigterm_stops_a_long_osqp_solve_at_once() -> None:
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-c", LONG_OSQP], stdout=subprocess.PIPE,
+                            text=True)
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "solving"
+        time.sleep(1.0)
+        start = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        code = proc.wait(timeout=30)
+        took = time.monotonic() - start
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert code == 128 + signal.SIGTERM
+    assert took < 2.0

@@ -15,7 +15,6 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from hcmpc import interrupts
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import interruptible
 from hcmpc.problem import OptimalControlProblem
@@ -114,20 +113,27 @@ class OsqpSolver(BuiltSolver):
         self._u = np.concatenate([qp.ub, np.zeros(qp.G.shape[0])])
         data = {"P": sp.csc_matrix(np.triu(qp.H)), "q": np.zeros(qp.n_var), "A": self._A,
                 "l": self._l, "u": self._u}
-        self._large = self._A.nnz + data["P"].nnz > interrupts.INTERRUPTIBLE_SIZE
         self._busy = threading.Lock()
-        self._solver = osqp.OSQP()
+        # setup (its scaling passes) and every solve run in a worker thread: OSQP releases
+        # the GIL, so SIGINT/SIGTERM stop the run at once (hcmpc.interrupts), not when a
+        # solve of up to max_iter iterations ends (a small QP once answered after 44 s)
+        self._solver = interruptible(self._setup, osqp, data, opts)
+
+    def _setup(self, osqp: Any, data: dict, opts: dict) -> Any:
+        """A set-up OSQP workspace (OSQP < 1.0 names ``polishing`` ``polish``)."""
+        solver = osqp.OSQP()
         try:
-            self._solver.setup(**data, **opts)
+            solver.setup(**data, **opts)
         except (TypeError, ValueError) as err:
             if "polishing" not in opts:
                 raise ConfigError("solver.options", f"OSQP rejected the settings: {err}") from err
-            opts["polish"] = opts.pop("polishing")  # OSQP < 1.0 calls it polish
+            opts["polish"] = opts.pop("polishing")
             try:
-                self._solver = osqp.OSQP()
-                self._solver.setup(**data, **opts)
+                solver = osqp.OSQP()
+                solver.setup(**data, **opts)
             except (TypeError, ValueError) as err2:
                 raise ConfigError("solver.options", f"OSQP rejected the settings: {err2}") from err
+        return solver
 
     def _osqp_solve(self, x0: np.ndarray, warm_start: Solution | None) -> Any:
         """Update the workspace and solve; under ``_busy``, so an abandoned solve is waited for."""
@@ -149,10 +155,7 @@ class OsqpSolver(BuiltSolver):
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
         qp = self.qp
         start = time.perf_counter()
-        if self._large:  # in a worker thread: a signal is acted on at once (hcmpc.interrupts)
-            res = interruptible(self._osqp_solve, x0, warm_start)
-        else:
-            res = self._osqp_solve(x0, warm_start)
+        res = interruptible(self._osqp_solve, x0, warm_start)  # a signal is acted on at once
         elapsed = time.perf_counter() - start
         raw = str(res.info.status)
         status = map_status(raw)
