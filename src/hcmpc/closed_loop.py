@@ -191,6 +191,7 @@ def simulate(
     *,
     stop_at_convergence: bool | None = None,
     progress: Callable[[int, int], None] | bool | None = None,
+    output: bool = False,
 ) -> ClosedLoopResult:
     """Run the HC-MPC closed loop from ``x0`` for at most ``steps`` steps.
 
@@ -202,8 +203,10 @@ def simulate(
     controller : HCMPC or MPC
     x0 : array_like
     steps : int
-        The most steps to run (checked against :mod:`hcmpc.limits` before
-        anything is allocated).
+        The most steps to run, checked against :mod:`hcmpc.limits` before
+        anything is allocated: a run whose ``steps`` would not fit the memory
+        limit is refused, whether or not it stops at convergence (a run that
+        would stop early asks for fewer steps).
     plant : Dynamics or callable, optional
         The simulated system (default: the controller's model).
     tol : float, optional
@@ -220,6 +223,9 @@ def simulate(
     progress : callable or bool, optional
         ``progress(done, steps)`` after every step (the CLI draws a bar with it);
         ``True`` draws a progress bar on stderr (:mod:`hcmpc.progress`).
+    output : bool
+        The run will also be written as JSON (``hcmpc simulate``): that memory
+        counts toward the limit too (:func:`hcmpc.limits.output_mb`).
 
     Returns
     -------
@@ -240,7 +246,8 @@ def simulate(
     if progress is not None and not callable(progress):  # progress=True: a bar (hcmpc.progress)
         with progress_callback(progress, "simulate", "steps") as bar:
             return simulate(controller, x0, steps, plant, tol, keep_solutions, warm_start,
-                            stop_at_convergence=stop_at_convergence, progress=bar)
+                            stop_at_convergence=stop_at_convergence, progress=bar,
+                            output=output)
     given = {"tol": tol, "warm_start": warm_start, "stop_at_convergence": stop_at_convergence}
     run = SimulationSettings(steps=steps, **{k: v for k, v in given.items() if v is not None})
     x = np.asarray(x0, dtype=float).reshape(-1)
@@ -248,7 +255,7 @@ def simulate(
     if x.size != problem.nx:
         raise ConfigError("x0", f"expected {problem.nx} entries, got {x.size}")
     check_steps(steps, problem.nx, problem.nu, solutions_N=problem.N if keep_solutions else 0,
-                field="steps")
+                output=output, field="steps")
     loop = _Loop(controller, run, _plant_step(plant, problem.dynamics), keep_solutions, progress)
     loop.run(x)
     result = _result(loop.traj, problem.nu, run.tol, loop.status, loop.failed_step,

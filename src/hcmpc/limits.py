@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import math
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass, fields, replace
@@ -59,7 +60,8 @@ class Limits:
         Most closed-loop steps of one run.
     max_memory_mb : float or None
         Largest estimated memory of one problem or trajectory in MB; ``None``
-        means half of the memory available when the check runs.
+        means half of the memory available when the check runs, ``inf`` no
+        memory limit at all (``HCMPC_MAX_MEMORY_MB=inf``).
     """
 
     max_horizon: int = 5000
@@ -72,6 +74,7 @@ _OVERRIDE: contextvars.ContextVar[Limits | None] = contextvars.ContextVar(
 
 
 def _env_number(name: str, integer: bool) -> float | None:
+    """The positive number of variable ``name`` (``inf``: no limit, for the memory only)."""
     text = os.environ.get(name)
     if text is None or not text.strip():
         return None
@@ -79,9 +82,10 @@ def _env_number(name: str, integer: bool) -> float | None:
         value = int(text) if integer else float(text)
     except ValueError:
         value = -1
-    if not value > 0:
-        raise ConfigError(name, f"expected a positive {'integer' if integer else 'number'}, "
-                                f"got {text!r}")
+    if not value > 0:  # (NaN too)
+        extra = "" if integer else " (or inf: no memory limit)"
+        raise ConfigError(name, f"expected a positive {'integer' if integer else 'number'}"
+                                f"{extra}, got {text!r}")
     return value
 
 
@@ -130,6 +134,8 @@ def available_memory_mb() -> float | None:
 def memory_budget_mb(limits: Limits | None = None) -> tuple[float | None, str]:
     """The memory limit in MB (None: unknown) and how it was set, for messages."""
     limits = limits or current()
+    if limits.max_memory_mb is not None and math.isinf(limits.max_memory_mb):
+        return None, f"{ENV['max_memory_mb']}=inf: no limit"
     if limits.max_memory_mb is not None:
         return float(limits.max_memory_mb), f"{ENV['max_memory_mb']}={limits.max_memory_mb:g}"
     avail = available_memory_mb()
@@ -209,13 +215,25 @@ def check_steps(steps: int, nx: int, nu: int, *, solutions_N: int = 0, output: b
         raise ConfigError(field, f"{steps} closed-loop steps exceed the limit of "
                                  f"{limits.max_steps}; raise it with {ENV['max_steps']}={steps} "
                                  "if this is intended (a run stops at convergence by default)")
-    need = trajectory_mb(steps, nx, nu, solutions_N) + (output_mb(steps, nx, nu) if output
-                                                        else 0.0)
-    if need < _SMALL_MB and limits.max_memory_mb is None:
-        return
-    budget, how = memory_budget_mb(limits)
-    if budget is not None and need > budget:
+    fit, need, budget, how = _steps_fit(steps, nx, nu, solutions_N, output)
+    if fit is not None:
         what = "to store and write as JSON" if output else "to store"
         raise ConfigError(field, f"{steps} closed-loop steps need up to {_size(need)} {what}, "
-                                 f"more than the memory limit of {_size(budget)} ({how}); use "
-                                 f"fewer steps or raise it with {ENV['max_memory_mb']}=...")
+                                 f"more than the memory limit of {_size(budget)} ({how}; at "
+                                 f"most {fit} steps fit); use fewer steps or raise it with "
+                                 f"{ENV['max_memory_mb']}=...")
+
+
+def _steps_fit(steps: int, nx: int, nu: int, solutions_N: int,
+               output: bool) -> tuple[int | None, float, float, str]:
+    """``(fit, need, budget, how)``: ``fit`` is None when ``steps`` steps fit the memory
+    limit (or none is known), else how many do."""
+    per_step = trajectory_mb(1, nx, nu, solutions_N) + (output_mb(1, nx, nu) if output else 0.0)
+    need = steps * per_step
+    if need < _SMALL_MB and current().max_memory_mb is None:
+        return None, need, math.inf, ""
+    budget, how = memory_budget_mb()
+    if budget is None or need <= budget:
+        return None, need, math.inf, how
+    return int(budget // per_step), need, budget, how
+

@@ -116,3 +116,39 @@ def test_raw_status_is_in_the_json(cli) -> None:
               "--json")
     assert_clean(run, [0])
     assert json.loads(run.out)["pairs"][0]["raw_status"]
+
+
+def test_memory_limit_applies_without_the_no_stop_flag(cli, tmp_path: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 30, item 12: a run that never converges reached 506 MB under a 100 MB limit
+    unless ``--no-stop-at-convergence`` was given; now both are refused before the first step."""
+    cfg = tmp_path / "still.toml"  # x+ = x: never converges
+    cfg.write_text(SCALAR.replace("A = [[1.5]]", "A = [[1.0]]").replace("B = [[1.0]]", "B = [[0.0]]")
+                   .replace("steps = 200", "steps = 300000"))
+    monkeypatch.setenv("HCMPC_MAX_MEMORY_MB", "100")
+    for extra in ([], ["--no-stop-at-convergence"]):
+        run = cli("simulate", str(cfg), "--json", *extra)
+        assert_clean(run, [2])
+        (line,) = run.err_lines
+        assert "300000 closed-loop steps need up to 490 MB to store and write as JSON" in line
+        assert "HCMPC_MAX_MEMORY_MB=100" in line and run.out == ""
+    mpc = HCMPC(scalar.problem(5, 3))  # the Python closed loop, when it is to be written too
+    with limits.using(max_memory_mb=100), pytest.raises(ConfigError, match="write as JSON"):
+        simulate(mpc, [5.0], 300_000, output=True)
+
+
+@pytest.mark.parametrize("text", ["inf", "Infinity", " inf "])
+def test_an_infinite_memory_limit_is_no_limit(text: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("HCMPC_MAX_MEMORY_MB", text)
+    budget, how = limits.memory_budget_mb()
+    assert budget is None and "no limit" in how
+    limits.check_steps(10**7, 50, 50, output=True)  # nothing refused for memory
+    limits.check_horizon(5000, 20, 20, dense=True)
+
+
+@pytest.mark.parametrize("text", ["nan", "-inf", "0", "-5", "lots"])
+def test_a_bad_memory_limit_is_named(text: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("HCMPC_MAX_MEMORY_MB", text)
+    with pytest.raises(ConfigError, match=r"^HCMPC_MAX_MEMORY_MB: expected a positive number "
+                                          r"\(or inf: no memory limit\)"):
+        limits.current()

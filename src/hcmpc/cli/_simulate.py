@@ -146,7 +146,8 @@ def run_closed_loop(cfg: Config, controller: HCMPC | MPC,
     x0 = require_x0(cfg)
     sim = cfg.simulation
     return simulate(controller, x0, sim.steps, tol=sim.tol, warm_start=sim.warm_start,  # type: ignore[arg-type]
-                    stop_at_convergence=sim.stop_at_convergence, progress=progress)
+                    stop_at_convergence=sim.stop_at_convergence, progress=progress,
+                    output=True)
 
 
 def config_inputs(cfg: Config) -> dict[str, str | Path]:
@@ -179,9 +180,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         check_run_outputs(cfg, {"--out": args.out, "--plot": getattr(args, "plot", None)})
         with flags_named(overrides):
             require_x0(cfg)
-            if not cfg.simulation.stop_at_convergence:  # every step runs and is written
-                check_steps(cfg.simulation.steps, cfg.ocp.nx, cfg.ocp.nu,  # type: ignore[arg-type]
-                            output=True, field="steps")
+            # stopping at convergence or not: the steps asked for must fit, written as JSON
+            check_steps(cfg.simulation.steps, cfg.ocp.nx, cfg.ocp.nu,  # type: ignore[arg-type]
+                        output=True, field="steps")
         check_backends(cfg, overrides)
         invariance = invariance_of(cfg)
         progress.stage("building the solver")

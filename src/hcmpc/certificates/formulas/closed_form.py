@@ -67,7 +67,13 @@ def stabilizing_horizon(C1: float, C2: float, sigma1: float, sigma2: float, delt
         return 0
     if not 0.0 < sigma < 1.0:
         raise ValueError(f"sigma = max(sigma1, sigma2) must lie in [0, 1), got {sigma}")
-    numerator = math.log(C1 * C2 * (delta / (1.0 - sigma2) + 1.0))
+    # in logarithms: C1 C2 overflows for tiny sigma (1e-30 at N = 12), its logarithm does not
+    # (and delta / (1 - sigma2) overflows for a holdability c = 1e308: log(delta + 1 - s2) does not)
+    numerator = math.log(C1) + math.log(C2) + math.log(delta + 1.0 - sigma2) \
+        - math.log(1.0 - sigma2)
+    if not math.isfinite(numerator):
+        raise ValueError(f"eq:stabhoriz is not finite for C1 = {C1!r}, C2 = {C2!r}, "
+                         f"delta = {delta!r}")
     return max(0, math.ceil(numerator / math.log(1.0 / sigma)))
 
 

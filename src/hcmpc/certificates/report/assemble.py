@@ -7,6 +7,8 @@ bounds at ``x0``.
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -246,9 +248,10 @@ def _stabilizing_horizon(decay: _Decay, delta: Constant | None) -> float | None:
         return None
     C1, C2 = decay.C["C1"].value, decay.C["C2"].value
     s1, s2 = decay.sigma12  # type: ignore[misc]
-    if 0 < max(s1, s2) < 1 and C1 * C2 > 0:
+    finite = all(map(math.isfinite, (C1, C2, delta.value)))
+    if 0 < max(s1, s2) < 1 and C1 > 0 and C2 > 0 and finite:
         return float(closed_form.stabilizing_horizon(C1, C2, s1, s2, delta.value))
-    return None
+    return None  # (an overflowed constant, e.g. C of sigma = 1e-30: not computable)
 
 
 def _theorem2(ev: Evidence, N: int, Nt: int, decay: _Decay, kappa: Constant | None,
