@@ -116,6 +116,10 @@ def _pendulum_solvers(problem):
     yield "ipopt", IpoptSolver(problem, **ipopt)
     yield "ipopt-compiled", IpoptCompiledSolver(problem, **ipopt)
     yield "fatrop", FatropSolver(problem, tol=1e300)
+    # tol alone: IPOPT stops feasible (constr_viol_tol 1e-10) at V off by 7e-8, which only
+    # the first-order check sees
+    yield "ipopt tol", IpoptSolver(problem, **{"ipopt.tol": 1e300})
+    yield "ipopt-compiled tol", IpoptCompiledSolver(problem, **{"ipopt.tol": 1e300})
 
 
 def test_the_check_does_not_read_the_solvers_tolerance(problems) -> None:
@@ -124,11 +128,29 @@ def test_the_check_does_not_read_the_solvers_tolerance(problems) -> None:
     x0 = np.array([0.5, 0.0])
     ref = build_solver(problem, "ipopt").solve(x0)
     for name, solver in _pendulum_solvers(problem):
+        solver.checks_kkt = True  # what build_solver sets for a tolerance of the user's
         sol = solver.solve(x0, check=False)
         if sol.success:
-            assert abs(sol.value - ref.value) <= 1e-6 * abs(ref.value), (name, sol.value)
+            assert abs(sol.value - ref.value) <= 1e-9 * abs(ref.value), (name, sol.value)
         else:
             assert sol.status is Status.INACCURATE, (name, sol.status)
+
+
+def test_a_tuned_tolerance_turns_the_first_order_check_on(problems) -> None:
+    problem, x0 = problems["nlp"], np.array([0.5, 0.0])
+    assert not build_solver(problem, "ipopt").checks_kkt  # hcmpc's tolerances: IPOPT's test
+    for backend, option in [("ipopt", "tol"), ("ipopt", "ipopt.constr_viol_tol"),
+                            ("fatrop", "fatrop.tol"), ("sqp", "qp_tol")]:
+        solver = build_solver(problem, backend, **{option: 1e-7})
+        assert solver.checks_kkt, (backend, option)
+        assert solver.solve(x0).success  # a right solution passes it
+    from hcmpc.solvers.ipopt_ import IpoptSolver
+
+    loose = IpoptSolver(problem, **{"ipopt.tol": 1e300})
+    assert loose.solve(x0, check=False).success  # no check of its own: accepted at 7e-8 off
+    loose.checks_kkt = True
+    sol = loose.solve(x0, check=False)
+    assert sol.status is Status.INACCURATE and "first-order conditions" in sol.message
 
 
 @pytest.mark.parametrize("backend", ["daqp", "daqp-fast"])

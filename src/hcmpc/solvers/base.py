@@ -23,8 +23,10 @@ from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import NonFiniteValueError, Solution, Status
 from hcmpc.solvers._output import solver_output_to_stderr
-from hcmpc.solvers.options import Option, check_options, trusting_solver_options
+from hcmpc.solvers.options import (Option, check_options, trusting_solver_options,
+                                  tunes_a_tolerance)
 from hcmpc.backends import Capabilities, declared, default_backend, get_backend
+from hcmpc.solvers.kkt_check import kkt_check
 from hcmpc.solvers.value_check import BARELY_FEASIBLE, checked_value
 from hcmpc.solvers.verify import CheckTolerances, findings, trajectory_check
 from hcmpc.transcription.condensed import CondensedQP, condense
@@ -74,6 +76,10 @@ class BuiltSolver(ABC):
     #: the solver package may print from C (IPOPT, fatrop, OSQP): its solves run with file
     #: descriptor 1 on stderr (:mod:`hcmpc.solvers._output`), so stdout stays the caller's
     writes_output: bool = False
+    #: a nonlinear solver with a stopping tolerance of the user's (set by :func:`build_solver`):
+    #: its optimal solutions are also checked for first-order optimality by hcmpc
+    #: (:mod:`hcmpc.solvers.kkt_check`), since its own stopping test is no longer hcmpc's
+    checks_kkt: bool = False
 
     @abstractmethod
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
@@ -162,6 +168,12 @@ class BuiltSolver(ABC):
             iterations=sol.iterations, raw_status=sol.raw_status, problem=sol.problem, x0=x0,
             active_set=sol.active_set, message=sol.message, multipliers=sol.multipliers,
         )
+        if not self.problem.is_linear_quadratic and self.checks_kkt and not self.is_approximate:
+            unmet = kkt_check(self.problem)(x0, accepted.states, accepted.inputs, accepted.value)
+            if unmet:
+                return replace(accepted, status=Status.INACCURATE, message=(
+                    f"{self.backend_name} reported {sol.raw_status!r} with V = {sol.value!r} "
+                    f"but the trajectory fails the first-order conditions: {unmet}"))
         return checked_value(self, x0, accepted) if by_value and self.checks_value \
             and self.value_unverified(accepted) else accepted
 
@@ -371,4 +383,8 @@ def build_solver(problem: OptimalControlProblem, backend: str | None = None, *,
     if reason:
         raise ConfigError("solver.backend", f"backend {name!r} cannot solve {problem.name}: {reason}")
     with trusting_solver_options(allow_solver_options), solver_output_to_stderr():
-        return impl.build(problem, **options)
+        solver = impl.build(problem, **options)
+    solver.checks_kkt = solver.checks_kkt or tunes_a_tolerance(
+        options, impl.options, impl.passthrough, impl.passthrough_options)
+    return solver
+

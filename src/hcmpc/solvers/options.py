@@ -283,6 +283,22 @@ def check_options(backend: str, given: Mapping[str, Any], table: Mapping[str, Op
     return out
 
 
+def tunes_a_tolerance(options: Mapping[str, Any], table: Mapping[str, Option],
+                      passthrough: str | None = None,
+                      passthrough_table: Mapping[str, Option] | None = None) -> bool:
+    """Whether ``options`` set one of a backend's declared stopping tolerances
+    (:attr:`Option.tolerance`; ``"tol"`` and ``"ipopt.tol"`` alike)."""
+    prefix = f"{passthrough}." if passthrough else None
+    for name in options:
+        key = str(name)
+        spec = table.get(key)
+        if spec is None and prefix:
+            spec = (passthrough_table or {}).get(key.removeprefix(prefix))
+        if spec is not None and spec.tolerance:
+            return True
+    return False
+
+
 #: the loosest solver tolerances hcmpc passes (``Option.le`` of the tolerance options): the
 #: solution check's own tolerances (:data:`hcmpc.solvers.verify.LOOSEST`) do not depend on them
 LOOSEST_TOL = 1e-6
