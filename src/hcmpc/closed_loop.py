@@ -29,7 +29,7 @@ from hcmpc._display import Displayed, closed_loop_rows, closed_loop_summary
 from hcmpc.controller import HCMPC, MPC
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, interrupted
-from hcmpc.limits import check_steps
+from hcmpc.limits import check_steps, steps_that_fit
 from hcmpc.models.dynamics import Dynamics
 from hcmpc.progress import progress_callback
 from hcmpc.settings import SimulationSettings
@@ -47,7 +47,8 @@ class ClosedLoopResult(Displayed):
     ----------
     status : str
         ``"completed"``, ``"interrupted"`` (a signal stopped the run; the
-        data is what was completed) or the :class:`~hcmpc.solution.Status`
+        data is what was completed), ``"memory_limit"`` (the memory limit
+        holds no more steps, :func:`simulate`) or the :class:`~hcmpc.solution.Status`
         value of the failed solve (``"infeasible"``, ``"solver_error"``, ...).
     states : ndarray, shape (K+1, nx)
     inputs, stage_costs, values, solve_times, iterations : ndarrays over the K steps
@@ -204,9 +205,11 @@ def simulate(
     x0 : array_like
     steps : int
         The most steps to run, checked against :mod:`hcmpc.limits` before
-        anything is allocated: a run whose ``steps`` would not fit the memory
-        limit is refused, whether or not it stops at convergence (a run that
-        would stop early asks for fewer steps).
+        anything is allocated: storing them must fit the memory limit. With
+        ``output``, writing them too: refused up front when every step runs
+        (``stop_at_convergence=False``); otherwise the run, which may converge
+        early, stops cleanly where one more step would not fit
+        (``status = "memory_limit"``, every computed step kept).
     plant : Dynamics or callable, optional
         The simulated system (default: the controller's model).
     tol : float, optional
@@ -254,9 +257,14 @@ def simulate(
     problem = controller.problem
     if x.size != problem.nx:
         raise ConfigError("x0", f"expected {problem.nx} entries, got {x.size}")
-    check_steps(steps, problem.nx, problem.nu, solutions_N=problem.N if keep_solutions else 0,
-                output=output, field="steps")
+    sizes = {"solutions_N": problem.N if keep_solutions else 0}
+    # what is stored must fit up front; what is also written, too unless the run may converge
+    # early: then it stops cleanly where one more step would not fit (status "memory_limit")
+    check_steps(steps, problem.nx, problem.nu, **sizes, field="steps",
+                output=output and not run.stop_at_convergence)
     loop = _Loop(controller, run, _plant_step(plant, problem.dynamics), keep_solutions, progress)
+    if output and run.stop_at_convergence:
+        loop.memory_cap = steps_that_fit(steps, problem.nx, problem.nu, **sizes, output=True)
     loop.run(x)
     result = _result(loop.traj, problem.nu, run.tol, loop.status, loop.failed_step,
                      loop.failed_state, loop.message, loop.sols, loop.last_raw, dict(loop.raw),
@@ -290,6 +298,8 @@ class _Loop:
         self.failed_step: int | None = None
         self.failed_state: np.ndarray | None = None
         self.stop: Interrupted | None = None
+        #: the most steps the memory limit holds and the sentence a run stopped there reports
+        self.memory_cap: tuple[int, str] | None = None
 
     def _fail(self, status: str, k: int, x: np.ndarray, message: str) -> None:
         self.status, self.failed_step, self.failed_state = status, k, x.copy()
@@ -302,6 +312,10 @@ class _Loop:
         guess: Solution | None = None
         try:
             for k in range(run.steps):
+                if self.memory_cap is not None and k >= self.memory_cap[0]:
+                    self._fail("memory_limit", k, x, self.memory_cap[1])
+                    log.warning(self.message)
+                    break
                 sol = self.controller.solve(x, warm_start=guess, check=False)
                 self.last_raw = sol.raw_status
                 self.raw[self.last_raw] += 1

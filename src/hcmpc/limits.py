@@ -237,3 +237,22 @@ def _steps_fit(steps: int, nx: int, nu: int, solutions_N: int,
         return None, need, math.inf, how
     return int(budget // per_step), need, budget, how
 
+
+
+def steps_that_fit(steps: int, nx: int, nu: int, *, solutions_N: int = 0,
+                   output: bool = False) -> tuple[int, str] | None:
+    """``None`` when a closed loop of ``steps`` steps fits the memory limit, else the most
+    steps that do and the sentence a run stopped there reports.
+
+    A run that stops at convergence may end long before ``steps``, so what it
+    would write is not refused up front (:func:`check_steps` refuses what it
+    stores): :func:`hcmpc.closed_loop.simulate` stops it cleanly, keeping what it
+    computed, where one more step would not fit.
+    """
+    fit, need, budget, how = _steps_fit(steps, nx, nu, solutions_N, output)
+    if fit is None:
+        return None
+    what = "to store and write as JSON" if output else "to store"
+    return fit, (f"stopped after {fit} steps: more need more than the memory limit of "
+                 f"{_size(budget)} ({how}) {what} ({steps} steps: up to {_size(need)}); raise "
+                 f"it with {ENV['max_memory_mb']}=... or ask for fewer steps")

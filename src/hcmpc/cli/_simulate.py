@@ -180,9 +180,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         check_run_outputs(cfg, {"--out": args.out, "--plot": getattr(args, "plot", None)})
         with flags_named(overrides):
             require_x0(cfg)
-            # stopping at convergence or not: the steps asked for must fit, written as JSON
-            check_steps(cfg.simulation.steps, cfg.ocp.nx, cfg.ocp.nu,  # type: ignore[arg-type]
-                        output=True, field="steps")
+            if not cfg.simulation.stop_at_convergence:  # every step runs and is written
+                check_steps(cfg.simulation.steps, cfg.ocp.nx, cfg.ocp.nu,  # type: ignore[arg-type]
+                            output=True, field="steps")
         check_backends(cfg, overrides)
         invariance = invariance_of(cfg)
         progress.stage("building the solver")
