@@ -19,6 +19,7 @@ nav:
   - Reference:
       - Configuration: configuration.md
       - Command line: cli.md
+      - Solver options: solvers.md
       - Python API: api.md
   - The paper:
       - Citation: citation.md

@@ -2,7 +2,9 @@
 
 ``<!-- hcmpc:config-reference -->`` becomes the configuration reference
 (:func:`hcmpc.config.reference.render_markdown`, from the schema code),
-``<!-- hcmpc:cli-reference -->`` the ``--help`` of every ``hcmpc`` command, and
+``<!-- hcmpc:cli-reference -->`` the ``--help`` of every ``hcmpc`` command,
+``<!-- hcmpc:solver-options -->`` every backend's option table
+(:func:`hcmpc.solvers._docs.render_markdown`, from the declarations), and
 ``<!-- hcmpc:result FILE AGG PATH FORMAT -->`` a number measured by a benchmark:
 ``AGG`` (``max``, ``min``, ``value`` or ``count``) of the values at the dotted
 ``PATH`` (``*`` for every entry) of ``benchmarks/results/FILE``, formatted with
@@ -62,4 +64,10 @@ def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
         markdown = markdown.replace(CONFIG_MARK, render_markdown())
     if CLI_MARK in markdown:
         markdown = markdown.replace(CLI_MARK, _cli_reference())
+    from hcmpc.solvers._docs import MARK as SOLVER_MARK
+
+    if SOLVER_MARK in markdown:
+        from hcmpc.solvers._docs import render_markdown as solver_options
+
+        markdown = markdown.replace(SOLVER_MARK, solver_options())
     return RESULT_MARK.sub(lambda m: result(*m.groups()), markdown)

@@ -28,3 +28,20 @@ def test_the_invariant_sets_page_states_no_typed_timing():
     performance = text.split("## Performance")[1].split("##")[0]
     assert "hcmpc:result invariant.json max results.*.max_s" in performance
     assert "10 s" not in performance
+
+
+def test_the_solver_options_page_is_generated_from_the_declarations():
+    from hcmpc.solvers import backend_names, get_backend
+    from hcmpc.solvers._docs import MARK
+
+    page = (ROOT / "docs" / "solvers.md").read_text()
+    assert MARK in page
+    rendered = hooks.on_page_markdown(page, None, None, None)
+    assert MARK not in rendered
+    for name in backend_names():
+        backend = get_backend(name)
+        assert f"### {name}" in rendered
+        for key, opt in backend.options.items():
+            assert f"| `{key}` | {opt.kind} |" in rendered, (name, key)
+            if opt.tolerance:
+                assert f"| `{key}` | float | > 0, <= {opt.le:g} (looser: refused) |" in rendered

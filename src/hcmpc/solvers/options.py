@@ -308,7 +308,7 @@ PRINT_LEVELS = {"ge": 0, "le": 12}
 
 def tol_option(doc: str, le: float = LOOSEST_TOL, **kw: Any) -> Option:
     """A stopping tolerance of a solver, at most ``le`` (see :attr:`Option.tolerance`)."""
-    return Option("float", f"{doc} (at most {le:g})", positive=True, le=le, tolerance=True, **kw)
+    return Option("float", doc, positive=True, le=le, tolerance=True, **kw)
 
 
 #: IPOPT options whose type hcmpc checks before IPOPT sees them (others are refused)
