@@ -42,9 +42,18 @@ def declared_tolerances() -> list[tuple[str, str, float]]:
         tables = [("", backend.options)]
         if backend.passthrough:
             tables.append((backend.passthrough + ".", backend.passthrough_options))
+        tables += [(f"{key}.", opt.table) for key, opt in backend.options.items() if opt.table]
         for prefix, table in tables:
             out += [(name, prefix + key, opt.le) for key, opt in table.items() if opt.tolerance]
     return out
+
+
+def _given(backend: str, option: str, value: float) -> dict:
+    """``{option: value}``, nested where ``option`` is a key of a table option (``hpipm.x``)."""
+    head, _, key = option.partition(".")
+    if key and get_backend(backend).options.get(head) is not None:
+        return {head: {key: value}}
+    return {option: value}
 
 
 TOLERANCES = declared_tolerances()
@@ -71,7 +80,8 @@ def test_the_tolerances_come_from_the_tables() -> None:
     found = {(b, o) for b, o, _ in TOLERANCES}
     for case in [("sqp", "tol"), ("daqp", "dual_tol"), ("daqp-fast", "dual_tol"),
                  ("ipopt", "ipopt.tol"), ("ipopt", "ipopt.constr_viol_tol"), ("fatrop", "tol"),
-                 ("fatrop", "fatrop.tol"), ("osqp", "eps_abs"), ("ipopt-compiled", "ipopt.tol")]:
+                 ("fatrop", "fatrop.tol"), ("osqp", "eps_abs"), ("ipopt-compiled", "ipopt.tol"),
+                 ("rti", "hpipm.res_g_max")]:
         assert case in found, case
 
 
@@ -81,9 +91,9 @@ def test_a_tolerance_at_1e300_is_refused(backend: str, option: str, bound: float
     problem = _problem(backend, problems)
     pattern = rf"^solver\.options\.{re.escape(option)}: refused: 1e\+300 is looser"
     with pytest.raises(ConfigError, match=pattern):
-        validate_solver(problem, backend, **{option: 1e300})
+        validate_solver(problem, backend, **_given(backend, option, 1e300))
     with trusting_solver_options([option]), pytest.raises(ConfigError, match=pattern):
-        build_solver(problem, backend, **{option: 1e300})  # not something one can allow
+        build_solver(problem, backend, **_given(backend, option, 1e300))  # cannot be allowed
 
 
 @pytest.mark.parametrize("backend, option, bound", TOLERANCES)
@@ -91,7 +101,7 @@ def test_a_tolerance_at_its_bound_gives_the_defaults_values_or_flags(
         backend: str, option: str, bound: float, problems) -> None:
     problem = _problem(backend, problems)
     default = build_solver(problem, backend)
-    loose = build_solver(problem, backend, **{option: bound})
+    loose = build_solver(problem, backend, **_given(backend, option, bound))
     solved = 0
     for x0 in _states(problem, problems):
         ref = default.solve(x0, check=False)

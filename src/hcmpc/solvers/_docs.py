@@ -46,6 +46,8 @@ def render_markdown() -> str:
         backend = get_backend(name)
         out += [f"### {name}", "", _check_tolerances(name), ""]
         rows = [(k, o) for k, o in backend.options.items()]
+        rows += [(f"{k}.{key}", opt) for k, o in backend.options.items() if o.table
+                 for key, opt in o.table.items()]
         if backend.passthrough:
             rows += [(f"{backend.passthrough}.{k}", o) for k, o in
                      backend.passthrough_options.items()]

@@ -70,6 +70,9 @@ class Option:
         passes. A looser one is refused (naming the option), whatever the
         caller allows: hcmpc checks every solution at its own tolerances
         (:mod:`hcmpc.solvers.verify`), which no solver option changes.
+    table : mapping of str to Option, optional
+        The keys a ``"dict"`` option may hold and their declarations (``None``:
+        any; ``init_options`` are checked as the options of their backend).
     """
 
     kind: str
@@ -81,6 +84,7 @@ class Option:
     ge: float | None = None
     le: float | None = None
     tolerance: bool = False
+    table: Mapping[str, Option] | None = None
 
     def __post_init__(self) -> None:
         if self.tolerance and (self.kind != "float" or self.le is None):
@@ -158,7 +162,13 @@ def check_value(name: str, spec: Option, value: Any) -> Any:
     if kind == "dict":
         if not isinstance(value, Mapping):
             raise _type_error(name, "a table (dict)", value)
-        return dict(value)
+        if spec.table is None:
+            return dict(value)
+        unknown = sorted(str(k) for k in value if k not in spec.table)
+        if unknown:
+            raise ConfigError(f"solver.options.{name}", f"unknown keys {unknown}; known: "
+                                                        f"{sorted(spec.table)}")
+        return {k: check_value(f"{name}.{k}", spec.table[k], v) for k, v in value.items()}
     raise ValueError(f"unknown option kind {kind!r}")  # pragma: no cover - table error
 
 

@@ -46,7 +46,7 @@ from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
 from hcmpc.solvers.codegen import DEFAULT_FLAGS, CompiledLibrary
 from hcmpc.solvers.fatrop_ import Buffered, build_library
-from hcmpc.solvers.options import COMPILER_FLAGS, Option
+from hcmpc.solvers.options import COMPILER_FLAGS, Option, tol_option
 from hcmpc.backends import fallback_backends
 from hcmpc.solvers.verify import CheckTolerances
 from hcmpc.transcription.structured import StructuredOCP
@@ -60,6 +60,16 @@ DEFAULT_HPIPM = {"mode": "speed_abs", "mu0": 10.0, "iter_max": 50, "res_g_max": 
 #: the accurate alternative (``hpipm=ACCURATE_HPIPM``): about 60 % slower per step
 ACCURATE_HPIPM = {"mode": "speed", "mu0": 100.0, "res_g_max": 1e-6, "res_b_max": 1e-8,
                   "res_d_max": 1e-8, "res_m_max": 1e-8, "iter_max": 50}
+
+#: the HPIPM options of ``hpipm`` (the keys of DEFAULT_HPIPM and ACCURATE_HPIPM)
+HPIPM_OPTIONS = {
+    "mode": Option("str", "HPIPM's mode", choices=("speed_abs", "speed", "balance", "robust")),
+    "mu0": Option("float", "initial barrier parameter", positive=True, le=1e8),
+    "iter_max": Option("int", "interior-point iteration limit", positive=True),
+    **{key: tol_option(f"HPIPM's {what} residual tolerance", 1e-4) for key, what in (
+        ("res_g_max", "stationarity"), ("res_b_max", "equality"), ("res_d_max", "inequality"),
+        ("res_m_max", "complementarity"))},
+}
 
 #: HPIPM's ``hpipm_status`` codes
 _HPIPM_STATUS = {
@@ -292,7 +302,7 @@ class RTISolver(CompiledRollout, BuiltSolver):
 
 #: the rti backend's options
 RTI_OPTIONS = {
-    "hpipm": Option("dict", "HPIPM options (default DEFAULT_HPIPM)"),
+    "hpipm": Option("dict", "HPIPM options (default DEFAULT_HPIPM)", table=HPIPM_OPTIONS),
     "init_backend": Option("str", "backend of the converged solves",
                            choices=fallback_backends(), default="ipopt"),
     "init_options": Option("dict", "options of that backend"),
