@@ -82,3 +82,42 @@ def test_polished_solution_says_so() -> None:
     assert abs(sol.value - ref) <= 1e-8 * ref
     if "polished" in sol.message:  # fatrop's own value is off by ~1.6e-6 here
         assert "fatrop returned V = " in sol.message and "relative" in sol.message
+
+
+# ----------------------------------------------------------------- issue 30, item 6
+def _just_outside_invariant_x1():
+    """The shipped double-integrator axis with X1 the maximal control invariant set, and
+    states 5e-9 .. 5e-8 outside each facet of X1 (zero margin: DAQP's point is barely
+    infeasible, and the value check's own DAQP solver re-entered the check until a
+    RecursionError)."""
+    from pathlib import Path
+
+    from scipy.optimize import linprog
+
+    from hcmpc.config import load_config
+
+    cfg = load_config(Path(__file__).resolve().parents[2] / "examples"
+                      / "double_integrator_invariant.toml")
+    H, h = cfg.problem.X1.H, cfg.problem.X1.h
+    states = []
+    for i in range(H.shape[0]):
+        on = linprog(-H[i], A_ub=H, b_ub=h, bounds=[(None, None)] * H.shape[1]).x
+        states += [on + eps * H[i] / np.linalg.norm(H[i]) for eps in (5e-9, 1e-8, 2e-8, 5e-8)]
+    return cfg, states
+
+
+@pytest.mark.parametrize("backend", ["daqp", "daqp-fast", "osqp"])
+def test_the_value_check_never_reenters_itself(backend: str) -> None:
+    from hcmpc import HCMPC, simulate
+    from hcmpc.solvers.value_check import reference_solver
+
+    cfg, states = _just_outside_invariant_x1()
+    solver = build_solver(cfg.ocp, backend)
+    for x0 in states:
+        sol = solver.solve(x0, check=False)  # was: RecursionError
+        assert sol.success or sol.status in (Status.INACCURATE, Status.INFEASIBLE,
+                                             Status.NUMERICAL_ERROR), sol.status
+    ref = reference_solver(solver)
+    assert ref.is_reference and "_value_daqp" not in ref.__dict__  # it never checks values
+    run = simulate(HCMPC(cfg.problem, backend), states[-1], 5)
+    assert run.status in ("completed", "infeasible", "inaccurate", "numerical_error"), run.status
