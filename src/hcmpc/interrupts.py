@@ -140,6 +140,9 @@ def signals_as_interrupts(signals: tuple[signal.Signals, ...] = SIGNALS) -> Iter
 #: run in a worker thread (:func:`interruptible`); smaller ones are short, and the thread
 #: would only cost time
 INTERRUPTIBLE_SIZE = 10**6
+#: a solver whose solve took longer than this [s] runs its next ones in a worker thread
+#: (the thread costs about 50 us; a signal then waits for no solve)
+SLOW_SOLVE = 0.05
 
 
 def interruptible(call: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:

@@ -123,3 +123,27 @@ def test_sigterm_stops_a_long_osqp_solve_at_once() -> None:
             proc.wait()
     assert code == 128 + signal.SIGTERM
     assert took < 2.0
+
+
+def test_a_slow_sqp_solve_makes_the_next_ones_interruptible(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 30, item 11: the compiled SQP loop does not see signals; once a solve took longer
+    than SLOW_SOLVE the solver's next solves run in the worker thread."""
+    from pathlib import Path
+
+    from hcmpc.config import load_config
+    from hcmpc.solvers import build_solver, sqp
+
+    calls: list[str] = []
+    real = sqp.interruptible
+    monkeypatch.setattr(sqp, "interruptible",
+                        lambda *a, **k: calls.append("thread") or real(*a, **k))
+    examples = Path(__file__).resolve().parents[2] / "examples"
+    solver = build_solver(load_config(examples / "pendulum" / "pendulum.toml").ocp, "sqp")
+    if not solver.compiled:
+        pytest.skip("no compiled SQP here")
+    x0 = np.array([0.5, 0.0])
+    monkeypatch.setattr(interrupts, "SLOW_SOLVE", 0.0)  # every solve counts as slow
+    first = solver.solve(x0)
+    again = solver.solve(x0)
+    assert calls == ["thread"] and first.success and again.success
+    assert again.value == pytest.approx(first.value, rel=1e-12)

@@ -28,11 +28,14 @@ one build (the auxiliary problems of certificates: one compile per family).
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from typing import Any
 
 import numpy as np
 
+from hcmpc import interrupts
+from hcmpc.interrupts import interruptible
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Multipliers, Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
@@ -60,7 +63,9 @@ HPIPM_MODES = ("speed_abs", "speed", "balance", "robust")
 OPTIONS = {
     "tol": tol_option("KKT tolerance (primal, scaled stationarity and complementarity; "
                       "default 1e-10)", default=1e-10),
-    "max_iter": Option("int", "SQP iteration limit (default 100)", positive=True, default=100),
+    "max_iter": Option("int", "SQP iteration limit (default 100; at most 10000: the first "
+                       "solve of a small problem does not see signals)", positive=True,
+                       le=10000, default=100),
     "active_set": Option("bool", "solve the QPs by the structured active set first "
                          "(default true; false: HPIPM only)", default=True),
     "qp_tol": tol_option("HPIPM's residual tolerances (default 1e-11)", default=1e-11),
@@ -147,6 +152,10 @@ class SQPSolver(BuiltSolver):
         self._stats = np.zeros(16)
         self._u_lb, self._u_ub = layout.lbu, layout.ubu
         self._mem: int | None = None
+        self._busy = threading.Lock()
+        #: solves run in a worker thread once one took longer than interrupts.SLOW_SOLVE, or
+        #: from the start for a large problem (the compiled loop does not see signals)
+        self._slow = N * (nx + nu) ** 2 > interrupts.INTERRUPTIBLE_SIZE // 100
         if lib is None:
             log.info("sqp backend for %s: no compiled SQP (C compiler or CasADi's HPIPM "
                      "missing); every solve is made by %s", problem.name, init_backend)
@@ -230,13 +239,23 @@ class SQPSolver(BuiltSolver):
             raw_status=f"sqp-fallback ({self._init_backend}): {sol.raw_status}",
             problem=sol.problem, x0=x0, message=message)
 
+    def _locked_solve(self, x0: np.ndarray, warm_start: Solution | None) -> int:
+        """Load the warm start and run the compiled loop; under ``_busy``, so a solve that a
+        signal abandoned is waited for before its buffers are written again."""
+        with self._busy:
+            self._load(x0, warm_start)
+            return int(self._dll.hc_sqp_solve(*self._args))
+
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
         if self._mem is None:
             return self._fallback(x0, warm_start, "no compiled SQP", 0.0)
-        self._load(x0, warm_start)
         start = time.perf_counter()
-        code = int(self._dll.hc_sqp_solve(*self._args))
+        if self._slow:  # in a worker thread: a signal stops the run at once (hcmpc.interrupts)
+            code = interruptible(self._locked_solve, x0, warm_start)
+        else:
+            code = self._locked_solve(x0, warm_start)
         elapsed = time.perf_counter() - start
+        self._slow = self._slow or elapsed > interrupts.SLOW_SOLVE
         st = self._stats
         iters = int(st[1])
         status = STATUS.get(code, Status.SOLVER_ERROR)
