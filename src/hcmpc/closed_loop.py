@@ -31,6 +31,7 @@ from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, interrupted
 from hcmpc.limits import check_steps, steps_that_fit
 from hcmpc.models.dynamics import Dynamics
+from hcmpc.problem import OptimalControlProblem
 from hcmpc.progress import progress_callback
 from hcmpc.settings import SimulationSettings
 from hcmpc.solution import Solution, Status
@@ -204,12 +205,8 @@ def simulate(
     controller : HCMPC or MPC
     x0 : array_like
     steps : int
-        The most steps to run, checked against :mod:`hcmpc.limits` before
-        anything is allocated: storing them must fit the memory limit. With
-        ``output``, writing them too: refused up front when every step runs
-        (``stop_at_convergence=False``); otherwise the run, which may converge
-        early, stops cleanly where one more step would not fit
-        (``status = "memory_limit"``, every computed step kept).
+        The most steps, checked against :mod:`hcmpc.limits` before anything is
+        allocated (storing them must fit; with ``output`` see there).
     plant : Dynamics or callable, optional
         The simulated system (default: the controller's model).
     tol : float, optional
@@ -227,8 +224,7 @@ def simulate(
         ``progress(done, steps)`` after every step (the CLI draws a bar with it);
         ``True`` draws a progress bar on stderr (:mod:`hcmpc.progress`).
     output : bool
-        The run will also be written as JSON (``hcmpc simulate``): that memory
-        counts toward the limit too (:func:`hcmpc.limits.output_mb`).
+        Also written as JSON: refused if that cannot fit, or stops where it would not.
 
     Returns
     -------
@@ -249,22 +245,15 @@ def simulate(
     if progress is not None and not callable(progress):  # progress=True: a bar (hcmpc.progress)
         with progress_callback(progress, "simulate", "steps") as bar:
             return simulate(controller, x0, steps, plant, tol, keep_solutions, warm_start,
-                            stop_at_convergence=stop_at_convergence, progress=bar,
-                            output=output)
+                            stop_at_convergence=stop_at_convergence, progress=bar, output=output)
     given = {"tol": tol, "warm_start": warm_start, "stop_at_convergence": stop_at_convergence}
     run = SimulationSettings(steps=steps, **{k: v for k, v in given.items() if v is not None})
     x = np.asarray(x0, dtype=float).reshape(-1)
     problem = controller.problem
     if x.size != problem.nx:
         raise ConfigError("x0", f"expected {problem.nx} entries, got {x.size}")
-    sizes = {"solutions_N": problem.N if keep_solutions else 0}
-    # what is stored must fit up front; what is also written, too unless the run may converge
-    # early: then it stops cleanly where one more step would not fit (status "memory_limit")
-    check_steps(steps, problem.nx, problem.nu, **sizes, field="steps",
-                output=output and not run.stop_at_convergence)
     loop = _Loop(controller, run, _plant_step(plant, problem.dynamics), keep_solutions, progress)
-    if output and run.stop_at_convergence:
-        loop.memory_cap = steps_that_fit(steps, problem.nx, problem.nu, **sizes, output=True)
+    loop.memory_cap = _memory_cap(problem, run, keep_solutions, output)
     loop.run(x)
     result = _result(loop.traj, problem.nu, run.tol, loop.status, loop.failed_step,
                      loop.failed_state, loop.message, loop.sols, loop.last_raw, dict(loop.raw),
@@ -273,6 +262,18 @@ def simulate(
         loop.stop.partial = result
         raise loop.stop
     return result
+
+
+def _memory_cap(problem: OptimalControlProblem, run: SimulationSettings, keep_solutions: bool,
+                output: bool) -> tuple[int, str] | None:
+    """Refuse a run whose storage (and, when every step runs, output) would not fit the memory
+    limit; the most steps a run that may converge early can write (None: all of them)."""
+    sizes = {"solutions_N": problem.N if keep_solutions else 0}
+    check_steps(run.steps, problem.nx, problem.nu, **sizes, field="steps",
+                output=output and not run.stop_at_convergence)
+    if output and run.stop_at_convergence:
+        return steps_that_fit(run.steps, problem.nx, problem.nu, **sizes, output=True)
+    return None
 
 
 def _plant_step(plant: Any, model: Dynamics) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:

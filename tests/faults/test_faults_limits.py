@@ -124,8 +124,8 @@ def test_memory_limit_applies_without_the_no_stop_flag(cli, tmp_path: Path,
     unless ``--no-stop-at-convergence`` was given (then: refused at a 490 MB estimate). Now
     it stops cleanly where one more step would not fit, and keeps what it computed."""
     cfg = tmp_path / "still.toml"  # x+ = x: never converges
-    cfg.write_text(SCALAR.replace("A = [[1.5]]", "A = [[1.0]]").replace("B = [[1.0]]", "B = [[0.0]]")
-                   .replace("steps = 200", "steps = 300000"))
+    cfg.write_text(SCALAR.replace("A = [[1.5]]", "A = [[1.0]]")
+                   .replace("B = [[1.0]]", "B = [[0.0]]").replace("steps = 200", "steps = 300000"))
     monkeypatch.setenv("HCMPC_MAX_MEMORY_MB", "50")
     out = tmp_path / "run.json"
     run = cli("simulate", str(cfg), "--json", "--out", str(out))

@@ -125,7 +125,8 @@ def test_sigterm_stops_a_long_osqp_solve_at_once() -> None:
     assert took < 2.0
 
 
-def test_a_slow_sqp_solve_makes_the_next_ones_interruptible(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_slow_sqp_solve_makes_the_next_ones_interruptible(
+        monkeypatch: pytest.MonkeyPatch) -> None:
     """Issue 30, item 11: the compiled SQP loop does not see signals; once a solve took longer
     than SLOW_SOLVE the solver's next solves run in the worker thread."""
     from pathlib import Path

@@ -70,8 +70,8 @@ class BuiltSolver(ABC):
     #: exact KKT point of its active set (:mod:`hcmpc.solvers.value_check`); every converged
     #: backend is (DAQP included: its own tolerances are options)
     checks_value: bool = True
-    #: the independent solver of a value check (:func:`~hcmpc.solvers.value_check.reference_solver`):
-    #: its solutions get the residual check only, never the value check that asked for them
+    #: the independent solver of a value check (``value_check.reference_solver``): its
+    #: solutions get the residual check only, never the value check that asked for them
     is_reference: bool = False
     #: the solver package may print from C (IPOPT, fatrop, OSQP): its solves run with file
     #: descriptor 1 on stderr (:mod:`hcmpc.solvers._output`), so stdout stays the caller's

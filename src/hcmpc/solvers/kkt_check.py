@@ -85,8 +85,9 @@ class KKTCheck:
         cols, slacks, free = [], [], []
         for i in np.flatnonzero(self._eq):
             cols.append(J[i]), slacks.append(0.0), free.append(True)
+        eye = np.eye(n)
         for bound, sign, values, rows in ((tr.ubg, 1.0, g, J), (tr.lbg, -1.0, g, J),
-                                          (tr.ubw, 1.0, w, np.eye(n)), (tr.lbw, -1.0, w, np.eye(n))):
+                                          (tr.ubw, 1.0, w, eye), (tr.lbw, -1.0, w, eye)):
             slack = sign * (bound - values)
             pick = np.isfinite(bound) & (slack <= ACTIVE * size)
             if rows is J:

@@ -102,7 +102,7 @@ class Option:
                     choices=self.choices or None)
 
     def range_text(self) -> str:
-        """The accepted values as the docs show them (``"> 0, <= 1e-06"``, ``"1 .. 2147483647"``)."""
+        """The accepted values as the docs show them (``"> 0, <= 1e-06"``, ``"1 .. 100"``)."""
         if self.kind == "int":
             low = self.ge if self.ge is not None else (1 if self.positive else None)
             high = min(INT_MAX, int(self.le)) if self.le is not None else INT_MAX
