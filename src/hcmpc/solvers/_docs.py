@@ -35,8 +35,11 @@ def _check_tolerances(name: str) -> str:
     tol = getattr(cls, "tolerances", None)
     if tol is None:
         return ""
-    return (f"hcmpc's check of its solutions: dynamics residual <= {tol.dynamics:g}, "
+    text = (f"hcmpc's check of its solutions: dynamics residual <= {tol.dynamics:g}, "
             f"constraint violation <= {tol.constraints:g} (relative), value <= {tol.value:g}.")
+    if backend.approximate:
+        text += " Its iterates are approximate: no certificate uses them."
+    return text
 
 
 def render_markdown() -> str:

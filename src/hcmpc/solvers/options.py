@@ -114,7 +114,7 @@ class Option:
                 parts.append(f"<= {self.le:g}")
             return ", ".join(parts)
         if self.choices:
-            return " | ".join(self.choices)
+            return "one of " + ", ".join(self.choices)
         return ""
 
 
