@@ -11,8 +11,8 @@ expression graph (same solutions, several times slower), with a logged notice.
 Warm starts use the given solution's states and inputs plus a small initial
 barrier parameter (``mu_init_warm``, default 1e-4): fatrop has no multiplier
 warm start, and a small ``mu_init`` is what makes a shifted primal guess pay off.
-The tolerance defaults to 1e-6 (``FATROP_TOL``): tighter tolerances make fatrop stall in
-inertia correction near the optimum on the quadrotor example (the optimal
+The tolerance defaults to :data:`~hcmpc.solvers.options.FATROP_TOL`: tighter tolerances make
+fatrop stall in inertia correction near the optimum on the quadrotor example (the optimal
 values then still agree with IPOPT at 1e-10 to about 1e-7 relative).
 
 This module also provides ``ipopt-compiled``: IPOPT fed with the same compiled
@@ -227,7 +227,7 @@ class FatropSolver(StructuredNLPSolver):
     """
 
     backend_name = "fatrop"
-    #: hcmpc's own check (relative 1e-6 feasibility: fatrop's tolerance), whatever ``tol`` is
+    #: hcmpc's own check (its loosest feasibility: fatrop's default tolerance), whatever ``tol`` is
     tolerances = LOOSEST
 
     def __init__(self, problem: OptimalControlProblem, tol: float = FATROP_TOL,
