@@ -193,8 +193,12 @@ def test_daqp_solutions_are_value_checked(backend: str, problems) -> None:
 ])
 def test_integer_options_do_not_wrap(backend: str, option: str, value: int, problems) -> None:
     canonical = option if "." in option or backend != "ipopt" else f"ipopt.{option}"
+    impl = get_backend(backend)
+    key = canonical.partition(".")[2]
+    opt = impl.options.get(canonical) or impl.passthrough_options.get(key)
+    bound = min(INT_MAX, int(opt.le)) if opt.le is not None else INT_MAX
     with pytest.raises(ConfigError, match=rf"^solver\.options\.{re.escape(canonical)}: "
-                                          rf"expected an integer <= {INT_MAX}"):
+                                          rf"expected an integer <= {bound}"):
         build_solver(_problem(backend, problems), backend, **{option: value})
 
 

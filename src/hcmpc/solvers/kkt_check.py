@@ -33,7 +33,9 @@ import weakref
 
 import casadi as ca
 import numpy as np
+import scipy.sparse as sp
 from scipy.optimize import lsq_linear
+from scipy.sparse.linalg import lsqr
 
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.transcription.multiple_shooting import transcribe
@@ -44,6 +46,8 @@ ACTIVE = 1e-5
 STATIONARITY = 1e-6
 #: largest accepted complementarity ``sum mu_i slack_i``, relative to ``1 + |V|``
 COMPLEMENTARITY = 1e-8
+#: largest ``variables x active rows`` solved by dense bounded least squares
+DENSE = 4 * 10**5
 
 _SHARED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
@@ -79,36 +83,53 @@ class KKTCheck:
         grad, g, jac = self._fun(w, x0)
         d = np.asarray(grad, dtype=float).reshape(-1)
         g = np.asarray(g, dtype=float).reshape(-1)
-        J = np.asarray(ca.densify(jac), dtype=float)
-        n = w.size
+        J = sp.csr_matrix(jac.sparse())
         size = 1.0 + max(float(np.abs(w).max(initial=0.0)), float(np.abs(x0).max(initial=0.0)))
-        cols, slacks, free = [], [], []
-        for i in np.flatnonzero(self._eq):
-            cols.append(J[i]), slacks.append(0.0), free.append(True)
-        eye = np.eye(n)
-        for bound, sign, values, rows in ((tr.ubg, 1.0, g, J), (tr.lbg, -1.0, g, J),
-                                          (tr.ubw, 1.0, w, eye), (tr.lbw, -1.0, w, eye)):
-            slack = sign * (bound - values)
-            pick = np.isfinite(bound) & (slack <= ACTIVE * size)
-            if rows is J:
-                pick &= ~self._eq
-            for i in np.flatnonzero(pick):
-                cols.append(sign * rows[i]), slacks.append(max(float(slack[i]), 0.0))
-                free.append(False)
-        if cols:
-            A = np.array(cols).T
-            lower = np.where(free, -np.inf, 0.0)
-            mu = lsq_linear(A, -d, bounds=(lower, np.full(lower.size, np.inf)),
-                            method="bvls", tol=1e-14).x
-            residual = d + A @ mu
-            comp = float(np.dot(np.abs(mu), slacks))
-        else:
-            residual, comp = d, 0.0
+        A, slacks, free = self._active(J, g, w, size)
+        mu = self._multipliers(A, d, free)
+        residual = d + A @ mu if mu.size else d
         stat = float(np.abs(residual).max(initial=0.0)) / (1.0 + float(np.abs(d).max(initial=0.0)))
-        comp /= 1.0 + abs(value)
+        comp = float(np.dot(np.abs(mu), slacks)) / (1.0 + abs(value))
         out = []
         if not stat <= STATIONARITY:
             out.append(f"stationarity residual {stat:.3g} (relative, tolerance {STATIONARITY:g})")
         if not comp <= COMPLEMENTARITY:
             out.append(f"complementarity {comp:.3g} (relative, tolerance {COMPLEMENTARITY:g})")
         return "; ".join(out)
+
+    def _active(self, J: sp.csr_matrix, g: np.ndarray, w: np.ndarray,
+                size: float) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
+        """Columns ``(n, m)`` of the equality and active rows (oriented so that an inequality
+        multiplier is >= 0), their slacks and which multipliers are free in sign."""
+        tr, n = self._tr, w.size
+        eye = sp.identity(n, format="csr")
+        blocks, slacks, free = [J[self._eq]], [np.zeros(int(self._eq.sum()))], \
+            [np.ones(int(self._eq.sum()), dtype=bool)]
+        for bound, sign, values, rows in ((tr.ubg, 1.0, g, J), (tr.lbg, -1.0, g, J),
+                                          (tr.ubw, 1.0, w, eye), (tr.lbw, -1.0, w, eye)):
+            slack = sign * (bound - values)
+            pick = np.isfinite(bound) & (slack <= ACTIVE * size)
+            if rows is J:
+                pick &= ~self._eq
+            idx = np.flatnonzero(pick)
+            blocks.append(sign * rows[idx])
+            slacks.append(np.maximum(slack[idx], 0.0))
+            free.append(np.zeros(idx.size, dtype=bool))
+        return (sp.vstack(blocks, format="csr").T.tocsc(), np.concatenate(slacks),
+                np.concatenate(free))
+
+    @staticmethod
+    def _multipliers(A: sp.csc_matrix, d: np.ndarray, free: np.ndarray) -> np.ndarray:
+        """``mu`` minimising ``|d + A mu|`` with ``mu >= 0`` where not ``free``: bounded least
+        squares (exact, degenerate active sets included) up to :data:`DENSE` entries; beyond,
+        sparse least squares with the inequality multipliers then clipped at 0 (conservative:
+        a degenerate active set of a long horizon may be flagged, never a wrong one passed)."""
+        n, m = A.shape
+        if not m:
+            return np.zeros(0)
+        if n * m <= DENSE:
+            lower = np.where(free, -np.inf, 0.0)
+            return lsq_linear(A.toarray(), -d, bounds=(lower, np.full(m, np.inf)),
+                              method="bvls", tol=1e-14).x
+        mu = lsqr(A, -d, atol=1e-14, btol=1e-14, iter_lim=50 * (n + m))[0]
+        return np.where(free, mu, np.maximum(mu, 0.0))
