@@ -30,8 +30,9 @@ from hcmpc._display import Displayed, closed_loop_rows, closed_loop_summary
 from hcmpc.controller import HCMPC, MPC
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.interrupts import Interrupted, interrupted
-from hcmpc.limits import check_steps
+from hcmpc.limits import check_steps, steps_that_fit
 from hcmpc.models.dynamics import Dynamics
+from hcmpc.problem import OptimalControlProblem
 from hcmpc.progress import progress_callback
 from hcmpc.settings import SimulationSettings
 from hcmpc.solution import Solution, Status
@@ -48,7 +49,8 @@ class ClosedLoopResult(Displayed):
     ----------
     status : str
         ``"completed"``, ``"interrupted"`` (a signal stopped the run; the
-        data is what was completed) or the :class:`~hcmpc.solution.Status`
+        data is what was completed), ``"memory_limit"`` (the memory limit
+        holds no more steps, :func:`simulate`) or the :class:`~hcmpc.solution.Status`
         value of the failed solve (``"infeasible"``, ``"solver_error"``, ...).
     states : ndarray, shape (K+1, nx)
     inputs, stage_costs, values, solve_times, iterations : ndarrays over the K steps
@@ -216,6 +218,7 @@ def simulate(
     *,
     stop_at_convergence: bool | None = None,
     progress: Callable[[int, int], None] | bool | None = None,
+    output: bool = False,
 ) -> ClosedLoopResult:
     """Run the HC-MPC closed loop from ``x0`` for at most ``steps`` steps.
 
@@ -227,8 +230,8 @@ def simulate(
     controller : HCMPC or MPC
     x0 : array_like
     steps : int
-        The most steps to run (checked against :mod:`hcmpc.limits` before
-        anything is allocated).
+        The most steps, checked against :mod:`hcmpc.limits` before anything is
+        allocated (storing them must fit; with ``output`` see there).
     plant : Dynamics or callable, optional
         The simulated system (default: the controller's model).
     tol : float, optional
@@ -245,6 +248,8 @@ def simulate(
     progress : callable or bool, optional
         ``progress(done, steps)`` after every step (the CLI draws a bar with it);
         ``True`` draws a progress bar on stderr (:mod:`hcmpc.progress`).
+    output : bool
+        Also written as JSON: refused if that cannot fit, or stops where it would not.
 
     Returns
     -------
@@ -265,16 +270,15 @@ def simulate(
     if progress is not None and not callable(progress):  # progress=True: a bar (hcmpc.progress)
         with progress_callback(progress, "simulate", "steps") as bar:
             return simulate(controller, x0, steps, plant, tol, keep_solutions, warm_start,
-                            stop_at_convergence=stop_at_convergence, progress=bar)
+                            stop_at_convergence=stop_at_convergence, progress=bar, output=output)
     given = {"tol": tol, "warm_start": warm_start, "stop_at_convergence": stop_at_convergence}
     run = SimulationSettings(steps=steps, **{k: v for k, v in given.items() if v is not None})
     x = np.asarray(x0, dtype=float).reshape(-1)
     problem = controller.problem
     if x.size != problem.nx:
         raise ConfigError("x0", f"expected {problem.nx} entries, got {x.size}")
-    check_steps(steps, problem.nx, problem.nu, solutions_N=problem.N if keep_solutions else 0,
-                field="steps")
     loop = _Loop(controller, run, _plant_step(plant, problem.dynamics), keep_solutions, progress)
+    loop.memory_cap = _memory_cap(problem, run, keep_solutions, output)
     loop.run(x)
     result = _result(loop.traj, problem.nu, run.tol, loop.status, loop.failed_step,
                      loop.failed_state, loop.message, loop.sols, loop.last_raw, dict(loop.raw),
@@ -283,6 +287,18 @@ def simulate(
         loop.stop.partial = result
         raise loop.stop
     return result
+
+
+def _memory_cap(problem: OptimalControlProblem, run: SimulationSettings, keep_solutions: bool,
+                output: bool) -> tuple[int, str] | None:
+    """Refuse a run whose storage (and, when every step runs, output) would not fit the memory
+    limit; the most steps a run that may converge early can write (None: all of them)."""
+    sizes = {"solutions_N": problem.N if keep_solutions else 0}
+    check_steps(run.steps, problem.nx, problem.nu, **sizes, field="steps",
+                output=output and not run.stop_at_convergence)
+    if output and run.stop_at_convergence:
+        return steps_that_fit(run.steps, problem.nx, problem.nu, **sizes, output=True)
+    return None
 
 
 def _plant_step(plant: Any, model: Dynamics) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
@@ -308,6 +324,8 @@ class _Loop:
         self.failed_step: int | None = None
         self.failed_state: np.ndarray | None = None
         self.stop: Interrupted | None = None
+        #: the most steps the memory limit holds and the sentence a run stopped there reports
+        self.memory_cap: tuple[int, str] | None = None
 
     def _fail(self, status: str, k: int, x: np.ndarray, message: str) -> None:
         self.status, self.failed_step, self.failed_state = status, k, x.copy()
@@ -320,6 +338,10 @@ class _Loop:
         previous: Solution | None = None
         try:
             for k in range(run.steps):
+                if self.memory_cap is not None and k >= self.memory_cap[0]:
+                    self._fail("memory_limit", k, x, self.memory_cap[1])
+                    log.warning(self.message)
+                    break
                 start = time.perf_counter()  # the step: the warm-start shift and the solve
                 guess = shift(previous, model_step) if previous is not None else None
                 sol = self.controller.solve(x, warm_start=guess, check=False)

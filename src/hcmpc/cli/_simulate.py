@@ -153,7 +153,8 @@ def run_closed_loop(cfg: Config, controller: HCMPC | MPC,
     x0 = require_x0(cfg)
     sim = cfg.simulation
     return simulate(controller, x0, sim.steps, tol=sim.tol, warm_start=sim.warm_start,  # type: ignore[arg-type]
-                    stop_at_convergence=sim.stop_at_convergence, progress=progress)
+                    stop_at_convergence=sim.stop_at_convergence, progress=progress,
+                    output=True)
 
 
 def config_inputs(cfg: Config) -> dict[str, str | Path]:

@@ -22,8 +22,11 @@ from hcmpc.interrupts import raise_pending
 from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import NonFiniteValueError, Solution, Status
-from hcmpc.solvers.options import Option, check_options, trusting_solver_options
+from hcmpc.solvers._output import solver_output_to_stderr
+from hcmpc.solvers.options import (Option, check_options, trusting_solver_options,
+                                  tunes_a_tolerance)
 from hcmpc.backends import Capabilities, declared, default_backend, get_backend
+from hcmpc.solvers.kkt_check import kkt_check
 from hcmpc.solvers.value_check import BARELY_FEASIBLE, checked_value
 from hcmpc.solvers.verify import CheckTolerances, findings, trajectory_check
 from hcmpc.transcription.condensed import CondensedQP, condense
@@ -64,9 +67,19 @@ class BuiltSolver(ABC):
     #: check solutions with compiled stage functions (backends that compile anyway)
     compiled_check: bool = False
     #: whether an optimal solution of a linear-quadratic problem is also checked against the
-    #: exact KKT point of its active set (:mod:`hcmpc.solvers.value_check`); the DAQP
-    #: backends compute that point themselves
+    #: exact KKT point of its active set (:mod:`hcmpc.solvers.value_check`); every converged
+    #: backend is (DAQP included: its own tolerances are options)
     checks_value: bool = True
+    #: the independent solver of a value check (``value_check.reference_solver``): its
+    #: solutions get the residual check only, never the value check that asked for them
+    is_reference: bool = False
+    #: the solver package may print from C (IPOPT, fatrop, OSQP): its solves run with file
+    #: descriptor 1 on stderr (:mod:`hcmpc.solvers._output`), so stdout stays the caller's
+    writes_output: bool = False
+    #: a nonlinear solver with a stopping tolerance of the user's (set by :func:`build_solver`):
+    #: its optimal solutions are also checked for first-order optimality by hcmpc
+    #: (:mod:`hcmpc.solvers.kkt_check`), since its own stopping test is no longer hcmpc's
+    checks_kkt: bool = False
 
     @abstractmethod
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
@@ -104,7 +117,11 @@ class BuiltSolver(ABC):
         if not all(map(math.isfinite, x0.tolist())):
             raise ConfigError("x0", f"entries must be finite, got {x0.tolist()}")
         try:
-            sol = self._solve(x0, warm_start)
+            if self.writes_output:
+                with solver_output_to_stderr():
+                    sol = self._solve(x0, warm_start)
+            else:
+                sol = self._solve(x0, warm_start)
         except NonFiniteValueError as err:
             sol = self.failed(x0, Status.NUMERICAL_ERROR, "non-finite", 0.0, 0, str(err))
         raise_pending()  # a signal a compiled solver swallowed still stops the run
@@ -131,7 +148,8 @@ class BuiltSolver(ABC):
             return self.failed(x0, Status.SOLVER_ERROR, sol.raw_status, sol.solve_time,
                                sol.iterations, f"{self.backend_name} returned {err}")
         problems = findings(report, sol.value, tol)
-        by_value = self.problem.is_linear_quadratic and not self.is_approximate
+        by_value = self.problem.is_linear_quadratic and not self.is_approximate \
+            and not self.is_reference
         if problems:
             inaccurate = Solution(
                 status=Status.INACCURATE, value=sol.value, inputs=sol.inputs, states=sol.states,
@@ -150,7 +168,24 @@ class BuiltSolver(ABC):
             iterations=sol.iterations, raw_status=sol.raw_status, problem=sol.problem, x0=x0,
             active_set=sol.active_set, message=sol.message, multipliers=sol.multipliers,
         )
-        return checked_value(self, x0, accepted) if by_value and self.checks_value else accepted
+        if not self.problem.is_linear_quadratic and self.checks_kkt and not self.is_approximate:
+            unmet = kkt_check(self.problem)(x0, accepted.states, accepted.inputs, accepted.value)
+            if unmet:
+                return replace(accepted, status=Status.INACCURATE, message=(
+                    f"{self.backend_name} reported {sol.raw_status!r} with V = {sol.value!r} "
+                    f"but the trajectory fails the first-order conditions: {unmet}"))
+        return checked_value(self, x0, accepted) if by_value and self.checks_value \
+            and self.value_unverified(accepted) else accepted
+
+    def value_unverified(self, sol: Solution) -> bool:
+        """Whether an accepted solution still needs the value check (a backend whose own
+        result is already hcmpc's verified KKT point says no)."""
+        return True
+
+    def same_as_reference(self) -> bool:
+        """Whether this solver computes what the value check's independent DAQP solve would
+        (then that solve is not repeated)."""
+        return False
 
     def backends_used(self) -> tuple[str, ...]:
         """The backends that have produced this solver's solutions (its own, and any it
@@ -329,7 +364,7 @@ class Backend(ABC):
 def validate_solver(problem: OptimalControlProblem, backend: str | None = None, *,
                     allow_solver_options: Iterable[str] = (), **options: Any) -> None:
     """Check that :func:`build_solver` would accept these arguments, without building."""
-    with trusting_solver_options(allow_solver_options):
+    with trusting_solver_options(allow_solver_options), solver_output_to_stderr():
         get_backend(backend or default_backend(problem)).validate(problem, options)
 
 
@@ -347,5 +382,9 @@ def build_solver(problem: OptimalControlProblem, backend: str | None = None, *,
     reason = impl.supports(problem)
     if reason:
         raise ConfigError("solver.backend", f"backend {name!r} cannot solve {problem.name}: {reason}")
-    with trusting_solver_options(allow_solver_options):
-        return impl.build(problem, **options)
+    with trusting_solver_options(allow_solver_options), solver_output_to_stderr():
+        solver = impl.build(problem, **options)
+    solver.checks_kkt = solver.checks_kkt or tunes_a_tolerance(
+        options, impl.options, impl.passthrough, impl.passthrough_options)
+    return solver
+

@@ -15,13 +15,12 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from hcmpc import interrupts
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import interruptible
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.solution import Solution, Status
 from hcmpc.solvers.base import Backend, BuiltSolver
-from hcmpc.solvers.options import Option
+from hcmpc.solvers.options import Option, tol_option
 from hcmpc.solvers.verify import CheckTolerances
 from hcmpc.transcription.condensed import condense
 
@@ -33,18 +32,30 @@ DEFAULT_SETTINGS: dict[str, Any] = {
     "verbose": False,
 }
 
-_F, _I, _B = "float", "int", "bool"
-#: OSQP's settings (OSQP >= 1.0 names) and the ``prestabilise`` choice of the condensing
+_F, _B = "float", "bool"
+#: OSQP's settings (OSQP >= 1.0 names) and the ``prestabilise`` choice of the condensing; the
+#: ranges are OSQP's own (validate_settings) with finite caps where OSQP has none (``scaling``
+#: is a count of equilibration passes made at setup: 1e9 of them never end)
 OPTIONS = {
-    **{name: Option(_F, f"OSQP setting {name}", positive=True) for name in (
-        "rho", "sigma", "delta", "eps_abs", "eps_rel", "eps_prim_inf", "eps_dual_inf",
-        "adaptive_rho_tolerance", "adaptive_rho_fraction", "time_limit")},
-    "alpha": Option(_F, "OSQP relaxation parameter in (0, 2)", positive=True),
-    **{name: Option(_I, f"OSQP setting {name}") for name in (
-        "max_iter", "scaling", "adaptive_rho_interval", "polish_refine_iter",
-        "check_termination")},
+    **{name: tol_option(f"OSQP setting {name}", 1e-3) for name in (
+        "eps_abs", "eps_rel", "eps_prim_inf", "eps_dual_inf")},
+    "rho": Option(_F, "OSQP step size rho", positive=True, le=1e6),
+    "sigma": Option(_F, "OSQP regularisation sigma", positive=True, le=1.0),
+    "delta": Option(_F, "OSQP polishing regularisation delta", positive=True, le=1.0),
+    "alpha": Option(_F, "OSQP relaxation parameter in (0, 2)", positive=True, le=1.99),
+    "adaptive_rho_tolerance": Option(_F, "OSQP setting adaptive_rho_tolerance", ge=1.0,
+                                     le=1e6),
+    "adaptive_rho_fraction": Option(_F, "OSQP setting adaptive_rho_fraction", positive=True,
+                                    le=1.0),
+    "time_limit": Option(_F, "OSQP time limit per solve [s]", positive=True),
+    "max_iter": Option("int", "OSQP iteration limit", positive=True),
+    "scaling": Option("int", "OSQP equilibration passes", ge=0, le=100),
+    "adaptive_rho_interval": Option("int", "OSQP setting adaptive_rho_interval", ge=0),
+    "polish_refine_iter": Option("int", "OSQP setting polish_refine_iter", ge=0, le=1000),
+    "check_termination": Option("int", "OSQP setting check_termination", ge=0),
     **{name: Option(_B, f"OSQP setting {name}") for name in (
-        "adaptive_rho", "polishing", "verbose", "warm_starting", "scaled_termination")},
+        "adaptive_rho", "polishing", "warm_starting", "scaled_termination")},
+    "verbose": Option(_B, "OSQP's progress output (written to stderr)"),
     "prestabilise": Option(_B, "condense with u = K x + v (default: by conditioning)"),
 }
 
@@ -87,6 +98,7 @@ class OsqpSolver(BuiltSolver):
     """OSQP on the condensed QP (see the module docstring)."""
 
     backend_name = "osqp"
+    writes_output = True  # C-level logs: on stderr (hcmpc.solvers._output)
     tolerances = CheckTolerances(dynamics=1e-9, constraints=1e-7, value=1e-8)
 
     def __init__(self, problem: OptimalControlProblem, prestabilise: bool | None = None,
@@ -101,20 +113,27 @@ class OsqpSolver(BuiltSolver):
         self._u = np.concatenate([qp.ub, np.zeros(qp.G.shape[0])])
         data = {"P": sp.csc_matrix(np.triu(qp.H)), "q": np.zeros(qp.n_var), "A": self._A,
                 "l": self._l, "u": self._u}
-        self._large = self._A.nnz + data["P"].nnz > interrupts.INTERRUPTIBLE_SIZE
         self._busy = threading.Lock()
-        self._solver = osqp.OSQP()
+        # setup (its scaling passes) and every solve run in a worker thread: OSQP releases
+        # the GIL, so SIGINT/SIGTERM stop the run at once (hcmpc.interrupts), not when a
+        # solve of up to max_iter iterations ends (a small QP once answered after 44 s)
+        self._solver = interruptible(self._setup, osqp, data, opts)
+
+    def _setup(self, osqp: Any, data: dict, opts: dict) -> Any:
+        """A set-up OSQP workspace (OSQP < 1.0 names ``polishing`` ``polish``)."""
+        solver = osqp.OSQP()
         try:
-            self._solver.setup(**data, **opts)
+            solver.setup(**data, **opts)
         except (TypeError, ValueError) as err:
             if "polishing" not in opts:
                 raise ConfigError("solver.options", f"OSQP rejected the settings: {err}") from err
-            opts["polish"] = opts.pop("polishing")  # OSQP < 1.0 calls it polish
+            opts["polish"] = opts.pop("polishing")
             try:
-                self._solver = osqp.OSQP()
-                self._solver.setup(**data, **opts)
+                solver = osqp.OSQP()
+                solver.setup(**data, **opts)
             except (TypeError, ValueError) as err2:
                 raise ConfigError("solver.options", f"OSQP rejected the settings: {err2}") from err
+        return solver
 
     def _osqp_solve(self, x0: np.ndarray, warm_start: Solution | None) -> Any:
         """Update the workspace and solve; under ``_busy``, so an abandoned solve is waited for."""
@@ -136,10 +155,7 @@ class OsqpSolver(BuiltSolver):
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
         qp = self.qp
         start = time.perf_counter()
-        if self._large:  # in a worker thread: a signal is acted on at once (hcmpc.interrupts)
-            res = interruptible(self._osqp_solve, x0, warm_start)
-        else:
-            res = self._osqp_solve(x0, warm_start)
+        res = interruptible(self._osqp_solve, x0, warm_start)  # a signal is acted on at once
         elapsed = time.perf_counter() - start
         raw = str(res.info.status)
         status = map_status(raw)
