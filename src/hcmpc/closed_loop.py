@@ -21,14 +21,12 @@ import logging
 import time
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from hcmpc._display import Displayed, closed_loop_rows, closed_loop_summary
 from hcmpc.controller import HCMPC, MPC
-from hcmpc.exceptions import ConfigError, HCMPCError
+from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import Interrupted, interrupted
 from hcmpc.limits import check_steps, steps_that_fit
 from hcmpc.models.dynamics import Dynamics
@@ -36,175 +34,11 @@ from hcmpc.problem import OptimalControlProblem
 from hcmpc.progress import progress_callback
 from hcmpc.settings import SimulationSettings
 from hcmpc.solution import Solution, Status
-from hcmpc.trajectory import Trajectory, shift
+from hcmpc.trajectory import ClosedLoopResult, Trajectory, closed_loop_result, shift
+
+__all__ = ["ClosedLoopResult", "simulate"]  # the result class lives with the trajectory
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class ClosedLoopResult(Displayed):
-    """Closed-loop trajectory and its bookkeeping.
-
-    Attributes
-    ----------
-    status : str
-        ``"completed"``, ``"interrupted"`` (a signal stopped the run; the
-        data is what was completed), ``"memory_limit"`` (the memory limit
-        holds no more steps, :func:`simulate`) or the :class:`~hcmpc.solution.Status`
-        value of the failed solve (``"infeasible"``, ``"solver_error"``, ...).
-    states : ndarray, shape (K+1, nx)
-    inputs, stage_costs, values, solve_times, iterations : ndarrays over the K steps
-        ``values[k] = V_N^Ntilde(x_k)``; ``solve_times`` (seconds) are the solver's own
-        (:attr:`Solution.solve_time <hcmpc.solution.Solution.solve_time>`: the backend's
-        inner solve, without setting up the problem for ``x_k`` or building the result).
-    closed_loop_cost : float
-        ``J`` summed until ``||x_k|| <= tol``.
-    converged_step : int or None
-        First ``k`` with ``||x_k|| <= tol``.
-    truncated : bool
-        True when the tolerance was never reached (``J`` is a partial sum).
-    residual_norm : float
-        ``||x_K||`` at the last state.
-    constraint_violation : ndarray, shape (K,)
-        Violation of the near-term set (``X1``, or the first segment of a
-        schedule) by each closed-loop state ``x_1 .. x_K`` (CBF terms read
-        ``x_{k-1}``).
-    failed_step, failed_state, message
-        Where and why the run stopped early (``None`` if it did not).
-    solutions : list of Solution
-        Open-loop solutions at each step (when ``keep_solutions``).
-    raw_status : str
-        The backend's own status of the last solve (the failing one, if any).
-    raw_status_counts : dict
-        How often each raw status occurred over the run.
-    dt : float or None
-        Sample time of the model in seconds (``None``: not known; time axes
-        then count steps).
-    step_times : ndarray over the K steps
-        Wall time of each whole controller step in seconds: the warm-start shift
-        plus the ``solve`` call (the problem set up for ``x_k``, the solve, the
-        :class:`~hcmpc.solution.Solution`), measured with ``time.perf_counter``;
-        what a real-time loop must fit in its sample time (the plant's simulation
-        is not included).
-    """
-
-    status: str
-    states: np.ndarray
-    inputs: np.ndarray
-    stage_costs: np.ndarray
-    values: np.ndarray
-    solve_times: np.ndarray
-    iterations: np.ndarray
-    closed_loop_cost: float
-    converged_step: int | None
-    truncated: bool
-    residual_norm: float
-    tol: float
-    constraint_violation: np.ndarray
-    failed_step: int | None = None
-    failed_state: np.ndarray | None = None
-    message: str = ""
-    solutions: list[Solution] = field(default_factory=list, repr=False)
-    raw_status: str = ""
-    raw_status_counts: dict[str, int] = field(default_factory=dict)
-    dt: float | None = None
-    step_times: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
-
-    def summary(self) -> str:
-        """The readable multi-line summary (``print(result)``): status, ``J``, times."""
-        return closed_loop_summary(self)
-
-    def _table(self) -> tuple[str, list[str], list[list[str]]]:
-        return "closed loop", ["quantity", "value"], closed_loop_rows(self)
-
-    @property
-    def times(self) -> np.ndarray:
-        """Time of each state ``x_0 .. x_K``: ``k * dt`` seconds, or ``k`` when ``dt`` is unknown."""
-        steps = np.arange(self.states.shape[0], dtype=float)
-        return steps * self.dt if self.dt is not None else steps
-
-    @property
-    def time_unit(self) -> str:
-        """``"s"`` when the sample time is known, else ``"step"``."""
-        return "s" if self.dt is not None else "step"
-
-    def to_dataframe(self) -> Any:
-        """The trajectory as a pandas ``DataFrame``, one row per state ``x_0 .. x_K``.
-
-        Columns: ``step``, ``time`` (seconds, or steps when ``dt`` is unknown),
-        ``x[i]`` for each state, ``u[j]`` for each input, ``stage_cost``,
-        ``value`` (``V(x_k)``), ``solve_time_ms`` (the solver's own), ``step_time_ms``
-        (the whole step's wall time), ``iterations`` and
-        ``constraint_violation`` (of ``x_k``). The last row (the final state)
-        has no input: its input columns are NaN, and so are the first row's
-        ``constraint_violation``.
-
-        Raises
-        ------
-        HCMPCError
-            pandas is not installed (``pip install pandas``).
-        """
-        try:
-            import pandas as pd
-        except ModuleNotFoundError as err:
-            raise HCMPCError('to_dataframe needs pandas, which is not installed: pip install '
-                             'pandas (or pip install "hcmpc[interop]")') from err
-        K = self.steps
-        pad = lambda v: np.concatenate([np.asarray(v, dtype=float), [np.nan]])
-        data: dict[str, Any] = {"step": np.arange(K + 1), "time": self.times}
-        for i in range(self.states.shape[1]):
-            data[f"x[{i}]"] = self.states[:, i]
-        for j in range(self.inputs.shape[1]):
-            data[f"u[{j}]"] = pad(self.inputs[:, j])
-        data["stage_cost"] = pad(self.stage_costs)
-        data["value"] = pad(self.values)
-        data["solve_time_ms"] = pad(1e3 * self.solve_times)
-        data["step_time_ms"] = pad(1e3 * self.step_times) if self.step_times.size == K \
-            else np.full(K + 1, np.nan)
-        data["iterations"] = pad(self.iterations)
-        data["constraint_violation"] = np.concatenate([[np.nan], self.constraint_violation])
-        return pd.DataFrame(data)
-
-    @property
-    def success(self) -> bool:
-        return self.status == "completed"
-
-    @property
-    def partial(self) -> bool:
-        """Whether a signal stopped the run before it finished."""
-        return self.status == "interrupted"
-
-    @property
-    def steps(self) -> int:
-        return int(self.inputs.shape[0])
-
-    @property
-    def constraint_violation_max(self) -> float:
-        return float(np.max(self.constraint_violation)) if self.constraint_violation.size else 0.0
-
-    @property
-    def value_initial(self) -> float:
-        return float(self.values[0]) if self.values.size else float("nan")
-
-    def solve_time_stats(self, skip_first: bool = False) -> dict[str, float]:
-        """Mean, median and max of the solver's own solve time in milliseconds."""
-        return _stats(self.solve_times, skip_first)
-
-    def step_time_stats(self, skip_first: bool = False) -> dict[str, float]:
-        """Mean, median and max wall time of a whole step (``step_times``) in milliseconds.
-
-        Size a real-time loop with these (its ``max``), not with the solver's own time.
-        """
-        return _stats(self.step_times, skip_first)
-
-
-def _stats(seconds: np.ndarray, skip_first: bool) -> dict[str, float]:
-    times = seconds[1:] if skip_first and seconds.size > 1 else seconds
-    times = times[np.isfinite(times)]
-    if times.size == 0:
-        return {"mean": 0.0, "median": 0.0, "max": 0.0}
-    ms = 1e3 * times
-    return {"mean": float(np.mean(ms)), "median": float(np.median(ms)), "max": float(np.max(ms))}
 
 
 def simulate(
@@ -280,7 +114,7 @@ def simulate(
     loop = _Loop(controller, run, _plant_step(plant, problem.dynamics), keep_solutions, progress)
     loop.memory_cap = _memory_cap(problem, run, keep_solutions, output)
     loop.run(x)
-    result = _result(loop.traj, problem.nu, run.tol, loop.status, loop.failed_step,
+    result = closed_loop_result(loop.traj, problem.nu, run.tol, loop.status, loop.failed_step,
                      loop.failed_state, loop.message, loop.sols, loop.last_raw, dict(loop.raw),
                      getattr(problem.dynamics, "dt", None))
     if loop.stop is not None:
@@ -376,39 +210,3 @@ class _Loop:
             self.status = "interrupted"
             self.message = f"interrupted by {self.stop.signal_name} after {self.traj.n} " \
                            "completed steps"
-
-
-def _result(traj: Trajectory, nu: int, tol: float, status: str, failed_step: int | None,
-            failed_state: np.ndarray | None, message: str, sols: list[Solution],
-            raw_status: str, raw_counts: dict[str, int],
-            dt: float | None = None) -> ClosedLoopResult:
-    data = traj.arrays()
-    states = data["states"]
-    norms = np.linalg.norm(states, axis=1)
-    below = np.nonzero(norms <= tol)[0]
-    converged = int(below[0]) if below.size else None
-    stage_arr = data["stage_costs"]
-    J = float(np.sum(stage_arr[:converged])) if converged is not None else float(np.sum(stage_arr))
-    return ClosedLoopResult(
-        status=status,
-        states=states,
-        inputs=data["inputs"].reshape(-1, nu),
-        stage_costs=stage_arr,
-        values=data["values"],
-        solve_times=data["solve_times"],
-        step_times=data["step_times"],
-        iterations=data["iterations"],
-        closed_loop_cost=J,
-        converged_step=converged,
-        truncated=converged is None,
-        residual_norm=float(norms[-1]),
-        tol=tol,
-        constraint_violation=data["constraint_violation"],
-        failed_step=failed_step,
-        failed_state=failed_state,
-        message=message,
-        solutions=sols,
-        raw_status=raw_status,
-        raw_status_counts=raw_counts,
-        dt=dt,
-    )
