@@ -145,9 +145,11 @@ def test_run_controller_is_the_only_factory_of_controllers_from_settings() -> No
     outside = {rel: calls for rel, calls in found.items() if not rel.startswith(allowed)}
     assert outside == {}
     assert sorted(found["runspec.py"]) == ["HCMPC", "MPC"]
-    # certificates build controllers of their own auxiliary problems only, never from settings
+    # certificates build controllers of their own auxiliary problems only, never from settings:
+    # the global method's witness re-evaluation (a fresh run's and a resumed record's)
     certificates = {rel for rel in found if rel.startswith("certificates/")}
-    assert all("global" in rel for rel in certificates)
+    assert certificates <= {"certificates/evidence/global_.py",
+                            "certificates/evidence/checkpoint.py"}
 
 
 def _imports(folder: Path) -> dict[str, set[str]]:
