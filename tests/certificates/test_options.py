@@ -65,7 +65,7 @@ def test_every_option_is_a_cli_flag_or_toml_only_by_design():
     certify = next(a for a in parser._subparsers._group_actions[0].choices.items()
                    if a[0] == "certify")[1]
     flags = {opt.lstrip("-").replace("-", "_") for a in certify._actions for opt in a.option_strings}
-    toml_only = {"seed", "simulate", "baseline"}  # baseline: --no-baseline
+    toml_only = {"seed", "simulate"}
     assert set(field_names()) - toml_only <= flags
 
 

@@ -23,7 +23,7 @@ from hcmpc.certificates.evidence.estimate import estimate_extremes
 from hcmpc.certificates.evidence.evidence import Evidence, Progress, over_points
 from hcmpc.certificates.evidence.exact1d import exact_1d
 from hcmpc.certificates.evidence.global_ import GlobalBudget, global_extremes
-from hcmpc.certificates.formulas.ratios import ratio_set
+from hcmpc.certificates.formulas.ratios import Ratio, ratio_set
 from hcmpc.settings.certify import CertifyOptions
 from hcmpc.certificates.report import assumptions
 from hcmpc.certificates.report.assemble import assemble, bounds_at, omega_caveats
@@ -74,6 +74,51 @@ def choose_method(mpc: HCMPC, requested: str) -> str:
         raise ConfigError("method", "the global method needs linear dynamics, a quadratic cost "
                                     "and polyhedral sets; use 'estimate' (not a guarantee)")
     return requested
+
+
+#: the ratio families only the results with decay rates read (Theorems 1-2, eq:alp_red, and
+#: sigma = "auto", which chooses the rates from them)
+SIGMA_FAMILIES = ("delta", "kappa", "c1", "c2", "c3", "c4")
+
+
+def requested_ratios(N: int, Nt: int, opts: CertifyOptions,
+                     method: str) -> tuple[dict[str, Ratio], dict[str, list[str]]]:
+    """The ratios the requested certificates read, and those skipped, by the field asking for them.
+
+    The global method bounds every ratio on its own (a partition and a branch and bound per
+    group), so it computes only what the report reads: the ratios of the certificates that
+    need no decay rates (eq:dyn_prog, opt_alpha, opt_omega); ``delta``, ``kappa`` and the
+    sigma-free constants ``c1..c4`` only with ``sigma``; the baseline only when asked
+    (:meth:`~hcmpc.settings.certify.CertifyOptions.wants_baseline`). The pointwise and exact
+    methods read every ratio from the same solves, so they skip only an unwanted baseline.
+    """
+    baseline = opts.wants_baseline(method)
+    ratios = ratio_set(N, Nt, baseline)
+    skipped: dict[str, list[str]] = {}
+    if not baseline and opts.baseline is None:
+        skipped["baseline"] = [n for n in ratio_set(N, Nt, True) if n not in ratios]
+    if method == "global" and opts.sigma is None:
+        skipped["sigma"] = [n for n in ratios if n.split("[", 1)[0] in SIGMA_FAMILIES]
+        ratios = {n: r for n, r in ratios.items() if n not in skipped["sigma"]}
+    return ratios, skipped
+
+
+def skipped_notes(skipped: dict[str, list[str]]) -> list[str]:
+    """One note per option that would compute skipped ratios, naming its flag and TOML key."""
+    what = {"sigma": ("delta, kappa and the constants C1-C4 of Theorems 1-2 (the ratios "
+                      "delta, kappa, c1-c4)", "give decay rates"),
+            "baseline": ("the baseline alpha_lcss (eq:alpha_LCSS)", "ask for it")}
+    notes = []
+    for name, ratios in skipped.items():
+        if not ratios:
+            continue
+        field = CertifyOptions.field(name)
+        spelling = field.flag + (f" {field.spec.metavar}" if field.spec.metavar else "")
+        text, verb = what[name]
+        notes.append(f"not computed (not asked for): {text}; {len(ratios)} ratios skipped "
+                     f"by the global method; {verb} with {spelling} ([{field.table}] "
+                     f"{field.name} in a configuration, or the keyword {field.name}=...)")
+    return notes
 
 
 def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, execution: ExecutionOptions | None,
@@ -171,8 +216,10 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     assumptions.refuse_approximate(mpc)
     problem = mpc.problem
     x0_arr = _checked_x0(mpc, x0, opts.mode)
-    ratios = ratio_set(mpc.N, mpc.Ntilde, opts.baseline)
     mode = opts.mode
+    method = choose_method(mpc, opts.method) if mode == "a-priori" else "trajectory"
+    ratios, skipped = requested_ratios(mpc.N, mpc.Ntilde, opts, method)
+    opts_used = opts.replace(baseline=opts.wants_baseline(method))
     solver = mpc.certifying() if mode == "a-posteriori" else mpc
     checks = {"invariance": assumptions.invariance(problem, mode),
               "x0_feasible": assumptions.x0_feasible(x0_arr, mode, _infeasibility(solver, x0_arr))}
@@ -180,7 +227,10 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         return _without_closed_loop(mpc, opts, checks, x0_arr, start)
     run, ev, decs, stop = _evidence(mpc, solver, opts, ratios, x0_arr, reuse, execution,
                                     progress)
-    certs, constants, notes = assemble(mpc, ev, opts, decs, bridge)
+    certs, constants, notes = assemble(mpc, ev, opts_used, decs, bridge)
+    notes += skipped_notes(skipped)
+    if skipped:
+        ev.details["skipped_ratios"] = sorted(n for names in skipped.values() for n in names)
     used = mpc.certifying() if ev.method in ("trajectory", "estimate") else mpc
     if used is not mpc:
         notes.append(_AUTO_AUX_NOTE.format(aux=mpc.aux_backend, backend=mpc.backend))
@@ -284,7 +334,8 @@ def _without_closed_loop(mpc: HCMPC, opts: CertifyOptions, checks: dict, x0: np.
                          start: float) -> CertificationReport:
     """The a posteriori report when ``x0`` is infeasible: no closed loop, no certificate."""
     names = [n for n in CERTIFICATE_NAMES
-             if n not in ("alpha_theorem1_holdability",) and (opts.baseline or n != "alpha_lcss")]
+             if n not in ("alpha_theorem1_holdability",)
+             and (opts.wants_baseline("trajectory") or n != "alpha_lcss")]
     certs = assumptions.unavailable(names, MARKERS["x0_feasible"] + ": there is no closed loop",
                                     "trajectory")
     checks["solver_success"] = assumptions.solver_success([], "a-posteriori", 0)

@@ -56,6 +56,8 @@ def help_text(field: Declared) -> str:
 def _kwargs(field: Declared) -> dict[str, Any]:
     spec = field.spec
     kwargs: dict[str, Any] = {"dest": field.dest, "help": help_text(field)}
+    if spec.kind == "bool" and spec.nullable:  # three states: --NAME, --no-NAME, neither
+        return {**kwargs, "action": argparse.BooleanOptionalAction, "default": None}
     if spec.kind == "bool":
         return {**kwargs, "action": "store_true"}
     kwargs["default"] = None
@@ -80,6 +82,8 @@ def add_flags(parser: argparse.ArgumentParser, command: str,
 def value_of(field: Declared, args: argparse.Namespace) -> Any:
     """The value the command line gave ``field`` (``None``: not given)."""
     raw = getattr(args, field.dest, None)
+    if field.spec.kind == "bool" and field.spec.nullable:
+        return raw
     if field.spec.kind == "bool":
         return (not field.spec.negate) if raw else None
     if raw is None:

@@ -102,9 +102,11 @@ class CertifyOptions(Settings):
         the cells and witnesses may change). At most ``nx``.
     discard : {"term", "estimate"}
         Reading of the a posteriori denominator rule.
-    baseline : bool
+    baseline : bool, optional
         Also compute the baseline ``alpha`` of the earlier constraint-horizon
-        paper (eq:alpha_LCSS).
+        paper (eq:alpha_LCSS). ``None``: computed where it is cheap (the
+        pointwise and exact methods), skipped by the global method, where it
+        needs a partition and bounds of its own (:meth:`wants_baseline`).
     simulate : bool
         Simulate the closed loop from ``x0`` and check ``lower <= J <= upper``.
     """
@@ -149,9 +151,11 @@ class CertifyOptions(Settings):
                          commands=COMMANDS)
     discard: str = setting("term", "reading of the a posteriori denominator rule",
                            choices=DISCARD_RULES, commands=COMMANDS)
-    baseline: bool = setting(True, "skip the baseline alpha (eq:alpha_LCSS; N - Ntilde + 1 "
-                             "extra solves per state)", negate=True, unset="computed",
-                             commands=COMMANDS)
+    baseline: bool | None = setting(
+        None, "compute the baseline alpha (eq:alpha_LCSS; N - Ntilde + 1 extra solves per "
+        "state); --no-baseline skips it", kind="bool",
+        unset="computed, except by the global method (a partition of its own: only when asked)",
+        commands=COMMANDS)
     simulate: bool = setting(True, "simulate the closed loop from x0 and check "
                              "lower <= J <= upper")
 
@@ -166,6 +170,10 @@ class CertifyOptions(Settings):
     def n_steps(self) -> int:
         """Closed-loop steps: ``steps``, else the default of ``[simulation] steps``."""
         return SimulationSettings.field("steps").default if self.steps is None else self.steps
+
+    def wants_baseline(self, method: str) -> bool:
+        """Whether evidence ``method`` computes the baseline alpha (``baseline``, else cheap)."""
+        return self.baseline if self.baseline is not None else method != "global"
 
     def with_steps(self, steps: int) -> CertifyOptions:
         """These options with ``steps`` where none is set (the run's closed-loop steps)."""
