@@ -13,9 +13,20 @@ simplex as soon as every Bernstein coefficient of ``q1 - t q2`` is ``<= 0``.
 and bisection midpoints are evaluated), sets ``t = W + tol`` and bisects the
 simplices (longest edge) until every one of them is proven, so the returned
 ``value = t`` is a proven upper bound within ``tol`` of an attained value.
-Raising ``t`` keeps earlier proofs valid because ``q2 >= 0``. The Bernstein
-coefficients are computed in floating point; a margin of ``1e-12`` of their
-magnitude is required, so the bound is proven up to that round-off.
+Raising ``t`` keeps earlier proofs valid because ``q2 >= 0``.
+
+Round-off counts against the claim. The coefficients are computed in floating
+point from forms that carry their own round-off; a simplex is proven at ``t``
+only when every computed coefficient plus a bound of its error is ``<= 0``
+(:func:`margin`): ``gamma_{2d+2} = (2d+2) u / (1 - (2d+2) u)`` of the
+magnitudes for the two products and the subtraction (Higham, *Accuracy and
+Stability of Numerical Algorithms*, sec. 3.5), plus :data:`FORM_ROUNDOFF` of the
+magnitudes of the terms the forms were computed from (``S1``, ``S2``: the forms'
+own round-off). The true ``q1 - t q2`` of those forms is then ``<= 0`` on the
+simplex. In ratio units the error allowed is ``margin / q2``, so a cell whose
+denominator is tiny next to the magnitudes of its forms is refined and, if the
+margin does not fall below ``tol q2``, left unproven: never accepted with an
+error larger than the tolerance.
 """
 
 from __future__ import annotations
@@ -23,6 +34,25 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+#: round-off of a form relative to the magnitudes of the terms it was computed from (its
+#: ``scale``; the laws come from one KKT solve per node, composed along the nodes)
+FORM_ROUNDOFF = 1e-12
+#: unit round-off of float64
+_U = float(np.finfo(float).eps) / 2.0
+
+
+def margin(d: int) -> float:
+    """Relative error bound of a coefficient of ``q1 - t q2`` over the magnitudes ``M1 + |t| M2``.
+
+    ``gamma_{2d+2}`` for ``Z P Z'`` (two products of length ``d``), ``t B2`` and the
+    difference, plus :data:`FORM_ROUNDOFF`; the magnitudes ``M = |Z| S |Z|'`` are sums of
+    nonnegative terms, computed within ``gamma_{2d}`` relative, so the sum is enlarged by
+    that factor (and a little more for the sum itself).
+    """
+    k = 2 * d + 2
+    gamma = k * _U / (1.0 - k * _U)
+    return (gamma + FORM_ROUNDOFF) * (1.0 + 2.0 * gamma)
 
 
 @dataclass(frozen=True)
@@ -89,10 +119,12 @@ class _Simplices:
     def open(self, t: float) -> np.ndarray:
         """Where ``q1 - t q2 <= 0`` is not proven by the Bernstein coefficients.
 
-        A margin of ``1e-12`` of the magnitudes (``S1``, ``S2``: elementwise bounds
-        of the terms the forms were computed from) absorbs round-off.
+        Every coefficient must stay ``<= 0`` with its error bound added
+        (:func:`margin` of the magnitudes ``M1 + |t| M2``, from ``S1``, ``S2``:
+        elementwise bounds of the terms the forms were computed from).
         """
-        slack = self.B1 - t * self.B2 - 1e-12 * (self.M1 + abs(t) * self.M2)
+        rel = margin(self.Z.shape[2])
+        slack = self.B1 - t * self.B2 + rel * (self.M1 + abs(t) * self.M2)
         return np.max(slack, axis=(1, 2)) > 0.0
 
     def keep(self, mask: np.ndarray) -> _Simplices:
@@ -128,9 +160,8 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
 
     Notes
     -----
-    Simplices proven at ``t = W`` (the attained maximum itself, e.g. where the
-    ratio is identically ``W``) need no tolerance; if all are, the bound is ``W``
-    exactly (up to round-off).
+    Simplices proven at ``t = W`` (the attained maximum itself, with the round-off
+    margin) need no tolerance; if all are, the bound is ``W``.
     """
     S, k1, d = Z.shape
     if S == 0:
@@ -182,14 +213,22 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
 
 
 def _fallback(work: _Simplices) -> float:
-    """The largest Bernstein bound of the ratio over the simplices still open (may be inf)."""
-    B1 = work.B1.reshape(len(work), -1)
-    B2 = work.B2.reshape(len(work), -1)
-    if np.any((B2 <= 0) & (B1 > 0)):
-        return float(np.inf)
+    """A proven bound of the ratio over the simplices still open (``inf`` when none is found).
+
+    The candidate is the largest coefficient ratio ``(B1 + E1) / (B2 - E2)`` over the
+    coefficients whose denominator stays positive with its error bound ``E2`` (``q1/q2``
+    is their mediant), raised by a hair; it is returned only if the simplices are proven
+    at it like at any ``t`` (every coefficient of ``q1 - t q2`` with its margin ``<= 0``).
+    """
+    rel = margin(work.Z.shape[2])
+    low = work.B2 - rel * work.M2
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(B2 > 0, B1 / B2, -np.inf)
-    return float(np.max(ratio))
+        ratio = np.where(low > 0.0, (work.B1 + rel * work.M1) / low, -np.inf)
+    t = float(np.max(ratio))
+    if not np.isfinite(t):
+        return float(np.inf)
+    t += 1e-9 * abs(t) + 1e-300
+    return t if not np.any(work.open(t)) else float(np.inf)
 
 
 def bound_inf(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,

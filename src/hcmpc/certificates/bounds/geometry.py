@@ -48,7 +48,6 @@ def pulling_simplices(points: np.ndarray) -> list[np.ndarray]:
     The hull is triangulated in its own affine hull (a thin cell whose vertices
     are numerically lower-dimensional gives lower-dimensional simplices).
     """
-    from scipy.spatial import ConvexHull
     base = points[0]
     centred = points - base
     scale = max(1.0, float(np.max(np.abs(points))))
@@ -60,7 +59,7 @@ def pulling_simplices(points: np.ndarray) -> list[np.ndarray]:
     if k == 1:
         order = np.argsort(coords[:, 0])
         return [np.array([order[0], order[-1]])]
-    hull = ConvexHull(coords)
+    hull = _hull(coords)
     apex = int(hull.vertices[0])
     out = []
     for simplex in hull.simplices:
@@ -71,6 +70,19 @@ def pulling_simplices(points: np.ndarray) -> list[np.ndarray]:
         if abs(np.linalg.det(edges)) > 1e-14 * max(1.0, float(np.max(np.abs(edges)))) ** k:
             out.append(idx)
     return out
+
+
+def _hull(coords: np.ndarray):
+    """Qhull's hull of ``coords``; on a precision error (a tiny or flat cell) again with
+    exact pre-merges (``Qx``), then wide facets allowed (``Q12``), as Qhull's manual suggests."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    for options in (None, "Qt Qx", "Qt Q12"):
+        try:
+            return ConvexHull(coords, qhull_options=options)
+        except QhullError as err:
+            last = err
+    raise PartitionError(f"the triangulation of a cell failed: {str(last).splitlines()[0]}")
 
 
 def facet_rows(H: np.ndarray, h: np.ndarray, V: np.ndarray, scale: float) -> list[int]:
@@ -84,7 +96,11 @@ def facet_rows(H: np.ndarray, h: np.ndarray, V: np.ndarray, scale: float) -> lis
         on = V[tight[:, i]]
         if np.linalg.matrix_rank(on - on[0], tol=1e-12 * scale) < nx - 1:
             continue
-        if not any(np.allclose(H[i], H[j], atol=1e-12) and abs(h[i] - h[j]) <= 1e-12 * scale
-                   for j in facets):
-            facets.append(int(i))
+        if facets:  # the same row as a facet kept already (np.allclose's test, all at once)
+            F = H[facets]
+            same = (np.all(np.abs(F - H[i]) <= 1e-12 + 1e-5 * np.abs(F), axis=1)
+                    & (np.abs(h[facets] - h[i]) <= 1e-12 * scale))
+            if np.any(same):
+                continue
+        facets.append(int(i))
     return facets
