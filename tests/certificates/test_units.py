@@ -157,3 +157,42 @@ def test_a_unit_that_raises_is_a_failed_unit_in_process_too(problem, monkeypatch
     alpha = report["alpha_implicit"]
     assert alpha.status == "not applicable"
     assert "the partition of X1 failed: ValueError: cddlib gave up" in alpha.reason
+
+
+def test_an_unbounded_side_survives_the_checkpoint(tmp_path):
+    """A side the budget left unbounded (value inf) is written and read back (issue 31)."""
+    r = units.UnitResult("g0p0", units.DONE,
+                         {"rdp": {"inf": SideBound(-np.inf, -0.5, None, False, 7)}}, 1, 1, 0, 7, 0.1)
+    import json
+
+    back = units.UnitResult.from_json(json.loads(json.dumps(r.to_json(), allow_nan=False)))
+    assert back.sides["rdp"]["inf"].value == -np.inf and not back.sides["rdp"]["inf"].proven
+
+
+def test_cuts_beyond_the_coordinates_cover_x1_with_cones_of_the_origin():
+    """``split > nx`` adds the hyperplanes x_i = +-x_j: the parts tile X1 (issue 31 item 4)."""
+    H0 = np.vstack([np.eye(3), -np.eye(3)])
+    h0 = np.array([1.0, 2.0, 1.5, 1.0, 0.5, 1.0])
+    old = units.parts_of(H0, h0, 3)
+    assert len(old) == 8
+    parts = units.parts_of(H0, h0, 9)
+    assert len(parts) > 8
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-2, 2, size=(4000, 3))
+    x = x[np.all(x @ H0.T <= h0, axis=1)]
+    inside = np.array([[np.all(x_ @ H.T <= h + 1e-12) for H, h in parts] for x_ in x])
+    assert np.all(inside.sum(axis=1) >= 1)  # a cover
+    assert np.mean(inside.sum(axis=1) == 1) > 0.99  # overlapping only on the cuts
+    for H, h in parts:
+        assert np.all(h[H0.shape[0]:] == 0.0)  # every cut through the origin
+    with pytest.raises(ValueError, match="at most 9"):
+        units.parts_of(H0, h0, 10)
+
+
+def test_a_fan_split_gives_the_same_certificates(problem, serial):
+    fan = certify(HCMPC(problem), simulate=False, split=4)
+    assert fan.evidence_details["units"] > serial.evidence_details["units"]
+    for name in ("alpha_rdp", "alpha_implicit", "omega_implicit"):
+        a, b = serial[name], fan[name]
+        assert a.status == b.status == "certified"
+        assert abs(a.value - b.value) <= 2e-6

@@ -96,10 +96,11 @@ class CertifyOptions(Settings):
         Global method: seconds for the whole computation; ratios not proven in
         time report the safe side reached so far (or none).
     split : int >= 0
-        Global method: ``X1`` is cut by the hyperplanes ``x_i = 0`` of its first
-        ``split`` coordinates into up to ``2**split`` parts, each a work unit per
-        group of ratios (more units for more workers; the bounds stay proven,
-        the cells and witnesses may change). At most ``nx``.
+        Global method: ``X1`` is cut by ``split`` hyperplanes through the origin
+        (``x_i = 0`` for each coordinate, then ``x_i = x_j`` and ``x_i = -x_j``) into
+        its full-dimensional pieces, each a work unit per group of ratios (more
+        units for more workers; the bounds stay proven, the cells and witnesses
+        may change). At most ``nx**2``.
     discard : {"term", "estimate"}
         Reading of the a posteriori denominator rule.
     baseline : bool, optional
@@ -146,8 +147,9 @@ class CertifyOptions(Settings):
                                "an attained value", gt=0.0, metavar="T", commands=COMMANDS)
     time_limit: float = setting(600.0, "global method: seconds for the whole computation",
                                 gt=0.0, metavar="S", commands=COMMANDS)
-    split: int = setting(0, "global method: cut X1 along its first K coordinates into up to "
-                         "2**K parts, each a work unit per group of ratios", ge=0, metavar="K",
+    split: int = setting(0, "global method: cut X1 by K hyperplanes through the origin (x_i = 0, "
+                         "then x_i = +-x_j; at most nx**2) into parts, each a work unit per "
+                         "group of ratios", ge=0, metavar="K",
                          commands=COMMANDS)
     discard: str = setting("term", "reading of the a posteriori denominator rule",
                            choices=DISCARD_RULES, commands=COMMANDS)

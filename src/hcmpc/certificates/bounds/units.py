@@ -2,8 +2,8 @@
 
 A *unit* is one group of ratios (those reading the same nodes,
 :func:`~hcmpc.certificates.evidence.global_.groups`) over one *part* of ``X1``: the
-parts are ``X1`` cut by the hyperplanes ``x_i = 0`` of its first ``split``
-coordinates (``split = 0``: ``X1`` itself, one unit per group). A unit covers
+parts are ``X1`` cut by ``split`` hyperplanes through the origin (:func:`cut_normals`:
+``x_i = 0``, then ``x_i = +-x_j``; ``split = 0``: ``X1`` itself, one unit per group). A unit covers
 its part with cells (:func:`~hcmpc.certificates.bounds.partition.explore`) and bounds
 every ratio of its group over them (:mod:`~hcmpc.certificates.bounds.bernstein`).
 
@@ -106,7 +106,8 @@ class UnitResult:
     def to_json(self) -> dict[str, Any]:
         def side(b: SideBound) -> list[Any]:
             w = None if b.witness_state is None else np.asarray(b.witness_state, float).tolist()
-            return [float(b.value), float(b.witness_value), w, bool(b.proven), int(b.simplices)]
+            return [_number(b.value), _number(b.witness_value), w, bool(b.proven),
+                    int(b.simplices)]
 
         return {"key": self.key, "status": self.status, "cells": self.cells,
                 "pieces": self.pieces, "slivers": self.slivers, "simplices": self.simplices,
@@ -127,27 +128,53 @@ class UnitResult:
                    float(data["elapsed"]), str(data["reason"]), state)
 
 
-def parts_of(H0: np.ndarray, h0: np.ndarray, split: int) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
-    """``X1 = {H0 x <= h0}`` cut by ``x_i = 0`` for ``i < split``, keeping full-dimensional parts.
+def _number(x: float) -> float | str:
+    """A float for JSON: an unbounded side (``inf``) as the string ``float()`` reads back."""
+    x = float(x)
+    return x if np.isfinite(x) else repr(x)
 
-    Every cut passes through the origin, so a cell around it stays a cell
-    containing the origin (its ratios are constant along rays, :class:`~.partition.Leaf`).
+
+def cut_normals(nx: int) -> np.ndarray:
+    """Normals of the hyperplanes through the origin that ``split`` cuts ``X1`` by, in order.
+
+    The coordinate hyperplanes ``x_i = 0`` first, then ``x_i = x_j`` and ``x_i = -x_j``
+    (``i < j``): up to ``nx**2`` cuts, all through the origin.
+    """
+    eye = np.eye(nx)
+    rows = [eye[i] for i in range(nx)]
+    for i in range(nx):
+        for j in range(i + 1, nx):
+            rows += [(eye[i] - eye[j]) / np.sqrt(2.0), (eye[i] + eye[j]) / np.sqrt(2.0)]
+    return np.array(rows).reshape(-1, nx)
+
+
+def parts_of(H0: np.ndarray, h0: np.ndarray, split: int) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """``X1 = {H0 x <= h0}`` cut by the first ``split`` hyperplanes of :func:`cut_normals`.
+
+    Every full-dimensional piece is a part, in the order of its sign pattern (the first
+    cut's side varies fastest). Every cut passes through the origin, so a cell around it
+    stays a cell containing the origin (its ratios are constant along rays,
+    :class:`~.partition.Leaf`). Pieces are cut one hyperplane at a time, so an empty piece
+    costs one LP, not one per sign pattern below it.
     """
     nx = H0.shape[1]
-    out = []
-    for mask in range(2 ** split):
-        rows = [H0]
-        for i in range(split):
-            row = np.zeros((1, nx))
-            row[0, i] = 1.0 if (mask >> i) & 1 else -1.0  # x_i <= 0 or x_i >= 0
-            rows.append(row)
-        H = np.vstack(rows)
-        h = np.concatenate([h0, np.zeros(split)])
-        norms = np.linalg.norm(H, axis=1)
-        _, radius = chebyshev(H / norms[:, None], h / norms)
-        if radius > 1e-9 * (1.0 + float(np.max(np.abs(h0)))):
-            out.append((H, h))
-    return tuple(out)
+    normals = cut_normals(nx)
+    if split > normals.shape[0]:
+        raise ValueError(f"at most {normals.shape[0]} cuts in {nx} dimensions, got {split}")
+    threshold = 1e-9 * (1.0 + float(np.max(np.abs(h0))))
+    pieces: list[tuple[int, np.ndarray, np.ndarray]] = [(0, H0, h0)]
+    for i in range(split):
+        nxt = []
+        for mask, H, h in pieces:
+            for bit, sign in ((0, -1.0), (1, 1.0)):  # x.n >= 0, then x.n <= 0
+                Hc = np.vstack([H, sign * normals[i:i + 1]])
+                hc = np.append(h, 0.0)
+                norms = np.linalg.norm(Hc, axis=1)
+                _, radius = chebyshev(Hc / norms[:, None], hc / norms)
+                if radius > threshold:
+                    nxt.append((mask | (bit << i), Hc, hc))
+        pieces = nxt
+    return tuple((H, h) for _, H, h in sorted(pieces, key=lambda p: p[0]))
 
 
 #: per process: the ratios and QP data of the contexts seen (a Dask worker keeps a few)

@@ -117,9 +117,9 @@ def _context(problem: HCMPCProblem, ratios: dict[str, Ratio], budget: GlobalBudg
     """The units' context, its fingerprint over every QP they read, and this process's cache."""
     H0, h0 = domain_rows(problem.X1)
     N, Nt = problem.N, problem.Ntilde
-    if budget.split > problem.nx:
-        raise ConfigError("split", f"X1 can be cut along at most nx = {problem.nx} coordinates, "
-                                   f"got split = {budget.split}")
+    if budget.split > problem.nx ** 2:
+        raise ConfigError("split", f"X1 can be cut by at most nx**2 = {problem.nx ** 2} "
+                                   f"hyperplanes through the origin, got split = {budget.split}")
     spec = nodes(N, Nt)
     grouped = tuple((g, tuple(names)) for g, names in groups(ratios, N, Nt))
     data = {}
