@@ -59,3 +59,26 @@ def test_an_identically_constant_ratio_is_proven_within_the_tolerance():
 def test_the_margin_is_gamma_of_the_products_and_the_forms_roundoff():
     u = np.finfo(float).eps / 2
     assert margin(5) > 12 * u + 1e-12 and margin(5) < 1.01e-12
+
+
+def test_a_concave_piece_is_proven_by_its_tangent_plane_without_bisection():
+    # r(x) = -(x - 0.3)^2 + 1 on [0, 1] with q2 = 1: q1 - t q2 is concave; one QP proves it
+    Z, P1, P2 = _segment(-1.0, 0.6, 0.91, 1.0)
+    out = bound_sup(Z, P1, P2, 1e-6, 200_000)
+    assert out.proven and out.value >= 1.0 and out.value - 1.0 <= 1e-6
+    assert out.witness_value == pytest.approx(1.0, abs=1e-12)  # the maximiser, x = 0.3
+    assert out.simplices <= 2
+
+
+def test_the_tangent_bound_is_never_below_a_sampled_value():
+    from hcmpc.certificates.bounds.curvature import tangent_bound
+
+    rng = np.random.default_rng(1)
+    for k1 in (2, 3, 4, 5):
+        M = rng.normal(size=(200, k1, k1))
+        C = -np.einsum("sij,skj->sik", M, M) + 0.05 * rng.normal(size=(200, k1, k1))
+        C = 0.5 * (C + np.swapaxes(C, 1, 2))
+        bound, _ = tangent_bound(C, np.zeros_like(C))
+        b = rng.dirichlet(np.ones(k1), size=(200, 300))
+        values = np.einsum("spi,sij,spj->sp", b, C, b).max(axis=1)
+        assert np.all(bound >= values - 1e-12)

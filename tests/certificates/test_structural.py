@@ -19,7 +19,8 @@ from hcmpc.certificates.report import theorems
 
 #: solver accuracy of the independent ratios (they are O(1))
 TOL = 1e-8
-#: instances whose omega_implicit the evidence alone leaves below 0 (within its tolerance)
+#: instances whose omega_implicit the evidence alone left below 0 (within its tolerance; Case 22
+#: is proven at 6.2e-7 >= 0 by the evidence alone since issue 31, the search attains 8.36e-7)
 AT_ZERO = [Case(5, 3, 1, 4, 2, "polytope"), Case(22, 3, 1, 4, 2, "polytope"),
            Case(24, 3, 2, 4, 2, "polytope")]
 SEARCH = {"per_axis": 5, "per_edge": 3, "per_facet": 3, "starts": 1, "nm_evals": 20,
@@ -35,13 +36,16 @@ def test_omega_at_zero_is_certified_and_independently_nonnegative(case):
     for name in names:
         c = report[name]
         assert c.status == "certified", (name, c.reason)
-        assert c.value == 0.0 and "by construction" in c.reason
+        # the structural 0, or (since issue 31's tangent-plane proofs close the gap on
+        # Case 22) a value >= 0 the evidence proves alone, never beaten by the search below
+        assert (c.value == 0.0 and "by construction" in c.reason) or c.reason == ""
         assert c.witness_value is not None and c.witness_value >= 0.0
         evidence_side = report.evidence.ratios[CLAIMS[name].ratio].side(
             "inf" if name == "omega_implicit" else "sup")
         assert evidence_side.proven
         worst, x = found.worst[name]
         assert worst >= -TOL, (name, worst, x)  # nothing below the certified 0
+        assert c.value <= worst + TOL, (name, c.value, worst, x)  # nor below the value
         assert worst <= 1e-5, (name, worst)  # and the true infimum is 0 within the tolerance
 
 

@@ -38,6 +38,9 @@ import numpy as np
 #: round-off of a form relative to the magnitudes of the terms it was computed from (its
 #: ``scale``; the laws come from one KKT solve per node, composed along the nodes)
 FORM_ROUNDOFF = 1e-12
+#: try the tangent-plane bound on concave simplices before bisecting them (off: Bernstein
+#: bounds and bisection only, as before issue 31; benchmarks compare the two)
+CURVATURE = True
 #: unit round-off of float64
 _U = float(np.finfo(float).eps) / 2.0
 
@@ -127,6 +130,26 @@ class _Simplices:
         slack = self.B1 - t * self.B2 + rel * (self.M1 + abs(t) * self.M2)
         return np.max(slack, axis=(1, 2)) > 0.0
 
+    def concave(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where the tangent-plane bound proves ``q1 - t q2 <= 0``; the simplices tried and
+        the points it used there.
+
+        Only the simplices where ``q1 - t q2`` is concave (up to round-off) on the
+        simplex are tried (:func:`~hcmpc.certificates.bounds.curvature.tangent_bound`);
+        the points are the homogeneous maximisers, candidates for the witness.
+        """
+        from hcmpc.certificates.bounds.curvature import concave_mask, tangent_bound
+
+        C = self.B1 - t * self.B2
+        E = margin(self.Z.shape[2]) * (self.M1 + abs(t) * self.M2)
+        proven = np.zeros(len(self), dtype=bool)
+        idx = np.nonzero(concave_mask(C))[0]
+        if idx.size == 0:
+            return proven, idx, np.zeros((0, self.Z.shape[2]))
+        bound, b = tangent_bound(C[idx], E[idx])
+        proven[idx] = bound <= 0.0
+        return proven, idx, np.einsum("si,sid->sd", b, self.Z[idx])
+
     def keep(self, mask: np.ndarray) -> _Simplices:
         out = object.__new__(_Simplices)
         for name in ("Z", "P1", "P2", "S1", "S2", "B1", "B2", "M1", "M2"):
@@ -183,10 +206,17 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
     while True:
         # a hair below W + tol, so that the reported gap t - W is <= tol in floating point
         t = witness + tol * (1.0 - 1e-6) if np.isfinite(witness) else 0.0
-        open_ = work.open(t)
-        if not np.any(open_):
+        work = work.keep(work.open(t))
+        if len(work) and CURVATURE:
+            closed, tried, points = work.concave(t)  # a small QP per concave simplex
+            rc = _ratios(points, work.P1[tried], work.P2[tried])
+            if np.any(np.isfinite(rc)):
+                i = int(np.nanargmax(rc))
+                if rc[i] > witness:
+                    witness, where = float(rc[i]), points[i, :-1].copy()
+            work = work.keep(~closed)
+        if len(work) == 0:
             return SideBound(float(t), witness, where, np.isfinite(witness), examined)
-        work = work.keep(open_)
         examined += len(work)
         if examined > max_simplices:
             return SideBound(max(t, _fallback(work)), witness, where, False, examined)
