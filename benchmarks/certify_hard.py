@@ -1,7 +1,8 @@
-"""Global certification of *hard* instances (issue 22 item 4): time, cells and units vs nx and N.
+"""Global certification of *hard* instances (issues 22, 31): time, cells and units vs nx and N.
 
-Run: python benchmarks/certify_hard.py [--nx 2 3 4 5 6] [--N 5 10] [--time-limit 300]
-     [--seed 0] [--split 0] [--figure docs/figures/certify_hard.png] [--out FILE]
+Run: python benchmarks/certify_hard.py [--nx 2 3 4 5 6] [--N 5 10] [--Ntilde 2]
+     [--time-limit 300] [--seed 0 | --instance-seed S] [--split 0 8] [--before]
+     [--figure docs/figures/certify_hard.png] [--out FILE]
 
 An instance per ``nx`` (``nu = 1`` for ``nx <= 3``, else 2; seeded): ``A`` unstable (spectral
 radius 1.05-1.25), ``X1`` the maximal control invariant subset of a box under a box ``U``
@@ -9,8 +10,11 @@ radius 1.05-1.25), ``X1`` the maximal control invariant subset of a box under a 
 constraints are active near the boundary of ``X1``), verified by
 ``check_control_invariance``; ``X2 = 2.5`` times ``X1``'s bounding box. Each ``(N, N // 2)`` is
 certified with ``certify(HCMPC(problem), simulate=False, time_limit=...)`` and default
-options otherwise, its units written to a checkpoint to read their times. Per row: seconds,
-cells, units done, the certificates proven, the serial fraction (set-up and merge over the
+options otherwise (``--Ntilde``: one Ñ for every row), its units written to a checkpoint to
+read their times and simplices. ``--before`` also runs, side by side in the same process,
+the work of the code before issue 31 (every ratio, the sigma constants and the baseline, no
+tangent-plane proofs). Per row: wall and CPU seconds, the load average before it, cells,
+simplices, units done, the certificates proven, the serial fraction (set-up and merge over the
 global method's time), the largest unit's share of the unit work and the projected speed-up
 on 8, 32 and 128 workers (the serial part plus the longest-first makespan of the measured
 unit times). Writes ``benchmarks/results/certify_hard.json``, prints a markdown table, and
@@ -22,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import tempfile
 import time
 from pathlib import Path
@@ -31,7 +34,10 @@ import numpy as np
 from certify_units import _makespan
 
 from hcmpc import HCMPC, Box, HCMPCProblem, LinearDynamics, QuadraticCost
+from hcmpc.bench._machine import machine_info
 from hcmpc.certificates import ExecutionOptions, certify
+from hcmpc.certificates.bounds import bernstein
+from hcmpc.execution.runner import blas_threads
 from hcmpc.checks import check_control_invariance
 from hcmpc.exceptions import HCMPCError
 from hcmpc.sets.invariant import InvariantSetOptions, control_invariant_set
@@ -80,27 +86,45 @@ def hard_instance(nx: int, seed: int, attempts: int = 40) -> HCMPCProblem:
     raise RuntimeError(f"no hard instance for nx = {nx} (seed {seed})")
 
 
-def row(problem: HCMPCProblem, N: int, time_limit: float, split: int = 0) -> dict:
-    Nt = max(2, N // 2)
-    with tempfile.TemporaryDirectory() as tmp:
-        ckpt = Path(tmp) / "units.ckpt"
-        start = time.perf_counter()
-        report = certify(HCMPC(problem.with_horizons(N, Nt)), simulate=False,
-                         time_limit=time_limit, split=split,
-                         execution=ExecutionOptions(checkpoint=ckpt))
-        seconds = time.perf_counter() - start
-        unit_s = [json.loads(line)["elapsed"] for line in ckpt.read_text().splitlines()[1:]]
+def row(problem: HCMPCProblem, N: int, time_limit: float, split: int = 0,
+        ntilde: int | None = None, before: bool = False) -> dict:
+    """Certify ``problem`` at ``(N, ntilde or N // 2)``: times, cells, simplices, units.
+
+    ``before``: the work of the code before issue 31, side by side (every ratio, the
+    sigma constants and the baseline included, and no tangent-plane proofs; the round-off
+    margin stays the rigorous one).
+    """
+    Nt = ntilde if ntilde is not None else max(2, N // 2)
+    extra = {"sigma": (0.5, 0.5, 0.5, 0.5), "baseline": True} if before else {}
+    bernstein.CURVATURE = not before
+    load = os.getloadavg()
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            ckpt = Path(tmp) / "units.ckpt"
+            start, cpu = time.perf_counter(), time.process_time()
+            report = certify(HCMPC(problem.with_horizons(N, Nt)), simulate=False,
+                             time_limit=time_limit, split=split,
+                             execution=ExecutionOptions(checkpoint=ckpt), **extra)
+            seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
+            records = [json.loads(line) for line in ckpt.read_text().splitlines()[1:]]
+    finally:
+        bernstein.CURVATURE = True
+    unit_s = [r["elapsed"] for r in records]
     ev = report.evidence_details
     serial = ev["setup_s"] + ev["merge_s"]
     total = serial + sum(unit_s)
     out = {"nx": problem.nx, "nu": problem.nu, "N": N, "Ntilde": Nt, "split": split,
-           "seconds": seconds,
-           "cells": ev["cells"], "units": ev["units"], "units_done": ev["units_done"],
+           "before": before, "seconds": seconds, "cpu_seconds": cpu,
+           "load_before": list(load), "load_after": list(os.getloadavg()),
+           "cells": ev["cells"], "simplices": int(sum(r["simplices"] for r in records)),
+           "units": ev["units"], "units_done": ev["units_done"],
            "facets_X1": int(problem.X1.affine_rows().count),
-           "certified": [n for n in CERTS if report[n].status == "certified"],
-           "why_not": {n: report[n].reason for n in CERTS if report[n].status != "certified"},
-           "alpha_implicit": report["alpha_implicit"].value,
-           "alpha_implicit_status": report["alpha_implicit"].status,
+           "certified": [n for n in CERTS if n in report.certificates
+                         and report[n].status == "certified"],
+           "values": {n: report[n].value for n in CERTS if n in report.certificates},
+           "why_not": {n: report[n].reason for n in CERTS
+                       if n in report.certificates and report[n].status != "certified"},
+           "skipped_ratios": len(ev.get("skipped_ratios", [])),
            "serial_fraction": serial / total if total else None,
            "largest_unit_share": max(unit_s) / sum(unit_s) if unit_s else None}
     for p in (8, 32, 128):
@@ -109,18 +133,19 @@ def row(problem: HCMPCProblem, N: int, time_limit: float, split: int = 0) -> dic
 
 
 def table(rows: list[dict]) -> str:
-    lines = [("| nx | nu | (N, Ñ) | split | X1 facets | cells | units done | seconds | certified | "
-              "serial fraction | largest unit | speed-up 8 / 32 / 128 |"),
-             "|---:|---:|---|---:|---:|---:|---|---:|---|---:|---:|---|"]
+    lines = [("| nx | nu | (N, Ñ) | split | code | cells | simplices | units | wall s | CPU s | "
+              "load | certified | largest unit | speed-up 8 / 32 / 128 |"),
+             "|---:|---:|---|---:|---|---:|---:|---|---:|---:|---:|---|---:|---|"]
     for r in rows:
         sp = " / ".join(f"{r[f'speedup_{p}']:.1f}" if r[f"speedup_{p}"] else "–"
                         for p in (8, 32, 128))
-        frac = f"{r['serial_fraction']:.3f}" if r["serial_fraction"] is not None else "–"
         big = f"{r['largest_unit_share']:.2f}" if r["largest_unit_share"] is not None else "–"
         lines.append(f"| {r['nx']} | {r['nu']} | ({r['N']},{r['Ntilde']}) | {r.get('split', 0)} | "
-                     f"{r['facets_X1']} | "
-                     f"{r['cells']} | {r['units_done']} of {r['units']} | {r['seconds']:.1f} | "
-                     f"{', '.join(r['certified']) or 'none'} | {frac} | {big} | {sp} |")
+                     f"{'before' if r.get('before') else 'now'} | {r['cells']} | "
+                     f"{r.get('simplices', 0)} | {r['units_done']} of {r['units']} | "
+                     f"{r['seconds']:.1f} | {r.get('cpu_seconds', float('nan')):.1f} | "
+                     f"{r.get('load_before', [float('nan')])[0]:.1f} | "
+                     f"{', '.join(r['certified']) or 'none'} | {big} | {sp} |")
     return "\n".join(lines)
 
 
@@ -147,23 +172,34 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--nx", type=int, nargs="+", default=[2, 3, 4, 5, 6])
     parser.add_argument("--N", type=int, nargs="+", default=[5, 10])
+    parser.add_argument("--Ntilde", type=int, default=None,
+                        help="Ñ of every row (default N // 2)")
     parser.add_argument("--time-limit", type=float, default=300.0)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--instance-seed", type=int, default=None,
+                        help="the instance seed itself (default seed + nx)")
     parser.add_argument("--figure", type=Path, default=None)
     parser.add_argument("--out", type=Path, default=RESULTS)
-    parser.add_argument("--split", type=int, default=0)
+    parser.add_argument("--split", type=int, nargs="+", default=[0])
+    parser.add_argument("--before", action="store_true",
+                        help="also the pre-issue-31 work, side by side, in this process")
     args = parser.parse_args()
     rows = []
+    info = {**machine_info(), "blas_threads": blas_threads(),
+            "thread_variables": {k: os.environ.get(k) for k in
+                                 ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}}
     for nx in args.nx:
-        problem = hard_instance(nx, args.seed + nx)
+        seed = args.instance_seed if args.instance_seed is not None else args.seed + nx
+        problem = hard_instance(nx, seed)
         for N in args.N:
-            rows.append(row(problem, N, args.time_limit, args.split))
-            print(json.dumps(rows[-1]), flush=True)
-            args.out.write_text(json.dumps({"rows": rows, "time_limit": args.time_limit,
-                                           "machine": {"cpus": os.cpu_count(),
-                                                       "processor": platform.processor(),
-                                                       "load_average": os.getloadavg()}},
-                                          indent=1) + "\n")
+            for split in args.split:
+                for before in ((True, False) if args.before else (False,)):
+                    rows.append({**row(problem, N, args.time_limit, split, args.Ntilde, before),
+                                 "instance_seed": seed})
+                    print(json.dumps(rows[-1]), flush=True)
+                    args.out.parent.mkdir(parents=True, exist_ok=True)
+                    args.out.write_text(json.dumps({"rows": rows, "time_limit": args.time_limit,
+                                                    "machine": info}, indent=1) + "\n")
     print(table(rows))
     if args.figure is not None:
         figure(rows, args.figure)

@@ -103,8 +103,19 @@ def requested_ratios(N: int, Nt: int, opts: CertifyOptions,
     return ratios, skipped
 
 
-def skipped_notes(skipped: dict[str, list[str]]) -> list[str]:
-    """One note per option that would compute skipped ratios, naming its flag and TOML key."""
+def _plan(mpc: HCMPC, opts: CertifyOptions
+          ) -> tuple[dict[str, Ratio], dict[str, list[str]], CertifyOptions]:
+    """The ratios to compute, those skipped, and the options with ``baseline`` resolved."""
+    method = choose_method(mpc, opts.method) if opts.mode == "a-priori" else "trajectory"
+    ratios, skipped = requested_ratios(mpc.N, mpc.Ntilde, opts, method)
+    return ratios, skipped, opts.replace(baseline=opts.wants_baseline(method))
+
+
+def skipped_notes(skipped: dict[str, list[str]], ev: Evidence) -> list[str]:
+    """One note per option that would compute skipped ratios, naming its flag and TOML key;
+    the skipped ratios are listed in ``ev.details["skipped_ratios"]``."""
+    if any(skipped.values()):
+        ev.details["skipped_ratios"] = sorted(n for names in skipped.values() for n in names)
     what = {"sigma": ("delta, kappa and the constants C1-C4 of Theorems 1-2 (the ratios "
                       "delta, kappa, c1-c4)", "give decay rates"),
             "baseline": ("the baseline alpha_lcss (eq:alpha_LCSS)", "ask for it")}
@@ -217,9 +228,7 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     problem = mpc.problem
     x0_arr = _checked_x0(mpc, x0, opts.mode)
     mode = opts.mode
-    method = choose_method(mpc, opts.method) if mode == "a-priori" else "trajectory"
-    ratios, skipped = requested_ratios(mpc.N, mpc.Ntilde, opts, method)
-    opts_used = opts.replace(baseline=opts.wants_baseline(method))
+    ratios, skipped, resolved = _plan(mpc, opts)
     solver = mpc.certifying() if mode == "a-posteriori" else mpc
     checks = {"invariance": assumptions.invariance(problem, mode),
               "x0_feasible": assumptions.x0_feasible(x0_arr, mode, _infeasibility(solver, x0_arr))}
@@ -227,10 +236,8 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         return _without_closed_loop(mpc, opts, checks, x0_arr, start)
     run, ev, decs, stop = _evidence(mpc, solver, opts, ratios, x0_arr, reuse, execution,
                                     progress)
-    certs, constants, notes = assemble(mpc, ev, opts_used, decs, bridge)
-    notes += skipped_notes(skipped)
-    if skipped:
-        ev.details["skipped_ratios"] = sorted(n for names in skipped.values() for n in names)
+    certs, constants, notes = assemble(mpc, ev, resolved, decs, bridge)
+    notes += skipped_notes(skipped, ev)
     used = mpc.certifying() if ev.method in ("trajectory", "estimate") else mpc
     if used is not mpc:
         notes.append(_AUTO_AUX_NOTE.format(aux=mpc.aux_backend, backend=mpc.backend))
