@@ -63,6 +63,8 @@ def _evidence(value: float, witness: float, proven: bool = True) -> Evidence:
     # a gap the evidence did not close (the 5-D hard instance: -0.0195, attained 1.6e-10)
     ("the argument", -0.0195, 1.6e-10, False, "certified"),
     ("", -0.0195, 1.6e-10, False, "not certified"),
+    # an unbounded safe side (the budget ran out on a branch, the 6-D hard instance at N = 5)
+    ("the argument", -np.inf, 3e-8, False, "certified"),
 ])
 def test_floor_only_with_the_argument_and_a_consistent_witness(floor, value, witness, proven,
                                                                 status):
@@ -72,6 +74,11 @@ def test_floor_only_with_the_argument_and_a_consistent_witness(floor, value, wit
     for c in (omega, rdp):
         assert c.status == status, c.reason
         assert (c.value == 0.0) == (status == "certified")
+
+
+def test_an_unbounded_side_without_the_argument_is_not_applicable():
+    ev = _evidence(-np.inf, 3e-8, False)
+    assert theorems.implicit(ev, 5, 3, "")["omega_implicit"].status == "not applicable"
 
 
 def test_floor_needs_x1_inside_x2():

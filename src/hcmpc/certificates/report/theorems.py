@@ -33,14 +33,21 @@ from hcmpc.certificates.report.report import (
 )
 
 
-def side(ev: Evidence, ratio: str, direction: str) -> Side:
-    """The evidence's side of ``ratio``; NotApplicable (with why) when it is unavailable."""
+def side(ev: Evidence, ratio: str, direction: str, unbounded: bool = False) -> Side:
+    """The evidence's side of ``ratio``; NotApplicable (with why) when it is unavailable.
+
+    With ``unbounded`` a side with a witness but no finite bound (a budget that ran out on
+    an unbounded branch) is returned too: an omega floored by construction needs only the
+    witness (:func:`_floored`).
+    """
     entry = ev[ratio]
     s = entry.side(direction)
     if entry.n_failed:
         raise NotApplicable(f"auxiliary solves failed at {entry.n_failed} of the examined states "
                             f"for {ratio} (an assumption is broken there, e.g. X1 not control "
                             f"invariant){': ' + ev.failures[0] if ev.failures else ''}")
+    if unbounded and not s.proven and np.isinf(s.value) and np.isfinite(s.witness_value):
+        return s
     if not s.available:
         where = ("" if s.witness_state is None or "x = " in s.reason else
                  f" (at x = {np.round(s.witness_state, 9).tolist()})")
@@ -126,7 +133,7 @@ def rdp(ev: Evidence, floor: str = "") -> dict[str, Certificate]:
                                  **_common(ev, s, "rdp", "eq:dyn_prog"))
 
     def omega() -> Certificate:
-        s = side(ev, "rdp", "sup")
+        s = side(ev, "rdp", "sup", unbounded=bool(floor))
         return _floored(ev, s, 1.0 - s.value, 1.0 - s.witness_value, floor, "omega_rdp",
                         "rdp", "eq:dyn_prog_2")
 
@@ -146,7 +153,7 @@ def implicit(ev: Evidence, N: int, Nt: int, floor: str = "") -> dict[str, Certif
 
     def omega() -> Certificate:
         lemma_horizons(N, Nt)
-        s = side(ev, "implicit_omega", "inf")
+        s = side(ev, "implicit_omega", "inf", unbounded=bool(floor))
         return _floored(ev, s, s.value, s.witness_value, floor, "omega_implicit",
                         "implicit_omega", "opt_omega")
 
