@@ -155,13 +155,16 @@ def figure(rows: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.5))
+    fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(12, 3.5))
     for nx in sorted({r["nx"] for r in rows}):
-        mine = [r for r in rows if r["nx"] == nx]
-        ax1.plot([r["N"] for r in mine], [r["seconds"] for r in mine], "o-", label=f"nx = {nx}")
-        ax2.plot([r["N"] for r in mine], [r["cells"] for r in mine], "o-", label=f"nx = {nx}")
-    ax1.set(xlabel="N", ylabel="seconds (2 shared cores)", yscale="log")
+        mine = sorted((r for r in rows if r["nx"] == nx and not r.get("before")
+                       and not r.get("split")), key=lambda r: r["N"])
+        for ax, key in ((ax1, "cpu_seconds"), (ax2, "cells"), (ax3, "simplices")):
+            ax.plot([r["N"] for r in mine], [max(r.get(key) or 0, 1e-2) for r in mine], "o-",
+                    label=f"nx = {nx}")
+    ax1.set(xlabel="N", ylabel="CPU seconds", yscale="log")
     ax2.set(xlabel="N", ylabel="cells", yscale="log")
+    ax3.set(xlabel="N", ylabel="simplices examined", yscale="log")
     ax1.legend()
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
