@@ -82,3 +82,12 @@ def test_the_tangent_bound_is_never_below_a_sampled_value():
         b = rng.dirichlet(np.ones(k1), size=(200, 300))
         values = np.einsum("spi,sij,spj->sp", b, C, b).max(axis=1)
         assert np.all(bound >= values - 1e-12)
+
+
+def test_a_ratio_zero_within_roundoff_is_proven_at_its_roundoff_not_at_the_tolerance():
+    # q1 = 0 exactly (terms of size 1 cancelled), q2 convex and positive: sup q1/q2 = 0
+    P2 = np.array([[[1.0, 0.0], [0.0, 0.5]]])
+    Z = np.array([[[-1.0, 1.0], [1.0, 1.0]]])
+    out = bound_sup(Z, np.zeros_like(P2), P2, 1e-6, 1000, S1=np.ones_like(P2))
+    assert out.proven and out.witness_value == 0.0
+    assert 0.0 < out.value < 1e-9  # the round-off in ratio units, counted against the claim

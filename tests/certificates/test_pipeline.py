@@ -16,6 +16,7 @@ from hcmpc import (
 )
 from hcmpc.certificates import certify
 from hcmpc.certificates.evidence.estimate import measure_epsilon
+from hcmpc.certificates.report import theorems
 from hcmpc.certificates.report.assumptions import bound_findings
 from hcmpc.certificates.report.report import ALPHA_TOL, alpha_certificate
 from hcmpc.cli.main import main
@@ -56,7 +57,8 @@ def test_global_certificates_on_an_invariant_box():
             assert cert.value <= cert.witness_value + 1e-12
     b = report.bounds
     assert b["lower"] <= b["closed_loop_cost"] <= b["upper"] and report.ok
-    assert report.constants["delta"] == 0.0  # the tail constraint never binds: exactly zero
+    # the tail constraint never binds: delta is 0, proven up to the forms' round-off (issue 31)
+    assert 0.0 <= report.constants["delta"] <= theorems.DELTA_ZERO
 
 
 def test_non_invariant_box_is_not_certified_and_names_the_witness():

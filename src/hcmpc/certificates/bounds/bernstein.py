@@ -198,48 +198,95 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
     work = _Simplices(Z, P1, P2, np.abs(P1) if S1 is None else S1,
                       np.abs(P2) if S2 is None else S2)
     examined = S
+    level = -np.inf  # the largest t (+ its round-off in ratio units) a simplex was proven at
     if np.isfinite(witness):
-        open_ = work.open(witness)
-        if not np.any(open_):
-            return SideBound(witness, witness, where, True, examined)
-        work = work.keep(open_)
+        n = len(work)
+        work = work.keep(work.open(witness))
+        level = witness if len(work) < n else level
+        work, level = _within(work, witness, witness + tol * (1.0 - 1e-6), level)
+        if len(work) == 0:
+            return SideBound(max(witness, level), witness, where, True, examined)
     while True:
         # a hair below W + tol, so that the reported gap t - W is <= tol in floating point
         t = witness + tol * (1.0 - 1e-6) if np.isfinite(witness) else 0.0
+        if np.isfinite(witness):
+            work, level = _within(work, witness, t, level)
+        n = len(work)
         work = work.keep(work.open(t))
         if len(work) and CURVATURE:
             closed, tried, points = work.concave(t)  # a small QP per concave simplex
-            rc = _ratios(points, work.P1[tried], work.P2[tried])
-            if np.any(np.isfinite(rc)):
-                i = int(np.nanargmax(rc))
-                if rc[i] > witness:
-                    witness, where = float(rc[i]), points[i, :-1].copy()
+            witness, where = _better(points, work.P1[tried], work.P2[tried], witness, where)
             work = work.keep(~closed)
+        level = max(level, t) if len(work) < n else level
         if len(work) == 0:
-            return SideBound(float(t), witness, where, np.isfinite(witness), examined)
+            return SideBound(float(max(level, witness)), witness, where, np.isfinite(witness),
+                             examined)
         examined += len(work)
         if examined > max_simplices:
-            return SideBound(max(t, _fallback(work)), witness, where, False, examined)
-        # bisect every open simplex along its longest edge
-        Z = work.Z
-        X = Z[:, :, :-1]
-        diff = X[:, :, None, :] - X[:, None, :, :]
-        lengths = np.sum(diff * diff, axis=-1)
-        flat_idx = np.argmax(lengths.reshape(Z.shape[0], -1), axis=1)
-        a, b = np.divmod(flat_idx, k1)
-        rows = np.arange(Z.shape[0])
-        mid = 0.5 * (Z[rows, a] + Z[rows, b])
-        rm = _ratios(mid, work.P1, work.P2)
-        if np.any(np.isfinite(rm)):
-            i = int(np.nanargmax(rm))
-            if rm[i] > witness:
-                witness, where = float(rm[i]), mid[i, :-1].copy()
-        left, right = Z.copy(), Z.copy()
-        left[rows, a] = mid
-        right[rows, b] = mid
-        work = _Simplices(np.concatenate([left, right]), np.concatenate([work.P1, work.P1]),
-                          np.concatenate([work.P2, work.P2]), np.concatenate([work.S1, work.S1]),
-                          np.concatenate([work.S2, work.S2]))
+            return SideBound(max(t, level, _fallback(work)), witness, where, False, examined)
+        work, mid = _bisect(work)
+        witness, where = _better(mid, work.P1[: len(mid)], work.P2[: len(mid)], witness, where)
+
+
+def _better(Zv: np.ndarray, P1: np.ndarray, P2: np.ndarray, witness: float,
+            where: np.ndarray | None) -> tuple[float, np.ndarray | None]:
+    """The witness, replaced by the best ratio at the points ``Zv`` where that is larger."""
+    r = _ratios(Zv, P1, P2)
+    if np.any(np.isfinite(r)):
+        i = int(np.nanargmax(r))
+        if r[i] > witness:
+            return float(r[i]), Zv[i, :-1].copy()
+    return witness, where
+
+
+def _bisect(work: _Simplices) -> tuple[_Simplices, np.ndarray]:
+    """Every simplex cut in two along its longest edge (left halves first), and the midpoints."""
+    Z = work.Z
+    k1 = Z.shape[1]
+    X = Z[:, :, :-1]
+    diff = X[:, :, None, :] - X[:, None, :, :]
+    lengths = np.sum(diff * diff, axis=-1)
+    flat_idx = np.argmax(lengths.reshape(Z.shape[0], -1), axis=1)
+    a, b = np.divmod(flat_idx, k1)
+    rows = np.arange(Z.shape[0])
+    mid = 0.5 * (Z[rows, a] + Z[rows, b])
+    left, right = Z.copy(), Z.copy()
+    left[rows, a] = mid
+    right[rows, b] = mid
+    return _Simplices(np.concatenate([left, right]), np.concatenate([work.P1, work.P1]),
+                      np.concatenate([work.P2, work.P2]), np.concatenate([work.S1, work.S1]),
+                      np.concatenate([work.S2, work.S2])), mid
+
+
+def _within(work: _Simplices, t: float, target: float,
+            level: float) -> tuple[_Simplices, float]:
+    """Close the simplices whose sup is proven ``<= t + epsilon <= target``; the rest, and the
+    largest ``t + epsilon`` used.
+
+    ``q1 - t q2 <= max C + max E`` on a simplex (``C`` the coefficients, ``E`` their error
+    bounds) and ``q2 >= min(B2 - E2) > 0``, so ``q1/q2 <= t + epsilon`` with ``epsilon =
+    (max C + max E) / min(B2 - E2)``: the round-off counted against the claim relative to
+    the denominator. A ratio identically equal to ``t`` (coefficients zero within round-off)
+    is proven at ``t`` plus its round-off in ratio units, not at ``t + tol``.
+    """
+    if len(work) == 0:
+        return work, level
+    rel = margin(work.Z.shape[2])
+    top = np.max(work.B1 - t * work.B2, axis=(1, 2)) + rel * np.max(
+        work.M1 + abs(t) * work.M2, axis=(1, 2))
+    low = np.min(work.B2 - rel * work.M2, axis=(1, 2))
+    unsure = np.nonzero(~(low > 0.0))[0]
+    if CURVATURE and unsure.size:  # the denominator's tangent-plane lower bound (tight if convex)
+        from hcmpc.certificates.bounds.curvature import tangent_bound
+
+        up, _ = tangent_bound(-work.B2[unsure], rel * work.M2[unsure])
+        low[unsure] = np.maximum(low[unsure], -up)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        eps = np.where(low > 0.0, np.maximum(top, 0.0) / low, np.inf)
+    ok = t + eps <= target
+    if np.any(ok):
+        level = max(level, float(np.max(t + eps[ok])))
+    return work.keep(~ok), level
 
 
 def _fallback(work: _Simplices) -> float:

@@ -33,6 +33,12 @@ from hcmpc.certificates.report.report import (
 )
 
 
+#: eq:alp_red needs delta = 0; a proven bound of delta this small, attained 0, is 0 within the
+#: round-off of the forms (the global method's bound carries that round-off in ratio units,
+#: :func:`~hcmpc.certificates.bounds.bernstein.margin`, so it is not exactly 0)
+DELTA_ZERO = 1e-9
+
+
 def side(ev: Evidence, ratio: str, direction: str, unbounded: bool = False) -> Side:
     """The evidence's side of ``ratio``; NotApplicable (with why) when it is unavailable.
 
@@ -223,7 +229,7 @@ def reduced(N: int, Nt: int, C: dict[str, Constant], sigma12: tuple[float, float
             resolution: float = ALPHA_TOL) -> Certificate:
     """eq:alp_red, valid when ``V_Ntilde(x_s)`` keeps ``x_d^*(1|x_s)`` in X1 (``delta = 0``)."""
     lemma_horizons(N, Nt)
-    if delta_.value > 1e-12:
+    if delta_.value > DELTA_ZERO or delta_.witness > 0.0:
         raise NotApplicable(f"V_Ntilde^Ntilde(x_s) > V_Ntilde(x_s) at some state (delta = "
                             f"{delta_.value:.6g}); eq:alp_red needs x_d^*(1|x_s) in X1")
     s1, s2 = sigma12
