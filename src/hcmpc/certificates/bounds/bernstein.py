@@ -272,11 +272,13 @@ def _within(work: _Simplices, t: float, target: float,
     if len(work) == 0:
         return work, level
     rel = margin(work.Z.shape[2])
-    top = np.max(work.B1 - t * work.B2, axis=(1, 2)) + rel * np.max(
-        work.M1 + abs(t) * work.M2, axis=(1, 2))
+    err = rel * np.max(work.M1 + abs(t) * work.M2, axis=(1, 2))
+    top = np.max(work.B1 - t * work.B2, axis=(1, 2)) + err
     low = np.min(work.B2 - rel * work.M2, axis=(1, 2))
-    unsure = np.nonzero(~(low > 0.0))[0]
-    if CURVATURE and unsure.size:  # the denominator's tangent-plane lower bound (tight if convex)
+    # where the numerator is t q2 within round-off, the denominator's tangent-plane lower
+    # bound (tight where it is convex) when its Bernstein one is not positive
+    unsure = np.nonzero(~(low > 0.0) & (top <= 2.0 * err))[0]
+    if CURVATURE and unsure.size:
         from hcmpc.certificates.bounds.curvature import tangent_bound
 
         up, _ = tangent_bound(-work.B2[unsure], rel * work.M2[unsure])
