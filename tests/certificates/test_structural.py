@@ -19,7 +19,8 @@ from hcmpc.certificates.report import theorems
 
 #: solver accuracy of the independent ratios (they are O(1))
 TOL = 1e-8
-#: instances whose omega_implicit the evidence alone leaves below 0 (within its tolerance)
+#: instances whose omega_implicit the evidence alone left below 0 (within its tolerance; Case 22
+#: is proven at 6.2e-7 >= 0 by the evidence alone since issue 31, the search attains 8.36e-7)
 AT_ZERO = [Case(5, 3, 1, 4, 2, "polytope"), Case(22, 3, 1, 4, 2, "polytope"),
            Case(24, 3, 2, 4, 2, "polytope")]
 SEARCH = {"per_axis": 5, "per_edge": 3, "per_facet": 3, "starts": 1, "nm_evals": 20,
@@ -35,13 +36,16 @@ def test_omega_at_zero_is_certified_and_independently_nonnegative(case):
     for name in names:
         c = report[name]
         assert c.status == "certified", (name, c.reason)
-        assert c.value == 0.0 and "by construction" in c.reason
+        # the structural 0, or (since issue 31's tangent-plane proofs close the gap on
+        # Case 22) a value >= 0 the evidence proves alone, never beaten by the search below
+        assert (c.value == 0.0 and "by construction" in c.reason) or c.reason == ""
         assert c.witness_value is not None and c.witness_value >= 0.0
         evidence_side = report.evidence.ratios[CLAIMS[name].ratio].side(
             "inf" if name == "omega_implicit" else "sup")
         assert evidence_side.proven
         worst, x = found.worst[name]
         assert worst >= -TOL, (name, worst, x)  # nothing below the certified 0
+        assert c.value <= worst + TOL, (name, c.value, worst, x)  # nor below the value
         assert worst <= 1e-5, (name, worst)  # and the true infimum is 0 within the tolerance
 
 
@@ -59,6 +63,8 @@ def _evidence(value: float, witness: float, proven: bool = True) -> Evidence:
     # a gap the evidence did not close (the 5-D hard instance: -0.0195, attained 1.6e-10)
     ("the argument", -0.0195, 1.6e-10, False, "certified"),
     ("", -0.0195, 1.6e-10, False, "not certified"),
+    # an unbounded safe side (the budget ran out on a branch, the 6-D hard instance at N = 5)
+    ("the argument", -np.inf, 3e-8, False, "certified"),
 ])
 def test_floor_only_with_the_argument_and_a_consistent_witness(floor, value, witness, proven,
                                                                 status):
@@ -68,6 +74,11 @@ def test_floor_only_with_the_argument_and_a_consistent_witness(floor, value, wit
     for c in (omega, rdp):
         assert c.status == status, c.reason
         assert (c.value == 0.0) == (status == "certified")
+
+
+def test_an_unbounded_side_without_the_argument_is_not_applicable():
+    ev = _evidence(-np.inf, 3e-8, False)
+    assert theorems.implicit(ev, 5, 3, "")["omega_implicit"].status == "not applicable"
 
 
 def test_floor_needs_x1_inside_x2():

@@ -96,15 +96,18 @@ class CertifyOptions(Settings):
         Global method: seconds for the whole computation; ratios not proven in
         time report the safe side reached so far (or none).
     split : int >= 0
-        Global method: ``X1`` is cut by the hyperplanes ``x_i = 0`` of its first
-        ``split`` coordinates into up to ``2**split`` parts, each a work unit per
-        group of ratios (more units for more workers; the bounds stay proven,
-        the cells and witnesses may change). At most ``nx``.
+        Global method: ``X1`` is cut by ``split`` hyperplanes through the origin
+        (``x_i = 0`` for each coordinate, then ``x_i = x_j`` and ``x_i = -x_j``) into
+        its full-dimensional pieces, each a work unit per group of ratios (more
+        units for more workers; the bounds stay proven, the cells and witnesses
+        may change). At most ``nx**2``.
     discard : {"term", "estimate"}
         Reading of the a posteriori denominator rule.
-    baseline : bool
+    baseline : bool, optional
         Also compute the baseline ``alpha`` of the earlier constraint-horizon
-        paper (eq:alpha_LCSS).
+        paper (eq:alpha_LCSS). ``None``: computed where it is cheap (the
+        pointwise and exact methods), skipped by the global method, where it
+        needs a partition and bounds of its own (:meth:`wants_baseline`).
     simulate : bool
         Simulate the closed loop from ``x0`` and check ``lower <= J <= upper``.
     """
@@ -144,14 +147,17 @@ class CertifyOptions(Settings):
                                "an attained value", gt=0.0, metavar="T", commands=COMMANDS)
     time_limit: float = setting(600.0, "global method: seconds for the whole computation",
                                 gt=0.0, metavar="S", commands=COMMANDS)
-    split: int = setting(0, "global method: cut X1 along its first K coordinates into up to "
-                         "2**K parts, each a work unit per group of ratios", ge=0, metavar="K",
+    split: int = setting(0, "global method: cut X1 by K hyperplanes through the origin (x_i = 0, "
+                         "then x_i = +-x_j; at most nx**2) into parts, each a work unit per "
+                         "group of ratios", ge=0, metavar="K",
                          commands=COMMANDS)
     discard: str = setting("term", "reading of the a posteriori denominator rule",
                            choices=DISCARD_RULES, commands=COMMANDS)
-    baseline: bool = setting(True, "skip the baseline alpha (eq:alpha_LCSS; N - Ntilde + 1 "
-                             "extra solves per state)", negate=True, unset="computed",
-                             commands=COMMANDS)
+    baseline: bool | None = setting(
+        None, "compute the baseline alpha (eq:alpha_LCSS; N - Ntilde + 1 extra solves per "
+        "state); --no-baseline skips it", kind="bool",
+        unset="computed, except by the global method (a partition of its own: only when asked)",
+        commands=COMMANDS)
     simulate: bool = setting(True, "simulate the closed loop from x0 and check "
                              "lower <= J <= upper")
 
@@ -166,6 +172,10 @@ class CertifyOptions(Settings):
     def n_steps(self) -> int:
         """Closed-loop steps: ``steps``, else the default of ``[simulation] steps``."""
         return SimulationSettings.field("steps").default if self.steps is None else self.steps
+
+    def wants_baseline(self, method: str) -> bool:
+        """Whether evidence ``method`` computes the baseline alpha (``baseline``, else cheap)."""
+        return self.baseline if self.baseline is not None else method != "global"
 
     def with_steps(self, steps: int) -> CertifyOptions:
         """These options with ``steps`` where none is set (the run's closed-loop steps)."""

@@ -13,9 +13,20 @@ simplex as soon as every Bernstein coefficient of ``q1 - t q2`` is ``<= 0``.
 and bisection midpoints are evaluated), sets ``t = W + tol`` and bisects the
 simplices (longest edge) until every one of them is proven, so the returned
 ``value = t`` is a proven upper bound within ``tol`` of an attained value.
-Raising ``t`` keeps earlier proofs valid because ``q2 >= 0``. The Bernstein
-coefficients are computed in floating point; a margin of ``1e-12`` of their
-magnitude is required, so the bound is proven up to that round-off.
+Raising ``t`` keeps earlier proofs valid because ``q2 >= 0``.
+
+Round-off counts against the claim. The coefficients are computed in floating
+point from forms that carry their own round-off; a simplex is proven at ``t``
+only when every computed coefficient plus a bound of its error is ``<= 0``
+(:func:`margin`): ``gamma_{2d+2} = (2d+2) u / (1 - (2d+2) u)`` of the
+magnitudes for the two products and the subtraction (Higham, *Accuracy and
+Stability of Numerical Algorithms*, sec. 3.5), plus :data:`FORM_ROUNDOFF` of the
+magnitudes of the terms the forms were computed from (``S1``, ``S2``: the forms'
+own round-off). The true ``q1 - t q2`` of those forms is then ``<= 0`` on the
+simplex. In ratio units the error allowed is ``margin / q2``, so a cell whose
+denominator is tiny next to the magnitudes of its forms is refined and, if the
+margin does not fall below ``tol q2``, left unproven: never accepted with an
+error larger than the tolerance.
 """
 
 from __future__ import annotations
@@ -23,6 +34,28 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+#: round-off of a form relative to the magnitudes of the terms it was computed from (its
+#: ``scale``; the laws come from one KKT solve per node, composed along the nodes)
+FORM_ROUNDOFF = 1e-12
+#: try the tangent-plane bound on concave simplices before bisecting them (off: Bernstein
+#: bounds and bisection only, as before issue 31; benchmarks compare the two)
+CURVATURE = True
+#: unit round-off of float64
+_U = float(np.finfo(float).eps) / 2.0
+
+
+def margin(d: int) -> float:
+    """Relative error bound of a coefficient of ``q1 - t q2`` over the magnitudes ``M1 + |t| M2``.
+
+    ``gamma_{2d+2}`` for ``Z P Z'`` (two products of length ``d``), ``t B2`` and the
+    difference, plus :data:`FORM_ROUNDOFF`; the magnitudes ``M = |Z| S |Z|'`` are sums of
+    nonnegative terms, computed within ``gamma_{2d}`` relative, so the sum is enlarged by
+    that factor (and a little more for the sum itself).
+    """
+    k = 2 * d + 2
+    gamma = k * _U / (1.0 - k * _U)
+    return (gamma + FORM_ROUNDOFF) * (1.0 + 2.0 * gamma)
 
 
 @dataclass(frozen=True)
@@ -89,11 +122,33 @@ class _Simplices:
     def open(self, t: float) -> np.ndarray:
         """Where ``q1 - t q2 <= 0`` is not proven by the Bernstein coefficients.
 
-        A margin of ``1e-12`` of the magnitudes (``S1``, ``S2``: elementwise bounds
-        of the terms the forms were computed from) absorbs round-off.
+        Every coefficient must stay ``<= 0`` with its error bound added
+        (:func:`margin` of the magnitudes ``M1 + |t| M2``, from ``S1``, ``S2``:
+        elementwise bounds of the terms the forms were computed from).
         """
-        slack = self.B1 - t * self.B2 - 1e-12 * (self.M1 + abs(t) * self.M2)
+        rel = margin(self.Z.shape[2])
+        slack = self.B1 - t * self.B2 + rel * (self.M1 + abs(t) * self.M2)
         return np.max(slack, axis=(1, 2)) > 0.0
+
+    def concave(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where the tangent-plane bound proves ``q1 - t q2 <= 0``; the simplices tried and
+        the points it used there.
+
+        Only the simplices where ``q1 - t q2`` is concave (up to round-off) on the
+        simplex are tried (:func:`~hcmpc.certificates.bounds.curvature.tangent_bound`);
+        the points are the homogeneous maximisers, candidates for the witness.
+        """
+        from hcmpc.certificates.bounds.curvature import concave_mask, tangent_bound
+
+        C = self.B1 - t * self.B2
+        E = margin(self.Z.shape[2]) * (self.M1 + abs(t) * self.M2)
+        proven = np.zeros(len(self), dtype=bool)
+        idx = np.nonzero(concave_mask(C))[0]
+        if idx.size == 0:
+            return proven, idx, np.zeros((0, self.Z.shape[2]))
+        bound, b = tangent_bound(C[idx], E[idx])
+        proven[idx] = bound <= 0.0
+        return proven, idx, np.einsum("si,sid->sd", b, self.Z[idx])
 
     def keep(self, mask: np.ndarray) -> _Simplices:
         out = object.__new__(_Simplices)
@@ -128,9 +183,8 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
 
     Notes
     -----
-    Simplices proven at ``t = W`` (the attained maximum itself, e.g. where the
-    ratio is identically ``W``) need no tolerance; if all are, the bound is ``W``
-    exactly (up to round-off).
+    Simplices proven at ``t = W`` (the attained maximum itself, with the round-off
+    margin) need no tolerance; if all are, the bound is ``W``.
     """
     S, k1, d = Z.shape
     if S == 0:
@@ -144,52 +198,116 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
     work = _Simplices(Z, P1, P2, np.abs(P1) if S1 is None else S1,
                       np.abs(P2) if S2 is None else S2)
     examined = S
+    level = -np.inf  # the largest t (+ its round-off in ratio units) a simplex was proven at
     if np.isfinite(witness):
-        open_ = work.open(witness)
-        if not np.any(open_):
-            return SideBound(witness, witness, where, True, examined)
-        work = work.keep(open_)
+        n = len(work)
+        work = work.keep(work.open(witness))
+        level = witness if len(work) < n else level
+        work, level = _within(work, witness, witness + tol * (1.0 - 1e-6), level)
+        if len(work) == 0:
+            return SideBound(max(witness, level), witness, where, True, examined)
     while True:
         # a hair below W + tol, so that the reported gap t - W is <= tol in floating point
         t = witness + tol * (1.0 - 1e-6) if np.isfinite(witness) else 0.0
-        open_ = work.open(t)
-        if not np.any(open_):
-            return SideBound(float(t), witness, where, np.isfinite(witness), examined)
-        work = work.keep(open_)
+        if np.isfinite(witness):
+            work, level = _within(work, witness, t, level)
+        n = len(work)
+        work = work.keep(work.open(t))
+        if len(work) and CURVATURE:
+            closed, tried, points = work.concave(t)  # a small QP per concave simplex
+            witness, where = _better(points, work.P1[tried], work.P2[tried], witness, where)
+            work = work.keep(~closed)
+        level = max(level, t) if len(work) < n else level
+        if len(work) == 0:
+            return SideBound(float(max(level, witness)), witness, where, np.isfinite(witness),
+                             examined)
         examined += len(work)
         if examined > max_simplices:
-            return SideBound(max(t, _fallback(work)), witness, where, False, examined)
-        # bisect every open simplex along its longest edge
-        Z = work.Z
-        X = Z[:, :, :-1]
-        diff = X[:, :, None, :] - X[:, None, :, :]
-        lengths = np.sum(diff * diff, axis=-1)
-        flat_idx = np.argmax(lengths.reshape(Z.shape[0], -1), axis=1)
-        a, b = np.divmod(flat_idx, k1)
-        rows = np.arange(Z.shape[0])
-        mid = 0.5 * (Z[rows, a] + Z[rows, b])
-        rm = _ratios(mid, work.P1, work.P2)
-        if np.any(np.isfinite(rm)):
-            i = int(np.nanargmax(rm))
-            if rm[i] > witness:
-                witness, where = float(rm[i]), mid[i, :-1].copy()
-        left, right = Z.copy(), Z.copy()
-        left[rows, a] = mid
-        right[rows, b] = mid
-        work = _Simplices(np.concatenate([left, right]), np.concatenate([work.P1, work.P1]),
-                          np.concatenate([work.P2, work.P2]), np.concatenate([work.S1, work.S1]),
-                          np.concatenate([work.S2, work.S2]))
+            return SideBound(max(t, level, _fallback(work)), witness, where, False, examined)
+        work, mid = _bisect(work)
+        witness, where = _better(mid, work.P1[: len(mid)], work.P2[: len(mid)], witness, where)
+
+
+def _better(Zv: np.ndarray, P1: np.ndarray, P2: np.ndarray, witness: float,
+            where: np.ndarray | None) -> tuple[float, np.ndarray | None]:
+    """The witness, replaced by the best ratio at the points ``Zv`` where that is larger."""
+    r = _ratios(Zv, P1, P2)
+    if np.any(np.isfinite(r)):
+        i = int(np.nanargmax(r))
+        if r[i] > witness:
+            return float(r[i]), Zv[i, :-1].copy()
+    return witness, where
+
+
+def _bisect(work: _Simplices) -> tuple[_Simplices, np.ndarray]:
+    """Every simplex cut in two along its longest edge (left halves first), and the midpoints."""
+    Z = work.Z
+    k1 = Z.shape[1]
+    X = Z[:, :, :-1]
+    diff = X[:, :, None, :] - X[:, None, :, :]
+    lengths = np.sum(diff * diff, axis=-1)
+    flat_idx = np.argmax(lengths.reshape(Z.shape[0], -1), axis=1)
+    a, b = np.divmod(flat_idx, k1)
+    rows = np.arange(Z.shape[0])
+    mid = 0.5 * (Z[rows, a] + Z[rows, b])
+    left, right = Z.copy(), Z.copy()
+    left[rows, a] = mid
+    right[rows, b] = mid
+    return _Simplices(np.concatenate([left, right]), np.concatenate([work.P1, work.P1]),
+                      np.concatenate([work.P2, work.P2]), np.concatenate([work.S1, work.S1]),
+                      np.concatenate([work.S2, work.S2])), mid
+
+
+def _within(work: _Simplices, t: float, target: float,
+            level: float) -> tuple[_Simplices, float]:
+    """Close the simplices whose sup is proven ``<= t + epsilon <= target``; the rest, and the
+    largest ``t + epsilon`` used.
+
+    ``q1 - t q2 <= max C + max E`` on a simplex (``C`` the coefficients, ``E`` their error
+    bounds) and ``q2 >= min(B2 - E2) > 0``, so ``q1/q2 <= t + epsilon`` with ``epsilon =
+    (max C + max E) / min(B2 - E2)``: the round-off counted against the claim relative to
+    the denominator. A ratio identically equal to ``t`` (coefficients zero within round-off)
+    is proven at ``t`` plus its round-off in ratio units, not at ``t + tol``.
+    """
+    if len(work) == 0:
+        return work, level
+    rel = margin(work.Z.shape[2])
+    err = rel * np.max(work.M1 + abs(t) * work.M2, axis=(1, 2))
+    top = np.max(work.B1 - t * work.B2, axis=(1, 2)) + err
+    low = np.min(work.B2 - rel * work.M2, axis=(1, 2))
+    # where the numerator is t q2 within round-off, the denominator's tangent-plane lower
+    # bound (tight where it is convex) when its Bernstein one is not positive
+    unsure = np.nonzero(~(low > 0.0) & (top <= 2.0 * err))[0]
+    if CURVATURE and unsure.size:
+        from hcmpc.certificates.bounds.curvature import tangent_bound
+
+        up, _ = tangent_bound(-work.B2[unsure], rel * work.M2[unsure])
+        low[unsure] = np.maximum(low[unsure], -up)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        eps = np.where(low > 0.0, np.maximum(top, 0.0) / low, np.inf)
+    ok = t + eps <= target
+    if np.any(ok):
+        level = max(level, float(np.max(t + eps[ok])))
+    return work.keep(~ok), level
 
 
 def _fallback(work: _Simplices) -> float:
-    """The largest Bernstein bound of the ratio over the simplices still open (may be inf)."""
-    B1 = work.B1.reshape(len(work), -1)
-    B2 = work.B2.reshape(len(work), -1)
-    if np.any((B2 <= 0) & (B1 > 0)):
-        return float(np.inf)
+    """A proven bound of the ratio over the simplices still open (``inf`` when none is found).
+
+    The candidate is the largest coefficient ratio ``(B1 + E1) / (B2 - E2)`` over the
+    coefficients whose denominator stays positive with its error bound ``E2`` (``q1/q2``
+    is their mediant), raised by a hair; it is returned only if the simplices are proven
+    at it like at any ``t`` (every coefficient of ``q1 - t q2`` with its margin ``<= 0``).
+    """
+    rel = margin(work.Z.shape[2])
+    low = work.B2 - rel * work.M2
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(B2 > 0, B1 / B2, -np.inf)
-    return float(np.max(ratio))
+        ratio = np.where(low > 0.0, (work.B1 + rel * work.M1) / low, -np.inf)
+    t = float(np.max(ratio))
+    if not np.isfinite(t):
+        return float(np.inf)
+    t += 1e-9 * abs(t) + 1e-300
+    return t if not np.any(work.open(t)) else float(np.inf)
 
 
 def bound_inf(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,

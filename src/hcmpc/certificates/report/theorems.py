@@ -33,14 +33,27 @@ from hcmpc.certificates.report.report import (
 )
 
 
-def side(ev: Evidence, ratio: str, direction: str) -> Side:
-    """The evidence's side of ``ratio``; NotApplicable (with why) when it is unavailable."""
+#: eq:alp_red needs delta = 0; a proven bound of delta this small, attained 0, is 0 within the
+#: round-off of the forms (the global method's bound carries that round-off in ratio units,
+#: :func:`~hcmpc.certificates.bounds.bernstein.margin`, so it is not exactly 0)
+DELTA_ZERO = 1e-9
+
+
+def side(ev: Evidence, ratio: str, direction: str, unbounded: bool = False) -> Side:
+    """The evidence's side of ``ratio``; NotApplicable (with why) when it is unavailable.
+
+    With ``unbounded`` a side with a witness but no finite bound (a budget that ran out on
+    an unbounded branch) is returned too: an omega floored by construction needs only the
+    witness (:func:`_floored`).
+    """
     entry = ev[ratio]
     s = entry.side(direction)
     if entry.n_failed:
         raise NotApplicable(f"auxiliary solves failed at {entry.n_failed} of the examined states "
                             f"for {ratio} (an assumption is broken there, e.g. X1 not control "
                             f"invariant){': ' + ev.failures[0] if ev.failures else ''}")
+    if unbounded and not s.proven and np.isinf(s.value) and np.isfinite(s.witness_value):
+        return s
     if not s.available:
         where = ("" if s.witness_state is None or "x = " in s.reason else
                  f" (at x = {np.round(s.witness_state, 9).tolist()})")
@@ -126,7 +139,7 @@ def rdp(ev: Evidence, floor: str = "") -> dict[str, Certificate]:
                                  **_common(ev, s, "rdp", "eq:dyn_prog"))
 
     def omega() -> Certificate:
-        s = side(ev, "rdp", "sup")
+        s = side(ev, "rdp", "sup", unbounded=bool(floor))
         return _floored(ev, s, 1.0 - s.value, 1.0 - s.witness_value, floor, "omega_rdp",
                         "rdp", "eq:dyn_prog_2")
 
@@ -146,7 +159,7 @@ def implicit(ev: Evidence, N: int, Nt: int, floor: str = "") -> dict[str, Certif
 
     def omega() -> Certificate:
         lemma_horizons(N, Nt)
-        s = side(ev, "implicit_omega", "inf")
+        s = side(ev, "implicit_omega", "inf", unbounded=bool(floor))
         return _floored(ev, s, s.value, s.witness_value, floor, "omega_implicit",
                         "implicit_omega", "opt_omega")
 
@@ -216,7 +229,7 @@ def reduced(N: int, Nt: int, C: dict[str, Constant], sigma12: tuple[float, float
             resolution: float = ALPHA_TOL) -> Certificate:
     """eq:alp_red, valid when ``V_Ntilde(x_s)`` keeps ``x_d^*(1|x_s)`` in X1 (``delta = 0``)."""
     lemma_horizons(N, Nt)
-    if delta_.value > 1e-12:
+    if delta_.value > DELTA_ZERO or delta_.witness > 0.0:
         raise NotApplicable(f"V_Ntilde^Ntilde(x_s) > V_Ntilde(x_s) at some state (delta = "
                             f"{delta_.value:.6g}); eq:alp_red needs x_d^*(1|x_s) in X1")
     s1, s2 = sigma12
