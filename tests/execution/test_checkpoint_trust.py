@@ -182,3 +182,20 @@ def test_a_garbage_file_is_refused_with_a_clear_message(
     code, _, err = _certify(capsys, "--checkpoint", str(ckpt))
     assert code == 2 and "checkpoint" in err and "Traceback" not in err, err
     assert ckpt.read_bytes() == b"\xff\xfe garbage \x00\n{]\n"  # never written onto
+
+
+def test_an_unproven_unbounded_side_is_reused_a_proven_one_never() -> None:
+    """units.py writes an unbounded side as "inf"; unproven it certifies nothing and is kept."""
+    from types import SimpleNamespace
+
+    from hcmpc.certificates.evidence.checkpoint import UnitRecordCheck
+
+    check = UnitRecordCheck.__new__(UnitRecordCheck)
+    check.ctx = SimpleNamespace(problem=SimpleNamespace(nx=2))
+    assert check._side(0, "rdp", "inf", ["-inf", "-inf", None, False, 7]) is None
+    assert check._side(0, "rdp", "inf", ["-inf", 0.1, None, True, 7]) == \
+        "a bound is not a finite number"
+    assert check._side(0, "rdp", "inf", ["nan", 0.1, None, False, 7]) == \
+        "a bound is not a finite number"
+    assert check._side(0, "rdp", "inf", [float("nan"), 0.1, None, False, 7]) == \
+        "a bound is not a finite number"

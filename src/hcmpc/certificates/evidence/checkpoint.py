@@ -42,6 +42,11 @@ def _real(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
+def _unbounded(value: Any) -> bool:
+    """An unbounded side as :mod:`~hcmpc.certificates.bounds.units` writes it (``"inf"``)."""
+    return value in ("inf", "-inf")
+
+
 def _state(value: Any, nx: int) -> bool:
     return isinstance(value, list) and len(value) == nx and all(_real(v) for v in value)
 
@@ -97,10 +102,12 @@ class UnitRecordCheck:
         if not (isinstance(side, list) and len(side) == 5):
             return "not [value, witness value, witness state, proven, simplices]"
         value, attained, state, proven, simplices = side
-        if not (_real(value) and _real(attained)):
-            return "a bound is not a finite number"
         if not (isinstance(proven, bool) and _count(simplices)):
             return "proven is not a bool or simplices not a count"
+        # an unproven side may be unbounded (a budget that ran out); a proven one never is
+        if not ((_real(value) or (not proven and _unbounded(value)))
+                and (_real(attained) or _unbounded(attained))):
+            return "a bound is not a finite number"
         if state is not None and not _state(state, nx):
             return f"the witness state is not {nx} finite numbers"
         if not proven:
