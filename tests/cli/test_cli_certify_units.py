@@ -54,5 +54,5 @@ def test_sigterm_then_resume_gives_the_uninterrupted_report(tmp_path, monkeypatc
 def test_execution_flags_are_reported_by_name(capsys):
     assert main([*ARGS, "--workers", "0"]) == 2
     assert "--workers" in capsys.readouterr().err
-    assert main([*ARGS, "--split", "3"]) == 2
+    assert main([*ARGS, "--split", "5"]) == 2  # nx = 2: at most nx**2 = 4 cuts
     assert "--split" in capsys.readouterr().err

@@ -28,8 +28,9 @@ from .conftest import assert_clean
 distributed = pytest.importorskip("distributed")
 
 REAL_APPEND = store_module.Store.append
+# split 2: 2 groups of ratios x 4 parts of X1 = 8 work units (the default ratios make 2 groups)
 ARGS = ["certify", "mass_spring_damper", "--mode", "a-priori", "--N", "3", "--Ntilde", "2",
-        "--steps", "1"]
+        "--steps", "1", "--split", "2"]
 
 
 def _cluster(processes: bool):
