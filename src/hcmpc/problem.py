@@ -10,6 +10,7 @@ horizon, and ``V_Ntilde^Ntilde``).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,6 +22,9 @@ from hcmpc.sets.base import AffineRows, Constraint
 from hcmpc.sets.nonlinear import Intersection
 from hcmpc.sets.polyhedral import Box, Polytope, polytope_contains
 from hcmpc.sets.schedule import ConstraintSchedule, check_hc_horizons, hc_schedule, uc_schedule
+
+if TYPE_CHECKING:
+    from hcmpc.tracking import Coordinates
 
 
 def as_dynamics(value: object, field_name: str = "dynamics") -> Dynamics:
@@ -168,6 +172,10 @@ class HCMPCProblem:
         Horizons with ``N >= 2`` and ``2 <= Ntilde <= N``.
     check_inclusion : bool
         Verify ``0 in X1`` and ``X1 ⊆ X2`` (LPs, for polyhedral sets).
+    coordinates : Coordinates, optional
+        How the problem's states and inputs relate to the true ones (a setpoint,
+        an input-rate augmentation: :mod:`hcmpc.tracking`, which builds such
+        problems); ``None``: the model's own coordinates.
     """
 
     dynamics: Dynamics
@@ -178,6 +186,7 @@ class HCMPCProblem:
     N: int
     Ntilde: int
     check_inclusion: bool = True
+    coordinates: Coordinates | None = None
     inclusion_checked: bool = field(init=False, default=False)
 
     def __post_init__(self) -> None:
@@ -206,8 +215,8 @@ class HCMPCProblem:
     def with_horizons(self, N: int, Ntilde: int) -> HCMPCProblem:
         """Same family with other horizons (inclusion checks are not repeated)."""
         return HCMPCProblem(
-            self.dynamics, self.cost, self.inputs, self.X1, self.X2, N, Ntilde, check_inclusion=False
-        )
+            self.dynamics, self.cost, self.inputs, self.X1, self.X2, N, Ntilde, check_inclusion=False,
+            coordinates=self.coordinates)
 
     def _ocp(self, schedule: ConstraintSchedule) -> OptimalControlProblem:
         return OptimalControlProblem(self.dynamics, self.cost, self.inputs, schedule)

@@ -35,6 +35,7 @@ from hcmpc.exceptions import ConfigError, InfeasibleError
 from hcmpc.interrupts import Interrupted, interrupted
 from hcmpc.progress import progress_callback
 from hcmpc.sets.polyhedral import Box
+from hcmpc.tracking import coordinates_dict
 
 
 @dataclass(frozen=True)
@@ -251,7 +252,8 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         assumptions=checks,
         evidence_details={"method": ev.method, "statement": ev.statement or None, **ev.details},
         options=opts.to_dict(), elapsed=time.perf_counter() - start,
-        closed_loop=run, decompositions=decs or [], evidence=ev, backends=_backends(mpc, used))
+        closed_loop=run, decompositions=decs or [], evidence=ev, backends=_backends(mpc, used),
+        coordinates=coordinates_dict(mpc.problem))
     if stop is not None:
         raise interrupted(stop, report) from None
     return report
@@ -351,7 +353,8 @@ def _without_closed_loop(mpc: HCMPC, opts: CertifyOptions, checks: dict, x0: np.
         mpc.N, mpc.Ntilde, opts.mode, "trajectory", certs, {}, {}, 0, x0=x0,
         findings=_findings(checks, {}), assumptions=checks,
         evidence_details={"method": "trajectory", "statement": None},
-        options=opts.to_dict(), elapsed=time.perf_counter() - start)
+        options=opts.to_dict(), elapsed=time.perf_counter() - start,
+        coordinates=coordinates_dict(mpc.problem))
 
 
 def _backends(mpc: HCMPC, used: HCMPC) -> dict[str, Any]:

@@ -19,6 +19,7 @@ from hcmpc.controller import HCMPC, MPC
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import Interrupted, deferred_signals, interrupted, mark_partial
 from hcmpc.limits import check_steps
+from hcmpc.tracking import coordinates_dict
 
 #: where partial results go when ``--out`` is not given
 DEFAULT_PARTIAL = Path("hcmpc-results") / "simulate-partial.json"
@@ -101,6 +102,7 @@ def result_payload(cfg: Config, res: ClosedLoopResult, backend: str, steps_reque
         "iterations": res.iterations,
         "constraint_violation": res.constraint_violation,
         "invariance": invariance.to_dict() if invariance is not None else None,
+        "coordinates": coordinates_dict(cfg.problem),
         "settings": cfg.run.settings_dict(),
     }
     if cfg.Ntilde is None:
@@ -117,8 +119,9 @@ def summary(payload: dict[str, Any]) -> str:
     N, Nt = payload["N"], payload["Ntilde"]
     value_label = f"V_{N}^{Nt}(x0)" if Nt is not None else f"V_{N}(x0)"
     t = payload["solve_time_ms"]
+    error = "||x_k||" if payload["coordinates"]["x_s"] is None else "||x_k - x_s||"
     if payload["converged_step"] is not None:
-        conv = f"converged: ||x_k|| <= {payload['tol']:g} from step {payload['converged_step']}"
+        conv = f"converged: {error} <= {payload['tol']:g} from step {payload['converged_step']}"
     elif payload["closed_loop_cost"] is None:
         conv = "no step completed"
     elif not payload["success"]:
@@ -134,6 +137,7 @@ def summary(payload: dict[str, Any]) -> str:
         f"config                  {payload['config']}",
         f"problem                 {payload['problem']}   backend {payload['backend']}",
         f"x0                      {payload['x0']}",
+        f"coordinates             {payload['coordinates']['statement']}",
         f"status                  {status}",
         f"{value_label:<24}{fmt(payload['value_initial'], 13)}",
         f"closed-loop cost J      {fmt(payload['closed_loop_cost'], 13)}   ({conv})",
@@ -149,12 +153,25 @@ def summary(payload: dict[str, Any]) -> str:
 
 def run_closed_loop(cfg: Config, controller: HCMPC | MPC,
                     progress: Any = None) -> ClosedLoopResult:
-    """The closed loop of the config's ``[simulation]`` settings from its ``x0``."""
+    """The closed loop of the config's ``[simulation]`` settings from its ``x0``, in true
+    coordinates (a ``[target]`` or ``[cost] S`` config runs in its own: :func:`true_result`)."""
     x0 = require_x0(cfg)
     sim = cfg.simulation
-    return simulate(controller, x0, sim.steps, tol=sim.tol, warm_start=sim.warm_start,  # type: ignore[arg-type]
-                    stop_at_convergence=sim.stop_at_convergence, progress=progress,
-                    output=True)
+    try:
+        res = simulate(controller, x0, sim.steps, tol=sim.tol, warm_start=sim.warm_start,  # type: ignore[arg-type]
+                       stop_at_convergence=sim.stop_at_convergence, progress=progress,
+                       output=True)
+    except Interrupted as err:
+        if isinstance(err.partial, ClosedLoopResult):
+            err.partial = true_result(cfg, err.partial)
+        raise
+    return true_result(cfg, res)
+
+
+def true_result(cfg: Config, res: ClosedLoopResult) -> ClosedLoopResult:
+    """``res`` in true states and inputs (unchanged for a problem in model coordinates)."""
+    coords = cfg.coordinates
+    return res if coords is None else coords.true_result(res)
 
 
 def config_inputs(cfg: Config) -> dict[str, str | Path]:

@@ -18,6 +18,7 @@ from hcmpc.config._docs import settings_rows
 from hcmpc.exceptions import ConfigError
 from hcmpc.fields import Settings
 from hcmpc.settings import HorizonSettings, SimulationSettings, SolverSettings
+from hcmpc.settings.target import InputRateSettings, TargetSettings
 from hcmpc.sets.options import InvariantSetOptions
 from hcmpc.backends import AUX_BACKEND_DEFAULT, BACKEND_DEFAULT, backends_with
 
@@ -136,6 +137,8 @@ TABLES: tuple[TableSpec, ...] = (
         _opt("sets", TABLE, "Named state sets; `X1` (near-term) and `X2` (tail) are read by "
              "`[horizon]`.", "from the model"),
         _opt("horizon", TABLE, "`N` and `Ntilde` of the HC-MPC problem.", "from the model"),
+        _opt("target", TABLE, "A setpoint: the steady state the closed loop regulates to "
+             "(see *Setpoints*).", "the origin"),
         _opt("schedule", "array of tables", "Instead of `[horizon]`: a K-segment constraint "
              "schedule (`[[schedule]]`).", "none"),
         _opt("simulation", TABLE, "Closed-loop settings.", "defaults"),
@@ -191,6 +194,8 @@ TABLES: tuple[TableSpec, ...] = (
                   _opt("R", MATRIX, "Input weight, nu x nu, as `Q`.", "from the model"),
                   _opt("l", REFERENCE, "A general stage cost `l(x, u)` (CasADi symbols, "
                        "`l(0, 0) = 0`), instead of `Q` and `R`.", "none"),
+                  *(Key(name, kind, text, default) for name, _, kind, default, text
+                    in settings_rows(InputRateSettings)),
               )),
     TableSpec("inputs:box", "[inputs] (box)", "The input set U: compact and containing 0.", (
         _opt("kind", STRING, '`"box"` or `"polytope"`.', "inferred"),
@@ -262,7 +267,8 @@ TABLES: tuple[TableSpec, ...] = (
                   Key("length", INTEGER, "Predicted states in this segment (>= 1)."),
                   _opt("label", STRING, "Name in messages.", "the set name"),
               )),
-    *(_settings_spec(cls) for cls in (HorizonSettings, SimulationSettings, SolverSettings)),
+    *(_settings_spec(cls) for cls in (HorizonSettings, TargetSettings, SimulationSettings,
+                                      SolverSettings)),
 )
 
 _BY_NAME = {spec.name: spec for spec in TABLES}

@@ -10,11 +10,15 @@ declarations (:mod:`hcmpc.fields`); nothing else writes a setting's default.
 from hcmpc.settings.certify import CertifyOptions
 from hcmpc.settings.execution import ExecutionOptions
 from hcmpc.settings.run import HorizonSettings, SimulationSettings, SolverSettings
+from hcmpc.settings.target import InputRateSettings, TargetSettings
 
 #: the settings of a run that a configuration's tables hold (and their flags override)
 RUN = (HorizonSettings, SimulationSettings, SolverSettings, CertifyOptions)
+#: the settings that describe the problem itself (a setpoint, an input rate): TOML keys and
+#: flags like the others, but part of the problem (its hash, :mod:`hcmpc.tracking`)
+PROBLEM = (TargetSettings, InputRateSettings)
 #: every settings class of a run, in the order the reference and ``hcmpc config`` list them
-ALL = (*RUN, ExecutionOptions)
+ALL = (*RUN, *PROBLEM, ExecutionOptions)
 
-__all__ = ["ALL", "RUN", "CertifyOptions", "ExecutionOptions", "HorizonSettings", "SimulationSettings",
-           "SolverSettings"]
+__all__ = ["ALL", "PROBLEM", "RUN", "CertifyOptions", "ExecutionOptions", "HorizonSettings",
+           "InputRateSettings", "SimulationSettings", "SolverSettings", "TargetSettings"]

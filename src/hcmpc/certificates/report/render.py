@@ -198,6 +198,9 @@ def text(report: dict[str, Any], *, title: str = "", config: str = "CONFIG",
     lines = [head] + ([f"config  {config}"] if config != "CONFIG" else [])
     x0 = report.get("x0")
     lines.append(f"x0      {x0 if x0 is not None else 'none (uniform over X1; no closed loop)'}")
+    coordinates = (report.get("coordinates") or {}).get("statement")
+    if coordinates:
+        lines.append(f"coordinates: {coordinates}")
     statement = (report.get("evidence") or {}).get("statement")
     if statement:
         lines.append(f"evidence: {statement}")

@@ -245,6 +245,9 @@ class CertificationReport:
     #: (the controller's, when certification ran on another) and ``solved_by`` (every backend
     #: whose solvers were used, fallbacks included)
     backends: dict[str, Any] = field(default_factory=dict)
+    #: which coordinates the certificates are in (:func:`hcmpc.tracking.coordinates_dict`:
+    #: the model's own, shifted about a setpoint, augmented with the previous input)
+    coordinates: dict[str, Any] = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> Certificate:
         return self.certificates[name]
@@ -280,6 +283,7 @@ class CertificationReport:
             **self.backends,
             "n_states": self.n_states,
             "x0": None if self.x0 is None else np.asarray(self.x0).tolist(),
+            "coordinates": self.coordinates,
             "certificates": {k: v.to_dict() for k, v in self.certificates.items()},
             "constants": {k: _json_float(v) for k, v in self.constants.items()},
             "bounds": {k: (v if isinstance(v, (bool, dict, str)) else _json_float(v))

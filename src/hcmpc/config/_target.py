@@ -1,0 +1,63 @@
+"""``[target]`` and the input-rate keys of ``[cost]``: the problem in tracking coordinates.
+
+The loader builds the problem in the model's coordinates first; :func:`tracked`
+then writes it about the target's steady state and/or augments it with the
+previous input (:mod:`hcmpc.tracking`), and maps ``[simulation] x0`` into the
+same coordinates, so that every command (simulate, certify, sweep, export)
+runs the shifted problem unchanged. ``hcmpc simulate`` maps its results back
+(:meth:`hcmpc.tracking.Coordinates.true_result`).
+"""
+
+from __future__ import annotations
+
+from hcmpc.config import schema
+from hcmpc.config._fields import Table
+from hcmpc.exceptions import ConfigError
+from hcmpc.problem import HCMPCProblem
+from hcmpc.settings import SimulationSettings
+from hcmpc.settings.target import InputRateSettings, TargetSettings
+from hcmpc.tracking import track, with_input_rate
+
+RATE_KEYS = InputRateSettings.toml_keys()
+
+
+def tracking_settings(root: Table) -> tuple[TargetSettings, InputRateSettings]:
+    """The ``[target]`` table and the input-rate keys of ``[cost]``."""
+    t = root.table("target", schema.keys("target"))
+    target = TargetSettings.from_table(None if t is None else t.data)
+    cost = root.table("cost")
+    data = {} if cost is None else {k: v for k, v in cost.data.items() if k in RATE_KEYS}
+    rate = InputRateSettings.from_table(data)
+    if rate.u_prev is not None and rate.S is None:
+        raise ConfigError("cost.u_prev", "the previous input is read by the input-rate term "
+                                         "only: give cost.S too (or leave u_prev out)")
+    return target, rate
+
+
+def refuse_for_schedule(target: TargetSettings, rate: InputRateSettings) -> None:
+    """A K-segment ``[[schedule]]`` has no setpoint or input rate (yet)."""
+    if target.given:
+        raise ConfigError("target", "a setpoint needs the two-horizon form ([horizon] N, "
+                                    "Ntilde); this config uses a K-segment [[schedule]]")
+    if rate.S is not None:
+        raise ConfigError("cost.S", "an input-rate term needs the two-horizon form ([horizon] "
+                                    "N, Ntilde); this config uses a K-segment [[schedule]]")
+
+
+def tracked(problem: HCMPCProblem, simulation: SimulationSettings, target: TargetSettings,
+            rate: InputRateSettings) -> tuple[HCMPCProblem, SimulationSettings]:
+    """The problem about the target and with the input rate, and ``x0`` in its coordinates."""
+    if target.given:
+        if target.x is None:
+            raise ConfigError("target.x", "a steady input needs its target state: give "
+                                          "target.x too")
+        problem = track(problem, target.x, target.u)
+    if rate.S is not None:
+        if rate.S.size != problem.nu:
+            raise ConfigError("cost.S", f"expected {problem.nu} weights (one per input), got "
+                                        f"{rate.S.size}")
+        problem = with_input_rate(problem, rate.S)
+    coords = problem.coordinates
+    if coords is None or simulation.x0 is None:
+        return problem, simulation
+    return problem, simulation.replace(x0=coords.state_in(simulation.x0, rate.u_prev))

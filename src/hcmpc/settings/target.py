@@ -1,0 +1,86 @@
+"""The setpoint and the input-rate penalty of a run, declared once (:mod:`hcmpc.fields`).
+
+:class:`TargetSettings` is the ``[target]`` table (the steady state the closed
+loop regulates to) and :class:`InputRateSettings` the two ``[cost]`` keys of
+the input-rate penalty (do-mpc's ``set_rterm``). Both describe the problem,
+not how it is run: they enter the problem's hash with the model
+(:meth:`hcmpc.runspec.RunSpec.problem_digest`). What they do is in
+:mod:`hcmpc.tracking`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hcmpc.fields import Settings, setting
+
+#: commands that take the setpoint flags
+COMMANDS = ("simulate", "certify", "config")
+
+
+def _array(name: str, value: Any) -> np.ndarray:
+    return np.asarray(value, dtype=float)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TargetSettings(Settings):
+    """The ``[target]`` table: the setpoint the closed loop regulates to.
+
+    Attributes
+    ----------
+    x : ndarray, optional
+        Target state ``x_s``, one entry per state. Its steady input ``u_s``
+        solves ``f(x_s, u_s) = x_s`` (linear: ``(A - I) x_s + B u_s = 0``, the
+        least-norm ``u_s`` when it is not unique); ``x_s`` must lie in the
+        interior of ``X1`` and ``u_s`` in ``U``. Controller, closed loop,
+        certificates and invariant sets then work in the shifted coordinates
+        ``x - x_s``, ``u - u_s`` (see *Setpoints*). ``None``: the origin.
+    u : ndarray, optional
+        Steady input ``u_s``, one entry per input, instead of the computed one
+        (checked: ``(x_s, u_s)`` must be an equilibrium).
+    """
+
+    TABLE = "target"
+
+    x: np.ndarray | None = setting(None, "target state x_s: the closed loop regulates "
+                                   "x - x_s to 0", kind="floats", check=_array,
+                                   unset="none, the origin", flag="--target", metavar="a,b,...",
+                                   commands=COMMANDS)
+    u: np.ndarray | None = setting(None, "steady input u_s of the target (checked: f(x_s, u_s) "
+                                   "= x_s)", kind="floats", check=_array,
+                                   unset="computed from x", flag="--target-u", metavar="a,...",
+                                   commands=COMMANDS)
+
+    @property
+    def given(self) -> bool:
+        """Whether a target is set (``x`` or ``u``)."""
+        return self.x is not None or self.u is not None
+
+
+@dataclass(frozen=True, kw_only=True)
+class InputRateSettings(Settings):
+    """The input-rate keys of ``[cost]``: ``(u_k - u_{k-1})' S (u_k - u_{k-1})``.
+
+    Attributes
+    ----------
+    S : ndarray, optional
+        Input-rate weights, one per input (the diagonal of ``S``, as do-mpc's
+        ``set_rterm``), each ``>= 0``. The state is augmented with the previous
+        input, ``z = (x, u_{k-1})``: every certificate then applies to the
+        augmented system (see *Setpoints*). ``None``: no input-rate term.
+    u_prev : ndarray, optional
+        The input ``u_{-1}`` before the first closed-loop step, one per input
+        (read by the ``S`` term only; ``None``: zeros).
+    """
+
+    TABLE = "cost"
+
+    S: np.ndarray | None = setting(None, "input-rate weights, one per input (the diagonal of "
+                                   "S; do-mpc's set_rterm)", kind="floats", ge=0.0,
+                                   check=_array, unset="none, no input-rate term", flag="")
+    u_prev: np.ndarray | None = setting(None, "the input before the first closed-loop step "
+                                        "(read by the S term)", kind="floats", check=_array,
+                                        unset="zeros", metavar="a,...", commands=COMMANDS)
