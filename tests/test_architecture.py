@@ -134,7 +134,7 @@ FLOORS = (
      "progress", "solution", "backends", "cache", "fields", "models", "trajectory"),
     ("compilation", "settings", "execution", "sets"),
     ("problem", "checks", "examples", "transcription"),
-    ("solvers", "controller", "closed_loop", "runspec"),
+    ("solvers", "controller", "closed_loop", "runspec", "tracking"),
     ("certificates", "config", "export"),
     ("bench", "plots", "reproduce", "sweep"),
     ("cli",),

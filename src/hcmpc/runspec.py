@@ -45,7 +45,7 @@ import numpy as np
 from hcmpc.controller import HCMPC, MPC, SolverCache
 from hcmpc.exceptions import ConfigError
 from hcmpc.problem import HCMPCProblem, OptimalControlProblem
-from hcmpc.settings import RUN
+from hcmpc.settings import PROBLEM, RUN
 from hcmpc.settings.certify import CertifyOptions
 from hcmpc.settings.execution import ExecutionOptions
 from hcmpc.settings.run import HorizonSettings, SimulationSettings, SolverSettings
@@ -325,7 +325,7 @@ def sources_of(data: Mapping[str, Any],
     out: dict[str, str] = {}
     given = overrides or {}
     data = data if isinstance(data, Mapping) else {}  # not a table: the loader says so
-    for cls in RUN:
+    for cls in (*RUN, *PROBLEM):
         table = data.get(cls.TABLE)
         table = table if isinstance(table, Mapping) else {}
         for f in cls.declared():

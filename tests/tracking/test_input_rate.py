@@ -34,7 +34,7 @@ def largest_rate(inputs: np.ndarray, u_prev: float) -> float:
 def test_rate_weight_smooths_the_inputs_and_still_converges() -> None:
     smooth = parse_config(msd(S=[5.0], u_prev=[1.0]))
     plain = parse_config(msd())
-    assert smooth.problem.nx == 3 and smooth.coordinates.augmented
+    assert smooth.problem.nx == 3 and smooth.problem.coordinates.augmented
     assert np.allclose(smooth.simulation.x0, [0.4, -0.5, 0.0])  # (x0 - x_s, u_prev - u_s)
     res = run_closed_loop(smooth, smooth.run.controller())
     ref = run_closed_loop(plain, plain.run.controller())

@@ -144,7 +144,7 @@ def test_bad_targets_name_the_field(target: dict[str, Any], field: str, match: s
 
 def test_steady_input_outside_U_names_target_u() -> None:
     data = msd_data(target={"x": [0.9, 0.0]})  # u_s = 1.8: inside U = [-2, 2]
-    assert parse_config(data).coordinates is not None
+    assert parse_config(data).problem.coordinates is not None
     data["inputs"] = {"lower": [-2.0], "upper": [1.5]}
     with pytest.raises(ConfigError, match="lies outside U") as err:
         parse_config(data)
@@ -156,7 +156,7 @@ def test_python_track_matches_the_config_and_maps_in_and_out() -> None:
     base = load_config(MSD).problem
     problem = track(base, TARGET)
     assert problem.coordinates is not None
-    assert np.allclose(problem.coordinates.u_s, cfg.coordinates.u_s)
+    assert np.allclose(problem.coordinates.u_s, cfg.problem.coordinates.u_s)
     assert np.allclose(problem.X1.h, cfg.problem.X1.h)
     assert np.allclose(cfg.simulation.x0, [0.4, -0.5])  # x0 in the problem's coordinates
     res = simulate_tracking(HCMPC(problem), [0.9, -0.5], 300)
@@ -171,7 +171,7 @@ def test_target_enters_the_problem_hash_and_the_origin_is_the_plain_problem() ->
     at_origin = parse_config(msd_data(target={"x": [0.0, 0.0]}))
     moved = parse_config(msd_data(target={"x": TARGET}))
     assert moved.run.key != plain.run.key
-    assert at_origin.coordinates is not None and not at_origin.coordinates.shifted
+    assert at_origin.problem.coordinates is not None and not at_origin.problem.coordinates.shifted
     a = plain.run.controller().solve(np.array([0.9, -0.5]))
     b = at_origin.run.controller().solve(np.array([0.9, -0.5]))
     assert np.allclose(a.inputs, b.inputs, atol=1e-10)
@@ -212,5 +212,23 @@ def test_linear_least_norm_input_when_not_unique() -> None:
 
 
 def test_simulation_x0_default_is_unchanged_without_a_target() -> None:
-    assert parse_config(msd_data()).coordinates is None
+    assert parse_config(msd_data()).problem.coordinates is None
     assert SimulationSettings().x0 is None
+
+
+def test_invariant_X1_is_translated_and_stays_invariant() -> None:
+    """A translation commutes with the pre-set recursion: the invariant X1 of the model,
+    shifted by x_s, is control invariant for the shifted problem (Assumption 2)."""
+    from hcmpc.checks import check_control_invariance
+    from hcmpc.config._loader import builtin_configs
+
+    data = tomllib.loads(builtin_configs()["double_integrator_invariant"].read_text())
+    plain = parse_config(data)
+    data["target"] = {"x": [0.4, 0.0]}  # u_s = 0: a position the double integrator holds
+    moved = parse_config(data)
+    assert np.allclose(moved.problem.coordinates.u_s, [0.0])
+    X1, Y1 = plain.problem.X1, moved.problem.X1
+    assert np.allclose(Y1.H, X1.H) and np.allclose(Y1.h, X1.h - X1.H @ [0.4, 0.0])
+    assert check_control_invariance(moved.problem).invariant is True
+    res = moved.run.controller().solve(moved.simulation.x0)
+    assert res.success and np.allclose(moved.simulation.x0, [-1.2, 0.5])

@@ -248,8 +248,7 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     checks["J_complete"] = assumptions.J_complete(loop, mode)
     report = CertificationReport(
         mpc.N, mpc.Ntilde, mode, ev.method, certs, constants, bounds, ev.n_states,
-        x0=x0_arr, notes=notes, findings=_findings(checks, bounds),
-        assumptions=checks,
+        x0=x0_arr, notes=notes, findings=_findings(checks, bounds), assumptions=checks,
         evidence_details={"method": ev.method, "statement": ev.statement or None, **ev.details},
         options=opts.to_dict(), elapsed=time.perf_counter() - start,
         closed_loop=run, decompositions=decs or [], evidence=ev, backends=_backends(mpc, used),

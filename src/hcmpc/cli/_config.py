@@ -18,9 +18,11 @@ from hcmpc.cli._fieldflags import overrides as flag_overrides
 from hcmpc.cli._flags import load
 from hcmpc.cli._help import add_command
 from hcmpc.cli._output import dumps, finalize
-from hcmpc.config._fields import fields_as
+from hcmpc.config._fields import Table, fields_as
+from hcmpc.config._target import tracking_settings
 from hcmpc.fields import show
-from hcmpc.settings import ExecutionOptions
+from hcmpc.settings import PROBLEM, ExecutionOptions
+from hcmpc.tracking import coordinates_of
 
 COMMAND = "config"
 
@@ -50,12 +52,17 @@ def resolved(cfg: Any) -> dict[str, dict[str, dict[str, Any]]]:
     """
     flags = flag_names()
     out: dict[str, dict[str, dict[str, Any]]] = {}
-    for cls in RUN:
+    tracking = tracking_settings(Table(cfg.run.config_data or {}, ""))  # [target], [cost] S
+    coords = coordinates_of(cfg.problem)
+    for cls in (*RUN, *PROBLEM):
         rows: dict[str, dict[str, Any]] = {}
+        settings = getattr(cfg.run, cls.TABLE) if cls in RUN else tracking[PROBLEM.index(cls)]
         for field in cls.declared():
             if not field.spec.toml:
                 continue
-            value = getattr(getattr(cfg.run, field.table), field.name)
+            value = getattr(settings, field.name)
+            if field.key == "simulation.x0" and value is not None and coords is not None:
+                value = coords.states_out(value)  # as written: the true state
             source = cfg.run.sources.get(field.key, "default")
             if source == "override":
                 source = f"flag {flags[field.key]}"
@@ -89,7 +96,7 @@ def cmd_config(args: argparse.Namespace) -> int:
         print(dumps(finalize({"command": COMMAND, "config": cfg.source, "settings": table})))
         return 0
     print(f"config  {cfg.source}")
-    unset = {(cls.TABLE, f.name): f.spec.unset for cls in (*RUN, ExecutionOptions)
+    unset = {(cls.TABLE, f.name): f.spec.unset for cls in (*RUN, *PROBLEM, ExecutionOptions)
              for f in cls.declared()}
     for name, rows in table.items():
         print(f"[{name}]")

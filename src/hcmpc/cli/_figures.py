@@ -36,14 +36,21 @@ def plot_closed_loop(path: str | Path, cfg: Any, controller: Any, result: Any) -
     """States, inputs, ``X1``/``X2`` bands, the prediction at ``x0`` and where its tail starts."""
     from hcmpc.plots import closed_loop_figure
 
+    from hcmpc.tracking import coordinates_of
+
+    coords = coordinates_of(cfg.problem)  # a [target] or [cost] S config: drawn in true coordinates
+
     def make() -> Any:
         prediction = None
         try:
-            sol = controller.solve(result.states[0])
+            sol = controller.solve(result.states[0] if coords is None else cfg.simulation.x0)
             prediction = sol if sol.success else None
         except HCMPCError:
             prediction = None
-        return closed_loop_figure(result, cfg.problem, prediction,
+        if coords is not None and prediction is not None:
+            prediction = coords.true_solution(prediction)
+        return closed_loop_figure(result, cfg.problem if coords is None else coords.model,
+                                  prediction,
                                   title=f"{cfg.ocp.name}, backend {controller.backend}",
                                   state_names=cfg.state_names, input_names=cfg.input_names)
 

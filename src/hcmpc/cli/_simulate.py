@@ -19,7 +19,7 @@ from hcmpc.controller import HCMPC, MPC
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import Interrupted, deferred_signals, interrupted, mark_partial
 from hcmpc.limits import check_steps
-from hcmpc.tracking import coordinates_dict
+from hcmpc.tracking import coordinates_dict, coordinates_of
 
 #: where partial results go when ``--out`` is not given
 DEFAULT_PARTIAL = Path("hcmpc-results") / "simulate-partial.json"
@@ -170,7 +170,7 @@ def run_closed_loop(cfg: Config, controller: HCMPC | MPC,
 
 def true_result(cfg: Config, res: ClosedLoopResult) -> ClosedLoopResult:
     """``res`` in true states and inputs (unchanged for a problem in model coordinates)."""
-    coords = cfg.coordinates
+    coords = coordinates_of(cfg.problem)
     return res if coords is None else coords.true_result(res)
 
 

@@ -26,7 +26,7 @@ from hcmpc.config._fields import (
 from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.config._models import options_table, parse_cost, parse_inputs, parse_model
 from hcmpc.config._sets import DOMAIN, SetBuilder
-from hcmpc.config._target import refuse_for_schedule, tracked, tracking_settings
+from hcmpc.config._target import tracked
 from hcmpc.config._toml import read_toml
 from hcmpc.runspec import RunSpec, sources_of
 from hcmpc.settings.run import HorizonSettings, SimulationSettings, SolverSettings
@@ -36,7 +36,6 @@ from hcmpc.sets import ConstraintSchedule, Segment
 from hcmpc.sets.schedule import check_hc_horizons
 from hcmpc.solvers import backend_names, get_backend
 from hcmpc.solvers.options import allowed_names
-from hcmpc.tracking import Coordinates
 
 log = logging.getLogger(__name__)
 
@@ -111,12 +110,6 @@ class Config:
     @property
     def N(self) -> int:
         return self.ocp.N
-
-    @property
-    def coordinates(self) -> Coordinates | None:
-        """How the problem's states relate to the true ones (``[target]``, ``[cost] S``), or
-        ``None``: the model's own (:mod:`hcmpc.tracking`)."""
-        return None if self.problem is None else self.problem.coordinates
 
     @property
     def Ntilde(self) -> int | None:
@@ -281,9 +274,7 @@ def _parse_config(data: Mapping[str, Any], run: dict[str, Any],
                          dynamics=part.dynamics, inputs=inputs)
 
     problem: HCMPCProblem | None = None
-    target, rate = tracking_settings(root)
     if "schedule" in root:
-        refuse_for_schedule(target, rate)
         if "horizon" in root:
             raise ConfigError(
                 "horizon",
@@ -310,9 +301,8 @@ def _parse_config(data: Mapping[str, Any], run: dict[str, Any],
     for name in builder.names():  # report errors in sets nothing refers to, too
         builder.named(name, join("sets", name))
     simulation = parse_simulation(root.table("simulation"), nx, part.x0)
-    if problem is not None:  # about the setpoint, with the input rate ([target], [cost] S)
-        problem, simulation = tracked(problem, simulation, target, rate)
-        ocp = problem.hc()
+    problem, simulation = tracked(root, problem, simulation)  # [target], [cost] S
+    ocp = ocp if problem is None else problem.hc()
 
     horizons = (HorizonSettings() if problem is None else
                 HorizonSettings(N=problem.N, Ntilde=problem.Ntilde))

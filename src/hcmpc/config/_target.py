@@ -34,19 +34,22 @@ def tracking_settings(root: Table) -> tuple[TargetSettings, InputRateSettings]:
     return target, rate
 
 
-def refuse_for_schedule(target: TargetSettings, rate: InputRateSettings) -> None:
-    """A K-segment ``[[schedule]]`` has no setpoint or input rate (yet)."""
-    if target.given:
-        raise ConfigError("target", "a setpoint needs the two-horizon form ([horizon] N, "
-                                    "Ntilde); this config uses a K-segment [[schedule]]")
-    if rate.S is not None:
-        raise ConfigError("cost.S", "an input-rate term needs the two-horizon form ([horizon] "
-                                    "N, Ntilde); this config uses a K-segment [[schedule]]")
+def tracked(root: Table, problem: HCMPCProblem | None, simulation: SimulationSettings
+            ) -> tuple[HCMPCProblem | None, SimulationSettings]:
+    """The problem about the target and with the input rate, and ``x0`` in its coordinates.
 
-
-def tracked(problem: HCMPCProblem, simulation: SimulationSettings, target: TargetSettings,
-            rate: InputRateSettings) -> tuple[HCMPCProblem, SimulationSettings]:
-    """The problem about the target and with the input rate, and ``x0`` in its coordinates."""
+    ``problem`` is ``None`` for a K-segment ``[[schedule]]``, which takes neither (yet).
+    """
+    target, rate = tracking_settings(root)
+    if problem is None:
+        if target.given:
+            raise ConfigError("target", "a setpoint needs the two-horizon form ([horizon] N, "
+                                        "Ntilde); this config uses a K-segment [[schedule]]")
+        if rate.S is not None:
+            raise ConfigError("cost.S", "an input-rate term needs the two-horizon form "
+                                        "([horizon] N, Ntilde); this config uses a K-segment "
+                                        "[[schedule]]")
+        return problem, simulation
     if target.given:
         if target.x is None:
             raise ConfigError("target.x", "a steady input needs its target state: give "

@@ -95,6 +95,15 @@ def describe(controller: HCMPC | MPC, state_names: Sequence[str] | None = None,
                    dt=getattr(problem.dynamics, "dt", None))
 
 
+def _model_coordinates(controller: HCMPC | MPC) -> None:
+    """Refuse a problem written about a setpoint or with an input rate (:mod:`hcmpc.tracking`)."""
+    if getattr(controller.problem, "coordinates", None) is not None:
+        raise ConfigError("target", "the C export takes the model's own state and input; this "
+                          "problem is written about a setpoint or with an input rate "
+                          "([target], [cost] S: hcmpc.tracking), which the exported library "
+                          "does not map yet: export the problem without them")
+
+
 def export(controller: HCMPC | MPC, folder: str | Path, *, report: Any = None,
            states: list[Any] | None = None, x0: Any = None, steps: int | None = None,
            verify_export: bool = True, config_hash: str | None = None,
@@ -144,6 +153,7 @@ def export(controller: HCMPC | MPC, folder: str | Path, *, report: Any = None,
     """
     from hcmpc._version import __version__
 
+    _model_coordinates(controller)
     if steps is None:
         steps = SimulationSettings.field("steps").default
     data = export_data(controller, settings)

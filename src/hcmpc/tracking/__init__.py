@@ -8,9 +8,10 @@ and returns true states and inputs. Configurations say the same with
 ``[target] x = [...]`` and ``[cost] S = [...]`` (:mod:`hcmpc.settings.target`).
 """
 
-from hcmpc.tracking.coordinates import Coordinates, coordinates_dict, track, with_input_rate
+from hcmpc.tracking.coordinates import (Coordinates, coordinates_dict, coordinates_of, track,
+                                        with_input_rate)
 from hcmpc.tracking.loop import simulate_tracking
 from hcmpc.tracking.steady import SteadyState, steady_state
 
-__all__ = ["Coordinates", "SteadyState", "coordinates_dict", "simulate_tracking",
+__all__ = ["Coordinates", "SteadyState", "coordinates_dict", "coordinates_of", "simulate_tracking",
            "steady_state", "track", "with_input_rate"]

@@ -34,7 +34,7 @@ system.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -46,9 +46,10 @@ from hcmpc.tracking.steady import SteadyState, steady_state
 
 if TYPE_CHECKING:
     from hcmpc.problem import HCMPCProblem
+    from hcmpc.solution import Solution
     from hcmpc.trajectory import ClosedLoopResult
 
-__all__ = ["Coordinates", "track", "with_input_rate"]
+__all__ = ["Coordinates", "coordinates_dict", "coordinates_of", "track", "with_input_rate"]
 
 #: what a report says of a problem in the model's own coordinates
 MODEL = "model coordinates (x, u): the setpoint is the origin"
@@ -69,12 +70,15 @@ class Coordinates:
         The input-rate weight matrix (``None``: no augmentation).
     how : str
         How ``u_s`` was found (:class:`~hcmpc.tracking.SteadyState`).
+    model : HCMPCProblem or None
+        The same problem in the model's coordinates (figures draw its sets).
     """
 
     x_s: np.ndarray
     u_s: np.ndarray
     S: np.ndarray | None = None
     how: str = "given"
+    model: HCMPCProblem | None = field(default=None, repr=False)
 
     @property
     def nx(self) -> int:
@@ -117,6 +121,12 @@ class Coordinates:
         """True inputs of the problem's inputs (rows)."""
         return np.asarray(u, dtype=float) + self.u_s
 
+    def true_solution(self, sol: Solution) -> Solution:
+        """An open-loop solution with true states and inputs (for figures)."""
+        return dataclasses.replace(sol, states=self.states_out(sol.states),
+                                   inputs=self.inputs_out(sol.inputs),
+                                   x0=self.states_out(sol.x0))
+
     def true_result(self, res: ClosedLoopResult) -> ClosedLoopResult:
         """``res`` with true states and inputs; costs, values and convergence stay the
         problem's (``J`` of the deviations, ``residual_norm = ||z_K||``, the error to the target)."""
@@ -144,9 +154,14 @@ class Coordinates:
                 "S": None if self.S is None else self.S.tolist(), "statement": self.describe()}
 
 
+def coordinates_of(problem: Any) -> Coordinates | None:
+    """The coordinates of ``problem`` (``None``: the model's own, or no HC-MPC problem)."""
+    return getattr(problem, "coordinates", None)
+
+
 def coordinates_dict(problem: Any) -> dict[str, Any]:
     """The ``coordinates`` of a report on ``problem`` (its model's own when it has none)."""
-    coords = getattr(problem, "coordinates", None)
+    coords = coordinates_of(problem)
     if coords is None:
         return {"system": "model", "x_s": None, "u_s": None, "S": None, "statement": MODEL}
     return coords.to_dict()
@@ -189,7 +204,7 @@ def track(problem: HCMPCProblem, x: Any, u: Any = None) -> HCMPCProblem:
         raise ConfigError("target", "the problem is already written in other coordinates; "
                                     "give the target to the problem in model coordinates")
     steady: SteadyState = steady_state(problem.dynamics, problem.inputs, problem.X1, x, u)
-    coords = Coordinates(steady.x, steady.u, how=steady.how)
+    coords = Coordinates(steady.x, steady.u, how=steady.how, model=problem)
     return _rebuilt(problem, coords, dynamics=shifted_dynamics(problem.dynamics, steady.x,
                                                               steady.u),
                     inputs=shifted_set(problem.inputs, steady.u),
@@ -216,7 +231,8 @@ def with_input_rate(problem: HCMPCProblem, S: Any) -> HCMPCProblem:
     solved by an NLP backend), and the sets ``X1 x U``, ``X2 x U``. Start a
     closed loop from :meth:`Coordinates.state_in` with the previous input.
     """
-    base = problem.coordinates or Coordinates(np.zeros(problem.nx), np.zeros(problem.nu))
+    base = problem.coordinates or Coordinates(np.zeros(problem.nx), np.zeros(problem.nu),
+                                              model=problem)
     if base.augmented:
         raise ConfigError("cost.S", "the problem already has an input-rate term")
     W = rate_matrix(S, problem.nu)
