@@ -82,6 +82,18 @@ def _configuration(run: PageRun) -> None:
     assert "<!-- hcmpc:config-reference -->" in run.page.read_text()
 
 
+def _setpoints(run: PageRun) -> None:
+    """The output the page shows is what the commands print; the figure is written."""
+    simulate, certify = run.commands
+    shown = next(b.code for b in blocks(run.page) if b.kind == "text").splitlines()
+    for line in shown[:3]:  # x0, coordinates, status (J's digits are the solver's)
+        assert line in simulate.out.splitlines(), line
+    assert "converged: ||x_k - x_s|| <= 1e-06" in simulate.out
+    assert "coordinates: shifted coordinates x - x_s" in certify.out
+    assert (run.folder / "hcmpc-results" / "setpoint.png").is_file()
+    assert [c.problem.coordinates.augmented for c in run.configs] == [False, True]
+
+
 CHECKS: dict[str, Callable[[PageRun], None]] = {
     "README.md": _readme,
     "certificates.md": _certificates,
@@ -90,6 +102,7 @@ CHECKS: dict[str, Callable[[PageRun], None]] = {
     "getting-started.md": _getting_started,
     "interop.md": _interop,
     "configuration.md": _configuration,
+    "setpoints.md": _setpoints,
 }
 
 
