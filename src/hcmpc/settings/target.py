@@ -11,18 +11,14 @@ not how it is run: they enter the problem's hash with the model
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from hcmpc.fields import Settings, setting
+from hcmpc.settings.run import _state as _array  # a vector of numbers, as [simulation] x0
 
 #: commands that take the setpoint flags
 COMMANDS = ("simulate", "certify", "config")
-
-
-def _array(name: str, value: Any) -> np.ndarray:
-    return np.asarray(value, dtype=float)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -27,8 +27,22 @@ __all__ = ["Translated", "augmented_cost", "augmented_dynamics", "augmented_set"
            "shifted_dynamics", "shifted_set"]
 
 
+class _ReadThrough(Constraint):
+    """A constraint read through another, ``base``: affine and linking exactly when it is."""
+
+    base: Constraint
+
+    @property
+    def is_affine(self) -> bool:
+        return self.base.is_affine
+
+    @property
+    def links_previous(self) -> bool:
+        return self.base.links_previous
+
+
 @dataclass(frozen=True, eq=False)
-class Translated(Constraint):
+class Translated(_ReadThrough):
     """``{x : x + offset in base}``: a constraint of the true state read in shifted coordinates.
 
     Parameters
@@ -48,14 +62,6 @@ class Translated(Constraint):
         object.__setattr__(self, "offset", np.asarray(self.offset, dtype=float).reshape(-1))
         object.__setattr__(self, "dim", self.base.dim)
         object.__setattr__(self, "name", getattr(self.base, "name", self.name))
-
-    @property
-    def is_affine(self) -> bool:
-        return self.base.is_affine
-
-    @property
-    def links_previous(self) -> bool:
-        return self.base.links_previous
 
     def affine_rows(self) -> AffineRows:
         rows = self.base.affine_rows()
@@ -128,7 +134,7 @@ def augmented_set(s: Constraint | None, inputs: Box | Polytope) -> Constraint | 
 
 
 @dataclass(frozen=True, eq=False)
-class _Lifted(Constraint):
+class _Lifted(_ReadThrough):
     """A constraint on ``x`` read on ``z = (x, u_prev)``."""
 
     base: Constraint
@@ -137,14 +143,6 @@ class _Lifted(Constraint):
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "dim", self.base.dim + self.extra)
-
-    @property
-    def is_affine(self) -> bool:
-        return self.base.is_affine
-
-    @property
-    def links_previous(self) -> bool:
-        return self.base.links_previous
 
     def affine_rows(self) -> AffineRows:
         rows = self.base.affine_rows()
