@@ -56,10 +56,12 @@ IDS = [f"{f.table}.{f.name}" for f in FIELDS]
 def sample(field: Declared) -> Any:
     """A valid value other than the default, from the declaration."""
     spec, default = field.spec, field.default
-    if field.name == "x0" or field.key == "target.x":
+    if field.name == "x0" or field.key in ("target.x", "target.switch.x"):
         return (1.5,)  # the scalar example has one state (x+ = 1.5 x + u: u_s = -0.75)
-    if field.key in ("target.u", "cost.u_prev", "cost.S"):
-        return (-0.75,) if field.key == "target.u" else (0.5,)  # and one input
+    if field.key in ("target.u", "target.switch.u", "cost.u_prev", "cost.S"):
+        return (-0.75,) if field.key.startswith("target") else (0.5,)  # and one input
+    if field.key == "target.switch":
+        return ({"step": 5, "x": [1.5]},)
     if field.name == "scheduler":
         return "tcp://127.0.0.1:1"
     if field.owner.__name__ == "SweepOptions" and field.name in ("N", "Ntilde"):

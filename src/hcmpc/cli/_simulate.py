@@ -19,6 +19,7 @@ from hcmpc.controller import HCMPC, MPC
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import Interrupted, deferred_signals, interrupted, mark_partial
 from hcmpc.limits import check_steps
+from hcmpc.cli._setpoints import run_schedule, segment_lines, switches
 from hcmpc.tracking import coordinates_dict, coordinates_of
 
 #: where partial results go when ``--out`` is not given
@@ -148,7 +149,7 @@ def summary(payload: dict[str, Any]) -> str:
     ]
     if payload["message"]:
         lines.append(f"message                 {payload['message']}")
-    return "\n".join(lines)
+    return "\n".join(lines + segment_lines(payload.get("segments") or []))
 
 
 def run_closed_loop(cfg: Config, controller: HCMPC | MPC,
@@ -166,6 +167,13 @@ def run_closed_loop(cfg: Config, controller: HCMPC | MPC,
             err.partial = true_result(cfg, err.partial)
         raise
     return true_result(cfg, res)
+
+
+def true_x0(cfg: Config) -> np.ndarray:
+    """The initial state as written (``[simulation] x0`` is in the problem's coordinates)."""
+    coords = coordinates_of(cfg.problem)
+    x0 = require_x0(cfg)
+    return x0 if coords is None else coords.states_out(x0)
 
 
 def true_result(cfg: Config, res: ClosedLoopResult) -> ClosedLoopResult:
@@ -243,10 +251,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         progress.stage("building the solver")
         controller = cfg.run.controller()
         stop: Interrupted | None = None
+        segments: list[dict[str, Any]] | None = None
         try:
             with flags_named(overrides):
-                res = run_closed_loop(cfg, controller,
-                                      progress.steps("closed loop", cfg.simulation.steps))
+                if switches(cfg):  # [[target.switch]]: a setpoint schedule
+                    progress.stage("closed loop, one segment per target")
+                    res, segments = run_schedule(cfg, true_x0(cfg))
+                else:
+                    res = run_closed_loop(cfg, controller,
+                                          progress.steps("closed loop", cfg.simulation.steps))
         except KeyboardInterrupt as err:
             stop = interrupted(err)
             if not isinstance(stop.partial, ClosedLoopResult):
@@ -254,14 +267,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             res = stop.partial
     # a second signal while the result is written and printed must not lose it
     with deferred_signals(raise_after=stop is None):
-        return _finish(args, cfg, controller, res, stop, invariance)
+        return _finish(args, cfg, controller, res, stop, invariance, segments)
 
 
 def _finish(args: argparse.Namespace, cfg: Config, controller: HCMPC | MPC,
             res: ClosedLoopResult, stop: Interrupted | None,
-            invariance: InvarianceCheck | None) -> int:
+            invariance: InvarianceCheck | None, segments: list[dict[str, Any]] | None) -> int:
     """Write, print and report the closed loop of ``hcmpc simulate``; the exit code."""
     payload = result_payload(cfg, res, controller.backend, cfg.simulation.steps, invariance)
+    if segments is not None:
+        payload["segments"] = segments
     payload["solved_by"] = controller.solved_by()  # with any backend a solver fell back to
     payload = mark_partial(payload, stop, f"{res.steps} of {cfg.simulation.steps} steps")
     out = Path(args.out) if args.out else None

@@ -11,12 +11,12 @@ runs the shifted problem unchanged. ``hcmpc simulate`` maps its results back
 from __future__ import annotations
 
 from hcmpc.config import schema
-from hcmpc.config._fields import Table
+from hcmpc.config._fields import Table, fields_as
 from hcmpc.exceptions import ConfigError
 from hcmpc.problem import HCMPCProblem
 from hcmpc.settings import SimulationSettings
 from hcmpc.settings.target import InputRateSettings, TargetSettings
-from hcmpc.tracking import track, with_input_rate
+from hcmpc.tracking import steady_state, track, with_input_rate
 
 RATE_KEYS = InputRateSettings.toml_keys()
 
@@ -42,7 +42,7 @@ def tracked(root: Table, problem: HCMPCProblem | None, simulation: SimulationSet
     """
     target, rate = tracking_settings(root)
     if problem is None:
-        if target.given:
+        if target.given or target.switch:
             raise ConfigError("target", "a setpoint needs the two-horizon form ([horizon] N, "
                                         "Ntilde); this config uses a K-segment [[schedule]]")
         if rate.S is not None:
@@ -50,6 +50,9 @@ def tracked(root: Table, problem: HCMPCProblem | None, simulation: SimulationSet
                                         "([horizon] N, Ntilde); this config uses a K-segment "
                                         "[[schedule]]")
         return problem, simulation
+    for i, later in enumerate(target.switch):  # every target of a schedule checked now
+        with fields_as({"target.x": f"target.switch[{i}].x", "target.u": f"target.switch[{i}].u"}):
+            steady_state(problem.dynamics, problem.inputs, problem.X1, later.x, later.u)
     if target.given:
         if target.x is None:
             raise ConfigError("target.x", "a steady input needs its target state: give "

@@ -19,7 +19,7 @@ from hcmpc.config._docs import settings_rows
 from hcmpc.config.schema import TABLES, TableSpec
 from hcmpc.fields import Settings
 from hcmpc.settings import CertifyOptions, HorizonSettings, SimulationSettings, SolverSettings
-from hcmpc.settings.target import TargetSettings
+from hcmpc.settings.target import SetpointSwitch, TargetSettings
 
 __all__ = ["certify_fields", "render_markdown"]
 
@@ -100,8 +100,10 @@ def render_markdown() -> str:
     out += ["## Problem and run settings", ""]
     for spec in rest:
         out += _table(spec)
-    for cls in (HorizonSettings, TargetSettings, SimulationSettings, SolverSettings):
-        out += _settings_table(cls, f"### `[{cls.TABLE}]`", _table_help(cls))
+    for cls in (HorizonSettings, TargetSettings, SetpointSwitch, SimulationSettings,
+                SolverSettings):
+        title = f"[[{cls.TABLE}]]" if cls is SetpointSwitch else f"[{cls.TABLE}]"
+        out += _settings_table(cls, f"### `{title}`", _table_help(cls))
     out += _settings_table(CertifyOptions, "## `[certify]`", (
         "The fields of `hcmpc.certificates.CertifyOptions`: the same names as the Python "
         "keywords and the `hcmpc certify` and `hcmpc sweep` flags."))

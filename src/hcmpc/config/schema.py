@@ -18,7 +18,7 @@ from hcmpc.config._docs import settings_rows
 from hcmpc.exceptions import ConfigError
 from hcmpc.fields import Settings
 from hcmpc.settings import HorizonSettings, SimulationSettings, SolverSettings
-from hcmpc.settings.target import InputRateSettings, TargetSettings
+from hcmpc.settings.target import InputRateSettings, SetpointSwitch, TargetSettings
 from hcmpc.sets.options import InvariantSetOptions
 from hcmpc.backends import AUX_BACKEND_DEFAULT, BACKEND_DEFAULT, backends_with
 
@@ -267,8 +267,8 @@ TABLES: tuple[TableSpec, ...] = (
                   Key("length", INTEGER, "Predicted states in this segment (>= 1)."),
                   _opt("label", STRING, "Name in messages.", "the set name"),
               )),
-    *(_settings_spec(cls) for cls in (HorizonSettings, TargetSettings, SimulationSettings,
-                                      SolverSettings)),
+    *(_settings_spec(cls) for cls in (HorizonSettings, TargetSettings, SetpointSwitch,
+                                      SimulationSettings, SolverSettings)),
 )
 
 _BY_NAME = {spec.name: spec for spec in TABLES}

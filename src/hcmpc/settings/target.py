@@ -22,6 +22,52 @@ COMMANDS = ("simulate", "certify", "config")
 
 
 @dataclass(frozen=True, kw_only=True)
+class SetpointSwitch(Settings):
+    """One ``[[target.switch]]``: from closed-loop step ``step`` on, regulate to ``x``.
+
+    Attributes
+    ----------
+    step : int >= 1
+        The closed-loop step at which the target changes (later switches at later steps).
+    x : tuple of float
+        The new target state, one entry per state (checked as ``[target] x``).
+    u : tuple of float, optional
+        Its steady input (``None``: computed, as for ``[target] u``).
+    """
+
+    TABLE = "target.switch"
+
+    step: int = setting(None, "the closed-loop step at which the target changes", kind="int",
+                        ge=1, nullable=False, unset="required")
+    x: tuple[float, ...] = setting(None, "the target state from that step on", kind="floats",
+                                   nullable=False, unset="required")
+    u: tuple[float, ...] | None = setting(None, "its steady input", kind="floats",
+                                          unset="computed from x")
+
+
+def _switches(name: str, value: object) -> tuple[SetpointSwitch, ...]:
+    """``[[target.switch]]``: tables (or :class:`SetpointSwitch`), at increasing steps."""
+    from hcmpc._validate import describe
+    from hcmpc.exceptions import ConfigError
+
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__iter__"):
+        raise ConfigError(name, f"expected an array of tables ([[target.switch]] step = ..., "
+                                f"x = [...]), got {describe(value)}")
+    out: list[SetpointSwitch] = []
+    for i, item in enumerate(value):  # type: ignore[attr-defined]
+        where = f"{name}[{i}]"
+        if not isinstance(item, SetpointSwitch):
+            if not isinstance(item, dict):
+                raise ConfigError(where, f"expected a table, got {describe(item)}")
+            item = SetpointSwitch.from_table(item, path=where)
+        if out and item.step <= out[-1].step:
+            raise ConfigError(f"{where}.step", f"expected a step after {out[-1].step} (the "
+                                               f"switches in order), got {item.step}")
+        out.append(item)
+    return tuple(out)
+
+
+@dataclass(frozen=True, kw_only=True)
 class TargetSettings(Settings):
     """The ``[target]`` table: the setpoint the closed loop regulates to.
 
@@ -37,6 +83,12 @@ class TargetSettings(Settings):
     u : ndarray, optional
         Steady input ``u_s``, one entry per input, instead of the computed one
         (checked: ``(x_s, u_s)`` must be an equilibrium).
+    switch : array of tables
+        ``[[target.switch]]``: a piecewise-constant setpoint schedule for
+        ``hcmpc simulate``, each entry a ``step`` and a new target ``x`` (and
+        ``u``); the loop switches targets there and the certificate is made
+        again for each segment (:func:`hcmpc.tracking.simulate_schedule`).
+        ``[]``: one target for the whole run.
     """
 
     TABLE = "target"
@@ -49,6 +101,8 @@ class TargetSettings(Settings):
                                    "= x_s)", kind="floats", check=_array,
                                    unset="computed from x", flag="--target-u", metavar="a,...",
                                    commands=COMMANDS)
+    switch: tuple[SetpointSwitch, ...] = setting((), "later targets: [[target.switch]] step, "
+                                                 "x (and u)", kind="object", parse=_switches)
 
     @property
     def given(self) -> bool:
