@@ -84,14 +84,16 @@ def _configuration(run: PageRun) -> None:
 
 def _setpoints(run: PageRun) -> None:
     """The output the page shows is what the commands print; the figure is written."""
-    simulate, certify = run.commands
+    simulate, certify, schedule = run.commands
     shown = next(b.code for b in blocks(run.page) if b.kind == "text").splitlines()
     for line in shown[:3]:  # x0, coordinates, status (J's digits are the solver's)
         assert line in simulate.out.splitlines(), line
     assert "converged: ||x_k - x_s|| <= 1e-06" in simulate.out
     assert "coordinates: shifted coordinates x - x_s" in certify.out
     assert (run.folder / "hcmpc-results" / "setpoint.png").is_file()
-    assert [c.problem.coordinates.augmented for c in run.configs] == [False, True]
+    assert [c.problem.coordinates.augmented for c in run.configs] == [False, True, False]
+    assert "segment from step 150   target [-0.3, 0.0]" in schedule.out
+    assert [s.start for s in run.namespace["run"].segments] == [0, 150]
 
 
 CHECKS: dict[str, Callable[[PageRun], None]] = {
