@@ -98,7 +98,7 @@ def test_the_sources_of_every_setting(run: RunSpec) -> None:
     assert sources["simulation.x0"] == "file" and sources["horizon.N"] == "file"
     assert sources["simulation.tol"] == "default" and sources["solver.backend"] == "default"
     assert set(sources.values()) <= {"default", "file", "override"}
-    assert len(sources) == 2 + 5 + 3 + len(cfg.certify.declared()) + 2 + 2  # [target], S/u_prev
+    assert len(sources) == 2 + 5 + 3 + len(cfg.certify.declared()) + 3 + 2  # [target], S/u_prev
     assert sources["target.x"] == "default" and sources["cost.S"] == "default"
     assert cfg.simulation.steps == 9 and cfg.run.certify_options.steps == 9
 

@@ -21,6 +21,7 @@ from hcmpc.config import load_config, parse_config
 from hcmpc.config.reference import render_markdown
 from hcmpc.exceptions import ConfigError
 from hcmpc.settings import InputRateSettings, TargetSettings
+from hcmpc.settings.target import SetpointSwitch
 
 ROOT = Path(__file__).resolve().parents[2]
 MSD = ROOT / "examples" / "mass_spring_damper.toml"
@@ -71,9 +72,10 @@ def test_keyword_toml_and_flag_read_back_the_same(key: str, tmp_path: Path) -> N
 def test_no_flag_for_the_rate_weight_and_every_field_in_the_reference() -> None:
     assert InputRateSettings.field("S").flag is None
     page = render_markdown()
-    for cls in (TargetSettings,):
+    for cls in (TargetSettings, SetpointSwitch):
         for field in cls.declared():
-            assert f"| `{field.name}` | `{field.flag}` |" in page, field.key
+            flag = f"`{field.flag}`" if field.flag else "—"
+            assert f"| `{field.name}` | {flag} |" in page, field.key
     for field in InputRateSettings.declared():
         assert f"| `{field.name}` |" in page, field.key
 

@@ -114,3 +114,55 @@ def test_schedule_needs_the_two_horizon_form() -> None:
     with pytest.raises(ConfigError, match="K-segment") as err:
         parse_config(data)
     assert err.value.field == "target"
+
+
+def test_an_interrupt_keeps_the_run_so_far_in_true_coordinates(
+        tmp_path: Path, capsys: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    from hcmpc.controller import HCMPC as Controller
+
+    real, calls = Controller.solve, []
+
+    def solve(self: Any, *args: Any, **kwargs: Any) -> Any:
+        calls.append(1)
+        if len(calls) == 170:
+            raise KeyboardInterrupt
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(Controller, "solve", solve)
+    data = interrupted_run(tmp_path, capsys, "\n[target]\nx = [0.5, 0.0]\n")
+    states = np.asarray(data["states"])
+    assert np.allclose(states[0], [0.9, -0.5])  # the true x0, not x0 - x_s
+    assert len(states) == 170 and np.linalg.norm(states[-1] - [0.5, 0.0]) < 1e-3
+
+
+def test_an_interrupt_in_a_later_segment_keeps_every_segment(
+        tmp_path: Path, capsys: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    import signal
+
+    from hcmpc.interrupts import Interrupted
+    from hcmpc.tracking import schedule
+
+    real, calls = schedule.simulate_tracking, []
+
+    def simulate_tracking(mpc: Any, x: Any, steps: int, **kwargs: Any) -> Any:
+        calls.append(1)
+        if len(calls) == 2:  # ten steps into the second segment, then Ctrl-C
+            raise Interrupted(signal.SIGINT, partial=real(mpc, x, 10, **kwargs))
+        return real(mpc, x, steps, **kwargs)
+
+    monkeypatch.setattr(schedule, "simulate_tracking", simulate_tracking)
+    data = interrupted_run(tmp_path, capsys, SCHEDULE)
+    states = np.asarray(data["states"])
+    assert len(states) == 1 + 150 + 10 and np.allclose(states[0], [0.9, -0.5])
+    assert np.linalg.norm(states[150] - [0.5, 0.0]) < 1e-4  # true coordinates throughout
+    assert np.linalg.norm(states[-1] - [0.5, 0.0]) > 1e-2  # on the way to the second target
+
+
+def interrupted_run(tmp_path: Path, capsys: Any, extra: str) -> dict[str, Any]:
+    out = tmp_path / "out.json"
+    code = main(["simulate", str(schedule_config(tmp_path, extra)), "--out", str(out),
+                 "--no-stop-at-convergence"])
+    capsys.readouterr()
+    data = json.loads(out.read_text())
+    assert code == 130 and data["partial"] is True
+    return data

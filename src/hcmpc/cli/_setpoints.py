@@ -42,12 +42,13 @@ def run_schedule(cfg: Config, x0: Any) -> tuple[ClosedLoopResult, list[dict[str,
     model = cfg.problem if coords is None or coords.model is None else coords.model
     assert isinstance(model, HCMPCProblem)
     _, rate = tracking_settings(Table(cfg.run.config_data or {}, ""))
-    solver, opts, sim = cfg.solver, cfg.run.certify_options, cfg.simulation
+    opts, sim = cfg.run.certify_options, cfg.simulation
 
     def controller(problem: HCMPCProblem) -> HCMPC:
-        return HCMPC(problem, backend=solver.backend, options=solver.options or None,
-                     aux_backend=solver.aux_backend,
-                     allow_solver_options=cfg.run.allow_solver_options)
+        """The run's controller (backends, solver options) of a segment's problem."""
+        built = cfg.run.replace(problem=problem, config_data=None).controller()
+        assert isinstance(built, HCMPC)
+        return built
 
     run = simulate_schedule(model, switches(cfg), x0, sim.steps, u_prev=rate.u_prev, S=rate.S,
                             certify=lambda mpc, z: certify(mpc, opts, x0=z),

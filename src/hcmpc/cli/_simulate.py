@@ -20,7 +20,7 @@ from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import Interrupted, deferred_signals, interrupted, mark_partial
 from hcmpc.limits import check_steps
 from hcmpc.cli._setpoints import run_schedule, segment_lines, switches
-from hcmpc.tracking import coordinates_dict, coordinates_of
+from hcmpc.tracking import coordinates_dict, coordinates_of, simulate_tracking
 
 #: where partial results go when ``--out`` is not given
 DEFAULT_PARTIAL = Path("hcmpc-results") / "simulate-partial.json"
@@ -155,18 +155,16 @@ def summary(payload: dict[str, Any]) -> str:
 def run_closed_loop(cfg: Config, controller: HCMPC | MPC,
                     progress: Any = None) -> ClosedLoopResult:
     """The closed loop of the config's ``[simulation]`` settings from its ``x0``, in true
-    coordinates (a ``[target]`` or ``[cost] S`` config runs in its own: :func:`true_result`)."""
+    coordinates (a ``[target]`` or ``[cost] S`` config runs in its own: :mod:`hcmpc.tracking`)."""
     x0 = require_x0(cfg)
     sim = cfg.simulation
-    try:
-        res = simulate(controller, x0, sim.steps, tol=sim.tol, warm_start=sim.warm_start,  # type: ignore[arg-type]
-                       stop_at_convergence=sim.stop_at_convergence, progress=progress,
-                       output=True)
-    except Interrupted as err:
-        if isinstance(err.partial, ClosedLoopResult):
-            err.partial = true_result(cfg, err.partial)
-        raise
-    return true_result(cfg, res)
+    given = {"tol": sim.tol, "warm_start": sim.warm_start, "progress": progress,
+             "stop_at_convergence": sim.stop_at_convergence, "output": True}
+    coords = coordinates_of(cfg.problem)
+    if coords is None:
+        return simulate(controller, x0, sim.steps, **given)  # type: ignore[arg-type]
+    return simulate_tracking(controller, coords.states_out(x0), sim.steps,  # type: ignore[arg-type]
+                             u_prev=coords.previous_input(x0), **given)
 
 
 def true_x0(cfg: Config) -> np.ndarray:
@@ -174,12 +172,6 @@ def true_x0(cfg: Config) -> np.ndarray:
     coords = coordinates_of(cfg.problem)
     x0 = require_x0(cfg)
     return x0 if coords is None else coords.states_out(x0)
-
-
-def true_result(cfg: Config, res: ClosedLoopResult) -> ClosedLoopResult:
-    """``res`` in true states and inputs (unchanged for a problem in model coordinates)."""
-    coords = coordinates_of(cfg.problem)
-    return res if coords is None else coords.true_result(res)
 
 
 def config_inputs(cfg: Config) -> dict[str, str | Path]:

@@ -112,6 +112,10 @@ class Coordinates:
                                              f"got {p.size}")
         return np.concatenate([out, p - self.u_s])
 
+    def previous_input(self, z: np.ndarray) -> np.ndarray | None:
+        """The true previous input of a problem's state (``None``: not augmented)."""
+        return None if not self.augmented else np.asarray(z, float)[self.nx:] + self.u_s
+
     def states_out(self, z: np.ndarray) -> np.ndarray:
         """True states of the problem's states (rows), the previous input dropped."""
         z = np.asarray(z, dtype=float)

@@ -6,6 +6,7 @@ from typing import Any
 
 from hcmpc.closed_loop import simulate
 from hcmpc.controller import HCMPC
+from hcmpc.interrupts import Interrupted
 from hcmpc.trajectory import ClosedLoopResult
 
 
@@ -27,6 +28,11 @@ def simulate_tracking(controller: HCMPC, x0: Any, steps: int, *, u_prev: Any = N
     **kwargs
         The keywords of :func:`~hcmpc.closed_loop.simulate`.
 
+    Raises
+    ------
+    Interrupted
+        As :func:`~hcmpc.closed_loop.simulate`, its ``partial`` in true coordinates.
+
     Returns
     -------
     ClosedLoopResult
@@ -37,4 +43,10 @@ def simulate_tracking(controller: HCMPC, x0: Any, steps: int, *, u_prev: Any = N
     coords = controller.problem.coordinates
     if coords is None:
         return simulate(controller, x0, steps, **kwargs)
-    return coords.true_result(simulate(controller, coords.state_in(x0, u_prev), steps, **kwargs))
+    try:
+        res = simulate(controller, coords.state_in(x0, u_prev), steps, **kwargs)
+    except Interrupted as stop:  # the partial result in true coordinates too
+        if isinstance(stop.partial, ClosedLoopResult):
+            stop.partial = coords.true_result(stop.partial)
+        raise
+    return coords.true_result(res)

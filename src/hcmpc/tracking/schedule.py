@@ -22,6 +22,7 @@ import numpy as np
 
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError
+from hcmpc.interrupts import Interrupted
 from hcmpc.problem import HCMPCProblem
 from hcmpc.tracking.coordinates import track, with_input_rate
 from hcmpc.tracking.loop import simulate_tracking
@@ -166,7 +167,14 @@ def simulate_schedule(problem: HCMPCProblem, targets: Sequence[tuple[int, Any, A
         assert seg.coordinates is not None
         report = None if certify is None else certify(mpc, seg.coordinates.state_in(x, p))
         stop = last_stop if i == len(spans) - 1 else False
-        res = simulate_tracking(mpc, x, length, u_prev=p, stop_at_convergence=stop, **kwargs)
+        try:
+            res = simulate_tracking(mpc, x, length, u_prev=p, stop_at_convergence=stop,
+                                    **kwargs)
+        except Interrupted as err:  # the run so far, every segment end to end
+            if isinstance(err.partial, ClosedLoopResult):
+                err.partial = ScheduleRun((*done, SegmentRun(start, seg, err.partial,
+                                                             report))).combined()
+            raise
         done.append(SegmentRun(start, seg, res, report))
         if not res.success or res.steps == 0:
             break
