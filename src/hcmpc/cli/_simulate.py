@@ -120,7 +120,10 @@ def summary(payload: dict[str, Any]) -> str:
     N, Nt = payload["N"], payload["Ntilde"]
     value_label = f"V_{N}^{Nt}(x0)" if Nt is not None else f"V_{N}(x0)"
     t = payload["solve_time_ms"]
-    error = "||x_k||" if payload["coordinates"]["x_s"] is None else "||x_k - x_s||"
+    coords = payload["coordinates"]
+    error = ("||x_k||" if coords["x_s"] is None else "||x_k - x_s||" if coords["S"] is None
+             else "||(x_k - x_s, u_{k-1} - u_s)||")
+    final = error.replace("_k", "_K").replace("{k-1}", "{K-1}")
     if payload["converged_step"] is not None:
         conv = f"converged: {error} <= {payload['tol']:g} from step {payload['converged_step']}"
     elif payload["closed_loop_cost"] is None:
@@ -128,7 +131,7 @@ def summary(payload: dict[str, Any]) -> str:
     elif not payload["success"]:
         conv = f"partial sum over {payload['steps']} steps: the run stopped"
     else:
-        conv = f"truncated: ||x_K|| = {fmt(payload['residual_norm'], 4)} > {payload['tol']:g}"
+        conv = f"truncated: {final} = {fmt(payload['residual_norm'], 4)} > {payload['tol']:g}"
     status = payload["status"]
     if payload["success"] or payload["failed_step"] is None:  # e.g. interrupted between steps
         status += f" after {payload['steps']} steps"
