@@ -48,6 +48,9 @@ class Capabilities:
     extra : str or None
         The ``pip install 'hcmpc[EXTRA]'`` extra that brings its package
         (``None``: a base dependency).
+    soft_sets : bool
+        Solves problems with soft sets (``[sets.X1] soft = true``): slack variables with
+        an L1 exact penalty (:mod:`hcmpc.sets.soft`); others refuse such a problem.
     """
 
     converged: bool = True
@@ -56,6 +59,7 @@ class Capabilities:
     initial_guess: bool = True
     install_hint: str = ""
     extra: str | None = None
+    soft_sets: bool = False
 
 
 @dataclass(frozen=True)
@@ -68,12 +72,15 @@ class _Entry:
 _CASADI = "pip install casadi"
 _REGISTRY: dict[str, _Entry] = {
     "daqp": _Entry("hcmpc.solvers.daqp_", "DaqpBackend", Capabilities(
-        linear_only=True, initial_guess=False, install_hint="pip install daqp")),
+        linear_only=True, initial_guess=False, install_hint="pip install daqp",
+        soft_sets=True)),
     "daqp-fast": _Entry("hcmpc.solvers.daqp_fast", "DaqpFastBackend", Capabilities(
         linear_only=True, initial_guess=False, install_hint="pip install daqp")),
     "osqp": _Entry("hcmpc.solvers.osqp_", "OsqpBackend", Capabilities(
-        linear_only=True, install_hint='pip install "hcmpc[osqp]"', extra="osqp")),
-    "ipopt": _Entry("hcmpc.solvers.ipopt_", "IpoptBackend", Capabilities(install_hint=_CASADI)),
+        linear_only=True, install_hint='pip install "hcmpc[osqp]"', extra="osqp",
+        soft_sets=True)),
+    "ipopt": _Entry("hcmpc.solvers.ipopt_", "IpoptBackend", Capabilities(
+        install_hint=_CASADI, soft_sets=True)),
     "ipopt-compiled": _Entry("hcmpc.solvers.ipopt_compiled", "IpoptCompiledBackend",
                              Capabilities(compiles=True, install_hint=_CASADI)),
     "fatrop": _Entry("hcmpc.solvers.fatrop_", "FatropBackend", Capabilities(

@@ -21,6 +21,7 @@ from hcmpc.sets.base import AffineRows, Constraint
 from hcmpc.sets.nonlinear import Intersection
 from hcmpc.sets.polyhedral import Box, Polytope, polytope_contains
 from hcmpc.sets.schedule import ConstraintSchedule, check_hc_horizons, hc_schedule, uc_schedule
+from hcmpc.sets.soft import HARD, SoftSet
 
 
 def as_dynamics(value: object, field_name: str = "dynamics") -> Dynamics:
@@ -125,6 +126,29 @@ class OptimalControlProblem:
             and self.schedule.is_affine
         )
 
+    @property
+    def is_soft(self) -> bool:
+        """Whether some set of the schedule is soft (:mod:`hcmpc.sets.soft`)."""
+        return self.schedule.is_soft
+
+    def hardened(self) -> OptimalControlProblem:
+        """The hard problem this soft one relaxes (``self`` when nothing is soft)."""
+        if not self.is_soft:
+            return self
+        if "_hardened" not in self.__dict__:  # built once: checks are cached per problem
+            self.__dict__["_hardened"] = OptimalControlProblem(
+                self.dynamics, self.cost, self.inputs, self.schedule.hardened(), self.name)
+        return self.__dict__["_hardened"]
+
+    def relaxed(self) -> OptimalControlProblem:
+        """The problem without the soft sets' rows (a soft solution satisfies it exactly)."""
+        if not self.is_soft:
+            return self
+        if "_relaxed" not in self.__dict__:
+            self.__dict__["_relaxed"] = OptimalControlProblem(
+                self.dynamics, self.cost, self.inputs, self.schedule.relaxed(), self.name)
+        return self.__dict__["_relaxed"]
+
 
 def _polyhedral_outer(constraint: Constraint | None) -> tuple[Box | Polytope | None, bool]:
     """A polyhedron containing the single-state set of ``constraint``, and whether it is exact.
@@ -168,6 +192,11 @@ class HCMPCProblem:
         Horizons with ``N >= 2`` and ``2 <= Ntilde <= N``.
     check_inclusion : bool
         Verify ``0 in X1`` and ``X1 ⊆ X2`` (LPs, for polyhedral sets).
+    soft_X1, soft_X2 : SoftSet
+        Soften ``X1`` or ``X2`` with an L1 exact penalty (``SoftSet(soft=True,
+        penalty=1e4)``, :mod:`hcmpc.sets.soft`; the ``soft``/``penalty`` keys of
+        ``[sets.X1]`` and ``[sets.X2]``); hard by default. Every problem of the family
+        (eq:VN_Ntilde, eq:VN, the tail) softens the same sets.
     """
 
     dynamics: Dynamics
@@ -178,6 +207,8 @@ class HCMPCProblem:
     N: int
     Ntilde: int
     check_inclusion: bool = True
+    soft_X1: SoftSet = HARD
+    soft_X2: SoftSet = HARD
     inclusion_checked: bool = field(init=False, default=False)
 
     def __post_init__(self) -> None:
@@ -189,6 +220,10 @@ class HCMPCProblem:
                 raise ConfigError(label, f"constrains {s.dim} states but the model has {nx}")
         if self.X1 is None:
             raise ConfigError("X1", "HC-MPC needs a near-term set X1")
+        for label in ("soft_X1", "soft_X2"):
+            if not isinstance(getattr(self, label), SoftSet):
+                raise ConfigError(label, "expected a SoftSet (SoftSet(soft=True, penalty=...)), "
+                                  f"got {type(getattr(self, label)).__name__}")
         if self.check_inclusion:
             if not self.X1.contains(np.zeros(nx)):
                 raise ConfigError("X1", "0 must lie in X1 (Section II); the origin violates X1")
@@ -206,7 +241,8 @@ class HCMPCProblem:
     def with_horizons(self, N: int, Ntilde: int) -> HCMPCProblem:
         """Same family with other horizons (inclusion checks are not repeated)."""
         return HCMPCProblem(
-            self.dynamics, self.cost, self.inputs, self.X1, self.X2, N, Ntilde, check_inclusion=False
+            self.dynamics, self.cost, self.inputs, self.X1, self.X2, N, Ntilde,
+            check_inclusion=False, soft_X1=self.soft_X1, soft_X2=self.soft_X2,
         )
 
     def _ocp(self, schedule: ConstraintSchedule) -> OptimalControlProblem:
@@ -216,11 +252,12 @@ class HCMPCProblem:
         """HC-MPC problem eq:VN_Ntilde (default: this family's ``(N, Ntilde)``)."""
         N = self.N if N is None else N
         Ntilde = self.Ntilde if Ntilde is None else Ntilde
-        return self._ocp(hc_schedule(self.X1, self.X2, N, Ntilde))
+        return self._ocp(hc_schedule(self.X1, self.X2, N, Ntilde,
+                                     (self.soft_X1.weight, self.soft_X2.weight)))
 
     def uc(self, M: int) -> OptimalControlProblem:
         """UC-MPC problem eq:VN with horizon ``M`` (``V_M``)."""
-        return self._ocp(uc_schedule(self.X2, M))
+        return self._ocp(uc_schedule(self.X2, M, self.soft_X2.weight))
 
     def tail(self) -> OptimalControlProblem:
         """``V_Ntilde^Ntilde``: eq:VN_Ntilde with horizon ``Ntilde`` (only ``x_1`` in X1)."""
@@ -233,6 +270,11 @@ class HCMPCProblem:
     @property
     def nu(self) -> int:
         return self.dynamics.nu
+
+    @property
+    def is_soft(self) -> bool:
+        """Whether ``X1`` or ``X2`` is soft."""
+        return self.soft_X1.soft or (self.soft_X2.soft and self.X2 is not None)
 
     @property
     def first_constraint(self) -> Constraint:

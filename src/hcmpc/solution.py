@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hcmpc.sets.soft import PenaltyCheck
+
 
 class NonFiniteValueError(ValueError):
     """Raised when a backend builds an 'optimal' solution whose value is NaN or inf.
@@ -128,6 +130,14 @@ class Solution:
     multipliers : Multipliers or None
         Lagrange multipliers at the solution (backends that report them, such
         as ``sqp``); a warm start's multipliers start the dual iterate.
+    slack_max : float
+        Largest slack of a soft set's row (``max(0, g(x_{j-1}, x_j))`` of the returned
+        trajectory; 0 for a problem without soft sets, :mod:`hcmpc.sets.soft`).
+    soft_dual_max : float
+        Largest multiplier of a softened row (what the exact penalty must exceed).
+    penalty_check : PenaltyCheck
+        What that multiplier and the slacks say: the hard solution (``EXACT``), the least
+        violation of an infeasible hard problem (``RELAXED``), or a penalty too small.
     """
 
     status: Status
@@ -143,6 +153,9 @@ class Solution:
     active_set: np.ndarray | None = None
     message: str = ""
     multipliers: Multipliers | None = None
+    slack_max: float = 0.0
+    soft_dual_max: float = 0.0
+    penalty_check: PenaltyCheck = PenaltyCheck.HARD
     success: bool = field(init=False)
 
     def __post_init__(self) -> None:

@@ -33,6 +33,7 @@ from hcmpc.exceptions import BackendUnavailableError, ConfigError
 from hcmpc.problem import HCMPCProblem, OptimalControlProblem
 from hcmpc.sets import ConstraintSchedule, Segment
 from hcmpc.sets.schedule import check_hc_horizons
+from hcmpc.sets.soft import HARD
 from hcmpc.solvers import backend_names, get_backend
 from hcmpc.solvers.options import allowed_names
 
@@ -296,7 +297,9 @@ def _parse_config(data: Mapping[str, Any], run: dict[str, Any],
             raise ConfigError("sets.X1", f"X1 must be a constraint, not {DOMAIN!r}")
         X2 = builder.named("X2", "sets.X2") if builder.defines("X2") else None
         with fields_as(_PROBLEM_FIELDS):
-            problem = HCMPCProblem(part.dynamics, cost, inputs, X1, X2, N, Ntilde)
+            problem = HCMPCProblem(part.dynamics, cost, inputs, X1, X2, N, Ntilde,
+                                   soft_X1=builder.soft_of("X1"),
+                                   soft_X2=builder.soft_of("X2") if X2 is not None else HARD)
             ocp = problem.hc()
     for name in builder.names():  # report errors in sets nothing refers to, too
         builder.named(name, join("sets", name))
@@ -344,7 +347,8 @@ def parse_schedule(raw: Any, builder: SetBuilder) -> ConstraintSchedule:
         constraint = builder.build(set_value, t.field("set"))
         default_label = set_value if isinstance(set_value, str) else f"segment{i}"
         label = t.string("label", default=default_label)
-        segments.append(Segment(constraint, length, label))
+        soft = builder.soft_of(set_value) if isinstance(set_value, str) else HARD
+        segments.append(Segment(constraint, length, label, soft.weight))
     name = "MCH(" + ", ".join(f"{s.label}:{s.length}" for s in segments) + ")"
     return ConstraintSchedule(tuple(segments), name=name)
 

@@ -39,6 +39,7 @@ from hcmpc.sets import (
     NormBound,
     Polytope,
 )
+from hcmpc.sets.soft import HARD, SoftSet
 from hcmpc.sets.invariant import (
     InvariantPolytope,
     InvariantSetOptions,
@@ -54,6 +55,8 @@ DOMAIN = "domain"
 SET_KINDS: dict[str, tuple[str, ...]] = schema.SET_KINDS
 
 _ALL_SET_KEYS = sorted({"kind", *(k for keys in SET_KINDS.values() for k in keys)})
+#: the keys of :class:`~hcmpc.sets.soft.SoftSet` (read by the builder, not by a kind)
+_SOFT_KEYS = SoftSet.toml_keys()
 
 
 def _infer_kind(table: Table) -> str:
@@ -121,6 +124,7 @@ class SetBuilder:
         self.predefined = dict(predefined or {})
         self.base_dir = base_dir
         self._built: dict[str, Constraint | None] = {}
+        self._soft: dict[str, SoftSet] = {}
         self._active: list[str] = []
         if sets is not None and DOMAIN in sets:
             raise ConfigError(join(sets.path, DOMAIN), f"{DOMAIN!r} is reserved (it means no constraint)")
@@ -169,8 +173,34 @@ class SetBuilder:
         else:
             kind = _infer_kind(table)
         table.check_keys(("kind", *SET_KINDS[kind]))
+        self._soft[path] = self._softness(table)
         method = getattr(self, "_" + kind.replace("-", "_"))
         return method(table)
+
+    def _softness(self, table: Table) -> SoftSet:
+        """The ``soft``/``penalty`` keys of a set table (:class:`~hcmpc.sets.soft.SoftSet`)."""
+        given = {k: table.raw(k) for k in _SOFT_KEYS if k in table}
+        if not given:
+            return HARD
+        if table.path.count(".") != 1 or not table.path.startswith("sets."):
+            key = next(iter(given))
+            raise ConfigError(table.field(key), "soft and penalty belong to a whole set "
+                              "([sets.NAME]), not to a part of one")
+        soft = SoftSet.from_table(given, table.path)
+        if "penalty" in given and not soft.soft:
+            raise ConfigError(table.field("penalty"), "only a soft set has a penalty; add "
+                              "soft = true or remove penalty")
+        return soft
+
+    def soft_of(self, name: str) -> SoftSet:
+        """Whether the set called ``name`` is soft (a reference ``X2 = "velocity"`` follows the
+        set it names); built sets only."""
+        seen: set[str] = set()
+        while self.sets is not None and isinstance(self.sets.data.get(name), str) \
+                and name not in seen:
+            seen.add(name)
+            name = self.sets.data[name]
+        return self._soft.get(join("sets", name), HARD)
 
     # -- one builder per kind -------------------------------------------------
     def _domain(self, table: Table) -> None:

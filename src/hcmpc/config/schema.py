@@ -19,6 +19,7 @@ from hcmpc.exceptions import ConfigError
 from hcmpc.fields import Settings
 from hcmpc.settings import HorizonSettings, SimulationSettings, SolverSettings
 from hcmpc.sets.options import InvariantSetOptions
+from hcmpc.sets.soft import SoftSet
 from hcmpc.backends import AUX_BACKEND_DEFAULT, BACKEND_DEFAULT, backends_with
 
 
@@ -264,6 +265,14 @@ TABLES: tuple[TableSpec, ...] = (
               )),
     *(_settings_spec(cls) for cls in (HorizonSettings, SimulationSettings, SolverSettings)),
 )
+
+#: the keys every ``[sets.NAME]`` table takes besides its kind's: ``soft`` and ``penalty``
+#: (:class:`~hcmpc.sets.soft.SoftSet`; not for ``"domain"``, which constrains nothing)
+SOFT_KEYS: tuple[Key, ...] = tuple(Key(name, kind, text, default) for name, _, kind, default, text
+                                   in settings_rows(SoftSet))
+TABLES = tuple(TableSpec(spec.name, spec.title, spec.help, (*spec.keys, *SOFT_KEYS))
+               if spec.name.startswith("sets:") and spec.name != "sets:domain" else spec
+               for spec in TABLES)
 
 _BY_NAME = {spec.name: spec for spec in TABLES}
 

@@ -9,7 +9,7 @@ horizons".
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from hcmpc.exceptions import ConfigError
 from hcmpc.sets.base import Constraint
@@ -20,12 +20,15 @@ class Segment:
     """``length`` consecutive predicted states constrained by ``constraint``.
 
     ``constraint=None`` leaves those states unconstrained (the a posteriori
-    examples interpret ``X2`` as the whole domain ``D``).
+    examples interpret ``X2`` as the whole domain ``D``). ``penalty`` makes the
+    segment soft: its rows are relaxed by slacks with this exact-penalty weight
+    (:mod:`hcmpc.sets.soft`); ``None`` keeps them hard.
     """
 
     constraint: Constraint | None
     length: int
     label: str = ""
+    penalty: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.length, int) or self.length < 0:
@@ -33,6 +36,15 @@ class Segment:
                 f"schedule.{self.label or 'segment'}.length",
                 f"expected an integer >= 0, got {self.length!r}",
             )
+        if self.penalty is not None and not (isinstance(self.penalty, (int, float))
+                                             and 0.0 < self.penalty < float("inf")):
+            raise ConfigError(f"sets.{self.label or 'segment'}.penalty",
+                              f"expected a finite number > 0, got {self.penalty!r}")
+
+    @property
+    def soft(self) -> bool:
+        """Whether the segment's rows are relaxed by penalised slacks."""
+        return self.penalty is not None and self.constraint is not None
 
 
 @dataclass(frozen=True)
@@ -76,31 +88,59 @@ class ConstraintSchedule:
     @property
     def key(self) -> tuple:
         """Hashable identity used to cache built solvers."""
-        return tuple((id(s.constraint), s.length) for s in self.segments)
+        return tuple((id(s.constraint), s.length, s.penalty) for s in self.segments)
+
+    @property
+    def is_soft(self) -> bool:
+        """Whether some segment is soft (:attr:`Segment.soft`)."""
+        return any(s.soft for s in self.segments)
+
+    def penalties(self) -> list[float | None]:
+        """The penalty of each of ``x_1 .. x_N`` (``None``: hard or unconstrained)."""
+        out: list[float | None] = []
+        for seg in self.segments:
+            out.extend([seg.penalty if seg.soft else None] * seg.length)
+        return out
+
+    def hardened(self) -> ConstraintSchedule:
+        """The same schedule with every segment hard (the problem a soft one relaxes)."""
+        return ConstraintSchedule(tuple(replace(s, penalty=None) for s in self.segments),
+                                  self.name)
+
+    def relaxed(self) -> ConstraintSchedule:
+        """The schedule without its soft segments' constraints (what a soft solution must
+        satisfy exactly; the soft rows are read as slacks instead)."""
+        return ConstraintSchedule(tuple(
+            replace(s, constraint=None, penalty=None) if s.soft else s for s in self.segments),
+            self.name)
 
     @property
     def is_affine(self) -> bool:
         return all(s.constraint is None or s.constraint.is_affine for s in self.segments)
 
 
-def hc_schedule(X1: Constraint, X2: Constraint | None, N: int, Ntilde: int) -> ConstraintSchedule:
+def hc_schedule(X1: Constraint, X2: Constraint | None, N: int, Ntilde: int,
+                penalties: tuple[float | None, float | None] = (None, None)) -> ConstraintSchedule:
     """Schedule of the HC-MPC problem eq:VN_Ntilde.
 
     ``X1`` on ``x_1 .. x_{N-Ntilde+1}`` (eq:cbf_constr), ``X2`` on
     ``x_{N-Ntilde+2} .. x_N`` (eq:ctr2); valid for ``N >= 2``, ``2 <= Ntilde <= N``.
+    ``penalties`` soften ``X1`` and ``X2`` (``None``: hard; :mod:`hcmpc.sets.soft`).
     """
     check_hc_horizons(N, Ntilde)
     return ConstraintSchedule(
-        (Segment(X1, N - Ntilde + 1, "X1"), Segment(X2, Ntilde - 1, "X2")),
+        (Segment(X1, N - Ntilde + 1, "X1", penalties[0]),
+         Segment(X2, Ntilde - 1, "X2", penalties[1])),
         name=f"HC(N={N}, Ntilde={Ntilde})",
     )
 
 
-def uc_schedule(X2: Constraint | None, M: int) -> ConstraintSchedule:
-    """Schedule of the UC-MPC problem eq:VN: ``X2`` on all ``M >= 1`` predicted states."""
+def uc_schedule(X2: Constraint | None, M: int, penalty: float | None = None) -> ConstraintSchedule:
+    """Schedule of the UC-MPC problem eq:VN: ``X2`` on all ``M >= 1`` predicted states
+    (soft with ``penalty``)."""
     if not isinstance(M, int) or isinstance(M, bool) or M < 1:
         raise ConfigError("M", f"the UC-MPC horizon must be an integer >= 1, got {M!r}")
-    return ConstraintSchedule((Segment(X2, M, "X2"),), name=f"UC(M={M})")
+    return ConstraintSchedule((Segment(X2, M, "X2", penalty),), name=f"UC(M={M})")
 
 
 def check_hc_horizons(N: object, Ntilde: object) -> None:

@@ -163,11 +163,12 @@ class IpoptSolver(BuiltSolver):
             return self.failed(x0, status, raw, elapsed, iters, detail)
         x_opt, u_opt = tr.unpack(w)
         u_opt = np.clip(u_opt, tr.lbw[tr.u_index], tr.ubw[tr.u_index])  # remove 1e-10 bound slack
+        lam = np.abs(np.asarray(res["lam_g"], dtype=float).reshape(-1)[tr.soft_rows])
         return Solution(
             status=status, value=float(res["f"]) * tr.objective_scale, inputs=u_opt,
             states=np.vstack([x0[None, :], x_opt]), stage_costs=np.zeros(0),
             solve_time=elapsed, iterations=iters, raw_status=raw, problem=self.problem.name,
-            x0=x0,
+            x0=x0, soft_dual_max=float(np.max(lam, initial=0.0)) * tr.objective_scale,
         )
 
 

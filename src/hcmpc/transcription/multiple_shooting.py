@@ -4,12 +4,14 @@ Decision vector, stage-interleaved (the layout structure-exploiting solvers
 such as fatrop detect): ``w = [u_0, x_1, u_1, x_2, .., u_{N-1}, x_N]`` with
 the initial state ``x_0`` as a parameter. Constraints per stage, in order:
 the dynamics gap ``f(x_j, u_j) - x_{j+1} = 0``, the input rows of ``U`` (for
-a polytope) and the state constraint of ``x_{j+1}`` as ``g <= 0``.
+a polytope) and the state constraint of ``x_{j+1}`` as ``g <= 0``. The state
+constraint of a soft segment is ``g <= s`` with slacks ``s >= 0`` appended to
+``w`` after ``x_N`` and the penalty of :mod:`hcmpc.sets.soft` added to the cost.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -17,6 +19,7 @@ import numpy as np
 
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.sets.polyhedral import Box
+from hcmpc.sets.soft import SLACK_CURVATURE
 
 
 @dataclass(frozen=True)
@@ -32,6 +35,7 @@ class Transcription:
     u_index: np.ndarray  # (N, nu) indices into w
     x_index: np.ndarray  # (N, nx) indices of x_1..x_N into w
     objective_scale: float
+    soft_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # rows of g
 
     def pack(self, states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
         w = np.zeros(self.lbw.size)
@@ -60,6 +64,9 @@ def transcribe(problem: OptimalControlProblem, objective_scale: float = 1.0) -> 
     inputs = problem.inputs
     x_prev = x0
     J: Any = 0  # becomes an MX expression
+    penalties = problem.schedule.penalties()
+    slack_parts: list[Any] = []
+    soft_rows: list[int] = []
     for j in range(N):
         u = ca.MX.sym(f"u{j}", nu)
         x_next = ca.MX.sym(f"x{j + 1}", nx)
@@ -94,6 +101,12 @@ def transcribe(problem: OptimalControlProblem, objective_scale: float = 1.0) -> 
         if constraint is not None:
             expr = constraint.expressions(x_prev, x_next)
             rows = expr.shape[0]
+            if penalties[j] is not None:  # soft: g <= s, s >= 0, penalised
+                slack = ca.MX.sym(f"s{j + 1}", rows)
+                slack_parts.append(slack)
+                soft_rows += list(range(len(lbg), len(lbg) + rows))
+                expr = expr - slack
+                J = J + penalties[j] * ca.sum1(slack + 0.5 * SLACK_CURVATURE * slack**2)
             g_parts.append(expr)
             lbg += [-np.inf] * rows
             ubg += [0.0] * rows
@@ -101,6 +114,10 @@ def transcribe(problem: OptimalControlProblem, objective_scale: float = 1.0) -> 
             stage_row += [j + 1] * rows
             label_row += [labels[j]] * rows
         x_prev = x_next
+    n_slack = sum(part.shape[0] for part in slack_parts)
+    w_parts += slack_parts
+    lbw += [0.0] * n_slack
+    ubw += [np.inf] * n_slack
     nlp = {"x": ca.vertcat(*w_parts), "p": x0, "f": J / objective_scale, "g": ca.vertcat(*g_parts)}
     return Transcription(
         nlp=nlp,
@@ -114,6 +131,7 @@ def transcribe(problem: OptimalControlProblem, objective_scale: float = 1.0) -> 
         u_index=u_index,
         x_index=x_index,
         objective_scale=objective_scale,
+        soft_rows=np.array(soft_rows, dtype=int),
     )
 
 

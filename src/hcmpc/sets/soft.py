@@ -1,0 +1,100 @@
+"""Soft state sets: an L1 exact penalty on the violation of ``X1`` or ``X2``, declared once.
+
+A set marked soft (``[sets.X1] soft = true``, or ``HCMPCProblem(..., soft_X1=SoftSet(soft=True))``)
+is relaxed by one slack ``s >= 0`` per constraint row and predicted state,
+``g(x_{j-1}, x_j) <= s``, and the cost gains
+
+.. math::
+
+    \\rho \\sum_{j, i} \\Big(s_{j,i} + \\tfrac{c}{2} s_{j,i}^2\\Big),
+    \\qquad c = :data:`SLACK_CURVATURE`,
+
+the exact penalty of Fletcher (*Practical Methods of Optimization*, 12.3) with a
+small curvature that keeps the QP Hessian positive definite (DAQP needs it).
+The curvature does not change exactness: at ``s = 0`` the penalty's slope is
+``rho``, so whenever ``rho`` exceeds the largest multiplier of the softened rows
+of the hard problem (its dual norm) the soft problem has the hard solution,
+``s = 0``. When the hard problem has no solution the soft one returns the least
+(penalised) violation. Each solve checks the condition from its own
+multipliers (:class:`PenaltyCheck`).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from hcmpc.fields import Settings, setting
+
+#: the penalty of a soft set when none is given: large against the multipliers of a problem
+#: with weights and states of order one (they scale like ``|Q| |x|^2 / |x|``), small enough that
+#: DAQP's and IPOPT's tolerances (1e-12 and 1e-10, relative) still resolve the stage costs
+DEFAULT_PENALTY = 1e4
+#: curvature of the slack cost relative to its slope: ``penalty * (s + SLACK_CURVATURE s^2 / 2)``
+SLACK_CURVATURE = 1e-3
+#: a softened row's multiplier counts as at the penalty above this fraction of it
+DUAL_MARGIN = 1e-6
+#: a slack (relative to ``1 + |x|``) below this is zero
+SLACK_TOL = 1e-8
+
+
+@dataclass(frozen=True, kw_only=True)
+class SoftSet(Settings):
+    """Whether a state set is soft, and its exact-penalty weight (``[sets.NAME]`` keys).
+
+    Attributes
+    ----------
+    soft : bool
+        Relax this set with one slack ``s >= 0`` per constraint row and predicted state, and
+        add ``penalty * (s + 1e-3 s^2 / 2)`` to the cost (an L1 exact penalty): the hard
+        solution whenever one exists and the penalty exceeds the dual norm, else the least
+        violation. Supported by the backends whose capabilities say ``soft_sets``.
+    penalty : float > 0
+        The exact-penalty weight. The default, 1e4, is large against the multipliers of a
+        problem whose weights and states are of order one; every solve checks it against
+        its own multipliers and says when it is not (a warning and
+        ``Solution.penalty_check``). Scale it with ``|Q| |x|`` for other units.
+    """
+
+    TABLE = "sets.NAME"
+
+    soft: bool = setting(False, "relax this set with an L1 exact penalty (one slack per row "
+                         "and predicted state)", commands=())
+    penalty: float = setting(DEFAULT_PENALTY, "exact-penalty weight of the slacks (must exceed "
+                             "the largest multiplier of the softened rows)", gt=0.0,
+                             commands=())
+
+    @property
+    def weight(self) -> float | None:
+        """The penalty of a soft set, ``None`` for a hard one (what a schedule segment holds)."""
+        return self.penalty if self.soft else None
+
+
+#: a hard set
+HARD = SoftSet()
+
+
+class PenaltyCheck(enum.Enum):
+    """What the multipliers of one solve say about its soft rows.
+
+    ``EXACT``: every slack is zero and every softened row's multiplier is below the
+    penalty, so the solution is the hard problem's. ``RELAXED``: a slack is positive and
+    the hard problem is infeasible at this state (an LP says so), so the solution is the
+    least violation. ``TOO_SMALL``: a slack is positive (or a multiplier reaches the
+    penalty) although the hard problem is feasible: raise the penalty. ``UNKNOWN``: a
+    slack is positive and the constraints are not affine, so hard feasibility is not
+    decided. ``HARD``: the problem has no soft set.
+    """
+
+    HARD = "hard"
+    EXACT = "exact"
+    RELAXED = "relaxed"
+    TOO_SMALL = "penalty too small"
+    UNKNOWN = "relaxed (hard feasibility unknown)"
+
+
+def slack_cost(penalties: np.ndarray, slacks: np.ndarray) -> float:
+    """``sum rho (s + c s^2 / 2)`` over the softened rows (:data:`SLACK_CURVATURE`)."""
+    return float(np.sum(penalties * (slacks + 0.5 * SLACK_CURVATURE * slacks**2)))
