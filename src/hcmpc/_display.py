@@ -77,6 +77,7 @@ def closed_loop_rows(run: Any) -> list[list[str]]:
             ["x0", str(run.states[0].tolist())],
             ["||x_K|| (last state)", fmt(run.residual_norm, 4)],
             ["largest X1 violation", fmt(run.constraint_violation_max, 3)],
+            ["largest slack (soft sets)", fmt(run.slack_max, 3)],
             ["solver's own time [ms]", _stats_text(times)],
             ["step wall time [ms]", _stats_text(run.step_time_stats())
              + " (shift + solve call: size a real-time loop with its max)"]]

@@ -196,7 +196,7 @@ class _Loop:
                     break
                 viol = 0.0 if first is None else first.violation(x_next, x)
                 self.traj.append(x_next, u, sol.stage_costs[0], sol.value, sol.solve_time,
-                                 sol.iterations, viol, wall)
+                                 sol.iterations, viol, wall, sol.slack_max)
                 if self.keep_solutions:
                     self.sols.append(sol)
                 x = x_next

@@ -8,8 +8,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hcmpc.sets.soft import PenaltyCheck
-
 
 class NonFiniteValueError(ValueError):
     """Raised when a backend builds an 'optimal' solution whose value is NaN or inf.
@@ -55,6 +53,25 @@ class Status(enum.Enum):
         except (TypeError, ValueError):
             return cls.SOLVER_ERROR
         return table.get(key, cls.SOLVER_ERROR)
+
+
+class PenaltyCheck(enum.Enum):
+    """What the multipliers of one solve say about its soft rows.
+
+    ``EXACT``: every slack is zero and every softened row's multiplier is below the
+    penalty, so the solution is the hard problem's. ``RELAXED``: a slack is positive and
+    the hard problem is infeasible at this state (an LP says so), so the solution is the
+    least violation. ``TOO_SMALL``: a slack is positive (or a multiplier reaches the
+    penalty) although the hard problem is feasible: raise the penalty. ``UNKNOWN``: a
+    slack is positive and the constraints are not affine, so hard feasibility is not
+    decided. ``HARD``: the problem has no soft set.
+    """
+
+    HARD = "hard"
+    EXACT = "exact"
+    RELAXED = "relaxed"
+    TOO_SMALL = "penalty too small"
+    UNKNOWN = "relaxed (hard feasibility unknown)"
 
 
 @dataclass(frozen=True)

@@ -56,21 +56,24 @@ class Trajectory:
         self.walls = np.empty(cap)
         self.iters = np.empty(cap, dtype=int)
         self.viol = np.empty(cap)
+        self.slack = np.empty(cap)
 
     def _grow(self) -> None:
         old = (self.states, self.inputs, self.stage, self.values, self.times, self.walls,
-               self.iters, self.viol)
+               self.iters, self.viol, self.slack)
         self._alloc(min(2 * self.cap, self.limit), self.states.shape[1], self.inputs.shape[1])
         new = (self.states, self.inputs, self.stage, self.values, self.times, self.walls,
-               self.iters, self.viol)
+               self.iters, self.viol, self.slack)
         for a, b in zip(old, new):
             b[: a.shape[0]] = a
 
     def append(self, x_next: np.ndarray, u: np.ndarray, stage: float, value: float,
-               time: float, iters: int, viol: float, wall: float = float("nan")) -> None:
+               time: float, iters: int, viol: float, wall: float = float("nan"),
+               slack: float = 0.0) -> None:
         """Store one step; the count moves last, so an interrupt never leaves half a row.
 
-        ``time`` is the solver's own solve time, ``wall`` the step's wall time (seconds).
+        ``time`` is the solver's own solve time, ``wall`` the step's wall time (seconds),
+        ``slack`` the solve's largest slack of a soft set (:mod:`hcmpc.sets.soft`).
         """
         if self.n == self.cap:
             self._grow()
@@ -78,7 +81,7 @@ class Trajectory:
         self.states[n + 1] = x_next
         self.inputs[n] = u
         self.stage[n], self.values[n], self.times[n], self.walls[n] = stage, value, time, wall
-        self.iters[n], self.viol[n] = iters, viol
+        self.iters[n], self.viol[n], self.slack[n] = iters, viol, slack
         self.n = n + 1
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -87,7 +90,7 @@ class Trajectory:
                 "stage_costs": self.stage[:n].copy(), "values": self.values[:n].copy(),
                 "solve_times": self.times[:n].copy(), "step_times": self.walls[:n].copy(),
                 "iterations": self.iters[:n].copy(),
-                "constraint_violation": self.viol[:n].copy()}
+                "constraint_violation": self.viol[:n].copy(), "slacks": self.slack[:n].copy()}
 
 
 @dataclass(frozen=True)
@@ -135,6 +138,9 @@ class ClosedLoopResult(Displayed):
         :class:`~hcmpc.solution.Solution`), measured with ``time.perf_counter``;
         what a real-time loop must fit in its sample time (the plant's simulation
         is not included).
+    slacks : ndarray over the K steps
+        The largest slack of a soft set in each step's solve (0 where nothing was relaxed or
+        no set is soft; :attr:`Solution.slack_max <hcmpc.solution.Solution.slack_max>`).
     """
 
     status: str
@@ -158,6 +164,12 @@ class ClosedLoopResult(Displayed):
     raw_status_counts: dict[str, int] = field(default_factory=dict)
     dt: float | None = None
     step_times: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    slacks: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+
+    @property
+    def slack_max(self) -> float:
+        """The largest slack of a soft set over the run (0: no constraint was relaxed)."""
+        return float(np.max(self.slacks)) if self.slacks.size else 0.0
 
     def summary(self) -> str:
         """The readable multi-line summary (``print(result)``): status, ``J``, times."""
@@ -276,6 +288,7 @@ def closed_loop_result(traj: Trajectory, nu: int, tol: float, status: str, faile
         values=data["values"],
         solve_times=data["solve_times"],
         step_times=data["step_times"],
+        slacks=data["slacks"],
         iterations=data["iterations"],
         closed_loop_cost=J,
         converged_step=converged,

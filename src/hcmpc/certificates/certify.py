@@ -297,6 +297,9 @@ def _at_x0(used: HCMPC, certs: dict[str, Certificate], checks: dict, x0: np.ndar
     loop = run
     if loop is None and at is not None and opts.simulate:
         loop = simulate(used, at, opts.n_steps)
+    if used.problem.is_soft:  # certified only where every slack is zero
+        checks["hard_constraints"] = assumptions.hard_constraints(loop, opts.mode)
+        certs = assumptions.relaxation_applied(certs, checks["hard_constraints"])
     bounds = bounds_at(used, certs, at, loop)
     return omega_caveats(certs), loop, bounds
 

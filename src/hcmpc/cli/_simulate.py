@@ -89,6 +89,7 @@ def result_payload(cfg: Config, res: ClosedLoopResult, backend: str, steps_reque
         "solve_time_ms": res.solve_time_stats(),
         "step_time_ms": res.step_time_stats(),
         "constraint_violation_max": res.constraint_violation_max,
+        "slack_max": res.slack_max,
         "raw_status": res.raw_status,
         "raw_status_counts": [{"raw_status": k, "count": v}
                               for k, v in res.raw_status_counts.items()],
@@ -100,6 +101,7 @@ def result_payload(cfg: Config, res: ClosedLoopResult, backend: str, steps_reque
         "values": res.values,
         "iterations": res.iterations,
         "constraint_violation": res.constraint_violation,
+        "slacks": res.slacks,
         "invariance": invariance.to_dict() if invariance is not None else None,
         "settings": cfg.run.settings_dict(),
     }
@@ -141,6 +143,8 @@ def summary(payload: dict[str, Any]) -> str:
         f"step wall time [ms]     {_stats(payload['step_time_ms'])} (shift + solve call: size "
         "a real-time loop with its max)",
         f"max X1 violation        {fmt(payload['constraint_violation_max'], 4)}",
+        f"largest slack           {fmt(payload['slack_max'], 4)} (soft sets; 0: nothing "
+        "was relaxed)",
     ]
     if payload["message"]:
         lines.append(f"message                 {payload['message']}")

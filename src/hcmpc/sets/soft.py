@@ -16,12 +16,11 @@ The curvature does not change exactness: at ``s = 0`` the penalty's slope is
 of the hard problem (its dual norm) the soft problem has the hard solution,
 ``s = 0``. When the hard problem has no solution the soft one returns the least
 (penalised) violation. Each solve checks the condition from its own
-multipliers (:class:`PenaltyCheck`).
+multipliers (:class:`~hcmpc.solution.PenaltyCheck`).
 """
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,25 +73,6 @@ class SoftSet(Settings):
 
 #: a hard set
 HARD = SoftSet()
-
-
-class PenaltyCheck(enum.Enum):
-    """What the multipliers of one solve say about its soft rows.
-
-    ``EXACT``: every slack is zero and every softened row's multiplier is below the
-    penalty, so the solution is the hard problem's. ``RELAXED``: a slack is positive and
-    the hard problem is infeasible at this state (an LP says so), so the solution is the
-    least violation. ``TOO_SMALL``: a slack is positive (or a multiplier reaches the
-    penalty) although the hard problem is feasible: raise the penalty. ``UNKNOWN``: a
-    slack is positive and the constraints are not affine, so hard feasibility is not
-    decided. ``HARD``: the problem has no soft set.
-    """
-
-    HARD = "hard"
-    EXACT = "exact"
-    RELAXED = "relaxed"
-    TOO_SMALL = "penalty too small"
-    UNKNOWN = "relaxed (hard feasibility unknown)"
 
 
 def slack_cost(penalties: np.ndarray, slacks: np.ndarray) -> float:

@@ -12,7 +12,9 @@ from __future__ import annotations
 import importlib
 import inspect
 
-from hcmpc.backends import backend_names, get_backend
+from dataclasses import fields
+
+from hcmpc.backends import Capabilities, backend_names, capabilities, get_backend
 from hcmpc.fields import show
 from hcmpc.solvers.options import Option
 
@@ -42,9 +44,28 @@ def _check_tolerances(name: str) -> str:
     return text
 
 
+#: the capabilities the table shows (yes/no columns), in order
+_SHOWN = ("converged", "linear_only", "soft_sets", "compiles", "initial_guess")
+
+
+def capabilities_table() -> str:
+    """One row per backend, one yes/no column per declared :class:`Capabilities` field."""
+    names = [f.name for f in fields(Capabilities) if f.name in _SHOWN]
+    head = "| backend | " + " | ".join(f"`{n}`" for n in names) + " |"
+    rows = [head, "|---" * (len(names) + 1) + "|"]
+    for name in backend_names():
+        caps = capabilities(name)
+        rows.append(f"| `{name}` | " + " | ".join("yes" if getattr(caps, n) else "no"
+                                                  for n in names) + " |")
+    legend = ("What each column means: the attributes of `hcmpc.backends.Capabilities` (the "
+              "declarations this table is read from). `soft_sets`: solves problems with soft "
+              "sets ([Soft constraints](soft-constraints.md)); the others refuse them.")
+    return "\n".join(["### Capabilities", "", *rows, "", legend, ""])
+
+
 def render_markdown() -> str:
-    """Every backend's option table (the reference of docs/solvers.md)."""
-    out = []
+    """The capabilities table and every backend's option table (docs/solvers.md)."""
+    out = [capabilities_table()]
     for name in backend_names():
         backend = get_backend(name)
         out += [f"### {name}", "", _check_tolerances(name), ""]

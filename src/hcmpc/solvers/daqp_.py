@@ -250,9 +250,9 @@ class DaqpBackend(Backend):
         return ("DAQP solves linear-quadratic problems only (linear dynamics, quadratic cost, "
                 "affine sets); use 'ipopt'")
 
-    def build(self, problem: OptimalControlProblem, **options: Any) -> BuiltSolver:
+    def build(self, problem: OptimalControlProblem, **options: Any) -> DaqpSolver:
         if problem.is_soft:  # slack variables (hcmpc.solvers.soft_qp)
             from hcmpc.solvers.soft_qp import SoftDaqpSolver
 
-            return SoftDaqpSolver(problem, **self.checked_options(options))
+            return SoftDaqpSolver(problem, **self.checked_options(options))  # type: ignore[return-value]
         return DaqpSolver(problem, **self.checked_options(options))

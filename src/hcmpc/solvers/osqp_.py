@@ -182,9 +182,9 @@ class OsqpBackend(Backend):
     def supports(self, problem: OptimalControlProblem) -> str:
         return "" if problem.is_linear_quadratic else "OSQP solves linear-quadratic problems only"
 
-    def build(self, problem: OptimalControlProblem, **options: Any) -> BuiltSolver:
+    def build(self, problem: OptimalControlProblem, **options: Any) -> OsqpSolver:
         if problem.is_soft:  # slack variables (hcmpc.solvers.soft_qp)
             from hcmpc.solvers.soft_qp import SoftOsqpSolver
 
-            return SoftOsqpSolver(problem, **self.checked_options(options))
+            return SoftOsqpSolver(problem, **self.checked_options(options))  # type: ignore[return-value]
         return OsqpSolver(problem, **self.checked_options(options))

@@ -7,7 +7,7 @@ returns the trajectory, its objective (stage costs plus the slack cost of
 the soft rows (dynamics, inputs and hard sets exactly as for a hard problem),
 reads the slacks off the trajectory itself (``s = max(0, g(x_{j-1}, x_j))``,
 not the solver's slack variables), checks the objective against the stage
-costs plus their penalty, and decides :class:`~hcmpc.sets.soft.PenaltyCheck`:
+costs plus their penalty, and decides :class:`~hcmpc.solution.PenaltyCheck`:
 a positive slack on a hard problem that an LP finds feasible means the
 penalty is below the dual norm, which is logged as a warning.
 """
@@ -23,8 +23,8 @@ import numpy as np
 
 from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
-from hcmpc.sets.soft import DUAL_MARGIN, SLACK_TOL, PenaltyCheck, slack_cost
-from hcmpc.solution import Solution, Status
+from hcmpc.sets.soft import DUAL_MARGIN, SLACK_TOL, slack_cost
+from hcmpc.solution import PenaltyCheck, Solution, Status
 from hcmpc.solvers.verify import findings, trajectory_check
 
 if TYPE_CHECKING:

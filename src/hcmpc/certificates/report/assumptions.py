@@ -20,6 +20,11 @@ does to the certificates (``effect``) and what to do about a failure (``fix``):
     the closed-loop cost ``J`` reached the equilibrium; a truncated ``J`` is a
     lower estimate of the infinite-horizon cost, so only the upper bound can
     be violated by it (:func:`bound_findings`).
+``hard_constraints``
+    only for a problem with a soft set (:mod:`hcmpc.sets.soft`): no slack was
+    positive along the closed loop, so every solve was the hard problem's and the
+    paper's results apply; otherwise (or when no closed loop was run) every
+    certificate is not certified (:func:`hard_constraints`).
 
 Approximate (real-time iteration) backends are refused before any of this.
 """
@@ -53,6 +58,7 @@ STATEMENTS = {
     "solver_success": "every auxiliary solve succeeded",
     "J_complete": "J is the infinite-horizon closed-loop cost (the closed loop reached the "
                   "equilibrium)",
+    "hard_constraints": "no constraint was relaxed: every slack of a soft set is zero",
 }
 
 #: what a failed (or unchecked) assumption does to the certificates; docs/certificates.md
@@ -78,7 +84,11 @@ EFFECTS.update({(name, FAILS, mode): effect for name, effect in {
     "J_complete": "J is a truncated sum, a lower estimate of the infinite-horizon cost: it is "
                   "checked against the upper bound only (J below the lower bound is not a "
                   "violation)",
+    "hard_constraints": "every certificate is not certified: the theory is the hard "
+                        "problem's, and a relaxed constraint leaves it",
 }.items() for mode in ("a-priori", "a-posteriori")})
+EFFECTS.update({("hard_constraints", NOT_CHECKED, mode): "every certificate is not certified: "
+                "without a closed loop no slack was read" for mode in ("a-priori", "a-posteriori")})
 
 #: the two ways to replace a non-invariant X1 by its maximal control invariant subset
 INVARIANCE_FIX = (
@@ -214,6 +224,31 @@ def J_complete(run: ClosedLoopResult | None, mode: str) -> AssumptionCheck:
                       "costs only", fix="simulate more steps (--steps, [simulation] steps)")
     return _check("J_complete", HOLDS, mode,
                   f"||x|| <= {run.tol:g} after {run.converged_step} steps")
+
+
+def hard_constraints(run: ClosedLoopResult | None, mode: str) -> AssumptionCheck:
+    """Whether the closed loop of a problem with a soft set relaxed no constraint."""
+    if run is None:
+        return _check("hard_constraints", NOT_CHECKED, mode, "no closed loop was simulated, so "
+                      "no slack was read (simulate = true runs one)")
+    if run.slack_max > 0.0:
+        step = int(np.argmax(run.slacks))
+        return _check("hard_constraints", FAILS, mode,
+                      f"a constraint was relaxed (slack {run.slack_max:.3g} at step {step})",
+                      run.states[step], fix="start inside the control invariant X1, or make the "
+                      "set hard to have the solver stop where it is infeasible")
+    return _check("hard_constraints", HOLDS, mode, f"every slack is zero over the {run.steps} "
+                  "closed-loop steps")
+
+
+def relaxation_applied(certs: dict[str, Certificate],
+                       check: AssumptionCheck) -> dict[str, Certificate]:
+    """Every certificate not certified unless ``check`` (:func:`hard_constraints`) holds."""
+    if check.status == HOLDS:
+        return certs
+    return {name: c.uncertified(check.reason if check.status == FAILS
+                                else f"{MARKERS['hard_constraints']} ({check.reason})")
+            for name, c in certs.items()}
 
 
 def apply(certs: dict[str, Certificate], checks: dict[str, AssumptionCheck],
