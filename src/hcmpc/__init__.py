@@ -36,11 +36,12 @@ from hcmpc.sets import (
     NormBound,
     Polytope,
     Segment,
+    SoftSet,
     control_invariant_set,
     hc_schedule,
     uc_schedule,
 )
-from hcmpc.solution import Solution, Status
+from hcmpc.solution import PenaltyCheck, Solution, Status
 from hcmpc.solvers import backend_names, build_solver
 from hcmpc.sweep import sweep  # the function: import the rest from the hcmpc.sweep module
 
@@ -71,7 +72,9 @@ __all__ = [
     "OptimalControlProblem",
     "Polytope",
     "QuadraticCost",
+    "PenaltyCheck",
     "Segment",
+    "SoftSet",
     "Solution",
     "SolverError",
     "Status",

@@ -51,7 +51,8 @@ def test_every_effect_is_stated_in_the_docs():
         quoted(effect)
     for statement in ("Assumption 2", "x0_feasible", "solver_success", "J_complete"):
         assert statement in DOCS
-    assert set(STATEMENTS) == {"invariance", "x0_feasible", "solver_success", "J_complete"}
+    assert set(STATEMENTS) == {"invariance", "x0_feasible", "solver_success", "J_complete",
+                               "hard_constraints"}
 
 
 def test_non_invariant_X1_a_priori_uncertifies_every_certificate():

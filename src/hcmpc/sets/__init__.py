@@ -17,6 +17,7 @@ from hcmpc.sets.nonlinear import (
 )
 from hcmpc.sets.polyhedral import Box, Polytope, polytope_contains
 from hcmpc.sets.schedule import ConstraintSchedule, Segment, hc_schedule, uc_schedule
+from hcmpc.sets.soft import SoftSet
 
 __all__ = [
     "AffineRows",
@@ -34,6 +35,7 @@ __all__ = [
     "NormBound",
     "Polytope",
     "Segment",
+    "SoftSet",
     "control_invariant_set",
     "hc_schedule",
     "polytope_contains",

@@ -179,6 +179,12 @@ class SoftOsqpSolver(BuiltSolver):
                            l=np.concatenate([soft.lb, np.full(m, -np.inf)]), u=self._u,
                            **{**DEFAULT_SETTINGS, **SOFT_OSQP_SETTINGS, **settings})
 
+    def _run(self) -> Any:
+        try:
+            return self._solver.solve(raise_error=False)
+        except TypeError:  # OSQP < 1.0 has no raise_error
+            return self._solver.solve()
+
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
         from hcmpc.solvers.osqp_ import map_status
 
@@ -186,10 +192,10 @@ class SoftOsqpSolver(BuiltSolver):
         self._u[n:] = soft.rhs(x0)
         self._solver.update(q=soft.linear_term(x0), u=self._u)
         start = time.perf_counter()
-        res = self._solver.solve()
+        res = self._run()
         if map_status(str(res.info.status)) is not Status.OPTIMAL:  # once more, cold
             self._solver.warm_start(x=np.zeros(n), y=np.zeros(self._u.size))
-            res = self._solver.solve()
+            res = self._run()
         elapsed = time.perf_counter() - start
         raw, iters = str(res.info.status), int(res.info.iter)
         status = map_status(raw)
