@@ -184,3 +184,30 @@ def test_html_lists_a_failed_assumptions_effect_and_fix():
         assert html_lib.escape(a.effect) in table
         for line in a.fix.splitlines():
             assert html_lib.escape(line) in table
+
+
+def test_a_relaxed_constraint_uncertifies_every_certificate() -> None:
+    """Soft X1 that is not control invariant: the closed loop from x0 = [0.95, 1.5] (in X1)
+    must leave X1 at x_1, the soft controller goes on, and nothing is certified."""
+    import dataclasses
+
+    from hcmpc import SoftSet
+
+    soft = dataclasses.replace(msd_box().problem, soft_X1=SoftSet(soft=True))
+    report = certify(HCMPC(soft), x0=[0.95, 1.5], mode="a-posteriori", baseline=False)
+    check = report.assumptions["hard_constraints"]
+    assert check.status == FAILS and check.reason.startswith("a constraint was relaxed (slack ")
+    assert check.effect == EFFECTS["hard_constraints", FAILS, "a-posteriori"]
+    assert report.closed_loop is not None and report.closed_loop.slack_max > 0.1
+    assert {c.status for c in report.certificates.values()} == {"not certified"}
+    assert all(c.reason.startswith("a constraint was relaxed (slack ")
+               for c in report.certificates.values())
+    assert "no constraint was relaxed: every slack of a soft set is zero: FAILS" in str(report)
+    # from inside the control invariant part nothing is relaxed and the check holds
+    calm = certify(HCMPC(soft), x0=[0.5, -0.5], mode="a-posteriori", baseline=False)
+    assert calm.assumptions["hard_constraints"].status == HOLDS
+    assert calm.closed_loop.slack_max == 0.0
+    hard = certify(msd_box(), x0=[0.5, -0.5], mode="a-posteriori", baseline=False)
+    assert "hard_constraints" not in hard.assumptions
+    assert {n: c.status for n, c in calm.certificates.items()} == \
+        {n: c.status for n, c in hard.certificates.items()}

@@ -82,6 +82,14 @@ def _configuration(run: PageRun) -> None:
     assert "<!-- hcmpc:config-reference -->" in run.page.read_text()
 
 
+def _soft_constraints(run: PageRun) -> None:
+    soft = json.loads((run.folder / "soft.json").read_text())
+    assert soft["status"] == "completed" and soft["slack_max"] > 0.1
+    assert len(soft["slacks"]) == soft["steps"] and soft["slacks"][-1] == 0.0
+    hard = [c for c in run.commands if "examples/mass_spring_damper.toml" in c.argv]
+    assert hard and hard[0].code == 1 and "infeasible" in hard[0].err
+
+
 CHECKS: dict[str, Callable[[PageRun], None]] = {
     "README.md": _readme,
     "certificates.md": _certificates,
@@ -90,6 +98,7 @@ CHECKS: dict[str, Callable[[PageRun], None]] = {
     "getting-started.md": _getting_started,
     "interop.md": _interop,
     "configuration.md": _configuration,
+    "soft-constraints.md": _soft_constraints,
 }
 
 

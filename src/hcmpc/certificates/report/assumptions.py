@@ -234,7 +234,7 @@ def hard_constraints(run: ClosedLoopResult | None, mode: str) -> AssumptionCheck
     if run.slack_max > 0.0:
         step = int(np.argmax(run.slacks))
         return _check("hard_constraints", FAILS, mode,
-                      f"a constraint was relaxed (slack {run.slack_max:.3g} at step {step})",
+                      f"{MARKERS['hard_constraints']} (slack {run.slack_max:.3g} at step {step})",
                       run.states[step], fix="start inside the control invariant X1, or make the "
                       "set hard to have the solver stop where it is infeasible")
     return _check("hard_constraints", HOLDS, mode, f"every slack is zero over the {run.steps} "
@@ -246,9 +246,9 @@ def relaxation_applied(certs: dict[str, Certificate],
     """Every certificate not certified unless ``check`` (:func:`hard_constraints`) holds."""
     if check.status == HOLDS:
         return certs
-    return {name: c.uncertified(check.reason if check.status == FAILS
-                                else f"{MARKERS['hard_constraints']} ({check.reason})")
-            for name, c in certs.items()}
+    reason = check.reason if check.status == FAILS else \
+        f"the slacks of the soft sets were not checked ({check.reason})"
+    return {name: c.uncertified(reason) for name, c in certs.items()}
 
 
 def apply(certs: dict[str, Certificate], checks: dict[str, AssumptionCheck],

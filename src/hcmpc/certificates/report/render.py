@@ -263,5 +263,5 @@ def _assumption_rows(report: dict[str, Any], esc: Any) -> str:
 MARKERS = {
     "invariance": "X1 is not control invariant under U (Assumption 2 fails)",
     "x0_feasible": "x0 is infeasible (x0_feasible fails)",
-    "hard_constraints": "the slacks of the soft sets were not checked",
+    "hard_constraints": "a constraint was relaxed",
 }
