@@ -25,10 +25,9 @@ from hcmpc.solution import NonFiniteValueError, Solution, Status
 from hcmpc.solvers._output import solver_output_to_stderr
 from hcmpc.solvers.options import (Option, check_options, trusting_solver_options,
                                   tunes_a_tolerance)
-from hcmpc.backends import (Capabilities, backends_with, declared, default_backend,
-                            get_backend)
+from hcmpc.backends import Capabilities, declared, default_backend, get_backend
 from hcmpc.solvers.kkt_check import kkt_check
-from hcmpc.solvers.soft import soft_checked, soft_labels
+from hcmpc.solvers.soft import refuse_soft, soft_checked
 from hcmpc.solvers.value_check import BARELY_FEASIBLE, checked_value
 from hcmpc.solvers.verify import CheckTolerances, findings, trajectory_check
 from hcmpc.transcription.condensed import CondensedQP, condense
@@ -368,19 +367,6 @@ class Backend(ABC):
                               f"backend {self.name!r} cannot solve {problem.name}: {reason}")
         refuse_soft(self.name, problem)
         self.checked_options(options)
-
-
-def refuse_soft(name: str, problem: OptimalControlProblem) -> None:
-    """Refuse a soft problem for a backend whose capabilities do not say ``soft_sets``."""
-    if not problem.is_soft:
-        return
-    caps = declared(name)
-    if caps is None or not caps.soft_sets:
-        which = ", ".join(soft_labels(problem))
-        able = ", ".join(backends_with(soft_sets=True))
-        raise ConfigError("solver.backend", f"backend {name!r} does not support soft sets, "
-                          f"and {which} of {problem.name} is soft ([sets.{which.split(',')[0]}] "
-                          f"soft = true); use one of {able}, or make the set hard")
 
 
 def validate_solver(problem: OptimalControlProblem, backend: str | None = None, *,

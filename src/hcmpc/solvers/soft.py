@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from hcmpc.backends import backends_with, declared
+from hcmpc.exceptions import ConfigError
 from hcmpc.models.dynamics import LinearDynamics
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.sets.soft import DUAL_MARGIN, SLACK_TOL, slack_cost
@@ -38,6 +40,19 @@ _LPS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 def soft_labels(problem: OptimalControlProblem) -> list[str]:
     """The labels of the soft segments of ``problem`` (``["X1"]``), in schedule order."""
     return [seg.label or "segment" for seg in problem.schedule.segments if seg.soft]
+
+
+def refuse_soft(name: str, problem: OptimalControlProblem) -> None:
+    """Refuse a soft problem for a backend whose capabilities do not say ``soft_sets``."""
+    if not problem.is_soft:
+        return
+    caps = declared(name)
+    if caps is None or not caps.soft_sets:
+        which = ", ".join(soft_labels(problem))
+        able = ", ".join(backends_with(soft_sets=True))
+        raise ConfigError("solver.backend", f"backend {name!r} does not support soft sets, "
+                          f"and {which} of {problem.name} is soft ([sets.{which.split(',')[0]}] "
+                          f"soft = true); use one of {able}, or make the set hard")
 
 
 def slacks(problem: OptimalControlProblem, x0: np.ndarray,
