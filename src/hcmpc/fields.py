@@ -154,7 +154,10 @@ class Declared:
 
     @property
     def dest(self) -> str:
-        """Attribute of the parsed namespace."""
+        """Attribute of the parsed namespace (an explicit flag's own spelling: two tables'
+        fields of one name, ``--soft-X1`` and ``--soft-X2``, need two)."""
+        if self.spec.flag:
+            return self.spec.flag.lstrip("-").replace("-", "_")
         return ("no_" if self.spec.negate else "") + self.name
 
     def shown_default(self) -> str:

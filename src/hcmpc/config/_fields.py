@@ -203,3 +203,30 @@ def as_matrix(field: str, value: Any, *, rows: int | None = None, cols: int | No
         c_txt = str(cols) if cols is not None else "n"
         raise ConfigError(field, f"expected shape ({r_txt}, {c_txt}){what}, got {mat.shape}")
     return mat
+
+
+def _section(data: dict[str, Any], section: str) -> Any:
+    """The table ``section`` of ``data`` (dotted: ``"sets.X1"``), made where missing; a set
+    written as a reference (``X2 = "box"``) is the table it names."""
+    table: Any = data
+    for part in section.split("."):
+        if not isinstance(table, dict):
+            return None
+        inner = table.setdefault(part, {})
+        seen = {part}
+        while isinstance(inner, str) and inner in table and inner not in seen:  # X2 = "box"
+            seen.add(inner)
+            inner = table[inner]
+        table = inner
+    return table
+
+
+def write_key(data: dict[str, Any], section: str, key: str, value: Any) -> None:
+    """``data[section][key] = value`` for a dotted ``section`` (an override of a flag); a set
+    that is no table (``X2 = "domain"``) cannot take one."""
+    table = _section(data, section)
+    if isinstance(table, dict):
+        table[key] = value
+    elif section.startswith("sets."):
+        raise ConfigError(f"{section}.{key}", f"{section} is {table!r}, not a set table: there "
+                          "is no constraint to soften")

@@ -22,6 +22,7 @@ from hcmpc.config._fields import (
     did_you_mean,
     fields_as,
     join,
+    write_key,
 )
 from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.config._models import options_table, parse_cost, parse_inputs, parse_model
@@ -182,9 +183,7 @@ def apply_overrides(data: Mapping[str, Any],
         for key, value in values.items():
             if value is None:
                 continue
-            table = out.setdefault(section, {})
-            if isinstance(table, dict):
-                table[key] = value
+            write_key(out, section, key, value)
     return out
 
 

@@ -142,7 +142,7 @@ class SetBuilder:
             return None
         if name in self._built:
             return self._built[name]
-        if self.sets is not None and name in self.sets:
+        if self.sets is not None and name in self.sets and not self._softens_predefined(name):
             if name in self._active:
                 chain = " -> ".join([*self._active[self._active.index(name):], name])
                 raise ConfigError(field, f"sets refer to each other in a cycle: {chain}")
@@ -153,6 +153,9 @@ class SetBuilder:
                 self._active.pop()
         elif name in self.predefined:
             built = self.predefined[name]
+            if self.sets is not None and name in self.sets:  # [sets.X1] soft = true only
+                self._soft[join("sets", name)] = self._softness(
+                    Table(self.sets.data[name], join("sets", name)))
         else:
             known = self.names()
             raise ConfigError(
@@ -176,6 +179,12 @@ class SetBuilder:
         self._soft[path] = self._softness(table)
         method = getattr(self, "_" + kind.replace("-", "_"))
         return method(table)
+
+    def _softens_predefined(self, name: str) -> bool:
+        """A ``[sets.NAME]`` table of soft keys only, for a set the built-in model defines."""
+        raw = self.sets.data.get(name) if self.sets is not None else None
+        return name in self.predefined and isinstance(raw, dict) and bool(raw) \
+            and set(raw) <= set(_SOFT_KEYS)
 
     def _softness(self, table: Table) -> SoftSet:
         """The ``soft``/``penalty`` keys of a set table (:class:`~hcmpc.sets.soft.SoftSet`)."""

@@ -39,6 +39,13 @@ DUAL_MARGIN = 1e-6
 SLACK_TOL = 1e-8
 
 
+_SOFT_HELP = "relax {name} with an L1 exact penalty (one slack per row and predicted state)"
+_PENALTY_HELP = "exact-penalty weight of the slacks (must exceed the largest multiplier of the " \
+    "softened rows)"
+#: the commands whose flags soften X1 or X2 of the config
+FLAG_COMMANDS = ("simulate", "certify", "sweep", "export")
+
+
 @dataclass(frozen=True, kw_only=True)
 class SoftSet(Settings):
     """Whether a state set is soft, and its exact-penalty weight (``[sets.NAME]`` keys).
@@ -59,11 +66,8 @@ class SoftSet(Settings):
 
     TABLE = "sets.NAME"
 
-    soft: bool = setting(False, "relax this set with an L1 exact penalty (one slack per row "
-                         "and predicted state)", commands=())
-    penalty: float = setting(DEFAULT_PENALTY, "exact-penalty weight of the slacks (must exceed "
-                             "the largest multiplier of the softened rows)", gt=0.0,
-                             commands=())
+    soft: bool = setting(False, _SOFT_HELP.format(name="this set"), commands=())
+    penalty: float = setting(DEFAULT_PENALTY, _PENALTY_HELP, gt=0.0, commands=())
 
     @property
     def weight(self) -> float | None:
@@ -73,6 +77,25 @@ class SoftSet(Settings):
 
 #: a hard set
 HARD = SoftSet()
+
+
+def soft_flags(name: str) -> type[SoftSet]:
+    """The :class:`SoftSet` keys of ``[sets.NAME]`` with their flags (``--soft-X1``,
+    ``--penalty-X1``): the same fields, declared here once for every set that has flags."""
+    cls = type(f"Soft{name}", (SoftSet,), {
+        "__doc__": f"The soft keys of ``[sets.{name}]`` (:class:`SoftSet`) as flags.",
+        "__annotations__": {"soft": bool, "penalty": float},
+        "TABLE": f"sets.{name}",
+        "soft": setting(False, _SOFT_HELP.format(name=name), flag=f"--soft-{name}",
+                        commands=FLAG_COMMANDS),
+        "penalty": setting(DEFAULT_PENALTY, f"{name}'s {_PENALTY_HELP}", gt=0.0,
+                           flag=f"--penalty-{name}", metavar="P", commands=FLAG_COMMANDS),
+    })
+    return dataclass(frozen=True, kw_only=True)(cls)
+
+
+#: the flags of the two sets of ``[horizon]`` (``hcmpc.settings.ALL`` registers them)
+SOFT_FLAGS: tuple[type[SoftSet], ...] = (soft_flags("X1"), soft_flags("X2"))
 
 
 def slack_cost(penalties: np.ndarray, slacks: np.ndarray) -> float:

@@ -10,11 +10,12 @@ declarations (:mod:`hcmpc.fields`); nothing else writes a setting's default.
 from hcmpc.settings.certify import CertifyOptions
 from hcmpc.settings.execution import ExecutionOptions
 from hcmpc.settings.run import HorizonSettings, SimulationSettings, SolverSettings
+from hcmpc.sets.soft import SOFT_FLAGS
 
 #: the settings of a run that a configuration's tables hold (and their flags override)
 RUN = (HorizonSettings, SimulationSettings, SolverSettings, CertifyOptions)
 #: every settings class of a run, in the order the reference and ``hcmpc config`` list them
-ALL = (*RUN, ExecutionOptions)
+ALL = (*RUN, ExecutionOptions, *SOFT_FLAGS)
 
 __all__ = ["ALL", "RUN", "CertifyOptions", "ExecutionOptions", "HorizonSettings", "SimulationSettings",
            "SolverSettings"]
