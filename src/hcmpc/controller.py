@@ -17,7 +17,8 @@ from hcmpc.problem import HCMPCProblem, OptimalControlProblem
 from hcmpc.solution import Solution
 from hcmpc.solvers.base import BuiltSolver, build_solver, validate_solver
 from hcmpc.solvers.options import allowed_names
-from hcmpc.backends import AUX_NLP_BACKEND, converged_nlp_backends, default_backend
+from hcmpc.backends import (AUX_NLP_BACKEND, capabilities, converged_nlp_backends,
+                            default_backend)
 
 
 def solver_key(backend: str, kind: str, *horizons: int) -> tuple:
@@ -197,6 +198,8 @@ def auto_aux_backend(problem: OptimalControlProblem, backend: str) -> str:
     """
     if problem.is_linear_quadratic or backend not in converged_nlp_backends():
         return backend
+    if problem.is_soft and not capabilities(AUX_NLP_BACKEND).soft_sets:
+        return backend  # soft sets (hcmpc.sets.soft): the backend that solves them
     from hcmpc.compilation import find_compiler
     from hcmpc.transcription.sqp_kernels import hpipm_paths
 

@@ -17,10 +17,10 @@ ROOT = Path(__file__).resolve().parents[2]
 MSD = str(ROOT / "examples" / "mass_spring_damper.toml")
 
 
-@pytest.mark.parametrize("command", ["simulate", "certify", "sweep", "export"])
+@pytest.mark.parametrize("command", ["simulate", "certify", "sweep"])
 @pytest.mark.parametrize("name", ["X1", "X2"])
 def test_flags_are_the_toml_keys(command: str, name: str) -> None:
-    extra = ["--out", "unused"] if command == "export" else []
+    extra: list[str] = []
     argv = [command, MSD, *extra, f"--soft-{name}", f"--penalty-{name}", "250.5"]
     given = flag_overrides(build_parser().parse_args(argv), command)
     assert given[f"sets.{name}"] == {"soft": True, "penalty": 250.5}
@@ -60,3 +60,12 @@ def test_simulate_reports_the_slacks(capsys: pytest.CaptureFixture[str], tmp_pat
     assert json.loads(capsys.readouterr().out)["slack_max"] == 0.0
     assert main(["simulate", MSD, "--x0", "1.3,0.8", "--soft-X1"]) == 0
     assert "largest slack           0.3666" in capsys.readouterr().out
+
+
+def test_export_refuses_a_soft_set(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = Path(MSD).read_text().replace("[sets.X2]", "[sets.X2]\nsoft = true")
+    config = tmp_path / "soft.toml"
+    config.write_text(text)
+    assert main(["export", str(config), "--out", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("hcmpc: error: sets.X2.soft: hcmpc export writes C for hard sets")

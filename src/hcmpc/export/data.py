@@ -182,6 +182,11 @@ def exportable_qp(controller: HCMPC | MPC) -> CondensedQP:
             "model", f"hcmpc export writes C for linear-quadratic problems only (linear "
             f"dynamics, quadratic cost, affine sets); {problem.name} is not one (nonlinear "
             "models are not exported: solve them in Python)")
+    if problem.is_soft:  # the C solver is the hard QP's: it has no slacks
+        label = next(seg.label for seg in problem.schedule.segments if seg.soft)
+        raise ConfigError(f"sets.{label}.soft", f"hcmpc export writes C for hard sets only; "
+                          f"{label} of {problem.name} is soft (solve soft sets in Python with "
+                          "a backend that supports them, or make the set hard)")
     check_size(problem)
     qp = controller.solver.condensed()
     if qp is None:  # pragma: no cover - every linear-quadratic problem condenses

@@ -43,7 +43,7 @@ _SOFT_HELP = "relax {name} with an L1 exact penalty (one slack per row and predi
 _PENALTY_HELP = "exact-penalty weight of the slacks (must exceed the largest multiplier of the " \
     "softened rows)"
 #: the commands whose flags soften X1 or X2 of the config
-FLAG_COMMANDS = ("simulate", "certify", "sweep", "export")
+FLAG_COMMANDS = ("simulate", "certify", "sweep")
 
 
 @dataclass(frozen=True, kw_only=True)
