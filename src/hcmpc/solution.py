@@ -63,8 +63,8 @@ class PenaltyCheck(enum.Enum):
     the hard problem is infeasible at this state (an LP says so), so the solution is the
     least violation. ``TOO_SMALL``: a slack is positive (or a multiplier reaches the
     penalty) although the hard problem is feasible: raise the penalty. ``UNKNOWN``: a
-    slack is positive and the constraints are not affine, so hard feasibility is not
-    decided. ``HARD``: the problem has no soft set.
+    slack is positive and the problem is not linear with affine sets, so no LP decides
+    its hard feasibility. ``HARD``: the problem has no soft set.
     """
 
     HARD = "hard"

@@ -120,3 +120,22 @@ def test_a_backend_without_soft_sets_refuses_naming_itself_and_the_set(backend: 
     assert f"backend {backend!r} does not support soft sets" in text and "X1" in text
     with pytest.raises(ConfigError, match="X2"):
         build_solver(msd(False, True).hc(), backend)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("casadi") is None, reason="casadi not installed")
+def test_a_nonlinear_model_with_a_soft_set_goes_on_and_says_what_it_cannot_decide() -> None:
+    """The pendulum (nonlinear dynamics, IPOPT) from a state whose x_1 must leave X1."""
+    from hcmpc.config import load_config
+
+    config = ROOT / "examples" / "pendulum" / "pendulum.toml"
+    hard = load_config(config).run.problem
+    x0 = np.array([0.8, 1.0])
+    stopped = simulate(HCMPC(hard), x0, 10)
+    assert stopped.status == "infeasible" and stopped.steps == 0
+    soft = dataclasses.replace(hard, soft_X1=SoftSet(soft=True))
+    run = simulate(HCMPC(soft), x0, 10, keep_solutions=True)
+    assert run.success and run.steps == 10 and run.slacks[0] > 0.1
+    # no LP decides a nonlinear model's hard feasibility: said, not guessed
+    assert run.solutions[0].penalty_check is PenaltyCheck.UNKNOWN
+    assert "a constraint was relaxed (slack" in run.solutions[0].message
+    assert run.solutions[-1].penalty_check is PenaltyCheck.EXACT and run.slacks[-1] == 0.0

@@ -148,6 +148,10 @@ def soft_checked(solver: BuiltSolver, x0: np.ndarray, sol: Solution,
     elif check is PenaltyCheck.RELAXED:
         message = (f"the hard problem is infeasible at x = {np.round(x0, 6).tolist()}: a "
                    f"constraint was relaxed (slack {slack_max:.3g})")
+    elif check is PenaltyCheck.UNKNOWN:
+        message = (f"a constraint was relaxed (slack {slack_max:.3g}) at x = "
+                   f"{np.round(x0, 6).tolist()}; whether the hard problem is feasible there is "
+                   "not decided (not linear with affine sets: no LP answers it)")
     return replace(sol, value=report.total + penalised, stage_costs=report.stage_costs,
                    slack_max=slack_max, soft_dual_max=dual_max, penalty_check=check,
                    message=message)
