@@ -19,12 +19,14 @@ check (:mod:`hcmpc.solvers.soft`) compares with the penalties.
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from hcmpc.interrupts import interruptible
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.sets.soft import SLACK_CURVATURE
 from hcmpc.solution import Solution, Status
@@ -133,14 +135,20 @@ class SoftDaqpSolver(BuiltSolver):
                                       np.full(self.qp.G.shape[0], -_INF)])
         self._sense = np.zeros(n + self.qp.G.shape[0], dtype=np.int32)
         self._A = np.ascontiguousarray(self.soft.G)
+        #: solves abandoned by a signal hold it until they end (hcmpc.interrupts)
+        self._busy = threading.Lock()
+
+    def _daqp_call(self, x0: np.ndarray) -> tuple[Any, ...]:
+        soft, n = self.soft, self.soft.n_var
+        with self._busy:
+            self._upper[n:] = soft.rhs(x0)
+            return self._daqp.solve(soft.H, soft.linear_term(x0), self._A, self._upper,
+                                    self._lower, self._sense, **self.settings)
 
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
         soft, n = self.soft, self.soft.n_var
-        self._upper[n:] = soft.rhs(x0)
         start = time.perf_counter()
-        z, fval, exitflag, info = self._daqp.solve(
-            soft.H, soft.linear_term(x0), self._A, self._upper, self._lower, self._sense,
-            **self.settings)
+        z, fval, exitflag, info = interruptible(self._daqp_call, x0)
         elapsed = time.perf_counter() - start
         iters = int(info.get("iterations", 0))
         if exitflag not in (1, 2):
@@ -173,6 +181,7 @@ class SoftOsqpSolver(BuiltSolver):
         self.qp = soft.qp
         n, m = soft.n_var, soft.G.shape[0]
         self._u = np.concatenate([soft.ub, np.zeros(m)])
+        self._busy = threading.Lock()
         self._solver = osqp.OSQP()
         self._solver.setup(P=sp.csc_matrix(np.triu(soft.H)), q=np.zeros(n),
                            A=sp.csc_matrix(np.vstack([np.eye(n), soft.G])),
@@ -185,17 +194,27 @@ class SoftOsqpSolver(BuiltSolver):
         except TypeError:  # OSQP < 1.0 has no raise_error
             return self._solver.solve()
 
+    def _osqp_call(self, x0: np.ndarray) -> Any:
+        """Update and solve under ``_busy`` (an abandoned solve is waited for); once more from
+        a cold start when the warm one ends inaccurate."""
+        from hcmpc.solvers.osqp_ import map_status
+
+        soft, n = self.soft, self.soft.n_var
+        with self._busy:
+            self._u[n:] = soft.rhs(x0)
+            self._solver.update(q=soft.linear_term(x0), u=self._u)
+            res = self._run()
+            if map_status(str(res.info.status)) is not Status.OPTIMAL:
+                self._solver.warm_start(x=np.zeros(n), y=np.zeros(self._u.size))
+                res = self._run()
+            return res
+
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
         from hcmpc.solvers.osqp_ import map_status
 
         soft, n = self.soft, self.soft.n_var
-        self._u[n:] = soft.rhs(x0)
-        self._solver.update(q=soft.linear_term(x0), u=self._u)
         start = time.perf_counter()
-        res = self._run()
-        if map_status(str(res.info.status)) is not Status.OPTIMAL:  # once more, cold
-            self._solver.warm_start(x=np.zeros(n), y=np.zeros(self._u.size))
-            res = self._run()
+        res = interruptible(self._osqp_call, x0)  # a signal is acted on at once
         elapsed = time.perf_counter() - start
         raw, iters = str(res.info.status), int(res.info.iter)
         status = map_status(raw)
