@@ -1,16 +1,17 @@
 """Soft state sets: an L1 exact penalty on the violation of ``X1`` or ``X2``, declared once.
 
-A set marked soft (``[sets.X1] soft = true``, or ``HCMPCProblem(..., soft_X1=SoftSet(soft=True))``)
-is relaxed by one slack ``s >= 0`` per constraint row and predicted state,
+A set marked soft (``[sets.X1] soft = true``, the flag ``--soft-X1``, or
+``HCMPCProblem(..., soft_X1=SoftSet(soft=True))``) is relaxed by one slack ``s >= 0`` per constraint row and predicted state,
 ``g(x_{j-1}, x_j) <= s``, and the cost gains
 
 .. math::
 
     \\rho \\sum_{j, i} \\Big(s_{j,i} + \\tfrac{c}{2} s_{j,i}^2\\Big),
-    \\qquad c = :data:`SLACK_CURVATURE`,
+    \\qquad c = 10^{-3},
 
-the exact penalty of Fletcher (*Practical Methods of Optimization*, 12.3) with a
-small curvature that keeps the QP Hessian positive definite (DAQP needs it).
+(``c`` is :data:`SLACK_CURVATURE`), the exact penalty of Fletcher (*Practical
+Methods of Optimization*, 12.3) with a small curvature that keeps the QP Hessian
+positive definite (DAQP needs it).
 The curvature does not change exactness: at ``s = 0`` the penalty's slope is
 ``rho``, so whenever ``rho`` exceeds the largest multiplier of the softened rows
 of the hard problem (its dual norm) the soft problem has the hard solution,
@@ -22,6 +23,7 @@ multipliers (:class:`~hcmpc.solution.PenaltyCheck`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -39,11 +41,23 @@ DUAL_MARGIN = 1e-6
 SLACK_TOL = 1e-8
 
 
-_SOFT_HELP = "relax {name} with an L1 exact penalty (one slack per row and predicted state)"
-_PENALTY_HELP = "exact-penalty weight of the slacks (must exceed the largest multiplier of the " \
-    "softened rows)"
 #: the commands whose flags soften X1 or X2 of the config
 FLAG_COMMANDS = ("simulate", "certify", "sweep")
+
+
+def _soft_field(name: str | None = None) -> Any:
+    """The ``soft`` key (with the flag ``--soft-NAME`` for a set ``name``)."""
+    flag = {"flag": f"--soft-{name}", "commands": FLAG_COMMANDS} if name else {"commands": ()}
+    return setting(False, f"relax {name or 'this set'} with an L1 exact penalty (one slack per "
+                   "row and predicted state)", **flag)
+
+
+def _penalty_field(name: str | None = None) -> Any:
+    """The ``penalty`` key (with the flag ``--penalty-NAME`` for a set ``name``)."""
+    flag = {"flag": f"--penalty-{name}", "metavar": "P", "commands": FLAG_COMMANDS} if name \
+        else {"commands": ()}
+    return setting(DEFAULT_PENALTY, f"exact-penalty weight of {name or 'the'} slacks (must "
+                   "exceed the largest multiplier of the softened rows)", gt=0.0, **flag)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -66,8 +80,8 @@ class SoftSet(Settings):
 
     TABLE = "sets.NAME"
 
-    soft: bool = setting(False, _SOFT_HELP.format(name="this set"), commands=())
-    penalty: float = setting(DEFAULT_PENALTY, _PENALTY_HELP, gt=0.0, commands=())
+    soft: bool = _soft_field()
+    penalty: float = _penalty_field()
 
     @property
     def weight(self) -> float | None:
@@ -81,15 +95,12 @@ HARD = SoftSet()
 
 def soft_flags(name: str) -> type[SoftSet]:
     """The :class:`SoftSet` keys of ``[sets.NAME]`` with their flags (``--soft-X1``,
-    ``--penalty-X1``): the same fields, declared here once for every set that has flags."""
+    ``--penalty-X1``): the same declarations (:func:`_soft_field`, :func:`_penalty_field`)
+    with the set's flag spelling."""
     cls = type(f"Soft{name}", (SoftSet,), {
         "__doc__": f"The soft keys of ``[sets.{name}]`` (:class:`SoftSet`) as flags.",
         "__annotations__": {"soft": bool, "penalty": float},
-        "TABLE": f"sets.{name}",
-        "soft": setting(False, _SOFT_HELP.format(name=name), flag=f"--soft-{name}",
-                        commands=FLAG_COMMANDS),
-        "penalty": setting(DEFAULT_PENALTY, f"{name}'s {_PENALTY_HELP}", gt=0.0,
-                           flag=f"--penalty-{name}", metavar="P", commands=FLAG_COMMANDS),
+        "TABLE": f"sets.{name}", "soft": _soft_field(name), "penalty": _penalty_field(name),
     })
     return dataclass(frozen=True, kw_only=True)(cls)
 
