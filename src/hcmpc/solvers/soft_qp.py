@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from hcmpc.interrupts import interruptible
+from hcmpc.interrupts import INTERRUPTIBLE_SIZE, interruptible
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.sets.soft import SLACK_CURVATURE
 from hcmpc.solution import Solution, Status
@@ -137,6 +137,8 @@ class SoftDaqpSolver(BuiltSolver):
         self._A = np.ascontiguousarray(self.soft.G)
         #: solves abandoned by a signal hold it until they end (hcmpc.interrupts)
         self._busy = threading.Lock()
+        #: solved in a worker thread (a signal acts at once) only where a solve may be long
+        self._large = n * (n + self.qp.G.shape[0]) > INTERRUPTIBLE_SIZE
 
     def _daqp_call(self, x0: np.ndarray) -> tuple[Any, ...]:
         soft, n = self.soft, self.soft.n_var
@@ -148,7 +150,8 @@ class SoftDaqpSolver(BuiltSolver):
     def _solve(self, x0: np.ndarray, warm_start: Solution | None) -> Solution:
         soft, n = self.soft, self.soft.n_var
         start = time.perf_counter()
-        z, fval, exitflag, info = interruptible(self._daqp_call, x0)
+        z, fval, exitflag, info = interruptible(self._daqp_call, x0) if self._large \
+            else self._daqp_call(x0)
         elapsed = time.perf_counter() - start
         iters = int(info.get("iterations", 0))
         if exitflag not in (1, 2):
