@@ -55,6 +55,25 @@ class Status(enum.Enum):
         return table.get(key, cls.SOLVER_ERROR)
 
 
+class PenaltyCheck(enum.Enum):
+    """What the multipliers of one solve say about its soft rows.
+
+    ``EXACT``: every slack is zero and every softened row's multiplier is below the
+    penalty, so the solution is the hard problem's. ``RELAXED``: a slack is positive and
+    the hard problem is infeasible at this state (an LP says so), so the solution is the
+    least violation. ``TOO_SMALL``: a slack is positive (or a multiplier reaches the
+    penalty) although the hard problem is feasible: raise the penalty. ``UNKNOWN``: a
+    slack is positive and the problem is not linear with affine sets, so no LP decides
+    its hard feasibility. ``HARD``: the problem has no soft set.
+    """
+
+    HARD = "hard"
+    EXACT = "exact"
+    RELAXED = "relaxed"
+    TOO_SMALL = "penalty too small"
+    UNKNOWN = "relaxed (hard feasibility unknown)"
+
+
 @dataclass(frozen=True)
 class Multipliers:
     """Lagrange multipliers of a solution in the stage-wise layout.
@@ -128,6 +147,14 @@ class Solution:
     multipliers : Multipliers or None
         Lagrange multipliers at the solution (backends that report them, such
         as ``sqp``); a warm start's multipliers start the dual iterate.
+    slack_max : float
+        Largest slack of a soft set's row (``max(0, g(x_{j-1}, x_j))`` of the returned
+        trajectory; 0 for a problem without soft sets, :mod:`hcmpc.sets.soft`).
+    soft_dual_max : float
+        Largest multiplier of a softened row (what the exact penalty must exceed).
+    penalty_check : PenaltyCheck
+        What that multiplier and the slacks say: the hard solution (``EXACT``), the least
+        violation of an infeasible hard problem (``RELAXED``), or a penalty too small.
     """
 
     status: Status
@@ -143,6 +170,9 @@ class Solution:
     active_set: np.ndarray | None = None
     message: str = ""
     multipliers: Multipliers | None = None
+    slack_max: float = 0.0
+    soft_dual_max: float = 0.0
+    penalty_check: PenaltyCheck = PenaltyCheck.HARD
     success: bool = field(init=False)
 
     def __post_init__(self) -> None:

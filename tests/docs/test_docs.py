@@ -96,6 +96,14 @@ def _setpoints(run: PageRun) -> None:
     assert [s.start for s in run.namespace["run"].segments] == [0, 150]
 
 
+def _soft_constraints(run: PageRun) -> None:
+    soft = json.loads((run.folder / "soft.json").read_text())
+    assert soft["status"] == "completed" and soft["slack_max"] > 0.1
+    assert len(soft["slacks"]) == soft["steps"] and soft["slacks"][-1] == 0.0
+    hard = [c for c in run.commands if "examples/mass_spring_damper.toml" in c.argv]
+    assert hard and hard[0].code == 1 and "infeasible" in hard[0].err
+
+
 CHECKS: dict[str, Callable[[PageRun], None]] = {
     "README.md": _readme,
     "certificates.md": _certificates,
@@ -105,6 +113,7 @@ CHECKS: dict[str, Callable[[PageRun], None]] = {
     "interop.md": _interop,
     "configuration.md": _configuration,
     "setpoints.md": _setpoints,
+    "soft-constraints.md": _soft_constraints,
 }
 
 

@@ -232,3 +232,22 @@ def test_invariant_X1_is_translated_and_stays_invariant() -> None:
     assert check_control_invariance(moved.problem).invariant is True
     res = moved.run.controller().solve(moved.simulation.x0)
     assert res.success and np.allclose(moved.simulation.x0, [-1.2, 0.5])
+
+
+def test_the_c_export_refuses_a_shifted_problem(tmp_path: Path) -> None:
+    from hcmpc.export import export
+
+    problem = track(load_config(MSD).problem, TARGET)
+    with pytest.raises(ConfigError, match="the C export takes the model's own state") as err:
+        export(HCMPC(problem), tmp_path / "out", verify_export=False)
+    assert err.value.field == "target" and not (tmp_path / "out").exists()
+
+
+def test_soft_sets_stay_soft_about_the_target() -> None:
+    data = msd_data(target={"x": TARGET})
+    data["sets"]["X1"]["soft"] = True
+    cfg = parse_config(data)
+    assert cfg.problem.soft_X1.soft and not cfg.problem.soft_X2.soft
+    assert cfg.problem.coordinates is not None
+    sol = cfg.run.controller().solve(cfg.simulation.x0)
+    assert sol.success

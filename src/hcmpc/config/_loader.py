@@ -22,11 +22,12 @@ from hcmpc.config._fields import (
     did_you_mean,
     fields_as,
     join,
+    write_key,
 )
 from hcmpc.config._imports import CodePolicy, code_policy
 from hcmpc.config._models import options_table, parse_cost, parse_inputs, parse_model
 from hcmpc.config._sets import DOMAIN, SetBuilder
-from hcmpc.config._target import tracked
+from hcmpc.config._target import tracked_config
 from hcmpc.config._toml import read_toml
 from hcmpc.runspec import RunSpec, sources_of
 from hcmpc.settings.run import HorizonSettings, SimulationSettings, SolverSettings
@@ -34,6 +35,7 @@ from hcmpc.exceptions import BackendUnavailableError, ConfigError
 from hcmpc.problem import HCMPCProblem, OptimalControlProblem
 from hcmpc.sets import ConstraintSchedule, Segment
 from hcmpc.sets.schedule import check_hc_horizons
+from hcmpc.sets.soft import HARD
 from hcmpc.solvers import backend_names, get_backend
 from hcmpc.solvers.options import allowed_names
 
@@ -182,9 +184,7 @@ def apply_overrides(data: Mapping[str, Any],
         for key, value in values.items():
             if value is None:
                 continue
-            table = out.setdefault(section, {})
-            if isinstance(table, dict):
-                table[key] = value
+            write_key(out, section, key, value)
     return out
 
 
@@ -255,7 +255,7 @@ def parse_config(data: Mapping[str, Any],
                "code_dirs": tuple(str(d) for d in policy.code_dirs),
                "allow_modules": tuple(policy.allow_modules),
                "allow_solver_options": trusted, "sources": sources, "reparse": family_of}
-        return _parse_config(data, run, base_dir)
+        return tracked_config(_parse_config(data, run, base_dir))  # [target], [cost] S
 
 
 def _parse_config(data: Mapping[str, Any], run: dict[str, Any],
@@ -297,17 +297,17 @@ def _parse_config(data: Mapping[str, Any], run: dict[str, Any],
             raise ConfigError("sets.X1", f"X1 must be a constraint, not {DOMAIN!r}")
         X2 = builder.named("X2", "sets.X2") if builder.defines("X2") else None
         with fields_as(_PROBLEM_FIELDS):
-            problem = HCMPCProblem(part.dynamics, cost, inputs, X1, X2, N, Ntilde)
+            problem = HCMPCProblem(part.dynamics, cost, inputs, X1, X2, N, Ntilde,
+                                   soft_X1=builder.soft_of("X1"),
+                                   soft_X2=builder.soft_of("X2") if X2 is not None else HARD)
+            ocp = problem.hc()
     for name in builder.names():  # report errors in sets nothing refers to, too
         builder.named(name, join("sets", name))
-    simulation = parse_simulation(root.table("simulation"), nx, part.x0)
-    problem, simulation = tracked(root, problem, simulation)  # [target], [cost] S
-    ocp = ocp if problem is None else problem.hc()
 
     horizons = (HorizonSettings() if problem is None else
                 HorizonSettings(N=problem.N, Ntilde=problem.Ntilde))
     spec = RunSpec(problem=problem if problem is not None else ocp, horizon=horizons,
-                   simulation=simulation,
+                   simulation=parse_simulation(root.table("simulation"), nx, part.x0),
                    solver=parse_solver(root.table("solver")),
                    certify=parse_certify(root.table("certify")), **run)
     return Config(
@@ -347,7 +347,8 @@ def parse_schedule(raw: Any, builder: SetBuilder) -> ConstraintSchedule:
         constraint = builder.build(set_value, t.field("set"))
         default_label = set_value if isinstance(set_value, str) else f"segment{i}"
         label = t.string("label", default=default_label)
-        segments.append(Segment(constraint, length, label))
+        soft = builder.soft_of(set_value) if isinstance(set_value, str) else HARD
+        segments.append(Segment(constraint, length, label, soft.weight))
     name = "MCH(" + ", ".join(f"{s.label}:{s.length}" for s in segments) + ")"
     return ConstraintSchedule(tuple(segments), name=name)
 

@@ -39,6 +39,7 @@ from hcmpc.sets import (
     NormBound,
     Polytope,
 )
+from hcmpc.sets.soft import HARD, SoftSet
 from hcmpc.sets.invariant import (
     InvariantPolytope,
     InvariantSetOptions,
@@ -54,6 +55,8 @@ DOMAIN = "domain"
 SET_KINDS: dict[str, tuple[str, ...]] = schema.SET_KINDS
 
 _ALL_SET_KEYS = sorted({"kind", *(k for keys in SET_KINDS.values() for k in keys)})
+#: the keys of :class:`~hcmpc.sets.soft.SoftSet` (read by the builder, not by a kind)
+_SOFT_KEYS = SoftSet.toml_keys()
 
 
 def _infer_kind(table: Table) -> str:
@@ -121,6 +124,7 @@ class SetBuilder:
         self.predefined = dict(predefined or {})
         self.base_dir = base_dir
         self._built: dict[str, Constraint | None] = {}
+        self._soft: dict[str, SoftSet] = {}
         self._active: list[str] = []
         if sets is not None and DOMAIN in sets:
             raise ConfigError(join(sets.path, DOMAIN), f"{DOMAIN!r} is reserved (it means no constraint)")
@@ -138,7 +142,7 @@ class SetBuilder:
             return None
         if name in self._built:
             return self._built[name]
-        if self.sets is not None and name in self.sets:
+        if self.sets is not None and name in self.sets and not self._softens_predefined(name):
             if name in self._active:
                 chain = " -> ".join([*self._active[self._active.index(name):], name])
                 raise ConfigError(field, f"sets refer to each other in a cycle: {chain}")
@@ -149,6 +153,9 @@ class SetBuilder:
                 self._active.pop()
         elif name in self.predefined:
             built = self.predefined[name]
+            if self.sets is not None and name in self.sets:  # [sets.X1] soft = true only
+                self._soft[join("sets", name)] = self._softness(
+                    Table(self.sets.data[name], join("sets", name)))
         else:
             known = self.names()
             raise ConfigError(
@@ -169,8 +176,40 @@ class SetBuilder:
         else:
             kind = _infer_kind(table)
         table.check_keys(("kind", *SET_KINDS[kind]))
+        self._soft[path] = self._softness(table)
         method = getattr(self, "_" + kind.replace("-", "_"))
         return method(table)
+
+    def _softens_predefined(self, name: str) -> bool:
+        """A ``[sets.NAME]`` table of soft keys only, for a set the built-in model defines."""
+        raw = self.sets.data.get(name) if self.sets is not None else None
+        return name in self.predefined and isinstance(raw, dict) and bool(raw) \
+            and set(raw) <= set(_SOFT_KEYS)
+
+    def _softness(self, table: Table) -> SoftSet:
+        """The ``soft``/``penalty`` keys of a set table (:class:`~hcmpc.sets.soft.SoftSet`)."""
+        given = {k: table.raw(k) for k in _SOFT_KEYS if k in table}
+        if not given:
+            return HARD
+        if table.path.count(".") != 1 or not table.path.startswith("sets."):
+            key = next(iter(given))
+            raise ConfigError(table.field(key), "soft and penalty belong to a whole set "
+                              "([sets.NAME]), not to a part of one")
+        soft = SoftSet.from_table(given, table.path)
+        if "penalty" in given and not soft.soft:
+            raise ConfigError(table.field("penalty"), "only a soft set has a penalty; add "
+                              "soft = true or remove penalty")
+        return soft
+
+    def soft_of(self, name: str) -> SoftSet:
+        """Whether the set called ``name`` is soft (a reference ``X2 = "velocity"`` follows the
+        set it names); built sets only."""
+        seen: set[str] = set()
+        while self.sets is not None and isinstance(self.sets.data.get(name), str) \
+                and name not in seen:
+            seen.add(name)
+            name = self.sets.data[name]
+        return self._soft.get(join("sets", name), HARD)
 
     # -- one builder per kind -------------------------------------------------
     def _domain(self, table: Table) -> None:

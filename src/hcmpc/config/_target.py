@@ -10,6 +10,9 @@ runs the shifted problem unchanged. ``hcmpc simulate`` maps its results back
 
 from __future__ import annotations
 
+import dataclasses
+from typing import TYPE_CHECKING
+
 from hcmpc.config import schema
 from hcmpc.config._fields import Table, fields_as
 from hcmpc.exceptions import ConfigError
@@ -18,7 +21,21 @@ from hcmpc.settings import SimulationSettings
 from hcmpc.settings.target import InputRateSettings, TargetSettings
 from hcmpc.tracking import steady_state, track, with_input_rate
 
+if TYPE_CHECKING:
+    from hcmpc.config._loader import Config
+
 RATE_KEYS = InputRateSettings.toml_keys()
+
+
+def tracked_config(cfg: Config) -> Config:
+    """``cfg`` with its problem about the target and with the input rate (:func:`tracked`)."""
+    root = Table(cfg.run.config_data or {}, "")
+    problem, simulation = tracked(root, cfg.problem, cfg.simulation)
+    if problem is cfg.problem:
+        return cfg
+    assert problem is not None
+    run = cfg.run.replace(problem=problem, simulation=simulation)
+    return dataclasses.replace(cfg, run=run, ocp=problem.hc())
 
 
 def tracking_settings(root: Table) -> tuple[TargetSettings, InputRateSettings]:

@@ -11,6 +11,7 @@ from hcmpc.settings.certify import CertifyOptions
 from hcmpc.settings.execution import ExecutionOptions
 from hcmpc.settings.run import HorizonSettings, SimulationSettings, SolverSettings
 from hcmpc.settings.target import InputRateSettings, TargetSettings
+from hcmpc.sets.soft import SOFT_FLAGS
 
 #: the settings of a run that a configuration's tables hold (and their flags override)
 RUN = (HorizonSettings, SimulationSettings, SolverSettings, CertifyOptions)
@@ -18,7 +19,7 @@ RUN = (HorizonSettings, SimulationSettings, SolverSettings, CertifyOptions)
 #: flags like the others, but part of the problem (its hash, :mod:`hcmpc.tracking`)
 PROBLEM = (TargetSettings, InputRateSettings)
 #: every settings class of a run, in the order the reference and ``hcmpc config`` list them
-ALL = (*RUN, *PROBLEM, ExecutionOptions)
+ALL = (*RUN, *PROBLEM, ExecutionOptions, *SOFT_FLAGS)
 
 __all__ = ["ALL", "PROBLEM", "RUN", "CertifyOptions", "ExecutionOptions", "HorizonSettings",
            "InputRateSettings", "SimulationSettings", "SolverSettings", "TargetSettings"]

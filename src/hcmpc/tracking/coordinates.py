@@ -177,7 +177,8 @@ def _rebuilt(problem: HCMPCProblem, coords: Coordinates, **parts: Any) -> HCMPCP
     given = {"dynamics": problem.dynamics, "cost": problem.cost, "inputs": problem.inputs,
              "X1": problem.X1, "X2": problem.X2, **parts}
     return HCMPCProblem(given["dynamics"], given["cost"], given["inputs"], given["X1"],
-                        given["X2"], problem.N, problem.Ntilde, coordinates=coords)
+                        given["X2"], problem.N, problem.Ntilde, soft_X1=problem.soft_X1,
+                        soft_X2=problem.soft_X2, coordinates=coords)
 
 
 def track(problem: HCMPCProblem, x: Any, u: Any = None) -> HCMPCProblem:
