@@ -1,4 +1,4 @@
-"""``hcmpc export``: sources written, compiled, verified; a nonlinear model exits 2."""
+"""``hcmpc export``: sources written, compiled, verified; a model without C kernels exits 2."""
 
 from __future__ import annotations
 
@@ -38,12 +38,20 @@ def test_export_writes_a_verified_library_that_make_builds(tmp_path, capsys):
         assert (out / "libhcmpc_controller.a").exists()
 
 
-def test_nonlinear_model_exits_2_with_one_line(tmp_path, capsys):
+def test_a_model_without_c_kernels_exits_2_with_one_line(tmp_path, capsys, monkeypatch):
+    """A nonlinear model is exported as the SQP (tests/export/test_nonlinear.py); one whose
+    kernels CasADi cannot generate is refused before any work."""
+    from hcmpc.transcription import sqp_kernels
+
+    def refuse(layout):
+        raise RuntimeError("code generation not supported for Callback")
+
+    monkeypatch.setattr(sqp_kernels, "kernel_set", refuse)
     code = main(["export", str(ROOT / "examples/pendulum/pendulum.toml"), "--out",
                  str(tmp_path / "p")])
     err = capsys.readouterr().err.strip()
     assert code == 2
-    assert err.count("\n") == 0 and "linear-quadratic problems only" in err
+    assert err.count("\n") == 0 and "cannot be exported as C" in err
     assert not (tmp_path / "p").exists()
 
 

@@ -1,4 +1,4 @@
-"""``hcmpc export``: write a linear-quadratic controller as a C99 library and verify it.
+"""``hcmpc export``: write a controller as a dependency-free C99 library and verify it.
 
 The config's controller (``--N``/``--Ntilde`` override the horizons) is written
 to ``--out DIR`` by :func:`hcmpc.export.export`; the README gets the
@@ -7,8 +7,11 @@ flags ``--sigma``, ``--mode``, ``--aux-backend`` ... replace them, declared in
 :mod:`hcmpc.settings.certify`), the verification compiles the library and
 compares the closed loops of C and Python. Progress goes to stderr
 (:mod:`hcmpc.cli._progress`). No file of the export may be an input of the run
-(the config, a module its code references load). Exit 0 when the verification passed, 1 when it did not, 2 for a
-configuration the export refuses (a nonlinear model). A K-segment
+(the config, a module its code references load). A nonlinear model is exported as
+hcmpc's converged SQP (:mod:`hcmpc.export.nonlinear`; ``--max-iter`` and
+``--time-budget`` are its real-time limits). Exit 0 when the verification passed,
+1 when it did not, 2 for a configuration the export refuses (a model CasADi cannot
+generate C for, an oversized QP). A K-segment
 ``[[schedule]]`` config is exported and verified without certificates (they are
 stated for the two-horizon problem).
 """
@@ -34,11 +37,13 @@ def add_export_parser(sub: Any) -> argparse.ArgumentParser:
     """Register ``hcmpc export`` on the subparsers object ``sub``."""
     p = add_command(
         sub, "export", summary="write the controller as a dependency-free C library, verified",
-        description="Write the linear-quadratic controller of CONFIG as C99 sources "
-                    "(hcmpc_controller.h/.c, the solver, a Makefile and a README with the "
-                    "certificates) into --out, compile it with the system's cc and run the same "
-                    "closed loops in C and Python.",
+        description="Write the controller of CONFIG as C99 sources (hcmpc_controller.h, "
+                    "the data, the solver: a QP solver for linear-quadratic problems, hcmpc's "
+                    "converged SQP with CasADi-generated kernels for nonlinear ones; a Makefile "
+                    "and a README with the certificates) into --out, compile it with the "
+                    "system's cc and run the same closed loops in C and Python.",
         examples=["hcmpc export examples/double_integrator.toml --out ctrl/",
+                  "hcmpc export examples/quadrotor.toml --out quad-ctrl --time-budget 0.002",
                   "hcmpc export scalar --N 7 --Ntilde 3 --out scalar-ctrl --json"])
     p.add_argument("config", help="a TOML file or the name of a built-in config")
     add_flags(p, "export")
@@ -70,9 +75,11 @@ def check_export_outputs(cfg: Any, out: str | Path) -> None:
     from hcmpc.export.build import library_path
     from hcmpc.export.csource import CONTROLLER_FILES, SOLVER_FILES
     from hcmpc.export.selfcheck import CHECK_FILE
+    from hcmpc.export.sqp_source import FIXED_FILES, GENERATED_FILES
 
     folder = Path(out).expanduser()
-    names = [*CONTROLLER_FILES, *SOLVER_FILES, "Makefile", CHECK_FILE, "README.md"]
+    names = [*CONTROLLER_FILES, *SOLVER_FILES, *GENERATED_FILES, *FIXED_FILES, "Makefile",
+             "CMakeLists.txt", CHECK_FILE, "README.md"]
     check_run_outputs(cfg, {f"--out ({name})": folder / name for name in names})
     check_outputs({"--out (library)": library_path(folder)}, config_inputs(cfg))
 
@@ -96,12 +103,18 @@ def _export_run(args: argparse.Namespace, cfg: Any, options: ExportOptions,
     """Build, certify (HC configs, verified exports) and export; the result and the report."""
     from hcmpc.export import export
     from hcmpc.export.data import check_size, exportable_qp
+    from hcmpc.export.nonlinear import reference_controller
 
     with flags_named(overrides):
-        check_size(cfg.ocp)  # before the solver condenses a QP the export would refuse
+        linear = cfg.ocp.is_linear_quadratic
+        if linear:
+            check_size(cfg.ocp)  # before the solver condenses a QP the export would refuse
         progress.stage("building the solver")
         mpc = cfg.run.controller()
-        exportable_qp(mpc)  # refuses a nonlinear model or an oversized QP before any work
+        if linear:
+            exportable_qp(mpc)  # refuses an oversized QP before any work
+        else:  # refuses a model CasADi cannot generate C for, before any certificate
+            reference_controller(mpc, options.max_iter)
         report = None
         if cfg.problem is not None and options.verify:
             from hcmpc.certificates import certify
@@ -117,7 +130,8 @@ def _export_run(args: argparse.Namespace, cfg: Any, options: ExportOptions,
                         steps=cfg.simulation.steps, verify_export=options.verify,
                         config_hash=config_hash(cfg.source, overrides),
                         state_names=cfg.state_names, input_names=cfg.input_names,
-                        progress=progress.fraction)
+                        progress=progress.fraction, max_iter=options.max_iter,
+                        time_budget=options.time_budget)
     return result, report
 
 

@@ -17,7 +17,9 @@ from hcmpc.export.csource import write_sources
 from hcmpc.export.data import ExportData, SolverSettings, export_data
 from hcmpc.export.files import publish, staging, write_new
 from hcmpc.export.readme import Problem, readme
+from hcmpc.export.options import ExportOptions
 from hcmpc.export.selfcheck import CHECK_FILE, check_program
+from hcmpc.export.sqp_source import SQPExportData
 from hcmpc.export.verify import Verification, refused_state, sample_states, verify
 from hcmpc.interrupts import deferred_signals
 from hcmpc.progress import progress_callback
@@ -36,7 +38,8 @@ class ExportResult:
     folder : Path
     files : tuple of Path
         The sources, ``Makefile``, ``hcmpc_check.c`` (verified exports) and ``README.md``.
-    data : ExportData
+    data : ExportData or SQPExportData
+        The QP's arrays (linear-quadratic problems) or the SQP's data (nonlinear ones).
     data_hash : str
         SHA-256 of the exported arrays (identifies the controller).
     config_hash : str or None
@@ -48,7 +51,7 @@ class ExportResult:
 
     folder: Path
     files: tuple[Path, ...]
-    data: ExportData
+    data: ExportData | SQPExportData
     data_hash: str
     config_hash: str | None
     library: Path | None
@@ -63,6 +66,10 @@ class ExportResult:
         """The compiled controller, called through ``ctypes``."""
         if self.library is None:
             raise ConfigError("verify_export", "the export was not compiled (verify_export=False)")
+        if isinstance(self.data, SQPExportData):
+            from hcmpc.export.nonlinear import load
+
+            return load(self.library, self.data)
         return CompiledController(self.library, self.data.nx, self.data.nu)
 
 
@@ -99,8 +106,15 @@ def export(controller: HCMPC | MPC, folder: str | Path, *, report: Any = None,
            states: list[Any] | None = None, x0: Any = None, steps: int | None = None,
            verify_export: bool = True, config_hash: str | None = None,
            settings: SolverSettings | None = None, state_names: Sequence[str] | None = None,
-           input_names: Sequence[str] | None = None, progress: Any = None) -> ExportResult:
+           input_names: Sequence[str] | None = None, progress: Any = None,
+           max_iter: int | None = None, time_budget: float = 0.0) -> ExportResult:
     """Write ``controller`` as a C99 library into ``folder``, compile it and verify it.
+
+    A linear-quadratic problem is exported as its condensed QP and the dual
+    active-set solver ``hcmpc_ldp.c``; any other (a nonlinear model, a
+    non-quadratic cost or non-affine sets) as hcmpc's converged SQP with the
+    problem's CasADi kernels (:mod:`hcmpc.export.nonlinear`), verified against the
+    Python ``sqp`` controller of the same problem.
 
     Every file is written into a fresh folder first and moved into ``folder``
     when the export is complete (:mod:`hcmpc.export.files`): a failure or an
@@ -109,8 +123,8 @@ def export(controller: HCMPC | MPC, folder: str | Path, *, report: Any = None,
     Parameters
     ----------
     controller : HCMPC or MPC
-        A linear-quadratic controller (any constraint schedule, polytopic sets,
-        box or polytopic inputs); others raise :class:`ConfigError`.
+        Any constraint schedule, polytopic sets, box or polytopic inputs; a
+        nonlinear one needs a model CasADi can trace (else :class:`ConfigError`).
     folder : str or Path
         Created if missing; existing files of the same names are replaced (a
         link of such a name is replaced, its target left alone).
@@ -131,12 +145,18 @@ def export(controller: HCMPC | MPC, folder: str | Path, *, report: Any = None,
     config_hash : str, optional
         SHA-256 of the configuration, written into the sources and README.
     settings : SolverSettings, optional
-        Settings of the exported solver.
+        Settings of the exported QP solver (linear-quadratic problems).
     state_names, input_names : sequence of str, optional
         Names of the states and inputs in the README (default ``x[i]``, ``u[j]``).
     progress : callable, True or None
         ``progress(message, fraction)`` after each stage and verified closed
         loop (``True``: a bar on stderr, :mod:`hcmpc.progress`).
+    max_iter : int, optional
+        Nonlinear exports: the SQP's iteration cap per step (default: the ``sqp``
+        backend's ``max_iter``), for the C and the Python reference alike.
+    time_budget : float
+        Nonlinear exports: seconds per step, checked before each SQP iteration (0: none;
+        the verification runs without it).
 
     Returns
     -------
@@ -146,8 +166,23 @@ def export(controller: HCMPC | MPC, folder: str | Path, *, report: Any = None,
 
     if steps is None:
         steps = SimulationSettings.field("steps").default
-    data = export_data(controller, settings)
+    max_iter = ExportOptions.field("max_iter").validate(max_iter)
+    time_budget = ExportOptions.field("time_budget").validate(time_budget)
     folder = Path(folder)
+    if not controller.solver.problem.is_linear_quadratic:
+        from hcmpc.export.nonlinear import export_sqp
+
+        about = describe(controller, state_names, input_names)
+        with progress_callback(progress, "export", "fraction") as tell:
+            return export_sqp(controller, folder, report=report, states=states, x0=x0,
+                              steps=steps, verify_export=verify_export, config_hash=config_hash,
+                              about=about, max_iter=max_iter, time_budget=time_budget,
+                              tell=tell or (lambda message, fraction: None))
+    if max_iter is not None or time_budget:
+        raise ConfigError("max_iter" if max_iter is not None else "time_budget",
+                          "the iteration cap and the time budget are the nonlinear export's "
+                          "(a linear-quadratic export's QP solver has its own iteration limit)")
+    data = export_data(controller, settings)
     digest = data_hash(data)
     hashes = {"data sha256": digest}
     if config_hash:

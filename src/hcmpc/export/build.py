@@ -61,8 +61,11 @@ def library_path(folder: Path) -> Path:
     return folder / f"lib{LIB_NAME}{suffix}"
 
 
-def compile_library(folder: str | Path, compiler: str | None = None) -> Path:
+def compile_library(folder: str | Path, compiler: str | None = None,
+                    sources: tuple[str, ...] | None = None) -> Path:
     """Compile the export in ``folder`` into a shared library; returns its path.
+
+    ``sources`` are the C files (default: the linear export's).
 
     Raises
     ------
@@ -76,9 +79,10 @@ def compile_library(folder: str | Path, compiler: str | None = None) -> Path:
     if not cc:
         raise ConfigError("compiler", "no C compiler found (set CC or install cc/gcc/clang); "
                           "the export's sources are written but cannot be verified")
-    sources = [str(folder / f) for f in (*CONTROLLER_FILES, *SOLVER_FILES) if f.endswith(".c")]
+    names = sources or (*CONTROLLER_FILES, *SOLVER_FILES)
+    files = [str(folder / f) for f in names if f.endswith(".c")]
     out = library_path(folder)
-    cmd = [cc, *CFLAGS, "-shared", "-o", str(out), *sources, "-lm"]
+    cmd = [cc, *CFLAGS, "-shared", "-o", str(out), *files, "-lm"]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=COMPILE_TIMEOUT,
                               check=False)
@@ -109,8 +113,11 @@ class CompiledController:
         self.nx, self.nu, self.nz = nx, nu, nz
         self._lib = ctypes.CDLL(str(self.path))
         pointer = ctypes.POINTER(ctypes.c_double)
-        self._step, self._solve_z = self._lib.hcmpc_step, self._lib.hcmpc_solve_z
+        self._step = self._lib.hcmpc_step
+        self._solve_z = getattr(self._lib, "hcmpc_solve_z", None)  # the linear export's only
         for fn in (self._step, self._solve_z):
+            if fn is None:
+                continue
             fn.argtypes = [pointer, pointer, ctypes.POINTER(_Info)]
             fn.restype = ctypes.c_int
         self._x, self._u, self._z = np.zeros(nx), np.zeros(nu), np.zeros(max(nz, 1))
@@ -155,3 +162,49 @@ class CompiledController:
         return StepResult(status=status, u=self._u.copy() if ok else None,
                           iterations=int(self._info.iterations),
                           value=float(self._info.value) if ok else None)
+
+
+class SQPController(CompiledController):
+    """The exported nonlinear controller (``hcmpc_step`` with its warm start), via ``ctypes``.
+
+    Parameters
+    ----------
+    path : str or Path
+    nx, nu, N : int
+        ``HCMPC_NX``, ``HCMPC_NU``, ``HCMPC_N``.
+    """
+
+    def __init__(self, path: str | Path, nx: int, nu: int, N: int) -> None:
+        super().__init__(path, nx, nu)
+        self.N = N
+        self._lib.hcmpc_reset.restype = None
+        self._lib.hcmpc_reset.argtypes = []
+        self._lib.hcmpc_set_limits.restype = ctypes.c_int
+        self._lib.hcmpc_set_limits.argtypes = [ctypes.c_int, ctypes.c_double]
+        pointer = ctypes.POINTER(ctypes.c_double)
+        self._lib.hcmpc_prediction.restype = ctypes.c_int
+        self._lib.hcmpc_prediction.argtypes = [pointer, pointer]
+
+    def reset(self) -> None:
+        """Forget the warm start (``hcmpc_reset``): the next step starts cold."""
+        self._lib.hcmpc_reset()
+
+    def set_limits(self, max_iter: int, time_budget: float) -> None:
+        """``hcmpc_set_limits``: the iteration cap and the time budget in seconds (0: none).
+
+        Raises
+        ------
+        ConfigError
+            The C side refused the values (negative or not finite).
+        """
+        if self._lib.hcmpc_set_limits(int(max_iter), float(time_budget)) != 0:
+            raise ConfigError("time_budget", f"hcmpc_set_limits refused max_iter = {max_iter}, "
+                              f"time_budget = {time_budget} (negative or not finite)")
+
+    def prediction(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The last optimal prediction ``(states (N+1, nx), inputs (N, nu))``, or None."""
+        X, U = np.zeros((self.N + 1, self.nx)), np.zeros((self.N, self.nu))
+        pointer = ctypes.POINTER(ctypes.c_double)
+        if self._lib.hcmpc_prediction(X.ctypes.data_as(pointer), U.ctypes.data_as(pointer)):
+            return None
+        return X, U

@@ -42,11 +42,16 @@ def _array(name: str, values: np.ndarray) -> str:
     return f"static const double {name}[{flat.size}] = {{\n{body}\n}};\n"
 
 
-def header(data: ExportData, stamp: str) -> str:
-    """``hcmpc_controller.h``: dimensions, status codes, ``hcmpc_info`` and ``hcmpc_step``."""
+def status_enum() -> str:
+    """The C ``hcmpc_status`` enum: every refusal and every :class:`~hcmpc.solution.Status`."""
     codes = [f"    {enum} = {code},  /* {c_comment(meaning)} */"
              for code, (enum, _, meaning) in REFUSALS.items()]
     codes += [f"    {c_name(s)} = {code},  /* {c_comment(s.value)} */" for s, code in C_CODES.items()]
+    return "typedef enum {\n" + "\n".join(codes) + "\n} hcmpc_status;"
+
+
+def header(data: ExportData, stamp: str) -> str:
+    """``hcmpc_controller.h``: dimensions, status codes, ``hcmpc_info`` and ``hcmpc_step``."""
     return f"""/* {c_comment(stamp)} */
 #ifndef HCMPC_CONTROLLER_H
 #define HCMPC_CONTROLLER_H
@@ -58,9 +63,7 @@ def header(data: ExportData, stamp: str) -> str:
    HCMPC_STATE_OUT_OF_RANGE (beyond it the arithmetic could overflow) */
 #define HCMPC_X_MAX {state_range(data)!r}
 
-typedef enum {{
-{chr(10).join(codes)}
-}} hcmpc_status;
+{status_enum()}
 
 typedef struct {{
     int status;      /* an hcmpc_status */
@@ -99,7 +102,8 @@ static const hcmpc_ldp ldp = {{{data.nz}, {data.m}, M, {data.settings.max_iter},
 """
 
 
-def _names() -> str:
+def status_names() -> str:
+    """The ``case`` lines of ``hcmpc_status_name``."""
     cases = [f"    case {enum}: return {c_string(name)};" for enum, name, _ in REFUSALS.values()]
     cases += [f"    case {c_name(s)}: return {c_string(s.value)};" for s in C_CODES]
     return "\n".join(cases)
@@ -121,7 +125,7 @@ static const int ldp_status[] = {{{ldp_codes}}};
 const char *hcmpc_status_name(int status)
 {{
     switch (status) {{
-{_names()}
+{status_names()}
     default: return "unknown";
     }}
 }}
@@ -201,10 +205,15 @@ int hcmpc_step(const double *x, double *u, hcmpc_info *info)
 """
 
 
-def makefile(stamp: str = "") -> str:
-    """A ``Makefile`` building ``lib<LIB_NAME>.a`` and ``.so`` with :data:`CFLAGS`."""
-    objs = " ".join(f.replace(".c", ".o") for f in (*CONTROLLER_FILES, *SOLVER_FILES)
-                    if f.endswith(".c"))
+def makefile(stamp: str = "", sources: tuple[str, ...] | None = None,
+             headers: tuple[str, ...] = ("hcmpc_controller.h", "hcmpc_ldp.h")) -> str:
+    """A ``Makefile`` building ``lib<LIB_NAME>.a`` and ``.so`` with :data:`CFLAGS`.
+
+    ``sources`` (default: the linear export's) are compiled, each depending on ``headers``.
+    """
+    if sources is None:
+        sources = tuple(f for f in (*CONTROLLER_FILES, *SOLVER_FILES) if f.endswith(".c"))
+    objs = " ".join(f.replace(".c", ".o") for f in sources)
     return f"""# Builds the exported HC-MPC controller (C99, needs only libm).
 # {make_comment(stamp)}
 CC ?= cc
@@ -213,7 +222,7 @@ OBJS = {objs}
 
 all: lib{LIB_NAME}.a lib{LIB_NAME}.so
 
-%.o: %.c hcmpc_controller.h hcmpc_ldp.h
+%.o: %.c {" ".join(headers)}
 \t$(CC) $(CFLAGS) -c $< -o $@
 
 lib{LIB_NAME}.a: $(OBJS)

@@ -21,6 +21,11 @@ class ExportOptions(Settings):
     verify : bool
         Compile the library, run the same closed loops in C and Python and
         certify the controller for the README.
+    max_iter : int or None
+        Nonlinear exports: SQP iterations per step (``None``: the ``sqp``
+        backend's limit).
+    time_budget : float
+        Nonlinear exports: seconds per step (0: none).
     """
 
     TABLE = "export"
@@ -30,3 +35,10 @@ class ExportOptions(Settings):
     verify: bool = setting(True, "write the sources only: no compilation, verification or "
                            "certificates", negate=True, toml=False, unset="verified",
                            commands=COMMANDS)
+    max_iter: int | None = setting(None, "nonlinear exports: the SQP's iteration cap per step "
+                                   "(HCMPC_MAX_ITERATIONS beyond it)", kind="int", ge=0,
+                                   le=10000, toml=False, unset="the sqp backend's max_iter",
+                                   metavar="K", commands=COMMANDS)
+    time_budget: float = setting(0.0, "nonlinear exports: seconds per step, checked before each "
+                                 "SQP iteration (HCMPC_TIME_LIMIT beyond it; 0: none)", ge=0.0,
+                                 toml=False, metavar="S", commands=COMMANDS)

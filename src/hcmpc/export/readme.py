@@ -75,7 +75,14 @@ def _set_text(constraint: Any, states: Sequence[str]) -> list[str]:
     if constraint is None:
         return ["unconstrained"]
     if not getattr(constraint, "is_affine", False):
-        return [f"not affine ({md(type(constraint).__name__)})"]
+        parts = getattr(constraint, "parts", None)
+        if parts:  # an intersection: each part in turn
+            out = [f"the intersection of {len(parts)} sets:"]
+            for i, part in enumerate(parts):
+                out += ["", f"Part {i + 1}: ", "", *_set_text(part, states)]
+            return out
+        text = " ".join(repr(constraint).split())  # every field of the set, numbers as repr
+        return [f"not affine: `{md(text)}`"]
     rows = constraint.affine_rows()
     if rows.count == 0:
         return ["unconstrained"]
@@ -119,10 +126,11 @@ def _problem_text(data: ExportData, problem: Problem) -> list[str]:
     return lines
 
 
-def _status_codes() -> list[str]:
+def status_codes(nonlinear: bool = False) -> list[str]:
+    """The Markdown table of the codes ``hcmpc_step`` returns (:func:`hcmpc.export.status.table`)."""
     lines = ["| code | value | `hcmpc_status_name` | meaning |", "|---|---|---|---|"]
     lines += [f"| `{enum}` | {code} | `{name}` | {md(meaning)} |"
-              for enum, code, name, meaning in status_table()]
+              for enum, code, name, meaning in status_table(nonlinear)]
     return lines
 
 
@@ -169,15 +177,21 @@ def _verification(result: Verification | None) -> list[str]:
     if result is None:
         return ["Not verified at export time (`--no-verify`, `verify_export=False`)."]
     verdict = "passed" if result.passed else "FAILED"
+    compared = any(c.iteration_mismatches is not None for c in result.checks)
+    iters = ((" most C iterations | steps with other iterations than Python |", "---|---|")
+             if compared else ("", ""))
     lines = [(f"Verification {verdict}: the closed loop in C and in Python (backend "
              f"{md(result.backend)}) from each x0; inputs equal to "
              f"{result.to_dict()['tolerance']:g} (absolute, scaled by max(1, |u|)), values to "
              "the same relative tolerance, statuses equal."), "",
-             "| x0 | steps | Python | C | input error | value error |", "|---|---|---|---|---|---|"]
+             "| x0 | steps | Python | C | input error | value error |" + iters[0],
+             "|---|---|---|---|---|---|" + iters[1]]
     for c in result.checks:
         x0 = ", ".join(_num(v) for v in c.x0)
+        mism = "-" if c.iteration_mismatches is None else c.iteration_mismatches
+        extra = "" if not compared else f" {c.iterations} | {mism} |"
         lines.append(f"| {x0} | {c.steps} | {md(c.python_status)} | {md(c.c_status)} | "
-                     f"{c.input_error:.2e} | {c.value_error:.2e} |")
+                     f"{c.input_error:.2e} | {c.value_error:.2e} |{extra}")
     return lines
 
 
@@ -207,7 +221,7 @@ def readme(data: ExportData, *, title: str, hashes: dict[str, str], problem: Pro
         "dual active-set method of `hcmpc_ldp.c` (exact KKT point of its final working set)"),
         *hash_lines, "", "## Build and call", "", BUILD, "", CALL, "",
         "## Status codes", "", "`hcmpc_step` returns one of (also in `info.status`):", "",
-        *_status_codes(), "",
+        *status_codes(), "",
         "## Problem", "", *_problem_text(data, problem), "",
         "## Certificates", "", *_certificates(report), "",
         "## Verification", "", *_verification(verification), "",

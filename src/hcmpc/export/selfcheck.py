@@ -23,8 +23,13 @@ from hcmpc.solution import Status
 CHECK_FILE = "hcmpc_check.c"
 
 
-def check_program(result: Verification, nx: int, nu: int, stamp: str) -> str:
-    """The C text of the self-check of ``result`` (module docstring)."""
+def check_program(result: Verification, nx: int, nu: int, stamp: str,
+                  warm_start: bool = False) -> str:
+    """The C text of the self-check of ``result`` (module docstring).
+
+    ``warm_start``: the controller carries a warm start (the nonlinear export), which
+    ``hcmpc_reset`` clears at the first state of each closed loop.
+    """
     states = [c.reference_states for c in result.checks if c.reference_states.size]
     inputs = [c.reference_inputs for c in result.checks if c.reference_states.size]
     statuses = [s for c in result.checks for s in c.reference_statuses]
@@ -32,6 +37,10 @@ def check_program(result: Verification, nx: int, nu: int, stamp: str) -> str:
     U = np.nan_to_num(np.vstack(inputs), nan=0.0) if inputs else np.zeros((0, nu))
     codes = ", ".join(c_name(Status(s)) for s in statuses) or "0"  # C has no empty arrays
     count = len(statuses)
+    firsts = [int(i == 0) for c in result.checks for i in range(len(c.reference_statuses))]
+    first = ("static const int REF_FIRST[] = {" + (", ".join(map(str, firsts)) or "0") + "};\n"
+             if warm_start else "")
+    reset = "if (REF_FIRST[k]) hcmpc_reset();\n        " if warm_start else ""
     optimal = c_name(Status.OPTIMAL)
     return f"""/* {c_comment(stamp)} */
 /* Replays the verification's reference: hcmpc_step at each of the Python controller's
@@ -43,7 +52,7 @@ def check_program(result: Verification, nx: int, nu: int, stamp: str) -> str:
 #define NREF {count}
 static const char STAMP[] = {c_string(stamp)};
 {_array("REF_X", X)}{_array("REF_U", U)}static const int REF_STATUS[] = {{{codes}}};
-
+{first}
 int main(void)
 {{
     int bad = 0;
@@ -52,7 +61,7 @@ int main(void)
     for (int k = 0; k < NREF; ++k) {{
         double u[HCMPC_NU];
         hcmpc_info info;
-        int s = hcmpc_step(REF_X + k * HCMPC_NX, u, &info);
+        {reset}int s = hcmpc_step(REF_X + k * HCMPC_NX, u, &info);
         if (s != REF_STATUS[k]) {{
             printf("state %d: status %s, the Python controller's %s\\n", k,
                    hcmpc_status_name(s), hcmpc_status_name(REF_STATUS[k]));

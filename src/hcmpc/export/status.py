@@ -8,7 +8,9 @@ entry (:data:`INVALID_STATE`, which the Python controller refuses with a
 declared range ``|x_i| <= HCMPC_X_MAX`` (:data:`OUT_OF_RANGE`, see
 :func:`hcmpc.export.data.state_range`), where the C arithmetic could overflow.
 The exported solver's own outcomes (``hcmpc_ldp.h``) map onto the statuses
-through :data:`LDP_STATUS`; an "optimal" solve whose input or value is not
+through :data:`LDP_STATUS`, those of the exported SQP of a nonlinear model
+(``hc_sqp_solve``, the Python backend ``sqp``'s own codes) through
+:data:`SQP_STATUS`, with the iteration cap and the time budget; an "optimal" solve whose input or value is not
 finite is returned as ``HCMPC_NUMERICAL_ERROR``, never as optimal.
 :func:`table` lists every code for the export's README and *Deploying*.
 """
@@ -16,6 +18,7 @@ finite is returned as ``HCMPC_NUMERICAL_ERROR``, never as optimal.
 from __future__ import annotations
 
 from hcmpc.solution import Status
+from hcmpc.solvers.sqp import STATUS as SQP_STATUS
 
 #: C code of each status (its position in :class:`Status`)
 C_CODES: dict[Status, int] = {status: code for code, status in enumerate(Status)}
@@ -50,21 +53,39 @@ LDP_STATUS: dict[int, Status] = {
     3: Status.NUMERICAL_ERROR,
 }
 
+#: what each status means for the exported SQP (``SQP_STATUS``: the loop's outcomes)
+SQP_MEANINGS: dict[Status, str] = {
+    Status.OPTIMAL: "converged (KKT residuals within the tolerance); u holds the first input",
+    Status.MAX_ITERATIONS: "the iteration cap (hcmpc_set_limits, --max-iter) was reached "
+                           "before convergence",
+    Status.TIME_LIMIT: "the time budget (hcmpc_set_limits, --time-budget) ran out before "
+                       "convergence; checked before each new SQP iteration",
+    Status.NUMERICAL_ERROR: "an SQP iteration's QP could not be solved (an infeasible "
+                            "linearisation: x may be infeasible) or a value was not finite",
+    Status.SOLVER_ERROR: "the solver's workspace could not be allocated",
+}
+
 
 def c_name(status: Status) -> str:
     """The C enumerator of ``status`` (``HCMPC_OPTIMAL``)."""
     return f"HCMPC_{status.name}"
 
 
-def table() -> list[tuple[str, int, str, str]]:
+def table(nonlinear: bool = False) -> list[tuple[str, int, str, str]]:
     """Every code ``hcmpc_step`` can return: ``(enumerator, code, name, meaning)``.
 
     The refusals first, then the statuses the exported solver produces (the
-    others of :class:`Status` are declared in the header but never returned).
+    others of :class:`Status` are declared in the header but never returned):
+    the QP solver's, or with ``nonlinear`` the SQP's (only the non-finite state
+    is refused there: the SQP has no declared state range).
     """
-    rows = [(enum, code, name, meaning) for code, (enum, name, meaning) in REFUSALS.items()]
-    returned = set(LDP_STATUS.values())
-    rows += [(c_name(s), code, s.value, MEANINGS.get(s, ""))
+    if nonlinear:
+        refusals = {INVALID_STATE: REFUSALS[INVALID_STATE]}
+        returned, meanings = {*SQP_STATUS.values(), Status.SOLVER_ERROR}, SQP_MEANINGS
+    else:
+        refusals, returned, meanings = REFUSALS, set(LDP_STATUS.values()), MEANINGS
+    rows = [(enum, code, name, meaning) for code, (enum, name, meaning) in refusals.items()]
+    rows += [(c_name(s), code, s.value, meanings.get(s, ""))
              for s, code in C_CODES.items() if s in returned]
     return rows
 

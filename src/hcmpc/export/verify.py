@@ -47,6 +47,10 @@ class TrajectoryCheck:
         Largest relative difference of ``V(x_k)``.
     iterations : int
         Most solver iterations of a C step.
+    iteration_mismatches : int or None
+        Steps whose C iterations differ from the Python controller's (the
+        nonlinear export runs the same SQP; ``None``: not compared, the linear
+        export's solver is not the Python backend's).
     """
 
     x0: tuple[float, ...]
@@ -56,6 +60,7 @@ class TrajectoryCheck:
     input_error: float
     value_error: float
     iterations: int
+    iteration_mismatches: int | None = None
     #: the Python controller's states, first inputs (NaN where it refused) and statuses,
     #: step for step: the reference the export's self-check (``hcmpc_check.c``) replays
     reference_states: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False,
@@ -94,6 +99,7 @@ class Verification:
                 "checks": [{"x0": list(c.x0), "steps": c.steps, "python_status": c.python_status,
                             "c_status": c.c_status, "input_error": c.input_error,
                             "value_error": c.value_error, "iterations": c.iterations,
+                            "iteration_mismatches": c.iteration_mismatches,
                             "passed": c.passed} for c in self.checks]}
 
 
@@ -103,8 +109,15 @@ def _name(status: Status | str) -> str:
 
 def check_trajectory(controller: HCMPC | MPC, compiled: CompiledController, x0: np.ndarray,
                      steps: int) -> TrajectoryCheck:
-    """Run the closed loop from ``x0`` in Python and in C and compare (module docstring)."""
+    """Run the closed loop from ``x0`` in Python and in C and compare (module docstring).
+
+    A compiled controller with a warm start (:class:`~hcmpc.export.build.SQPController`)
+    is reset first and its iterations are compared step for step.
+    """
     x0 = np.asarray(x0, dtype=float).reshape(-1)
+    reset = getattr(compiled, "reset", None)
+    if reset is not None:
+        reset()
     first = controller.solve(x0, check=False)
     if not first.success:  # a refused state: compare the verdicts, no closed loop to run
         res = compiled.step(x0)
@@ -118,6 +131,7 @@ def check_trajectory(controller: HCMPC | MPC, compiled: CompiledController, x0: 
     plant = controller.problem.dynamics
     K = run.inputs.shape[0]
     x, c_status, u_err, v_err, iters = x0.copy(), COMPLETED, 0.0, 0.0, 0
+    mismatches = None if reset is None else 0
     for k in range(K + (run.status != COMPLETED)):
         res = compiled.step(x)
         iters = max(iters, res.iterations)
@@ -131,13 +145,16 @@ def check_trajectory(controller: HCMPC | MPC, compiled: CompiledController, x0: 
         u_err = max(u_err, float(np.max(np.abs(res.u - u_py)) / max(1.0, np.max(np.abs(u_py)))))
         v_py = float(run.values[k])
         v_err = max(v_err, abs(res.value - v_py) / max(1.0, abs(v_py)))
+        if mismatches is not None:
+            mismatches += int(res.iterations != int(run.iterations[k]))
         x = plant.step(x, res.u)
     failed = run.status != COMPLETED
     inputs = run.inputs if not failed else np.vstack([run.inputs, np.full((1, compiled.nu),
                                                                           np.nan)])
     return TrajectoryCheck(x0=tuple(map(float, x0)), steps=K, python_status=run.status,
                            c_status=c_status, input_error=u_err, value_error=v_err,
-                           iterations=iters, reference_states=run.states[: K + failed],
+                           iterations=iters, iteration_mismatches=mismatches,
+                           reference_states=run.states[: K + failed],
                            reference_inputs=inputs,
                            reference_statuses=(Status.OPTIMAL.value,) * K
                            + ((run.status,) if failed else ()))
@@ -173,12 +190,15 @@ def sample_states(controller: HCMPC | MPC, count: int, reference: np.ndarray | N
     return found
 
 
-def refused_state(controller: HCMPC | MPC, reference: np.ndarray) -> np.ndarray | None:
+def refused_state(controller: HCMPC | MPC, reference: np.ndarray,
+                  any_failure: bool = False) -> np.ndarray | None:
     """``2^k reference`` for the first ``k = 1..12`` at which the Python controller reports
-    infeasibility (``None`` if it never does)."""
+    infeasibility, or with ``any_failure`` any status but optimal (the SQP proves no
+    infeasibility); ``None`` if it never does."""
     for k in range(1, 13):
         x = np.asarray(reference, dtype=float) * 2.0**k
-        if controller.solve(x, check=False).status is Status.INFEASIBLE:
+        status = controller.solve(x, check=False).status
+        if status is Status.INFEASIBLE or (any_failure and status is not Status.OPTIMAL):
             return x
     return None
 

@@ -51,11 +51,11 @@ from hcmpc.solvers.verify import TIGHT
 
 log = logging.getLogger(__name__)
 
-#: the loop's return codes
+#: the loop's return codes (4: the exported controller's time budget, hcmpc.export.sqp_source)
 STATUS = {0: Status.OPTIMAL, 1: Status.MAX_ITERATIONS, 2: Status.NUMERICAL_ERROR,
-          3: Status.NUMERICAL_ERROR}
+          3: Status.NUMERICAL_ERROR, 4: Status.TIME_LIMIT}
 STATUS_NAMES = {0: "converged", 1: "iteration limit", 2: "QP failed",
-                3: "evaluation failed or not finite"}
+                3: "evaluation failed or not finite", 4: "time budget"}
 #: HPIPM's modes, in the order of its ``hpipm_mode`` enum
 HPIPM_MODES = ("speed_abs", "speed", "balance", "robust")
 

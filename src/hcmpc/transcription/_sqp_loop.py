@@ -6,6 +6,12 @@ iteration (structured active set first, HPIPM as the fallback) and the loop
 """
 
 LOOP = r"""
+/* a real-time stop checked before each new iteration (the exported controller's time
+   budget, hcmpc.export); none in the Python backend */
+#ifndef HC_SQP_STOP
+#define HC_SQP_STOP(s) 0
+#endif
+
 /* evaluate all kernels at (x, u); returns 0 on success */
 static int hc_eval(hc_sqp *s, const double *x, const double *u) {
   int k, j, N = s->N, nx = s->nx, nu = s->nu, nxu = s->nxu;
@@ -241,7 +247,8 @@ CASADI_SYMBOL_EXPORT int hc_sqp_kkt(void *p, const double *x, const double *u,
 /* opts: [tol, max_iter, qp_tol, qp_iter_max, mu0, active_set (0/1), as_tol, as_iter];
    stats: [status, iterations, qp iterations (HPIPM), prim, stat, comp, objective, last hpipm
    status, hpipm residuals (4), active-set QPs, HPIPM QPs, active-set iterations].
-   Status 0: converged, 1: iteration limit, 2: QP failed, 3: evaluation failed or not finite. */
+   Status 0: converged, 1: iteration limit, 2: QP failed, 3: evaluation failed or not finite,
+   4: stopped by HC_SQP_STOP (a time budget). */
 CASADI_SYMBOL_EXPORT int hc_sqp_solve(void *p, const double *x0, double *x, double *u,
                                       double *pi, double *lam_g, double *nu_x, double *nu_u,
                                       const double *opts, double *stats) {
@@ -266,6 +273,7 @@ CASADI_SYMBOL_EXPORT int hc_sqp_solve(void *p, const double *x0, double *x, doub
     }
     if (kkt[0] <= tol && kkt[1] <= tol && kkt[2] <= tol) { status = 0; break; }
     if (it >= max_iter) { status = 1; break; }
+    if (HC_SQP_STOP(s)) { status = 4; break; }
     if (use_as && hc_as_step(s, x, u, pi, lam_g, nu_x, nu_u, as_tol, as_iter) == 0) {
       n_as++; as_its += s->as.iters;
       continue;
