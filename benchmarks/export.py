@@ -45,10 +45,14 @@ HARNESS = r"""
 #include <time.h>
 #include "hcmpc_controller.h"
 #include "states.h"
+#ifndef BENCH_REPEAT_START
+#define BENCH_REPEAT_START
+#endif
 int main(void) {
     double u[HCMPC_NU];
     hcmpc_info info;
     for (int r = 0; r < REPEAT; ++r) {
+        BENCH_REPEAT_START
         for (int k = 0; k < NSTATES; ++k) {
             struct timespec a, b;
             clock_gettime(CLOCK_MONOTONIC, &a);
@@ -71,19 +75,24 @@ def _cases():
     yield "scalar N=5", scalar.problem(5, 3), np.array([5.0])
 
 
-def _in_c(folder: Path, states: np.ndarray, repeat: int) -> list[float]:
-    """Per-call nanoseconds of ``hcmpc_step`` timed in C over ``states``, ``repeat`` times."""
+def _in_c(folder: Path, states: np.ndarray, repeat: int, start: str = "",
+          sources: tuple[str, ...] = ("hcmpc_controller.c", "hcmpc_ldp.c")) -> list[float]:
+    """Per-call microseconds of ``hcmpc_step`` timed in C over ``states``, ``repeat`` times.
+
+    ``start``: C run before each repeat (``hcmpc_reset();``); ``sources``: the export's C files.
+    """
     from hcmpc.export.csource import CFLAGS
     from hcmpc.compilation import find_compiler
 
     rows = ",\n".join("{" + ", ".join(f"{v:.17g}" for v in x) + "}" for x in states)
     (folder / "states.h").write_text(
         f"#define NSTATES {len(states)}\n#define REPEAT {repeat}\n"
+        f"#define BENCH_REPEAT_START {start}\n"
         f"static const double STATES[{len(states)}][HCMPC_NX] = {{\n{rows}\n}};\n")
     (folder / "bench_main.c").write_text(HARNESS)
     exe = folder / "bench"
     subprocess.run([find_compiler(), *CFLAGS, "-o", str(exe), str(folder / "bench_main.c"),
-                    str(folder / "hcmpc_controller.c"), str(folder / "hcmpc_ldp.c"), "-lm"],
+                    *(str(folder / name) for name in sources), "-lm"],
                    check=True, capture_output=True)
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
     status = [int(s) for s in out[0::2]]

@@ -194,3 +194,19 @@ def test_python_api_exports_the_pendulum(tmp_path):
     assert compiled.step(np.asarray(cfg.simulation.x0)).status is Status.OPTIMAL
     X, U = compiled.prediction()
     assert X.shape == (mpc.problem.N + 1, 2) and U.shape == (mpc.problem.N, 1)
+
+
+def test_nonlinear_status_codes_are_declared_once_for_the_deploying_page():
+    from hcmpc.export.sqp_source import SQPExportData, header
+    from hcmpc.solvers.sqp import STATUS
+
+    docs = (ROOT / "docs" / "deploying.md").read_text()
+    for enum, code, name, meaning in table(nonlinear=True):
+        assert f"| `{enum}` | {code} | `{name}` | {meaning} |" in docs
+    assert SQP_STATUS is STATUS and STATUS[4] is Status.TIME_LIMIT
+    data = SQPExportData(problem="p", N=1, nx=1, nu=1, stage_nk=(0, 0), stage_kid=(),
+                         row_offset=(0, 0, 0), lbx=np.zeros((2, 1)), ubx=np.zeros((2, 1)),
+                         lbu=np.zeros((1, 1)), ubu=np.zeros((1, 1)), sizes=(1, 1, 1, 1),
+                         opts=(1e-10, 100.0, 0, 0, 0, 1, 0, 0), time_budget=0.0, source="")
+    text = header(data, "*/ stamp")
+    assert f"#define HCMPC_SQP_CODES {max(STATUS) + 1}" in text and "*/ stamp" not in text

@@ -122,7 +122,7 @@ int hcmpc_step(const double *x, double *u, hcmpc_info *info)
     warm = 0;
     memcpy(opts, hcmpc_opts, sizeof opts);
     opts[1] = max_iter;
-    started = HCMPC_CLOCK();
+    if (time_budget > 0.0) started = HCMPC_CLOCK();  /* read only with a budget */
     int code = hc_sqp_solve(solver, x, X, U, PI, LG, MX, MU, opts, stats);
     int status = code >= 0 && code < HCMPC_SQP_CODES ? hcmpc_sqp_status[code] : HCMPC_SOLVER_ERROR;
     int iterations = (int)stats[1];
