@@ -141,6 +141,9 @@ def run(repeat: int) -> dict:
     med = {m: float(np.median(v)) for m, v in us.items()}
     return {"case": f"quadrotor {result.data.problem}", "steps": len(states), "repeat": repeat,
             "median_us": med, "max_us": {m: float(np.max(v)) for m, v in us.items()},
+            # the medians under keys without spaces, for the docs' result markers
+            "median": {m.replace(" (", "_").replace(")", "").replace(" ", "_"): v
+                       for m, v in med.items()},
             "p95_us": {m: float(np.percentile(v, 95)) for m, v in us.items()},
             "ratio_c_to_python_step": med["C step (in C)"] / med["python step"],
             "ratio_ctypes_to_python_step": med["C step (ctypes)"] / med["python step"],
