@@ -101,8 +101,16 @@ def test_readme_selfcheck_and_header(name, request):
     assert check.returncode == 0 and "passed" in check.stdout
     header = (folder / "hcmpc_controller.h").read_text()
     assert "int hcmpc_step(const double *x, double *u, hcmpc_info *info);" in header
-    sources = " ".join(p.read_text() for p in folder.glob("*.[ch]"))
-    assert "hpipm_d_ocp" not in sources.replace("hpipm_d_ocp_qp", "")  # no HPIPM include
+    from hcmpc.export.sqp_source import HPIPM_INCLUDES
+
+    _, mpc = _reference(name)
+    same = mpc.solver.kernels.source.replace(HPIPM_INCLUDES, '#include "hcmpc_nohpipm.h"\n')
+    assert same in (folder / "hcmpc_sqp.c").read_text()  # the backend's C, not a second SQP
+    includes = {line.split()[1] for p in folder.glob("*.[ch]")
+                for line in p.read_text().splitlines() if line.startswith("#include")}
+    assert all(i.startswith('"hcmpc_') or i in {"<math.h>", "<string.h>", "<stdlib.h>",
+                                                "<stddef.h>", "<time.h>", "<stdio.h>"}
+               for i in includes), includes  # the C standard library only
 
 
 @needs_cc

@@ -44,15 +44,17 @@ def reference_controller(controller: HCMPC | MPC, max_iter: int | None = None) -
         (field ``model``) when the problem's kernels cannot be written as C (a model that
         CasADi cannot trace or generate code for).
     """
-    options = dict(controller.options or {}) if controller.backend == BACKEND else {}
-    options["fallback"] = False
+    own = getattr(controller, "options", None) if controller.backend == BACKEND else None
+    options = {**(own or {}), "fallback": False}
     if max_iter is not None:
         options["max_iter"] = int(max_iter)
+    allowed = tuple(getattr(controller, "allow_solver_options", ()) or ())
     try:
         if isinstance(controller, HCMPC):
-            ref: HCMPC | MPC = HCMPC(controller.problem, backend=BACKEND, options=options)
+            ref: HCMPC | MPC = HCMPC(controller.problem, backend=BACKEND, options=options,
+                                     allow_solver_options=allowed)
         else:
-            ref = MPC(controller.problem, BACKEND, options)
+            ref = MPC(controller.problem, BACKEND, options, allow_solver_options=allowed)
         traced_solver(ref)
     except ConfigError:
         raise
