@@ -200,6 +200,11 @@ def test_python_api_exports_the_pendulum(tmp_path):
     compiled = result.load()
     assert isinstance(compiled, SQPController)
     assert compiled.step(np.asarray(cfg.simulation.x0)).status is Status.OPTIMAL
+    budgeted = export(mpc, tmp_path / "b", x0=cfg.simulation.x0, steps=3, time_budget=1e-9)
+    assert budgeted.passed  # verified without the budget ...
+    again = budgeted.load()
+    again.reset()  # ... which the loaded library has again: a cold step runs out of it
+    assert again.step(np.asarray(cfg.simulation.x0)).status is Status.TIME_LIMIT
     X, U = compiled.prediction()
     assert X.shape == (mpc.problem.N + 1, 2) and U.shape == (mpc.problem.N, 1)
 

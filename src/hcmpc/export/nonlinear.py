@@ -142,5 +142,8 @@ def _verified(ref: HCMPC | MPC, data: SQPExportData, tmp: Any, stamp: str, state
     result = verify(ref, compiled, every, steps,
                     progress=lambda i, n: tell(f"verifying: closed loop {i + 1} of {n} in C and "
                                                "Python", 0.15 + 0.8 * i / max(n, 1)))
+    # the library stays loaded in this process (result.load() gets the same copy): its defaults back
+    compiled.set_limits(data.max_iter, data.time_budget)
+    compiled.reset()
     write_new(tmp / CHECK_FILE, check_program(result, data.nx, data.nu, stamp, warm_start=True))
     return result
