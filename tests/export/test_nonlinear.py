@@ -103,9 +103,16 @@ def test_readme_selfcheck_and_header(name, request):
     assert "int hcmpc_step(const double *x, double *u, hcmpc_info *info);" in header
     from hcmpc.export.sqp_source import HPIPM_INCLUDES
 
+    from hcmpc.transcription._sqp_driver import source
+
+    solver = (folder / "hcmpc_sqp_solver.c").read_text()
+    assert source().replace(HPIPM_INCLUDES, '#include "hcmpc_nohpipm.h"\n') in solver
+    other = request.getfixturevalue("pendulum" if name == "quadrotor" else "quadrotor")
+    assert (other / "hcmpc_sqp_solver.c").read_text() == solver  # the algorithm is not generated
     _, mpc = _reference(name)
-    same = mpc.solver.kernels.source.replace(HPIPM_INCLUDES, '#include "hcmpc_nohpipm.h"\n')
-    assert same in (folder / "hcmpc_sqp.c").read_text()  # the backend's C, not a second SQP
+    kernels = (folder / "hcmpc_kernels.c").read_text()
+    assert mpc.solver.kernels.source[: -len(source())].split("static const int HC_ROWS")[0] \
+        in kernels  # CasADi's code as the backend generates it
     includes = {line.split()[1] for p in folder.glob("*.[ch]")
                 for line in p.read_text().splitlines() if line.startswith("#include")}
     assert all(i.startswith('"hcmpc_') or i in {"<math.h>", "<string.h>", "<stdlib.h>",
@@ -159,7 +166,8 @@ def test_limits_are_declared_once_and_reach_the_header(tmp_path, capsys):
     header = (out / "hcmpc_controller.h").read_text()
     assert "#define HCMPC_MAX_ITER 7 " in header and "#define HCMPC_TIME_BUDGET 0.002 " in header
     assert json.loads(capsys.readouterr().out)["verification"] is None
-    assert {"CMakeLists.txt", "hcmpc_step.c", "hcmpc_nohpipm.h"} <= {p.name for p in out.iterdir()}
+    assert {"CMakeLists.txt", "hcmpc_step.c", "hcmpc_nohpipm.h", "hcmpc_kernels.c",
+            "hcmpc_sqp_solver.c"} <= {p.name for p in out.iterdir()}
     assert main(["export", str(EXAMPLES["quadrotor"]), "--out", str(tmp_path / "r"),
                  "--no-verify", "--time-budget", "-1"]) == 2
 
@@ -220,6 +228,17 @@ def test_nonlinear_status_codes_are_declared_once_for_the_deploying_page():
     data = SQPExportData(problem="p", N=1, nx=1, nu=1, stage_nk=(0, 0), stage_kid=(),
                          row_offset=(0, 0, 0), lbx=np.zeros((2, 1)), ubx=np.zeros((2, 1)),
                          lbu=np.zeros((1, 1)), ubu=np.zeros((1, 1)), sizes=(1, 1, 1, 1),
-                         opts=(1e-10, 100.0, 0, 0, 0, 1, 0, 0), time_budget=0.0, source="")
+                         opts=(1e-10, 100.0, 0, 0, 0, 1, 0, 0), time_budget=0.0, source="",
+                         solver="")
     text = header(data, "*/ stamp")
     assert f"#define HCMPC_SQP_CODES {max(STATUS) + 1}" in text and "*/ stamp" not in text
+
+
+@needs_cc
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="needs cmake")
+def test_cmakelists_builds_the_static_library(pendulum, tmp_path):
+    build = tmp_path / "build"
+    subprocess.run(["cmake", "-S", str(pendulum), "-B", str(build)], check=True,
+                   capture_output=True)
+    subprocess.run(["cmake", "--build", str(build)], check=True, capture_output=True)
+    assert (build / "libhcmpc_controller.a").is_file()

@@ -2,13 +2,14 @@
 
 The algorithm is not generated. The exported folder holds
 
-- ``hcmpc_sqp.c``: the C of the Python backend ``sqp``
-  (:func:`hcmpc.transcription.sqp_kernels.kernel_set`: the dynamics, cost and
-  constraint kernels written by CasADi's own code generator, then the SQP loop
-  and its structured active-set QP of :mod:`hcmpc.transcription._sqp_driver`),
-  byte for byte, except that HPIPM's headers are replaced by
-  ``hcmpc_nohpipm.h`` (no interior-point fallback: a QP the active set cannot
-  solve ends the step with a status) and the loop's stop hook is the time budget;
+- ``hcmpc_kernels.c`` (generated): the dynamics, cost and constraint kernels
+  written by CasADi's own code generator and their tables, as the Python backend
+  ``sqp`` generates them (:func:`hcmpc.transcription.sqp_kernels.kernel_set`);
+- ``hcmpc_sqp_solver.c`` (the same in every export): the backend's SQP loop and
+  its structured active-set QP (:mod:`hcmpc.transcription._sqp_driver`), byte for
+  byte, except that HPIPM's headers are replaced by ``hcmpc_nohpipm.h`` (no
+  interior-point fallback: a QP the active set cannot solve ends the step with a
+  status) and the loop's stop hook is the time budget;
 - ``hcmpc_step.c``, ``hcmpc_sqp.h``, ``hcmpc_nohpipm.h``: fixed files of this
   package (``hcmpc/export/c``): the step, its warm start, the real-time limits;
 - ``hcmpc_data.c``, ``hcmpc_controller.h``: the generated data (stage tables,
@@ -38,15 +39,18 @@ from hcmpc.export.status import SQP_STATUS, c_name
 
 #: the fixed files copied from this package
 FIXED_FILES = ("hcmpc_step.c", "hcmpc_sqp.h", "hcmpc_nohpipm.h")
-#: the generated files
-GENERATED_FILES = ("hcmpc_controller.h", "hcmpc_data.c", "hcmpc_sqp.c")
+#: the generated files (``hcmpc_sqp_solver.c`` is the same in every export)
+GENERATED_FILES = ("hcmpc_controller.h", "hcmpc_data.c", "hcmpc_kernels.c", "hcmpc_sqp_solver.c")
 #: the C sources compiled into the library
-SOURCES = ("hcmpc_sqp.c", "hcmpc_data.c", "hcmpc_step.c")
+SOURCES = ("hcmpc_kernels.c", "hcmpc_sqp_solver.c", "hcmpc_data.c", "hcmpc_step.c")
 #: the headers every object depends on
 HEADERS = ("hcmpc_controller.h", "hcmpc_sqp.h", "hcmpc_nohpipm.h")
 #: HPIPM's headers in the backend's source, replaced by ``hcmpc_nohpipm.h``
 HPIPM_INCLUDES = "".join(f'#include "hpipm_d_ocp_qp{part}.h"\n'
                          for part in ("_dim", "", "_sol", "_ipm"))
+#: the kernel tables of the backend's source, given external linkage for the solver's file
+TABLES = {"static const int HC_ROWS[]": "const int HC_ROWS[]",
+          "static hc_kernel_t HC_KERNELS[]": "hc_kernel_t HC_KERNELS[]"}
 
 
 @dataclass(frozen=True)
@@ -69,6 +73,8 @@ class SQPExportData:
         Seconds per step (0: none).
     source : str
         The backend's C (kernels and SQP), as the Python backend compiles it.
+    solver : str
+        Its problem-independent part (the SQP), the end of ``source``.
     """
 
     problem: str
@@ -86,6 +92,7 @@ class SQPExportData:
     opts: tuple[float, ...]
     time_budget: float
     source: str
+    solver: str
 
     @property
     def ng(self) -> int:
@@ -118,11 +125,15 @@ def sqp_data(solver: Any, time_budget: float = 0.0) -> SQPExportData:
         includes (it changed shape: the export would not be the same algorithm).
     """
     from hcmpc.transcription import sqp_kernels as sk
+    from hcmpc.transcription._sqp_driver import source as driver_source
 
     layout, kset, problem = solver.layout, solver.kernels, solver.problem
-    if HPIPM_INCLUDES not in kset.source:
-        raise HCMPCError("the sqp backend's C source no longer includes HPIPM as the export "
-                         "expects; the nonlinear export needs updating")
+    algorithm = driver_source()
+    if HPIPM_INCLUDES not in algorithm or not kset.source.endswith(algorithm) \
+            or not all(t in kset.source for t in TABLES):
+        raise HCMPCError("the sqp backend's C source is no longer laid out as the export "
+                         "expects (kernels, tables, then the SQP with HPIPM's headers); the "
+                         "nonlinear export needs updating")
     ids = sk.stage_kernels(layout, kset)
     return SQPExportData(
         problem=problem.name, N=problem.N, nx=problem.nx, nu=problem.nu,
@@ -131,7 +142,7 @@ def sqp_data(solver: Any, time_budget: float = 0.0) -> SQPExportData:
         ubx=np.array(layout.ubx, float), lbu=np.array(layout.lbu, float),
         ubu=np.array(layout.ubu, float), sizes=tuple(int(v) for v in kset.sizes),
         opts=tuple(float(v) for v in solver._opts), time_budget=float(time_budget),
-        source=kset.source)
+        source=kset.source, solver=algorithm)
 
 
 def _number(v: float) -> str:
@@ -227,14 +238,26 @@ def data_source(data: SQPExportData, stamp: str) -> str:
             + status_names() + "\n    default: return \"unknown\";\n    }\n}\n")
 
 
-def sqp_source(data: SQPExportData, stamp: str) -> str:
-    """``hcmpc_sqp.c``: the backend's C with ``hcmpc_nohpipm.h`` and the time budget."""
-    head = (f"/* {c_comment(stamp)} */\n/* The CasADi-generated kernels and hcmpc's compiled "
-            "SQP, as the Python backend 'sqp' compiles them, without HPIPM. */\n"
-            "#include \"hcmpc_sqp.h\"\n#define HC_SQP_STOP(s) ((void)(s), hcmpc_over_budget())\n"
+def kernels_source(data: SQPExportData, stamp: str) -> str:
+    """``hcmpc_kernels.c``: the CasADi-generated kernels and their tables (external linkage)."""
+    text = data.source[: len(data.source) - len(data.solver)]
+    for old, new in TABLES.items():
+        text = text.replace(old, new, 1)
+    return (f"/* {c_comment(stamp)} */\n/* The problem's kernels, written by CasADi's code "
+            "generator as the Python backend 'sqp' generates them. */\n"
             "#if defined(__GNUC__)\n#pragma GCC diagnostic ignored \"-Wunused-parameter\"  "
-            "/* CasADi's kernel signature */\n#endif\n")
-    return head + data.source.replace(HPIPM_INCLUDES, '#include "hcmpc_nohpipm.h"\n', 1)
+            "/* CasADi's kernel signature */\n#endif\n" + text)
+
+
+def solver_source(data: SQPExportData) -> str:
+    """``hcmpc_sqp_solver.c``: the backend's SQP with ``hcmpc_nohpipm.h`` and the time budget.
+
+    The same text in every export (no stamp: nothing in it depends on the problem).
+    """
+    head = ("/* hcmpc's compiled SQP, as the Python backend 'sqp' compiles it, without HPIPM "
+            "(part of hcmpc, MIT licence). */\n#include \"hcmpc_sqp.h\"\n"
+            "#define HC_SQP_STOP(s) ((void)(s), hcmpc_over_budget())\n")
+    return head + data.solver.replace(HPIPM_INCLUDES, '#include "hcmpc_nohpipm.h"\n', 1)
 
 
 def cmakelists(stamp: str) -> str:
@@ -253,7 +276,8 @@ target_link_libraries({LIB_NAME} PUBLIC m)
 def write_sqp_sources(folder: Path, data: SQPExportData, stamp: str) -> list[Path]:
     """Write the generated and fixed sources, ``Makefile`` and ``CMakeLists.txt`` as new files."""
     texts = {"hcmpc_controller.h": header(data, stamp), "hcmpc_data.c": data_source(data, stamp),
-             "hcmpc_sqp.c": sqp_source(data, stamp),
+             "hcmpc_kernels.c": kernels_source(data, stamp),
+             "hcmpc_sqp_solver.c": solver_source(data),
              "Makefile": makefile(stamp, SOURCES, HEADERS), "CMakeLists.txt": cmakelists(stamp)}
     fixed = resources.files("hcmpc.export").joinpath("c")
     for name in FIXED_FILES:

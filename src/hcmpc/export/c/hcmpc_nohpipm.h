@@ -1,6 +1,6 @@
 /* hcmpc_nohpipm.h: the exported SQP without HPIPM (part of hcmpc, MIT licence).
 
-   hcmpc's compiled SQP (hcmpc_sqp.c, the C of hcmpc.transcription._sqp_*) solves each
+   hcmpc's compiled SQP (hcmpc_sqp_solver.c, the C of hcmpc.transcription._sqp_*) solves each
    iteration's QP by its structured active-set method and hands a QP that method cannot
    solve to HPIPM's interior-point solver. The exported controller depends on nothing but
    the C standard library and libm, so it has no HPIPM: these declarations stand in for

@@ -1,8 +1,9 @@
 /* hcmpc_sqp.h: what the exported SQP's files share (part of hcmpc, MIT licence).
 
-   hcmpc_sqp.c holds the CasADi-generated kernels and hcmpc's compiled SQP (the same C as
-   the Python backend "sqp"), hcmpc_data.c the generated data of one problem (stage
-   tables, bounds, options), hcmpc_step.c the step function with its warm start. */
+   hcmpc_kernels.c holds the CasADi-generated kernels of one problem, hcmpc_sqp_solver.c
+   hcmpc's compiled SQP (the same C as the Python backend "sqp", the same in every export),
+   hcmpc_data.c the generated data of the problem (stage tables, bounds, options),
+   hcmpc_step.c the step function with its warm start. */
 #ifndef HCMPC_SQP_H
 #define HCMPC_SQP_H
 
@@ -15,7 +16,17 @@
 #define casadi_int long long int
 #endif
 
-/* the SQP (hcmpc_sqp.c) */
+#ifndef CASADI_SYMBOL_EXPORT
+#define CASADI_SYMBOL_EXPORT
+#endif
+
+/* the kernels (hcmpc_kernels.c): (x, u) -> outputs, and the rows of each constraint kernel */
+typedef int (*hcmpc_kernel_fn)(const casadi_real **, casadi_real **, casadi_int *,
+                               casadi_real *, int);
+extern const int HC_ROWS[];
+extern hcmpc_kernel_fn HC_KERNELS[];
+
+/* the SQP (hcmpc_sqp_solver.c) */
 void *hc_sqp_create(int N, int nx, int nu, const int *stage_nk, const int *stage_kid,
                     const double *lbx, const double *ubx, const double *lbu, const double *ubu,
                     const casadi_int *sizes, int mode);

@@ -1,7 +1,7 @@
 /* hcmpc_step.c: the exported nonlinear HC-MPC step (part of hcmpc, MIT licence).
 
    hcmpc_step solves the HC-MPC problem eq:VN_Ntilde at x with hcmpc's converged
-   Gauss-Newton SQP (hcmpc_sqp.c) and returns the first input (eq:closed-loop-control).
+   Gauss-Newton SQP (hcmpc_sqp_solver.c) and returns the first input (eq:closed-loop-control).
    It warm-starts each step from the previous optimal solution shifted one stage, exactly
    as the Python closed loop does (hcmpc.trajectory.shift, then the sqp backend's warm
    start): states x_{k+1}, inputs clipped to their bounds u_{k+1}, the last input repeated,
