@@ -1,6 +1,7 @@
 """Exported nonlinear (SQP) quadrotor step against the Python ``sqp`` step and its raw kernel, one run.
 
     OMP_NUM_THREADS=1 taskset -c 1 python benchmarks/export_sqp.py [--repeat 5] [--doc]
+    python benchmarks/export_sqp.py --from-json --doc      # re-render the stored results
 
 The quadrotor of ``examples/quadrotor.toml`` (N = 17, Ntilde = 2) is exported with
 :func:`hcmpc.export` (verified from the config's ``x0``) and its closed loop from
@@ -186,9 +187,9 @@ def section(r: dict) -> str:
                    f"the issue's goal (at most the Python step's median) is "
                    f"{'**met**' if met else '**not met**'} in this run. The C step does the "
                    "raw kernel's work (the same SQP, the same iterations) plus its warm-start "
-                   "shift, compiled by the export's Makefile flags (`-O2`, no `-march=native` "
-                   "as the Python backend's cache uses) and without HPIPM (never used on this "
-                   "loop); the Python step adds the shift, the warm-start copies and the "
+                   "shift (one more evaluation of the dynamics kernel), without HPIPM (never "
+                   "used on this loop), built with the export's `-O2` (the backend's cache adds "
+                   "`-march=native`); the Python step adds the shift, the warm-start copies and the "
                    "Solution around the same call, and the raw kernel inside the Python loop "
                    "runs with the caches the Python step leaves. Maxima on this shared machine "
                    "are set by single interrupted steps."), ""]
@@ -199,10 +200,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--doc", action="store_true", help="rewrite its docs/benchmarks.md section")
+    parser.add_argument("--from-json", action="store_true",
+                        help="render the stored results (with --doc: into the page), no run")
     args = parser.parse_args()
-    r = run(args.repeat)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(r, indent=2) + "\n")
+    if args.from_json:
+        r = json.loads(RESULTS.read_text())
+    else:
+        r = run(args.repeat)
+        RESULTS.parent.mkdir(parents=True, exist_ok=True)
+        RESULTS.write_text(json.dumps(r, indent=2) + "\n")
     text = section(r)
     print(text)
     if args.doc:
