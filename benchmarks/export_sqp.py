@@ -217,7 +217,9 @@ def main() -> None:
 
         parts = [body for heading, body in _sections(DOC.read_text()) if heading != HEADING]
         DOC.write_text("".join(parts).rstrip("\n") + "\n\n" + text)
-    print(f"wrote {RESULTS}")
+        print(f"wrote {DOC}")
+    if not args.from_json:
+        print(f"wrote {RESULTS}")
 
 
 if __name__ == "__main__":
