@@ -242,3 +242,15 @@ def test_cmakelists_builds_the_static_library(pendulum, tmp_path):
                    capture_output=True)
     subprocess.run(["cmake", "--build", str(build)], check=True, capture_output=True)
     assert (build / "libhcmpc_controller.a").is_file()
+
+
+@needs_cc
+def test_a_schedule_controller_exports_too(tmp_path):
+    """An ``MPC`` (the ``[[schedule]]`` form) of a nonlinear problem: the same SQP export."""
+    from hcmpc.controller import MPC
+    from hcmpc.export import export
+
+    cfg = load_config(EXAMPLES["pendulum"])
+    result = export(MPC(cfg.ocp, "ipopt"), tmp_path / "m", states=[cfg.simulation.x0], steps=5)
+    assert result.passed and result.verification.checks[0].steps == 5
+    assert "### Set X1 (predicted states 1 to" in (tmp_path / "m" / "README.md").read_text()
