@@ -47,6 +47,26 @@ class Transcription:
         return w[self.x_index], w[self.u_index]
 
 
+class _Rows:
+    """The constraint rows of the NLP as they are appended, with their bounds and labels."""
+
+    def __init__(self) -> None:
+        self.parts: list[Any] = []
+        self.lbg: list[float] = []
+        self.ubg: list[float] = []
+        self.eq: list[bool] = []
+        self.stage: list[int] = []
+        self.label: list[str] = []
+
+    def add(self, expr: Any, rows: int, stage: int, label: str, equality: bool) -> None:
+        self.parts.append(expr)
+        self.lbg += [0.0 if equality else -np.inf] * rows
+        self.ubg += [0.0] * rows
+        self.eq += [equality] * rows
+        self.stage += [stage] * rows
+        self.label += [label] * rows
+
+
 def transcribe(problem: OptimalControlProblem, objective_scale: float = 1.0) -> Transcription:
     """Build the NLP dictionary ``{x, p, f, g}`` and its bounds."""
     N, nx, nu = problem.N, problem.nx, problem.nu
@@ -54,8 +74,9 @@ def transcribe(problem: OptimalControlProblem, objective_scale: float = 1.0) -> 
     l = problem.cost.casadi_function()
     x0 = ca.MX.sym("x0", nx)
     w_parts: list[Any] = []
-    g_parts: list[Any] = []
-    lbw, ubw, lbg, ubg, eq, stage_row, label_row = [], [], [], [], [], [], []
+    g = _Rows()
+    lbw: list[float] = []
+    ubw: list[float] = []
     u_index = np.zeros((N, nu), dtype=int)
     x_index = np.zeros((N, nx), dtype=int)
     offset = 0
@@ -74,29 +95,16 @@ def transcribe(problem: OptimalControlProblem, objective_scale: float = 1.0) -> 
         u_index[j] = np.arange(offset, offset + nu)
         x_index[j] = np.arange(offset + nu, offset + nu + nx)
         offset += nu + nx
-        if isinstance(inputs, Box):
-            lbw += list(inputs.lower)
-            ubw += list(inputs.upper)
-        else:
-            lbw += [-np.inf] * nu
-            ubw += [np.inf] * nu
+        boxed = isinstance(inputs, Box)
+        lbw += list(inputs.lower) if boxed else [-np.inf] * nu
+        ubw += list(inputs.upper) if boxed else [np.inf] * nu
         lbw += [-np.inf] * nx
         ubw += [np.inf] * nx
         J = J + l(x_prev, u)
-        g_parts.append(f(x_prev, u) - x_next)
-        lbg += [0.0] * nx
-        ubg += [0.0] * nx
-        eq += [True] * nx
-        stage_row += [j + 1] * nx
-        label_row += ["dynamics"] * nx
-        if not isinstance(inputs, Box):
-            rows = inputs.H.shape[0]
-            g_parts.append(ca.mtimes(ca.DM(inputs.H), u) - ca.DM(inputs.h))
-            lbg += [-np.inf] * rows
-            ubg += [0.0] * rows
-            eq += [False] * rows
-            stage_row += [j] * rows
-            label_row += ["U"] * rows
+        g.add(f(x_prev, u) - x_next, nx, j + 1, "dynamics", equality=True)
+        if not boxed:
+            g.add(ca.mtimes(ca.DM(inputs.H), u) - ca.DM(inputs.h), inputs.H.shape[0], j, "U",
+                  equality=False)
         constraint = constraints[j]
         if constraint is not None:
             expr = constraint.expressions(x_prev, x_next)
@@ -104,30 +112,26 @@ def transcribe(problem: OptimalControlProblem, objective_scale: float = 1.0) -> 
             if penalties[j] is not None:  # soft: g <= s, s >= 0, penalised
                 slack = ca.MX.sym(f"s{j + 1}", rows)
                 slack_parts.append(slack)
-                soft_rows += list(range(len(lbg), len(lbg) + rows))
+                soft_rows += list(range(len(g.lbg), len(g.lbg) + rows))
                 expr = expr - slack
                 J = J + penalties[j] * ca.sum1(slack + 0.5 * SLACK_CURVATURE * slack**2)
-            g_parts.append(expr)
-            lbg += [-np.inf] * rows
-            ubg += [0.0] * rows
-            eq += [False] * rows
-            stage_row += [j + 1] * rows
-            label_row += [labels[j]] * rows
+            g.add(expr, rows, j + 1, labels[j], equality=False)
         x_prev = x_next
     n_slack = sum(part.shape[0] for part in slack_parts)
     w_parts += slack_parts
     lbw += [0.0] * n_slack
     ubw += [np.inf] * n_slack
-    nlp = {"x": ca.vertcat(*w_parts), "p": x0, "f": J / objective_scale, "g": ca.vertcat(*g_parts)}
+    nlp = {"x": ca.vertcat(*w_parts), "p": x0, "f": J / objective_scale,
+           "g": ca.vertcat(*g.parts)}
     return Transcription(
         nlp=nlp,
         lbw=np.array(lbw),
         ubw=np.array(ubw),
-        lbg=np.array(lbg),
-        ubg=np.array(ubg),
-        equality=np.array(eq, dtype=bool),
-        stage_of_row=np.array(stage_row, dtype=int),
-        label_of_row=tuple(label_row),
+        lbg=np.array(g.lbg),
+        ubg=np.array(g.ubg),
+        equality=np.array(g.eq, dtype=bool),
+        stage_of_row=np.array(g.stage, dtype=int),
+        label_of_row=tuple(g.label),
         u_index=u_index,
         x_index=x_index,
         objective_scale=objective_scale,
