@@ -133,7 +133,7 @@ FLOORS = (
     ("_version", "exceptions", "_io", "_json", "_display", "_validate", "interrupts", "limits",
      "progress", "solution", "backends", "cache", "fields", "models", "trajectory"),
     ("compilation", "settings", "execution", "sets"),
-    ("problem", "checks", "examples", "transcription"),
+    ("problem", "checks", "examples", "transcription", "plant"),
     ("solvers", "controller", "closed_loop", "runspec"),
     ("certificates", "config", "export"),
     ("bench", "plots", "reproduce", "sweep"),

@@ -98,13 +98,13 @@ def test_the_sources_of_every_setting(run: RunSpec) -> None:
     assert sources["simulation.x0"] == "file" and sources["horizon.N"] == "file"
     assert sources["simulation.tol"] == "default" and sources["solver.backend"] == "default"
     assert set(sources.values()) <= {"default", "file", "override"}
-    assert len(sources) == 2 + 5 + 3 + len(cfg.certify.declared())
+    assert len(sources) == 2 + 5 + 3 + len(cfg.certify.declared()) + 5 + 2  # + disturbance, noise
     assert cfg.simulation.steps == 9 and cfg.run.certify_options.steps == 9
 
 
 def test_settings_dict_is_json_ready_and_holds_the_effective_settings(run: RunSpec) -> None:
     settings = json.loads(json.dumps(run.settings_dict()))
-    assert set(settings) == {"simulation", "solver", "certify"}
+    assert set(settings) == {"simulation", "solver", "certify", "disturbance", "measurement"}
     assert settings["simulation"]["steps"] == run.simulation.steps
     assert settings["certify"]["steps"] == run.simulation.steps  # the run's, where none is set
     assert run.replace(certify=None).settings_dict()["certify"] is None
@@ -240,4 +240,5 @@ def test_every_json_result_carries_its_settings(capsys: pytest.CaptureFixture[st
     assert main(["simulate", "scalar", "--steps", "20", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["settings"]["simulation"]["steps"] == 20
-    assert set(out["settings"]) == {"simulation", "solver", "certify"}
+    assert set(out["settings"]) == {"simulation", "solver", "certify", "disturbance",
+                                    "measurement"}

@@ -1,5 +1,11 @@
 """Closed-loop simulation ``x_{k+1} = f(x_k, mu(x_k))`` (eq:closed-loop-dynamics).
 
+The loop may simulate a plant that is not the model, with an additive process
+disturbance and measurement noise (:mod:`hcmpc.plant`): ``x_{k+1} = f_p(x_k,
+u_k) + w_k``, ``u_k = mu(x_k + v_k)``; the result then keeps the true and the
+measured states, the disturbances and the violations of ``X1``, ``X2`` and ``U``
+by the true states and inputs.
+
 The closed-loop cost eq:closed-loop-cost is summed until the state norm falls
 below ``tol``; the result says whether that happened (``truncated``) and the
 residual norm. The run stops there by default (``stop_at_convergence``). A
@@ -30,6 +36,7 @@ from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import Interrupted, interrupted
 from hcmpc.limits import check_steps, steps_that_fit
 from hcmpc.models.dynamics import Dynamics
+from hcmpc.plant import PlantSetup, Streams
 from hcmpc.problem import OptimalControlProblem
 from hcmpc.progress import progress_callback
 from hcmpc.settings import SimulationSettings
@@ -50,6 +57,8 @@ def simulate(
     keep_solutions: bool = False,
     warm_start: bool | None = None,
     *,
+    disturbance: Any = None,
+    measurement: Any = None,
     stop_at_convergence: bool | None = None,
     progress: Callable[[int, int], None] | bool | None = None,
     output: bool = False,
@@ -67,7 +76,8 @@ def simulate(
         The most steps, checked against :mod:`hcmpc.limits` before anything is
         allocated (storing them must fit; with ``output`` see there).
     plant : Dynamics or callable, optional
-        The simulated system (default: the controller's model).
+        The simulated system ``f_p`` (default: the controller's model); a model
+        must have the model's ``nx`` and ``nu``.
     tol : float, optional
         ``J`` is summed until ``||x_k|| <= tol``.
     keep_solutions : bool
@@ -84,6 +94,12 @@ def simulate(
         ``True`` draws a progress bar on stderr (:mod:`hcmpc.progress`).
     output : bool
         Also written as JSON: refused if that cannot fit, or stops where it would not.
+    disturbance : DisturbanceSettings or mapping, optional
+        Additive process disturbance ``w_k`` (:class:`~hcmpc.settings.DisturbanceSettings`,
+        or a mapping of its fields: ``{"lower": [...], "upper": [...], "seed": 1}``).
+    measurement : MeasurementSettings or mapping, optional
+        Noise ``v_k`` on the state the controller reads
+        (:class:`~hcmpc.settings.MeasurementSettings`).
 
     Returns
     -------
@@ -98,12 +114,20 @@ def simulate(
         SIGINT (or SIGTERM under :func:`~hcmpc.interrupts.signals_as_interrupts`)
         arrived; its ``partial`` attribute is the result so far, with
         ``status = "interrupted"``.
+
+    Notes
+    -----
+    With a plant, a disturbance or noise the loop is not the nominal one the
+    paper's results are about: ``J`` is the realised cost of the true states,
+    ``values`` the model's ``V`` at the measured ones (``result.conditions`` says how
+    the loop differs).
     """
     if not isinstance(steps, int) or isinstance(steps, bool) or steps < 1:
         raise ConfigError("steps", f"expected an integer >= 1, got {steps!r}")
     if progress is not None and not callable(progress):  # progress=True: a bar (hcmpc.progress)
         with progress_callback(progress, "simulate", "steps") as bar:
             return simulate(controller, x0, steps, plant, tol, keep_solutions, warm_start,
+                            disturbance=disturbance, measurement=measurement,
                             stop_at_convergence=stop_at_convergence, progress=bar, output=output)
     given = {"tol": tol, "warm_start": warm_start, "stop_at_convergence": stop_at_convergence}
     run = SimulationSettings(steps=steps, **{k: v for k, v in given.items() if v is not None})
@@ -111,12 +135,14 @@ def simulate(
     problem = controller.problem
     if x.size != problem.nx:
         raise ConfigError("x0", f"expected {problem.nx} entries, got {x.size}")
-    loop = _Loop(controller, run, _plant_step(plant, problem.dynamics), keep_solutions, progress)
+    setup = PlantSetup.of(problem.dynamics, plant, disturbance, measurement)
+    loop = _Loop(controller, run, setup.streams(), keep_solutions, progress)
+    loop.conditions = setup.describe()
     loop.memory_cap = _memory_cap(problem, run, keep_solutions, output)
     loop.run(x)
     result = closed_loop_result(loop.traj, problem.nu, run.tol, loop.status, loop.failed_step,
                      loop.failed_state, loop.message, loop.sols, loop.last_raw, dict(loop.raw),
-                     getattr(problem.dynamics, "dt", None))
+                     getattr(problem.dynamics, "dt", None), setup.describe())
     if loop.stop is not None:
         loop.stop.partial = result
         raise loop.stop
@@ -135,20 +161,21 @@ def _memory_cap(problem: OptimalControlProblem, run: SimulationSettings, keep_so
     return None
 
 
-def _plant_step(plant: Any, model: Dynamics) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
-    """The function that advances the simulated system (the model's own by default)."""
-    if plant is None:
-        return model.step
-    return plant.step if isinstance(plant, Dynamics) else plant
+def _tail(problem: Any) -> Any:
+    """The tail set: ``X2`` of an HC-MPC problem, the last segment's of a schedule (or None)."""
+    if hasattr(problem, "X2"):
+        return problem.X2
+    segments = problem.schedule.segments
+    return segments[-1].constraint if len(segments) > 1 else None
 
 
 class _Loop:
     """The state of one closed loop while it runs (what :func:`simulate` reports)."""
 
     def __init__(self, controller: HCMPC | MPC, run: SimulationSettings,
-                 plant_step: Callable[[np.ndarray, np.ndarray], np.ndarray],
-                 keep_solutions: bool, progress: Callable[[int, int], None] | None) -> None:
-        self.controller, self.settings, self.plant_step = controller, run, plant_step
+                 streams: Streams, keep_solutions: bool,
+                 progress: Callable[[int, int], None] | None) -> None:
+        self.controller, self.settings, self.streams = controller, run, streams
         self.keep_solutions, self.progress = keep_solutions, progress
         self.traj: Trajectory
         self.sols: list[Solution] = []
@@ -160,46 +187,28 @@ class _Loop:
         self.stop: Interrupted | None = None
         #: the most steps the memory limit holds and the sentence a run stopped there reports
         self.memory_cap: tuple[int, str] | None = None
+        #: how the simulated loop differs from the model's (:meth:`PlantSetup.describe`)
+        self.conditions = "nominal"
 
     def _fail(self, status: str, k: int, x: np.ndarray, message: str) -> None:
         self.status, self.failed_step, self.failed_state = status, k, x.copy()
         self.message = message
 
     def run(self, x: np.ndarray) -> None:
-        problem = self.controller.problem
-        model_step, first, run = problem.dynamics.step, problem.first_constraint, self.settings
-        self.traj = Trajectory(x, problem.nu, run.steps)
+        problem, run, streams = self.controller.problem, self.settings, self.streams
+        y = streams.measure(x)
+        self.traj = Trajectory(x, problem.nu, run.steps, y)
         previous: Solution | None = None
         try:
             for k in range(run.steps):
                 if self.memory_cap is not None and k >= self.memory_cap[0]:
-                    self._fail("memory_limit", k, x, self.memory_cap[1])
+                    self._fail("memory_limit", k, y, self.memory_cap[1])
                     log.warning(self.message)
                     break
-                start = time.perf_counter()  # the step: the warm-start shift and the solve
-                guess = shift(previous, model_step) if previous is not None else None
-                sol = self.controller.solve(x, warm_start=guess, check=False)
-                wall = time.perf_counter() - start
-                self.last_raw = sol.raw_status
-                self.raw[self.last_raw] += 1
-                if not sol.success:
-                    text = f"step {k}: {sol.problem} {sol.status.value} at x = {x.tolist()}"
-                    self._fail(sol.status.value, k, x, text + (f" ({sol.message})"
-                                                               if sol.message else ""))
-                    log.warning(self.message)
+                sol = self._step(k, x, y, previous)
+                if sol is None:
                     break
-                u = sol.first_input
-                x_next = np.asarray(self.plant_step(x, u), dtype=float).reshape(-1)
-                if not np.all(np.isfinite(x_next)):
-                    self._fail(Status.NUMERICAL_ERROR.value, k, x,
-                               f"step {k}: the plant returned a non-finite state")
-                    break
-                viol = 0.0 if first is None else first.violation(x_next, x)
-                self.traj.append(x_next, u, sol.stage_costs[0], sol.value, sol.solve_time,
-                                 sol.iterations, viol, wall)
-                if self.keep_solutions:
-                    self.sols.append(sol)
-                x = x_next
+                x, y = self.traj.states[self.traj.n], self.traj.measured[self.traj.n]
                 if self.progress is not None:
                     self.progress(self.traj.n, run.steps)
                 if run.stop_at_convergence and float(np.linalg.norm(x)) <= run.tol:
@@ -210,3 +219,42 @@ class _Loop:
             self.status = "interrupted"
             self.message = f"interrupted by {self.stop.signal_name} after {self.traj.n} " \
                            "completed steps"
+
+    def _step(self, k: int, x: np.ndarray, y: np.ndarray,
+              previous: Solution | None) -> Solution | None:
+        """Solve at the measured ``y``, move the plant on from the true ``x`` and store the
+        step; ``None`` when the run stops here (the reason recorded)."""
+        problem = self.controller.problem
+        start = time.perf_counter()  # the step: the warm-start shift and the solve
+        guess = shift(previous, problem.dynamics.step) if previous is not None else None
+        sol = self.controller.solve(y, warm_start=guess, check=False)
+        wall = time.perf_counter() - start
+        self.last_raw = sol.raw_status
+        self.raw[self.last_raw] += 1
+        noisy = self.streams.noise is not None
+        where = f"the measured state y = {y.tolist()} (true x = {x.tolist()})" if noisy \
+            else f"x = {x.tolist()}"
+        if not sol.success:
+            text = f"step {k}: {sol.problem} {sol.status.value} at {where}" + (
+                f" ({sol.message})" if sol.message else "")
+            if self.conditions != "nominal" and k > 0:
+                text += f"; the loop is not the model's ({self.conditions})"
+            self._fail(sol.status.value, k, y, text)
+            log.warning(self.message)
+            return None
+        u = sol.first_input
+        x_next, w = self.streams.advance(x, u)
+        if not np.all(np.isfinite(x_next)):
+            self._fail(Status.NUMERICAL_ERROR.value, k, y,
+                       f"step {k}: the plant returned a non-finite state")
+            return None
+        first, tail = problem.first_constraint, _tail(problem)
+        stage = float(problem.cost(x, u)) if noisy else sol.stage_costs[0]
+        self.traj.append(x_next, u, stage, sol.value, sol.solve_time, sol.iterations,
+                         0.0 if first is None else first.violation(x_next, x), wall,
+                         y_next=self.streams.measure(x_next), w=w,
+                         viol_X2=0.0 if tail is None else tail.violation(x_next, x),
+                         viol_U=problem.inputs.violation(u))
+        if self.keep_solutions:
+            self.sols.append(sol)
+        return sol

@@ -70,6 +70,10 @@ class Spec:
         The ``hcmpc`` commands that take the flag.
     metavar : str or None
         Placeholder of the value in usage lines.
+    dest : str or None
+        Attribute of the parsed namespace when the name is not unique among the
+        flags of a command (``disturbance_seed`` beside ``[certify] seed``);
+        ``None``: the name.
     check : callable or None
         ``check(name, value) -> value`` after the kind's own check (cross-field
         rules stay in the class's ``validate``).
@@ -93,6 +97,7 @@ class Spec:
     negate: bool = False
     commands: tuple[str, ...] = ()
     metavar: str | None = None
+    dest: str | None = None
     check: Callable[[str, Any], Any] | None = None
     parse: Callable[[str, Any], Any] | None = None
 
@@ -155,7 +160,7 @@ class Declared:
     @property
     def dest(self) -> str:
         """Attribute of the parsed namespace."""
-        return ("no_" if self.spec.negate else "") + self.name
+        return ("no_" if self.spec.negate else "") + (self.spec.dest or self.name)
 
     def shown_default(self) -> str:
         """The default as help and docs show it (``200``, ``1e-06``, ``true``, ``none``)."""

@@ -101,6 +101,15 @@ def _names(names: Any, n: int, symbol: str) -> list[str]:
         [f"{symbol}[{i}]" for i in range(n)]
 
 
+def _measured(result: Any) -> np.ndarray | None:
+    """The measured states when they differ from the true ones (``None``: exact measurement)."""
+    measured = getattr(result, "measured_states", None)
+    if measured is None or measured.shape != result.states.shape or \
+            np.array_equal(measured, result.states):
+        return None
+    return measured
+
+
 def _phase(ax: Any, result: Any, problem: Any, names: list[str]) -> None:
     """The 2-D state trajectory over the polygons of ``X2`` and ``X1``."""
     for key, label, alpha in (("X2", "X2 (tail)", 0.10), ("X1", "X1 (near term)", 0.25)):
@@ -111,6 +120,10 @@ def _phase(ax: Any, result: Any, problem: Any, names: list[str]) -> None:
     ax.plot(result.states[:, 0], result.states[:, 1], color="tab:blue", lw=1.6,
             label="closed loop")
     ax.plot(result.states[:1, 0], result.states[:1, 1], "o", color="tab:blue", label="x0")
+    measured = _measured(result)
+    if measured is not None:
+        ax.plot(measured[:, 0], measured[:, 1], ".", color="tab:red", ms=3,
+                label="measured state (what the controller read)")
     ax.set_xlabel(names[0])
     ax.set_ylabel(names[1])
 
@@ -134,7 +147,8 @@ def closed_loop_figure(result: Any, problem: Any = None, prediction: Any = None,
                        input_names: Any = None) -> Any:
     """States and inputs of a closed loop, with the ``X1``/``X2`` bands and the tail.
 
-    For two states a phase-plane panel shows the trajectory over the polygons
+    The true states are drawn as a line; where the controller read noisy
+    measurements (``[measurement]``) they are drawn as dots beside them. For two states a phase-plane panel shows the trajectory over the polygons
     of ``X1`` and ``X2``; the input panel draws the limits of ``U``.
 
     Parameters
@@ -156,6 +170,7 @@ def closed_loop_figure(result: Any, problem: Any = None, prediction: Any = None,
     """
     states, inputs = result.states, result.inputs
     times = result.times
+    measured = _measured(result)
     nx = min(states.shape[1], max_states)
     xs = _names(state_names, states.shape[1], "x")
     us = _names(input_names, inputs.shape[1], "u")
@@ -169,7 +184,11 @@ def closed_loop_figure(result: Any, problem: Any = None, prediction: Any = None,
         ax = axes[i, 0]
         _band(ax, X2, i, "X2 (tail)" + ("" if boxy["X2"] else " bounding box"), 0.08)
         _band(ax, X1, i, "X1 (near term)" + ("" if boxy["X1"] else " bounding box"), 0.18)
-        ax.plot(times, states[:, i], color="tab:blue", lw=1.6, label="closed loop")
+        ax.plot(times, states[:, i], color="tab:blue", lw=1.6,
+                label="closed loop" if measured is None else "closed loop (true state)")
+        if measured is not None:
+            ax.plot(times, measured[:, i], ".", color="tab:red", ms=3,
+                    label="measured state (what the controller read)")
         if prediction is not None:
             k = np.arange(prediction.states.shape[0]) * dt
             ax.plot(k, prediction.states[:, i], "--", color="tab:orange", lw=1.2,

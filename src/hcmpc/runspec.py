@@ -48,6 +48,7 @@ from hcmpc.problem import HCMPCProblem, OptimalControlProblem
 from hcmpc.settings import RUN
 from hcmpc.settings.certify import CertifyOptions
 from hcmpc.settings.execution import ExecutionOptions
+from hcmpc.settings.plant import DisturbanceSettings, MeasurementSettings
 from hcmpc.settings.run import HorizonSettings, SimulationSettings, SolverSettings
 
 #: config tables that hold settings, not the problem (hashed through their effective values);
@@ -127,6 +128,10 @@ class RunSpec:
     solver : SolverSettings
     certify : CertifyOptions or None
         The ``[certify]`` options; ``None``: no certificates (closed loops only).
+    disturbance : DisturbanceSettings
+        The additive process disturbance of the closed loop's plant (none by default).
+    measurement : MeasurementSettings
+        The noise on the state the controller reads (exact by default).
     execution : ExecutionOptions
         Where independent work runs (not part of :attr:`key`).
     environment : WorkerEnvironment
@@ -154,6 +159,8 @@ class RunSpec:
     simulation: SimulationSettings = field(default_factory=SimulationSettings)
     solver: SolverSettings = field(default_factory=SolverSettings)
     certify: CertifyOptions | None = None
+    disturbance: DisturbanceSettings = field(default_factory=DisturbanceSettings)
+    measurement: MeasurementSettings = field(default_factory=MeasurementSettings)
     execution: ExecutionOptions = field(default_factory=ExecutionOptions)
     environment: WorkerEnvironment = field(default_factory=WorkerEnvironment)
     sources: Mapping[str, str] = field(default_factory=dict)
@@ -234,11 +241,14 @@ class RunSpec:
         return None if self.certify is None else self.certify.with_steps(self.simulation.steps)
 
     def settings_dict(self) -> dict[str, Any]:
-        """``{"simulation": ..., "solver": ..., "certify": ...}``, JSON-ready (the settings in effect)."""
+        """``{"simulation": ..., "solver": ..., "certify": ..., "disturbance": ...,
+        "measurement": ...}``, JSON-ready (the settings in effect)."""
         opts = self.certify_options
         return {"simulation": _plain(self.simulation.to_dict()),
                 "solver": _plain(self.solver.to_dict()),
-                "certify": None if opts is None else _plain(opts.to_dict())}
+                "certify": None if opts is None else _plain(opts.to_dict()),
+                "disturbance": self.disturbance.to_dict(),
+                "measurement": self.measurement.to_dict()}
 
     # -- the run's identity ---------------------------------------------------------------
     def problem_digest(self) -> str:
@@ -268,6 +278,8 @@ class RunSpec:
                 "simulation": {k: v for k, v in self.simulation.to_dict().items() if k != "x0"},
                 "solver": self.solver.to_dict(),
                 "certify": None if opts is None else opts.to_dict(),
+                "disturbance": self.disturbance.to_dict(),
+                "measurement": self.measurement.to_dict(),
             })[:32]
             self.__dict__["_key"] = cached
         return cached

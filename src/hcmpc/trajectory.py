@@ -38,56 +38,75 @@ def shift(solution: Solution, step: Callable[[np.ndarray, np.ndarray], np.ndarra
 
 
 class Trajectory:
-    """Closed-loop data in preallocated arrays that double when full (no per-step objects)."""
+    """Closed-loop data in preallocated arrays that double when full (no per-step objects).
 
-    def __init__(self, x0: np.ndarray, nu: int, steps: int) -> None:
+    Per state ``x_0 .. x_K``: ``states`` (true) and ``measured`` (what the controller
+    read); per step ``k < K``: the input, costs, times, the disturbance ``w_k`` and the
+    violations of the true ``x_{k+1}`` in ``X1`` and ``X2`` and of ``u_k`` in ``U``.
+    """
+
+    #: per-state arrays (cap + 1 rows of nx), per-step arrays of nx, of nu, and scalars
+    _STATES = ("states", "measured")
+    _SCALARS = ("stage", "values", "times", "walls", "iters", "viol", "viol_X2", "viol_U")
+
+    def __init__(self, x0: np.ndarray, nu: int, steps: int,
+                 y0: np.ndarray | None = None) -> None:
         self.n = 0
         self.limit = steps
         self._alloc(min(steps, 1024), x0.size, nu)
         self.states[0] = x0
+        self.measured[0] = x0 if y0 is None else y0
 
     def _alloc(self, cap: int, nx: int, nu: int) -> None:
         self.cap = cap
-        self.states = np.empty((cap + 1, nx))
+        for name in self._STATES:
+            setattr(self, name, np.empty((cap + 1, nx)))
         self.inputs = np.empty((cap, nu))
-        self.stage = np.empty(cap)
-        self.values = np.empty(cap)
-        self.times = np.empty(cap)
-        self.walls = np.empty(cap)
-        self.iters = np.empty(cap, dtype=int)
-        self.viol = np.empty(cap)
+        self.dist = np.empty((cap, nx))
+        for name in self._SCALARS:
+            setattr(self, name, np.empty(cap, dtype=int if name == "iters" else float))
+
+    def _names(self) -> tuple[str, ...]:
+        return (*self._STATES, "inputs", "dist", *self._SCALARS)
 
     def _grow(self) -> None:
-        old = (self.states, self.inputs, self.stage, self.values, self.times, self.walls,
-               self.iters, self.viol)
+        old = [getattr(self, name) for name in self._names()]
         self._alloc(min(2 * self.cap, self.limit), self.states.shape[1], self.inputs.shape[1])
-        new = (self.states, self.inputs, self.stage, self.values, self.times, self.walls,
-               self.iters, self.viol)
-        for a, b in zip(old, new):
-            b[: a.shape[0]] = a
+        for a, name in zip(old, self._names()):
+            getattr(self, name)[: a.shape[0]] = a
 
     def append(self, x_next: np.ndarray, u: np.ndarray, stage: float, value: float,
-               time: float, iters: int, viol: float, wall: float = float("nan")) -> None:
+               time: float, iters: int, viol: float, wall: float = float("nan"), *,
+               y_next: np.ndarray | None = None, w: np.ndarray | None = None,
+               viol_X2: float = 0.0, viol_U: float = 0.0) -> None:
         """Store one step; the count moves last, so an interrupt never leaves half a row.
 
-        ``time`` is the solver's own solve time, ``wall`` the step's wall time (seconds).
+        ``time`` is the solver's own solve time, ``wall`` the step's wall time (seconds);
+        ``y_next`` the measurement of ``x_next`` (default: exact), ``w`` the disturbance
+        that moved the plant to it (default: none).
         """
         if self.n == self.cap:
             self._grow()
         n = self.n
         self.states[n + 1] = x_next
+        self.measured[n + 1] = x_next if y_next is None else y_next
         self.inputs[n] = u
+        self.dist[n] = 0.0 if w is None else w
         self.stage[n], self.values[n], self.times[n], self.walls[n] = stage, value, time, wall
-        self.iters[n], self.viol[n] = iters, viol
+        self.iters[n], self.viol[n], self.viol_X2[n], self.viol_U[n] = iters, viol, viol_X2, \
+            viol_U
         self.n = n + 1
 
     def arrays(self) -> dict[str, np.ndarray]:
         n = self.n
         return {"states": self.states[: n + 1].copy(), "inputs": self.inputs[:n].copy(),
+                "measured_states": self.measured[: n + 1].copy(),
+                "disturbances": self.dist[:n].copy(),
                 "stage_costs": self.stage[:n].copy(), "values": self.values[:n].copy(),
                 "solve_times": self.times[:n].copy(), "step_times": self.walls[:n].copy(),
                 "iterations": self.iters[:n].copy(),
-                "constraint_violation": self.viol[:n].copy()}
+                "constraint_violation": self.viol[:n].copy(),
+                "violation_X2": self.viol_X2[:n].copy(), "violation_U": self.viol_U[:n].copy()}
 
 
 @dataclass(frozen=True)
@@ -102,8 +121,10 @@ class ClosedLoopResult(Displayed):
         holds no more steps, :func:`~hcmpc.closed_loop.simulate`) or the
         :class:`~hcmpc.solution.Status` value of the failed solve (``"infeasible"``, ``"solver_error"``, ...).
     states : ndarray, shape (K+1, nx)
+        The true states ``x_0 .. x_K`` of the simulated plant.
     inputs, stage_costs, values, solve_times, iterations : ndarrays over the K steps
-        ``values[k] = V_N^Ntilde(x_k)``; ``solve_times`` (seconds) are the solver's own
+        ``values[k] = V_N^Ntilde(y_k)``, the model's value at the state the controller
+        read; ``stage_costs[k] = l(x_k, u_k)`` at the true state; ``solve_times`` (seconds) are the solver's own
         (:attr:`Solution.solve_time <hcmpc.solution.Solution.solve_time>`: the backend's
         inner solve, without setting up the problem for ``x_k`` or building the result).
     closed_loop_cost : float
@@ -116,10 +137,13 @@ class ClosedLoopResult(Displayed):
         ``||x_K||`` at the last state.
     constraint_violation : ndarray, shape (K,)
         Violation of the near-term set (``X1``, or the first segment of a
-        schedule) by each closed-loop state ``x_1 .. x_K`` (CBF terms read
-        ``x_{k-1}``).
+        schedule) by each true closed-loop state ``x_1 .. x_K`` (CBF terms read
+        ``x_{k-1}``): entry ``k`` is the amount by which the largest constraint
+        row of ``X1`` at ``x_{k+1}`` exceeds its bound (0 inside);
+        :attr:`violation_X1` is the same array.
     failed_step, failed_state, message
-        Where and why the run stopped early (``None`` if it did not).
+        Where and why the run stopped early (``None`` if it did not);
+        ``failed_state`` is the state the failed solve was given (the measured one).
     solutions : list of Solution
         Open-loop solutions at each step (when ``keep_solutions``).
     raw_status : str
@@ -135,6 +159,19 @@ class ClosedLoopResult(Displayed):
         :class:`~hcmpc.solution.Solution`), measured with ``time.perf_counter``;
         what a real-time loop must fit in its sample time (the plant's simulation
         is not included).
+    measured_states : ndarray, shape (K+1, nx)
+        ``y_k = x_k + v_k``, the states the controller read (``states`` when the
+        measurement is exact).
+    disturbances : ndarray, shape (K, nx)
+        ``w_k`` of ``x_{k+1} = f_p(x_k, u_k) + w_k`` (zeros without ``[disturbance]``).
+    violation_X2 : ndarray, shape (K,)
+        As ``constraint_violation``, for the tail set (``X2``, or the last segment
+        of a schedule; zeros where it is the domain).
+    violation_U : ndarray, shape (K,)
+        Violation of ``U`` by each applied input ``u_0 .. u_{K-1}``.
+    conditions : str
+        How the simulated loop differs from the model's (``"nominal"``: the
+        model itself, no disturbance, exact measurement).
     """
 
     status: str
@@ -158,6 +195,27 @@ class ClosedLoopResult(Displayed):
     raw_status_counts: dict[str, int] = field(default_factory=dict)
     dt: float | None = None
     step_times: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    measured_states: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
+    disturbances: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
+    violation_X2: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    violation_U: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    conditions: str = "nominal"
+
+    @property
+    def violation_X1(self) -> np.ndarray:
+        """Violation of ``X1`` by the true ``x_1 .. x_K`` (:attr:`constraint_violation`)."""
+        return self.constraint_violation
+
+    @property
+    def nominal(self) -> bool:
+        """Whether the loop simulated the model itself, undisturbed and measured exactly."""
+        return self.conditions == "nominal"
+
+    def violation_max(self) -> dict[str, float]:
+        """The largest violation of ``X1``, ``X2`` and ``U`` over the run (0 when none)."""
+        return {name: float(np.max(v)) if v.size else 0.0 for name, v in
+                (("X1", self.constraint_violation), ("X2", self.violation_X2),
+                 ("U", self.violation_U))}
 
     def summary(self) -> str:
         """The readable multi-line summary (``print(result)``): status, ``J``, times."""
@@ -259,7 +317,7 @@ def _stats(seconds: np.ndarray, skip_first: bool) -> dict[str, float]:
 def closed_loop_result(traj: Trajectory, nu: int, tol: float, status: str, failed_step: int | None,
             failed_state: np.ndarray | None, message: str, sols: list[Solution],
             raw_status: str, raw_counts: dict[str, int],
-            dt: float | None = None) -> ClosedLoopResult:
+            dt: float | None = None, conditions: str = "nominal") -> ClosedLoopResult:
     """The result of a closed loop from its :class:`Trajectory` (``J`` summed until ``tol``)."""
     data = traj.arrays()
     states = data["states"]
@@ -290,4 +348,9 @@ def closed_loop_result(traj: Trajectory, nu: int, tol: float, status: str, faile
         raw_status=raw_status,
         raw_status_counts=raw_counts,
         dt=dt,
+        measured_states=data["measured_states"],
+        disturbances=data["disturbances"],
+        violation_X2=data["violation_X2"],
+        violation_U=data["violation_U"],
+        conditions=conditions,
     )

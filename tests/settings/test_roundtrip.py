@@ -70,7 +70,7 @@ def sample(field: Declared) -> Any:
     if spec.kind == "floats":
         low = spec.gt if spec.gt is not None else 0.0
         high = spec.lt if spec.lt is not None else low + 1.0
-        return tuple(low + (high - low) * (i + 2) / (spec.length + 3)
+        return tuple(low + (high - low) * (i + 2) / ((spec.length or 1) + 3)
                      for i in range(spec.length or 1))
     if spec.kind == "path":
         return Path("store.jsonl")

@@ -27,12 +27,14 @@ from hcmpc.certificates.formulas.ratios import Ratio, ratio_set
 from hcmpc.settings.certify import CertifyOptions
 from hcmpc.certificates.report import assumptions
 from hcmpc.certificates.report.assemble import assemble, bounds_at, omega_caveats
+from hcmpc.certificates.report.assumptions import loop_notes
 from hcmpc.certificates.report.render import MARKERS
 from hcmpc.certificates.report.report import Certificate, CertificationReport, Finding
 from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError, InfeasibleError
 from hcmpc.interrupts import Interrupted, interrupted
+from hcmpc.plant import PlantSetup
 from hcmpc.progress import progress_callback
 from hcmpc.sets.polyhedral import Box
 
@@ -147,8 +149,10 @@ def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, execution: Executi
 
 
 def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray,
-                  reuse: CertificationReport | None,
-                  progress: Progress | None = None) -> tuple[ClosedLoopResult, Evidence, list]:
+                  reuse: CertificationReport | None, progress: Progress | None = None,
+                  setup: PlantSetup | None = None) -> tuple[ClosedLoopResult, Evidence, list]:
+    """The closed loop from ``x0`` (on ``setup``'s plant) and the pointwise evidence at the
+    states its solves were given (the measured ones)."""
     if reuse is not None:
         if (reuse.mode != "a-posteriori" or reuse.evidence is None or reuse.closed_loop is None
                 or (reuse.N, reuse.Ntilde) != (mpc.N, mpc.Ntilde)):
@@ -157,12 +161,12 @@ def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray
             raise ConfigError("reuse", "the reused report starts from another x0")
         return reuse.closed_loop, reuse.evidence, reuse.decompositions
     try:
-        run = simulate(mpc, x0, opts.n_steps, keep_solutions=True)
+        run = simulate(mpc, x0, opts.n_steps, keep_solutions=True, **({} if setup is None else setup.keywords()))
     except KeyboardInterrupt as err:
         stop = interrupted(err)
         raise interrupted(stop, PartialCertification(stop.partial, 0)) from None
     last = run.converged_step if run.converged_step is not None else run.steps
-    states = run.states[: min(last, len(run.solutions))]
+    states = run.measured_states[: min(last, len(run.solutions))]
     decs: list = []
     try:
         ev, _ = over_points(mpc, states, ratios, opts.threshold, method="trajectory",
@@ -178,6 +182,7 @@ def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray
 def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None,
             bridge: Callable | None = None, reuse: CertificationReport | None = None,
             progress: Progress | bool | None = None, execution: ExecutionOptions | None = None,
+            plant: Any = None, disturbance: Any = None, measurement: Any = None,
             **changes: Any) -> CertificationReport:
     """Compute every certificate of the paper for ``mpc``'s ``(N, Ntilde)``.
 
@@ -205,6 +210,11 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
         Where the global method's work units run (worker processes, a Dask
         scheduler) and their checkpoint (a resumable store; the units of other
         certifications in it are kept); the certificates do not depend on it.
+    plant, disturbance, measurement : optional
+        The closed loop's plant, process disturbance and measurement noise, as in
+        :func:`hcmpc.simulate`. A posteriori the closed loop runs on them and the
+        report says what that certifies (:data:`~hcmpc.certificates.report.assumptions.REALISED_NOTE`); a priori they are
+        not used (the certificates and their closed-loop check are the nominal loop's).
     **changes
         Option fields given as keywords (``certify(mpc, sigma=(...), x0=...)``).
 
@@ -223,9 +233,11 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     if progress is not None and not callable(progress):  # progress=True: a bar (hcmpc.progress)
         with progress_callback(progress, "certify", "fraction") as bar:
             return certify(mpc, opts, x0=x0, bridge=bridge, reuse=reuse, progress=bar,
-                           execution=execution)
+                           execution=execution, plant=plant, disturbance=disturbance,
+                           measurement=measurement)
     assumptions.refuse_approximate(mpc)
     problem = mpc.problem
+    setup = PlantSetup.of(problem.dynamics, plant, disturbance, measurement)
     x0_arr = _checked_x0(mpc, x0, opts.mode)
     mode = opts.mode
     ratios, skipped, resolved = _plan(mpc, opts)
@@ -235,9 +247,11 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     if checks["x0_feasible"].status == assumptions.FAILS and mode == "a-posteriori":
         return _without_closed_loop(mpc, opts, checks, x0_arr, start)
     run, ev, decs, stop = _evidence(mpc, solver, opts, ratios, x0_arr, reuse, execution,
-                                    progress)
+                                    progress, setup)
     certs, constants, notes = assemble(mpc, ev, resolved, decs, bridge)
-    notes += skipped_notes(skipped, ev)
+    notes += skipped_notes(skipped, ev) + loop_notes(setup, mode)
+    if not setup.nominal:
+        ev.details["loop"] = setup.describe() if mode == "a-posteriori" else "nominal"
     used = mpc.certifying() if ev.method in ("trajectory", "estimate") else mpc
     if used is not mpc:
         notes.append(_AUTO_AUX_NOTE.format(aux=mpc.aux_backend, backend=mpc.backend))
@@ -247,7 +261,8 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     checks["J_complete"] = assumptions.J_complete(loop, mode)
     report = CertificationReport(
         mpc.N, mpc.Ntilde, mode, ev.method, certs, constants, bounds, ev.n_states,
-        x0=x0_arr, notes=notes, findings=_findings(checks, bounds),
+        x0=x0_arr, notes=notes,
+        findings=_findings(checks, bounds, setup.nominal or mode != "a-posteriori"),
         assumptions=checks,
         evidence_details={"method": ev.method, "statement": ev.statement or None, **ev.details},
         options=opts.to_dict(), elapsed=time.perf_counter() - start,
@@ -264,7 +279,8 @@ _AUTO_AUX_NOTE = ("closed loop and auxiliary problems solved by {aux!r}, chosen 
 
 
 def _evidence(mpc: HCMPC, solver: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray | None,
-              reuse: CertificationReport | None, execution: ExecutionOptions | None, progress: Any
+              reuse: CertificationReport | None, execution: ExecutionOptions | None, progress: Any,
+              setup: PlantSetup | None = None
               ) -> tuple[ClosedLoopResult | None, Evidence, list | None, Interrupted | None]:
     """The mode's evidence: ``(closed loop, evidence, decompositions, interrupt)``.
 
@@ -273,7 +289,7 @@ def _evidence(mpc: HCMPC, solver: HCMPC, opts: CertifyOptions, ratios: dict, x0:
     evidence of the units finished and the interrupt, raised once the report is made.
     """
     if opts.mode == "a-posteriori":
-        run, ev, decs = _a_posteriori(solver, opts, ratios, x0, reuse, progress)
+        run, ev, decs = _a_posteriori(solver, opts, ratios, x0, reuse, progress, setup)
         return run, ev, decs, None
     try:
         return None, _a_priori(mpc, opts, ratios, execution, progress), None, None
@@ -329,8 +345,8 @@ def _infeasibility(solver: HCMPC, x0: np.ndarray | None) -> str:
     return ""
 
 
-def _findings(checks: dict, bounds: dict) -> list[Finding]:
-    out = assumptions.bound_findings(bounds)
+def _findings(checks: dict, bounds: dict, nominal: bool = True) -> list[Finding]:
+    out = assumptions.bound_findings(bounds, nominal)
     x0 = checks["x0_feasible"]
     if x0.status == assumptions.FAILS:
         out.insert(0, Finding("error", f"x0 is infeasible, so there is no bound at x0 ({x0.reason})"))

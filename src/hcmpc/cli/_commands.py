@@ -122,7 +122,7 @@ def _certify_run(args: argparse.Namespace, cfg: Any, overrides: dict[str, Any],
     try:
         with flags_named(overrides), execution_of(args, "certify") as execution:
             report = certify(mpc, options, x0=x0, progress=progress.fraction,
-                             execution=execution)
+                             execution=execution, **cfg.loop())
     except KeyboardInterrupt as err:
         progress.close()
         with deferred_signals(raise_after=False):

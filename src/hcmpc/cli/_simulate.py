@@ -89,6 +89,8 @@ def result_payload(cfg: Config, res: ClosedLoopResult, backend: str, steps_reque
         "solve_time_ms": res.solve_time_stats(),
         "step_time_ms": res.step_time_stats(),
         "constraint_violation_max": res.constraint_violation_max,
+        "conditions": res.conditions,
+        "violation_max": res.violation_max(),
         "raw_status": res.raw_status,
         "raw_status_counts": [{"raw_status": k, "count": v}
                               for k, v in res.raw_status_counts.items()],
@@ -100,6 +102,11 @@ def result_payload(cfg: Config, res: ClosedLoopResult, backend: str, steps_reque
         "values": res.values,
         "iterations": res.iterations,
         "constraint_violation": res.constraint_violation,
+        "measured_states": res.measured_states,
+        "disturbances": res.disturbances,
+        "violation_X1": res.violation_X1,
+        "violation_X2": res.violation_X2,
+        "violation_U": res.violation_U,
         "invariance": invariance.to_dict() if invariance is not None else None,
         "settings": cfg.run.settings_dict(),
     }
@@ -142,6 +149,11 @@ def summary(payload: dict[str, Any]) -> str:
         "a real-time loop with its max)",
         f"max X1 violation        {fmt(payload['constraint_violation_max'], 4)}",
     ]
+    if payload.get("conditions", "nominal") != "nominal":
+        worst = payload["violation_max"]
+        lines += [f"loop                    {payload['conditions']}",
+                  "true-state violations   " + ", ".join(f"{k} {fmt(v, 4)}"
+                                                         for k, v in worst.items())]
     if payload["message"]:
         lines.append(f"message                 {payload['message']}")
     return "\n".join(lines)
@@ -149,12 +161,13 @@ def summary(payload: dict[str, Any]) -> str:
 
 def run_closed_loop(cfg: Config, controller: HCMPC | MPC,
                     progress: Any = None) -> ClosedLoopResult:
-    """The closed loop of the config's ``[simulation]`` settings from its ``x0``."""
+    """The closed loop of the config's ``[simulation]`` settings from its ``x0``, on its
+    ``[plant]`` with its ``[disturbance]`` and ``[measurement]``."""
     x0 = require_x0(cfg)
     sim = cfg.simulation
-    return simulate(controller, x0, sim.steps, tol=sim.tol, warm_start=sim.warm_start,  # type: ignore[arg-type]
-                    stop_at_convergence=sim.stop_at_convergence, progress=progress,
-                    output=True)
+    return simulate(controller, x0, sim.steps, tol=sim.tol,  # type: ignore[arg-type]
+                    warm_start=sim.warm_start, stop_at_convergence=sim.stop_at_convergence,
+                    progress=progress, output=True, **cfg.loop())
 
 
 def config_inputs(cfg: Config) -> dict[str, str | Path]:

@@ -28,8 +28,10 @@ from hcmpc.config._models import options_table, parse_cost, parse_inputs, parse_
 from hcmpc.config._sets import DOMAIN, SetBuilder
 from hcmpc.config._toml import read_toml
 from hcmpc.runspec import RunSpec, sources_of
+from hcmpc.settings.plant import DisturbanceSettings, MeasurementSettings
 from hcmpc.settings.run import HorizonSettings, SimulationSettings, SolverSettings
 from hcmpc.exceptions import BackendUnavailableError, ConfigError
+from hcmpc.models import Dynamics
 from hcmpc.problem import HCMPCProblem, OptimalControlProblem
 from hcmpc.sets import ConstraintSchedule, Segment
 from hcmpc.sets.schedule import check_hc_horizons
@@ -63,6 +65,9 @@ class Config:
     description : str
     state_names, input_names : tuple of str or None
         ``[model] states`` and ``inputs`` (figure labels; None: ``x[i]``, ``u[j]``).
+    plant : Dynamics or None
+        ``[plant]``: the system the closed loop simulates, when it is not the
+        model (the same keys as ``[model]``; its ``nx`` and ``nu`` are the model's).
     """
 
     run: RunSpec
@@ -71,6 +76,7 @@ class Config:
     description: str = ""
     state_names: tuple[str, ...] | None = None
     input_names: tuple[str, ...] | None = None
+    plant: Dynamics | None = None
 
     @property
     def problem(self) -> HCMPCProblem | None:
@@ -109,6 +115,12 @@ class Config:
     @property
     def N(self) -> int:
         return self.ocp.N
+
+    def loop(self) -> dict[str, Any]:
+        """The keywords of :func:`hcmpc.simulate` (and :func:`hcmpc.certify`) that run the
+        closed loop on ``[plant]`` with ``[disturbance]`` and ``[measurement]``."""
+        return {"plant": self.plant, "disturbance": self.run.disturbance,
+                "measurement": self.run.measurement}
 
     @property
     def Ntilde(self) -> int | None:
@@ -306,7 +318,10 @@ def _parse_config(data: Mapping[str, Any], run: dict[str, Any],
     spec = RunSpec(problem=problem if problem is not None else ocp, horizon=horizons,
                    simulation=parse_simulation(root.table("simulation"), nx, part.x0),
                    solver=parse_solver(root.table("solver")),
-                   certify=parse_certify(root.table("certify")), **run)
+                   certify=parse_certify(root.table("certify")),
+                   disturbance=parse_noise(DisturbanceSettings, root.table("disturbance"), nx),
+                   measurement=parse_noise(MeasurementSettings, root.table("measurement"), nx),
+                   **run)
     return Config(
         run=spec,
         ocp=ocp,
@@ -314,7 +329,29 @@ def _parse_config(data: Mapping[str, Any], run: dict[str, Any],
         description=description,
         state_names=part.state_names,
         input_names=part.input_names,
+        plant=parse_plant(root.table("plant"), part.dynamics, base_dir),
     )
+
+
+def parse_plant(t: Table | None, model: Dynamics, base_dir: Path | None) -> Dynamics | None:
+    """``[plant]``: a model table (the keys of ``[model]``) of the model's ``nx`` and ``nu``."""
+    if t is None:
+        return None
+    plant = parse_model(t, base_dir).dynamics
+    for name, got, want in (("nx", plant.nx, model.nx), ("nu", plant.nu, model.nu)):
+        if got != want:
+            key = ("A" if name == "nx" else "B") if "A" in t else name if name in t else "kind"
+            raise ConfigError(t.field(key), f"the plant has {name} = {got} but the model "
+                                            f"(the controller's) has {name} = {want}")
+    return plant
+
+
+def parse_noise(cls: type[DisturbanceSettings] | type[MeasurementSettings], t: Table | None,
+                nx: int) -> DisturbanceSettings | MeasurementSettings:
+    """``[disturbance]``/``[measurement]``: the fields of ``cls``, checked for ``nx`` states."""
+    out = cls.from_table(None if t is None else t.data)
+    with fields_as({name: f"{cls.TABLE}.{name}" for name in cls.names()}):
+        return out.for_states(nx)
 
 
 def family_of(run: RunSpec) -> HCMPCProblem | OptimalControlProblem:

@@ -34,8 +34,13 @@ BUILTIN_KINDS = tuple(BUILTIN_VARIANTS)
 MODEL_KINDS = schema.MODEL_KINDS
 #: keys of a user model ``kind = "package.module:function"``
 USER_MODEL_KEYS = tuple(k for k in schema.keys("model:user") if k != "kind")
-#: Python argument -> TOML field, for errors of the model constructors
-_MODEL_FIELDS = {name: f"model.{name}" for name in ("A", "B", "f", "nx", "nu", "dt", "substeps")}
+#: Python arguments of the model constructors (their errors are renamed to the TOML fields)
+_MODEL_ARGS = ("A", "B", "f", "nx", "nu", "dt", "substeps")
+
+
+def _model_fields(t: Table) -> dict[str, str]:
+    """Python argument -> TOML field of the table read (``model.A``, or ``plant.A``)."""
+    return {name: t.field(name) for name in _MODEL_ARGS}
 
 
 @dataclass(frozen=True)
@@ -83,6 +88,8 @@ def _named(t: Table, part: ModelPart) -> ModelPart:
 
 
 def parse_model(t: Table, base_dir: Path | None) -> ModelPart:
+    """``[model]`` (or ``[plant]``, which takes the same keys): the dynamics and what else the
+    kind provides; errors name the table's own fields."""
     kind = t.raw("kind")
     if not isinstance(kind, str):
         raise ConfigError(t.field("kind"), f"expected a string, got {describe(kind)}")
@@ -104,7 +111,7 @@ def parse_model(t: Table, base_dir: Path | None) -> ModelPart:
             raise ConfigError(t.field("A"), f"expected a square matrix, got shape {A.shape}")
         B = t.matrix("B", rows=n, what=f" (one row per state: A is {n}x{n})")
         dt = t.number("dt", default=None, gt=0.0)
-        with fields_as(_MODEL_FIELDS):
+        with fields_as(_model_fields(t)):
             return _named(t, ModelPart(kind, LinearDynamics(A, B, dt=dt)))
     if kind in ("nonlinear", "continuous"):
         f = import_callable(t.field("f"), t.raw("f"), base_dir)
@@ -112,11 +119,11 @@ def parse_model(t: Table, base_dir: Path | None) -> ModelPart:
         nu = t.integer("nu", minimum=1)
         if kind == "nonlinear":
             dt = t.number("dt", default=None, gt=0.0)
-            with fields_as(_MODEL_FIELDS):
+            with fields_as(_model_fields(t)):
                 return _named(t, ModelPart(kind, NonlinearDynamics(f, nx, nu, dt=dt)))
         dt = t.number("dt", gt=0.0)
         substeps = t.integer("substeps", default=1, minimum=1)
-        with fields_as(_MODEL_FIELDS):
+        with fields_as(_model_fields(t)):
             return _named(t, ModelPart(kind, ContinuousDynamics(f, nx, nu, dt, substeps)))
     return _builtin_model(t, kind)
 

@@ -18,7 +18,8 @@ from hcmpc.config._docs import attributes as _attributes
 from hcmpc.config._docs import settings_rows
 from hcmpc.config.schema import TABLES, TableSpec
 from hcmpc.fields import Settings
-from hcmpc.settings import CertifyOptions, HorizonSettings, SimulationSettings, SolverSettings
+from hcmpc.settings import (CertifyOptions, DisturbanceSettings, HorizonSettings,
+                            MeasurementSettings, SimulationSettings, SolverSettings)
 
 __all__ = ["certify_fields", "render_markdown"]
 
@@ -99,7 +100,8 @@ def render_markdown() -> str:
     out += ["## Problem and run settings", ""]
     for spec in rest:
         out += _table(spec)
-    for cls in (HorizonSettings, SimulationSettings, SolverSettings):
+    for cls in (HorizonSettings, SimulationSettings, SolverSettings, DisturbanceSettings,
+                MeasurementSettings):
         out += _settings_table(cls, f"### `[{cls.TABLE}]`", _table_help(cls))
     out += _settings_table(CertifyOptions, "## `[certify]`", (
         "The fields of `hcmpc.certificates.CertifyOptions`: the same names as the Python "

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 from hcmpc.config._docs import settings_rows
 from hcmpc.exceptions import ConfigError
 from hcmpc.fields import Settings
-from hcmpc.settings import HorizonSettings, SimulationSettings, SolverSettings
+from hcmpc.settings import (DisturbanceSettings, HorizonSettings, MeasurementSettings,
+                            SimulationSettings, SolverSettings)
 from hcmpc.sets.options import InvariantSetOptions
 from hcmpc.backends import AUX_BACKEND_DEFAULT, BACKEND_DEFAULT, backends_with
 
@@ -141,6 +142,11 @@ TABLES: tuple[TableSpec, ...] = (
         _opt("simulation", TABLE, "Closed-loop settings.", "defaults"),
         _opt("solver", TABLE, "Backend choice and options.", "defaults"),
         _opt("certify", TABLE, "Certificate settings (`hcmpc certify`).", "defaults"),
+        _opt("plant", TABLE, "The system the closed loop simulates when it is not the model: "
+             "the same keys as `[model]`, the model's `nx` and `nu` (see *Disturbances*).",
+             "the model"),
+        _opt("disturbance", TABLE, "Additive process disturbance on the plant.", "none"),
+        _opt("measurement", TABLE, "Noise on the state the controller reads.", "exact"),
     )),
     TableSpec("model:linear", '[model] kind = "linear"', "`x+ = A x + B u`.", (
         _KIND_MODEL,
@@ -262,7 +268,8 @@ TABLES: tuple[TableSpec, ...] = (
                   Key("length", INTEGER, "Predicted states in this segment (>= 1)."),
                   _opt("label", STRING, "Name in messages.", "the set name"),
               )),
-    *(_settings_spec(cls) for cls in (HorizonSettings, SimulationSettings, SolverSettings)),
+    *(_settings_spec(cls) for cls in (HorizonSettings, SimulationSettings, SolverSettings,
+                                      DisturbanceSettings, MeasurementSettings)),
 )
 
 _BY_NAME = {spec.name: spec for spec in TABLES}

@@ -1,7 +1,8 @@
 """Every settings class of hcmpc, declared once with :func:`hcmpc.fields.setting`.
 
 One class per concern (the closed loop, the solver, the horizons, the
-certificates, where work runs, a sweep's grid, the invariant-set recursion,
+certificates, the plant's disturbance and measurement noise, where work
+runs, a sweep's grid, the invariant-set recursion,
 the C export). Validation, the TOML keys, the CLI flags with their help and
 defaults, and the configuration reference are all computed from these
 declarations (:mod:`hcmpc.fields`); nothing else writes a setting's default.
@@ -9,12 +10,14 @@ declarations (:mod:`hcmpc.fields`); nothing else writes a setting's default.
 
 from hcmpc.settings.certify import CertifyOptions
 from hcmpc.settings.execution import ExecutionOptions
+from hcmpc.settings.plant import DisturbanceSettings, MeasurementSettings
 from hcmpc.settings.run import HorizonSettings, SimulationSettings, SolverSettings
 
 #: the settings of a run that a configuration's tables hold (and their flags override)
-RUN = (HorizonSettings, SimulationSettings, SolverSettings, CertifyOptions)
+RUN = (HorizonSettings, SimulationSettings, SolverSettings, CertifyOptions, DisturbanceSettings,
+       MeasurementSettings)
 #: every settings class of a run, in the order the reference and ``hcmpc config`` list them
 ALL = (*RUN, ExecutionOptions)
 
-__all__ = ["ALL", "RUN", "CertifyOptions", "ExecutionOptions", "HorizonSettings", "SimulationSettings",
-           "SolverSettings"]
+__all__ = ["ALL", "RUN", "CertifyOptions", "DisturbanceSettings", "ExecutionOptions",
+           "HorizonSettings", "MeasurementSettings", "SimulationSettings", "SolverSettings"]

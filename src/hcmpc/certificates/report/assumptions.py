@@ -37,6 +37,7 @@ from hcmpc.checks import check_control_invariance
 from hcmpc.closed_loop import ClosedLoopResult
 from hcmpc.controller import HCMPC, solver_key
 from hcmpc.exceptions import ConfigError
+from hcmpc.plant import PlantSetup
 from hcmpc.problem import HCMPCProblem
 from hcmpc.backends import backends_with, capabilities
 
@@ -232,11 +233,13 @@ def unavailable(names: list[str], reason: str, method: str) -> dict[str, Certifi
     return {n: Certificate(n, None, NOT_APPLICABLE, reason, method=method) for n in names}
 
 
-def bound_findings(bounds: dict[str, Any]) -> list[Finding]:
+def bound_findings(bounds: dict[str, Any], nominal: bool = True) -> list[Finding]:
     """``lower <= J <= upper`` for a simulated closed-loop cost ``J`` (certified bounds only).
 
     A truncated ``J`` is a lower estimate of the infinite-horizon cost: it is
-    compared with the upper bound only.
+    compared with the upper bound only. The ``J`` of a loop that is not ``nominal``
+    (a plant, a disturbance, noise) is not what the bounds are about: outside them
+    is a warning, not a wrong certificate.
     """
     J = bounds.get("closed_loop_cost")
     if J is None or not np.isfinite(J):
@@ -255,4 +258,33 @@ def bound_findings(bounds: dict[str, Any]) -> list[Finding]:
                           if J < v - scale)
         out.append(Finding("error", f"the simulated closed-loop cost J = {J:.10g} is below the "
                            f"certified lower bound ({which}): a certificate is wrong"))
+    if not nominal:
+        return [Finding("warning", f.message.replace("simulated closed-loop cost", "realised "
+                        "closed-loop cost").replace("a certificate is wrong", "the loop is not "
+                        "the nominal one the bounds are about (no certificate is wrong)"))
+                for f in out]
     return out
+
+
+#: what a posteriori certificates of a loop that is not the nominal one certify
+REALISED_NOTE = (
+    "a posteriori on a loop that is not the nominal one ({loop}): the certificates bound the "
+    "model's value V_N^Ntilde and the model's stage costs at the states the controller was "
+    "given along the realised trajectory (the measured states); they certify nothing about the "
+    "plant. The paper's results (V/alpha >= J >= V/(1-omega), Theorems 1-2) assume the nominal "
+    "loop: plant = model, no disturbance, exact measurement; the closed-loop cost J checked "
+    "against the bounds is the realised one, of the true states, which those results do not "
+    "bound")
+#: the same for a priori certificates given a plant (they ignore it)
+NOMINAL_NOTE = ("a priori the certificates and the closed loop they are checked against are "
+                "the nominal loop's (plant = model, no disturbance, exact measurement); the "
+                "given plant ({loop}) is not used: run hcmpc simulate, or --mode a-posteriori, "
+                "for the realised loop")
+
+
+def loop_notes(setup: PlantSetup, mode: str) -> list[str]:
+    """The note that says what certificates of a non-nominal loop certify (none if nominal)."""
+    if setup.nominal:
+        return []
+    text = REALISED_NOTE if mode == "a-posteriori" else NOMINAL_NOTE
+    return [text.format(loop=setup.describe())]
