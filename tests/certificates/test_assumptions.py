@@ -49,9 +49,11 @@ def as_json(report) -> dict:
 def test_every_effect_is_stated_in_the_docs():
     for effect in EFFECTS.values():
         quoted(effect)
-    for statement in ("Assumption 2", "x0_feasible", "solver_success", "J_complete"):
+    for statement in ("Assumption 2", "x0_feasible", "solver_success", "J_complete",
+                      "nominal_loop"):
         assert statement in DOCS
-    assert set(STATEMENTS) == {"invariance", "x0_feasible", "solver_success", "J_complete"}
+    assert set(STATEMENTS) == {"invariance", "x0_feasible", "solver_success", "J_complete",
+                               "nominal_loop"}
 
 
 def test_non_invariant_X1_a_priori_uncertifies_every_certificate():

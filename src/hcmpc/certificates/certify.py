@@ -259,6 +259,8 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     checks["solver_success"] = assumptions.solver_success(
         ev.failures, mode, ev.n_states, "cells" if ev.method == "global" else "states")
     checks["J_complete"] = assumptions.J_complete(loop, mode)
+    if (realised := assumptions.nominal_loop(setup, mode)) is not None:
+        checks["nominal_loop"] = realised
     report = CertificationReport(
         mpc.N, mpc.Ntilde, mode, ev.method, certs, constants, bounds, ev.n_states,
         x0=x0_arr, notes=notes,

@@ -118,9 +118,13 @@ class Config:
 
     def loop(self) -> dict[str, Any]:
         """The keywords of :func:`hcmpc.simulate` (and :func:`hcmpc.certify`) that run the
-        closed loop on ``[plant]`` with ``[disturbance]`` and ``[measurement]``."""
-        return {"plant": self.plant, "disturbance": self.run.disturbance,
-                "measurement": self.run.measurement}
+        closed loop on ``[plant]`` with ``[disturbance]`` and ``[measurement]``: only those
+        the config sets (none for the nominal loop)."""
+        given = {"plant": self.plant,
+                 "disturbance": self.run.disturbance if self.run.disturbance.distribution
+                 else None,
+                 "measurement": self.run.measurement if self.run.measurement.std else None}
+        return {k: v for k, v in given.items() if v is not None}
 
     @property
     def Ntilde(self) -> int | None:

@@ -20,6 +20,10 @@ does to the certificates (``effect``) and what to do about a failure (``fix``):
     the closed-loop cost ``J`` reached the equilibrium; a truncated ``J`` is a
     lower estimate of the infinite-horizon cost, so only the upper bound can
     be violated by it (:func:`bound_findings`).
+``nominal_loop``
+    (a posteriori, only when it fails) the closed loop simulated a plant other
+    than the model, a disturbance or measurement noise (:mod:`hcmpc.plant`):
+    the paper's results assume the nominal loop.
 
 Approximate (real-time iteration) backends are refused before any of this.
 """
@@ -54,6 +58,8 @@ STATEMENTS = {
     "solver_success": "every auxiliary solve succeeded",
     "J_complete": "J is the infinite-horizon closed-loop cost (the closed loop reached the "
                   "equilibrium)",
+    "nominal_loop": "the closed loop is the nominal one: plant = model, no disturbance, exact "
+                    "measurement",
 }
 
 #: what a failed (or unchecked) assumption does to the certificates; docs/certificates.md
@@ -72,6 +78,10 @@ EFFECTS = {
         "bounds are not; an error-level finding",
     ("x0_feasible", FAILS, "a-posteriori"):
         "there is no closed loop: every certificate is not applicable; an error-level finding",
+    ("nominal_loop", FAILS, "a-posteriori"):
+        "the certificates are the model's, at the states the controller was given along the "
+        "realised trajectory; they say nothing about the plant, and the bounds at x0 do not "
+        "bound the realised J (compared with them as a warning only)",
 }
 #: effects that are the same in both modes
 EFFECTS.update({(name, FAILS, mode): effect for name, effect in {
@@ -280,6 +290,16 @@ NOMINAL_NOTE = ("a priori the certificates and the closed loop they are checked 
                 "the nominal loop's (plant = model, no disturbance, exact measurement); the "
                 "given plant ({loop}) is not used: run hcmpc simulate, or --mode a-posteriori, "
                 "for the realised loop")
+
+
+def nominal_loop(setup: PlantSetup, mode: str) -> AssumptionCheck | None:
+    """The ``nominal_loop`` check of an a posteriori report on another loop (else ``None``)."""
+    if setup.nominal or mode != "a-posteriori":
+        return None
+    return _check("nominal_loop", FAILS, mode, f"the loop was not the model's: {setup.describe()}",
+                  fix="certify the nominal loop (no [plant], [disturbance], [measurement]) for "
+                      "the paper's bounds; hcmpc simulate reports the realised loop's "
+                      "violations")
 
 
 def loop_notes(setup: PlantSetup, mode: str) -> list[str]:
