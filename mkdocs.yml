@@ -12,6 +12,7 @@ nav:
   - Reading a certificate report: certificates.md
   - Choosing horizons and decay rates: horizons.md
   - Invariant sets: invariant-sets.md
+  - Disturbances and plant mismatch: disturbances.md
   - "Horizon design: sweeps": sweep.md
   - python-control, pandas and figures: interop.md
   - Deploying (C export): deploying.md

@@ -75,3 +75,16 @@ def test_certificate_map_outlines_a_polytope_X1_and_uses_the_names():
     assert "X1 (polygon)" in {t.get_text() for t in ax.get_legend().get_texts()}
     outline = ax.patches[0].get_xy()
     assert len(outline) >= 9  # the 8 facets of X1 (closed), not its bounding box
+
+
+def test_a_noisy_closed_loop_draws_the_true_and_the_measured_states():
+    from pathlib import Path
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "examples" / "mass_spring_damper.toml")
+    mpc = cfg.run.controller()
+    noisy = simulate(mpc, cfg.simulation.x0, 20, measurement={"std": [0.01, 0.01], "seed": 1})
+    labels = lambda fig: {line.get_label() for ax in fig.axes for line in ax.get_lines()}
+    drawn = labels(closed_loop_figure(noisy, cfg.problem))
+    assert {"closed loop (true state)", "measured state (what the controller read)"} <= drawn
+    nominal = labels(closed_loop_figure(simulate(mpc, cfg.simulation.x0, 20), cfg.problem))
+    assert "closed loop" in nominal and not any(label.startswith("measured") for label in nominal)

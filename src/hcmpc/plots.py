@@ -117,10 +117,10 @@ def _phase(ax: Any, result: Any, problem: Any, names: list[str]) -> None:
         if poly is not None:
             ax.fill(poly[:, 0], poly[:, 1], color="tab:green", alpha=alpha, lw=1,
                     label=f"{label}, polygon")
-    ax.plot(result.states[:, 0], result.states[:, 1], color="tab:blue", lw=1.6,
-            label="closed loop")
-    ax.plot(result.states[:1, 0], result.states[:1, 1], "o", color="tab:blue", label="x0")
     measured = _measured(result)
+    ax.plot(result.states[:, 0], result.states[:, 1], color="tab:blue", lw=1.6,
+            label="closed loop" if measured is None else "closed loop (true state)")
+    ax.plot(result.states[:1, 0], result.states[:1, 1], "o", color="tab:blue", label="x0")
     if measured is not None:
         ax.plot(measured[:, 0], measured[:, 1], ".", color="tab:red", ms=3,
                 label="measured state (what the controller read)")
