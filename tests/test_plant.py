@@ -236,3 +236,21 @@ def test_a_setup_says_whether_it_is_nominal() -> None:
     noisy = PlantSetup.of(model, measurement={"std": [0.1, 0.1]})
     assert not noisy.nominal and "measurement noise: gaussian" in noisy.describe()
     assert not PlantSetup.of(model, lambda x, u: x).nominal
+
+
+def test_a_plant_of_another_kind_a_continuous_time_nonlinear_spring(msd, tmp_path: Path) -> None:
+    (tmp_path / "hardening.py").write_text(
+        "import casadi\n\n"
+        "def f(x, u):\n"
+        "    return casadi.vertcat(x[1], -2.0 * x[0] - 0.5 * x[0] ** 3 - 0.4 * x[1] + u[0])\n")
+    path = with_tables(tmp_path, '[plant]\nkind = "continuous"\nf = "hardening:f"\nnx = 2\n'
+                                 'nu = 1\ndt = 0.1\nsubsteps = 4\n')
+    cfg = load_config(path)
+    _, mpc = msd
+    run = simulate(mpc, cfg.simulation.x0, 60, **cfg.loop())
+    nominal = simulate(mpc, cfg.simulation.x0, 60)
+    assert run.success and run.conditions.startswith("plant: ContinuousDynamics")
+    assert np.allclose(run.states[1], cfg.plant.step(run.states[0], run.inputs[0]))
+    assert np.abs(run.states[1:10] - nominal.states[1:10]).max() > 1e-4
+    # the linear part is the model's: the cubic term is the mismatch, small near the origin
+    assert np.abs(run.states[1:10] - nominal.states[1:10]).max() < 0.1
