@@ -254,3 +254,16 @@ def test_a_plant_of_another_kind_a_continuous_time_nonlinear_spring(msd, tmp_pat
     assert np.abs(run.states[1:10] - nominal.states[1:10]).max() > 1e-4
     # the linear part is the model's: the cubic term is the mismatch, small near the origin
     assert np.abs(run.states[1:10] - nominal.states[1:10]).max() < 0.1
+
+
+@pytest.mark.parametrize("table", ['[disturbance]\nstd = [0.1, 0.1]\n',
+                                   '[measurement]\nstd = [0.1, 0.1]\n',
+                                   '[plant]\nkind = "linear"\nA = [[1.0, 0.1], [0.0, 1.0]]\n'
+                                   'B = [[0.0], [0.1]]\n'])
+def test_a_sweep_refuses_a_loop_that_is_not_the_models(tmp_path: Path, table: str) -> None:
+    from hcmpc.sweep import sweep
+
+    name = table.split("]")[0][1:]
+    with pytest.raises(ConfigError, match="nominal closed loop") as err:
+        sweep(with_tables(tmp_path, table), N="10", Ntilde="4", certify=False)
+    assert err.value.field == name

@@ -18,11 +18,23 @@ from hcmpc.runspec import RunSpec, digest
 
 
 def swept_family(run: RunSpec) -> HCMPCProblem:
-    """The HC-MPC family a sweep varies ``(N, Ntilde)`` of; a schedule config is refused."""
+    """The HC-MPC family a sweep varies ``(N, Ntilde)`` of; a schedule config is refused, and
+    so is a closed loop that is not the model's (a sweep's rows are nominal loops)."""
     problem = run.hc_problem
     if problem is None:
         raise ConfigError("schedule", "sweep varies (N, Ntilde); this config uses a K-segment "
                                       "[[schedule]]")
+    realised = [name for name in ("plant", "disturbance", "measurement")
+                if name in (run.config_data or {})]
+    if run.disturbance.distribution is not None and "disturbance" not in realised:
+        realised.append("disturbance")
+    if run.measurement.std is not None and "measurement" not in realised:
+        realised.append("measurement")
+    if realised:
+        raise ConfigError(realised[0], "a sweep compares horizons on the nominal closed loop "
+                                       "(plant = model, no disturbance, exact measurement); "
+                                       f"remove [{'], ['.join(realised)}] to sweep, or run "
+                                       "hcmpc simulate for the realised loop")
     return problem
 
 
