@@ -41,7 +41,8 @@ def _settings(cls: type[DisturbanceSettings] | type[MeasurementSettings], value:
 
 @dataclass(frozen=True)
 class Streams:
-    """What one run calls: the plant's step and the draws of ``w_k`` and ``v_k`` (``None``: zero)."""
+    """What one run calls: the plant's step and the draws of ``w_k`` and ``v_k`` (``None``:
+    zero)."""
 
     step: Callable[[np.ndarray, np.ndarray], np.ndarray]
     disturbance: Callable[[], np.ndarray] | None

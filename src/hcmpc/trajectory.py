@@ -124,7 +124,8 @@ class ClosedLoopResult(Displayed):
         The true states ``x_0 .. x_K`` of the simulated plant.
     inputs, stage_costs, values, solve_times, iterations : ndarrays over the K steps
         ``values[k] = V_N^Ntilde(y_k)``, the model's value at the state the controller
-        read; ``stage_costs[k] = l(x_k, u_k)`` at the true state; ``solve_times`` (seconds) are the solver's own
+        read; ``stage_costs[k] = l(x_k, u_k)`` at the true state; ``solve_times``
+        (seconds) are the solver's own
         (:attr:`Solution.solve_time <hcmpc.solution.Solution.solve_time>`: the backend's
         inner solve, without setting up the problem for ``x_k`` or building the result).
     closed_loop_cost : float

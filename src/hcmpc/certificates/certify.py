@@ -161,7 +161,8 @@ def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray
             raise ConfigError("reuse", "the reused report starts from another x0")
         return reuse.closed_loop, reuse.evidence, reuse.decompositions
     try:
-        run = simulate(mpc, x0, opts.n_steps, keep_solutions=True, **({} if setup is None else setup.keywords()))
+        loop = {} if setup is None else setup.keywords()
+        run = simulate(mpc, x0, opts.n_steps, keep_solutions=True, **loop)
     except KeyboardInterrupt as err:
         stop = interrupted(err)
         raise interrupted(stop, PartialCertification(stop.partial, 0)) from None
@@ -213,7 +214,8 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     plant, disturbance, measurement : optional
         The closed loop's plant, process disturbance and measurement noise, as in
         :func:`hcmpc.simulate`. A posteriori the closed loop runs on them and the
-        report says what that certifies (:data:`~hcmpc.certificates.report.assumptions.REALISED_NOTE`); a priori they are
+        report says what that certifies (the ``nominal_loop`` assumption and
+        :data:`~hcmpc.certificates.report.assumptions.REALISED_NOTE`); a priori they are
         not used (the certificates and their closed-loop check are the nominal loop's).
     **changes
         Option fields given as keywords (``certify(mpc, sigma=(...), x0=...)``).

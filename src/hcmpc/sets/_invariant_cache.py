@@ -31,10 +31,14 @@ CACHE_FORMAT = 1
 
 
 def key(A: np.ndarray, B: np.ndarray, Hx: np.ndarray, hx: np.ndarray, Hu: np.ndarray,
-               hu: np.ndarray, opts: InvariantSetOptions) -> str:
+               hu: np.ndarray, opts: InvariantSetOptions,
+               W: tuple[np.ndarray, np.ndarray] | None = None) -> str:
+    """The content key of one computation (a robust one also hashes its disturbance set W)."""
     from hcmpc.cache import content_key
 
     data = [a.tolist() for a in (A, B, Hx, hx, Hu, hu)]
+    if W is not None:
+        data.append({"W": [W[0].tolist(), W[1].tolist()]})
     return content_key("control-invariant-set", CACHE_FORMAT, data,
                        {f.name: getattr(opts, f.name) for f in fields(opts)})
 
@@ -72,7 +76,8 @@ def _from_payload(p: steps.Problem, payload: dict[str, Any],
         return InvariantSetResult(
             H=H, h=h, n_facets=int(H.shape[0]), n_vertices=int(V.shape[0]),
             volume=poly.volume(H, h, V) if nx <= 3 else None, verified=True,
-            margin=float(margin), iterates=iterates, from_cache=True, **fields_,
+            margin=float(margin), iterates=iterates, from_cache=True, robust=p.robust,
+            **fields_,
         )
     except (KeyError, TypeError, ValueError, ConfigError):
         return None  # a malformed entry counts as missing

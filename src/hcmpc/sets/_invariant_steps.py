@@ -2,8 +2,21 @@
 
 ``Problem.step(within, target)`` is the one-step set
 ``within ∩ Pre(target)``; the outer recursion calls it with
-``within = target = Omega_k``, the inner one with ``within = Omega_k`` and a
-growing control invariant ``target``.
+``within = Omega_k`` and ``target = Problem.target(Omega_k)``, the inner one with
+``within = Omega_k`` and a growing control invariant ``target``.
+
+Robust sets
+-----------
+With a bounded additive disturbance ``x+ = A x + B u + w``, ``w in W`` (a
+polytope), the robust pre-set is ``Pre_W(Omega) = Pre(Omega ⊖ W)``, and the
+Pontryagin difference of ``Omega = {x : H x <= h}`` is exactly
+``{x : H x <= h - sigma_W(H)}`` with the support function
+``sigma_W(H_i) = max_{w in W} H_i w`` (the maximum over the vertices of ``W``).
+:meth:`Problem.target` returns it; the vertex check and the contraction test
+read the same shrunk rows, so every step of the module holds for the robust
+recursion ``Omega_{k+1} = Omega_k ∩ Pre_W(Omega_k)`` unchanged. The inner
+recursion grows from an equilibrium, which is not robustly invariant: it is not
+used for robust sets.
 
 Extrapolation and its proof
 ---------------------------
@@ -74,13 +87,27 @@ def _match(H_ref: np.ndarray, H: np.ndarray, tol: float = 1e-7) -> np.ndarray | 
 
 
 class Problem:
-    """``x+ = A x + B u``, ``U = {u : Hu u <= hu}`` (normalised rows) and the absolute tolerance."""
+    """``x+ = A x + B u (+ w)``, ``U = {u : Hu u <= hu}`` (normalised rows), the absolute
+    tolerance and, for robust sets, the vertices of the disturbance set ``W``."""
 
     def __init__(self, A: np.ndarray, B: np.ndarray, Hu: np.ndarray, hu: np.ndarray,
-                 tol: float) -> None:
+                 tol: float, W_vertices: np.ndarray | None = None) -> None:
         self.A, self.B, self.Hu, self.hu, self.tol = A, B, Hu, hu, float(tol)
         self.nx, self.nu = B.shape
         self.u_bounded = poly.is_bounded(Hu, hu)
+        self.W_vertices = W_vertices
+
+    @property
+    def robust(self) -> bool:
+        """Whether the sets are robust to a disturbance ``w in W``."""
+        return self.W_vertices is not None
+
+    def target(self, rows: Rows) -> Rows:
+        """The set the successor ``A x + B u`` must reach: ``rows ⊖ W`` (``rows`` if nominal)."""
+        if self.W_vertices is None:
+            return rows
+        H, h = rows
+        return H, h - np.max(H @ self.W_vertices.T, axis=1)
 
     # -- one step -------------------------------------------------------------
     def lifted(self, within: Rows, target: Rows) -> Rows:
@@ -117,7 +144,7 @@ class Problem:
         """The vertex check: every vertex has an input in U keeping ``A v + B u`` in ``rows``."""
         if V.shape[0] == 0:
             return False, float("nan")
-        margins, _ = poly.step_margins(self.A, self.B, V, rows, (self.Hu, self.hu))
+        margins, _ = poly.step_margins(self.A, self.B, V, self.target(rows), (self.Hu, self.hu))
         worst = float(np.max(margins))
         return bool(np.all(np.isfinite(margins)) and worst <= self.tol), worst
 
@@ -167,7 +194,7 @@ class Problem:
         (Hw, hw), (H, h_star) = omega, limit
         d = np.maximum(hw - h_star, 0.0)
         nx, nu = self.nx, self.nu
-        lift_H, lift_h = self.lifted(omega, limit)
+        lift_H, lift_h = self.lifted(omega, self.target(limit))
         s_col = np.concatenate([np.zeros(Hw.shape[0] + self.Hu.shape[0]), -d])[:, None]
         A_ub = np.vstack([np.hstack([lift_H, s_col]),
                           np.eye(1, nx + nu + 1, nx + nu), -np.eye(1, nx + nu + 1, nx + nu)])
@@ -201,8 +228,11 @@ class Problem:
 
         ``{x_e}`` is invariant (``u_e`` holds it), and ``K_i ⊆ K_{i+1} ⊆ Pre(K_i)``
         by induction, so every ``K_i`` is control invariant; the last one within
-        the facet budget that passes the vertex check is returned.
+        the facet budget that passes the vertex check is returned. Not for robust sets
+        (``{x_e}`` is not robustly invariant): ``None``.
         """
+        if self.robust:
+            return None
         x_e = self.equilibrium(omega)
         if x_e is None:
             return None

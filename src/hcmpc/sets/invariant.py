@@ -26,6 +26,13 @@ Every returned set has passed the vertex check: each vertex ``v`` has an input
 ``tol * (1 + max |h_X|)``); since ``Pre`` of a convex set is convex, this proves
 invariance of the whole polytope. Nonlinear dynamics are out of scope for this
 exact computation.
+
+With a bounded additive disturbance ``x+ = A x + B u + w``, ``w in W``
+(``disturbance``), the same recursion with the robust pre-set
+``Pre_W(Omega) = Pre(Omega ⊖ W)`` (a Pontryagin difference) gives the maximal
+*robust* control invariant subset: every state of it has an input that keeps
+the successor in it for every ``w in W``; the vertex check reads ``Omega ⊖ W``
+(:mod:`hcmpc.sets._invariant_steps`).
 """
 
 from __future__ import annotations
@@ -97,6 +104,9 @@ class InvariantSetResult:
     seconds : float
         Computation time (0 for a cache hit is not assumed: it is the stored time).
     from_cache : bool
+    robust : bool
+        Robust to the disturbance set ``W`` the computation was given: invariant
+        for ``x+ = A x + B u + w`` for every ``w in W``.
     """
 
     H: np.ndarray
@@ -115,6 +125,7 @@ class InvariantSetResult:
     iterates: tuple[Polytope, ...] = field(repr=False)
     seconds: float = 0.0
     from_cache: bool = False
+    robust: bool = False
 
     @property
     def dim(self) -> int:
@@ -131,7 +142,7 @@ class InvariantSetResult:
             "converged": self.converged, "maximal": self.maximal, "n_facets": self.n_facets,
             "n_vertices": self.n_vertices, "volume": self.volume, "verified": self.verified,
             "margin": self.margin, "method": self.method, "reason": self.reason, "gap": self.gap,
-            "seconds": self.seconds, "from_cache": self.from_cache,
+            "seconds": self.seconds, "from_cache": self.from_cache, "robust": self.robust,
         }
 
     def to_toml(self, name: str = "X1") -> str:
@@ -148,6 +159,7 @@ class InvariantSetResult:
         size = {1: "length", 2: "area", 3: "volume"}.get(self.dim, "volume")
         vol = f", {size} {self.volume:.6g}" if self.volume is not None else ""
         state = "maximal" if self.maximal else "inner approximation (not maximal)"
+        state += " robust" if self.robust else ""
         when = "from the cache" if self.from_cache else f"{self.seconds:.3g} s"
         return (f"{state}, {self.n_facets} facets, {self.n_vertices} vertices{vol}, "
                 f"{self.iterations} iterations ({self.method}, {when})")
@@ -193,11 +205,16 @@ def _checked_rows(constraint: Constraint | None, field_name: str,
 # -- entry point --------------------------------------------------------------
 def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
                           options: InvariantSetOptions | None = None, *,
-                          cache: bool = False, progress: Any = None) -> InvariantSetResult:
+                          cache: bool = False, progress: Any = None,
+                          disturbance: Constraint | None = None) -> InvariantSetResult:
     """The maximal control invariant subset of ``X`` for ``x+ = A x + B u``, ``u in U``.
 
     .. math:: C_\\infty = \\{x_0 \\in X : \\exists u_0, u_1, \\ldots \\in U,\\
               x_{k+1} = A x_k + B u_k \\in X\\ \\forall k\\}
+
+    With ``disturbance`` ``W``: the maximal robust control invariant subset, for
+    ``x+ = A x + B u + w`` and every ``w in W`` (states and inputs chosen as the
+    disturbance is revealed).
 
     Parameters
     ----------
@@ -217,6 +234,8 @@ def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
         recursion (``fraction``: iterations over ``max_iterations``, a bound:
         the recursion usually stops earlier); ``True`` draws a progress bar on
         stderr (:mod:`hcmpc.progress`).
+    disturbance : Box or Polytope, optional
+        The bounded set ``W`` of an additive disturbance (``None``: none).
 
     Returns
     -------
@@ -225,7 +244,7 @@ def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
     Raises
     ------
     ConfigError
-        Nonlinear dynamics, non-polyhedral, empty or unbounded ``X``, bad options.
+        Nonlinear dynamics, non-polyhedral, empty or unbounded ``X`` (or ``W``), bad options.
     InvariantSetError
         ``X`` contains no control invariant set, the data is out of numerical
         range, or no verified set was found within the budgets.
@@ -234,7 +253,8 @@ def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
         from hcmpc.progress import progress_callback
 
         with progress_callback(progress, "invariant", "fraction") as bar:
-            return control_invariant_set(dynamics, X, U, options, cache=cache, progress=bar)
+            return control_invariant_set(dynamics, X, U, options, cache=cache, progress=bar,
+                                         disturbance=disturbance)
     opts = options if options is not None else InvariantSetOptions()
     if not isinstance(opts, InvariantSetOptions):
         raise ConfigError("options", f"expected InvariantSetOptions, got {type(opts).__name__}")
@@ -242,14 +262,19 @@ def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
     nx, nu = B.shape
     Hx, hx = _checked_rows(X, "within", nx)
     Hu, hu = _checked_rows(U, "inputs", nu)
+    W = None if disturbance is None else _checked_rows(disturbance, "disturbance", nx)
     try:
         if not poly.is_bounded(Hx, hx):
             raise ConfigError("within", "the candidate set X is unbounded; give it finite bounds "
                               "on every state")
-        problem = steps.Problem(A, B, Hu, hu, tol=opts.tol * (1.0 + float(np.max(np.abs(hx)))))
+        if W is not None and not poly.is_bounded(*W):
+            raise ConfigError("disturbance", "the disturbance set W is unbounded; a robust set "
+                              "needs a bounded W (a box)")
+        problem = steps.Problem(A, B, Hu, hu, tol=opts.tol * (1.0 + float(np.max(np.abs(hx)))),
+                                W_vertices=None if W is None else poly.vertices(*W))
         key = None
         if cache:
-            key = _cache.key(A, B, Hx, hx, Hu, hu, opts)
+            key = _cache.key(A, B, Hx, hx, Hu, hu, opts, W)
             hit, usable = _cache.load(problem, key, (Hx, hx))
             if hit is not None:
                 return hit
@@ -273,26 +298,29 @@ def _compute(p: steps.Problem, Hx: np.ndarray, hx: np.ndarray, opts: InvariantSe
     for k in range(opts.max_iterations):
         try:
             V = poly.vertices(*omega)
-            nxt = p.step(omega, omega)
+            nxt = p.step(omega, p.target(omega))
         except poly.NumericalRangeError as err:
             if k == 0:
                 raise
             stop = f"iteration {k + 1} broke down numerically: {err}"
             break
         if nxt is None:
-            if p.equilibrium(omega) is not None:  # {x_e} is invariant: not empty in truth
+            if not p.robust and p.equilibrium(omega) is not None:  # {x_e} is invariant
                 stop = (f"Omega_{k + 1} came out empty although an equilibrium lies in "
                         f"Omega_{k} (a numerical breakdown)")
                 break
+            robustly = " for every disturbance in W" if p.robust else ""
             raise InvariantSetError(
                 f"Omega_{k + 1} is empty: no state of X can be kept in X by inputs in U for "
-                f"{k + 1} steps, so X contains no control invariant set; enlarge X or U"
+                f"{k + 1} steps{robustly}, so X contains no {_kind(p)}; enlarge X or U"
+                + (", or shrink W" if p.robust else "")
             )
         if steps.crossing(nxt, V) <= p.tol:  # Omega_k ⊆ Omega_{k+1}: a fixed point
             ok, margin = p.verify(omega, V)
             if ok:
-                reason = (f"the pre-set recursion converged: Omega_{k} ⊆ Pre(Omega_{k}) after {k} "
-                          "iterations, so it is the maximal control invariant subset of X")
+                pre = "Pre_W" if p.robust else "Pre"
+                reason = (f"the pre-set recursion converged: Omega_{k} ⊆ {pre}(Omega_{k}) after "
+                          f"{k} iterations, so it is the maximal {_kind(p, False)} subset of X")
                 cand = steps.Candidate(omega, V, "pre-set recursion", margin)
                 return _result(p, cand, iterates, k, True, True, reason, 0.0, start)
         omega = nxt
@@ -309,8 +337,8 @@ def _compute(p: steps.Problem, Hx: np.ndarray, hx: np.ndarray, opts: InvariantSe
         if limit is not None:
             if limit.proven:
                 reason = (f"the recursion converges geometrically; its limit, extrapolated after "
-                          f"{k + 1} iterations, is control invariant and a contraction test proves "
-                          "it is the maximal control invariant subset of X")
+                          f"{k + 1} iterations, is {_kind(p, False)} and a contraction test "
+                          f"proves it is the maximal {_kind(p, False)} subset of X")
                 return _result(p, limit.candidate, iterates, k + 1, True, True, reason, 0.0, start)
             inner.append(limit.candidate)
     iterations = len(iterates) - 1
@@ -321,16 +349,23 @@ def _compute(p: steps.Problem, Hx: np.ndarray, hx: np.ndarray, opts: InvariantSe
     if not inner:
         raise InvariantSetError(
             f"the pre-set recursion did not converge ({stop}) and no verified inner approximation "
-            "was found; raise max_iterations / max_facets or inner_iterations"
+            "was found; raise max_iterations / max_facets" + (
+                " (robust sets have no inner recursion)" if p.robust else " or inner_iterations")
         )
     outer_V = poly.vertices(*iterates[-1])
     best = min(inner, key=lambda c: steps.crossing(c.rows, outer_V))
     gap = max(0.0, steps.crossing(best.rows, outer_V))
     maximal = gap <= p.tol
-    reason = (f"the pre-set recursion did not converge ({stop}); the result is a control invariant "
-              f"inner approximation ({best.method}); the last outer iterate crosses its facets by "
-              f"up to {gap:.3g}")
+    reason = (f"the pre-set recursion did not converge ({stop}); the result is a "
+              f"{_kind(p, False)} inner approximation ({best.method}); the last outer iterate "
+              f"crosses its facets by up to {gap:.3g}")
     return _result(p, best, iterates, iterations, False, maximal, reason, gap, start)
+
+
+def _kind(p: steps.Problem, noun: bool = True) -> str:
+    """``"control invariant set"`` or its robust form (the adjective alone without ``noun``)."""
+    adjective = "robust control invariant" if p.robust else "control invariant"
+    return adjective + (" set" if noun else "")
 
 
 def _result(p: steps.Problem, cand: steps.Candidate, iterates: list[tuple[np.ndarray, np.ndarray]],
@@ -345,7 +380,7 @@ def _result(p: steps.Problem, cand: steps.Candidate, iterates: list[tuple[np.nda
         verified=True, margin=float(cand.margin), method=cand.method, reason=reason,
         gap=float(gap), iterates=tuple(Polytope(Hi, hi, name=f"Omega_{i}")
                                       for i, (Hi, hi) in enumerate(iterates)),
-        seconds=time.perf_counter() - start,
+        seconds=time.perf_counter() - start, robust=p.robust,
     )
     logger.info("control invariant set: %s", result.summary())
     return result

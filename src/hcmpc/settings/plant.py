@@ -77,17 +77,20 @@ class DisturbanceSettings(Settings):
     kind: str | None = setting(None, "disturbance distribution: uniform (lower, upper) or "
                                "gaussian (std)", kind="str", choices=("uniform", "gaussian"),
                                unset="inferred from the keys; none without keys",
-                               flag="--disturbance-kind", dest="disturbance_kind", commands=LOOPS)
+                               flag="--disturbance-kind", dest="disturbance_kind",
+                               commands=LOOPS)
     lower: tuple[float, ...] | None = setting(None, "lower bounds of a uniform disturbance, one "
                                               "per state", kind="floats", metavar="a,b,...",
-                                              flag="--disturbance-lower", dest="disturbance_lower", commands=LOOPS)
+                                              flag="--disturbance-lower",
+                                              dest="disturbance_lower", commands=LOOPS)
     upper: tuple[float, ...] | None = setting(None, "upper bounds of a uniform disturbance, one "
                                               "per state", kind="floats", metavar="a,b,...",
-                                              flag="--disturbance-upper", dest="disturbance_upper", commands=LOOPS)
+                                              flag="--disturbance-upper",
+                                              dest="disturbance_upper", commands=LOOPS)
     std: tuple[float, ...] | None = setting(None, "standard deviations of a Gaussian "
                                             "disturbance, one per state", kind="floats", ge=0.0,
-                                            metavar="a,b,...", flag="--disturbance-std", dest="disturbance_std",
-                                            commands=LOOPS)
+                                            metavar="a,b,...", flag="--disturbance-std",
+                                            dest="disturbance_std", commands=LOOPS)
     seed: int = setting(0, "seed of the disturbance's random generator", ge=0,
                         flag="--disturbance-seed", dest="disturbance_seed", commands=LOOPS)
 
@@ -177,7 +180,8 @@ class MeasurementSettings(Settings):
     std: tuple[float, ...] | None = setting(None, "standard deviations of the measurement "
                                             "noise, one per state", kind="floats", ge=0.0,
                                             unset="exact measurement", metavar="a,b,...",
-                                            flag="--measurement-std", dest="measurement_std", commands=LOOPS)
+                                            flag="--measurement-std", dest="measurement_std",
+                                            commands=LOOPS)
     seed: int = setting(0, "seed of the measurement noise's random generator", ge=0,
                         flag="--measurement-seed", dest="measurement_seed", commands=LOOPS)
 
