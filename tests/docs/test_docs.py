@@ -82,6 +82,17 @@ def _configuration(run: PageRun) -> None:
     assert "<!-- hcmpc:config-reference -->" in run.page.read_text()
 
 
+def _disturbances(run: PageRun) -> None:
+    (toml,) = [b.code for b in blocks(run.page) if b.kind == "toml"]
+    shipped = tomllib.loads((ROOT / "examples" / "mass_spring_damper_field.toml").read_text())
+    shown = tomllib.loads(toml)
+    assert shown == {k: shipped[k] for k in ("plant", "disturbance", "measurement")}
+    field = json.loads((run.folder / "hcmpc-results" / "field.json").read_text())
+    assert field["conditions"].startswith("plant: LinearDynamics") and field["disturbances"]
+    assert (run.folder / "hcmpc-results" / "field.png").stat().st_size > 10_000
+    assert "robust" in (run.folder / "hcmpc-results" / "X1-robust.toml").read_text()
+
+
 CHECKS: dict[str, Callable[[PageRun], None]] = {
     "README.md": _readme,
     "certificates.md": _certificates,
@@ -90,6 +101,7 @@ CHECKS: dict[str, Callable[[PageRun], None]] = {
     "getting-started.md": _getting_started,
     "interop.md": _interop,
     "configuration.md": _configuration,
+    "disturbances.md": _disturbances,
 }
 
 

@@ -1,8 +1,9 @@
 """``hcmpc invariant``: the maximal control invariant subset of a set of a config.
 
-Only ``[model]``, ``[inputs]`` and ``[sets]`` of the file are read, so a
-config without ``X1`` or ``[horizon]`` works too: compute ``X1`` first, then
-paste the printed table (or point ``[sets.X1] kind = "invariant"`` at the set).
+Only ``[model]``, ``[inputs]`` and ``[sets]`` of the file are read (and, with
+``--disturbance``, its ``[disturbance]``), so a config without ``X1`` or
+``[horizon]`` works too: compute ``X1`` first, then paste the printed table (or
+point ``[sets.X1] kind = "invariant"`` at the set).
 """
 
 from __future__ import annotations
@@ -24,8 +25,10 @@ from hcmpc.config._models import parse_inputs, parse_model
 from hcmpc.config._sets import DOMAIN, SetBuilder
 from hcmpc.exceptions import ConfigError, HCMPCError
 from hcmpc.cli._fieldflags import add_flags, keywords
+from hcmpc.sets import Box
 from hcmpc.sets.invariant import InvariantSetResult, control_invariant_set
 from hcmpc.sets.options import InvariantSetOptions
+from hcmpc.settings import DisturbanceSettings
 
 
 
@@ -37,7 +40,9 @@ def add_invariant_parser(sub: Any) -> argparse.ArgumentParser:
                     "CONFIG for its linear model and [inputs], and print it as a TOML table "
                     "(H, h). Nonlinear models are out of scope for this exact computation.",
         examples=["hcmpc invariant double-integrator-invariant --within X --out X1.toml",
-                  "hcmpc invariant examples/mass_spring_damper.toml --within X2 --json"])
+                  "hcmpc invariant examples/mass_spring_damper.toml --within X2 --json",
+                  "hcmpc invariant examples/mass_spring_damper_field.toml --within X1 "
+                  "--disturbance"])
     p.add_argument("config", help="a TOML file or the name of a built-in config")
     p.add_argument("--within", required=True, metavar="NAME",
                    help="the candidate set: a set of the file's [sets] (box, polytope, parts)")
@@ -49,6 +54,10 @@ def add_invariant_parser(sub: Any) -> argparse.ArgumentParser:
                    help="2-D models: draw X, the iterates and the result (format from the suffix; "
                         "default: no figure)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--disturbance", action="store_true",
+                   help="the maximal robust control invariant subset for x+ = A x + B u + w, w in "
+                        "the box of the config's [disturbance] (kind = \"uniform\"; default: no "
+                        "disturbance)")
     add_flags(p, "invariant", (InvariantSetOptions,))
     p.add_argument("--no-cache", dest="no_cache", action="store_true",
                    help="compute without hcmpc's cache (default: cached by content hash)")
@@ -85,13 +94,30 @@ def compute(args: argparse.Namespace,
     builder = SetBuilder(root.table("sets"), part.dynamics.nx, predefined, base_dir,
                          dynamics=part.dynamics, inputs=inputs, cache=not args.no_cache)
     X = _within(builder, args.within)
+    W = _disturbance(root, part.dynamics.nx) if args.disturbance else None
     try:
         result = control_invariant_set(part.dynamics, X, inputs, options, cache=not args.no_cache,
-                                       progress=progress)
+                                       progress=progress, disturbance=W)
     except ConfigError as err:
-        where = {"within": "--within"}.get(err.field, err.field)
+        where = {"within": "--within", "disturbance": "--disturbance"}.get(err.field, err.field)
         raise ConfigError(where, str(err).removeprefix(f"{err.field}: ")) from err
     return path, result, part.state_names
+
+
+def _disturbance(root: Table, nx: int) -> Box:
+    """``--disturbance``: the box ``W`` of the config's ``[disturbance]`` (uniform, bounded)."""
+    from hcmpc.config._loader import parse_noise
+
+    table = root.table("disturbance")
+    if table is None:
+        raise ConfigError("--disturbance", "needs a [disturbance] table with kind = \"uniform\", "
+                                           "lower and upper (the box W)")
+    settings = parse_noise(DisturbanceSettings, table, nx)
+    if settings.distribution != "uniform":
+        raise ConfigError("disturbance.kind", "a robust invariant set needs a bounded "
+                                              "disturbance: kind = \"uniform\" with lower and "
+                                              "upper (a gaussian one is unbounded)")
+    return Box(np.asarray(settings.lower, float), np.asarray(settings.upper, float), name="W")
 
 
 def _within(builder: SetBuilder, name: str) -> Any:
@@ -110,8 +136,9 @@ def _within(builder: SetBuilder, name: str) -> Any:
 
 def toml_text(result: InvariantSetResult, name: str, within: str) -> str:
     """The result as a commented, paste-ready ``[sets.NAME]`` table."""
-    head = [f"# control invariant subset of sets.{within}: {result.summary()}",
-            f"# {result.reason}"]
+    what = "robust control invariant (for every w in [disturbance])" if result.robust else \
+        "control invariant"
+    head = [f"# {what} subset of sets.{within}: {result.summary()}", f"# {result.reason}"]
     return "\n".join(head) + "\n" + result.to_toml(name)
 
 
@@ -164,7 +191,8 @@ def invariant_figure(result: InvariantSetResult, within: str, state_names: Any =
             ax.add_patch(Polygon(pts, closed=True, fill=False, edgecolor=shade, linewidth=0.8,
                                  label="iterates Omega_k" if i == 0 else None))
     R = _polygon((result.H, result.h))
-    label = "maximal control invariant set" if result.maximal else "control invariant set (inner)"
+    kind = "robust control invariant set" if result.robust else "control invariant set"
+    label = f"maximal {kind}" if result.maximal else f"{kind} (inner)"
     ax.add_patch(Polygon(R, closed=True, facecolor="tab:blue", alpha=0.35, edgecolor="tab:blue",
                          linewidth=1.5, label=label))
     ax.autoscale_view()
