@@ -4,7 +4,9 @@ The loop may simulate a plant that is not the model, with an additive process
 disturbance and measurement noise (:mod:`hcmpc.plant`): ``x_{k+1} = f_p(x_k,
 u_k) + w_k``, ``u_k = mu(x_k + v_k)``; the result then keeps the true and the
 measured states, the disturbances and the violations of ``X1``, ``X2`` and ``U``
-by the true states and inputs.
+by the true states and inputs. Such a loop is not the nominal one the paper's
+results are about: ``J`` is the realised cost of the true states, ``values`` the
+model's ``V`` at the measured ones (``result.conditions`` says how the loop differs).
 
 The closed-loop cost eq:closed-loop-cost is summed until the state norm falls
 below ``tol``; the result says whether that happened (``truncated``) and the
@@ -94,12 +96,9 @@ def simulate(
         ``True`` draws a progress bar on stderr (:mod:`hcmpc.progress`).
     output : bool
         Also written as JSON: refused if that cannot fit, or stops where it would not.
-    disturbance : DisturbanceSettings or mapping, optional
-        Additive process disturbance ``w_k`` (:class:`~hcmpc.settings.DisturbanceSettings`,
-        or a mapping of its fields: ``{"lower": [...], "upper": [...], "seed": 1}``).
-    measurement : MeasurementSettings or mapping, optional
-        Noise ``v_k`` on the state the controller reads
-        (:class:`~hcmpc.settings.MeasurementSettings`).
+    disturbance, measurement : DisturbanceSettings, MeasurementSettings or mapping, optional
+        Process disturbance ``w_k`` and noise ``v_k`` on the state the controller reads
+        (:mod:`hcmpc.settings.plant`; a mapping of the fields: ``{"std": [...], "seed": 1}``).
 
     Returns
     -------
@@ -114,13 +113,6 @@ def simulate(
         SIGINT (or SIGTERM under :func:`~hcmpc.interrupts.signals_as_interrupts`)
         arrived; its ``partial`` attribute is the result so far, with
         ``status = "interrupted"``.
-
-    Notes
-    -----
-    With a plant, a disturbance or noise the loop is not the nominal one the
-    paper's results are about: ``J`` is the realised cost of the true states,
-    ``values`` the model's ``V`` at the measured ones (``result.conditions`` says how
-    the loop differs).
     """
     if not isinstance(steps, int) or isinstance(steps, bool) or steps < 1:
         raise ConfigError("steps", f"expected an integer >= 1, got {steps!r}")
@@ -136,6 +128,14 @@ def simulate(
     if x.size != problem.nx:
         raise ConfigError("x0", f"expected {problem.nx} entries, got {x.size}")
     setup = PlantSetup.of(problem.dynamics, plant, disturbance, measurement)
+    return _run(controller, x, run, setup, keep_solutions, progress, output)
+
+
+def _run(controller: HCMPC | MPC, x: np.ndarray, run: SimulationSettings, setup: PlantSetup,
+         keep_solutions: bool, progress: Callable[[int, int], None] | None,
+         output: bool) -> ClosedLoopResult:
+    """The loop of :func:`simulate` on ``setup`` from ``x`` (arguments checked); its result."""
+    problem = controller.problem
     loop = _Loop(controller, run, setup.streams(), keep_solutions, progress)
     loop.conditions = setup.describe()
     loop.memory_cap = _memory_cap(problem, run, keep_solutions, output)

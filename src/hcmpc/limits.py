@@ -182,8 +182,12 @@ def check_horizon(N: int, nx: int, nu: int, *, dense: bool, field: str = "horizo
 
 
 def trajectory_mb(steps: int, nx: int, nu: int, solutions_N: int = 0) -> float:
-    """Memory of a stored closed loop of ``steps`` steps (with open-loop solutions of horizon N)."""
-    per_step = nx + nu + 5
+    """Memory of a stored closed loop of ``steps`` steps (with open-loop solutions of horizon N).
+
+    Per step: the true and the measured state and the disturbance (``3 nx``), the input and
+    eight numbers (stage cost, value, two times, iterations, three violations).
+    """
+    per_step = 3 * nx + nu + 8
     if solutions_N:
         per_step += (solutions_N + 1) * nx + solutions_N * (nu + 1) + 80  # + object overhead
     return 2 * steps * per_step * _FLOAT / 2**20  # x2: the final trimmed copy
@@ -192,11 +196,12 @@ def trajectory_mb(steps: int, nx: int, nu: int, solutions_N: int = 0) -> float:
 def output_mb(steps: int, nx: int, nu: int) -> float:
     """Memory of writing a closed loop of ``steps`` steps as JSON (``hcmpc simulate --out``).
 
-    About :data:`_JSON_BYTES` per number (state, input, stage cost, value,
-    iterations, violation, time of each step): the text and the Python
-    floats and lists it is built from, all alive while it is written.
+    About :data:`_JSON_BYTES` per number (true and measured state, disturbance,
+    input, stage cost, value, iterations, the violations of X1 (twice: also
+    ``constraint_violation``), X2 and U, time of each step): the text and the
+    Python floats and lists it is built from, all alive while it is written.
     """
-    return steps * (nx + nu + 6) * _JSON_BYTES / 2**20
+    return steps * (3 * nx + nu + 9) * _JSON_BYTES / 2**20
 
 
 def check_steps(steps: int, nx: int, nu: int, *, solutions_N: int = 0, output: bool = False,

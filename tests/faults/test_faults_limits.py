@@ -121,27 +121,28 @@ def test_raw_status_is_in_the_json(cli) -> None:
 def test_memory_limit_applies_without_the_no_stop_flag(cli, tmp_path: Path,
                                                        monkeypatch: pytest.MonkeyPatch) -> None:
     """Issue 30, item 12: a run that never converges reached 506 MB under a 100 MB limit
-    unless ``--no-stop-at-convergence`` was given (then: refused at a 490 MB estimate). Now
+    unless ``--no-stop-at-convergence`` was given (then: refused at a 490 MB estimate, 533 MB
+    since the loop also keeps measured states, disturbances and violations). Now
     it stops cleanly where one more step would not fit, and keeps what it computed."""
     cfg = tmp_path / "still.toml"  # x+ = x: never converges
     cfg.write_text(SCALAR.replace("A = [[1.5]]", "A = [[1.0]]")
-                   .replace("B = [[1.0]]", "B = [[0.0]]").replace("steps = 200", "steps = 300000"))
+                   .replace("B = [[1.0]]", "B = [[0.0]]").replace("steps = 200", "steps = 200000"))
     monkeypatch.setenv("HCMPC_MAX_MEMORY_MB", "50")
     out = tmp_path / "run.json"
     run = cli("simulate", str(cfg), "--json", "--out", str(out))
     assert_clean(run, [1])
     payload = json.loads(run.out)
     fit = int(50 / (limits.trajectory_mb(1, 1, 1) + limits.output_mb(1, 1, 1)))
-    assert payload["status"] == "memory_limit" and payload["steps"] == fit < 300000
+    assert payload["status"] == "memory_limit" and payload["steps"] == fit < 200000
     assert json.loads(out.read_text())["steps"] == fit  # what it computed is kept
     assert "HCMPC_MAX_MEMORY_MB=50" in run.err and "stopped after" in run.err
     run = cli("simulate", str(cfg), "--json", "--no-stop-at-convergence")
     assert_clean(run, [2])  # every step would run: refused before the first
-    assert "300000 closed-loop steps need up to 490 MB to store and write as JSON" in run.err
+    assert "200000 closed-loop steps need up to 533 MB to store and write as JSON" in run.err
     mpc = HCMPC(scalar.problem(5, 3))  # from Python, when the run is to be written too
     with limits.using(max_memory_mb=50):
-        assert simulate(mpc, [5.0], 300_000, output=True).success  # converges first
-        res = simulate(HCMPC(scalar.problem(5, 3)), [5.0], 300_000, output=True,
+        assert simulate(mpc, [5.0], 200_000, output=True).success  # converges first
+        res = simulate(HCMPC(scalar.problem(5, 3)), [5.0], 200_000, output=True,
                        plant=lambda x, u: x)  # a plant that never moves: never converges
     assert res.status == "memory_limit" and res.steps == fit
 

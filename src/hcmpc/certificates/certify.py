@@ -198,25 +198,20 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     x0 : array_like, optional
         Bounds are reported at ``x0``; required a posteriori (the trajectory starts there).
     bridge : callable, optional
-        Holding bridge for Proposition 4 (default
-        :func:`~hcmpc.certificates.evidence.holdability.default_bridge`).
+        Holding bridge for Proposition 4 (default: ``holdability.default_bridge``).
     reuse : CertificationReport, optional
         An a posteriori report of the same controller and ``x0``: its closed loop
         and decompositions are reused (e.g. with another ``discard`` or ``sigma``).
     progress : callable or bool, optional
-        ``progress(message, fraction)``, called as the evidence is computed (the
-        CLI draws it; library code prints nothing); ``True`` draws a progress bar
-        on stderr (:mod:`hcmpc.progress`).
+        ``progress(message, fraction)`` as the evidence is computed (the CLI draws it;
+        library code prints nothing); ``True``: a progress bar on stderr.
     execution : hcmpc.settings.ExecutionOptions, optional
         Where the global method's work units run (worker processes, a Dask
         scheduler) and their checkpoint (a resumable store; the units of other
         certifications in it are kept); the certificates do not depend on it.
     plant, disturbance, measurement : optional
-        The closed loop's plant, process disturbance and measurement noise, as in
-        :func:`hcmpc.simulate`. A posteriori the closed loop runs on them and the
-        report says what that certifies (the ``nominal_loop`` assumption and
-        :data:`~hcmpc.certificates.report.assumptions.REALISED_NOTE`); a priori they are
-        not used (the certificates and their closed-loop check are the nominal loop's).
+        As in :func:`hcmpc.simulate`: a posteriori the closed loop runs on them (the
+        ``nominal_loop`` assumption says what that certifies); a priori they are not used.
     **changes
         Option fields given as keywords (``certify(mpc, sigma=(...), x0=...)``).
 
@@ -232,19 +227,17 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     """
     start = time.perf_counter()
     opts = (options or CertifyOptions()).replace(**changes)
+    realised = {"plant": plant, "disturbance": disturbance, "measurement": measurement}
     if progress is not None and not callable(progress):  # progress=True: a bar (hcmpc.progress)
         with progress_callback(progress, "certify", "fraction") as bar:
             return certify(mpc, opts, x0=x0, bridge=bridge, reuse=reuse, progress=bar,
-                           execution=execution, plant=plant, disturbance=disturbance,
-                           measurement=measurement)
+                           execution=execution, **realised)
     assumptions.refuse_approximate(mpc)
-    problem = mpc.problem
-    setup = PlantSetup.of(problem.dynamics, plant, disturbance, measurement)
-    x0_arr = _checked_x0(mpc, x0, opts.mode)
-    mode = opts.mode
+    setup = PlantSetup.of(mpc.problem.dynamics, **realised)
+    x0_arr, mode = _checked_x0(mpc, x0, opts.mode), opts.mode
     ratios, skipped, resolved = _plan(mpc, opts)
     solver = mpc.certifying() if mode == "a-posteriori" else mpc
-    checks = {"invariance": assumptions.invariance(problem, mode),
+    checks = {"invariance": assumptions.invariance(mpc.problem, mode),
               "x0_feasible": assumptions.x0_feasible(x0_arr, mode, _infeasibility(solver, x0_arr))}
     if checks["x0_feasible"].status == assumptions.FAILS and mode == "a-posteriori":
         return _without_closed_loop(mpc, opts, checks, x0_arr, start)
@@ -252,21 +245,14 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
                                     progress, setup)
     certs, constants, notes = assemble(mpc, ev, resolved, decs, bridge)
     notes += skipped_notes(skipped, ev) + loop_notes(setup, mode)
-    if not setup.nominal:
-        ev.details["loop"] = setup.describe() if mode == "a-posteriori" else "nominal"
     used = mpc.certifying() if ev.method in ("trajectory", "estimate") else mpc
     if used is not mpc:
         notes.append(_AUTO_AUX_NOTE.format(aux=mpc.aux_backend, backend=mpc.backend))
     certs, loop, bounds = _at_x0(used, certs, checks, x0_arr, run, opts)
-    checks["solver_success"] = assumptions.solver_success(
-        ev.failures, mode, ev.n_states, "cells" if ev.method == "global" else "states")
-    checks["J_complete"] = assumptions.J_complete(loop, mode)
-    if (realised := assumptions.nominal_loop(setup, mode)) is not None:
-        checks["nominal_loop"] = realised
+    _after_the_loop(checks, ev, loop, mode, setup)
     report = CertificationReport(
         mpc.N, mpc.Ntilde, mode, ev.method, certs, constants, bounds, ev.n_states,
-        x0=x0_arr, notes=notes,
-        findings=_findings(checks, bounds, setup.nominal or mode != "a-posteriori"),
+        x0=x0_arr, notes=notes, findings=_findings(checks, bounds, "nominal_loop" not in checks),
         assumptions=checks,
         evidence_details={"method": ev.method, "statement": ev.statement or None, **ev.details},
         options=opts.to_dict(), elapsed=time.perf_counter() - start,
@@ -347,6 +333,16 @@ def _infeasibility(solver: HCMPC, x0: np.ndarray | None) -> str:
     except InfeasibleError as err:
         return str(err)
     return ""
+
+
+def _after_the_loop(checks: dict, ev: Evidence, loop: ClosedLoopResult | None, mode: str,
+                    setup: PlantSetup) -> None:
+    """The assumption checks that read the evidence and the closed loop, added to ``checks``."""
+    checks["solver_success"] = assumptions.solver_success(
+        ev.failures, mode, ev.n_states, "cells" if ev.method == "global" else "states")
+    checks["J_complete"] = assumptions.J_complete(loop, mode)
+    if (realised := assumptions.nominal_loop(setup, mode)) is not None:
+        checks["nominal_loop"] = realised
 
 
 def _findings(checks: dict, bounds: dict, nominal: bool = True) -> list[Finding]:

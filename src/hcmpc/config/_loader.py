@@ -6,7 +6,6 @@ import copy
 import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -23,8 +22,10 @@ from hcmpc.config._fields import (
     fields_as,
     join,
 )
+from hcmpc.config._files import builtin_configs, resolve_config_path
 from hcmpc.config._imports import CodePolicy, code_policy
-from hcmpc.config._models import options_table, parse_cost, parse_inputs, parse_model
+from hcmpc.config._models import (options_table, parse_cost, parse_inputs, parse_model,
+                                  parse_noise, parse_plant)
 from hcmpc.config._sets import DOMAIN, SetBuilder
 from hcmpc.config._toml import read_toml
 from hcmpc.runspec import RunSpec, sources_of
@@ -129,58 +130,6 @@ class Config:
     @property
     def Ntilde(self) -> int | None:
         return self.problem.Ntilde if self.problem is not None else None
-
-
-# -- files --------------------------------------------------------------------
-def builtin_configs() -> dict[str, Path]:
-    """Built-in example configs shipped with the package, by name."""
-    folder = resources.files("hcmpc.examples").joinpath("configs")
-    out: dict[str, Path] = {}
-    if folder.is_dir():
-        for item in folder.iterdir():
-            if item.name.endswith(".toml"):
-                out[item.name[: -len(".toml")]] = Path(str(item))
-    return dict(sorted(out.items()))
-
-
-def _looks_like_path(text: str) -> bool:
-    """Whether ``text`` is written as a path (a folder part, ``~`` or a ``.toml`` suffix)."""
-    return "/" in text or "\\" in text or text.startswith("~") or text.endswith(".toml")
-
-
-def resolve_config_path(spec: str | Path) -> Path:
-    """A path to an existing file, or the built-in config called ``spec``.
-
-    A bare name (no folder part, no ``.toml`` suffix) that is a built-in
-    config always means the built-in, even when a file of that name exists in
-    the current folder: write ``./scalar`` for such a file. ``Path`` objects
-    and strings written as paths (``examples/scalar.toml``, ``./scalar``,
-    ``scalar.toml``) are files; a ``.toml`` name that is no file falls back to
-    the built-in of that name. ``"double-integrator"`` and
-    ``"double_integrator"`` name the same built-in.
-    """
-    builtins = builtin_configs()
-    key = str(spec).removesuffix(".toml").replace("-", "_")
-    bare = isinstance(spec, str) and not _looks_like_path(spec)
-    if bare and key in builtins:
-        if Path(spec).exists():
-            log.warning("config %r is the built-in config %s; the file %r in the current folder is "
-                        "not used (write ./%s to use it)", spec, builtins[key], spec, spec)
-        return builtins[key]
-    path = Path(spec).expanduser()
-    if path.is_dir():
-        raise ConfigError("config", f"{str(spec)!r} is a directory; give a TOML file or the name "
-                                    "of a built-in config")
-    if path.exists():
-        return path
-    if isinstance(spec, str) and "/" not in spec and key in builtins:
-        return builtins[key]
-    shown = [n.replace("_", "-") for n in builtins]
-    raise ConfigError(
-        "config",
-        f"no file {str(spec)!r} and no built-in config of that name"
-        f"{did_you_mean(str(spec).replace('_', '-'), shown)}; built-in configs: {', '.join(shown)}",
-    )
 
 
 def apply_overrides(data: Mapping[str, Any],
@@ -335,27 +284,6 @@ def _parse_config(data: Mapping[str, Any], run: dict[str, Any],
         input_names=part.input_names,
         plant=parse_plant(root.table("plant"), part.dynamics, base_dir),
     )
-
-
-def parse_plant(t: Table | None, model: Dynamics, base_dir: Path | None) -> Dynamics | None:
-    """``[plant]``: a model table (the keys of ``[model]``) of the model's ``nx`` and ``nu``."""
-    if t is None:
-        return None
-    plant = parse_model(t, base_dir).dynamics
-    for name, got, want in (("nx", plant.nx, model.nx), ("nu", plant.nu, model.nu)):
-        if got != want:
-            key = ("A" if name == "nx" else "B") if "A" in t else name if name in t else "kind"
-            raise ConfigError(t.field(key), f"the plant has {name} = {got} but the model "
-                                            f"(the controller's) has {name} = {want}")
-    return plant
-
-
-def parse_noise(cls: type[DisturbanceSettings] | type[MeasurementSettings], t: Table | None,
-                nx: int) -> DisturbanceSettings | MeasurementSettings:
-    """``[disturbance]``/``[measurement]``: the fields of ``cls``, checked for ``nx`` states."""
-    out = cls.from_table(None if t is None else t.data)
-    with fields_as({name: f"{cls.TABLE}.{name}" for name in cls.names()}):
-        return out.for_states(nx)
 
 
 def family_of(run: RunSpec) -> HCMPCProblem | OptimalControlProblem:

@@ -1,4 +1,5 @@
-"""``[model]``, ``[cost]`` and ``[inputs]`` tables."""
+"""``[model]``, ``[cost]`` and ``[inputs]`` tables, and the closed loop's ``[plant]``,
+``[disturbance]`` and ``[measurement]``."""
 
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ from hcmpc.models import (
 )
 from hcmpc.problem import HCMPCProblem
 from hcmpc.sets import Box, Polytope
+from hcmpc.settings.plant import DisturbanceSettings, MeasurementSettings
 
 #: ``variant`` values of the built-in kinds
 BUILTIN_VARIANTS = schema.BUILTIN_VARIANTS
@@ -235,3 +237,24 @@ def options_table(t: Table | None) -> dict[str, Any]:
             raise ConfigError(field, f"expected a string, number or boolean, got {describe(value)}")
         out[key] = value
     return out
+
+
+def parse_plant(t: Table | None, model: Dynamics, base_dir: Path | None) -> Dynamics | None:
+    """``[plant]``: a model table (the keys of ``[model]``) of the model's ``nx`` and ``nu``."""
+    if t is None:
+        return None
+    plant = parse_model(t, base_dir).dynamics
+    for name, got, want in (("nx", plant.nx, model.nx), ("nu", plant.nu, model.nu)):
+        if got != want:
+            key = ("A" if name == "nx" else "B") if "A" in t else name if name in t else "kind"
+            raise ConfigError(t.field(key), f"the plant has {name} = {got} but the model "
+                                            f"(the controller's) has {name} = {want}")
+    return plant
+
+
+def parse_noise(cls: type[DisturbanceSettings] | type[MeasurementSettings], t: Table | None,
+                nx: int) -> DisturbanceSettings | MeasurementSettings:
+    """``[disturbance]``/``[measurement]``: the fields of ``cls``, checked for ``nx`` states."""
+    out = cls.from_table(None if t is None else t.data)
+    with fields_as({name: f"{cls.TABLE}.{name}" for name in cls.names()}):
+        return out.for_states(nx)

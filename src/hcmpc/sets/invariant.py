@@ -213,8 +213,7 @@ def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
               x_{k+1} = A x_k + B u_k \\in X\\ \\forall k\\}
 
     With ``disturbance`` ``W``: the maximal robust control invariant subset, for
-    ``x+ = A x + B u + w`` and every ``w in W`` (states and inputs chosen as the
-    disturbance is revealed).
+    ``x+ = A x + B u + w`` and every ``w in W``.
 
     Parameters
     ----------
@@ -235,7 +234,7 @@ def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
         the recursion usually stops earlier); ``True`` draws a progress bar on
         stderr (:mod:`hcmpc.progress`).
     disturbance : Box or Polytope, optional
-        The bounded set ``W`` of an additive disturbance (``None``: none).
+        The bounded set ``W`` of an additive disturbance.
 
     Returns
     -------
@@ -267,11 +266,8 @@ def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
         if not poly.is_bounded(Hx, hx):
             raise ConfigError("within", "the candidate set X is unbounded; give it finite bounds "
                               "on every state")
-        if W is not None and not poly.is_bounded(*W):
-            raise ConfigError("disturbance", "the disturbance set W is unbounded; a robust set "
-                              "needs a bounded W (a box)")
         problem = steps.Problem(A, B, Hu, hu, tol=opts.tol * (1.0 + float(np.max(np.abs(hx)))),
-                                W_vertices=None if W is None else poly.vertices(*W))
+                                W_vertices=_vertices_of(W))
         key = None
         if cache:
             key = _cache.key(A, B, Hx, hx, Hu, hu, opts, W)
@@ -285,6 +281,16 @@ def control_invariant_set(dynamics: Dynamics, X: Constraint, U: Constraint,
     if key is not None:
         _cache.store(key, result)
     return result
+
+
+def _vertices_of(W: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray | None:
+    """The vertices of the disturbance set ``W`` (``None``: no disturbance); bounded or refused."""
+    if W is None:
+        return None
+    if not poly.is_bounded(*W):
+        raise ConfigError("disturbance", "the disturbance set W is unbounded; a robust set needs "
+                          "a bounded W (a box)")
+    return poly.vertices(*W)
 
 
 def _compute(p: steps.Problem, Hx: np.ndarray, hx: np.ndarray, opts: InvariantSetOptions,
