@@ -267,3 +267,47 @@ def test_a_sweep_refuses_a_loop_that_is_not_the_models(tmp_path: Path, table: st
     with pytest.raises(ConfigError, match="nominal closed loop") as err:
         sweep(with_tables(tmp_path, table), N="10", Ntilde="4", certify=False)
     assert err.value.field == name
+
+
+#: a complete table per field of [disturbance] and [measurement], that field not at its default
+COMPLETE = {
+    ("disturbance", "kind"): {"kind": "gaussian", "std": (0.125, 0.25)},
+    ("disturbance", "lower"): {"lower": (-0.375, -0.125), "upper": (0.5, 0.5)},
+    ("disturbance", "upper"): {"lower": (-0.5, -0.5), "upper": (0.375, 0.625)},
+    ("disturbance", "std"): {"std": (0.375, 0.0)},
+    ("disturbance", "seed"): {"lower": (-0.5, -0.5), "upper": (0.5, 0.5), "seed": 5},
+    ("measurement", "std"): {"std": (0.125, 0.0625)},
+    ("measurement", "seed"): {"std": (0.125, 0.0625), "seed": 9},
+}
+CLASSES = {"disturbance": DisturbanceSettings, "measurement": MeasurementSettings}
+
+
+def test_every_field_has_a_complete_table() -> None:
+    assert set(COMPLETE) == {(cls.TABLE, f.name) for cls in CLASSES.values()
+                             for f in cls.declared()}
+
+
+@pytest.mark.parametrize(("table", "name"), sorted(COMPLETE), ids=lambda v: str(v))
+def test_each_field_reads_back_by_keyword_toml_and_flag(table: str, name: str,
+                                                        tmp_path: Path) -> None:
+    from hcmpc.cli._fieldflags import overrides as flag_overrides
+    from hcmpc.cli.main import build_parser
+
+    cls, values = CLASSES[table], COMPLETE[table, name]
+    want = values[name]
+    assert getattr(cls(**values), name) == want != cls.field(name).default
+    toml = "\n".join(f"{k} = {json.dumps(list(v) if isinstance(v, tuple) else v)}"
+                     for k, v in values.items())
+    cfg = load_config(with_tables(tmp_path, f"[{table}]\n{toml}\n"))
+    assert getattr(getattr(cfg.run, table), name) == want
+    assert cfg.run.sources[f"{table}.{name}"] == "file"
+    for command in cls.field(name).spec.commands:
+        argv = [command, str(MSD)]
+        for key, value in values.items():
+            text = ",".join(repr(float(x)) for x in value) if isinstance(value, tuple) \
+                else str(value)
+            argv.append(f"{cls.field(key).flag}={text}")
+        given = flag_overrides(build_parser().parse_args(argv), command)
+        by_flag = load_config(MSD, given)
+        assert getattr(getattr(by_flag.run, table), name) == want, command
+        assert by_flag.run.sources[f"{table}.{name}"] == "override"
