@@ -73,3 +73,17 @@ def test_the_nominal_loop_has_no_such_check_and_a_priori_ignores_the_plant(msd) 
     assert any(n.startswith("a priori the certificates and the closed loop") for n in
                a_priori.notes)
     assert a_priori.closed_loop is None or a_priori.closed_loop.nominal
+
+
+def test_a_reused_report_must_come_from_the_same_loop(msd) -> None:
+    from hcmpc.exceptions import ConfigError
+
+    cfg, mpc = msd
+    x0 = cfg.simulation.x0
+    disturbed = certify(mpc, x0=x0, mode="a-posteriori", steps=10, baseline=False,
+                        disturbance=BOX)
+    again = certify(mpc, x0=x0, mode="a-posteriori", steps=10, baseline=False,
+                    disturbance=BOX, reuse=disturbed, discard="estimate")
+    assert again.closed_loop is disturbed.closed_loop
+    with pytest.raises(ConfigError, match="ran on another plant"):
+        certify(mpc, x0=x0, mode="a-posteriori", steps=10, baseline=False, reuse=disturbed)

@@ -159,6 +159,10 @@ def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray
             raise ConfigError("reuse", "reuse needs an a posteriori report of the same (N, Ntilde)")
         if not np.allclose(reuse.closed_loop.states[0], x0):
             raise ConfigError("reuse", "the reused report starts from another x0")
+        if setup is not None and reuse.closed_loop.conditions != setup.describe():
+            raise ConfigError("reuse", f"the reused report's closed loop ran on another plant "
+                                       f"({reuse.closed_loop.conditions}, not "
+                                       f"{setup.describe()})")
         return reuse.closed_loop, reuse.evidence, reuse.decompositions
     try:
         loop = {} if setup is None else setup.keywords()
