@@ -311,3 +311,16 @@ def test_each_field_reads_back_by_keyword_toml_and_flag(table: str, name: str,
         by_flag = load_config(MSD, given)
         assert getattr(getattr(by_flag.run, table), name) == want, command
         assert by_flag.run.sources[f"{table}.{name}"] == "override"
+
+
+def test_the_reference_has_the_tables_from_their_declarations() -> None:
+    from hcmpc.config.reference import render_markdown
+    from hcmpc.config.schema import TOP_LEVEL_KEYS
+
+    page = render_markdown()
+    assert {"plant", "disturbance", "measurement"} <= set(TOP_LEVEL_KEYS)
+    for cls in CLASSES.values():
+        assert f"### `[{cls.TABLE}]`" in page
+        for field in cls.declared():
+            assert f"| `{field.name}` | `{field.flag}` |" in page, field.key
+    assert "the same keys as `[model]`" in page
