@@ -13,6 +13,7 @@ nav:
   - Choosing horizons and decay rates: horizons.md
   - Invariant sets: invariant-sets.md
   - Soft constraints: soft-constraints.md
+  - Disturbances and plant mismatch: disturbances.md
   - "Horizon design: sweeps": sweep.md
   - python-control, pandas and figures: interop.md
   - Deploying (C export): deploying.md

@@ -70,6 +70,10 @@ class Spec:
         The ``hcmpc`` commands that take the flag.
     metavar : str or None
         Placeholder of the value in usage lines.
+    dest : str or None
+        Attribute of the parsed namespace when the name is not unique among the
+        flags of a command (``disturbance_seed`` beside ``[certify] seed``);
+        ``None``: the name.
     check : callable or None
         ``check(name, value) -> value`` after the kind's own check (cross-field
         rules stay in the class's ``validate``).
@@ -93,6 +97,7 @@ class Spec:
     negate: bool = False
     commands: tuple[str, ...] = ()
     metavar: str | None = None
+    dest: str | None = None
     check: Callable[[str, Any], Any] | None = None
     parse: Callable[[str, Any], Any] | None = None
 
@@ -154,8 +159,10 @@ class Declared:
 
     @property
     def dest(self) -> str:
-        """Attribute of the parsed namespace (an explicit flag's own spelling: two tables'
-        fields of one name, ``--soft-X1`` and ``--soft-X2``, need two)."""
+        """Attribute of the parsed namespace: the declared ``dest``, else an explicit flag's own
+        spelling (two tables' fields of one name, ``--soft-X1`` and ``--soft-X2``, need two)."""
+        if self.spec.dest:
+            return ("no_" if self.spec.negate else "") + self.spec.dest
         if self.spec.flag:
             return self.spec.flag.lstrip("-").replace("-", "_")
         return ("no_" if self.spec.negate else "") + self.name

@@ -6,7 +6,6 @@ import copy
 import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -24,13 +23,17 @@ from hcmpc.config._fields import (
     join,
     write_key,
 )
+from hcmpc.config._files import builtin_configs, resolve_config_path
 from hcmpc.config._imports import CodePolicy, code_policy
-from hcmpc.config._models import options_table, parse_cost, parse_inputs, parse_model
+from hcmpc.config._models import (options_table, parse_cost, parse_inputs, parse_model,
+                                  parse_noise, parse_plant)
 from hcmpc.config._sets import DOMAIN, SetBuilder
 from hcmpc.config._toml import read_toml
 from hcmpc.runspec import RunSpec, sources_of
+from hcmpc.settings.plant import DisturbanceSettings, MeasurementSettings
 from hcmpc.settings.run import HorizonSettings, SimulationSettings, SolverSettings
 from hcmpc.exceptions import BackendUnavailableError, ConfigError
+from hcmpc.models import Dynamics
 from hcmpc.problem import HCMPCProblem, OptimalControlProblem
 from hcmpc.sets import ConstraintSchedule, Segment
 from hcmpc.sets.schedule import check_hc_horizons
@@ -65,6 +68,9 @@ class Config:
     description : str
     state_names, input_names : tuple of str or None
         ``[model] states`` and ``inputs`` (figure labels; None: ``x[i]``, ``u[j]``).
+    plant : Dynamics or None
+        ``[plant]``: the system the closed loop simulates, when it is not the
+        model (the same keys as ``[model]``; its ``nx`` and ``nu`` are the model's).
     """
 
     run: RunSpec
@@ -73,6 +79,7 @@ class Config:
     description: str = ""
     state_names: tuple[str, ...] | None = None
     input_names: tuple[str, ...] | None = None
+    plant: Dynamics | None = None
 
     @property
     def problem(self) -> HCMPCProblem | None:
@@ -112,61 +119,19 @@ class Config:
     def N(self) -> int:
         return self.ocp.N
 
+    def loop(self) -> dict[str, Any]:
+        """The keywords of :func:`hcmpc.simulate` (and :func:`hcmpc.certify`) that run the
+        closed loop on ``[plant]`` with ``[disturbance]`` and ``[measurement]``: only those
+        the config sets (none for the nominal loop)."""
+        given = {"plant": self.plant,
+                 "disturbance": self.run.disturbance if self.run.disturbance.distribution
+                 else None,
+                 "measurement": self.run.measurement if self.run.measurement.std else None}
+        return {k: v for k, v in given.items() if v is not None}
+
     @property
     def Ntilde(self) -> int | None:
         return self.problem.Ntilde if self.problem is not None else None
-
-
-# -- files --------------------------------------------------------------------
-def builtin_configs() -> dict[str, Path]:
-    """Built-in example configs shipped with the package, by name."""
-    folder = resources.files("hcmpc.examples").joinpath("configs")
-    out: dict[str, Path] = {}
-    if folder.is_dir():
-        for item in folder.iterdir():
-            if item.name.endswith(".toml"):
-                out[item.name[: -len(".toml")]] = Path(str(item))
-    return dict(sorted(out.items()))
-
-
-def _looks_like_path(text: str) -> bool:
-    """Whether ``text`` is written as a path (a folder part, ``~`` or a ``.toml`` suffix)."""
-    return "/" in text or "\\" in text or text.startswith("~") or text.endswith(".toml")
-
-
-def resolve_config_path(spec: str | Path) -> Path:
-    """A path to an existing file, or the built-in config called ``spec``.
-
-    A bare name (no folder part, no ``.toml`` suffix) that is a built-in
-    config always means the built-in, even when a file of that name exists in
-    the current folder: write ``./scalar`` for such a file. ``Path`` objects
-    and strings written as paths (``examples/scalar.toml``, ``./scalar``,
-    ``scalar.toml``) are files; a ``.toml`` name that is no file falls back to
-    the built-in of that name. ``"double-integrator"`` and
-    ``"double_integrator"`` name the same built-in.
-    """
-    builtins = builtin_configs()
-    key = str(spec).removesuffix(".toml").replace("-", "_")
-    bare = isinstance(spec, str) and not _looks_like_path(spec)
-    if bare and key in builtins:
-        if Path(spec).exists():
-            log.warning("config %r is the built-in config %s; the file %r in the current folder is "
-                        "not used (write ./%s to use it)", spec, builtins[key], spec, spec)
-        return builtins[key]
-    path = Path(spec).expanduser()
-    if path.is_dir():
-        raise ConfigError("config", f"{str(spec)!r} is a directory; give a TOML file or the name "
-                                    "of a built-in config")
-    if path.exists():
-        return path
-    if isinstance(spec, str) and "/" not in spec and key in builtins:
-        return builtins[key]
-    shown = [n.replace("_", "-") for n in builtins]
-    raise ConfigError(
-        "config",
-        f"no file {str(spec)!r} and no built-in config of that name"
-        f"{did_you_mean(str(spec).replace('_', '-'), shown)}; built-in configs: {', '.join(shown)}",
-    )
 
 
 def apply_overrides(data: Mapping[str, Any],
@@ -308,7 +273,10 @@ def _parse_config(data: Mapping[str, Any], run: dict[str, Any],
     spec = RunSpec(problem=problem if problem is not None else ocp, horizon=horizons,
                    simulation=parse_simulation(root.table("simulation"), nx, part.x0),
                    solver=parse_solver(root.table("solver")),
-                   certify=parse_certify(root.table("certify")), **run)
+                   certify=parse_certify(root.table("certify")),
+                   disturbance=parse_noise(DisturbanceSettings, root.table("disturbance"), nx),
+                   measurement=parse_noise(MeasurementSettings, root.table("measurement"), nx),
+                   **run)
     return Config(
         run=spec,
         ocp=ocp,
@@ -316,6 +284,7 @@ def _parse_config(data: Mapping[str, Any], run: dict[str, Any],
         description=description,
         state_names=part.state_names,
         input_names=part.input_names,
+        plant=parse_plant(root.table("plant"), part.dynamics, base_dir),
     )
 
 
