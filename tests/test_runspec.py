@@ -143,6 +143,9 @@ def test_run_controller_is_the_only_factory_of_controllers_from_settings() -> No
         if calls:
             found[rel] = calls
     outside = {rel: calls for rel, calls in found.items() if not rel.startswith(allowed)}
+    # the nonlinear export's reference: the exported controller's own problem as the Python
+    # sqp controller the C mirrors (never from settings)
+    assert outside.pop("export/nonlinear.py", None) in (None, ["HCMPC", "MPC"])
     assert outside == {}
     assert sorted(found["runspec.py"]) == ["HCMPC", "MPC"]
     # certificates build controllers of their own auxiliary problems only, never from settings:

@@ -104,7 +104,7 @@ def test_a_penalty_below_the_dual_norm_is_said(caplog: pytest.LogCaptureFixture)
     enough = HCMPC(scalar(2.0 * hard.soft_dual_max)).solve(x0)
     assert enough.penalty_check is PenaltyCheck.EXACT
     assert np.max(np.abs(enough.inputs - hard.inputs)) <= 1e-8
-    with caplog.at_level(logging.WARNING):
+    with caplog.at_level(logging.WARNING, logger="hcmpc"):
         small = HCMPC(scalar(0.5 * hard.soft_dual_max)).solve(x0)
     assert small.penalty_check is PenaltyCheck.TOO_SMALL and small.slack_max > 0.0
     assert "does not exceed the dual norm" in small.message
