@@ -14,6 +14,7 @@ nav:
   - Invariant sets: invariant-sets.md
   - Setpoints and input rates: setpoints.md
   - Soft constraints: soft-constraints.md
+  - Disturbances and plant mismatch: disturbances.md
   - "Horizon design: sweeps": sweep.md
   - python-control, pandas and figures: interop.md
   - Deploying (C export): deploying.md

@@ -98,14 +98,15 @@ def test_the_sources_of_every_setting(run: RunSpec) -> None:
     assert sources["simulation.x0"] == "file" and sources["horizon.N"] == "file"
     assert sources["simulation.tol"] == "default" and sources["solver.backend"] == "default"
     assert set(sources.values()) <= {"default", "file", "override"}
-    assert len(sources) == 2 + 5 + 3 + len(cfg.certify.declared()) + 3 + 2  # [target], S/u_prev
+    assert len(sources) == 2 + 5 + 3 + len(cfg.certify.declared()) + 5 + 2 + 3 + 2  # + disturbance,
+    # noise, [target], S/u_prev
     assert sources["target.x"] == "default" and sources["cost.S"] == "default"
     assert cfg.simulation.steps == 9 and cfg.run.certify_options.steps == 9
 
 
 def test_settings_dict_is_json_ready_and_holds_the_effective_settings(run: RunSpec) -> None:
     settings = json.loads(json.dumps(run.settings_dict()))
-    assert set(settings) == {"simulation", "solver", "certify"}
+    assert set(settings) == {"simulation", "solver", "certify", "disturbance", "measurement"}
     assert settings["simulation"]["steps"] == run.simulation.steps
     assert settings["certify"]["steps"] == run.simulation.steps  # the run's, where none is set
     assert run.replace(certify=None).settings_dict()["certify"] is None
@@ -144,6 +145,9 @@ def test_run_controller_is_the_only_factory_of_controllers_from_settings() -> No
         if calls:
             found[rel] = calls
     outside = {rel: calls for rel, calls in found.items() if not rel.startswith(allowed)}
+    # the nonlinear export's reference: the exported controller's own problem as the Python
+    # sqp controller the C mirrors (never from settings)
+    assert outside.pop("export/nonlinear.py", None) in (None, ["HCMPC", "MPC"])
     assert outside == {}
     assert sorted(found["runspec.py"]) == ["HCMPC", "MPC"]
     # certificates build controllers of their own auxiliary problems only, never from settings:
@@ -241,4 +245,5 @@ def test_every_json_result_carries_its_settings(capsys: pytest.CaptureFixture[st
     assert main(["simulate", "scalar", "--steps", "20", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["settings"]["simulation"]["steps"] == 20
-    assert set(out["settings"]) == {"simulation", "solver", "certify"}
+    assert set(out["settings"]) == {"simulation", "solver", "certify", "disturbance",
+                                    "measurement"}

@@ -104,6 +104,17 @@ def _soft_constraints(run: PageRun) -> None:
     assert hard and hard[0].code == 1 and "infeasible" in hard[0].err
 
 
+def _disturbances(run: PageRun) -> None:
+    (toml,) = [b.code for b in blocks(run.page) if b.kind == "toml"]
+    shipped = tomllib.loads((ROOT / "examples" / "mass_spring_damper_field.toml").read_text())
+    shown = tomllib.loads(toml)
+    assert shown == {k: shipped[k] for k in ("plant", "disturbance", "measurement")}
+    field = json.loads((run.folder / "hcmpc-results" / "field.json").read_text())
+    assert field["conditions"].startswith("plant: LinearDynamics") and field["disturbances"]
+    assert (run.folder / "hcmpc-results" / "field.png").stat().st_size > 10_000
+    assert "robust" in (run.folder / "hcmpc-results" / "X1-robust.toml").read_text()
+
+
 CHECKS: dict[str, Callable[[PageRun], None]] = {
     "README.md": _readme,
     "certificates.md": _certificates,
@@ -114,6 +125,7 @@ CHECKS: dict[str, Callable[[PageRun], None]] = {
     "configuration.md": _configuration,
     "setpoints.md": _setpoints,
     "soft-constraints.md": _soft_constraints,
+    "disturbances.md": _disturbances,
 }
 
 

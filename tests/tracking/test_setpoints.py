@@ -251,3 +251,32 @@ def test_soft_sets_stay_soft_about_the_target() -> None:
     assert cfg.problem.coordinates is not None
     sol = cfg.run.controller().solve(cfg.simulation.x0)
     assert sol.success
+
+
+def test_a_plant_is_written_in_the_shifted_coordinates_too() -> None:
+    """[plant] equal to [model] gives the nominal loop (the plant is shifted with the problem);
+    another plant, or a seeded disturbance, gives another loop, in true coordinates."""
+    from hcmpc.cli._simulate import run_closed_loop
+
+    model = msd_data()["model"]
+    nominal = parse_config(msd_data(target={"x": TARGET}))
+    same = parse_config(msd_data(target={"x": TARGET}, plant=dict(model)))
+    heavier = dict(model, A=[[0.99, 0.0977], [-0.21, 0.95]])
+    other = parse_config(msd_data(target={"x": TARGET}, plant=heavier))
+    pushed = parse_config(msd_data(target={"x": TARGET}, disturbance={
+        "kind": "uniform", "lower": [-0.002, -0.002], "upper": [0.002, 0.002], "seed": 3}))
+    a, b, c, d = (run_closed_loop(cfg, cfg.run.controller())
+                  for cfg in (nominal, same, other, pushed))
+    assert np.allclose(a.states, b.states, atol=1e-12) and np.allclose(a.inputs, b.inputs)
+    assert np.allclose(c.states[0], [0.9, -0.5]) and not np.allclose(c.states[:50], a.states[:50])
+    assert np.linalg.norm(c.states[-1] - TARGET) < 0.1  # near the target: no integral action
+    assert d.disturbances.shape == (d.steps, 2) and np.all(np.abs(d.disturbances) <= 0.002)
+    assert np.allclose(d.states[0], [0.9, -0.5]) and np.linalg.norm(d.states[-1] - TARGET) < 0.05
+
+
+def test_an_input_rate_with_a_disturbance_is_refused() -> None:
+    data = msd_data(target={"x": TARGET}, disturbance={"kind": "gaussian", "std": [0.01, 0.01]})
+    data["cost"]["S"] = [1.0]
+    with pytest.raises(ConfigError, match="not supported yet") as err:
+        parse_config(data)
+    assert err.value.field == "cost.S"

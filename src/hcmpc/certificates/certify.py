@@ -27,12 +27,14 @@ from hcmpc.certificates.formulas.ratios import Ratio, ratio_set
 from hcmpc.settings.certify import CertifyOptions
 from hcmpc.certificates.report import assumptions
 from hcmpc.certificates.report.assemble import assemble, bounds_at, omega_caveats
+from hcmpc.certificates.report.assumptions import loop_notes
 from hcmpc.certificates.report.render import MARKERS
 from hcmpc.certificates.report.report import Certificate, CertificationReport, Finding
 from hcmpc.closed_loop import ClosedLoopResult, simulate
 from hcmpc.controller import HCMPC
 from hcmpc.exceptions import ConfigError, InfeasibleError
 from hcmpc.interrupts import Interrupted, interrupted
+from hcmpc.plant import PlantSetup
 from hcmpc.progress import progress_callback
 from hcmpc.sets.polyhedral import Box
 from hcmpc.tracking import coordinates_dict
@@ -148,22 +150,29 @@ def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, execution: Executi
 
 
 def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray,
-                  reuse: CertificationReport | None,
-                  progress: Progress | None = None) -> tuple[ClosedLoopResult, Evidence, list]:
+                  reuse: CertificationReport | None, progress: Progress | None = None,
+                  setup: PlantSetup | None = None) -> tuple[ClosedLoopResult, Evidence, list]:
+    """The closed loop from ``x0`` (on ``setup``'s plant) and the pointwise evidence at the
+    states its solves were given (the measured ones)."""
     if reuse is not None:
         if (reuse.mode != "a-posteriori" or reuse.evidence is None or reuse.closed_loop is None
                 or (reuse.N, reuse.Ntilde) != (mpc.N, mpc.Ntilde)):
             raise ConfigError("reuse", "reuse needs an a posteriori report of the same (N, Ntilde)")
         if not np.allclose(reuse.closed_loop.states[0], x0):
             raise ConfigError("reuse", "the reused report starts from another x0")
+        if setup is not None and reuse.closed_loop.conditions != setup.describe():
+            raise ConfigError("reuse", f"the reused report's closed loop ran on another plant "
+                                       f"({reuse.closed_loop.conditions}, not "
+                                       f"{setup.describe()})")
         return reuse.closed_loop, reuse.evidence, reuse.decompositions
     try:
-        run = simulate(mpc, x0, opts.n_steps, keep_solutions=True)
+        loop = {} if setup is None else setup.keywords()
+        run = simulate(mpc, x0, opts.n_steps, keep_solutions=True, **loop)
     except KeyboardInterrupt as err:
         stop = interrupted(err)
         raise interrupted(stop, PartialCertification(stop.partial, 0)) from None
     last = run.converged_step if run.converged_step is not None else run.steps
-    states = run.states[: min(last, len(run.solutions))]
+    states = run.measured_states[: min(last, len(run.solutions))]
     decs: list = []
     try:
         ev, _ = over_points(mpc, states, ratios, opts.threshold, method="trajectory",
@@ -179,6 +188,7 @@ def _a_posteriori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray
 def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None,
             bridge: Callable | None = None, reuse: CertificationReport | None = None,
             progress: Progress | bool | None = None, execution: ExecutionOptions | None = None,
+            plant: Any = None, disturbance: Any = None, measurement: Any = None,
             **changes: Any) -> CertificationReport:
     """Compute every certificate of the paper for ``mpc``'s ``(N, Ntilde)``.
 
@@ -193,19 +203,20 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     x0 : array_like, optional
         Bounds are reported at ``x0``; required a posteriori (the trajectory starts there).
     bridge : callable, optional
-        Holding bridge for Proposition 4 (default
-        :func:`~hcmpc.certificates.evidence.holdability.default_bridge`).
+        Holding bridge for Proposition 4 (default: ``holdability.default_bridge``).
     reuse : CertificationReport, optional
         An a posteriori report of the same controller and ``x0``: its closed loop
         and decompositions are reused (e.g. with another ``discard`` or ``sigma``).
     progress : callable or bool, optional
-        ``progress(message, fraction)``, called as the evidence is computed (the
-        CLI draws it; library code prints nothing); ``True`` draws a progress bar
-        on stderr (:mod:`hcmpc.progress`).
+        ``progress(message, fraction)`` as the evidence is computed (the CLI draws it;
+        library code prints nothing); ``True``: a progress bar on stderr.
     execution : hcmpc.settings.ExecutionOptions, optional
         Where the global method's work units run (worker processes, a Dask
         scheduler) and their checkpoint (a resumable store; the units of other
         certifications in it are kept); the certificates do not depend on it.
+    plant, disturbance, measurement : optional
+        As in :func:`hcmpc.simulate`: a posteriori the closed loop runs on them (the
+        ``nominal_loop`` assumption says what that certifies); a priori they are not used.
     **changes
         Option fields given as keywords (``certify(mpc, sigma=(...), x0=...)``).
 
@@ -221,38 +232,36 @@ def certify(mpc: HCMPC, options: CertifyOptions | None = None, *, x0: Any = None
     """
     start = time.perf_counter()
     opts = (options or CertifyOptions()).replace(**changes)
+    realised = {"plant": plant, "disturbance": disturbance, "measurement": measurement}
     if progress is not None and not callable(progress):  # progress=True: a bar (hcmpc.progress)
         with progress_callback(progress, "certify", "fraction") as bar:
             return certify(mpc, opts, x0=x0, bridge=bridge, reuse=reuse, progress=bar,
-                           execution=execution)
+                           execution=execution, **realised)
     assumptions.refuse_approximate(mpc)
-    problem = mpc.problem
-    x0_arr = _checked_x0(mpc, x0, opts.mode)
-    mode = opts.mode
+    setup = PlantSetup.of(mpc.problem.dynamics, **realised)
+    x0_arr, mode = _checked_x0(mpc, x0, opts.mode), opts.mode
     ratios, skipped, resolved = _plan(mpc, opts)
     solver = mpc.certifying() if mode == "a-posteriori" else mpc
-    checks = {"invariance": assumptions.invariance(problem, mode),
+    checks = {"invariance": assumptions.invariance(mpc.problem, mode),
               "x0_feasible": assumptions.x0_feasible(x0_arr, mode, _infeasibility(solver, x0_arr))}
     if checks["x0_feasible"].status == assumptions.FAILS and mode == "a-posteriori":
         return _without_closed_loop(mpc, opts, checks, x0_arr, start)
     run, ev, decs, stop = _evidence(mpc, solver, opts, ratios, x0_arr, reuse, execution,
-                                    progress)
+                                    progress, setup)
     certs, constants, notes = assemble(mpc, ev, resolved, decs, bridge)
-    notes += skipped_notes(skipped, ev)
+    notes += skipped_notes(skipped, ev) + loop_notes(setup, mode)
     used = mpc.certifying() if ev.method in ("trajectory", "estimate") else mpc
     if used is not mpc:
         notes.append(_AUTO_AUX_NOTE.format(aux=mpc.aux_backend, backend=mpc.backend))
     certs, loop, bounds = _at_x0(used, certs, checks, x0_arr, run, opts)
-    checks["solver_success"] = assumptions.solver_success(
-        ev.failures, mode, ev.n_states, "cells" if ev.method == "global" else "states")
-    checks["J_complete"] = assumptions.J_complete(loop, mode)
+    _after_the_loop(checks, ev, loop, mode, setup)
     report = CertificationReport(
         mpc.N, mpc.Ntilde, mode, ev.method, certs, constants, bounds, ev.n_states,
-        x0=x0_arr, notes=notes, findings=_findings(checks, bounds), assumptions=checks,
+        x0=x0_arr, notes=notes, findings=_findings(checks, bounds, "nominal_loop" not in checks),
+        assumptions=checks, coordinates=coordinates_dict(mpc.problem),
         evidence_details={"method": ev.method, "statement": ev.statement or None, **ev.details},
         options=opts.to_dict(), elapsed=time.perf_counter() - start,
-        closed_loop=run, decompositions=decs or [], evidence=ev, backends=_backends(mpc, used),
-        coordinates=coordinates_dict(mpc.problem))
+        closed_loop=run, decompositions=decs or [], evidence=ev, backends=_backends(mpc, used))
     if stop is not None:
         raise interrupted(stop, report) from None
     return report
@@ -265,7 +274,8 @@ _AUTO_AUX_NOTE = ("closed loop and auxiliary problems solved by {aux!r}, chosen 
 
 
 def _evidence(mpc: HCMPC, solver: HCMPC, opts: CertifyOptions, ratios: dict, x0: np.ndarray | None,
-              reuse: CertificationReport | None, execution: ExecutionOptions | None, progress: Any
+              reuse: CertificationReport | None, execution: ExecutionOptions | None, progress: Any,
+              setup: PlantSetup | None = None
               ) -> tuple[ClosedLoopResult | None, Evidence, list | None, Interrupted | None]:
     """The mode's evidence: ``(closed loop, evidence, decompositions, interrupt)``.
 
@@ -274,7 +284,7 @@ def _evidence(mpc: HCMPC, solver: HCMPC, opts: CertifyOptions, ratios: dict, x0:
     evidence of the units finished and the interrupt, raised once the report is made.
     """
     if opts.mode == "a-posteriori":
-        run, ev, decs = _a_posteriori(solver, opts, ratios, x0, reuse, progress)
+        run, ev, decs = _a_posteriori(solver, opts, ratios, x0, reuse, progress, setup)
         return run, ev, decs, None
     try:
         return None, _a_priori(mpc, opts, ratios, execution, progress), None, None
@@ -333,8 +343,18 @@ def _infeasibility(solver: HCMPC, x0: np.ndarray | None) -> str:
     return ""
 
 
-def _findings(checks: dict, bounds: dict) -> list[Finding]:
-    out = assumptions.bound_findings(bounds)
+def _after_the_loop(checks: dict, ev: Evidence, loop: ClosedLoopResult | None, mode: str,
+                    setup: PlantSetup) -> None:
+    """The assumption checks that read the evidence and the closed loop, added to ``checks``."""
+    checks["solver_success"] = assumptions.solver_success(
+        ev.failures, mode, ev.n_states, "cells" if ev.method == "global" else "states")
+    checks["J_complete"] = assumptions.J_complete(loop, mode)
+    if (realised := assumptions.nominal_loop(setup, mode)) is not None:
+        checks["nominal_loop"] = realised
+
+
+def _findings(checks: dict, bounds: dict, nominal: bool = True) -> list[Finding]:
+    out = assumptions.bound_findings(bounds, nominal)
     x0 = checks["x0_feasible"]
     if x0.status == assumptions.FAILS:
         out.insert(0, Finding("error", f"x0 is infeasible, so there is no bound at x0 ({x0.reason})"))

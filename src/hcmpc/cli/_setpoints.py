@@ -50,11 +50,25 @@ def run_schedule(cfg: Config, x0: Any) -> tuple[ClosedLoopResult, list[dict[str,
         assert isinstance(built, HCMPC)
         return built
 
+    loop = {k: v for k, v in cfg.loop().items() if k != "plant"}  # additive: as they are
     run = simulate_schedule(model, switches(cfg), x0, sim.steps, u_prev=rate.u_prev, S=rate.S,
                             certify=lambda mpc, z: certify(mpc, opts, x0=z),
-                            controller=controller, tol=sim.tol, warm_start=sim.warm_start,
-                            stop_at_convergence=sim.stop_at_convergence)
+                            controller=controller, plant=true_plant(cfg, model),
+                            tol=sim.tol, warm_start=sim.warm_start,
+                            stop_at_convergence=sim.stop_at_convergence, **loop)
     return run.combined(), segments_payload(run)
+
+
+def true_plant(cfg: Config, model: HCMPCProblem) -> Any:
+    """``[plant]`` of the true state (``cfg.plant`` is written in the first target's
+    coordinates), or ``None``."""
+    from pathlib import Path
+
+    from hcmpc.config._models import parse_plant
+
+    root = Table(cfg.run.config_data or {}, "")
+    base = None if cfg.run.base_dir is None else Path(cfg.run.base_dir)
+    return parse_plant(root.table("plant"), model.dynamics, base)
 
 
 def segments_payload(run: ScheduleRun) -> list[dict[str, Any]]:

@@ -1,4 +1,5 @@
-"""``[model]``, ``[cost]`` and ``[inputs]`` tables."""
+"""``[model]``, ``[cost]`` and ``[inputs]`` tables, and the closed loop's ``[plant]``,
+``[disturbance]`` and ``[measurement]``."""
 
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ from hcmpc.models import (
 )
 from hcmpc.problem import HCMPCProblem
 from hcmpc.sets import Box, Polytope
+from hcmpc.settings.plant import DisturbanceSettings, MeasurementSettings
 
 #: ``variant`` values of the built-in kinds
 BUILTIN_VARIANTS = schema.BUILTIN_VARIANTS
@@ -34,8 +36,13 @@ BUILTIN_KINDS = tuple(BUILTIN_VARIANTS)
 MODEL_KINDS = schema.MODEL_KINDS
 #: keys of a user model ``kind = "package.module:function"``
 USER_MODEL_KEYS = tuple(k for k in schema.keys("model:user") if k != "kind")
-#: Python argument -> TOML field, for errors of the model constructors
-_MODEL_FIELDS = {name: f"model.{name}" for name in ("A", "B", "f", "nx", "nu", "dt", "substeps")}
+#: Python arguments of the model constructors (their errors are renamed to the TOML fields)
+_MODEL_ARGS = ("A", "B", "f", "nx", "nu", "dt", "substeps")
+
+
+def _model_fields(t: Table) -> dict[str, str]:
+    """Python argument -> TOML field of the table read (``model.A``, or ``plant.A``)."""
+    return {name: t.field(name) for name in _MODEL_ARGS}
 
 
 @dataclass(frozen=True)
@@ -83,6 +90,8 @@ def _named(t: Table, part: ModelPart) -> ModelPart:
 
 
 def parse_model(t: Table, base_dir: Path | None) -> ModelPart:
+    """``[model]`` (or ``[plant]``, which takes the same keys): the dynamics and what else the
+    kind provides; errors name the table's own fields."""
     kind = t.raw("kind")
     if not isinstance(kind, str):
         raise ConfigError(t.field("kind"), f"expected a string, got {describe(kind)}")
@@ -104,7 +113,7 @@ def parse_model(t: Table, base_dir: Path | None) -> ModelPart:
             raise ConfigError(t.field("A"), f"expected a square matrix, got shape {A.shape}")
         B = t.matrix("B", rows=n, what=f" (one row per state: A is {n}x{n})")
         dt = t.number("dt", default=None, gt=0.0)
-        with fields_as(_MODEL_FIELDS):
+        with fields_as(_model_fields(t)):
             return _named(t, ModelPart(kind, LinearDynamics(A, B, dt=dt)))
     if kind in ("nonlinear", "continuous"):
         f = import_callable(t.field("f"), t.raw("f"), base_dir)
@@ -112,11 +121,11 @@ def parse_model(t: Table, base_dir: Path | None) -> ModelPart:
         nu = t.integer("nu", minimum=1)
         if kind == "nonlinear":
             dt = t.number("dt", default=None, gt=0.0)
-            with fields_as(_MODEL_FIELDS):
+            with fields_as(_model_fields(t)):
                 return _named(t, ModelPart(kind, NonlinearDynamics(f, nx, nu, dt=dt)))
         dt = t.number("dt", gt=0.0)
         substeps = t.integer("substeps", default=1, minimum=1)
-        with fields_as(_MODEL_FIELDS):
+        with fields_as(_model_fields(t)):
             return _named(t, ModelPart(kind, ContinuousDynamics(f, nx, nu, dt, substeps)))
     return _builtin_model(t, kind)
 
@@ -228,3 +237,24 @@ def options_table(t: Table | None) -> dict[str, Any]:
             raise ConfigError(field, f"expected a string, number or boolean, got {describe(value)}")
         out[key] = value
     return out
+
+
+def parse_plant(t: Table | None, model: Dynamics, base_dir: Path | None) -> Dynamics | None:
+    """``[plant]``: a model table (the keys of ``[model]``) of the model's ``nx`` and ``nu``."""
+    if t is None:
+        return None
+    plant = parse_model(t, base_dir).dynamics
+    for name, got, want in (("nx", plant.nx, model.nx), ("nu", plant.nu, model.nu)):
+        if got != want:
+            key = ("A" if name == "nx" else "B") if "A" in t else name if name in t else "kind"
+            raise ConfigError(t.field(key), f"the plant has {name} = {got} but the model "
+                                            f"(the controller's) has {name} = {want}")
+    return plant
+
+
+def parse_noise(cls: type[DisturbanceSettings] | type[MeasurementSettings], t: Table | None,
+                nx: int) -> DisturbanceSettings | MeasurementSettings:
+    """``[disturbance]``/``[measurement]``: the fields of ``cls``, checked for ``nx`` states."""
+    out = cls.from_table(None if t is None else t.data)
+    with fields_as({name: f"{cls.TABLE}.{name}" for name in cls.names()}):
+        return out.for_states(nx)

@@ -28,14 +28,22 @@ RATE_KEYS = InputRateSettings.toml_keys()
 
 
 def tracked_config(cfg: Config) -> Config:
-    """``cfg`` with its problem about the target and with the input rate (:func:`tracked`)."""
+    """``cfg`` with its problem about the target and with the input rate (:func:`tracked`), and
+    its ``[plant]`` in the same coordinates (a disturbance and measurement noise are additive:
+    the same in shifted coordinates)."""
     root = Table(cfg.run.config_data or {}, "")
     problem, simulation = tracked(root, cfg.problem, cfg.simulation)
     if problem is cfg.problem:
         return cfg
-    assert problem is not None
+    coords = problem.coordinates
+    assert coords is not None
+    if coords.augmented and (cfg.run.disturbance.distribution or cfg.run.measurement.std):
+        raise ConfigError("cost.S", "an input-rate term with a [disturbance] or [measurement] "
+                                    "is not supported yet (the augmented state holds the "
+                                    "previous input, which is neither disturbed nor measured)")
     run = cfg.run.replace(problem=problem, simulation=simulation)
-    return dataclasses.replace(cfg, run=run, ocp=problem.hc())
+    plant = None if cfg.plant is None else coords.plant_in(cfg.plant)
+    return dataclasses.replace(cfg, run=run, ocp=problem.hc(), plant=plant)
 
 
 def tracking_settings(root: Table) -> tuple[TargetSettings, InputRateSettings]:

@@ -18,7 +18,8 @@ from hcmpc.config._docs import attributes as _attributes
 from hcmpc.config._docs import settings_rows
 from hcmpc.config.schema import TABLES, TableSpec
 from hcmpc.fields import Settings
-from hcmpc.settings import CertifyOptions, HorizonSettings, SimulationSettings, SolverSettings
+from hcmpc.settings import (CertifyOptions, DisturbanceSettings, HorizonSettings,
+                            MeasurementSettings, SimulationSettings, SolverSettings)
 from hcmpc.settings.target import SetpointSwitch, TargetSettings
 
 __all__ = ["certify_fields", "render_markdown"]
@@ -101,7 +102,7 @@ def render_markdown() -> str:
     for spec in rest:
         out += _table(spec)
     for cls in (HorizonSettings, TargetSettings, SetpointSwitch, SimulationSettings,
-                SolverSettings):
+                SolverSettings, DisturbanceSettings, MeasurementSettings):
         title = f"[[{cls.TABLE}]]" if cls is SetpointSwitch else f"[{cls.TABLE}]"
         out += _settings_table(cls, f"### `{title}`", _table_help(cls))
     out += _settings_table(CertifyOptions, "## `[certify]`", (

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 from hcmpc.config._docs import settings_rows
 from hcmpc.exceptions import ConfigError
 from hcmpc.fields import Settings
-from hcmpc.settings import HorizonSettings, SimulationSettings, SolverSettings
+from hcmpc.settings import (DisturbanceSettings, HorizonSettings, MeasurementSettings,
+                            SimulationSettings, SolverSettings)
 from hcmpc.settings.target import InputRateSettings, SetpointSwitch, TargetSettings
 from hcmpc.sets.options import InvariantSetOptions
 from hcmpc.sets.soft import SoftSet
@@ -145,6 +146,11 @@ TABLES: tuple[TableSpec, ...] = (
         _opt("simulation", TABLE, "Closed-loop settings.", "defaults"),
         _opt("solver", TABLE, "Backend choice and options.", "defaults"),
         _opt("certify", TABLE, "Certificate settings (`hcmpc certify`).", "defaults"),
+        _opt("plant", TABLE, "The system the closed loop simulates when it is not the model: "
+             "the same keys as `[model]`, the model's `nx` and `nu` (see *Disturbances*).",
+             "the model"),
+        _opt("disturbance", TABLE, "Additive process disturbance on the plant.", "none"),
+        _opt("measurement", TABLE, "Noise on the state the controller reads.", "exact"),
     )),
     TableSpec("model:linear", '[model] kind = "linear"', "`x+ = A x + B u`.", (
         _KIND_MODEL,
@@ -269,7 +275,8 @@ TABLES: tuple[TableSpec, ...] = (
                   _opt("label", STRING, "Name in messages.", "the set name"),
               )),
     *(_settings_spec(cls) for cls in (HorizonSettings, TargetSettings, SetpointSwitch,
-                                      SimulationSettings, SolverSettings)),
+                                      SimulationSettings, SolverSettings, DisturbanceSettings,
+                                      MeasurementSettings)),
 )
 
 #: the keys every ``[sets.NAME]`` table takes besides its kind's: ``soft`` and ``penalty``

@@ -45,6 +45,7 @@ from hcmpc.tracking.shift import (augmented_cost, augmented_dynamics, augmented_
 from hcmpc.tracking.steady import SteadyState, steady_state
 
 if TYPE_CHECKING:
+    from hcmpc.models.dynamics import Dynamics
     from hcmpc.problem import HCMPCProblem
     from hcmpc.solution import Solution
     from hcmpc.trajectory import ClosedLoopResult
@@ -125,6 +126,12 @@ class Coordinates:
         """True inputs of the problem's inputs (rows)."""
         return np.asarray(u, dtype=float) + self.u_s
 
+    def plant_in(self, plant: Dynamics) -> Dynamics:
+        """A plant model of the true state, in the problem's coordinates (shifted by the same
+        ``(x_s, u_s)``, augmented with the previous input when the problem is)."""
+        out = shifted_dynamics(plant, self.x_s, self.u_s) if self.shifted else plant
+        return augmented_dynamics(out) if self.augmented else out
+
     def true_solution(self, sol: Solution) -> Solution:
         """An open-loop solution with true states and inputs (for figures)."""
         return dataclasses.replace(sol, states=self.states_out(sol.states),
@@ -135,8 +142,11 @@ class Coordinates:
         """``res`` with true states and inputs; costs, values and convergence stay the
         problem's (``J`` of the deviations, ``residual_norm = ||z_K||``, the error to the target)."""
         failed = None if res.failed_state is None else self.states_out(res.failed_state)
-        return dataclasses.replace(res, states=self.states_out(res.states),
-                                   inputs=self.inputs_out(res.inputs), failed_state=failed)
+        measured = res.measured_states
+        return dataclasses.replace(
+            res, states=self.states_out(res.states), inputs=self.inputs_out(res.inputs),
+            failed_state=failed,
+            measured_states=self.states_out(measured) if measured.size else measured)
 
     def describe(self) -> str:
         """One sentence: which coordinates a certificate of the problem is in."""

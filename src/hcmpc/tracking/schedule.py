@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from hcmpc.controller import HCMPC
+from hcmpc.models.dynamics import Dynamics
 from hcmpc.exceptions import ConfigError
 from hcmpc.interrupts import Interrupted
 from hcmpc.problem import HCMPCProblem
@@ -86,24 +87,28 @@ class ScheduleRun:
         return np.vstack([s.result.inputs for s in self.segments])
 
     def combined(self) -> ClosedLoopResult:
-        """One :class:`ClosedLoopResult` of the whole run: the segments' arrays end to end,
-        ``J`` their sum (each the cost of the deviations from its own target), convergence
-        and the stop (if any) of the last segment, at run steps."""
+        """One :class:`ClosedLoopResult` of the whole run: every per-step array of the
+        segments end to end (the states once at each switch), ``J`` their sum (each the cost
+        of the deviations from its own target), convergence and any stop of the last segment,
+        at run steps."""
         last, runs = self.segments[-1], [s.result for s in self.segments]
-
-        def joined(name: str) -> np.ndarray:
-            return np.concatenate([getattr(r, name) for r in runs])
-
+        res = last.result
+        joined: dict[str, Any] = {}
+        for f in dataclasses.fields(res):
+            value = getattr(res, f.name)
+            if not isinstance(value, np.ndarray) or value.ndim == 0 or value.size == 0:
+                continue
+            parts = [getattr(r, f.name) for r in runs]
+            if len(value) == res.steps + 1:  # states: x_0 .. x_K
+                joined[f.name] = np.concatenate([parts[0][:1], *(p[1:] for p in parts)])
+            elif len(value) == res.steps:  # one entry per step
+                joined[f.name] = np.concatenate(parts)
         counts: dict[str, int] = {}
         for r in runs:
             for key, n in r.raw_status_counts.items():
                 counts[key] = counts.get(key, 0) + n
-        res = last.result
         return dataclasses.replace(
-            res, states=self.states, inputs=self.inputs,
-            **{n: joined(n) for n in ("stage_costs", "values", "solve_times", "iterations",
-                                      "constraint_violation", "step_times")},
-            closed_loop_cost=float(sum(r.closed_loop_cost for r in runs)),
+            res, **joined, closed_loop_cost=float(sum(r.closed_loop_cost for r in runs)),
             converged_step=None if res.converged_step is None else res.converged_step
             + last.start, failed_step=None if res.failed_step is None else res.failed_step
             + last.start, raw_status_counts=counts, solutions=[])
@@ -126,7 +131,7 @@ def simulate_schedule(problem: HCMPCProblem, targets: Sequence[tuple[int, Any, A
                       x0: Any, steps: int, *, u_prev: Any = None, S: Any = None,
                       certify: Callable[[HCMPC, np.ndarray], Any] | None = None,
                       controller: Callable[[HCMPCProblem], HCMPC] = HCMPC,
-                      **kwargs: Any) -> ScheduleRun:
+                      plant: Dynamics | None = None, **kwargs: Any) -> ScheduleRun:
     """Run a closed loop whose target switches at given steps.
 
     Parameters
@@ -151,9 +156,12 @@ def simulate_schedule(problem: HCMPCProblem, targets: Sequence[tuple[int, Any, A
         segment's ``report``.
     controller : callable
         Builds a segment's controller from its problem (default :class:`HCMPC`).
+    plant : Dynamics, optional
+        The simulated system, of the true state (written in each segment's coordinates:
+        :meth:`~hcmpc.tracking.Coordinates.plant_in`); default: the model.
     **kwargs
-        Keywords of :func:`~hcmpc.closed_loop.simulate` (``tol``, ``warm_start``);
-        every segment but the last runs all its steps.
+        Keywords of :func:`~hcmpc.closed_loop.simulate` (``tol``, ``warm_start``,
+        ``disturbance``, ``measurement``); every segment but the last runs all its steps.
     """
     x = np.asarray(x0, dtype=float).reshape(-1)
     p = None if u_prev is None else np.asarray(u_prev, dtype=float).reshape(-1)
@@ -165,6 +173,8 @@ def simulate_schedule(problem: HCMPCProblem, targets: Sequence[tuple[int, Any, A
         seg = seg if S is None else with_input_rate(seg, S)
         mpc = controller(seg)
         assert seg.coordinates is not None
+        if plant is not None:
+            kwargs["plant"] = seg.coordinates.plant_in(plant)
         report = None if certify is None else certify(mpc, seg.coordinates.state_in(x, p))
         stop = last_stop if i == len(spans) - 1 else False
         try:

@@ -25,6 +25,10 @@ does to the certificates (``effect``) and what to do about a failure (``fix``):
     positive along the closed loop, so every solve was the hard problem's and the
     paper's results apply; otherwise (or when no closed loop was run) every
     certificate is not certified (:func:`hard_constraints`).
+``nominal_loop``
+    (a posteriori, only when it fails) the closed loop simulated a plant other
+    than the model, a disturbance or measurement noise (:mod:`hcmpc.plant`):
+    the paper's results assume the nominal loop.
 
 Approximate (real-time iteration) backends are refused before any of this.
 """
@@ -42,6 +46,7 @@ from hcmpc.checks import check_control_invariance
 from hcmpc.closed_loop import ClosedLoopResult
 from hcmpc.controller import HCMPC, solver_key
 from hcmpc.exceptions import ConfigError
+from hcmpc.plant import PlantSetup
 from hcmpc.problem import HCMPCProblem
 from hcmpc.backends import backends_with, capabilities
 
@@ -59,6 +64,8 @@ STATEMENTS = {
     "J_complete": "J is the infinite-horizon closed-loop cost (the closed loop reached the "
                   "equilibrium)",
     "hard_constraints": "no constraint was relaxed: every slack of a soft set is zero",
+    "nominal_loop": "the closed loop is the nominal one: plant = model, no disturbance, exact "
+                    "measurement",
 }
 
 #: what a failed (or unchecked) assumption does to the certificates; docs/certificates.md
@@ -77,6 +84,10 @@ EFFECTS = {
         "bounds are not; an error-level finding",
     ("x0_feasible", FAILS, "a-posteriori"):
         "there is no closed loop: every certificate is not applicable; an error-level finding",
+    ("nominal_loop", FAILS, "a-posteriori"):
+        "the certificates are the model's, at the states the controller was given along the "
+        "realised trajectory; they say nothing about the plant, and the bounds at x0 do not "
+        "bound the realised J (compared with them as a warning only)",
 }
 #: effects that are the same in both modes
 EFFECTS.update({(name, FAILS, mode): effect for name, effect in {
@@ -267,11 +278,13 @@ def unavailable(names: list[str], reason: str, method: str) -> dict[str, Certifi
     return {n: Certificate(n, None, NOT_APPLICABLE, reason, method=method) for n in names}
 
 
-def bound_findings(bounds: dict[str, Any]) -> list[Finding]:
+def bound_findings(bounds: dict[str, Any], nominal: bool = True) -> list[Finding]:
     """``lower <= J <= upper`` for a simulated closed-loop cost ``J`` (certified bounds only).
 
     A truncated ``J`` is a lower estimate of the infinite-horizon cost: it is
-    compared with the upper bound only.
+    compared with the upper bound only. The ``J`` of a loop that is not ``nominal``
+    (a plant, a disturbance, noise) is not what the bounds are about: outside them
+    is a warning, not a wrong certificate.
     """
     J = bounds.get("closed_loop_cost")
     if J is None or not np.isfinite(J):
@@ -290,4 +303,43 @@ def bound_findings(bounds: dict[str, Any]) -> list[Finding]:
                           if J < v - scale)
         out.append(Finding("error", f"the simulated closed-loop cost J = {J:.10g} is below the "
                            f"certified lower bound ({which}): a certificate is wrong"))
+    if not nominal:
+        return [Finding("warning", f.message.replace("simulated closed-loop cost", "realised "
+                        "closed-loop cost").replace("a certificate is wrong", "the loop is not "
+                        "the nominal one the bounds are about (no certificate is wrong)"))
+                for f in out]
     return out
+
+
+#: what a posteriori certificates of a loop that is not the nominal one certify
+REALISED_NOTE = (
+    "a posteriori on a loop that is not the nominal one ({loop}): the certificates bound the "
+    "model's value V_N^Ntilde and the model's stage costs at the states the controller was "
+    "given along the realised trajectory (the measured states); they certify nothing about the "
+    "plant. The paper's results (V/alpha >= J >= V/(1-omega), Theorems 1-2) assume the nominal "
+    "loop: plant = model, no disturbance, exact measurement; the closed-loop cost J checked "
+    "against the bounds is the realised one, of the true states, which those results do not "
+    "bound")
+#: the same for a priori certificates given a plant (they ignore it)
+NOMINAL_NOTE = ("a priori the certificates and the closed loop they are checked against are "
+                "the nominal loop's (plant = model, no disturbance, exact measurement); the "
+                "given plant ({loop}) is not used: run hcmpc simulate, or --mode a-posteriori, "
+                "for the realised loop")
+
+
+def nominal_loop(setup: PlantSetup, mode: str) -> AssumptionCheck | None:
+    """The ``nominal_loop`` check of an a posteriori report on another loop (else ``None``)."""
+    if setup.nominal or mode != "a-posteriori":
+        return None
+    return _check("nominal_loop", FAILS, mode, f"the loop was not the model's: {setup.describe()}",
+                  fix="certify the nominal loop (no [plant], [disturbance], [measurement]) for "
+                      "the paper's bounds; hcmpc simulate reports the realised loop's "
+                      "violations")
+
+
+def loop_notes(setup: PlantSetup, mode: str) -> list[str]:
+    """The note that says what certificates of a non-nominal loop certify (none if nominal)."""
+    if setup.nominal:
+        return []
+    text = REALISED_NOTE if mode == "a-posteriori" else NOMINAL_NOTE
+    return [text.format(loop=setup.describe())]
