@@ -26,7 +26,10 @@ def simulate_tracking(controller: HCMPC, x0: Any, steps: int, *, u_prev: Any = N
     u_prev : array_like, optional
         The input before the first step (input-rate term; default zeros).
     **kwargs
-        The keywords of :func:`~hcmpc.closed_loop.simulate`.
+        The keywords of :func:`~hcmpc.closed_loop.simulate`; a ``plant`` model is one of
+        the problem's coordinates (write a plant of the true state with
+        :meth:`~hcmpc.tracking.Coordinates.plant_in`); ``disturbance`` and ``measurement``
+        are additive, the same in both.
 
     Raises
     ------
