@@ -15,6 +15,7 @@ nav:
   - Setpoints and input rates: setpoints.md
   - Soft constraints: soft-constraints.md
   - Disturbances and plant mismatch: disturbances.md
+  - "Worked example: setpoint, disturbance, soft tail": worked-example.md
   - "Horizon design: sweeps": sweep.md
   - python-control, pandas and figures: interop.md
   - Deploying (C export): deploying.md

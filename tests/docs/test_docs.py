@@ -115,6 +115,17 @@ def _disturbances(run: PageRun) -> None:
     assert "robust" in (run.folder / "hcmpc-results" / "X1-robust.toml").read_text()
 
 
+def _worked_example(run: PageRun) -> None:
+    results = run.folder / "hcmpc-results"
+    tracking = json.loads((results / "tracking.json").read_text())
+    assert tracking["status"] == "completed" and tracking["coordinates"]["system"] == "shifted"
+    assert tracking["disturbances"] and tracking["slack_max"] == 0.0
+    pushed = json.loads((results / "pushed.json").read_text())
+    assert pushed["status"] == "infeasible" and max(pushed["violation_X1"]) > 0
+    for figure in ("tracking.png", "tracking-predictions.png"):
+        assert (results / figure).stat().st_size > 10_000
+
+
 CHECKS: dict[str, Callable[[PageRun], None]] = {
     "README.md": _readme,
     "certificates.md": _certificates,
@@ -126,6 +137,7 @@ CHECKS: dict[str, Callable[[PageRun], None]] = {
     "setpoints.md": _setpoints,
     "soft-constraints.md": _soft_constraints,
     "disturbances.md": _disturbances,
+    "worked-example.md": _worked_example,
 }
 
 
