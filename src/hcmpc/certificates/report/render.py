@@ -197,7 +197,9 @@ def text(report: dict[str, Any], *, title: str = "", config: str = "CONFIG",
             + (f", backend {backend}" if backend else ""))
     lines = [head] + ([f"config  {config}"] if config != "CONFIG" else [])
     x0 = report.get("x0")
-    lines.append(f"x0      {x0 if x0 is not None else 'none (uniform over X1; no closed loop)'}")
+    shifted = (report.get("coordinates") or {}).get("system", "model") != "model"
+    lines.append(f"x0      {x0 if x0 is not None else 'none (uniform over X1; no closed loop)'}"
+                 + (" (in the coordinates below)" if shifted and x0 is not None else ""))
     coordinates = (report.get("coordinates") or {}).get("statement")
     if coordinates:
         lines.append(f"coordinates: {coordinates}")
