@@ -11,6 +11,7 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+from polytope_vertices import brute_vertices
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -33,20 +34,6 @@ def private_cache(tmp_path, monkeypatch):
 
 
 # -- independent checks (no hcmpc code) ----------------------------------------
-def brute_vertices(H: np.ndarray, h: np.ndarray, tol: float = 1e-9) -> np.ndarray:
-    """Vertices of {x : H x <= h}: every nonsingular n-subset of rows, kept when feasible."""
-    n = H.shape[1]
-    found: list[np.ndarray] = []
-    for rows in itertools.combinations(range(H.shape[0]), n):
-        sub = H[list(rows)]
-        if abs(np.linalg.det(sub)) < 1e-10:
-            continue
-        v = np.linalg.solve(sub, h[list(rows)])
-        if np.all(H @ v <= h + tol) and not any(np.allclose(v, w, atol=1e-8) for w in found):
-            found.append(v)
-    return np.array(found)
-
-
 def independent_invariance(A, B, H, h, Hu, hu, tol=1e-7) -> float:
     """Worst over the vertices of min_u max_i (H (A v + B u) - h)_i, by scipy's linprog."""
     nu = B.shape[1]

@@ -13,6 +13,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from polytope_vertices import brute_vertices
 import pytest
 from scipy.optimize import linprog
 
@@ -31,20 +32,6 @@ W_MSD = "[disturbance]\nlower = [-0.005, -0.02]\nupper = [0.005, 0.02]\n"
 @pytest.fixture(autouse=True)
 def private_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("HCMPC_CACHE_DIR", str(tmp_path / "cache"))
-
-
-def brute_vertices(H: np.ndarray, h: np.ndarray, tol: float = 1e-9) -> np.ndarray:
-    """Vertices of {x : H x <= h} from every nonsingular n-subset of rows (no hcmpc code)."""
-    n = H.shape[1]
-    found: list[np.ndarray] = []
-    for rows in itertools.combinations(range(H.shape[0]), n):
-        sub = H[list(rows)]
-        if abs(np.linalg.det(sub)) < 1e-10:
-            continue
-        v = np.linalg.solve(sub, h[list(rows)])
-        if np.all(H @ v <= h + tol) and not any(np.allclose(v, w, atol=1e-8) for w in found):
-            found.append(v)
-    return np.array(found)
 
 
 def robust_margin(A, B, H, h, u_lo, u_hi, w_lo, w_hi) -> float:
