@@ -31,12 +31,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-from certify_units import _makespan
+from certify_units import _makespan, dag_makespan
 
 from hcmpc import HCMPC, Box, HCMPCProblem, LinearDynamics, QuadraticCost
 from hcmpc.bench._machine import machine_info
 from hcmpc.certificates import ExecutionOptions, certify
-from hcmpc.certificates.bounds import bernstein
+from hcmpc.certificates.bounds import balance, bernstein
 from hcmpc.execution.runner import blas_threads
 from hcmpc.checks import check_control_invariance
 from hcmpc.exceptions import HCMPCError
@@ -87,12 +87,14 @@ def hard_instance(nx: int, seed: int, attempts: int = 40) -> HCMPCProblem:
 
 
 def row(problem: HCMPCProblem, N: int, time_limit: float, split: int = 0,
-        ntilde: int | None = None, before: bool = False) -> dict:
+        ntilde: int | None = None, before: bool = False, unit_cells: int = 0) -> dict:
     """Certify ``problem`` at ``(N, ntilde or N // 2)``: times, cells, simplices, units.
 
     ``before``: the work of the code before issue 31, side by side (every ratio, the
     sigma constants and the baseline included, and no tangent-plane proofs; the round-off
-    margin stays the rigorous one).
+    margin stays the rigorous one). ``unit_cells``: balanced units
+    (:mod:`hcmpc.certificates.bounds.balance`), projected over their DAG. Unit sizes are
+    CPU seconds (this machine is shared: wall times are noisy).
     """
     Nt = ntilde if ntilde is not None else max(2, N // 2)
     extra = {"sigma": (0.5, 0.5, 0.5, 0.5), "baseline": True} if before else {}
@@ -104,16 +106,20 @@ def row(problem: HCMPCProblem, N: int, time_limit: float, split: int = 0,
             start, cpu = time.perf_counter(), time.process_time()
             report = certify(HCMPC(problem.with_horizons(N, Nt)), simulate=False,
                              time_limit=time_limit, split=split,
-                             execution=ExecutionOptions(checkpoint=ckpt), **extra)
+                             execution=ExecutionOptions(checkpoint=ckpt),
+                             unit_cells=unit_cells, **extra)
             seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
             records = [json.loads(line) for line in ckpt.read_text().splitlines()[1:]]
     finally:
         bernstein.CURVATURE = True
-    unit_s = [r["elapsed"] for r in records]
     ev = report.evidence_details
+    times = ev.get("unit_cpu_s") or {r["key"]: r.get("cpu", r["elapsed"]) for r in records}
+    unit_s = list(times.values())
     serial = ev["setup_s"] + ev["merge_s"]
     total = serial + sum(unit_s)
+    parents = balance.dependencies(list(times)) if unit_cells else {}
     out = {"nx": problem.nx, "nu": problem.nu, "N": N, "Ntilde": Nt, "split": split,
+           "unit_cells": unit_cells, "units_cpu_s": sum(unit_s), "serial_s": serial,
            "before": before, "seconds": seconds, "cpu_seconds": cpu,
            "load_before": list(load), "load_after": list(os.getloadavg()),
            "cells": ev["cells"], "simplices": int(sum(r["simplices"] for r in records)),
@@ -128,8 +134,30 @@ def row(problem: HCMPCProblem, N: int, time_limit: float, split: int = 0,
            "serial_fraction": serial / total if total else None,
            "largest_unit_share": max(unit_s) / sum(unit_s) if unit_s else None}
     for p in (8, 32, 128):
-        out[f"speedup_{p}"] = total / (serial + _makespan(unit_s, p)) if unit_s else None
+        span = dag_makespan(times, parents, p) if unit_cells else _makespan(unit_s, p)
+        out[f"makespan_{p}"] = serial + span
+        out[f"speedup_{p}"] = total / (serial + span) if unit_s else None
     return out
+
+
+def against_unsplit(rows: list[dict]) -> None:
+    """Each row's projected speed-up against the unsplit work of the same instance and (N, Ñ).
+
+    The unsplit work is the set-up, merge and unit CPU seconds of the row with
+    ``split = 0`` and ``unit_cells = 0`` (one unit per group); a row's projection is that
+    total over its own serial part plus its makespan on ``p`` workers.
+    """
+    for r in rows:
+        base = next((b for b in rows if (b["nx"], b["N"], b["Ntilde"], b.get("instance_seed"))
+                     == (r["nx"], r["N"], r["Ntilde"], r.get("instance_seed"))
+                     and not b["split"] and not b.get("unit_cells") and not b.get("before")),
+                    None)
+        if base is None or r.get("before"):
+            continue
+        unsplit = base["serial_s"] + base["units_cpu_s"]
+        r["unsplit_cpu_s"] = unsplit
+        for p in (8, 32, 128):
+            r[f"vs_unsplit_{p}"] = unsplit / r[f"makespan_{p}"]
 
 
 def table(rows: list[dict]) -> str:
@@ -137,16 +165,25 @@ def table(rows: list[dict]) -> str:
               "load | certified | largest unit | speed-up 8 / 32 / 128 |"),
              "|---:|---:|---|---:|---|---:|---:|---|---:|---:|---:|---|---:|---|"]
     for r in rows:
-        sp = " / ".join(f"{r[f'speedup_{p}']:.1f}" if r[f"speedup_{p}"] else "–"
+        key = "vs_unsplit" if r.get("unit_cells") and "vs_unsplit_8" in r else "speedup"
+        sp = " / ".join(f"{r[f'{key}_{p}']:.1f}" if r[f"{key}_{p}"] else "–"
                         for p in (8, 32, 128))
+        if key == "vs_unsplit":
+            sp += " (vs unsplit)"
         big = f"{r['largest_unit_share']:.2f}" if r["largest_unit_share"] is not None else "–"
         lines.append(f"| {r['nx']} | {r['nu']} | ({r['N']},{r['Ntilde']}) | {r.get('split', 0)} | "
-                     f"{'before' if r.get('before') else 'now'} | {r['cells']} | "
+                     f"{_code(r)} | {r['cells']} | "
                      f"{r.get('simplices', 0)} | {r['units_done']} of {r['units']} | "
                      f"{r['seconds']:.1f} | {r.get('cpu_seconds', float('nan')):.1f} | "
                      f"{r.get('load_before', [float('nan')])[0]:.1f} | "
                      f"{', '.join(r['certified']) or 'none'} | {big} | {sp} |")
     return "\n".join(lines)
+
+
+def _code(r: dict) -> str:
+    if r.get("before"):
+        return "before"
+    return f"balanced {r['unit_cells']}" if r.get("unit_cells") else "now"
 
 
 def figure(rows: list[dict], path: Path) -> None:
@@ -158,7 +195,7 @@ def figure(rows: list[dict], path: Path) -> None:
     fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(12, 3.5))
     for nx in sorted({r["nx"] for r in rows}):
         mine = sorted((r for r in rows if r["nx"] == nx and not r.get("before")
-                       and not r.get("split")), key=lambda r: r["N"])
+                       and not r.get("split") and not r.get("unit_cells")), key=lambda r: r["N"])
         for ax, key in ((ax1, "cpu_seconds"), (ax2, "cells"), (ax3, "simplices")):
             ax.plot([r["N"] for r in mine], [max(r.get(key) or 0, 1e-2) for r in mine], "o-",
                     label=f"nx = {nx}")
@@ -169,6 +206,16 @@ def figure(rows: list[dict], path: Path) -> None:
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
+
+
+def _variants(args: argparse.Namespace) -> list[tuple[int, int, bool]]:
+    """(split, unit_cells, before) of each row of one (nx, N): the unsplit run first."""
+    out = [(split, 0, before) for split in args.split
+           for before in ((True, False) if args.before else (False,))]
+    out += [(0, cells, False) for cells in args.unit_cells if cells]
+    if any(cells for cells in args.unit_cells) and (0, 0, False) not in out:
+        out.insert(0, (0, 0, False))
+    return out
 
 
 def main() -> None:
@@ -184,6 +231,8 @@ def main() -> None:
     parser.add_argument("--figure", type=Path, default=None)
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--split", type=int, nargs="+", default=[0])
+    parser.add_argument("--unit-cells", type=int, nargs="+", default=[0],
+                        help="0: one unit per group; K: balanced units of at most K cells")
     parser.add_argument("--before", action="store_true",
                         help="also the pre-issue-31 work, side by side, in this process")
     args = parser.parse_args()
@@ -195,14 +244,14 @@ def main() -> None:
         seed = args.instance_seed if args.instance_seed is not None else args.seed + nx
         problem = hard_instance(nx, seed)
         for N in args.N:
-            for split in args.split:
-                for before in ((True, False) if args.before else (False,)):
-                    rows.append({**row(problem, N, args.time_limit, split, args.Ntilde, before),
-                                 "instance_seed": seed})
-                    print(json.dumps(rows[-1]), flush=True)
-                    args.out.parent.mkdir(parents=True, exist_ok=True)
-                    args.out.write_text(json.dumps({"rows": rows, "time_limit": args.time_limit,
-                                                    "machine": info}, indent=1) + "\n")
+            for split, cells, before in _variants(args):
+                rows.append({**row(problem, N, args.time_limit, split, args.Ntilde, before,
+                                   cells), "instance_seed": seed})
+                against_unsplit(rows)
+                print(json.dumps(rows[-1]), flush=True)
+                args.out.parent.mkdir(parents=True, exist_ok=True)
+                args.out.write_text(json.dumps({"rows": rows, "time_limit": args.time_limit,
+                                                "machine": info}, indent=1) + "\n")
     print(table(rows))
     if args.figure is not None:
         figure(rows, args.figure)

@@ -20,6 +20,7 @@ Writes ``benchmarks/results/certify_units.json``.
 from __future__ import annotations
 
 import argparse
+import heapq
 import json
 import os
 import platform
@@ -78,6 +79,56 @@ def _makespan(times: list[float], p: int) -> float:
         i = loads.index(min(loads))
         loads[i] += t
     return max(loads)
+
+
+def dag_makespan(times: dict[str, float], parents: dict[str, list[str]], p: int) -> float:
+    """List schedule of the units ``times`` on ``p`` workers, none before its parents finished.
+
+    A ready unit with the longest path to the end (its own time plus its longest chain of
+    descendants) starts first; parents not in ``times`` are taken as done.
+    """
+    children: dict[str, list[str]] = {k: [] for k in times}
+    waiting = {k: 0 for k in times}
+    for key in times:
+        for parent in parents.get(key, []):
+            if parent in times:
+                children[parent].append(key)
+                waiting[key] += 1
+    level: dict[str, float] = {}
+    for key in _topological(times, children, parents)[::-1]:
+        level[key] = times[key] + max((level[c] for c in children[key]), default=0.0)
+    ready = [(-level[k], k) for k, n in waiting.items() if n == 0]
+    heapq.heapify(ready)
+    running: list[tuple[float, str]] = []
+    now = 0.0
+    while ready or running:
+        while ready and len(running) < p:
+            _, key = heapq.heappop(ready)
+            heapq.heappush(running, (now + times[key], key))
+        now, key = heapq.heappop(running)
+        for child in children[key]:
+            waiting[child] -= 1
+            if waiting[child] == 0:
+                heapq.heappush(ready, (-level[child], child))
+    return now
+
+
+def _topological(times: dict[str, float], children: dict[str, list[str]],
+                 parents: dict[str, list[str]]) -> list[str]:
+    order, seen = [], set()
+    stack = [k for k in times if not any(q in times for q in parents.get(k, []))]
+    indegree = {k: sum(q in times for q in parents.get(k, [])) for k in times}
+    while stack:
+        key = stack.pop()
+        if key in seen:
+            continue
+        seen.add(key)
+        order.append(key)
+        for child in children[key]:
+            indegree[child] -= 1
+            if indegree[child] == 0:
+                stack.append(child)
+    return order
 
 
 def scaling(evidence: dict, unit_times: list[float], wall: float) -> dict:

@@ -141,7 +141,7 @@ def _a_priori(mpc: HCMPC, opts: CertifyOptions, ratios: dict, execution: Executi
         return exact_1d(mpc, ratios, progress)
     if method == "global":
         budget = GlobalBudget(tolerance=opts.tolerance, time_limit=opts.time_limit,
-                              split=opts.split)
+                              split=opts.split, unit_cells=opts.unit_cells)
         return global_extremes(mpc.problem, ratios, budget, progress, execution)
     return estimate_extremes(mpc.certifying(), ratios, samples=opts.samples,
                              confidence=opts.confidence, threshold=opts.threshold, seed=opts.seed,

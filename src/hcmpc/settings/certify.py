@@ -101,6 +101,13 @@ class CertifyOptions(Settings):
         its full-dimensional pieces, each a work unit per group of ratios (more
         units for more workers; the bounds stay proven, the cells and witnesses
         may change). At most ``nx**2``.
+    unit_cells : int >= 0
+        Global method: ``0``, one work unit per group of ratios and part; ``K``,
+        balanced units (:mod:`hcmpc.certificates.bounds.balance`): exploration
+        units of at most ``K`` cells that hand the rest of their part on, and
+        bounding units of their cells (at most ``8 K`` simplices each). The same
+        cells and bounds proven within the tolerance; many small units for many
+        workers.
     discard : {"term", "estimate"}
         Reading of the a posteriori denominator rule.
     baseline : bool, optional
@@ -151,6 +158,10 @@ class CertifyOptions(Settings):
                          "then x_i = +-x_j; at most nx**2) into parts, each a work unit per "
                          "group of ratios", ge=0, metavar="K",
                          commands=COMMANDS)
+    unit_cells: int = setting(0, "global method: balanced work units of at most K cells "
+                              "(exploration units that hand the rest of X1 on, then bounding "
+                              "units of their cells); 0: one unit per group of ratios and part",
+                              ge=0, le=10**6, metavar="K", commands=COMMANDS)
     discard: str = setting("term", "reading of the a posteriori denominator rule",
                            choices=DISCARD_RULES, commands=COMMANDS)
     baseline: bool | None = setting(

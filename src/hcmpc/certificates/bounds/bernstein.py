@@ -162,7 +162,8 @@ class _Simplices:
 
 def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
               max_simplices: int, S1: np.ndarray | None = None,
-              S2: np.ndarray | None = None) -> SideBound:
+              S2: np.ndarray | None = None,
+              seed: tuple[float, np.ndarray] | None = None) -> SideBound:
     """Proven upper bound of ``sup z'P1z / z'P2z`` over the union of simplices.
 
     Parameters
@@ -180,6 +181,12 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
         Elementwise magnitudes of the terms ``P1``, ``P2`` were computed from
         (default ``|P1|``, ``|P2|``); a difference of two equal values then
         counts as zero within round-off.
+    seed : (value, state), optional
+        A ratio attained at ``state`` elsewhere (another part of a union,
+        :mod:`~hcmpc.certificates.bounds.balance`): when it exceeds the ratios at the
+        vertices it is the witness the simplices are proven against (and the one
+        returned), so a part of a union is proven within the tolerance of the
+        union's best witness, not of its own.
 
     Notes
     -----
@@ -195,6 +202,8 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
     if np.any(np.isfinite(r)):
         i = int(np.nanargmax(r))
         witness, where = float(r[i]), flat[i, :-1].copy()
+    if seed is not None and np.isfinite(seed[0]) and seed[0] > witness:
+        witness, where = float(seed[0]), np.array(seed[1], dtype=float)
     work = _Simplices(Z, P1, P2, np.abs(P1) if S1 is None else S1,
                       np.abs(P2) if S2 is None else S2)
     examined = S
@@ -312,11 +321,13 @@ def _fallback(work: _Simplices) -> float:
 
 def bound_inf(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
               max_simplices: int, S1: np.ndarray | None = None,
-              S2: np.ndarray | None = None) -> SideBound:
+              S2: np.ndarray | None = None,
+              seed: tuple[float, np.ndarray] | None = None) -> SideBound:
     """Proven lower bound of ``inf z'P1z / z'P2z`` (as :func:`bound_sup` of the negated ratio).
 
     The returned ``value`` is the lower bound and ``witness_value`` the smallest
-    attained ratio.
+    attained ratio (``seed``: one attained elsewhere, as :func:`bound_sup`).
     """
-    up = bound_sup(Z, -P1, P2, tol, max_simplices, S1, S2)
+    up = bound_sup(Z, -P1, P2, tol, max_simplices, S1, S2,
+                   None if seed is None else (-seed[0], seed[1]))
     return SideBound(-up.value, -up.witness_value, up.witness_state, up.proven, up.simplices)

@@ -35,8 +35,8 @@ from hcmpc.certificates.bounds.laws import (
     validity_rows,
 )
 
-__all__ = ["BudgetExhausted", "CellEvaluation", "Leaf", "Partition", "PartitionError", "QPData",
-           "explore"]
+__all__ = ["BudgetExhausted", "CellEvaluation", "Domain", "Frontier", "Leaf", "Partition",
+           "PartitionError", "QPData", "explore", "explore_pieces"]
 
 
 @dataclass(frozen=True)
@@ -55,8 +55,14 @@ class Leaf:
 
         A leaf containing the origin has homogeneous laws (they vanish at 0), so
         every ratio is constant along rays from 0 there: its extremes over the
-        leaf are those over the facets that do not contain the origin.
+        leaf are those over the facets that do not contain the origin. Computed
+        once per leaf (kept with it, also when it is pickled to another worker).
         """
+        if "_simplices" not in self.__dict__:
+            self.__dict__["_simplices"] = self._simplices()
+        return list(self.__dict__["_simplices"])
+
+    def _simplices(self) -> list[np.ndarray]:
         V = self.vertices
         if not self.contains_origin:
             return [V[idx] for idx in pulling_simplices(V)]
@@ -128,6 +134,60 @@ def _cell_rows(chain, laws: dict[str, NodeLaw], nx: int,
     return H[near], h[near] + slack[near] * (1.0 + radius)
 
 
+@dataclass(frozen=True)
+class Domain:
+    """What every piece of one domain is explored relative to (its size and tolerances).
+
+    ``radius0`` is the domain's inscribed radius, ``extent`` the radius of a ball around
+    the origin containing it, ``scale = 1 + extent``; pieces and cells thinner than
+    ``thin`` are covered by continuity: each of their points is within it of a
+    neighbouring leaf (nearly coincident region boundaries, or a lower-dimensional cell
+    widened by the feasibility tolerance).
+    """
+
+    H: np.ndarray
+    h: np.ndarray
+    radius0: float
+    extent: float
+
+    @classmethod
+    def of(cls, H0: np.ndarray, h0: np.ndarray) -> Domain:
+        """The domain ``{x : H0 x <= h0}`` with normalised rows.
+
+        Raises
+        ------
+        PartitionError
+            The domain has an empty interior.
+        """
+        from hcmpc.sets._polyhedra import vertices as cdd_vertices
+
+        norms = np.linalg.norm(H0, axis=1)
+        H, h = H0 / norms[:, None], h0 / norms
+        _, radius0 = chebyshev(H, h)
+        if radius0 <= 0:
+            raise PartitionError("the domain X1 has an empty interior")
+        extent = float(np.max(np.linalg.norm(cdd_vertices(H, h), axis=1)))  # X1 in this ball
+        return cls(H, h, float(radius0), extent)
+
+    @property
+    def scale(self) -> float:
+        return 1.0 + self.extent
+
+    @property
+    def thin(self) -> float:
+        return max(1e-8 * self.radius0, 4.0 * FEASIBILITY_TOL * self.scale)
+
+
+@dataclass
+class Frontier:
+    """What :func:`explore_pieces` found: leaves, the pieces left unexplored, its counts."""
+
+    leaves: list[Leaf]
+    rest: list[tuple[np.ndarray, np.ndarray]]
+    pieces: int
+    slivers: int
+
+
 def explore(H0: np.ndarray, h0: np.ndarray, chain: list[tuple[str, QPData, str | None, int]],
             max_pieces: int = 20000, time_limit: float = 600.0,
             seed: int = 0) -> Partition:
@@ -149,24 +209,31 @@ def explore(H0: np.ndarray, h0: np.ndarray, chain: list[tuple[str, QPData, str |
         active sets cannot be resolved, or the budget is exhausted.
     """
     start = time.perf_counter()
-    nx = H0.shape[1]
+    domain = Domain.of(H0, h0)
+    found = explore_pieces(domain, [(domain.H, domain.h)], chain, max_pieces, time_limit, seed)
+    return Partition(found.leaves, tuple(name for name, *_ in chain), found.pieces,
+                     time.perf_counter() - start, found.slivers)
+
+
+def explore_pieces(domain: Domain, stack: list[tuple[np.ndarray, np.ndarray]],
+                   chain: list[tuple[str, QPData, str | None, int]], max_pieces: int = 20000,
+                   time_limit: float = 600.0, seed: int = 0,
+                   max_leaves: int | None = None) -> Frontier:
+    """Cover the pieces of ``stack`` (pieces of ``domain``) with leaves, last piece first.
+
+    With ``max_leaves``, the exploration stops once that many leaves are found and
+    hands back the pieces still on the stack (``rest``, in stack order): the leaves
+    and the rest's leaves cover the pieces given, so the work can go on elsewhere
+    (:mod:`~hcmpc.certificates.bounds.units`). Budgets and errors as :func:`explore`.
+    """
+    start = time.perf_counter()
+    nx = domain.H.shape[1]
     rng = np.random.default_rng(seed)
-    norms = np.linalg.norm(H0, axis=1)
-    stack = [(H0 / norms[:, None], h0 / norms)]
+    stack = list(stack)
     leaves: list[Leaf] = []
     pieces = slivers = 0
-    _, radius0 = chebyshev(*stack[0])
-    if radius0 <= 0:
-        raise PartitionError("the domain X1 has an empty interior")
-    from hcmpc.sets._polyhedra import vertices as cdd_vertices
-
-    extent = float(np.max(np.linalg.norm(cdd_vertices(*stack[0]), axis=1)))  # X1 in this ball
-    scale = 1.0 + extent
-    # pieces and cells thinner than this are covered by continuity: each of their points is
-    # within it of a neighbouring leaf (nearly coincident region boundaries, or a lower-
-    # dimensional cell widened by the feasibility tolerance)
-    thin = max(1e-8 * radius0, 4.0 * FEASIBILITY_TOL * scale)
-    while stack:
+    radius0, extent, scale, thin = domain.radius0, domain.extent, domain.scale, domain.thin
+    while stack and (max_leaves is None or len(leaves) < max_leaves):
         if pieces >= max_pieces or time.perf_counter() - start > time_limit:
             raise BudgetExhausted(f"partition budget exhausted after {pieces} pieces "
                                  f"({len(stack)} pieces left, {time.perf_counter() - start:.1f} s)")
@@ -201,8 +268,7 @@ def explore(H0: np.ndarray, h0: np.ndarray, chain: list[tuple[str, QPData, str |
         for i in range(hf.size):
             stack.append((np.vstack([HP, -Hf[i:i + 1], Hf[:i]]),
                           np.concatenate([hP, -hf[i:i + 1], hf[:i]])))
-    return Partition(leaves, tuple(name for name, *_ in chain), pieces,
-                     time.perf_counter() - start, slivers)
+    return Frontier(leaves, stack, pieces, slivers)
 
 
 def _make_leaf(H: np.ndarray, h: np.ndarray, inner: np.ndarray, laws: dict[str, NodeLaw],

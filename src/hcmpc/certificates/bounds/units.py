@@ -17,9 +17,10 @@ its index; its :class:`UnitResult` is plain data (JSON for the checkpoint).
 
 from __future__ import annotations
 
+import re
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -43,13 +44,32 @@ from hcmpc.problem import HCMPCProblem
 DONE, FAILED, NOT_RUN = "done", "failed", "not run"
 
 
+#: unit kinds: a part explored and bounded in one unit (``unit_cells = 0``), or the two
+#: phases of :mod:`~hcmpc.certificates.bounds.balance`
+WHOLE, EXPLORE, BOUND = "whole", "explore", "bound"
+
+
 @dataclass(frozen=True)
 class Unit:
-    """Group ``group`` of ratios over part ``part`` of ``X1``; ``key`` names it."""
+    """Group ``group`` of ratios over part ``part`` of ``X1``; ``key`` names it.
+
+    A :data:`WHOLE` unit explores and bounds the part; an :data:`EXPLORE` unit
+    covers ``pieces`` of it (none: the whole part) with at most ``unit_cells``
+    cells, a :data:`BOUND` unit bounds the ratios over ``leaves``
+    (:mod:`~hcmpc.certificates.bounds.balance`).
+    """
 
     key: str
     group: int
     part: int
+    kind: str = WHOLE
+    pieces: tuple = field(default=(), compare=False, repr=False)
+    leaves: tuple = field(default=(), compare=False, repr=False)
+    seeds: dict = field(default_factory=dict, compare=False, repr=False)
+    budget: int = 0
+    #: a second pass: the sides to prove again with their budgets, the others as they were
+    only: dict = field(default_factory=dict, compare=False, repr=False)
+    prior: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,6 +87,9 @@ class UnitContext:
     tolerance, max_pieces, max_simplices : budget of each unit
     deadline : float
         ``time.time()`` after which no unit starts and running partitions stop.
+    unit_cells : int
+        ``0``: one :data:`WHOLE` unit per group and part; else the balanced units
+        of :mod:`~hcmpc.certificates.bounds.balance` with at most that many cells each.
     """
 
     key: str
@@ -77,11 +100,33 @@ class UnitContext:
     max_pieces: int
     max_simplices: int
     deadline: float
+    unit_cells: int = 0
 
     def units(self) -> list[Unit]:
-        """Every unit, group-major (the merge order)."""
+        """The first units, group-major (the merge order): the balanced ones grow from them."""
+        if self.unit_cells:
+            return [Unit(f"g{g}p{p}e0", g, p, EXPLORE) for g in range(len(self.groups))
+                    for p in range(len(self.parts))]
         return [Unit(f"g{g}p{p}", g, p) for g in range(len(self.groups))
                 for p in range(len(self.parts))]
+
+    def unit_of(self, key: Any) -> Unit | None:
+        """The unit a checkpoint record's ``key`` names, if it is one this context stores.
+
+        Stored are the :data:`WHOLE` units, or (balanced) the :data:`BOUND` units
+        (``g0p0e0.3b1``: bound unit 1 of the cells of exploration unit ``e0.3``).
+        """
+        match = _KEY.fullmatch(key) if isinstance(key, str) else None
+        if match is None or bool(match["bound"]) != bool(self.unit_cells):
+            return None
+        g, p = int(match["g"]), int(match["p"])
+        if g >= len(self.groups) or p >= len(self.parts):
+            return None
+        return Unit(key, g, p, BOUND if self.unit_cells else WHOLE)
+
+
+_KEY = re.compile(r"g(?P<g>0|[1-9]\d{0,5})p(?P<p>0|[1-9]\d{0,5})"
+                  r"(?P<bound>e0(?:\.(?:0|[1-9]\d{0,5})){0,64}b(?:0|[1-9]\d{0,5})r{0,3})?")
 
 
 @dataclass(frozen=True)
@@ -102,6 +147,12 @@ class UnitResult:
     elapsed: float = 0.0
     reason: str = ""
     state: tuple[float, ...] | None = None
+    cpu: float = 0.0
+    #: an exploration unit's cells, the pieces it left and the ratios' extremes at its
+    #: cells' vertices (data for the next units; not stored)
+    leaves: tuple = field(default=(), compare=False, repr=False)
+    rest: tuple = field(default=(), compare=False, repr=False)
+    extremes: dict = field(default_factory=dict, compare=False, repr=False)
 
     def to_json(self) -> dict[str, Any]:
         def side(b: SideBound) -> list[Any]:
@@ -111,7 +162,7 @@ class UnitResult:
 
         return {"key": self.key, "status": self.status, "cells": self.cells,
                 "pieces": self.pieces, "slivers": self.slivers, "simplices": self.simplices,
-                "elapsed": self.elapsed, "reason": self.reason,
+                "elapsed": self.elapsed, "cpu": self.cpu, "reason": self.reason,
                 "state": None if self.state is None else list(self.state),
                 "sides": {n: {d: side(b) for d, b in by.items()} for n, by in self.sides.items()}}
 
@@ -125,7 +176,8 @@ class UnitResult:
         state = None if data.get("state") is None else tuple(float(x) for x in data["state"])
         return cls(str(data["key"]), str(data["status"]), sides_, int(data["cells"]),
                    int(data["pieces"]), int(data["slivers"]), int(data["simplices"]),
-                   float(data["elapsed"]), str(data["reason"]), state)
+                   float(data["elapsed"]), str(data["reason"]), state,
+                   float(data.get("cpu", data["elapsed"])))
 
 
 def _number(x: float) -> float | str:
@@ -197,6 +249,12 @@ def seed_cache(ctx: UnitContext, ratios: dict[str, Ratio], data: dict[tuple, QPD
     _BUILT[ctx.key] = (ratios, data)
 
 
+def built_ratios(ctx: UnitContext) -> dict[str, Ratio]:
+    """This process's ratios of ``ctx``, by name (built once, :func:`prepare`)."""
+    prepare(ctx)
+    return _BUILT[ctx.key][0]
+
+
 def _chain(ctx: UnitContext, group_nodes: tuple[str, ...]) -> list:
     prepare(ctx)
     _, data = _BUILT[ctx.key]
@@ -213,33 +271,49 @@ def _chain(ctx: UnitContext, group_nodes: tuple[str, ...]) -> list:
 
 
 def run_unit(ctx: UnitContext, unit: Unit) -> UnitResult:
-    """Partition the unit's part of ``X1`` and bound its group's ratios over the cells."""
-    start = time.perf_counter()
+    """Partition the unit's part of ``X1`` and bound its group's ratios over the cells.
+
+    A balanced unit (:data:`EXPLORE`, :data:`BOUND`) runs
+    :mod:`~hcmpc.certificates.bounds.balance`'s phase instead.
+    """
+    if unit.kind != WHOLE:
+        from hcmpc.certificates.bounds import balance
+
+        return attempt(ctx, unit, balance.explore_unit if unit.kind == EXPLORE
+                       else balance.bound_unit)
+    return attempt(ctx, unit, _whole)
+
+
+def attempt(ctx: UnitContext, unit: Unit, work: Any) -> UnitResult:
+    """``work(ctx, unit, remaining)``'s result, timed; an error or budget as the unit's status."""
+    start, cpu = time.perf_counter(), time.process_time()
     remaining = ctx.deadline - time.time()
     if remaining <= 0.0:
         return UnitResult(unit.key, NOT_RUN, reason="the time limit was reached before it started")
+    try:
+        result = work(ctx, unit, remaining)
+    except BudgetExhausted as err:
+        result = UnitResult(unit.key, NOT_RUN, reason=str(err))
+    except PartitionError as err:
+        state = None if err.state is None else tuple(float(x) for x in err.state)
+        result = UnitResult(unit.key, FAILED, reason=str(err), state=state)
+    except Exception as err:  # noqa: BLE001 - as a pool or Dask worker reports it (unit_error)
+        result = UnitResult(unit.key, FAILED, reason=f"{type(err).__name__}: {one_line(err)}")
+    return replace(result, elapsed=time.perf_counter() - start,
+                   cpu=time.process_time() - cpu)
+
+
+def _whole(ctx: UnitContext, unit: Unit, remaining: float) -> UnitResult:
     group_nodes, names = ctx.groups[unit.group]
     chain = _chain(ctx, group_nodes)
     H, h = ctx.parts[unit.part]
-    try:
-        part = explore(H, h, chain, max_pieces=ctx.max_pieces, time_limit=max(remaining, 1.0))
-    except BudgetExhausted as err:
-        return UnitResult(unit.key, NOT_RUN, reason=str(err),
-                          elapsed=time.perf_counter() - start)
-    except PartitionError as err:
-        state = None if err.state is None else tuple(float(x) for x in err.state)
-        return UnitResult(unit.key, FAILED, reason=str(err), state=state,
-                          elapsed=time.perf_counter() - start)
-    except Exception as err:  # noqa: BLE001 - as a pool or Dask worker reports it (unit_error)
-        return UnitResult(unit.key, FAILED, reason=f"{type(err).__name__}: {one_line(err)}",
-                          elapsed=time.perf_counter() - start)
-    ratios = _BUILT[ctx.key][0]
+    part = explore(H, h, chain, max_pieces=ctx.max_pieces, time_limit=max(remaining, 1.0))
+    ratios = built_ratios(ctx)
     p = ctx.problem
     bounds = bound_leaves(part, {n: ratios[n] for n in names}, p.N, p.Ntilde, ctx.tolerance,
                           ctx.max_simplices)
     return UnitResult(unit.key, DONE, bounds, len(part.leaves), part.pieces, part.slivers,
-                      sum(b.simplices for by in bounds.values() for b in by.values()),
-                      time.perf_counter() - start)
+                      sum(b.simplices for by in bounds.values() for b in by.values()))
 
 
 def unit_error(ctx: UnitContext, unit: Unit, message: str) -> UnitResult:
@@ -248,8 +322,15 @@ def unit_error(ctx: UnitContext, unit: Unit, message: str) -> UnitResult:
 
 
 def bound_leaves(part: Partition, ratios: dict[str, Ratio], N: int, Nt: int, tol: float,
-                 max_simplices: int) -> dict[str, dict[str, SideBound]]:
-    """Bernstein bounds of every ratio over the leaves of one partition, per side."""
+                 max_simplices: int, seeds: dict[str, dict[str, tuple]] | None = None,
+                 only: dict[tuple[str, str], int] | None = None
+                 ) -> dict[str, dict[str, SideBound]]:
+    """Bernstein bounds of every ratio over the leaves of one partition, per side.
+
+    ``seeds[name][side]``: a ratio ``(value, state)`` attained elsewhere in ``X1``
+    (:func:`~.bernstein.bound_sup`'s ``seed``); ``only``: just these sides, each with
+    its own budget.
+    """
     by_size: dict[int, list[tuple[np.ndarray, int]]] = {}
     evals = []
     for i, leaf in enumerate(part.leaves):
@@ -259,19 +340,25 @@ def bound_leaves(part: Partition, ratios: dict[str, Ratio], N: int, Nt: int, tol
             by_size.setdefault(Z.shape[0], []).append((Z, i))
     out: dict[str, dict[str, SideBound]] = {}
     for name, ratio in ratios.items():
+        out[name] = {}
+        if only is not None and not any(k[0] == name for k in only):
+            continue
         forms = [ratio(e) for e in evals]
         P1 = np.array([f[0].P for f in forms])
         P2 = np.array([f[1].P for f in forms])
         S1 = np.array([f[0].scale for f in forms])
         S2 = np.array([f[1].scale for f in forms])
-        out[name] = {}
         for direction in sides(name):
+            if only is not None and (name, direction) not in only:
+                continue
+            budget = max_simplices if only is None else only[name, direction]
             fn = bound_sup if direction == "sup" else bound_inf
+            seed = (seeds or {}).get(name, {}).get(direction)
             bounds = []
             for simplices in by_size.values():
                 Z = np.array([s[0] for s in simplices])
                 idx = np.array([s[1] for s in simplices])
-                bounds.append(fn(Z, P1[idx], P2[idx], tol, max_simplices, S1[idx], S2[idx]))
+                bounds.append(fn(Z, P1[idx], P2[idx], tol, budget, S1[idx], S2[idx], seed))
             if bounds:
                 out[name][direction] = merge_sides(bounds, direction)
     return out

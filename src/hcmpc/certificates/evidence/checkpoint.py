@@ -66,11 +66,10 @@ class UnitRecordCheck:
     def __init__(self, ctx: UnitContext, ratios: dict[str, Ratio] | None) -> None:
         self.ctx = ctx
         self.ratios = ratios or {}
-        self.units = {u.key: u for u in ctx.units()}
         self._mpc = None
 
     def __call__(self, record: dict[str, Any]) -> str | None:
-        unit = self.units.get(record.get("key"))  # type: ignore[arg-type]
+        unit = self.ctx.unit_of(record.get("key"))
         if unit is None:
             return "not a work unit of this certification"
         if record.get("status") != DONE:

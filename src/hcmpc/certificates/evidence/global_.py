@@ -61,6 +61,7 @@ class GlobalBudget:
     max_simplices: int = 200_000
     time_limit: float = _DEFAULTS.time_limit
     split: int = _DEFAULTS.split
+    unit_cells: int = _DEFAULTS.unit_cells
 
 
 def domain_rows(X1: Constraint) -> tuple[np.ndarray, np.ndarray]:
@@ -133,7 +134,8 @@ def _context(problem: HCMPCProblem, ratios: dict[str, Ratio], budget: GlobalBudg
                 data[key] = QPData.build(ocp)
     parts = parts_of(H0, h0, budget.split)
     digest = hashlib.sha256(repr((N, Nt, grouped, budget.tolerance, budget.max_pieces,
-                                  budget.max_simplices, budget.split)).encode())
+                                  budget.max_simplices, budget.split)
+                          + ((budget.unit_cells,) if budget.unit_cells else ())).encode())
     for key in sorted(data, key=repr):
         qp = data[key]
         for arr in (qp.H, qp.F, qp.Y, qp.A, qp.b, qp.s, qp.Phi, qp.Gamma, qp.Q, qp.R):
@@ -141,7 +143,7 @@ def _context(problem: HCMPCProblem, ratios: dict[str, Ratio], budget: GlobalBudg
     for H, h in parts:
         digest.update(np.ascontiguousarray(np.column_stack([H, h]), dtype=float).tobytes())
     ctx = UnitContext(digest.hexdigest()[:32], problem, grouped, parts, budget.tolerance,
-                      budget.max_pieces, budget.max_simplices, deadline)
+                      budget.max_pieces, budget.max_simplices, deadline, budget.unit_cells)
     seed_cache(ctx, ratios, data)
     return ctx
 
@@ -172,6 +174,7 @@ def global_extremes(problem: HCMPCProblem, ratios: dict[str, Ratio],
                      len(results) / max(1, len(units)))
 
     results, stop = execute(ctx, units, execution, on_result, ratios=ratios)
+    unit_cpu = {u.key: results[u.key].cpu for u in units if u.key in results}
     merge_start = time.perf_counter()
     ev = Evidence("global", tolerance=budget.tolerance)
     _merge(ev, ctx, units, results, stop)
@@ -187,6 +190,8 @@ def global_extremes(problem: HCMPCProblem, ratios: dict[str, Ratio],
                   "setup_s": setup_s, "merge_s": time.perf_counter() - merge_start,
                   "unit_s_total": float(sum(unit_s)), "unit_s_max": max(unit_s, default=0.0),
                   "elapsed_s": time.perf_counter() - start}
+    if budget.unit_cells:  # the balanced units' CPU seconds, for a projection over their DAG
+        ev.details.update(unit_cells=budget.unit_cells, unit_cpu_s=unit_cpu)
     if stop is not None:
         ev.details["interrupted_by"] = stop.signal_name
         raise interrupted(stop, ev)
@@ -207,6 +212,12 @@ def execute(ctx: UnitContext, units: list[Unit], execution: ExecutionOptions,
     digest verifies and that :class:`~.checkpoint.UnitRecordCheck` accepts
     (schema, and every proven bound checked at its witness with ``ratios``);
     the others are computed again.
+
+    Balanced units (``ctx.unit_cells``) run in rounds: the units a finished
+    exploration unit leads to (:func:`~hcmpc.certificates.bounds.balance.next_units`)
+    are appended to ``units`` and run in the next round; only the bounding units
+    are stored (an exploration unit's cells are computed again on resume, its
+    bounding units reused).
     """
     store = None
     results: dict[str, UnitResult] = {}
@@ -222,14 +233,16 @@ def execute(ctx: UnitContext, units: list[Unit], execution: ExecutionOptions,
 
     def on_row(result: UnitResult) -> None:
         results[result.key] = result
-        if store is not None and result.status == DONE:
+        if store is not None and result.status == DONE and ctx.unit_of(result.key):
             store.append(result.to_json())
         if on_result is not None:
             on_result(result, results)
 
     job = Job(unit_jobs.run_unit, unit_jobs.prepare, unit_jobs.unit_error, "hcmpc-certify")
     try:
-        run(job, ctx, todo, on_row, execution)
+        while todo:
+            run(job, ctx, todo, on_row, execution)
+            todo = _grow(ctx, todo, units, results)
     except KeyboardInterrupt as err:
         clear_pending()  # handled here: the solves of the report must not raise it again
         return results, interrupted(err)
@@ -240,6 +253,16 @@ def execute(ctx: UnitContext, units: list[Unit], execution: ExecutionOptions,
         if store is not None:
             store.close()
     return results, None
+
+
+def _grow(ctx: UnitContext, ran: list[Unit], units: list[Unit],
+          results: dict[str, UnitResult]) -> list[Unit]:
+    """The next round of balanced units (:func:`~.balance.grow`); none for whole units."""
+    if not ctx.unit_cells:
+        return []
+    from hcmpc.certificates.bounds.balance import grow
+
+    return grow(ctx, ran, units, results)
 
 
 def _best(done: list[UnitResult]) -> str:
