@@ -58,7 +58,7 @@ def test_balanced_units_cover_the_same_cells_and_certify_the_same(whole, balance
     assert ev["cells"] == whole.evidence_details["cells"]
     assert ev["units"] > 4 * whole.evidence_details["units"]  # many small units
     assert ev["units_done"] == ev["units"]
-    assert any(k.endswith("r") for k in ev["unit_cpu_s"])  # a second pass ran
+    assert any("r" in k for k in ev["unit_cpu_s"])  # a second pass ran
     tol = ev["tolerance"] + 1e-9
     for name in CERTS:
         a, b = whole[name], balanced[name]
@@ -151,8 +151,8 @@ def test_record_keys_are_those_of_the_mode(problem) -> None:
     assert flat.key != fine.key
     assert flat.unit_of("g0p0") is not None and flat.unit_of("g0p0e0b0") is None
     assert fine.unit_of("g0p0") is None
-    assert fine.unit_of("g0p0e0.3.1b2rr").kind == units.BOUND
-    for bad in ("g0p0e0", "g99p0e0b0", "g0p1e0b0", "g0p0e1b0", "g0p0e0b0rrrr", 7, None):
+    assert fine.unit_of("g0p0e0.3.1b2r0r3").kind == units.BOUND
+    for bad in ("g0p0e0", "g99p0e0b0", "g0p1e0b0", "g0p0e1b0", "g0p0e0b0r0r0r0r0", "g0p0e0b0r4", "g0p0e0b0r", 7, None):
         assert fine.unit_of(bad) is None, bad
     assert UnitRecordCheck(fine, ratios)({"key": "g0p0e0.1", "status": "done"}) == \
         "not a work unit of this certification"
@@ -219,3 +219,20 @@ def test_the_cli_flag_and_the_toml_key_give_balanced_units(tmp_path: Path,
         code = err.code
     assert code == 2
     assert "unit-cells" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("case", __import__("test_global_crosscheck").CI_CASES,
+                         ids=lambda c: getattr(c, "label", None))
+def test_the_crosscheck_cases_certify_the_same_balanced(case) -> None:
+    """The fast cross-check set: balanced units certify what one unit per group does."""
+    from independent import certified_case
+
+    problem, _, whole = certified_case(case)
+    fine = certify(HCMPC(problem), simulate=False, unit_cells=2)
+    assert fine.evidence_details["cells"] == whole.evidence_details["cells"]
+    tol = whole.evidence_details["tolerance"] + 1e-9
+    for name, a in whole.certificates.items():
+        b = fine[name]
+        assert b.status == a.status, name
+        if a.status == "certified" and a.value is not None:
+            assert a.value - tol <= b.value <= max(a.value, b.witness_value) + tol, name

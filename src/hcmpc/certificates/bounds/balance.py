@@ -67,6 +67,8 @@ SIMPLICES_PER_CELL = 8
 FIRST_PASS = 4
 #: passes over a part's bounding units after the first (each a join: see :func:`second_pass`)
 PASSES = 3
+#: a unit of a later pass is split into at most this many runs of cells
+RETRY_SPLIT = 4
 
 _DOMAINS: dict[tuple[str, int], Domain] = {}
 _LOCK = threading.Lock()
@@ -200,8 +202,11 @@ def second_pass(ctx: UnitContext, latest: list[tuple[Unit, UnitResult]],
     (``ctx.max_simplices - used``) is shared equally by the units that left it
     unproven, each seeded with the best witness found over the part so far (a unit
     proven against a witness far below the part's extreme needs many more
-    bisections). A unit ``g0p0e0.3b1r`` replaces ``g0p0e0.3b1`` in the merge (and
-    ``...b1rr`` it, up to :data:`PASSES`); its other sides are those it replaces.
+    bisections). Such a unit is split into at most :data:`RETRY_SPLIT` runs of its cells,
+    each with the share of the budgets of its simplices (a side no pass can prove then
+    costs a pass little time): ``g0p0e0.3b1r0``, ``g0p0e0.3b1r1``, ... replace
+    ``g0p0e0.3b1`` in the merge (and ``...b1r0r0`` those, up to :data:`PASSES`); their
+    other sides are those of the unit they replace.
     """
     open_: dict[tuple[str, str], list[int]] = {}
     best: dict[str, dict[str, tuple[float, np.ndarray]]] = {}
@@ -222,9 +227,31 @@ def second_pass(ctx: UnitContext, latest: list[tuple[Unit, UnitResult]],
         if share > 0:
             for i in units:
                 only.setdefault(i, {})[side] = share
-    return [Unit(latest[i][0].key + "r", latest[i][0].group, latest[i][0].part, BOUND,
-                 leaves=latest[i][0].leaves, seeds=best, only=sides_, prior=latest[i][1].sides)
-            for i, sides_ in sorted(only.items())]
+    out = []
+    for i, budgets in sorted(only.items()):
+        unit, result = latest[i]
+        runs = _runs(unit.leaves, RETRY_SPLIT)
+        total = max(1, sum(n for _, n in runs))
+        for j, (leaves, n) in enumerate(runs):
+            out.append(Unit(f"{unit.key}r{j}", unit.group, unit.part, BOUND, leaves=leaves,
+                            seeds=best, prior=result.sides,
+                            only={k: max(1, b * n // total) for k, b in budgets.items()}))
+    return out
+
+
+def _runs(leaves: tuple, parts: int) -> list[tuple[tuple, int]]:
+    """``leaves`` in at most ``parts`` consecutive runs of about equal simplices, with them."""
+    sizes = [len(leaf.simplices()) for leaf in leaves]
+    total = max(1, sum(sizes))
+    out: list[tuple[list, int]] = []
+    done = 0
+    for leaf, n in zip(leaves, sizes):
+        if not out or (done >= total * len(out) / parts and len(out) < parts):
+            out.append(([], 0))
+        out[-1][0].append(leaf)
+        out[-1] = (out[-1][0], out[-1][1] + n)
+        done += n
+    return [(tuple(run), n) for run, n in out]
 
 
 def grow(ctx: UnitContext, ran: list[Unit], units: list[Unit],
@@ -265,32 +292,34 @@ def _join(ctx: UnitContext, g: int, p: int, units: list[Unit],
         return out
     if not all(u.key in results and results[u.key].status == DONE for u in bounding):
         return []
-    keys = {u.key for u in bounding}
-    latest = [u for u in bounding if u.key + "r" not in keys]
+    latest = current(bounding)
     used: dict[tuple[str, str], int] = {}
     for u in bounding:
         for name, by in results[u.key].sides.items():
             for direction, bound in by.items():
                 if not u.only or (name, direction) in u.only:
                     used[name, direction] = used.get((name, direction), 0) + bound.simplices
-    out = []
-    if max(len(u.key) - len(u.key.rstrip("r")) for u in bounding) < PASSES:
-        out = second_pass(ctx, [(u, results[u.key]) for u in latest], used)
-    for u in bounding:  # a version replaced by a later pass leaves the merge
-        if u.key + "r" in keys | {n.key for n in out} and results[u.key].sides:
-            results[u.key] = replace(results[u.key], sides={})
-    return out
+    if max(u.key.count("r") for u in bounding) >= PASSES:
+        return []
+    return second_pass(ctx, [(u, results[u.key]) for u in latest], used)
+
+
+def current(units: list[Unit]) -> list[Unit]:
+    """The units the merge reads: all but the bounding units a later pass replaced."""
+    keys = [u.key for u in units if u.kind == BOUND and "r" in u.key]
+    gone = {k[:i] for k in keys for i, c in enumerate(k) if c == "r"}
+    return [u for u in units if u.key not in gone]
 
 
 def dependencies(keys: list[str]) -> dict[str, list[str]]:
     """Each unit's predecessors by the keys: an exploration unit's parent
     (``g0p0e0.3`` after ``g0p0e0``), a bounding unit its part's exploration units
     (``g0p0e0.3b1`` after every ``g0p0e...``), a unit of a later pass its part's units
-    of the pass before (``g0p0e0.3b1r`` after every ``g0p0e...b...`` without ``r``)."""
+    of the pass before (``g0p0e0.3b1r0`` after every ``g0p0e...b...`` without ``r``)."""
     stage: dict[tuple[str, int], list[str]] = {}
 
     def level(key: str) -> int:
-        return -1 if "b" not in key else len(key) - len(key.rstrip("r"))
+        return -1 if "b" not in key else key.count("r")
 
     for key in keys:
         stage.setdefault((key.split("e", 1)[0], level(key)), []).append(key)

@@ -177,7 +177,7 @@ def global_extremes(problem: HCMPCProblem, ratios: dict[str, Ratio],
     unit_cpu = {u.key: results[u.key].cpu for u in units if u.key in results}
     merge_start = time.perf_counter()
     ev = Evidence("global", tolerance=budget.tolerance)
-    _merge(ev, ctx, units, results, stop)
+    _merge(ev, ctx, _current(ctx, units), results, stop)
     _check_witnesses(problem, ev, ratios, budget.tolerance)
     done = [results[u.key] for u in units if u.key in results]
     unit_s = [r.elapsed for r in done]
@@ -263,6 +263,15 @@ def _grow(ctx: UnitContext, ran: list[Unit], units: list[Unit],
     from hcmpc.certificates.bounds.balance import grow
 
     return grow(ctx, ran, units, results)
+
+
+def _current(ctx: UnitContext, units: list[Unit]) -> list[Unit]:
+    """The units the merge reads (:func:`~.balance.current`): all, for whole units."""
+    if not ctx.unit_cells:
+        return units
+    from hcmpc.certificates.bounds.balance import current
+
+    return current(units)
 
 
 def _best(done: list[UnitResult]) -> str:
