@@ -2,7 +2,7 @@
 
 Run: python benchmarks/certify_hard.py [--nx 2 3 4 5 6] [--N 5 10] [--Ntilde 2]
      [--time-limit 300] [--seed 0 | --instance-seed S] [--split 0 8] [--before]
-     [--figure docs/figures/certify_hard.png] [--out FILE]
+     [--unit-cells 0 16] [--figure docs/figures/certify_hard.png] [--out FILE]
 
 An instance per ``nx`` (``nu = 1`` for ``nx <= 3``, else 2; seeded): ``A`` unstable (spectral
 radius 1.05-1.25), ``X1`` the maximal control invariant subset of a box under a box ``U``
@@ -17,8 +17,13 @@ tangent-plane proofs). Per row: wall and CPU seconds, the load average before it
 simplices, units done, the certificates proven, the serial fraction (set-up and merge over the
 global method's time), the largest unit's share of the unit work and the projected speed-up
 on 8, 32 and 128 workers (the serial part plus the longest-first makespan of the measured
-unit times). Writes ``benchmarks/results/certify_hard.json``, prints a markdown table, and
-draws the figure when asked.
+unit times). Unit sizes are the units' CPU seconds. ``--unit-cells K``: also balanced units
+(:mod:`hcmpc.certificates.bounds.balance`), projected over their DAG (a bounding unit after
+the exploration units of its part, a later pass after the pass before), each such row also
+against the *unsplit* work (the set-up, merge and unit CPU seconds of the same instance's
+``split 0``, ``unit_cells 0`` row: ``vs_unsplit_P``). Writes
+``benchmarks/results/certify_hard.json``, prints a markdown table, and draws the figure when
+asked.
 """
 
 from __future__ import annotations

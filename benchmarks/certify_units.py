@@ -1,7 +1,7 @@
 """Global certification as work units (issue 22): same report on every executor, resume, scaling.
 
 Run: python benchmarks/certify_units.py [--config mass_spring_damper] [--N 6] [--Ntilde 3]
-     [--split 1] [--skip-cli]
+     [--split 1] [--unit-cells K] [--skip-cli]
 
 1. ``hcmpc certify CONFIG --mode a-priori --split K`` with ``--workers 1``, ``--workers 2``
    and ``--scheduler tcp://127.0.0.1:PORT`` (a scheduler and two workers started with the
@@ -137,7 +137,15 @@ def scaling(evidence: dict, unit_times: list[float], wall: float) -> dict:
     Two serial parts: the global method's own (set-up and merge, with the witness
     re-evaluation) and the whole command's (``wall`` minus the unit work: start-up,
     the invariance check, building solvers, the other certificates, the closed loop).
+    Balanced units (``unit_cells``) are scheduled over their DAG
+    (:func:`~hcmpc.certificates.bounds.balance.dependencies`) with their CPU seconds.
     """
+    dag = evidence.get("unit_cpu_s")
+    if dag:
+        from hcmpc.certificates.bounds.balance import dependencies
+
+        unit_times = list(dag.values())
+        parents = dependencies(list(dag))
     units_s = sum(unit_times)
     out: dict = {"units": len(unit_times), "units_s": units_s,
                  "largest_unit_share": max(unit_times) / units_s,
@@ -148,7 +156,8 @@ def scaling(evidence: dict, unit_times: list[float], wall: float) -> dict:
         out[f"{label}_serial_s"] = serial
         out[f"{label}_serial_fraction"] = serial / total
         for p in (8, 32, 128):
-            out[f"{label}_speedup_{p}"] = total / (serial + _makespan(unit_times, p))
+            span = dag_makespan(dag, parents, p) if dag else _makespan(unit_times, p)
+            out[f"{label}_speedup_{p}"] = total / (serial + span)
     return out
 
 
@@ -157,9 +166,10 @@ def _unit_times(checkpoint: Path) -> list[float]:
     return [json.loads(line)["elapsed"] for line in lines]
 
 
-def run(config: str, N: int, Nt: int, split: int, cli: bool = True) -> dict:
+def run(config: str, N: int, Nt: int, split: int, cli: bool = True,
+        unit_cells: int = 0) -> dict:
     base = [config, "--mode", "a-priori", "--N", str(N), "--Ntilde", str(Nt),
-            "--split", str(split), "--steps", "1"]
+            "--split", str(split), "--unit-cells", str(unit_cells), "--steps", "1"]
     tmp = Path(tempfile.mkdtemp(prefix="hcmpc-units-"))
     rows: dict = {}
     ckpt = tmp / "serial.ckpt"
@@ -167,7 +177,7 @@ def run(config: str, N: int, Nt: int, split: int, cli: bool = True) -> dict:
     rows["workers_1"] = {"exit": code, "seconds": t1}
     reference = _signature(tmp / "w1.json")
     evidence = json.loads((tmp / "w1.json").read_text())["evidence"]
-    result = {"config": config, "N": N, "Ntilde": Nt, "split": split,
+    result = {"config": config, "N": N, "Ntilde": Nt, "split": split, "unit_cells": unit_cells,
               "scaling": scaling(evidence, _unit_times(ckpt), t1), "runs": rows}
     if not cli:
         return result
@@ -211,10 +221,13 @@ def main() -> None:
     parser.add_argument("--N", type=int, default=6)
     parser.add_argument("--Ntilde", type=int, default=3)
     parser.add_argument("--split", type=int, default=1)
+    parser.add_argument("--unit-cells", type=int, default=0,
+                        help="balanced units of at most K cells (projected over their DAG)")
     parser.add_argument("--skip-cli", action="store_true",
                         help="only the serial run and the scaling numbers")
     args = parser.parse_args()
-    result = run(args.config, args.N, args.Ntilde, args.split, not args.skip_cli)
+    result = run(args.config, args.N, args.Ntilde, args.split, not args.skip_cli,
+                 args.unit_cells)
     result["machine"] = {"cpus": os.cpu_count(), "processor": platform.processor(),
                          "load_average": os.getloadavg()}
     print(json.dumps(result, indent=1))
