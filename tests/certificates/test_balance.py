@@ -236,3 +236,18 @@ def test_the_crosscheck_cases_certify_the_same_balanced(case) -> None:
         assert b.status == a.status, name
         if a.status == "certified" and a.value is not None:
             assert a.value - tol <= b.value <= max(a.value, b.witness_value) + tol, name
+
+
+@pytest.mark.parametrize("sizes", [[0], [0, 3, 0], [200, 1, 1], [1] * 300, []])
+def test_chunks_and_runs_keep_every_cell_in_order(sizes: list[int]) -> None:
+    """A cell without simplices (none away from the origin) first, or cells above the cap."""
+    from types import SimpleNamespace
+
+    cells = tuple(SimpleNamespace(simplices=lambda n=n: [None] * n, n=n) for n in sizes)
+    chunks = balance._chunks(cells, 4)
+    assert [c for chunk in chunks for c in chunk] == list(cells)
+    cap = balance.SIMPLICES_PER_CELL * 4
+    assert all(len(chunk) == 1 or sum(c.n for c in chunk) <= cap for chunk in chunks)
+    runs = balance._runs(cells, balance.RETRY_SPLIT)
+    assert [c for run, _ in runs for c in run] == list(cells)
+    assert len(runs) <= balance.RETRY_SPLIT and sum(n for _, n in runs) == sum(sizes)

@@ -182,10 +182,10 @@ def _chunks(leaves: tuple, cells: int) -> list[tuple]:
     """Consecutive runs of ``leaves`` of at most ``SIMPLICES_PER_CELL * cells`` simplices."""
     cap = SIMPLICES_PER_CELL * cells
     out: list[list] = []
-    size = cap
+    size = 0
     for leaf in leaves:
         n = len(leaf.simplices())
-        if size + n > cap:
+        if not out or size + n > cap:
             out.append([])
             size = 0
         out[-1].append(leaf)
