@@ -152,7 +152,7 @@ def test_record_keys_are_those_of_the_mode(problem) -> None:
     assert flat.unit_of("g0p0") is not None and flat.unit_of("g0p0e0b0") is None
     assert fine.unit_of("g0p0") is None
     assert fine.unit_of("g0p0e0.3.1b2r0r3").kind == units.BOUND
-    for bad in ("g0p0e0", "g99p0e0b0", "g0p1e0b0", "g0p0e1b0", "g0p0e0b0r0r0r0r0", "g0p0e0b0r4", "g0p0e0b0r", 7, None):
+    for bad in ("g0p0e0", "g99p0e0b0", "g0p1e0b0", "g0p0e1b0", "g0p0e0b0r0r0r0r0r0", "g0p0e0b0r4", "g0p0e0b0r", 7, None):
         assert fine.unit_of(bad) is None, bad
     assert UnitRecordCheck(fine, ratios)({"key": "g0p0e0.1", "status": "done"}) == \
         "not a work unit of this certification"

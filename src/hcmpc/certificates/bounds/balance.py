@@ -66,7 +66,7 @@ SIMPLICES_PER_CELL = 8
 #: most its share of the budget); the second pass shares what the first left
 FIRST_PASS = 4
 #: passes over a part's bounding units after the first (each a join: see :func:`second_pass`)
-PASSES = 3
+PASSES = 4
 #: a unit of a later pass is split into at most this many runs of cells
 RETRY_SPLIT = 4
 
@@ -194,7 +194,7 @@ def _chunks(leaves: tuple, cells: int) -> list[tuple]:
 
 
 def second_pass(ctx: UnitContext, latest: list[tuple[Unit, UnitResult]],
-                used: dict[tuple[str, str], int]) -> list[Unit]:
+                used: dict[tuple[str, str], int], last: bool = False) -> list[Unit]:
     """Units that prove again the sides the last pass over one part left unproven.
 
     ``latest``: the last version of each bounding unit of the part, ``used``: the
@@ -202,11 +202,13 @@ def second_pass(ctx: UnitContext, latest: list[tuple[Unit, UnitResult]],
     (``ctx.max_simplices - used``) is shared equally by the units that left it
     unproven, each seeded with the best witness found over the part so far (a unit
     proven against a witness far below the part's extreme needs many more
-    bisections). Such a unit is split into at most :data:`RETRY_SPLIT` runs of its cells,
-    each with the share of the budgets of its simplices (a side no pass can prove then
-    costs a pass little time): ``g0p0e0.3b1r0``, ``g0p0e0.3b1r1``, ... replace
-    ``g0p0e0.3b1`` in the merge (and ``...b1r0r0`` those, up to :data:`PASSES`); their
-    other sides are those of the unit they replace.
+    bisections), and each split into at most :data:`RETRY_SPLIT` runs of its cells
+    with that share each (a side no pass can prove uses the budget up in few passes).
+    The ``last`` pass gives every unit still open the whole budget left, unsplit: a
+    side one unit per part proves within the budget is not left open for want of
+    passes. ``g0p0e0.3b1r0``, ``g0p0e0.3b1r1``, ... replace ``g0p0e0.3b1`` in the
+    merge (and ``...b1r0r0`` those, up to :data:`PASSES`); their other sides are those
+    of the unit they replace.
     """
     open_: dict[tuple[str, str], list[int]] = {}
     best: dict[str, dict[str, tuple[float, np.ndarray]]] = {}
@@ -223,19 +225,17 @@ def second_pass(ctx: UnitContext, latest: list[tuple[Unit, UnitResult]],
                     best[name][direction] = (bound.witness_value, bound.witness_state)
     only: dict[int, dict[tuple[str, str], int]] = {}
     for side, units in open_.items():
-        share = (ctx.max_simplices - used.get(side, 0)) // len(units)
+        left = ctx.max_simplices - used.get(side, 0)
+        share = left if last else left // len(units)
         if share > 0:
             for i in units:
                 only.setdefault(i, {})[side] = share
     out = []
     for i, budgets in sorted(only.items()):
         unit, result = latest[i]
-        runs = _runs(unit.leaves, RETRY_SPLIT)
-        total = max(1, sum(n for _, n in runs))
-        for j, (leaves, n) in enumerate(runs):
+        for j, (leaves, _) in enumerate(_runs(unit.leaves, 1 if last else RETRY_SPLIT)):
             out.append(Unit(f"{unit.key}r{j}", unit.group, unit.part, BOUND, leaves=leaves,
-                            seeds=best, prior=result.sides,
-                            only={k: max(1, b * n // total) for k, b in budgets.items()}))
+                            seeds=best, prior=result.sides, only=dict(budgets)))
     return out
 
 
@@ -299,9 +299,11 @@ def _join(ctx: UnitContext, g: int, p: int, units: list[Unit],
             for direction, bound in by.items():
                 if not u.only or (name, direction) in u.only:
                     used[name, direction] = used.get((name, direction), 0) + bound.simplices
-    if max(u.key.count("r") for u in bounding) >= PASSES:
+    passes = max(u.key.count("r") for u in bounding)
+    if passes >= PASSES:
         return []
-    return second_pass(ctx, [(u, results[u.key]) for u in latest], used)
+    return second_pass(ctx, [(u, results[u.key]) for u in latest], used,
+                       last=passes == PASSES - 1)
 
 
 def current(units: list[Unit]) -> list[Unit]:
