@@ -204,9 +204,11 @@ def second_pass(ctx: UnitContext, latest: list[tuple[Unit, UnitResult]],
     proven against a witness far below the part's extreme needs many more
     bisections), and each split into at most :data:`RETRY_SPLIT` runs of its cells
     with that share each (a side no pass can prove uses the budget up in few passes).
-    The ``last`` pass gives every unit still open the whole budget left, unsplit: a
-    side one unit per part proves within the budget is not left open for want of
-    passes. ``g0p0e0.3b1r0``, ``g0p0e0.3b1r1``, ... replace ``g0p0e0.3b1`` in the
+    The ``last`` pass (after :data:`PASSES`, or once a side's budget is used up) gives
+    every unit still open a whole budget, ``ctx.max_simplices``, unsplit, as one unit
+    over the part has for it: a side that one proves within its budget is not left open
+    for want of budget here (a side no pass can prove costs that budget once more, on
+    each unit still open, in parallel). ``g0p0e0.3b1r0``, ``g0p0e0.3b1r1``, ... replace ``g0p0e0.3b1`` in the
     merge (and ``...b1r0r0`` those, up to :data:`PASSES`); their other sides are those
     of the unit they replace.
     """
@@ -223,13 +225,15 @@ def second_pass(ctx: UnitContext, latest: list[tuple[Unit, UnitResult]],
                         bound.witness_value > old[0] if direction == "sup"
                         else bound.witness_value < old[0])):
                     best[name][direction] = (bound.witness_value, bound.witness_state)
+    # the budget used up (or the passes) with a side still open: the last pass
+    last = last or any(used.get(side, 0) + len(units) >= ctx.max_simplices
+                       for side, units in open_.items())
     only: dict[int, dict[tuple[str, str], int]] = {}
     for side, units in open_.items():
         left = ctx.max_simplices - used.get(side, 0)
-        share = left if last else left // len(units)
-        if share > 0:
-            for i in units:
-                only.setdefault(i, {})[side] = share
+        share = ctx.max_simplices if last else left // len(units)
+        for i in units:
+            only.setdefault(i, {})[side] = share
     out = []
     for i, budgets in sorted(only.items()):
         unit, result = latest[i]
@@ -300,8 +304,8 @@ def _join(ctx: UnitContext, g: int, p: int, units: list[Unit],
                 if not u.only or (name, direction) in u.only:
                     used[name, direction] = used.get((name, direction), 0) + bound.simplices
     passes = max(u.key.count("r") for u in bounding)
-    if passes >= PASSES:
-        return []
+    if passes >= PASSES or any(ctx.max_simplices in u.only.values() for u in bounding):
+        return []  # the last pass is done
     return second_pass(ctx, [(u, results[u.key]) for u in latest], used,
                        last=passes == PASSES - 1)
 
