@@ -251,3 +251,26 @@ def test_chunks_and_runs_keep_every_cell_in_order(sizes: list[int]) -> None:
     runs = balance._runs(cells, balance.RETRY_SPLIT)
     assert [c for run, _ in runs for c in run] == list(cells)
     assert len(runs) <= balance.RETRY_SPLIT and sum(n for _, n in runs) == sum(sizes)
+
+
+def test_a_side_open_once_its_budget_is_used_gets_a_whole_budget_per_unit() -> None:
+    """The last pass: a side one unit per part proves is not left open for want of budget."""
+    from types import SimpleNamespace
+
+    from hcmpc.certificates.bounds.bernstein import SideBound
+
+    cells = tuple(SimpleNamespace(simplices=lambda: [None] * 5) for _ in range(8))
+    ctx = SimpleNamespace(max_simplices=1000)
+    open_side = SideBound(np.inf, 0.5, np.zeros(2), False, 600)
+    done = SideBound(0.7, 0.7 - 1e-7, np.ones(2), True, 10)
+    latest = [(units.Unit(f"g0p0e0b{i}", 0, 0, units.BOUND, leaves=cells),
+               units.UnitResult(f"g0p0e0b{i}", units.DONE,
+                                {"rdp": {"inf": open_side if i else done}}))
+              for i in range(3)]
+    early = balance.second_pass(ctx, latest, {("rdp", "inf"): 400})
+    assert {u.key for u in early} == {f"g0p0e0b{i}r{j}" for i in (1, 2) for j in range(4)}
+    assert all(u.only == {("rdp", "inf"): 300} for u in early)  # (1000 - 400) / 2 each
+    last = balance.second_pass(ctx, latest, {("rdp", "inf"): 1200})
+    assert [u.key for u in last] == ["g0p0e0b1r0", "g0p0e0b2r0"]  # unsplit
+    assert all(u.only == {("rdp", "inf"): 1000} and len(u.leaves) == 8 for u in last)
+    assert all(u.seeds["rdp"]["inf"][0] == 0.5 for u in last)  # the best witness so far
