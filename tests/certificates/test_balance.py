@@ -274,3 +274,34 @@ def test_a_side_open_once_its_budget_is_used_gets_a_whole_budget_per_unit() -> N
     assert [u.key for u in last] == ["g0p0e0b1r0", "g0p0e0b2r0"]  # unsplit
     assert all(u.only == {("rdp", "inf"): 1000} and len(u.leaves) == 8 for u in last)
     assert all(u.seeds["rdp"]["inf"][0] == 0.5 for u in last)  # the best witness so far
+
+
+def test_interrupted_in_the_bounding_phase_keeps_what_is_done_and_resumes(
+        problem, balanced, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from hcmpc.interrupts import Interrupted
+
+    ckpt = tmp_path / "stopped.ckpt"
+    real = units.run_unit
+    bounded: list[str] = []
+
+    def stop_in_the_bounding(ctx, unit):
+        if unit.kind == units.BOUND:
+            bounded.append(unit.key)
+            if len(bounded) > 20:
+                raise KeyboardInterrupt
+        return real(ctx, unit)
+
+    monkeypatch.setattr(units, "run_unit", stop_in_the_bounding)
+    with pytest.raises(Interrupted) as info:
+        certify(HCMPC(problem), simulate=False, unit_cells=K,
+                execution=ExecutionOptions(checkpoint=ckpt))
+    partial = info.value.partial
+    assert partial.evidence_details["interrupted_by"] == "SIGINT"
+    assert all(c.status != "certified" or c.reason.startswith("omega >= 0 holds")
+               for c in partial.certificates.values())
+    stored = [line for line in ckpt.read_text().splitlines() if '"key"' in line]
+    assert len(stored) == 20  # the bounding units done are kept
+    monkeypatch.setattr(units, "run_unit", real)
+    resumed = certify(HCMPC(problem), simulate=False, unit_cells=K,
+                      execution=ExecutionOptions(checkpoint=ckpt))
+    assert signature(resumed) == signature(balanced)
