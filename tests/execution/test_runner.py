@@ -90,3 +90,21 @@ def test_the_engine_imports_only_low_modules() -> None:
             for high in ("hcmpc.sweep", "hcmpc.certificates", "hcmpc.config", "hcmpc.cli",
                          "hcmpc.controller"):
                 assert f"from {high}" not in text and f"import {high}" not in text, (path, high)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_rounds_asked_for_with_more_run_on_the_same_workers(workers: int) -> None:
+    """``more`` is asked once every result is in; a pool sized for all the rounds is kept."""
+    rounds = [[Task("r1a"), Task("r1b"), Task("r1c")], [Task("r2a")], []]
+    seen: list[list[str]] = []
+    out: list[dict] = []
+
+    def more() -> list[Task]:
+        seen.append(sorted(r["key"] for r in out))
+        return rounds.pop(0)
+
+    used = run(JOB, None, [Task("r0")], out.append, ExecutionOptions(workers=workers), more)
+    assert used == workers
+    assert seen == [["r0"], ["r0", "r1a", "r1b", "r1c"], ["r0", "r1a", "r1b", "r1c", "r2a"]]
+    if workers > 1:  # one pool: the later rounds ran in the processes of the first
+        assert len({r["pid"] for r in out}) <= workers

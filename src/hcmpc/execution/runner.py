@@ -72,6 +72,7 @@ PRELOAD = ["numpy", "scipy.linalg", "hcmpc.sweep._worker", "hcmpc.certificates",
 THREADS = 1
 
 OnResult = Callable[[Any], None]
+More = Callable[[], Sequence[Any]]
 
 GUARD_HINT = ('a script that runs work on worker processes must wrap its code in '
               '`if __name__ == "__main__":` (each worker imports the script, which would start '
@@ -157,8 +158,13 @@ class InlineExecutor(Executor):
 
 
 def run(job: Job, spec: Any, tasks: Sequence[Any], on_result: OnResult,
-        options: ExecutionOptions | None = None) -> int:
+        options: ExecutionOptions | None = None, more: More | None = None) -> int:
     """Evaluate every task where ``options`` says; returns the workers used (0: no task).
+
+    ``more()``, when given, is asked for the next round of tasks each time every task
+    so far has been handed to ``on_result`` (the tasks that depend on them); the
+    rounds run on the same workers (one pool, one Dask executor) until it returns
+    none.
 
     Raises
     ------
@@ -169,15 +175,34 @@ def run(job: Job, spec: Any, tasks: Sequence[Any], on_result: OnResult,
     """
     options = options or ExecutionOptions()
     if not tasks:
-        return 0
+        tasks = list(more()) if more is not None else []
+        if not tasks:
+            return 0
     if options.kind == "serial":
         with threadpool_limits(THREADS):
-            _loop(InlineExecutor(), job, spec, tasks, on_result, 1,
-                  lambda executor, task: executor.submit(job.evaluate, spec, task))
+            _rounds(lambda batch: _loop(
+                InlineExecutor(), job, spec, batch, on_result, 1,
+                lambda executor, task: executor.submit(job.evaluate, spec, task)), tasks, more)
         return 1
     if options.kind == "process":
-        return run_process_pool(job, spec, tasks, options.workers, on_result)
-    return run_dask(job, spec, tasks, on_result, options.scheduler)
+        return run_process_pool(job, spec, tasks, options.workers, on_result, more)
+    return run_dask(job, spec, tasks, on_result, options.scheduler, more)
+
+
+def _rounds(loop: Callable[[Sequence[Any]], list[Any]], tasks: Sequence[Any],
+            more: More | None) -> list[Any]:
+    """``loop(batch)`` over ``tasks``, then over each round ``more()`` gives; the tasks left.
+
+    A round that leaves tasks (a broken pool) ends the rounds: the caller retries them
+    and asks for more afterwards.
+    """
+    left = loop(tasks)
+    while not left and more is not None:
+        batch = list(more())
+        if not batch:
+            break
+        left = loop(batch)
+    return left
 
 
 def _loop(executor: Executor, job: Job, spec: Any, tasks: Sequence[Any] | Iterator[Any],
@@ -262,7 +287,7 @@ def _cannot_start(err: BaseException) -> ExecutionError:
 
 
 def run_process_pool(job: Job, spec: Any, tasks: Sequence[Any], workers: int,
-                     on_result: OnResult) -> int:
+                     on_result: OnResult, more: More | None = None) -> int:
     """Every task on a local pool of ``workers`` processes; returns the pool size.
 
     Raises
@@ -278,13 +303,14 @@ def run_process_pool(job: Job, spec: Any, tasks: Sequence[Any], workers: int,
     ctx = _context()
     attempts: Counter[str] = Counter()
     pending = list(tasks)
-    size = max(1, min(workers, len(pending)))
+    size = max(1, workers if more is not None else min(workers, len(pending)))
     started = False
     stalled = 0
     while pending:
         before = set(mp.active_children())
         try:
-            pool = ProcessPoolExecutor(max_workers=min(size, len(pending)), mp_context=ctx,
+            pool = ProcessPoolExecutor(max_workers=size if more is not None
+                                       else min(size, len(pending)), mp_context=ctx,
                                        initializer=_worker_start,
                                        initargs=(job.initialize, spec))
         except (OSError, RuntimeError) as err:
@@ -308,9 +334,10 @@ def run_process_pool(job: Job, spec: Any, tasks: Sequence[Any], workers: int,
                     f"the worker process computing this task died {MAX_ATTEMPTS} times (a "
                     f"crash in a solver or an out-of-memory kill?): {one_line(err)}"))
 
-            left = _loop(pool, job, spec, pending, on_result, size,
-                         lambda executor, task: executor.submit(call, job.evaluate, spec, task),
-                         died)
+            left = _rounds(lambda batch: _loop(
+                pool, job, spec, batch, on_result, size,
+                lambda executor, task: executor.submit(call, job.evaluate, spec, task), died),
+                pending, more)
         except BaseException:
             _terminate(pool, before)
             raise
@@ -326,7 +353,7 @@ def run_process_pool(job: Job, spec: Any, tasks: Sequence[Any], workers: int,
 
 
 def run_dask(job: Job, spec: Any, tasks: Sequence[Any], on_result: OnResult,
-             scheduler: Any) -> int:
+             scheduler: Any, more: More | None = None) -> int:
     """Every task on a Dask cluster; returns the number of its workers.
 
     ``scheduler`` is a connected ``Client`` (left open) or ``tcp://host:port`` or
@@ -358,10 +385,11 @@ def run_dask(job: Job, spec: Any, tasks: Sequence[Any], on_result: OnResult,
                                          f"{one_line(err)}")
 
         with quiet_distributed():
-            _loop(executor, job, spec, tasks, on_result, len(tasks),
-                  lambda executor, task: executor.submit(
-                      call, job.evaluate, shared, task, key=f"{job.prefix}-{task.key}-{run_id}"),
-                  failed)
+            _rounds(lambda batch: _loop(
+                executor, job, spec, batch, on_result, len(batch),
+                lambda executor, task: executor.submit(
+                    call, job.evaluate, shared, task, key=f"{job.prefix}-{task.key}-{run_id}"),
+                failed), tasks, more)
     except BaseException:
         if executor is not None:
             with contextlib.suppress(Exception):

@@ -213,9 +213,10 @@ def execute(ctx: UnitContext, units: list[Unit], execution: ExecutionOptions,
     (schema, and every proven bound checked at its witness with ``ratios``);
     the others are computed again.
 
-    Balanced units (``ctx.unit_cells``) run in rounds: the units a finished
-    exploration unit leads to (:func:`~hcmpc.certificates.bounds.balance.next_units`)
-    are appended to ``units`` and run in the next round; only the bounding units
+    Balanced units (``ctx.unit_cells``) run in rounds on the same workers (the
+    runner's ``more``): the units a finished round leads to
+    (:func:`~hcmpc.certificates.bounds.balance.grow`) are appended to ``units`` and run
+    in the next round; only the bounding units
     are stored (an exploration unit's cells are computed again on resume, its
     bounding units reused).
     """
@@ -239,10 +240,14 @@ def execute(ctx: UnitContext, units: list[Unit], execution: ExecutionOptions,
             on_result(result, results)
 
     job = Job(unit_jobs.run_unit, unit_jobs.prepare, unit_jobs.unit_error, "hcmpc-certify")
+    ran = list(todo)
+
+    def more() -> list[Unit]:  # the next round (balanced units), on the same workers
+        ran[:] = _grow(ctx, ran, units, results)
+        return list(ran)
+
     try:
-        while todo:
-            run(job, ctx, todo, on_row, execution)
-            todo = _grow(ctx, todo, units, results)
+        run(job, ctx, todo, on_row, execution, more if ctx.unit_cells else None)
     except KeyboardInterrupt as err:
         clear_pending()  # handled here: the solves of the report must not raise it again
         return results, interrupted(err)
