@@ -161,10 +161,8 @@ def run(job: Job, spec: Any, tasks: Sequence[Any], on_result: OnResult,
         options: ExecutionOptions | None = None, more: More | None = None) -> int:
     """Evaluate every task where ``options`` says; returns the workers used (0: no task).
 
-    ``more()``, when given, is asked for the next round of tasks each time every task
-    so far has been handed to ``on_result`` (the tasks that depend on them); the
-    rounds run on the same workers (one pool, one Dask executor) until it returns
-    none.
+    ``more()``, when given, is asked for the next round of tasks once every result so
+    far is handed on; the rounds run on the same workers until it returns none.
 
     Raises
     ------
@@ -191,11 +189,7 @@ def run(job: Job, spec: Any, tasks: Sequence[Any], on_result: OnResult,
 
 def _rounds(loop: Callable[[Sequence[Any]], list[Any]], tasks: Sequence[Any],
             more: More | None) -> list[Any]:
-    """``loop(batch)`` over ``tasks``, then over each round ``more()`` gives; the tasks left.
-
-    A round that leaves tasks (a broken pool) ends the rounds: the caller retries them
-    and asks for more afterwards.
-    """
+    """``loop`` over ``tasks``, then each round of ``more()``; the tasks a broken pool left."""
     left = loop(tasks)
     while not left and more is not None:
         batch = list(more())
