@@ -1,7 +1,7 @@
 """Global certification as work units (issue 22): same report on every executor, resume, scaling.
 
 Run: python benchmarks/certify_units.py [--config mass_spring_damper] [--N 6] [--Ntilde 3]
-     [--split 1] [--skip-cli]
+     [--split 1] [--unit-cells K] [--skip-cli]
 
 1. ``hcmpc certify CONFIG --mode a-priori --split K`` with ``--workers 1``, ``--workers 2``
    and ``--scheduler tcp://127.0.0.1:PORT`` (a scheduler and two workers started with the
@@ -20,6 +20,7 @@ Writes ``benchmarks/results/certify_units.json``.
 from __future__ import annotations
 
 import argparse
+import heapq
 import json
 import os
 import platform
@@ -80,13 +81,71 @@ def _makespan(times: list[float], p: int) -> float:
     return max(loads)
 
 
+def dag_makespan(times: dict[str, float], parents: dict[str, list[str]], p: int) -> float:
+    """List schedule of the units ``times`` on ``p`` workers, none before its parents finished.
+
+    A ready unit with the longest path to the end (its own time plus its longest chain of
+    descendants) starts first; parents not in ``times`` are taken as done.
+    """
+    children: dict[str, list[str]] = {k: [] for k in times}
+    waiting = {k: 0 for k in times}
+    for key in times:
+        for parent in parents.get(key, []):
+            if parent in times:
+                children[parent].append(key)
+                waiting[key] += 1
+    level: dict[str, float] = {}
+    for key in _topological(times, children, parents)[::-1]:
+        level[key] = times[key] + max((level[c] for c in children[key]), default=0.0)
+    ready = [(-level[k], k) for k, n in waiting.items() if n == 0]
+    heapq.heapify(ready)
+    running: list[tuple[float, str]] = []
+    now = 0.0
+    while ready or running:
+        while ready and len(running) < p:
+            _, key = heapq.heappop(ready)
+            heapq.heappush(running, (now + times[key], key))
+        now, key = heapq.heappop(running)
+        for child in children[key]:
+            waiting[child] -= 1
+            if waiting[child] == 0:
+                heapq.heappush(ready, (-level[child], child))
+    return now
+
+
+def _topological(times: dict[str, float], children: dict[str, list[str]],
+                 parents: dict[str, list[str]]) -> list[str]:
+    order, seen = [], set()
+    stack = [k for k in times if not any(q in times for q in parents.get(k, []))]
+    indegree = {k: sum(q in times for q in parents.get(k, [])) for k in times}
+    while stack:
+        key = stack.pop()
+        if key in seen:
+            continue
+        seen.add(key)
+        order.append(key)
+        for child in children[key]:
+            indegree[child] -= 1
+            if indegree[child] == 0:
+                stack.append(child)
+    return order
+
+
 def scaling(evidence: dict, unit_times: list[float], wall: float) -> dict:
     """Serial fraction, unit sizes and projected speed-ups from one serial run.
 
     Two serial parts: the global method's own (set-up and merge, with the witness
     re-evaluation) and the whole command's (``wall`` minus the unit work: start-up,
     the invariance check, building solvers, the other certificates, the closed loop).
+    Balanced units (``unit_cells``) are scheduled over their DAG
+    (:func:`~hcmpc.certificates.bounds.balance.dependencies`) with their CPU seconds.
     """
+    dag = evidence.get("unit_cpu_s")
+    if dag:
+        from hcmpc.certificates.bounds.balance import dependencies
+
+        unit_times = list(dag.values())
+        parents = dependencies(list(dag))
     units_s = sum(unit_times)
     out: dict = {"units": len(unit_times), "units_s": units_s,
                  "largest_unit_share": max(unit_times) / units_s,
@@ -97,7 +156,8 @@ def scaling(evidence: dict, unit_times: list[float], wall: float) -> dict:
         out[f"{label}_serial_s"] = serial
         out[f"{label}_serial_fraction"] = serial / total
         for p in (8, 32, 128):
-            out[f"{label}_speedup_{p}"] = total / (serial + _makespan(unit_times, p))
+            span = dag_makespan(dag, parents, p) if dag else _makespan(unit_times, p)
+            out[f"{label}_speedup_{p}"] = total / (serial + span)
     return out
 
 
@@ -106,9 +166,10 @@ def _unit_times(checkpoint: Path) -> list[float]:
     return [json.loads(line)["elapsed"] for line in lines]
 
 
-def run(config: str, N: int, Nt: int, split: int, cli: bool = True) -> dict:
+def run(config: str, N: int, Nt: int, split: int, cli: bool = True,
+        unit_cells: int = 0) -> dict:
     base = [config, "--mode", "a-priori", "--N", str(N), "--Ntilde", str(Nt),
-            "--split", str(split), "--steps", "1"]
+            "--split", str(split), "--unit-cells", str(unit_cells), "--steps", "1"]
     tmp = Path(tempfile.mkdtemp(prefix="hcmpc-units-"))
     rows: dict = {}
     ckpt = tmp / "serial.ckpt"
@@ -116,7 +177,7 @@ def run(config: str, N: int, Nt: int, split: int, cli: bool = True) -> dict:
     rows["workers_1"] = {"exit": code, "seconds": t1}
     reference = _signature(tmp / "w1.json")
     evidence = json.loads((tmp / "w1.json").read_text())["evidence"]
-    result = {"config": config, "N": N, "Ntilde": Nt, "split": split,
+    result = {"config": config, "N": N, "Ntilde": Nt, "split": split, "unit_cells": unit_cells,
               "scaling": scaling(evidence, _unit_times(ckpt), t1), "runs": rows}
     if not cli:
         return result
@@ -160,10 +221,13 @@ def main() -> None:
     parser.add_argument("--N", type=int, default=6)
     parser.add_argument("--Ntilde", type=int, default=3)
     parser.add_argument("--split", type=int, default=1)
+    parser.add_argument("--unit-cells", type=int, default=0,
+                        help="balanced units of at most K cells (projected over their DAG)")
     parser.add_argument("--skip-cli", action="store_true",
                         help="only the serial run and the scaling numbers")
     args = parser.parse_args()
-    result = run(args.config, args.N, args.Ntilde, args.split, not args.skip_cli)
+    result = run(args.config, args.N, args.Ntilde, args.split, not args.skip_cli,
+                 args.unit_cells)
     result["machine"] = {"cpus": os.cpu_count(), "processor": platform.processor(),
                          "load_average": os.getloadavg()}
     print(json.dumps(result, indent=1))
