@@ -38,6 +38,8 @@ import numpy as np
 #: round-off of a form relative to the magnitudes of the terms it was computed from (its
 #: ``scale``; the laws come from one KKT solve per node, composed along the nodes)
 FORM_ROUNDOFF = 1e-12
+#: round-off of a ratio re-evaluated by the QP solvers against the laws', relative to ``1 + |r|``
+WITNESS_ROUNDOFF = 1e-11
 #: try the tangent-plane bound on concave simplices before bisecting them (off: Bernstein
 #: bounds and bisection only, as before issue 31; benchmarks compare the two)
 CURVATURE = True
@@ -212,12 +214,11 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
         n = len(work)
         work = work.keep(work.open(witness))
         level = witness if len(work) < n else level
-        work, level = _within(work, witness, witness + tol * (1.0 - 1e-6), level)
+        work, level = _within(work, witness, _target(witness, tol), level)
         if len(work) == 0:
             return SideBound(max(witness, level), witness, where, True, examined)
     while True:
-        # a hair below W + tol, so that the reported gap t - W is <= tol in floating point
-        t = witness + tol * (1.0 - 1e-6) if np.isfinite(witness) else 0.0
+        t = _target(witness, tol) if np.isfinite(witness) else 0.0
         if np.isfinite(witness):
             work, level = _within(work, witness, t, level)
         n = len(work)
@@ -235,6 +236,15 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
             return SideBound(max(t, level, _fallback(work)), witness, where, False, examined)
         work, mid = _bisect(work)
         witness, where = _better(mid, work.P1[: len(mid)], work.P2[: len(mid)], witness, where)
+
+
+def _target(witness: float, tol: float) -> float:
+    """The level ``t`` a bound is proven at: a hair below ``W + tol``, so that the gap stays
+    ``<= tol`` in floating point and after the witness is re-evaluated by the QP solvers
+    (:func:`~hcmpc.certificates.evidence.global_._check_witnesses`, whose ratio differs from
+    the laws' by round-off, :data:`WITNESS_ROUNDOFF` relative)."""
+    headroom = max(1e-6 * tol, min(1e-2 * tol, WITNESS_ROUNDOFF * (1.0 + abs(witness))))
+    return witness + tol - headroom
 
 
 def _better(Zv: np.ndarray, P1: np.ndarray, P2: np.ndarray, witness: float,
