@@ -28,9 +28,7 @@ average before and after and the BLAS pools' threads. Results go to
 
 from __future__ import annotations
 
-import argparse
 import gc
-import json
 import os
 import sys
 import tempfile
@@ -41,7 +39,6 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "export_sqp.json"
-DOC = ROOT / "docs" / "benchmarks.md"
 HEADING = "## Exported nonlinear controller (issue 28)"
 METHODS = ("python step", "raw kernel (in the Python loop)", "raw kernel (alone)",
            "C step (ctypes)", "C step (in C)")
@@ -197,29 +194,10 @@ def section(r: dict) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=5)
-    parser.add_argument("--doc", action="store_true", help="rewrite its docs/benchmarks.md section")
-    parser.add_argument("--from-json", action="store_true",
-                        help="render the stored results (with --doc: into the page), no run")
-    args = parser.parse_args()
-    if args.from_json:
-        r = json.loads(RESULTS.read_text())
-    else:
-        r = run(args.repeat)
-        RESULTS.parent.mkdir(parents=True, exist_ok=True)
-        RESULTS.write_text(json.dumps(r, indent=2) + "\n")
-    text = section(r)
-    print(text)
-    if args.doc:
-        sys.path.insert(0, str(ROOT / "benchmarks"))
-        from run_all import _sections
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from run_all import section_main
 
-        parts = [body for heading, body in _sections(DOC.read_text()) if heading != HEADING]
-        DOC.write_text("".join(parts).rstrip("\n") + "\n\n" + text)
-        print(f"wrote {DOC}")
-    if not args.from_json:
-        print(f"wrote {RESULTS}")
+    section_main(__doc__.splitlines()[0], RESULTS, HEADING, run, section, {"repeat": 5})
 
 
 if __name__ == "__main__":

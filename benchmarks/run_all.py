@@ -313,6 +313,41 @@ def keep_other_sections(generated: str, existing: str) -> str:
     return generated.rstrip("\n") + "\n\n" + "".join(kept) if kept else generated
 
 
+def replace_section(doc: Path, heading: str, text: str) -> None:
+    """Write ``text`` into ``doc`` as its section ``heading`` (last), the others kept."""
+    parts = [body for name, body in _sections(doc.read_text()) if name != heading]
+    doc.write_text("".join(parts).rstrip("\n") + "\n\n" + text)
+
+
+def section_main(description: str, results: Path, heading: str, run, section,
+                 options: dict[str, int]) -> None:
+    """The command line of a benchmark that writes one section of docs/benchmarks.md.
+
+    ``options``: integer flags and their defaults, passed to ``run`` as keywords;
+    ``--doc`` rewrites the section, ``--from-json`` renders the stored results.
+    """
+    parser = argparse.ArgumentParser(description=description)
+    for name, default in options.items():
+        parser.add_argument(f"--{name}", type=int, default=default)
+    parser.add_argument("--doc", action="store_true", help="rewrite its docs/benchmarks.md section")
+    parser.add_argument("--from-json", action="store_true",
+                        help="render the stored results (with --doc: into the page), no run")
+    args = parser.parse_args()
+    if args.from_json:
+        r = json.loads(results.read_text())
+    else:
+        r = run(**{name: getattr(args, name) for name in options})
+        results.parent.mkdir(parents=True, exist_ok=True)
+        results.write_text(json.dumps(r, indent=2) + "\n")
+    text = section(r)
+    print(text)
+    if args.doc:
+        replace_section(DOC, heading, text)
+        print(f"wrote {DOC}")
+    if not args.from_json:
+        print(f"wrote {results}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=100)
