@@ -39,10 +39,9 @@ import numpy as np
 from certify_units import _makespan, dag_makespan
 
 from hcmpc import HCMPC, Box, HCMPCProblem, LinearDynamics, QuadraticCost
-from hcmpc.bench._machine import machine_info
+from hcmpc.bench._machine import machine_with_threads
 from hcmpc.certificates import ExecutionOptions, certify
 from hcmpc.certificates.bounds import balance, bernstein
-from hcmpc.execution.runner import blas_threads
 from hcmpc.checks import check_control_invariance
 from hcmpc.exceptions import HCMPCError
 from hcmpc.sets.invariant import InvariantSetOptions, control_invariant_set
@@ -242,9 +241,7 @@ def main() -> None:
                         help="also the pre-issue-31 work, side by side, in this process")
     args = parser.parse_args()
     rows = []
-    info = {**machine_info(), "blas_threads": blas_threads(),
-            "thread_variables": {k: os.environ.get(k) for k in
-                                 ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}}
+    info = machine_with_threads()
     for nx in args.nx:
         seed = args.instance_seed if args.instance_seed is not None else args.seed + nx
         problem = hard_instance(nx, seed)

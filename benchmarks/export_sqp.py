@@ -98,9 +98,8 @@ def _raw_alone(solver, states, warms, times):
 
 def run(repeat: int) -> dict:
     import hcmpc
-    from hcmpc.bench._machine import machine_info
+    from hcmpc.bench._machine import machine_with_threads
     from hcmpc.config import load_config
-    from hcmpc.execution.runner import blas_threads
 
     load_before = list(os.getloadavg())
     cfg = load_config(ROOT / "examples" / "quadrotor.toml")
@@ -149,11 +148,8 @@ def run(repeat: int) -> dict:
             "ratio_ctypes_to_raw_kernel": med["C step (ctypes)"] / med["raw kernel (alone)"],
             "verified": result.passed,
             "verification_input_error": result.verification.input_error,
-            "machine": {**machine_info(), "blas_threads": blas_threads(),
-                        "thread_variables": {k: os.environ.get(k) for k in
-                                             ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
-                                              "MKL_NUM_THREADS")},
-                        "load_before": load_before, "load_after": list(os.getloadavg())},
+            "machine": {**machine_with_threads(), "load_before": load_before,
+                        "load_after": list(os.getloadavg())},
             "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
 
 

@@ -98,17 +98,13 @@ def _time(variants: dict[str, tuple], steps: int, repeat: int) -> dict[str, dict
 
 
 def run(steps: int, repeat: int) -> dict:
-    from hcmpc.bench._machine import machine_info
-    from hcmpc.execution.runner import blas_threads
+    from hcmpc.bench._machine import machine_with_threads
 
     load_before = list(os.getloadavg())
     groups = {group: _time(variants, steps, repeat) for group, variants in _variants().items()}
     return {"steps": steps, "repeat": repeat, "groups": groups,
-            "machine": {**machine_info(), "blas_threads": blas_threads(),
-                        "thread_variables": {k: os.environ.get(k) for k in
-                                             ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
-                                              "MKL_NUM_THREADS")},
-                        "load_before": load_before, "load_after": list(os.getloadavg())},
+            "machine": {**machine_with_threads(), "load_before": load_before,
+                        "load_after": list(os.getloadavg())},
             "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
 
 

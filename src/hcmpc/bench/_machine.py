@@ -58,3 +58,15 @@ def machine_info() -> dict[str, Any]:
         "load_average": [round(v, 2) for v in os.getloadavg()] if hasattr(os, "getloadavg")
         else None,
     }
+
+
+#: the environment variables that size BLAS/OpenMP thread pools
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def machine_with_threads() -> dict[str, Any]:
+    """:func:`machine_info` plus the BLAS pools' threads and the variables that size them."""
+    from hcmpc.execution.runner import blas_threads
+
+    return {**machine_info(), "blas_threads": blas_threads(),
+            "thread_variables": {k: os.environ.get(k) for k in THREAD_VARIABLES}}
