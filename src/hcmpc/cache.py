@@ -154,11 +154,12 @@ def store_json(kind: str, key: str, payload: Any) -> Path:
     return path
 
 
-def file_problem(path: Path) -> str | None:
+def file_problem(path: Path, *, secret: bool = False) -> str | None:
     """Why the file at ``path`` must not be trusted, or None when it is private and ours.
 
     Returns ``"missing"`` for a file that does not exist; otherwise a phrase
-    such as ``"is writable by other users (mode 666)"``.
+    such as ``"is writable by other users (mode 666)"``. A ``secret`` (a key) must not
+    be readable by other users either.
     """
     try:
         info = path.lstat()
@@ -170,6 +171,8 @@ def file_problem(path: Path) -> str | None:
         return "is not a regular file"
     if hasattr(os, "getuid") and info.st_uid != os.getuid():
         return f"is owned by another user (uid {info.st_uid})"
+    if secret and info.st_mode & 0o077:
+        return f"can be read or written by other users (mode {stat.S_IMODE(info.st_mode):o})"
     if info.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
         return f"is writable by other users (mode {stat.S_IMODE(info.st_mode):o})"
     return None

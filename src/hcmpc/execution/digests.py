@@ -26,11 +26,10 @@ import json
 import logging
 import os
 import secrets
-import stat
 from pathlib import Path
 from typing import Any
 
-from hcmpc.cache import FILE_MODE, CacheUnavailable, cache_dir, cache_root
+from hcmpc.cache import FILE_MODE, CacheUnavailable, cache_dir, cache_root, file_problem
 
 log = logging.getLogger(__name__)
 #: the key file, under the cache root
@@ -49,20 +48,12 @@ def key_path() -> Path:
 
 def key_problem(path: Path) -> str | None:
     """Why the key file at ``path`` must not be trusted, or None when it is private and ours."""
-    try:
-        info = path.lstat()
-    except FileNotFoundError:
+    why = file_problem(path, secret=True)
+    if why == "missing":
         return "is missing"
-    except OSError as err:
-        return f"cannot be read ({err.strerror or err})"
-    if not stat.S_ISREG(info.st_mode):
-        return "is not a regular file"
-    if hasattr(os, "getuid") and info.st_uid != os.getuid():
-        return f"is owned by another user (uid {info.st_uid})"
-    if info.st_mode & 0o077:
-        return (f"can be read or written by other users (mode {stat.S_IMODE(info.st_mode):o}), "
-                "so they could sign records")
-    return None
+    if why and why.startswith("can be read"):
+        return why + ", so they could sign records"
+    return why
 
 
 def _read(path: Path) -> bytes:
