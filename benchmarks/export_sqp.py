@@ -155,14 +155,11 @@ def run(repeat: int) -> dict:
 
 def section(r: dict) -> str:
     """The Markdown section of ``docs/benchmarks.md`` for the result ``r``."""
-    m = r["machine"]
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from run_all import run_conditions
+
     lines = [HEADING, "",
-             (f"`benchmarks/export_sqp.py` (raw data: `benchmarks/results/export_sqp.json`), one "
-              f"run, {r['date']}, {m['cpu']} ({m['cores']} cores shared with other jobs; load "
-              f"average {m['load_before'][0]:.1f} when the run started, "
-              f"{m['load_after'][0]:.1f} when it ended: compare the ratios of one run, not "
-              f"absolute times), BLAS threads {m['blas_threads'] or 'none loaded'}, "
-              f"`OMP_NUM_THREADS={m['thread_variables']['OMP_NUM_THREADS']}`. The quadrotor "
+             (run_conditions(r, "export_sqp", "the ratios of one run") + " The quadrotor "
               f"(`examples/quadrotor.toml`) exported with `hcmpc.export` (verified, largest "
               f"input difference {r['verification_input_error']:.1e}) and timed at the "
               f"{r['steps'] - 1} states after step 0 of its closed loop from x0, {r['repeat']} "

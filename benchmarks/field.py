@@ -110,14 +110,11 @@ def run(steps: int, repeat: int) -> dict:
 
 def section(r: dict) -> str:
     """The Markdown section of ``docs/benchmarks.md`` for the result ``r``."""
-    m = r["machine"]
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from run_all import run_conditions
+
     lines = [HEADING, "",
-             (f"`benchmarks/field.py` (raw data: `benchmarks/results/field.json`), one run, "
-              f"{r['date']}, {m['cpu']} ({m['cores']} cores shared with other jobs; load "
-              f"average {m['load_before'][0]:.1f} when the run started, "
-              f"{m['load_after'][0]:.1f} when it ended: compare the ratios within a group, "
-              f"not absolute times), BLAS threads {m['blas_threads'] or 'none loaded'}, "
-              f"`OMP_NUM_THREADS={m['thread_variables']['OMP_NUM_THREADS']}`. The "
+             (run_conditions(r, "field", "the ratios within a group") + " The "
               f"mass-spring-damper (N = 10, Ntilde = 4), {r['steps']} closed-loop steps from "
               f"its x0, {r['repeat']} repeats interleaved and pooled, step 0 left out (ms):"),
              "", "| group | variant | median step | max step | median solve | step ratio |",

@@ -313,6 +313,19 @@ def keep_other_sections(generated: str, existing: str) -> str:
     return generated.rstrip("\n") + "\n\n" + "".join(kept) if kept else generated
 
 
+def run_conditions(r: dict, script: str, compare: str) -> str:
+    """The sentence that opens a one-section benchmark's text: script, raw data, date, machine,
+    load and threads of the run ``r`` (``compare``: what to compare, e.g. "the ratios of one
+    run")."""
+    m = r["machine"]
+    return (f"`benchmarks/{script}.py` (raw data: `benchmarks/results/{script}.json`), one "
+            f"run, {r['date']}, {m['cpu']} ({m['cores']} cores shared with other jobs; load "
+            f"average {m['load_before'][0]:.1f} when the run started, "
+            f"{m['load_after'][0]:.1f} when it ended: compare {compare}, not absolute times), "
+            f"BLAS threads {m['blas_threads'] or 'none loaded'}, "
+            f"`OMP_NUM_THREADS={m['thread_variables']['OMP_NUM_THREADS']}`.")
+
+
 def replace_section(doc: Path, heading: str, text: str) -> None:
     """Write ``text`` into ``doc`` as its section ``heading`` (last), the others kept."""
     parts = [body for name, body in _sections(doc.read_text()) if name != heading]
