@@ -30,3 +30,19 @@ def scalar_problem():
     from hcmpc.examples import scalar
 
     return scalar.problem(5, 3)
+
+
+@pytest.fixture
+def count_units(monkeypatch: pytest.MonkeyPatch):
+    """Call it to start counting: the keys of the global method's work units that run in this
+    process from then on (a list the call returns)."""
+    from hcmpc.certificates.bounds import units
+
+    def start() -> list[str]:
+        ran: list[str] = []
+        real = units.run_unit
+        monkeypatch.setattr(units, "run_unit",
+                            lambda ctx, unit: ran.append(unit.key) or real(ctx, unit))
+        return ran
+
+    return start

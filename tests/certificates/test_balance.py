@@ -102,7 +102,7 @@ def test_a_process_pool_and_dask_give_the_same_balanced_report(problem, balanced
 
 
 def test_resume_computes_only_the_exploration_again(problem, balanced, tmp_path: Path,
-                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+                                                    count_units) -> None:
     ckpt = tmp_path / "balanced.ckpt"
     first = certify(HCMPC(problem), simulate=False, unit_cells=K,
                     execution=ExecutionOptions(checkpoint=ckpt))
@@ -110,10 +110,7 @@ def test_resume_computes_only_the_exploration_again(problem, balanced, tmp_path:
     stored = [json.loads(line)["key"] for line in ckpt.read_text().splitlines()
               if '"key"' in line]
     assert stored and all("b" in k for k in stored)  # the bounding units only
-    ran: list[str] = []
-    real = units.run_unit
-    monkeypatch.setattr(units, "run_unit", lambda ctx, unit: ran.append(unit.key)
-                        or real(ctx, unit))
+    ran = count_units()
     again = certify(HCMPC(problem), simulate=False, unit_cells=K,
                     execution=ExecutionOptions(checkpoint=ckpt))
     assert signature(again) == signature(balanced)
@@ -121,7 +118,7 @@ def test_resume_computes_only_the_exploration_again(problem, balanced, tmp_path:
 
 
 def test_an_edited_bounding_record_is_computed_again(problem, balanced, tmp_path: Path,
-                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+                                                     count_units) -> None:
     ckpt = tmp_path / "edited.ckpt"
     certify(HCMPC(problem), simulate=False, unit_cells=K,
             execution=ExecutionOptions(checkpoint=ckpt))
@@ -131,10 +128,7 @@ def test_an_edited_bounding_record_is_computed_again(problem, balanced, tmp_path
     record["sides"]["implicit_alpha"]["sup"] = [0.5, 0.5, None, True, 1]
     lines[i] = json.dumps(record)
     ckpt.write_text("\n".join(lines) + "\n")
-    ran: list[str] = []
-    real = units.run_unit
-    monkeypatch.setattr(units, "run_unit", lambda ctx, unit: ran.append(unit.key)
-                        or real(ctx, unit))
+    ran = count_units()
     again = certify(HCMPC(problem), simulate=False, unit_cells=K,
                     execution=ExecutionOptions(checkpoint=ckpt))
     assert signature(again) == signature(balanced)

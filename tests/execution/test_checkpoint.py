@@ -8,7 +8,6 @@ from pathlib import Path
 import pytest
 
 from hcmpc.certificates import ExecutionOptions, certify
-from hcmpc.certificates.bounds import units
 from hcmpc.cli.main import main
 from hcmpc.config import load_config
 from hcmpc.execution.store import Store
@@ -21,21 +20,8 @@ def _runs(path: Path) -> list[str]:
     return [h["run"] for h in map(json.loads, path.read_text().splitlines()) if "key" not in h]
 
 
-def _count_units(monkeypatch: pytest.MonkeyPatch) -> list[str]:
-    ran: list[str] = []
-    real = units.run_unit
-
-    def counted(ctx, unit):
-        ran.append(unit.key)
-        return real(ctx, unit)
-
-    monkeypatch.setattr(units, "run_unit", counted)
-    return ran
-
-
 def test_cli_checkpoint_of_another_certification_keeps_its_units(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-) -> None:
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], count_units) -> None:
     ckpt = tmp_path / "shared.ckpt"
     assert main([*ARGS, "--checkpoint", str(ckpt)]) == 0
     first = ckpt.read_text()
@@ -49,7 +35,7 @@ def test_cli_checkpoint_of_another_certification_keeps_its_units(
     assert run_a2 == run_a != run_b
     assert len(Store(ckpt).load(run=run_a)) == n_units == len(Store(ckpt).load(run=run_b))
     # the first certification resumes from its own units: none is computed again
-    ran = _count_units(monkeypatch)
+    ran = count_units()
     assert main([*ARGS, "--checkpoint", str(ckpt)]) == 0
     assert ran == []
     # --no-resume computes everything again, and still keeps what the file held
@@ -60,7 +46,7 @@ def test_cli_checkpoint_of_another_certification_keeps_its_units(
 
 
 def test_python_checkpoint_of_another_certification_keeps_its_units(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        tmp_path: Path, count_units) -> None:
     mpc = load_config("mass_spring_damper", {"horizon": {"N": 3, "Ntilde": 2}}).run.controller()
     ckpt = tmp_path / "shared.ckpt"
     a = certify(mpc, mode="a-priori", simulate=False, execution=ExecutionOptions(checkpoint=ckpt))
@@ -68,7 +54,7 @@ def test_python_checkpoint_of_another_certification_keeps_its_units(
     b = certify(mpc, mode="a-priori", simulate=False, tolerance=1e-5,
                 execution=ExecutionOptions(checkpoint=ckpt))
     assert ckpt.read_text().startswith(first) and len(_runs(ckpt)) == 2
-    ran = _count_units(monkeypatch)
+    ran = count_units()
     again = certify(mpc, mode="a-priori", simulate=False,
                     execution=ExecutionOptions(checkpoint=ckpt))
     assert ran == []  # every unit of the first certification reused

@@ -56,18 +56,6 @@ def _run(items: list[dict]) -> str:
     return next(i["run"] for i in items if "key" not in i)
 
 
-def _count_units(monkeypatch: pytest.MonkeyPatch) -> list[str]:
-    ran: list[str] = []
-    real = units.run_unit
-
-    def counted(ctx, unit):
-        ran.append(unit.key)
-        return real(ctx, unit)
-
-    monkeypatch.setattr(units, "run_unit", counted)
-    return ran
-
-
 @pytest.fixture
 def fresh(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> tuple[Path, dict]:
     ckpt = tmp_path / "run.ckpt"
@@ -86,7 +74,7 @@ def _forge(item: dict, run: str, key: bytes) -> None:
 @pytest.mark.parametrize("mac", ["stale", "forged without the key", "re-signed with the key"])
 def test_the_half_edit_is_detected_and_computed_again(
         mac: str, fresh: tuple[Path, dict], capsys: pytest.CaptureFixture[str],
-        monkeypatch: pytest.MonkeyPatch) -> None:
+        count_units) -> None:
     ckpt, certs = fresh
     items = _lines(ckpt)
     edited = _edit_half(items)
@@ -96,7 +84,7 @@ def test_the_half_edit_is_detected_and_computed_again(
             key = digests.store_key() if mac == "re-signed with the key" else os.urandom(32)
             _forge(item, _run(items), key)
     _write(ckpt, items)
-    ran = _count_units(monkeypatch)
+    ran = count_units()
     code, again, err = _certify(capsys, "--checkpoint", str(ckpt))  # resumes by default
     assert code == 0
     assert again == certs  # the edit changed nothing: alpha_* are not 0.5 certified
@@ -107,7 +95,7 @@ def test_the_half_edit_is_detected_and_computed_again(
 
 def test_a_proven_bound_at_the_origin_is_computed_again(
         fresh: tuple[Path, dict], capsys: pytest.CaptureFixture[str],
-        monkeypatch: pytest.MonkeyPatch) -> None:
+        count_units) -> None:
     ckpt, certs = fresh
     items = _lines(ckpt)
     edited = _edit_half(items)
@@ -118,7 +106,7 @@ def test_a_proven_bound_at_the_origin_is_computed_again(
                     side[2] = [0.0, 0.0]
             _forge(item, _run(items), digests.store_key())
     _write(ckpt, items)
-    ran = _count_units(monkeypatch)
+    ran = count_units()
     code, again, _ = _certify(capsys, "--checkpoint", str(ckpt))
     assert (code, again, sorted(ran)) == (0, certs, sorted(edited))
 
@@ -127,7 +115,7 @@ def test_a_proven_bound_at_the_origin_is_computed_again(
                                  "no usable cache folder"])
 def test_without_a_trusted_key_no_record_is_reused(
         how: str, fresh: tuple[Path, dict], capsys: pytest.CaptureFixture[str],
-        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path, count_units) -> None:
     ckpt, certs = fresh
     n_units = sum("key" in i for i in _lines(ckpt))
     path = digests.key_path()
@@ -144,7 +132,7 @@ def test_without_a_trusted_key_no_record_is_reused(
     else:
         path.write_text("not a key")
     digests.forget_keys()
-    ran = _count_units(monkeypatch)
+    ran = count_units()
     code, again, err = _certify(capsys, "--checkpoint", str(ckpt))
     assert (code, again) == (0, certs)
     assert len(ran) == n_units  # nothing trusted: every unit computed again

@@ -19,7 +19,6 @@ from pathlib import Path
 
 import pytest
 
-from hcmpc.certificates.bounds import units
 from hcmpc.execution import scheduler as scheduler_module
 from hcmpc.execution import store as store_module
 
@@ -58,7 +57,7 @@ def _units(path: Path) -> list[str]:
 
 @pytest.mark.parametrize("what", ["worker", "scheduler"])
 def test_a_lost_worker_or_scheduler_is_a_fault_and_resumable(
-        what: str, cli, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        what: str, cli, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, count_units) -> None:
     ckpt = tmp_path / "run.ckpt"
     fresh = cli(*ARGS, "--json")
     assert_clean(fresh, [0])
@@ -79,10 +78,7 @@ def test_a_lost_worker_or_scheduler_is_a_fault_and_resumable(
     assert "lost the work in flight" in errors[0] and "2 of 8 work units" in errors[0]
     assert len(_units(ckpt)) == 2
     monkeypatch.setattr(store_module.Store, "append", REAL_APPEND)
-    ran: list[str] = []
-    real = units.run_unit
-    monkeypatch.setattr(units, "run_unit", lambda ctx, unit: ran.append(unit.key)
-                        or real(ctx, unit))
+    ran = count_units()
     again = cli(*ARGS, "--json", "--checkpoint", str(ckpt))
     assert_clean(again, [0])
     assert len(ran) == 6 and not set(ran) & set(_units(ckpt)[:2])
