@@ -197,6 +197,14 @@ def _run_compiler(cmd: list[str]) -> tuple[int, str]:
     return proc.returncode, err or ""
 
 
+def _checked(target: Path, key: str) -> tuple[str | None, str]:
+    """:func:`~hcmpc.cache.check_library` of ``target``, an unreadable file as its problem."""
+    try:
+        return _check(target, key)
+    except OSError as err:
+        return f"cannot be read ({err.strerror or err})", ""
+
+
 def _check_flags(flags: Sequence[str]) -> tuple[str, ...]:
     if isinstance(flags, str) or not all(isinstance(f, str) for f in flags):
         raise ConfigError("solver.options.flags",
@@ -269,10 +277,7 @@ def _cached_or_built(source: str, name: str, flags: tuple[str, ...], compiler: s
         log.warning("%s; %s uses interpreted CasADi functions (slower)", err, describe_build(name))
         return None
     target = directory / f"{name}_{key}.so"
-    try:
-        problem, digest = _check(target, key)
-    except OSError as err:
-        problem, digest = f"cannot be read ({err.strerror or err})", ""
+    problem, digest = _checked(target, key)
     if problem is None:
         return CompiledLibrary(target, 0.0, True, len(source), digest)
     for stale in (target, _record_path(target)):  # whatever sits there now (file, link, folder)
@@ -348,10 +353,7 @@ def verified_library(kind: str, name: str, key: str, build: Callable[[Path], Pat
     """
     directory = _private_dir(kind)
     target = directory / f"{name}_{key}.so"
-    try:
-        problem, digest = _check(target, key)
-    except OSError as err:
-        problem, digest = f"cannot be read ({err.strerror or err})", ""
+    problem, digest = _checked(target, key)
     if problem is None:
         return CompiledLibrary(target, 0.0, True, 0, digest)
     if problem != "missing":
