@@ -1,7 +1,7 @@
 """Global certification of *hard* instances (issues 22, 31): time, cells and units vs nx and N.
 
 Run: python benchmarks/certify_hard.py [--nx 2 3 4 5 6] [--N 5 10] [--Ntilde 2]
-     [--time-limit 300] [--seed 0 | --instance-seed S] [--split 0 8] [--before]
+     [--time-limit 300] [--seed 0 | --instance-seed S] [--split 0 8] [--before] [--fragments]
      [--unit-cells 0 16] [--figure docs/figures/certify_hard.png] [--out FILE]
 
 An instance per ``nx`` (``nu = 1`` for ``nx <= 3``, else 2; seeded): ``A`` unstable (spectral
@@ -13,7 +13,8 @@ certified with ``certify(HCMPC(problem), simulate=False, time_limit=...)`` and d
 options otherwise (``--Ntilde``: one Ñ for every row), its units written to a checkpoint to
 read their times and simplices. ``--before`` also runs, side by side in the same process,
 the work of the code before issue 31 (every ratio, the sigma constants and the baseline, no
-tangent-plane proofs). Per row: wall and CPU seconds, the load average before it, cells,
+tangent-plane proofs, a leaf per piece of the space splitting); ``--fragments`` the current code
+with only the partition as before (a leaf per piece: ``partition.REGIONS`` off). Per row: wall and CPU seconds, the load average before it, cells,
 simplices, units done, the certificates proven, the serial fraction (set-up and merge over the
 global method's time), the largest unit's share of the unit work and the projected speed-up
 on 8, 32 and 128 workers (the serial part plus the longest-first makespan of the measured
@@ -41,7 +42,7 @@ from certify_units import _makespan, dag_makespan
 from hcmpc import HCMPC, Box, HCMPCProblem, LinearDynamics, QuadraticCost
 from hcmpc.bench._machine import machine_with_threads
 from hcmpc.certificates import ExecutionOptions, certify
-from hcmpc.certificates.bounds import balance, bernstein
+from hcmpc.certificates.bounds import balance, bernstein, partition
 from hcmpc.checks import check_control_invariance
 from hcmpc.exceptions import HCMPCError
 from hcmpc.sets.invariant import InvariantSetOptions, control_invariant_set
@@ -91,18 +92,21 @@ def hard_instance(nx: int, seed: int, attempts: int = 40) -> HCMPCProblem:
 
 
 def row(problem: HCMPCProblem, N: int, time_limit: float, split: int = 0,
-        ntilde: int | None = None, before: bool = False, unit_cells: int = 0) -> dict:
+        ntilde: int | None = None, code: str = "now", unit_cells: int = 0) -> dict:
     """Certify ``problem`` at ``(N, ntilde or N // 2)``: times, cells, simplices, units.
 
-    ``before``: the work of the code before issue 31, side by side (every ratio, the
-    sigma constants and the baseline included, and no tangent-plane proofs; the round-off
-    margin stays the rigorous one). ``unit_cells``: balanced units
+    ``code``: ``"now"``; ``"before"``: the work of the code before issue 31, side by side
+    (every ratio, the sigma constants and the baseline included, no tangent-plane proofs, a
+    leaf per piece of the partition; the round-off margin stays the rigorous one);
+    ``"fragments"``: the current code with a leaf per piece. ``unit_cells``: balanced units
     (:mod:`hcmpc.certificates.bounds.balance`), projected over their DAG. Unit sizes are
     CPU seconds (this machine is shared: wall times are noisy).
     """
     Nt = ntilde if ntilde is not None else max(2, N // 2)
+    before = code == "before"
     extra = {"sigma": (0.5, 0.5, 0.5, 0.5), "baseline": True} if before else {}
     bernstein.CURVATURE = not before
+    partition.REGIONS = code == "now"
     load = os.getloadavg()
     try:
         with tempfile.TemporaryDirectory() as tmp:
@@ -115,7 +119,7 @@ def row(problem: HCMPCProblem, N: int, time_limit: float, split: int = 0,
             seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
             records = [json.loads(line) for line in ckpt.read_text().splitlines()[1:]]
     finally:
-        bernstein.CURVATURE = True
+        bernstein.CURVATURE = partition.REGIONS = True
     ev = report.evidence_details
     times = ev.get("unit_cpu_s") or {r["key"]: r.get("cpu", r["elapsed"]) for r in records}
     unit_s = list(times.values())
@@ -124,7 +128,7 @@ def row(problem: HCMPCProblem, N: int, time_limit: float, split: int = 0,
     parents = balance.dependencies(list(times)) if unit_cells else {}
     out = {"nx": problem.nx, "nu": problem.nu, "N": N, "Ntilde": Nt, "split": split,
            "unit_cells": unit_cells, "units_cpu_s": sum(unit_s), "serial_s": serial,
-           "before": before, "seconds": seconds, "cpu_seconds": cpu,
+           "before": before, "code": code, "seconds": seconds, "cpu_seconds": cpu,
            "load_before": list(load), "load_after": list(os.getloadavg()),
            "cells": ev["cells"], "simplices": int(sum(r["simplices"] for r in records)),
            "units": ev["units"], "units_done": ev["units_done"],
@@ -154,9 +158,9 @@ def against_unsplit(rows: list[dict]) -> None:
     for r in rows:
         base = next((b for b in rows if (b["nx"], b["N"], b["Ntilde"], b.get("instance_seed"))
                      == (r["nx"], r["N"], r["Ntilde"], r.get("instance_seed"))
-                     and not b["split"] and not b.get("unit_cells") and not b.get("before")),
-                    None)
-        if base is None or r.get("before"):
+                     and not b["split"] and not b.get("unit_cells")
+                     and b.get("code", "before" if b.get("before") else "now") == "now"), None)
+        if base is None or r.get("before") or r.get("code") == "fragments":
             continue
         unsplit = base["serial_s"] + base["units_cpu_s"]
         r["unsplit_cpu_s"] = unsplit
@@ -185,8 +189,8 @@ def table(rows: list[dict]) -> str:
 
 
 def _code(r: dict) -> str:
-    if r.get("before"):
-        return "before"
+    if r.get("before") or r.get("code") == "fragments":
+        return r.get("code", "before")
     return f"balanced {r['unit_cells']}" if r.get("unit_cells") else "now"
 
 
@@ -198,7 +202,7 @@ def figure(rows: list[dict], path: Path) -> None:
 
     fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(12, 3.5))
     for nx in sorted({r["nx"] for r in rows}):
-        mine = sorted((r for r in rows if r["nx"] == nx and not r.get("before")
+        mine = sorted((r for r in rows if r["nx"] == nx and _code(r) == "now"
                        and not r.get("split") and not r.get("unit_cells")), key=lambda r: r["N"])
         for ax, key in ((ax1, "cpu_seconds"), (ax2, "cells"), (ax3, "simplices")):
             ax.plot([r["N"] for r in mine], [max(r.get(key) or 0, 1e-2) for r in mine], "o-",
@@ -213,12 +217,12 @@ def figure(rows: list[dict], path: Path) -> None:
 
 
 def _variants(args: argparse.Namespace) -> list[tuple[int, int, bool]]:
-    """(split, unit_cells, before) of each row of one (nx, N): the unsplit run first."""
-    out = [(split, 0, before) for split in args.split
-           for before in ((True, False) if args.before else (False,))]
-    out += [(0, cells, False) for cells in args.unit_cells if cells]
-    if any(cells for cells in args.unit_cells) and (0, 0, False) not in out:
-        out.insert(0, (0, 0, False))
+    """(split, unit_cells, code) of each row of one (nx, N): the unsplit run first."""
+    codes = ["before"] * args.before + ["fragments"] * args.fragments + ["now"]
+    out = [(split, 0, code) for split in args.split for code in codes]
+    out += [(0, cells, "now") for cells in args.unit_cells if cells]
+    if any(cells for cells in args.unit_cells) and (0, 0, "now") not in out:
+        out.insert(0, (0, 0, "now"))
     return out
 
 
@@ -239,6 +243,8 @@ def main() -> None:
                         help="0: one unit per group; K: balanced units of at most K cells")
     parser.add_argument("--before", action="store_true",
                         help="also the pre-issue-31 work, side by side, in this process")
+    parser.add_argument("--fragments", action="store_true",
+                        help="also the current code with a leaf per piece, side by side")
     args = parser.parse_args()
     rows = []
     info = machine_with_threads()
@@ -246,8 +252,8 @@ def main() -> None:
         seed = args.instance_seed if args.instance_seed is not None else args.seed + nx
         problem = hard_instance(nx, seed)
         for N in args.N:
-            for split, cells, before in _variants(args):
-                rows.append({**row(problem, N, args.time_limit, split, args.Ntilde, before,
+            for split, cells, code in _variants(args):
+                rows.append({**row(problem, N, args.time_limit, split, args.Ntilde, code,
                                    cells), "instance_seed": seed})
                 against_unsplit(rows)
                 print(json.dumps(rows[-1]), flush=True)

@@ -97,8 +97,9 @@ def _raw_alone(solver, states, warms, times):
 
 
 def run(repeat: int) -> dict:
+    from run_all import run_record
+
     import hcmpc
-    from hcmpc.bench._machine import machine_with_threads
     from hcmpc.config import load_config
 
     load_before = list(os.getloadavg())
@@ -148,9 +149,7 @@ def run(repeat: int) -> dict:
             "ratio_ctypes_to_raw_kernel": med["C step (ctypes)"] / med["raw kernel (alone)"],
             "verified": result.passed,
             "verification_input_error": result.verification.input_error,
-            "machine": {**machine_with_threads(), "load_before": load_before,
-                        "load_after": list(os.getloadavg())},
-            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+            **run_record(load_before)}
 
 
 def section(r: dict) -> str:

@@ -29,7 +29,6 @@ import dataclasses
 import gc
 import os
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -98,14 +97,12 @@ def _time(variants: dict[str, tuple], steps: int, repeat: int) -> dict[str, dict
 
 
 def run(steps: int, repeat: int) -> dict:
-    from hcmpc.bench._machine import machine_with_threads
+    from run_all import run_record
 
     load_before = list(os.getloadavg())
     groups = {group: _time(variants, steps, repeat) for group, variants in _variants().items()}
     return {"steps": steps, "repeat": repeat, "groups": groups,
-            "machine": {**machine_with_threads(), "load_before": load_before,
-                        "load_after": list(os.getloadavg())},
-            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+            **run_record(load_before)}
 
 
 def section(r: dict) -> str:

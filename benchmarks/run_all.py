@@ -313,6 +313,18 @@ def keep_other_sections(generated: str, existing: str) -> str:
     return generated.rstrip("\n") + "\n\n" + "".join(kept) if kept else generated
 
 
+def run_record(load_before: list[float]) -> dict:
+    """What a one-section benchmark's result records of its run: the machine (with its BLAS
+    threads and the load average before and after) and the date."""
+    import os
+
+    from hcmpc.bench._machine import machine_with_threads
+
+    return {"machine": {**machine_with_threads(), "load_before": load_before,
+                        "load_after": list(os.getloadavg())},
+            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+
+
 def run_conditions(r: dict, script: str, compare: str) -> str:
     """The sentence that opens a one-section benchmark's text: script, raw data, date, machine,
     load and threads of the run ``r`` (``compare``: what to compare, e.g. "the ratios of one

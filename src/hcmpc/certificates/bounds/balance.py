@@ -33,7 +33,6 @@ for a projection of the makespan.
 from __future__ import annotations
 
 import threading
-from dataclasses import replace
 
 import numpy as np
 
@@ -92,7 +91,8 @@ def explore_unit(ctx: UnitContext, unit: Unit, remaining: float) -> UnitResult:
     chain = _chain(ctx, ctx.groups[unit.group][0])
     found = explore_pieces(domain, stack, chain, ctx.max_pieces, max(remaining, 1.0),
                            max_leaves=ctx.unit_cells)
-    return UnitResult(unit.key, DONE, {}, len(found.leaves), found.pieces, found.slivers,
+    # its cells are counted by the bounding units (a region two exploration units meet once)
+    return UnitResult(unit.key, DONE, {}, 0, found.pieces, found.slivers,
                       leaves=tuple(found.leaves), rest=tuple(found.rest),
                       extremes=vertex_extremes(ctx, unit.group, found.leaves))
 
@@ -134,7 +134,8 @@ def bound_unit(ctx: UnitContext, unit: Unit, remaining: float) -> UnitResult:
     for name, by in unit.prior.items():  # a second pass: the sides it did not prove again
         for direction, bound in by.items():
             bounds.setdefault(name, {}).setdefault(direction, bound)
-    return UnitResult(unit.key, DONE, bounds, 0, 0, 0,
+    cells = 0 if unit.only else len(unit.leaves)  # a later pass bounds cells counted already
+    return UnitResult(unit.key, DONE, bounds, cells, 0, 0,
                       sum(b.simplices for by in bounds.values() for b in by.values()))
 
 
@@ -169,13 +170,25 @@ def bounding_units(ctx: UnitContext, explored: list[tuple[Unit, UnitResult]]) ->
                                           else value < best[0])
                 if better:
                     seeds[name][direction] = (value, state)
+    seen: set[tuple] = set()
     chunks = [(unit, j, chunk) for unit, result in explored
-              for j, chunk in enumerate(_chunks(result.leaves, ctx.unit_cells))]
+              for j, chunk in enumerate(_chunks(_new(result.leaves, seen), ctx.unit_cells))]
     counts = [sum(len(leaf.simplices()) for leaf in chunk) for *_, chunk in chunks]
     total = max(1, sum(counts))
     return [Unit(f"{unit.key}b{j}", unit.group, unit.part, BOUND, leaves=chunk, seeds=seeds,
                  budget=max(1, min(FIRST_PASS * n, -(-ctx.max_simplices * n // total))))
             for (unit, j, chunk), n in zip(chunks, counts)]
+
+
+def _new(leaves: tuple, seen: set[tuple]) -> tuple:
+    """The leaves whose region no earlier exploration unit of the part found (``seen``).
+
+    Exploration units of one part meet the same regions where their pieces meet: each
+    region is bounded once, by the first unit (in unit order) that found it.
+    """
+    out = tuple(leaf for leaf in leaves if leaf.key not in seen)
+    seen.update(leaf.key for leaf in out)
+    return out
 
 
 def _chunks(leaves: tuple, cells: int) -> list[tuple]:

@@ -85,22 +85,27 @@ def _hull(coords: np.ndarray):
     raise PartitionError(f"the triangulation of a cell failed: {str(last).splitlines()[0]}")
 
 
-def facet_rows(H: np.ndarray, h: np.ndarray, V: np.ndarray, scale: float) -> list[int]:
-    """Rows of ``H x <= h`` that are facets of the polytope with vertices ``V`` (one per facet)."""
+def facet_rows(H: np.ndarray, h: np.ndarray, V: np.ndarray, scale: float,
+               first: int = 0) -> list[int]:
+    """Rows of ``H x <= h`` that are facets of the polytope with vertices ``V`` (one per facet).
+
+    Only rows from ``first`` on are candidates (the caller knows the others are not wanted).
+    """
     nx = H.shape[1]
     if V.shape[0] <= nx or np.linalg.matrix_rank(V - V[0], tol=1e-12 * scale) < nx:
         raise PartitionError("a leaf has no interior (degenerate partition)")
-    tight = np.abs(V @ H.T - h) <= 1e-9 * scale  # (vertices, rows)
+    tight = np.abs(V @ H[first:].T - h[first:]) <= 1e-9 * scale  # (vertices, rows)
     facets: list[int] = []
-    for i in np.nonzero(tight.sum(axis=0) >= nx)[0]:
-        on = V[tight[:, i]]
+    for i in first + np.nonzero(tight.sum(axis=0) >= nx)[0]:
+        on = V[tight[:, i - first]]
         if np.linalg.matrix_rank(on - on[0], tol=1e-12 * scale) < nx - 1:
             continue
-        if facets:  # the same row as a facet kept already (np.allclose's test, all at once)
-            F = H[facets]
-            same = (np.all(np.abs(F - H[i]) <= 1e-12 + 1e-5 * np.abs(F), axis=1)
-                    & (np.abs(h[facets] - h[i]) <= 1e-12 * scale))
-            if np.any(same):
-                continue
-        facets.append(int(i))
+        # the same row as a facet kept already, or as a row before ``first`` (np.allclose's
+        # test, all at once)
+        F = H[list(range(first)) + facets]
+        g = h[list(range(first)) + facets]
+        same = (np.all(np.abs(F - H[i]) <= 1e-12 + 1e-5 * np.abs(F), axis=1)
+                & (np.abs(g - h[i]) <= 1e-12 * scale))
+        if not np.any(same):
+            facets.append(int(i))
     return facets

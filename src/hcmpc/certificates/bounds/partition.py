@@ -6,13 +6,19 @@ stage cost is a quadratic form in ``z = (x_k, 1)`` (:mod:`hcmpc.certificates.bou
 
 :func:`explore` covers ``X1`` with such cells by space splitting (the
 geometric mpQP algorithm): take a piece ``P`` of ``X1`` (initially all of it),
-identify the active sets of every node at an interior point, intersect ``P``
-with the cell where they stay optimal (a *leaf*), and split ``P`` minus the
-leaf into convex pieces by reversing the leaf's facets one at a time. The
-leaves therefore cover ``X1`` by construction, and on each leaf the laws are
-the optimisers by KKT sufficiency (checked again at the leaf's vertices).
-Active sets are only *identified* numerically; the laws and the cells come
-from exact linear algebra on them.
+identify the active sets of every node at an interior point (their
+*combination*), take the *region* of ``X1`` where they stay optimal (a *leaf*),
+and split ``P`` minus the region into convex pieces by reversing, one at a time,
+the region's facets that cut ``P``. The leaves therefore cover ``X1`` by
+construction, and on each leaf the laws are the optimisers by KKT sufficiency
+(checked again at the leaf's vertices). Active sets are only *identified*
+numerically; the laws and the cells come from exact linear algebra on them.
+
+The reversed facets cut the pieces beyond the region, so many pieces meet the
+same region; it is built once (a point well inside a known region is located
+there without a QP), so there are as many leaves as regions met, not as pieces
+(on the 4-D instance of ``benchmarks/certify_hard.py``, seed 3 at ``(20, 2)``:
+1187 regions for 5289 pieces).
 """
 
 from __future__ import annotations
@@ -22,61 +28,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hcmpc.certificates.bounds.geometry import chebyshev, facet_rows, pulling_simplices
+from hcmpc.certificates.bounds.geometry import chebyshev
 from hcmpc.certificates.bounds.laws import (
     FEASIBILITY_TOL,
-    VERTEX_TOL,
     BudgetExhausted,
     CellEvaluation,
     NodeLaw,
     PartitionError,
     QPData,
     node_law,
-    validity_rows,
 )
+from hcmpc.certificates.bounds.regions import Leaf, Locator, Region, build_region, fragment_facets
+
+#: leaves are whole regions, each built and bounded once (off: the piece's part of the
+#: region, built anew for every piece, as before issue 31; benchmarks compare the two)
+REGIONS = True
 
 __all__ = ["BudgetExhausted", "CellEvaluation", "Domain", "Frontier", "Leaf", "Partition",
            "PartitionError", "QPData", "explore", "explore_pieces"]
-
-
-@dataclass(frozen=True)
-class Leaf:
-    """A cell of the partition: ``H x <= h``, its vertices and laws."""
-
-    H: np.ndarray
-    h: np.ndarray
-    vertices: np.ndarray
-    laws: dict[str, NodeLaw]
-    contains_origin: bool
-    scale: float = 1.0
-
-    def simplices(self) -> list[np.ndarray]:
-        """Simplices (vertex arrays) covering the leaf, or its facets away from 0.
-
-        A leaf containing the origin has homogeneous laws (they vanish at 0), so
-        every ratio is constant along rays from 0 there: its extremes over the
-        leaf are those over the facets that do not contain the origin. Computed
-        once per leaf (kept with it, also when it is pickled to another worker).
-        """
-        if "_simplices" not in self.__dict__:
-            self.__dict__["_simplices"] = self._simplices()
-        return list(self.__dict__["_simplices"])
-
-    def _simplices(self) -> list[np.ndarray]:
-        V = self.vertices
-        if not self.contains_origin:
-            return [V[idx] for idx in pulling_simplices(V)]
-        out = []
-        scale = self.scale
-        for row, rhs in zip(self.H, self.h):
-            if rhs <= 1e-9 * scale:
-                continue  # the facet passes through the origin
-            on = np.abs(V @ row - rhs) <= 1e-8 * scale
-            pts = V[on]
-            if pts.shape[0] < V.shape[1]:
-                continue  # not a facet (a redundant row touching at lower dimension)
-            out += [pts[idx] for idx in pulling_simplices(pts)]
-        return out
 
 
 @dataclass
@@ -90,48 +59,30 @@ class Partition:
     slivers: int = 0
 
 
-def _identify(chain: list[tuple[str, QPData, str | None, int]], x: np.ndarray,
-              nx: int) -> dict[str, NodeLaw]:
+def _identify(chain: list[tuple[str, QPData, str | None, int]], x: np.ndarray, nx: int,
+              known: dict[tuple, NodeLaw]) -> tuple[tuple, dict[str, NodeLaw]]:
+    """The active sets of every node at ``x`` (its *combination*) and their laws.
+
+    ``known`` keeps the law of every combination prefix seen (a node's law depends on its
+    own active set and its parent's law), so a combination met again costs only the QPs
+    that identify it.
+    """
     laws: dict[str, NodeLaw] = {}
     root = np.column_stack([np.eye(nx), np.zeros(nx)])  # theta = x
     z = np.append(x, 1.0)
+    key: tuple = ()
     for name, qp, parent, index in chain:
         theta_map = root if parent is None else laws[parent].states[index]
-        theta = theta_map @ z
         try:
-            active, relaxed = qp.active_set(theta)
+            active, relaxed = qp.active_set(theta_map @ z)
         except PartitionError as err:
             raise PartitionError(f"node {name}: {err}", x) from err
-        laws[name] = node_law(qp, qp.law(active), theta_map, relaxed)
-    return laws
-
-
-def _cell_rows(chain, laws: dict[str, NodeLaw], nx: int,
-               radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """The cell where every node keeps its law, as normalised rows ``H x <= h``.
-
-    Rows whose hyperplane lies farther than ``2 radius + 1`` from the origin
-    cannot cut the domain (inside the ball of that radius) and are dropped, so
-    that every tolerance can be relative to the domain's size.
-    """
-    parts = [validity_rows(laws[name], magnitudes=True) for name, *_ in chain]
-    rows = np.vstack([p[0] for p in parts])
-    size = np.concatenate([p[1] for p in parts])
-    # the rows of a node that was only feasible within the tolerance get that slack
-    slack = np.concatenate([np.full(p[0].shape[0], FEASIBILITY_TOL if laws[name].relaxed else 0.0)
-                            for p, (name, *_) in zip(parts, chain)])
-    H, h = rows[:, :nx], -rows[:, nx]
-    norms = np.linalg.norm(H, axis=1)
-    # rows that vanish up to round-off of their terms hold identically (weakly active rows)
-    noise = 1e-10 * np.maximum(size, 1e-300)
-    flat = norms <= noise
-    if np.any(h[flat] < -noise[flat] * (1.0 + radius)):
-        raise PartitionError("an identified active set is not optimal anywhere (degenerate)")
-    H, h, slack = H[~flat] / norms[~flat, None], h[~flat] / norms[~flat], slack[~flat]
-    if np.any(h < -(radius + 1.0)):
-        raise PartitionError("an identified active set is not optimal on the domain (degenerate)")
-    near = h <= 2.0 * radius + 1.0
-    return H[near], h[near] + slack[near] * (1.0 + radius)
+        key += ((active, relaxed),)
+        found = known.get(key)
+        if found is None:
+            found = known[key] = node_law(qp, qp.law(active), theta_map, relaxed)
+        laws[name] = found
+    return key, laws
 
 
 @dataclass(frozen=True)
@@ -149,6 +100,7 @@ class Domain:
     h: np.ndarray
     radius0: float
     extent: float
+    vertices: np.ndarray | None = None
 
     @classmethod
     def of(cls, H0: np.ndarray, h0: np.ndarray) -> Domain:
@@ -166,8 +118,9 @@ class Domain:
         _, radius0 = chebyshev(H, h)
         if radius0 <= 0:
             raise PartitionError("the domain X1 has an empty interior")
-        extent = float(np.max(np.linalg.norm(cdd_vertices(H, h), axis=1)))  # X1 in this ball
-        return cls(H, h, float(radius0), extent)
+        V = cdd_vertices(H, h)
+        extent = float(np.max(np.linalg.norm(V, axis=1)))  # X1 in this ball
+        return cls(H, h, float(radius0), extent, V)
 
     @property
     def scale(self) -> float:
@@ -221,6 +174,13 @@ def explore_pieces(domain: Domain, stack: list[tuple[np.ndarray, np.ndarray]],
                    max_leaves: int | None = None) -> Frontier:
     """Cover the pieces of ``stack`` (pieces of ``domain``) with leaves, last piece first.
 
+    A leaf is a whole *region*: the domain intersected with the cell of one combination
+    of active sets (convex, the laws valid on all of it). A piece meets several regions;
+    the one at its centre is built once (vertices, facets, the laws checked at its
+    vertices) and the piece minus it is split along the region's facets that cut the
+    piece, so the space splitting's cuts fragment the pieces, not the leaves: every
+    region is bounded once however many pieces it meets.
+
     With ``max_leaves``, the exploration stops once that many leaves are found and
     hands back the pieces still on the stack (``rest``, in stack order): the leaves
     and the rest's leaves cover the pieces given, so the work can go on elsewhere
@@ -230,87 +190,88 @@ def explore_pieces(domain: Domain, stack: list[tuple[np.ndarray, np.ndarray]],
     nx = domain.H.shape[1]
     rng = np.random.default_rng(seed)
     stack = list(stack)
-    leaves: list[Leaf] = []
+    found = _Regions(domain, chain)
     pieces = slivers = 0
-    radius0, extent, scale, thin = domain.radius0, domain.extent, domain.scale, domain.thin
-    while stack and (max_leaves is None or len(leaves) < max_leaves):
+    while stack and (max_leaves is None or len(found.leaves) < max_leaves):
         if pieces >= max_pieces or time.perf_counter() - start > time_limit:
             raise BudgetExhausted(f"partition budget exhausted after {pieces} pieces "
                                  f"({len(stack)} pieces left, {time.perf_counter() - start:.1f} s)")
         HP, hP = stack.pop()
         centre, radius = chebyshev(HP, hP)
         pieces += 1
-        if radius <= thin:
-            slivers += radius > 1e-12 * radius0
+        if radius <= domain.thin:
+            slivers += radius > 1e-12 * domain.radius0
             continue  # empty, lower-dimensional or a sliver between nearly equal boundaries
-        leaf, why = None, ""
+        facets, why = None, ""
         for attempt in range(8):
             # a random point of the inscribed ball when the centre lies in a sliver cell
             x = centre if attempt == 0 else centre + radius * 0.5 * rng.uniform(-1, 1, nx) / np.sqrt(nx)
-            laws = _identify(chain, x, nx)
             try:
-                HC, hC = _cell_rows(chain, laws, nx, extent)
-                H, h = np.vstack([HP, HC]), np.concatenate([hP, hC])
-                inner, r_leaf = chebyshev(H, h)
-                if r_leaf > thin:
-                    leaf = _make_leaf(H, h, inner, laws, HP.shape[0], scale)
+                facets = found.facets_at(HP, hP, x, radius, locate=attempt == 0)
+                if facets is not None:
                     break
-            except PartitionError as err:  # a degenerate identification: try another point
-                why = f": {err}"
+            except _Degenerate as err:  # a degenerate identification: try another point
+                why = f": {err.__cause__}"
             slivers += 1
-        if leaf is None:
+        if facets is None:
             raise PartitionError(f"could not resolve the active sets near x = "
                                  f"{np.round(centre, 9).tolist()} (degenerate problem{why})", centre)
-        cell, facets = leaf
-        leaves.append(cell)
-        # P minus the leaf = union over i of {x in P: row_i x >= rhs_i, row_j x <= rhs_j, j < i}
+        # P minus the region = union over i of {x in P: row_i x >= rhs_i, row_j x <= rhs_j, j < i}
         Hf, hf = facets
         for i in range(hf.size):
             stack.append((np.vstack([HP, -Hf[i:i + 1], Hf[:i]]),
                           np.concatenate([hP, -hf[i:i + 1], hf[:i]])))
+    leaves = found.leaves
     return Frontier(leaves, stack, pieces, slivers)
 
 
-def _make_leaf(H: np.ndarray, h: np.ndarray, inner: np.ndarray, laws: dict[str, NodeLaw],
-               n_piece_rows: int, scale: float) -> tuple[Leaf, tuple[np.ndarray, np.ndarray]]:
-    """The leaf ``H x <= h`` (vertices, irredundant rows) and its cell facets to split along.
+class _Degenerate(Exception):
+    """A region or fragment could not be built at a point (its ``__cause__`` says why)."""
 
-    ``scale`` (``1 +`` the radius of a ball around 0 containing the domain) makes
-    the vertex tolerances relative.
-    """
-    from scipy.spatial import HalfspaceIntersection, QhullError
-    if H.shape[1] == 1:
-        a = H[:, 0]
-        bounds = h / np.where(a == 0.0, np.inf, a)
-        lower = np.where(a < 0, bounds, -np.inf)
-        upper = np.where(a > 0, bounds, np.inf)
-        irredundant = sorted({int(np.argmax(lower)), int(np.argmin(upper))})
-        vertices = np.array([[float(np.max(lower))], [float(np.min(upper))]])
-    else:
+
+class _Regions:
+    """The regions an exploration found, by combination, and what finds them again."""
+
+    def __init__(self, domain: Domain, chain: list) -> None:
+        self.domain, self.chain = domain, chain
+        self.leaves: list[Leaf] = []
+        self.regions: dict[tuple, Region | None] = {}  # None: thinner than ``thin``
+        self.known: dict[tuple, NodeLaw] = {}
+        self.located = Locator()
+
+    def facets_at(self, HP: np.ndarray, hP: np.ndarray, x: np.ndarray, radius: float,
+                  locate: bool) -> tuple[np.ndarray, np.ndarray] | None:
+        """The facets to split the piece along, of the region at ``x`` (None: a sliver).
+
+        ``locate``: a region found already that holds ``x`` well inside (a ball of a tenth
+        of the piece's) is taken without a QP. :data:`REGIONS` off: the leaf is the
+        piece's part of the region, built anew for every piece (the code before issue 31).
+        """
+        domain = self.domain
+        region = self.located.find(x, 0.1 * radius) if locate and REGIONS else None
+        if region is not None:
+            try:
+                facets = fragment_facets(HP, hP, region, x, radius, domain)
+            except PartitionError:
+                facets = None  # a degenerate fragment: identify the region at x instead
+            if facets is not None:
+                return facets
+        # an infeasible node is the problem's failure, not a degeneracy: raised as is
+        key, laws = _identify(self.chain, x, domain.H.shape[1], self.known)
         try:
-            vertices = HalfspaceIntersection(np.column_stack([H, -h]), inner).intersections
-        except QhullError:  # a thin leaf: cddlib's double description instead
-            from hcmpc.sets._polyhedra import vertices as cdd_vertices
-
-            vertices = cdd_vertices(H, h)
-        irredundant = facet_rows(H, h, vertices, scale)
-    Hk, hk = H[irredundant], h[irredundant]
-    _check_vertices(laws, vertices)
-    contains_origin = bool(np.all(hk >= -1e-12 * scale))
-    cell_rows = [i for i in irredundant if i >= n_piece_rows]
-    return Leaf(Hk, hk, vertices, laws, contains_origin, scale), (H[cell_rows], h[cell_rows])
-
-
-def _check_vertices(laws: dict[str, NodeLaw], vertices: np.ndarray) -> None:
-    """KKT feasibility of every node's law at every vertex (so on the whole convex leaf)."""
-    Z = np.column_stack([vertices, np.ones(vertices.shape[0])])
-    for name, nl in laws.items():
-        rows, size = validity_rows(nl, magnitudes=True)  # type: ignore[misc]
-        values = rows @ Z.T
-        allowed = (VERTEX_TOL * (1.0 + size))[:, None]
-        worst = float(np.max(values - allowed)) if values.size else 0.0
-        if worst > 0.0:
-            i = int(np.argmax(np.max(values - allowed, axis=1)))
-            raise PartitionError(f"node {name}: the KKT law is violated by {values[i].max():.3g} "
-                                 f"(terms of size {size[i]:.3g}) at a vertex of its cell "
-                                 "(numerical)")
+            if not REGIONS:
+                region = build_region(domain, self.chain, laws, x, key, rows=(HP, hP))
+                if region is not None:
+                    self.leaves.append(region.leaf)
+                    return region.H, region.h
+                return None
+            if key not in self.regions:
+                region = self.regions[key] = build_region(domain, self.chain, laws, x, key)
+                if region is not None:
+                    self.leaves.append(region.leaf)
+                    self.located.add(region)
+            region = self.regions[key]
+            return None if region is None else fragment_facets(HP, hP, region, x, radius,
+                                                                domain)
+        except PartitionError as err:
+            raise _Degenerate() from err

@@ -1,0 +1,104 @@
+"""The global method's partition: whole regions, each once, covering X1 (issue 31).
+
+:func:`~hcmpc.certificates.bounds.partition.explore` returns one leaf per combination of
+active sets (the region of the domain where every node keeps its law), however many
+pieces of the space splitting meet it. Checked here against what the splitting must
+give: the leaves cover the domain, every leaf's laws are the QPs' optimisers on it
+(solved independently, by DAQP at sampled points), and no combination repeats.
+"""
+
+from __future__ import annotations
+
+import time
+
+import daqp
+import numpy as np
+import pytest
+from independent import Case, build_problem
+
+from hcmpc.certificates.bounds import partition
+from hcmpc.certificates.bounds.units import _chain
+from hcmpc.certificates.evidence.global_ import GlobalBudget, _context
+from hcmpc.certificates.formulas.ratios import ratio_set
+
+CASES = [Case(7, 2, 1, 4, 2, "cis"), Case(5, 3, 1, 4, 2, "polytope")]
+
+
+def _explored(case: Case):
+    problem = build_problem(case)
+    ratios = {k: v for k, v in ratio_set(problem.N, problem.Ntilde).items()
+              if k in ("rdp", "implicit_alpha")}
+    ctx = _context(problem, ratios, GlobalBudget(), time.time() + 600)
+    H, h = ctx.parts[0]
+    out = []
+    for group_nodes, _ in ctx.groups:
+        chain = _chain(ctx, group_nodes)
+        out.append((chain, partition.explore(H, h, chain)))
+    return H, h, out
+
+
+@pytest.fixture(scope="module", params=CASES, ids=[c.label for c in CASES])
+def explored(request):
+    return _explored(request.param)
+
+
+def _samples(H: np.ndarray, h: np.ndarray, n: int, seed: int = 0,
+             spread: float = 0.3) -> np.ndarray:
+    """Points of ``H x <= h``: random convex combinations of its vertices, and the vertices."""
+    from hcmpc.sets._polyhedra import vertices
+
+    V = vertices(H, h)
+    w = np.random.default_rng(seed).dirichlet(np.full(V.shape[0], spread), size=n)
+    return np.vstack([w @ V, V])
+
+
+def test_every_combination_is_one_leaf(explored):
+    _, _, groups = explored
+    for _, part in groups:
+        keys = [leaf.key for leaf in part.leaves]
+        assert keys and len(set(keys)) == len(keys)
+        assert part.pieces >= len(part.leaves)
+
+
+def test_the_leaves_cover_the_domain(explored):
+    H, h, groups = explored
+    X = _samples(H, h, 400)
+    for _, part in groups:
+        scale = part.leaves[0].scale
+        inside = np.zeros(X.shape[0], dtype=bool)
+        for leaf in part.leaves:
+            inside |= np.all(X @ leaf.H.T <= leaf.h + 1e-7 * scale, axis=1)
+        assert np.all(inside), X[~inside][:3]
+
+
+def test_the_laws_are_the_optimisers_where_a_leaf_holds_them(explored):
+    """At sampled states of each leaf, every node's law gives DAQP's optimiser."""
+    H, h, groups = explored
+    X = _samples(H, h, 400, seed=1, spread=1.0)
+    for chain, part in groups:
+        scale = part.leaves[0].scale
+        checked = 0
+        for leaf in part.leaves:
+            mine = X[np.all(X @ leaf.H.T <= leaf.h - 1e-6 * scale, axis=1)]
+            for x in mine[:20]:
+                z = np.append(x, 1.0)
+                for name, qp, _, _ in chain:
+                    law = leaf.laws[name]
+                    theta = law.theta @ z
+                    v, _, flag, _ = daqp.solve(qp.H, qp.F @ theta, qp.A, qp.b + qp.s @ theta,
+                                               np.full(qp.b.size, -1e30))
+                    assert flag == 1
+                    assert np.allclose(law.v @ z, v, atol=1e-6 * (1 + np.abs(v).max()))
+                checked += 1
+        assert checked > 10
+
+
+def test_a_combination_met_again_reuses_its_laws():
+    """The laws of a combination prefix are computed once and shared by its regions."""
+    *_, groups = _explored(CASES[0])
+    for _, part in groups:
+        by_key: dict = {}
+        for leaf in part.leaves:
+            for i, name in enumerate(leaf.laws):  # in chain order, as the key
+                by_key.setdefault((name, leaf.key[: i + 1]), set()).add(id(leaf.laws[name]))
+        assert all(len(ids) == 1 for ids in by_key.values())
