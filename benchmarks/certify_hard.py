@@ -1,7 +1,8 @@
 """Global certification of *hard* instances (issues 22, 31): time, cells and units vs nx and N.
 
 Run: python benchmarks/certify_hard.py [--nx 2 3 4 5 6] [--N 5 10] [--Ntilde 2]
-     [--time-limit 300] [--seed 0 | --instance-seed S] [--split 0 8] [--before] [--fragments]
+     [--time-limit 300] [--seed 0 | --instance-seed S [S ...]] [--split 0 8] [--before]
+     [--fragments]
      [--unit-cells 0 16] [--figure docs/figures/certify_hard.png] [--out FILE]
 
 An instance per ``nx`` (``nu = 1`` for ``nx <= 3``, else 2; seeded): ``A`` unstable (spectral
@@ -169,9 +170,9 @@ def against_unsplit(rows: list[dict]) -> None:
 
 
 def table(rows: list[dict]) -> str:
-    lines = [("| nx | nu | (N, Ñ) | split | code | cells | simplices | units | wall s | CPU s | "
-              "load | certified | largest unit | speed-up 8 / 32 / 128 |"),
-             "|---:|---:|---|---:|---|---:|---:|---|---:|---:|---:|---|---:|---|"]
+    lines = [("| nx | nu | seed | (N, Ñ) | split | code | cells | simplices | units | wall s | "
+              "CPU s | load | certified | largest unit | speed-up 8 / 32 / 128 |"),
+             "|---:|---:|---:|---|---:|---|---:|---:|---|---:|---:|---:|---|---:|---|"]
     for r in rows:
         key = "vs_unsplit" if r.get("unit_cells") and "vs_unsplit_8" in r else "speedup"
         sp = " / ".join(f"{r[f'{key}_{p}']:.1f}" if r[f"{key}_{p}"] else "–"
@@ -179,7 +180,8 @@ def table(rows: list[dict]) -> str:
         if key == "vs_unsplit":
             sp += " (vs unsplit)"
         big = f"{r['largest_unit_share']:.2f}" if r["largest_unit_share"] is not None else "–"
-        lines.append(f"| {r['nx']} | {r['nu']} | ({r['N']},{r['Ntilde']}) | {r.get('split', 0)} | "
+        lines.append(f"| {r['nx']} | {r['nu']} | {r.get('instance_seed', '')} | "
+                     f"({r['N']},{r['Ntilde']}) | {r.get('split', 0)} | "
                      f"{_code(r)} | {r['cells']} | "
                      f"{r.get('simplices', 0)} | {r['units_done']} of {r['units']} | "
                      f"{r['seconds']:.1f} | {r.get('cpu_seconds', float('nan')):.1f} | "
@@ -234,8 +236,8 @@ def main() -> None:
                         help="Ñ of every row (default N // 2)")
     parser.add_argument("--time-limit", type=float, default=300.0)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--instance-seed", type=int, default=None,
-                        help="the instance seed itself (default seed + nx)")
+    parser.add_argument("--instance-seed", type=int, nargs="+", default=None,
+                        help="the instance seeds themselves, a row each (default seed + nx)")
     parser.add_argument("--figure", type=Path, default=None)
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--split", type=int, nargs="+", default=[0])
@@ -248,8 +250,7 @@ def main() -> None:
     args = parser.parse_args()
     rows = []
     info = machine_with_threads()
-    for nx in args.nx:
-        seed = args.instance_seed if args.instance_seed is not None else args.seed + nx
+    for nx, seed in [(n, seed) for n in args.nx for seed in (args.instance_seed or [args.seed + n])]:
         problem = hard_instance(nx, seed)
         for N in args.N:
             for split, cells, code in _variants(args):

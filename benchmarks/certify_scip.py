@@ -88,7 +88,7 @@ def _hcmpc(leaf, P1: np.ndarray, P2: np.ndarray, side: str, tol: float) -> tuple
 
 
 def _scip(leaf, P1: np.ndarray, P2: np.ndarray, side: str, tol: float,
-          time_limit: float = 120.0) -> tuple[float, float, int, float, str]:
+          time_limit: float = 30.0) -> tuple[float, float, int, float, str]:
     """SCIP's Dinkelbach value of the side, its last dual gap, solves, seconds, last status."""
     from pyscipopt import Model, quicksum
 

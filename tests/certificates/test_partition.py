@@ -102,3 +102,43 @@ def test_a_combination_met_again_reuses_its_laws():
             for i, name in enumerate(leaf.laws):  # in chain order, as the key
                 by_key.setdefault((name, leaf.key[: i + 1]), set()).add(id(leaf.laws[name]))
         assert all(len(ids) == 1 for ids in by_key.values())
+
+
+@pytest.mark.parametrize("dim", [2, 3, 4, 6])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_triangulation_tiles_the_hull(dim, seed):
+    """Every point of the hull lies in a simplex, and the simplices' volumes add up to it."""
+    from scipy.spatial import ConvexHull
+
+    from hcmpc.certificates.bounds.geometry import simplices
+
+    rng = np.random.default_rng(seed)
+    points = rng.normal(size=(4 * dim + 3, dim))
+    if seed == 2:  # cospherical and duplicated points: Qhull's hard cases
+        points /= np.linalg.norm(points, axis=1)[:, None]
+        points = np.vstack([points, points[:3]])
+    tiles = simplices(points)
+    volume = sum(abs(np.linalg.det(points[s[1:]] - points[s[0]])) for s in tiles)
+    volume /= float(np.prod(np.arange(1, dim + 1)))
+    assert volume == pytest.approx(ConvexHull(points).volume, rel=1e-9)
+    inside = points[rng.integers(0, points.shape[0], 200)]
+    weights = rng.dirichlet(np.ones(3), size=200)
+    trial = (weights[:, :1] * inside + weights[:, 1:2] * np.roll(inside, 1, axis=0)
+             + weights[:, 2:] * np.roll(inside, 2, axis=0))
+    for x in trial:
+        found = False
+        for s in tiles:
+            b = np.linalg.solve(np.vstack([points[s].T, np.ones(dim + 1)]), np.append(x, 1.0))
+            if np.all(b >= -1e-9):
+                found = True
+                break
+        assert found, x
+
+
+def test_a_flat_point_set_is_triangulated_in_its_own_affine_hull():
+    from hcmpc.certificates.bounds.geometry import simplices
+
+    square = np.array([[0, 0, 1], [1, 0, 1], [0, 1, 1], [1, 1, 1], [0.5, 0.5, 1]], float)
+    tiles = simplices(square)
+    area = sum(0.5 * abs(np.linalg.det((square[s[1:]] - square[s[0]])[:, :2])) for s in tiles)
+    assert area == pytest.approx(1.0)

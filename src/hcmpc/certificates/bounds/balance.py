@@ -64,6 +64,10 @@ SIMPLICES_PER_CELL = 8
 #: a first-pass bounding unit may examine this many simplices per simplex of its own (at
 #: most its share of the budget); the second pass shares what the first left
 FIRST_PASS = 4
+#: an exploration unit's children know the latest ``KNOWN_PER_CELL * unit_cells`` regions
+#: of their lineage (so a piece in one of them is split along it, not explored again;
+#: bounded and counted once, by the unit that found it)
+KNOWN_PER_CELL = 4
 #: passes over a part's bounding units after the first (each a join: see :func:`second_pass`)
 PASSES = 4
 #: a unit of a later pass is split into at most this many runs of cells
@@ -90,7 +94,7 @@ def explore_unit(ctx: UnitContext, unit: Unit, remaining: float) -> UnitResult:
     stack = list(unit.pieces) if unit.pieces else [(domain.H, domain.h)]
     chain = _chain(ctx, ctx.groups[unit.group][0])
     found = explore_pieces(domain, stack, chain, ctx.max_pieces, max(remaining, 1.0),
-                           max_leaves=ctx.unit_cells)
+                           max_leaves=ctx.unit_cells, known=unit.leaves)
     # its cells are counted by the bounding units (a region two exploration units meet once)
     return UnitResult(unit.key, DONE, {}, 0, found.pieces, found.slivers,
                       leaves=tuple(found.leaves), rest=tuple(found.rest),
@@ -143,13 +147,15 @@ def next_units(ctx: UnitContext, unit: Unit, result: UnitResult) -> list[Unit]:
     """The exploration units a finished exploration unit hands its remaining pieces to.
 
     Piece ``i`` of its stack goes to child ``i mod BRANCH`` (the large pieces, at the
-    bottom of the stack, spread over the children).
+    bottom of the stack, spread over the children); each child knows the latest regions
+    of its lineage (:data:`KNOWN_PER_CELL`, passed as its ``leaves``).
     """
     if unit.kind != EXPLORE or result.status != DONE or not result.rest:
         return []
     n = min(BRANCH, len(result.rest))
+    known = (unit.leaves + result.leaves)[-KNOWN_PER_CELL * ctx.unit_cells:]
     return [Unit(f"{unit.key}.{i}", unit.group, unit.part, EXPLORE,
-                 pieces=tuple(result.rest[i::n])) for i in range(n)]
+                 pieces=tuple(result.rest[i::n]), leaves=known) for i in range(n)]
 
 
 def bounding_units(ctx: UnitContext, explored: list[tuple[Unit, UnitResult]]) -> list[Unit]:

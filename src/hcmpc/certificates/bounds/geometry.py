@@ -72,6 +72,41 @@ def pulling_simplices(points: np.ndarray) -> list[np.ndarray]:
     return out
 
 
+def simplices(points: np.ndarray) -> list[np.ndarray]:
+    """Index arrays of a triangulation of the convex hull of ``points``, of well-shaped simplices.
+
+    Qhull's Delaunay triangulation (in the hull's own affine hull): its simplices are
+    rounder than the pulling triangulation's fan from one vertex, so the Bernstein bounds
+    on them close with fewer bisections (on the 6-D instance of
+    ``benchmarks/certify_hard.py`` at ``(10, 5)``: about 140 000 simplices examined for
+    ``rdp``'s infimum instead of more than the 200 000 budget). It is used only when its
+    flat simplices dropped, the volumes add up to the hull's (relative 1e-9: no gap);
+    otherwise, or when Qhull fails, :func:`pulling_simplices`.
+    """
+    from scipy.spatial import ConvexHull, Delaunay, QhullError
+
+    base = points[0]
+    centred = points - base
+    scale = max(1.0, float(np.max(np.abs(points))))
+    _, sv, vt = np.linalg.svd(centred, full_matrices=False)
+    k = int(np.sum(sv > 1e-10 * scale))
+    if k < 2 or points.shape[0] == k + 1:
+        return pulling_simplices(points)
+    coords = centred @ vt[:k].T
+    try:
+        tri = Delaunay(coords, qhull_options="Qt Qbb Qc")
+        volume = ConvexHull(coords).volume
+    except QhullError:
+        return pulling_simplices(points)
+    edges = coords[tri.simplices[:, 1:]] - coords[tri.simplices[:, :1]]
+    sizes = np.abs(np.linalg.det(edges))
+    keep = sizes > 1e-14 * max(1.0, float(np.max(np.abs(edges)))) ** k
+    factorial = float(np.prod(np.arange(1, k + 1)))
+    if abs(float(np.sum(sizes[keep])) / factorial - volume) > 1e-9 * volume:
+        return pulling_simplices(points)
+    return [np.asarray(s) for s in tri.simplices[keep]]
+
+
 def _hull(coords: np.ndarray):
     """Qhull's hull of ``coords``; on a precision error (a tiny or flat cell) again with
     exact pre-merges (``Qx``), then wide facets allowed (``Q12``), as Qhull's manual suggests."""

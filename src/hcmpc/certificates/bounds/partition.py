@@ -43,6 +43,15 @@ from hcmpc.certificates.bounds.regions import Leaf, Locator, Region, build_regio
 #: leaves are whole regions, each built and bounded once (off: the piece's part of the
 #: region, built anew for every piece, as before issue 31; benchmarks compare the two)
 REGIONS = True
+#: the partition's algorithm, part of a certification's key: a checkpoint's balanced units
+#: name cells by the order an exploration finds them, so they are reused only by the same
+#: algorithm (bump it with any change to which cells an exploration returns, or in which order)
+ALGORITHM = "regions-1"
+
+
+def algorithm() -> str:
+    """What a checkpoint's key records of the partition (:data:`ALGORITHM`, :data:`REGIONS`)."""
+    return ALGORITHM if REGIONS else "pieces"
 
 __all__ = ["BudgetExhausted", "CellEvaluation", "Domain", "Frontier", "Leaf", "Partition",
            "PartitionError", "QPData", "explore", "explore_pieces"]
@@ -171,7 +180,7 @@ def explore(H0: np.ndarray, h0: np.ndarray, chain: list[tuple[str, QPData, str |
 def explore_pieces(domain: Domain, stack: list[tuple[np.ndarray, np.ndarray]],
                    chain: list[tuple[str, QPData, str | None, int]], max_pieces: int = 20000,
                    time_limit: float = 600.0, seed: int = 0,
-                   max_leaves: int | None = None) -> Frontier:
+                   max_leaves: int | None = None, known: tuple[Leaf, ...] = ()) -> Frontier:
     """Cover the pieces of ``stack`` (pieces of ``domain``) with leaves, last piece first.
 
     A leaf is a whole *region*: the domain intersected with the cell of one combination
@@ -184,13 +193,16 @@ def explore_pieces(domain: Domain, stack: list[tuple[np.ndarray, np.ndarray]],
     With ``max_leaves``, the exploration stops once that many leaves are found and
     hands back the pieces still on the stack (``rest``, in stack order): the leaves
     and the rest's leaves cover the pieces given, so the work can go on elsewhere
-    (:mod:`~hcmpc.certificates.bounds.units`). Budgets and errors as :func:`explore`.
+    (:mod:`~hcmpc.certificates.bounds.units`). ``known``: leaves of the same domain and
+    chain found elsewhere (by an exploration unit's parent): the pieces they hold are
+    split along them, and they are not returned again. Budgets and errors as
+    :func:`explore`.
     """
     start = time.perf_counter()
     nx = domain.H.shape[1]
     rng = np.random.default_rng(seed)
     stack = list(stack)
-    found = _Regions(domain, chain)
+    found = _Regions(domain, chain, known)
     pieces = slivers = 0
     while stack and (max_leaves is None or len(found.leaves) < max_leaves):
         if pieces >= max_pieces or time.perf_counter() - start > time_limit:
@@ -232,12 +244,15 @@ class _Degenerate(Exception):
 class _Regions:
     """The regions an exploration found, by combination, and what finds them again."""
 
-    def __init__(self, domain: Domain, chain: list) -> None:
+    def __init__(self, domain: Domain, chain: list, known: tuple[Leaf, ...] = ()) -> None:
         self.domain, self.chain = domain, chain
         self.leaves: list[Leaf] = []
         self.regions: dict[tuple, Region | None] = {}  # None: thinner than ``thin``
         self.known: dict[tuple, NodeLaw] = {}
         self.located = Locator()
+        for leaf in known:
+            self.regions[leaf.key] = region = Region.of(leaf)
+            self.located.add(region)
 
     def facets_at(self, HP: np.ndarray, hP: np.ndarray, x: np.ndarray, radius: float,
                   locate: bool) -> tuple[np.ndarray, np.ndarray] | None:

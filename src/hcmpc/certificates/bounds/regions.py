@@ -15,7 +15,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hcmpc.certificates.bounds.geometry import chebyshev, facet_rows, pulling_simplices
+from hcmpc.certificates.bounds.geometry import chebyshev, facet_rows
+from hcmpc.certificates.bounds.geometry import simplices as triangulate
 from hcmpc.certificates.bounds.laws import (
     FEASIBILITY_TOL,
     VERTEX_TOL,
@@ -43,6 +44,8 @@ class Leaf:
     scale: float = 1.0
     #: the combination of active sets it is the region of (every node's, in chain order)
     key: tuple = ()
+    #: the rows of ``H`` that are cell rows, not the domain's (those that cut a piece)
+    cuts: tuple[int, ...] = ()
 
     def simplices(self) -> list[np.ndarray]:
         """Simplices (vertex arrays) covering the leaf, or its facets away from 0.
@@ -59,7 +62,7 @@ class Leaf:
     def _simplices(self) -> list[np.ndarray]:
         V = self.vertices
         if not self.contains_origin:
-            return [V[idx] for idx in pulling_simplices(V)]
+            return [V[idx] for idx in triangulate(V)]
         out = []
         scale = self.scale
         for row, rhs in zip(self.H, self.h):
@@ -69,7 +72,7 @@ class Leaf:
             pts = V[on]
             if pts.shape[0] < V.shape[1]:
                 continue  # not a facet (a redundant row touching at lower dimension)
-            out += [pts[idx] for idx in pulling_simplices(pts)]
+            out += [pts[idx] for idx in triangulate(pts)]
         return out
 
 
@@ -108,6 +111,12 @@ class Region:
     leaf: Leaf
     H: np.ndarray
     h: np.ndarray
+
+    @classmethod
+    def of(cls, leaf: Leaf) -> Region:
+        """The region of a leaf built earlier (an exploration unit's parent's)."""
+        cuts = list(leaf.cuts)
+        return cls(leaf, leaf.H[cuts], leaf.h[cuts])
 
 
 class Locator:
@@ -158,7 +167,9 @@ def build_region(domain: Domain, chain, laws: dict[str, NodeLaw], x: np.ndarray,
     Hk, hk = H[irredundant], h[irredundant]
     contains_origin = bool(np.all(hk >= -1e-12 * domain.scale))
     cut = [i for i in irredundant if i >= H0.shape[0]]
-    return Region(Leaf(Hk, hk, vertices, laws, contains_origin, domain.scale, key), H[cut], h[cut])
+    cuts = tuple(j for j, i in enumerate(irredundant) if i >= H0.shape[0])
+    return Region(Leaf(Hk, hk, vertices, laws, contains_origin, domain.scale, key, cuts),
+                  H[cut], h[cut])
 
 
 def fragment_facets(HP: np.ndarray, hP: np.ndarray, region: Region, x: np.ndarray,

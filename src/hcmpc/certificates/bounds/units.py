@@ -55,7 +55,8 @@ class Unit:
 
     A :data:`WHOLE` unit explores and bounds the part; an :data:`EXPLORE` unit
     covers ``pieces`` of it (none: the whole part) with at most ``unit_cells``
-    cells, a :data:`BOUND` unit bounds the ratios over ``leaves``
+    new cells (``leaves``: regions its lineage found), a :data:`BOUND` unit bounds the
+    ratios over ``leaves``
     (:mod:`~hcmpc.certificates.bounds.balance`).
     """
 

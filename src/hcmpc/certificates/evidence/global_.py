@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hcmpc.certificates.bounds import partition
 from hcmpc.certificates.bounds import units as unit_jobs
 from hcmpc.certificates.bounds.bernstein import SideBound
 from hcmpc.certificates.bounds.partition import QPData
@@ -135,7 +136,8 @@ def _context(problem: HCMPCProblem, ratios: dict[str, Ratio], budget: GlobalBudg
     parts = parts_of(H0, h0, budget.split)
     digest = hashlib.sha256(repr((N, Nt, grouped, budget.tolerance, budget.max_pieces,
                                   budget.max_simplices, budget.split)
-                          + ((budget.unit_cells,) if budget.unit_cells else ())).encode())
+                          + ((budget.unit_cells,) if budget.unit_cells else ())
+                          + (partition.algorithm(),)).encode())
     for key in sorted(data, key=repr):
         qp = data[key]
         for arr in (qp.H, qp.F, qp.Y, qp.A, qp.b, qp.s, qp.Phi, qp.Gamma, qp.Q, qp.R):
