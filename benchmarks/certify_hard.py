@@ -118,21 +118,23 @@ def row(problem: HCMPCProblem, N: int, time_limit: float, split: int = 0,
                              execution=ExecutionOptions(checkpoint=ckpt),
                              unit_cells=unit_cells, **extra)
             seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
-            records = [json.loads(line) for line in ckpt.read_text().splitlines()[1:]]
+            # no checkpoint: no unit ran (the report says why, e.g. another method)
+            lines = ckpt.read_text().splitlines()[1:] if ckpt.exists() else []
+            records = [json.loads(line) for line in lines]
     finally:
         bernstein.CURVATURE = partition.REGIONS = True
     ev = report.evidence_details
     times = ev.get("unit_cpu_s") or {r["key"]: r.get("cpu", r["elapsed"]) for r in records}
     unit_s = list(times.values())
-    serial = ev["setup_s"] + ev["merge_s"]
+    serial = ev.get("setup_s", 0.0) + ev.get("merge_s", 0.0)
     total = serial + sum(unit_s)
     parents = balance.dependencies(list(times)) if unit_cells else {}
     out = {"nx": problem.nx, "nu": problem.nu, "N": N, "Ntilde": Nt, "split": split,
            "unit_cells": unit_cells, "units_cpu_s": sum(unit_s), "serial_s": serial,
            "before": before, "code": code, "seconds": seconds, "cpu_seconds": cpu,
            "load_before": list(load), "load_after": list(os.getloadavg()),
-           "cells": ev["cells"], "simplices": int(sum(r["simplices"] for r in records)),
-           "units": ev["units"], "units_done": ev["units_done"],
+           "method": report.method, "cells": ev.get("cells", 0), "simplices": int(sum(r["simplices"] for r in records)),
+           "units": ev.get("units", 0), "units_done": ev.get("units_done", 0),
            "facets_X1": int(problem.X1.affine_rows().count),
            "certified": [n for n in CERTS if n in report.certificates
                          and report[n].status == "certified"],

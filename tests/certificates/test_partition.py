@@ -142,3 +142,24 @@ def test_a_flat_point_set_is_triangulated_in_its_own_affine_hull():
     tiles = simplices(square)
     area = sum(0.5 * abs(np.linalg.det((square[s[1:]] - square[s[0]])[:, :2])) for s in tiles)
     assert area == pytest.approx(1.0)
+
+
+def test_known_regions_are_not_returned_again(explored):
+    """An exploration that knows every region (an exploration unit's lineage) finds none anew."""
+    H, h, groups = explored
+    domain = partition.Domain.of(H, h)
+    for chain, part in groups:
+        again = partition.explore_pieces(domain, [(domain.H, domain.h)], chain,
+                                         known=tuple(part.leaves))
+        assert again.leaves == []
+        assert again.pieces >= 1
+
+
+def test_the_partition_algorithm_is_part_of_the_checkpoint_key(monkeypatch):
+    """Balanced units name cells by the order an exploration finds them: a checkpoint of
+    another partition algorithm must not be reused."""
+    problem = build_problem(CASES[0])
+    ratios = {k: v for k, v in ratio_set(problem.N, problem.Ntilde).items() if k == "rdp"}
+    now = _context(problem, ratios, GlobalBudget(), time.time() + 60).key
+    monkeypatch.setattr(partition, "REGIONS", False)
+    assert _context(problem, ratios, GlobalBudget(), time.time() + 60).key != now
