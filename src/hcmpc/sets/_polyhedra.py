@@ -223,7 +223,8 @@ def dedupe_points(points: np.ndarray, tol: float) -> np.ndarray:
     """Points with near-duplicates (max-norm distance <= tol) removed."""
     if points.shape[0] <= 1:
         return points
-    key = np.round(points / tol).astype(np.int64)
+    # rounded in floating point: an integer cast overflows (silently) for large points / tol
+    key = np.round(points / tol)
     _, idx = np.unique(key, axis=0, return_index=True)
     return points[np.sort(idx)]
 

@@ -108,18 +108,31 @@ def _quad(Z: np.ndarray, P: np.ndarray) -> np.ndarray:
 
 @dataclass
 class _Simplices:
-    """Simplices with their forms and Bernstein coefficients (computed once per simplex)."""
+    """Simplices, the cell of each, and their Bernstein coefficients (once per simplex).
+
+    The forms are per cell (``F1``, ``F2`` and their magnitudes ``G1``, ``G2``, shared
+    by the cell's simplices, never copied per simplex); a simplex reads its cell's
+    through ``cell``. Bisection and pruning move only the simplices' vertices, cell
+    indices and coefficients.
+    """
 
     Z: np.ndarray
-    P1: np.ndarray
-    P2: np.ndarray
-    S1: np.ndarray
-    S2: np.ndarray
+    cell: np.ndarray
+    F1: np.ndarray
+    F2: np.ndarray
+    G1: np.ndarray
+    G2: np.ndarray
 
     def __post_init__(self) -> None:
         A = np.abs(self.Z)
-        self.B1, self.B2 = _quad(self.Z, self.P1), _quad(self.Z, self.P2)
-        self.M1, self.M2 = _quad(A, self.S1), _quad(A, self.S2)
+        c = self.cell
+        self.B1, self.B2 = _quad(self.Z, self.F1[c]), _quad(self.Z, self.F2[c])
+        self.M1, self.M2 = _quad(A, self.G1[c]), _quad(A, self.G2[c])
+
+    def forms(self, which: np.ndarray | slice) -> tuple[np.ndarray, np.ndarray]:
+        """The numerator and denominator forms of the simplices ``which``."""
+        c = self.cell[which]
+        return self.F1[c], self.F2[c]
 
     def open(self, t: float) -> np.ndarray:
         """Where ``q1 - t q2 <= 0`` is not proven by the Bernstein coefficients.
@@ -132,6 +145,25 @@ class _Simplices:
         slack = self.B1 - t * self.B2 + rel * (self.M1 + abs(t) * self.M2)
         return np.max(slack, axis=(1, 2)) > 0.0
 
+    def concave_cells(self, t: float) -> np.ndarray:
+        """Where ``q1 - t q2`` is concave on the simplex, up to round-off (a filter only:
+        the tangent-plane bound is proven on any simplex).
+
+        On a full-dimensional simplex its curvature is that of the form's ``x`` block on
+        all of ``R^nx``: one eigenvalue problem per cell, not per simplex; a lower-dimensional
+        simplex (a facet of a cell around the origin) is tested on its own tangent space.
+        """
+        from hcmpc.certificates.bounds.curvature import concave_mask
+
+        _, k1, d = self.Z.shape
+        if k1 < d:
+            return concave_mask(self.B1 - t * self.B2)
+        cells, back = np.unique(self.cell, return_inverse=True)
+        A = self.F1[cells, :-1, :-1] - t * self.F2[cells, :-1, :-1]
+        A = 0.5 * (A + np.swapaxes(A, 1, 2))
+        top = np.linalg.eigvalsh(A)[:, -1]
+        return (top <= 1e-9 * np.max(np.abs(A), axis=(1, 2)))[back.reshape(-1)]
+
     def concave(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Where the tangent-plane bound proves ``q1 - t q2 <= 0``; the simplices tried and
         the points it used there.
@@ -140,21 +172,23 @@ class _Simplices:
         simplex are tried (:func:`~hcmpc.certificates.bounds.curvature.tangent_bound`);
         the points are the homogeneous maximisers, candidates for the witness.
         """
-        from hcmpc.certificates.bounds.curvature import concave_mask, tangent_bound
+        from hcmpc.certificates.bounds.curvature import tangent_bound
 
-        C = self.B1 - t * self.B2
-        E = margin(self.Z.shape[2]) * (self.M1 + abs(t) * self.M2)
         proven = np.zeros(len(self), dtype=bool)
-        idx = np.nonzero(concave_mask(C))[0]
+        idx = np.nonzero(self.concave_cells(t))[0]
         if idx.size == 0:
             return proven, idx, np.zeros((0, self.Z.shape[2]))
-        bound, b = tangent_bound(C[idx], E[idx])
+        C = self.B1[idx] - t * self.B2[idx]
+        E = margin(self.Z.shape[2]) * (self.M1[idx] + abs(t) * self.M2[idx])
+        bound, b = tangent_bound(C, E)
         proven[idx] = bound <= 0.0
         return proven, idx, np.einsum("si,sid->sd", b, self.Z[idx])
 
     def keep(self, mask: np.ndarray) -> _Simplices:
         out = object.__new__(_Simplices)
-        for name in ("Z", "P1", "P2", "S1", "S2", "B1", "B2", "M1", "M2"):
+        for name in ("F1", "F2", "G1", "G2"):
+            setattr(out, name, getattr(self, name))
+        for name in ("Z", "cell", "B1", "B2", "M1", "M2"):
             setattr(out, name, getattr(self, name)[mask])
         return out
 
@@ -165,14 +199,15 @@ class _Simplices:
 def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
               max_simplices: int, S1: np.ndarray | None = None,
               S2: np.ndarray | None = None,
-              seed: tuple[float, np.ndarray] | None = None) -> SideBound:
+              seed: tuple[float, np.ndarray] | None = None,
+              cells: np.ndarray | None = None) -> SideBound:
     """Proven upper bound of ``sup z'P1z / z'P2z`` over the union of simplices.
 
     Parameters
     ----------
     Z : ndarray, shape (S, k+1, d)
         Homogeneous vertices ``(x, 1)`` of ``S`` simplices of dimension ``k``.
-    P1, P2 : ndarray, shape (S, d, d)
+    P1, P2 : ndarray, shape (S, d, d) or (C, d, d) with ``cells``
         Numerator and denominator forms on each simplex (``z'P2z >= 0`` there).
     tol : float
         Absolute gap between the proven bound and an attained value.
@@ -189,6 +224,9 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
         vertices it is the witness the simplices are proven against (and the one
         returned), so a part of a union is proven within the tolerance of the
         union's best witness, not of its own.
+    cells : ndarray of int, shape (S,), optional
+        The cell of each simplex: ``P1``, ``P2``, ``S1``, ``S2`` are then per cell (the
+        forms a cell's simplices share; default: one per simplex).
 
     Notes
     -----
@@ -198,15 +236,16 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
     S, k1, d = Z.shape
     if S == 0:
         return SideBound(-np.inf, -np.inf, None, True, 0)
+    cells = np.arange(S) if cells is None else np.asarray(cells, dtype=np.intp)
     flat = Z.reshape(-1, d)
-    r = _ratios(flat, np.repeat(P1, k1, axis=0), np.repeat(P2, k1, axis=0))
+    r = _ratios(flat, np.repeat(P1[cells], k1, axis=0), np.repeat(P2[cells], k1, axis=0))
     witness, where = -np.inf, None
     if np.any(np.isfinite(r)):
         i = int(np.nanargmax(r))
         witness, where = float(r[i]), flat[i, :-1].copy()
     if seed is not None and np.isfinite(seed[0]) and seed[0] > witness:
         witness, where = float(seed[0]), np.array(seed[1], dtype=float)
-    work = _Simplices(Z, P1, P2, np.abs(P1) if S1 is None else S1,
+    work = _Simplices(Z, cells, P1, P2, np.abs(P1) if S1 is None else S1,
                       np.abs(P2) if S2 is None else S2)
     examined = S
     level = -np.inf  # the largest t (+ its round-off in ratio units) a simplex was proven at
@@ -225,7 +264,7 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
         work = work.keep(work.open(t))
         if len(work) and CURVATURE:
             closed, tried, points = work.concave(t)  # a small QP per concave simplex
-            witness, where = _better(points, work.P1[tried], work.P2[tried], witness, where)
+            witness, where = _better(points, *work.forms(tried), witness, where)
             work = work.keep(~closed)
         level = max(level, t) if len(work) < n else level
         if len(work) == 0:
@@ -235,7 +274,7 @@ def bound_sup(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
         if examined > max_simplices:
             return SideBound(max(t, level, _fallback(work)), witness, where, False, examined)
         work, mid = _bisect(work)
-        witness, where = _better(mid, work.P1[: len(mid)], work.P2[: len(mid)], witness, where)
+        witness, where = _better(mid, *work.forms(slice(0, len(mid))), witness, where)
 
 
 def _target(witness: float, tol: float) -> float:
@@ -272,9 +311,8 @@ def _bisect(work: _Simplices) -> tuple[_Simplices, np.ndarray]:
     left, right = Z.copy(), Z.copy()
     left[rows, a] = mid
     right[rows, b] = mid
-    return _Simplices(np.concatenate([left, right]), np.concatenate([work.P1, work.P1]),
-                      np.concatenate([work.P2, work.P2]), np.concatenate([work.S1, work.S1]),
-                      np.concatenate([work.S2, work.S2])), mid
+    return _Simplices(np.concatenate([left, right]), np.concatenate([work.cell, work.cell]),
+                      work.F1, work.F2, work.G1, work.G2), mid
 
 
 def _within(work: _Simplices, t: float, target: float,
@@ -332,12 +370,13 @@ def _fallback(work: _Simplices) -> float:
 def bound_inf(Z: np.ndarray, P1: np.ndarray, P2: np.ndarray, tol: float,
               max_simplices: int, S1: np.ndarray | None = None,
               S2: np.ndarray | None = None,
-              seed: tuple[float, np.ndarray] | None = None) -> SideBound:
+              seed: tuple[float, np.ndarray] | None = None,
+              cells: np.ndarray | None = None) -> SideBound:
     """Proven lower bound of ``inf z'P1z / z'P2z`` (as :func:`bound_sup` of the negated ratio).
 
     The returned ``value`` is the lower bound and ``witness_value`` the smallest
     attained ratio (``seed``: one attained elsewhere, as :func:`bound_sup`).
     """
     up = bound_sup(Z, -P1, P2, tol, max_simplices, S1, S2,
-                   None if seed is None else (-seed[0], seed[1]))
+                   None if seed is None else (-seed[0], seed[1]), cells)
     return SideBound(-up.value, -up.witness_value, up.witness_state, up.proven, up.simplices)

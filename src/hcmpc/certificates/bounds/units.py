@@ -359,7 +359,7 @@ def bound_leaves(part: Partition, ratios: dict[str, Ratio], N: int, Nt: int, tol
             for simplices in by_size.values():
                 Z = np.array([s[0] for s in simplices])
                 idx = np.array([s[1] for s in simplices])
-                bounds.append(fn(Z, P1[idx], P2[idx], tol, budget, S1[idx], S2[idx], seed))
+                bounds.append(fn(Z, P1, P2, tol, budget, S1, S2, seed, cells=idx))
             if bounds:
                 out[name][direction] = merge_sides(bounds, direction)
     return out
