@@ -163,3 +163,20 @@ def test_the_partition_algorithm_is_part_of_the_checkpoint_key(monkeypatch):
     now = _context(problem, ratios, GlobalBudget(), time.time() + 60).key
     monkeypatch.setattr(partition, "REGIONS", False)
     assert _context(problem, ratios, GlobalBudget(), time.time() + 60).key != now
+
+
+def test_a_leaf_per_piece_covers_the_domain_with_more_leaves(monkeypatch):
+    """``partition.REGIONS`` off (a leaf per piece, as before issue 31; benchmarks compare
+    the two): the leaves still cover the domain, as fragments of the same regions."""
+    H, h, regions = _explored(CASES[1])
+    monkeypatch.setattr(partition, "REGIONS", False)
+    _, _, pieces = _explored(CASES[1])
+    X = _samples(H, h, 300)
+    for (_, by_region), (_, by_piece) in zip(regions, pieces):
+        assert len(by_piece.leaves) >= len(by_region.leaves)
+        assert {leaf.key for leaf in by_piece.leaves} == {leaf.key for leaf in by_region.leaves}
+        scale = by_piece.leaves[0].scale
+        inside = np.zeros(X.shape[0], dtype=bool)
+        for leaf in by_piece.leaves:
+            inside |= np.all(X @ leaf.H.T <= leaf.h + 1e-7 * scale, axis=1)
+        assert np.all(inside)
