@@ -275,13 +275,13 @@ class _Regions:
         key, laws = _identify(self.chain, x, domain.H.shape[1], self.known)
         try:
             if not REGIONS:
-                region = build_region(domain, self.chain, laws, x, key, rows=(HP, hP))
+                region = build_region(domain, self.chain, laws, key, rows=(HP, hP))
                 if region is not None:
                     self.leaves.append(region.leaf)
                     return region.H, region.h
                 return None
             if key not in self.regions:
-                region = self.regions[key] = build_region(domain, self.chain, laws, x, key)
+                region = self.regions[key] = build_region(domain, self.chain, laws, key)
                 if region is not None:
                     self.leaves.append(region.leaf)
                     self.located.add(region)

@@ -146,8 +146,8 @@ class Locator:
         return self.regions[int(hits[0])] if hits.size else None
 
 
-def build_region(domain: Domain, chain, laws: dict[str, NodeLaw], x: np.ndarray,
-                 key: tuple, rows: tuple[np.ndarray, np.ndarray] | None = None) -> Region | None:
+def build_region(domain: Domain, chain, laws: dict[str, NodeLaw], key: tuple,
+                 rows: tuple[np.ndarray, np.ndarray] | None = None) -> Region | None:
     """The region of ``laws`` in the domain (None when it is thinner than ``domain.thin``).
 
     Its laws are checked at its vertices, so they hold on every piece of it. ``rows``: the
@@ -155,8 +155,8 @@ def build_region(domain: Domain, chain, laws: dict[str, NodeLaw], x: np.ndarray,
     """
     HC, hC = cell_rows(chain, laws, domain.H.shape[1], domain.extent)
     if domain.vertices is not None:  # rows that hold on the whole domain do not cut it
-        cuts = np.any(domain.vertices @ HC.T > hC - 1e-9 * domain.scale, axis=0)
-        HC, hC = HC[cuts], hC[cuts]
+        reach = np.any(domain.vertices @ HC.T > hC - 1e-9 * domain.scale, axis=0)
+        HC, hC = HC[reach], hC[reach]
     H0, h0 = (domain.H, domain.h) if rows is None else rows
     H, h = np.vstack([H0, HC]), np.concatenate([h0, hC])
     inner, r_cell = chebyshev(H, h)
