@@ -180,3 +180,20 @@ def test_a_leaf_per_piece_covers_the_domain_with_more_leaves(monkeypatch):
         for leaf in by_piece.leaves:
             inside |= np.all(X @ leaf.H.T <= leaf.h + 1e-7 * scale, axis=1)
         assert np.all(inside)
+
+
+def test_the_locator_finds_the_region_holding_a_ball():
+    """Regions added one by one (the buffer grows past its first sizes) are all found."""
+    from hcmpc.certificates.bounds.regions import Leaf, Locator
+
+    located = Locator()
+    boxes = []
+    for i in range(40):  # unit squares side by side along x
+        H = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+        h = np.array([i + 1.0, -float(i), 1.0, 0.0])
+        boxes.append(Leaf(H, h, np.zeros((0, 2)), {}, False, key=(i,)))
+        located.add(boxes[-1])
+    assert located.find(np.array([0.5, 0.5]), 0.4).key == (0,)
+    assert located.find(np.array([37.5, 0.5]), 0.4).key == (37,)
+    assert located.find(np.array([37.95, 0.5]), 0.1) is None  # too close to a facet
+    assert located.find(np.array([50.0, 0.5]), 0.0) is None

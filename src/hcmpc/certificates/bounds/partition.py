@@ -38,7 +38,7 @@ from hcmpc.certificates.bounds.laws import (
     QPData,
     node_law,
 )
-from hcmpc.certificates.bounds.regions import Leaf, Locator, Region, build_region, fragment_facets
+from hcmpc.certificates.bounds.regions import Leaf, Locator, build_region, fragment_facets
 
 #: leaves are whole regions, each built and bounded once (off: the piece's part of the
 #: region, built anew for every piece, as before issue 31; benchmarks compare the two)
@@ -247,12 +247,12 @@ class _Regions:
     def __init__(self, domain: Domain, chain: list, known: tuple[Leaf, ...] = ()) -> None:
         self.domain, self.chain = domain, chain
         self.leaves: list[Leaf] = []
-        self.regions: dict[tuple, Region | None] = {}  # None: thinner than ``thin``
+        self.regions: dict[tuple, Leaf | None] = {}  # None: thinner than ``thin``
         self.known: dict[tuple, NodeLaw] = {}
         self.located = Locator()
         for leaf in known:
-            self.regions[leaf.key] = region = Region.of(leaf)
-            self.located.add(region)
+            self.regions[leaf.key] = leaf
+            self.located.add(leaf)
 
     def facets_at(self, HP: np.ndarray, hP: np.ndarray, x: np.ndarray, radius: float,
                   locate: bool) -> tuple[np.ndarray, np.ndarray] | None:
@@ -275,15 +275,15 @@ class _Regions:
         key, laws = _identify(self.chain, x, domain.H.shape[1], self.known)
         try:
             if not REGIONS:
-                region = build_region(domain, self.chain, laws, key, rows=(HP, hP))
-                if region is not None:
-                    self.leaves.append(region.leaf)
-                    return region.H, region.h
+                leaf = build_region(domain, self.chain, laws, key, rows=(HP, hP))
+                if leaf is not None:
+                    self.leaves.append(leaf)
+                    return leaf.cut_rows()
                 return None
             if key not in self.regions:
                 region = self.regions[key] = build_region(domain, self.chain, laws, key)
                 if region is not None:
-                    self.leaves.append(region.leaf)
+                    self.leaves.append(region)
                     self.located.add(region)
             region = self.regions[key]
             return None if region is None else fragment_facets(HP, hP, region, x, radius,

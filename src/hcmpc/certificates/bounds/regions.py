@@ -28,7 +28,7 @@ from hcmpc.certificates.bounds.laws import (
 if TYPE_CHECKING:
     from hcmpc.certificates.bounds.partition import Domain
 
-__all__ = ["Leaf", "Locator", "Region", "build_region", "cell_rows", "check_vertices",
+__all__ = ["Leaf", "Locator", "build_region", "cell_rows", "check_vertices",
            "fragment_facets", "polytope"]
 
 
@@ -46,6 +46,11 @@ class Leaf:
     key: tuple = ()
     #: the rows of ``H`` that are cell rows, not the domain's (those that cut a piece)
     cuts: tuple[int, ...] = ()
+
+    def cut_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """Its facets that are cell rows (:attr:`cuts`): what splits a piece that meets it."""
+        rows = list(self.cuts)
+        return self.H[rows], self.h[rows]
 
     def simplices(self) -> list[np.ndarray]:
         """Simplices (vertex arrays) covering the leaf, or its facets away from 0.
@@ -104,50 +109,44 @@ def cell_rows(chain, laws: dict[str, NodeLaw], nx: int,
     return H[near], h[near] + slack[near] * (1.0 + radius)
 
 
-@dataclass(frozen=True)
-class Region:
-    """A leaf and its facets that are cell rows (not the domain's): what cuts a piece."""
-
-    leaf: Leaf
-    H: np.ndarray
-    h: np.ndarray
-
-    @classmethod
-    def of(cls, leaf: Leaf) -> Region:
-        """The region of a leaf built earlier (an exploration unit's parent's)."""
-        cuts = list(leaf.cuts)
-        return cls(leaf, leaf.H[cuts], leaf.h[cuts])
-
-
 class Locator:
-    """The regions found so far, to find one that holds a point well inside it."""
+    """The regions (leaves) found so far, to find one that holds a point well inside it.
+
+    Their rows are kept stacked in one buffer grown by doubling, so adding a region
+    copies its own rows only (amortised), not every region's again.
+    """
 
     def __init__(self) -> None:
-        self.regions: list[Region] = []
-        self._rows: list[np.ndarray] = []
-        self._stacked: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.leaves: list[Leaf] = []
+        self._rows = np.zeros((0, 0))
+        self._starts: list[int] = []
+        self._used = 0
 
-    def add(self, region: Region) -> None:
-        self.regions.append(region)
-        self._rows.append(np.column_stack([region.leaf.H, region.leaf.h]))
-        self._stacked = None
+    def add(self, leaf: Leaf) -> None:
+        rows = np.column_stack([leaf.H, leaf.h])
+        if self._used + rows.shape[0] > self._rows.shape[0]:
+            grown = np.empty((max(2 * self._rows.shape[0], self._used + rows.shape[0]),
+                              rows.shape[1]))
+            if self._used:
+                grown[: self._used] = self._rows[: self._used]
+            self._rows = grown
+        self._rows[self._used: self._used + rows.shape[0]] = rows
+        self._starts.append(self._used)
+        self._used += rows.shape[0]
+        self.leaves.append(leaf)
 
-    def find(self, x: np.ndarray, clearance: float) -> Region | None:
+    def find(self, x: np.ndarray, clearance: float) -> Leaf | None:
         """The region (first found) in which the ball of ``clearance`` around ``x`` lies."""
-        if not self.regions:
+        if not self.leaves:
             return None
-        if self._stacked is None:
-            rows = np.vstack(self._rows)
-            starts = np.cumsum([0] + [r.shape[0] for r in self._rows[:-1]])
-            self._stacked = rows[:, :-1], rows[:, -1], starts
-        H, h, starts = self._stacked
-        inside = np.minimum.reduceat(h - H @ x, starts)
+        rows = self._rows[: self._used]
+        inside = np.minimum.reduceat(rows[:, -1] - rows[:, :-1] @ x, self._starts)
         hits = np.nonzero(inside >= clearance)[0]
-        return self.regions[int(hits[0])] if hits.size else None
+        return self.leaves[int(hits[0])] if hits.size else None
 
 
 def build_region(domain: Domain, chain, laws: dict[str, NodeLaw], key: tuple,
-                 rows: tuple[np.ndarray, np.ndarray] | None = None) -> Region | None:
+                 rows: tuple[np.ndarray, np.ndarray] | None = None) -> Leaf | None:
     """The region of ``laws`` in the domain (None when it is thinner than ``domain.thin``).
 
     Its laws are checked at its vertices, so they hold on every piece of it. ``rows``: the
@@ -166,20 +165,19 @@ def build_region(domain: Domain, chain, laws: dict[str, NodeLaw], key: tuple,
     check_vertices(laws, vertices)
     Hk, hk = H[irredundant], h[irredundant]
     contains_origin = bool(np.all(hk >= -1e-12 * domain.scale))
-    cut = [i for i in irredundant if i >= H0.shape[0]]
     cuts = tuple(j for j, i in enumerate(irredundant) if i >= H0.shape[0])
-    return Region(Leaf(Hk, hk, vertices, laws, contains_origin, domain.scale, key, cuts),
-                  H[cut], h[cut])
+    return Leaf(Hk, hk, vertices, laws, contains_origin, domain.scale, key, cuts)
 
 
-def fragment_facets(HP: np.ndarray, hP: np.ndarray, region: Region, x: np.ndarray,
+def fragment_facets(HP: np.ndarray, hP: np.ndarray, region: Leaf, x: np.ndarray,
                      radius: float, domain: Domain) -> tuple[np.ndarray, np.ndarray] | None:
     """The region's facets that cut the piece ``HP x <= hP`` (None: they meet in a sliver).
 
     ``x`` (a point of the piece whose ball of ``radius`` lies in the piece, or one within
     it) is the interior point when it lies well inside the region too; else the LP finds one.
     """
-    H, h = np.vstack([HP, region.H]), np.concatenate([hP, region.h])
+    HR, hR = region.cut_rows()
+    H, h = np.vstack([HP, HR]), np.concatenate([hP, hR])
     clearance = float(np.min(h - H @ x))
     if clearance >= 0.1 * radius and clearance > domain.thin:
         inner = x
